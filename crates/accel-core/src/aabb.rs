@@ -1,0 +1,212 @@
+//! Axis-aligned bounding boxes.
+
+use glam::Vec3;
+
+/// An axis-aligned box `[min, max]`, closed on both ends.
+///
+/// The empty box has `min = +∞` and `max = -∞`, so that [`Aabb3::union`] with it is the
+/// identity and every containment or overlap test against it is false. A box whose
+/// coordinates are NaN is treated like an empty box by every test (all comparisons with NaN
+/// are false), and [`Aabb3::is_valid`] tells it apart from a usable box.
+///
+/// ```
+/// use accel_core::{Aabb3, Vec3};
+/// let b = Aabb3::from_points(&[Vec3::ZERO, Vec3::new(1.0, 2.0, 3.0)]);
+/// assert!(b.contains_point(Vec3::new(0.5, 1.0, 3.0)));
+/// assert_eq!(b.surface_area(), 2.0 * (1.0 * 2.0 + 2.0 * 3.0 + 3.0 * 1.0));
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Aabb3 {
+    /// Lower corner.
+    pub min: Vec3,
+    /// Upper corner.
+    pub max: Vec3,
+}
+
+impl Default for Aabb3 {
+    fn default() -> Self {
+        Self::EMPTY
+    }
+}
+
+impl Aabb3 {
+    /// The empty box: contains nothing, overlaps nothing, identity of [`Aabb3::union`].
+    pub const EMPTY: Self = Self { min: Vec3::INFINITY, max: Vec3::NEG_INFINITY };
+
+    /// A box from its two corners, taken as given (no reordering).
+    #[inline]
+    pub const fn new(min: Vec3, max: Vec3) -> Self {
+        Self { min, max }
+    }
+
+    /// The empty box (same as [`Aabb3::EMPTY`]).
+    #[inline]
+    pub const fn empty() -> Self {
+        Self::EMPTY
+    }
+
+    /// The smallest box holding every point; empty for no points.
+    pub fn from_points(points: &[Vec3]) -> Self {
+        points.iter().fold(Self::EMPTY, |b, &p| b.grow(p))
+    }
+
+    /// The box spanned by a segment's two end points, in either order.
+    ///
+    /// `Aabb3::from_segment(a, b).expand(r)` bounds every point within `r` of the segment.
+    #[inline]
+    pub fn from_segment(a: Vec3, b: Vec3) -> Self {
+        Self { min: a.min(b), max: a.max(b) }
+    }
+
+    /// This box grown by `r` on every side (shrunk for negative `r`).
+    #[inline]
+    pub fn expand(self, r: f32) -> Self {
+        Self { min: self.min - Vec3::splat(r), max: self.max + Vec3::splat(r) }
+    }
+
+    /// This box grown to hold `p`.
+    #[inline]
+    pub fn grow(self, p: Vec3) -> Self {
+        Self { min: self.min.min(p), max: self.max.max(p) }
+    }
+
+    /// The smallest box holding both boxes.
+    #[inline]
+    pub fn union(self, other: Self) -> Self {
+        Self { min: self.min.min(other.min), max: self.max.max(other.max) }
+    }
+
+    /// The overlap of both boxes; empty (some `min > max`) when they are disjoint.
+    #[inline]
+    pub fn intersection(self, other: Self) -> Self {
+        Self { min: self.min.max(other.min), max: self.max.min(other.max) }
+    }
+
+    /// True when no point lies in the box (some `min > max`, or NaN coordinates).
+    #[inline]
+    pub fn is_empty(&self) -> bool {
+        !(self.min.x <= self.max.x && self.min.y <= self.max.y && self.min.z <= self.max.z)
+    }
+
+    /// True for a non-empty box whose coordinates are all finite: the boxes a BVH accepts.
+    #[inline]
+    pub fn is_valid(&self) -> bool {
+        !self.is_empty() && self.min.is_finite() && self.max.is_finite()
+    }
+
+    /// `max - min`, or zero for an empty box.
+    #[inline]
+    pub fn extent(&self) -> Vec3 {
+        if self.is_empty() { Vec3::ZERO } else { self.max - self.min }
+    }
+
+    /// Centre point `(min + max) / 2`.
+    #[inline]
+    pub fn centroid(&self) -> Vec3 {
+        (self.min + self.max) * 0.5
+    }
+
+    /// Surface area; zero for an empty box.
+    #[inline]
+    pub fn surface_area(&self) -> f32 {
+        2.0 * self.half_area()
+    }
+
+    /// Half the surface area (`xy + yz + zx`): what SAH comparisons need; zero for an empty box.
+    #[inline]
+    pub fn half_area(&self) -> f32 {
+        let e = self.extent();
+        e.x * e.y + e.y * e.z + e.z * e.x
+    }
+
+    /// Index (0, 1, 2) of the longest side; the lowest index wins ties.
+    #[inline]
+    pub fn largest_axis(&self) -> usize {
+        let e = self.extent();
+        if e.x >= e.y && e.x >= e.z {
+            0
+        } else if e.y >= e.z {
+            1
+        } else {
+            2
+        }
+    }
+
+    /// True when `p` lies in the box, boundary included.
+    #[inline]
+    pub fn contains_point(&self, p: Vec3) -> bool {
+        p.cmpge(self.min).all() && p.cmple(self.max).all()
+    }
+
+    /// True when `other` lies entirely inside this box, boundary included.
+    #[inline]
+    pub fn contains_aabb(&self, other: &Self) -> bool {
+        other.min.cmpge(self.min).all() && other.max.cmple(self.max).all()
+    }
+
+    /// True when the boxes share at least one point (touching faces count).
+    #[inline]
+    pub fn overlaps(&self, other: &Self) -> bool {
+        self.min.cmple(other.max).all() && other.min.cmple(self.max).all()
+    }
+
+    /// Squared distance from `p` to the nearest point of the box; zero inside.
+    #[inline]
+    pub fn distance_squared_to_point(&self, p: Vec3) -> f32 {
+        let d = (self.min - p).max(p - self.max).max(Vec3::ZERO);
+        d.length_squared()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn empty_is_identity_and_contains_nothing() {
+        let b = Aabb3::new(Vec3::ONE, Vec3::splat(2.0));
+        assert_eq!(Aabb3::EMPTY.union(b), b);
+        assert!(Aabb3::EMPTY.is_empty());
+        assert!(!Aabb3::EMPTY.contains_point(Vec3::ZERO));
+        assert!(!Aabb3::EMPTY.overlaps(&b));
+        assert!(!b.overlaps(&Aabb3::EMPTY));
+        assert_eq!(Aabb3::EMPTY.surface_area(), 0.0);
+        assert_eq!(Aabb3::from_points(&[]), Aabb3::EMPTY);
+    }
+
+    #[test]
+    fn nan_box_is_not_valid_and_overlaps_nothing() {
+        let n = Aabb3::new(Vec3::splat(f32::NAN), Vec3::ONE);
+        assert!(n.is_empty());
+        assert!(!n.is_valid());
+        assert!(!n.contains_point(Vec3::ZERO));
+        assert!(!n.overlaps(&Aabb3::new(Vec3::splat(-10.0), Vec3::splat(10.0))));
+        let inf = Aabb3::new(Vec3::ZERO, Vec3::new(f32::INFINITY, 1.0, 1.0));
+        assert!(!inf.is_valid());
+    }
+
+    #[test]
+    fn touching_boxes_overlap_and_boundary_points_are_inside() {
+        let a = Aabb3::new(Vec3::ZERO, Vec3::ONE);
+        let b = Aabb3::new(Vec3::new(1.0, 0.0, 0.0), Vec3::new(2.0, 1.0, 1.0));
+        assert!(a.overlaps(&b));
+        assert!(a.contains_point(Vec3::new(1.0, 1.0, 0.0)));
+        assert!(!a.contains_point(Vec3::new(1.0, 1.0, -1e-7)));
+        let c = Aabb3::new(Vec3::new(1.0 + 1e-6, 0.0, 0.0), Vec3::new(2.0, 1.0, 1.0));
+        assert!(!a.overlaps(&c));
+    }
+
+    #[test]
+    fn segment_expand_and_areas() {
+        let s = Aabb3::from_segment(Vec3::new(1.0, -1.0, 3.0), Vec3::new(-1.0, 2.0, 3.0));
+        assert_eq!(s.min, Vec3::new(-1.0, -1.0, 3.0));
+        assert_eq!(s.max, Vec3::new(1.0, 2.0, 3.0));
+        let e = s.expand(0.5);
+        assert_eq!(e.min, Vec3::new(-1.5, -1.5, 2.5));
+        assert_eq!(e.extent(), Vec3::new(3.0, 4.0, 1.0));
+        assert_eq!(e.half_area(), 12.0 + 4.0 + 3.0);
+        assert_eq!(e.centroid(), Vec3::new(0.0, 0.5, 3.0));
+        assert_eq!(e.largest_axis(), 1);
+        assert_eq!(e.distance_squared_to_point(Vec3::new(0.0, 0.0, 5.5)), 4.0);
+    }
+}

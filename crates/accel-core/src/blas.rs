@@ -1,0 +1,282 @@
+//! The triangle BLAS: a BVH over one mesh's triangles with exact ray and box queries.
+
+use crate::bvh::{
+    BuildError, BuildParams, Bvh, NoStats, OverlapIter, OverlapWalker, PrimitiveBoxes, TraversalStats,
+};
+use crate::query::{QueryResult, SliceSink};
+use crate::triangle::{Intersector, Triangle, TriangleHit, WatertightRay};
+use crate::{Aabb3, Ray};
+use glam::Vec3;
+
+/// The closest hit of a ray on a mesh.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Hit {
+    /// Ray parameter (a distance when the direction has unit length).
+    pub t: f32,
+    /// Barycentric weight of the triangle's `v1`.
+    pub u: f32,
+    /// Barycentric weight of the triangle's `v2`.
+    pub v: f32,
+    /// Index of the triangle in the mesh as given to the build.
+    pub triangle: u32,
+}
+
+/// A BVH over one mesh's triangles.
+///
+/// Triangles are stored in leaf order, so a leaf's triangles are contiguous in memory;
+/// [`Hit::triangle`] and query results use the ids of the input order. Triangles with
+/// NaN or infinite corners are left out of the build. Degenerate (zero-area) triangles are
+/// kept but never hit a ray.
+///
+/// ```
+/// use accel_core::{BuildParams, Ray, TriangleBlas, Vec3};
+/// // A unit square in the z = 0 plane, as two triangles.
+/// let vertices = [Vec3::ZERO, Vec3::X, Vec3::new(1.0, 1.0, 0.0), Vec3::Y];
+/// let blas = TriangleBlas::from_indexed(&vertices, &[[0, 1, 2], [0, 2, 3]], &BuildParams::sah())?;
+/// let hit = blas.intersect(&Ray::new(Vec3::new(0.25, 0.75, 1.0), -Vec3::Z)).unwrap();
+/// assert_eq!((hit.t, hit.triangle), (1.0, 1));
+/// assert!(!blas.occluded(&Ray::new(Vec3::new(2.0, 0.5, 1.0), -Vec3::Z)));
+/// # Ok::<(), accel_core::BuildError>(())
+/// ```
+#[derive(Clone, Debug, PartialEq)]
+pub struct TriangleBlas {
+    bvh: Bvh,
+    triangles: Vec<Triangle>,
+    intersector: Intersector,
+}
+
+impl PrimitiveBoxes for TriangleBlas {
+    #[inline]
+    fn bvh(&self) -> &Bvh {
+        &self.bvh
+    }
+    #[inline]
+    fn slot_bounds(&self, slot: usize) -> Aabb3 {
+        self.triangles[slot].bounds()
+    }
+}
+
+impl TriangleBlas {
+    /// Builds over a triangle soup (triangle `i` is `triangles[i]`).
+    pub fn from_triangles(triangles: &[Triangle], params: &BuildParams) -> Result<Self, BuildError> {
+        let bounds: Vec<Aabb3> = triangles.iter().map(Triangle::bounds).collect();
+        let bvh = Bvh::build(&bounds, params)?;
+        let triangles = bvh.indices().iter().map(|&i| triangles[i as usize]).collect();
+        Ok(Self { bvh, triangles, intersector: Intersector::default() })
+    }
+
+    /// Builds over an indexed mesh; an index past `vertices` is an error, not a panic.
+    pub fn from_indexed(
+        vertices: &[Vec3],
+        indices: &[[u32; 3]],
+        params: &BuildParams,
+    ) -> Result<Self, BuildError> {
+        let triangles = triangles_from_indexed(vertices, indices)?;
+        Self::from_triangles(&triangles, params)
+    }
+
+    /// The same BLAS with another ray–triangle test.
+    pub fn with_intersector(mut self, intersector: Intersector) -> Self {
+        self.intersector = intersector;
+        self
+    }
+
+    /// The ray–triangle test in use.
+    #[inline]
+    pub fn intersector(&self) -> Intersector {
+        self.intersector
+    }
+
+    /// The underlying BVH.
+    #[inline]
+    pub fn bvh(&self) -> &Bvh {
+        &self.bvh
+    }
+
+    /// Triangles in slot (leaf) order; `bvh().indices()[slot]` is each one's input id.
+    #[inline]
+    pub fn triangles(&self) -> &[Triangle] {
+        &self.triangles
+    }
+
+    /// Triangles the BLAS was built over (excluded ones included).
+    #[inline]
+    pub fn triangle_count(&self) -> usize {
+        self.bvh.input_count()
+    }
+
+    /// Bounds of the mesh.
+    #[inline]
+    pub fn bounds(&self) -> Aabb3 {
+        self.bvh.bounds()
+    }
+
+    /// Bytes held: nodes, indices and the triangle copy.
+    #[inline]
+    pub fn bytes(&self) -> usize {
+        self.bvh.bytes() + self.triangles.len() * std::mem::size_of::<Triangle>()
+    }
+
+    /// The closest hit with `ray.t_min <= t < ray.t_max`, or `None`. An invalid ray (see
+    /// [`Ray::is_valid`]) hits nothing.
+    #[inline]
+    pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        self.intersect_with_stats(ray, &mut NoStats)
+    }
+
+    /// [`Self::intersect`], counting the traversal into `stats`.
+    #[inline]
+    pub fn intersect_with_stats<S: TraversalStats>(&self, ray: &Ray, stats: &mut S) -> Option<Hit> {
+        if !ray.is_valid() {
+            return None;
+        }
+        match self.intersector {
+            Intersector::MollerTrumbore => self.closest(ray, stats, |tri, t_max| tri.intersect(ray, t_max)),
+            Intersector::Watertight => {
+                let prepared = WatertightRay::new(ray);
+                self.closest(ray, stats, |tri, t_max| tri.intersect_watertight(&prepared, t_max))
+            }
+        }
+    }
+
+    /// True when anything is hit with `ray.t_min <= t < ray.t_max`; stops at the first hit.
+    #[inline]
+    pub fn occluded(&self, ray: &Ray) -> bool {
+        self.occluded_with_stats(ray, &mut NoStats)
+    }
+
+    /// [`Self::occluded`], counting the traversal into `stats`.
+    #[inline]
+    pub fn occluded_with_stats<S: TraversalStats>(&self, ray: &Ray, stats: &mut S) -> bool {
+        if !ray.is_valid() {
+            return false;
+        }
+        match self.intersector {
+            Intersector::MollerTrumbore => self.any(ray, stats, |tri, t_max| tri.intersect(ray, t_max)),
+            Intersector::Watertight => {
+                let prepared = WatertightRay::new(ray);
+                self.any(ray, stats, |tri, t_max| tri.intersect_watertight(&prepared, t_max))
+            }
+        }
+    }
+
+    /// Ids of triangles whose bounds overlap `query`, into `out`.
+    #[inline]
+    pub fn query_aabb(&self, query: Aabb3, out: &mut [u32]) -> QueryResult {
+        self.query_aabb_with_stats(query, out, &mut NoStats)
+    }
+
+    /// [`Self::query_aabb`], counting the traversal into `stats`.
+    #[inline]
+    pub fn query_aabb_with_stats<S: TraversalStats>(
+        &self,
+        query: Aabb3,
+        out: &mut [u32],
+        stats: &mut S,
+    ) -> QueryResult {
+        let mut sink = SliceSink::new(out);
+        self.visit_aabb(query, stats, |id| sink.push(id));
+        sink.finish()
+    }
+
+    /// Calls `f` with the id of every triangle whose bounds overlap `query`.
+    #[inline]
+    pub fn for_each_aabb(&self, query: Aabb3, mut f: impl FnMut(u32)) {
+        self.visit_aabb(query, &mut NoStats, |id| {
+            f(id);
+            true
+        });
+    }
+
+    /// Iterates the ids of triangles whose bounds overlap `query`.
+    #[inline]
+    pub fn iter_aabb(&self, query: Aabb3) -> OverlapIter<'_, Self> {
+        OverlapIter::new(self, query)
+    }
+
+    #[inline]
+    fn visit_aabb<S: TraversalStats>(&self, query: Aabb3, stats: &mut S, mut f: impl FnMut(u32) -> bool) {
+        let mut walker = OverlapWalker::new();
+        let ids = self.bvh.indices();
+        while let Some(slot) = walker.next_slot(
+            &self.bvh,
+            &mut |b: &Aabb3| b.overlaps(&query),
+            &mut |slot| self.triangles[slot].bounds().overlaps(&query),
+            stats,
+        ) {
+            if !f(ids[slot]) {
+                return;
+            }
+        }
+    }
+
+    #[inline]
+    fn closest<S: TraversalStats>(
+        &self,
+        ray: &Ray,
+        stats: &mut S,
+        test: impl Fn(&Triangle, f32) -> Option<TriangleHit>,
+    ) -> Option<Hit> {
+        let mut best: Option<(TriangleHit, usize)> = None;
+        self.bvh.traverse_ray(
+            ray,
+            |slots, t_max, stats| {
+                for slot in slots {
+                    stats.primitive_test();
+                    if let Some(hit) = test(&self.triangles[slot], *t_max) {
+                        stats.candidate();
+                        *t_max = hit.t;
+                        best = Some((hit, slot));
+                    }
+                }
+                false
+            },
+            stats,
+        );
+        best.map(|(h, slot)| Hit { t: h.t, u: h.u, v: h.v, triangle: self.bvh.indices()[slot] })
+    }
+
+    #[inline]
+    fn any<S: TraversalStats>(
+        &self,
+        ray: &Ray,
+        stats: &mut S,
+        test: impl Fn(&Triangle, f32) -> Option<TriangleHit>,
+    ) -> bool {
+        let mut found = false;
+        self.bvh.traverse_ray(
+            ray,
+            |slots, t_max, stats| {
+                for slot in slots {
+                    stats.primitive_test();
+                    if test(&self.triangles[slot], *t_max).is_some() {
+                        stats.candidate();
+                        found = true;
+                        return true;
+                    }
+                }
+                false
+            },
+            stats,
+        );
+        found
+    }
+}
+
+/// Resolves an indexed mesh into triangles, checking every index.
+pub fn triangles_from_indexed(vertices: &[Vec3], indices: &[[u32; 3]]) -> Result<Vec<Triangle>, BuildError> {
+    indices
+        .iter()
+        .enumerate()
+        .map(|(triangle, idx)| {
+            let corner = |k: usize| {
+                vertices.get(idx[k] as usize).copied().ok_or(BuildError::IndexOutOfRange {
+                    triangle,
+                    index: idx[k],
+                    vertex_count: vertices.len(),
+                })
+            };
+            Ok(Triangle::new(corner(0)?, corner(1)?, corner(2)?))
+        })
+        .collect()
+}

@@ -1,0 +1,389 @@
+//! Top-down builders: the specification's median split and binned SAH.
+//!
+//! Both work on the primitives' bounding boxes only, so one builder serves every level
+//! (entity boxes, instance boxes, triangles). Primitives whose box is not valid (NaN,
+//! infinite, or empty) are left out of the tree and counted in [`Bvh::excluded`].
+//!
+//! SAH constants: traversal cost `C_t = 1` and intersection cost `C_i = 1`, the same as the
+//! reported cost of [`BvhStats::sah_cost`](super::BvhStats), so the builder minimises the
+//! figure it is judged by. A node with `n` primitives becomes a leaf when `n <= max_leaf_size`
+//! and `C_i · n · A(node) <= C_t · A(node) + C_i · (A(L)·n_L + A(R)·n_R)` for the best binned
+//! split; above `max_leaf_size` it is always split.
+
+use super::{Bvh, BvhNode, MAX_DEPTH};
+use crate::Aabb3;
+use glam::Vec3;
+use std::cmp::Ordering;
+use std::fmt;
+
+/// Which top-down builder to run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum BuildStrategy {
+    /// The specification's TLAS build: split the axis of largest centroid extent at the
+    /// median (`len / 2`) of the primitives sorted by centroid, ties broken by primitive
+    /// index. Balanced, fast, and SAH-blind.
+    Median,
+    /// Binned surface area heuristic (Wald 2007) with `bins` equal-width centroid bins per
+    /// axis.
+    BinnedSah {
+        /// Bins per axis, `MIN_BINS..=MAX_BINS`.
+        bins: u32,
+    },
+}
+
+/// Parameters of a build.
+///
+/// ```
+/// use accel_core::BuildParams;
+/// let spec_tlas = BuildParams::median();
+/// assert_eq!(spec_tlas.max_leaf_size, 4);
+/// let fine = BuildParams::sah().with_bins(32).with_max_leaf_size(4);
+/// assert!(fine.check().is_ok());
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct BuildParams {
+    /// The split strategy.
+    pub strategy: BuildStrategy,
+    /// The largest leaf, `1..=MAX_LEAF_SIZE`. The median builder makes every node of at most
+    /// this many primitives a leaf; SAH may stop earlier.
+    pub max_leaf_size: u32,
+}
+
+impl BuildParams {
+    /// Fewest SAH bins accepted.
+    pub const MIN_BINS: u32 = 8;
+    /// Most SAH bins accepted.
+    pub const MAX_BINS: u32 = 64;
+    /// Default SAH bins: 16 bins sit within about 1% of the full SAH sweep's cost on
+    /// typical meshes (Wald 2007; tinybvh's 8 bins give away a little more), at half the
+    /// binning work of Embree's 32.
+    pub const DEFAULT_BINS: u32 = 16;
+    /// Largest leaf size accepted.
+    pub const MAX_LEAF_SIZE: u32 = 64;
+
+    /// The specification's median build with leaves of at most 4.
+    pub const fn median() -> Self {
+        Self { strategy: BuildStrategy::Median, max_leaf_size: 4 }
+    }
+
+    /// Binned SAH with [`Self::DEFAULT_BINS`] bins and leaves of at most 8 (the SAH decides
+    /// below that), the default for triangle BLASes.
+    pub const fn sah() -> Self {
+        Self { strategy: BuildStrategy::BinnedSah { bins: Self::DEFAULT_BINS }, max_leaf_size: 8 }
+    }
+
+    /// The same parameters with another bin count (turns a median build into SAH).
+    pub const fn with_bins(self, bins: u32) -> Self {
+        Self { strategy: BuildStrategy::BinnedSah { bins }, ..self }
+    }
+
+    /// The same parameters with another largest leaf size.
+    pub const fn with_max_leaf_size(self, max_leaf_size: u32) -> Self {
+        Self { max_leaf_size, ..self }
+    }
+
+    /// Checks the ranges; every builder calls this first.
+    pub fn check(&self) -> Result<(), BuildError> {
+        if !(1..=Self::MAX_LEAF_SIZE).contains(&self.max_leaf_size) {
+            return Err(BuildError::InvalidLeafSize(self.max_leaf_size));
+        }
+        if let BuildStrategy::BinnedSah { bins } = self.strategy {
+            if !(Self::MIN_BINS..=Self::MAX_BINS).contains(&bins) {
+                return Err(BuildError::InvalidBinCount(bins));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Default for BuildParams {
+    fn default() -> Self {
+        Self::sah()
+    }
+}
+
+/// Why a build was refused.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum BuildError {
+    /// `max_leaf_size` outside `1..=BuildParams::MAX_LEAF_SIZE`.
+    InvalidLeafSize(u32),
+    /// SAH bin count outside `BuildParams::MIN_BINS..=BuildParams::MAX_BINS`.
+    InvalidBinCount(u32),
+    /// More primitives than the 32-bit node encoding can address.
+    TooManyPrimitives(usize),
+    /// An indexed mesh names a vertex that does not exist.
+    IndexOutOfRange {
+        /// The triangle whose index is bad.
+        triangle: usize,
+        /// The bad vertex index.
+        index: u32,
+        /// How many vertices there are.
+        vertex_count: usize,
+    },
+}
+
+impl fmt::Display for BuildError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::InvalidLeafSize(n) => {
+                write!(f, "leaf size {n} is outside 1..={}", BuildParams::MAX_LEAF_SIZE)
+            }
+            Self::InvalidBinCount(n) => write!(
+                f,
+                "SAH bin count {n} is outside {}..={}",
+                BuildParams::MIN_BINS,
+                BuildParams::MAX_BINS
+            ),
+            Self::TooManyPrimitives(n) => {
+                write!(f, "{n} primitives exceed the {} a BVH can address", MAX_PRIMITIVES)
+            }
+            Self::IndexOutOfRange { triangle, index, vertex_count } => write!(
+                f,
+                "triangle {triangle} uses vertex {index}, but there are only {vertex_count} vertices"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for BuildError {}
+
+/// Most primitives one BVH holds: node indices and leaf starts must fit an `i32`, and a
+/// tree of `n` primitives has fewer than `2n` nodes.
+pub const MAX_PRIMITIVES: usize = (i32::MAX as usize) / 2;
+
+/// Working state of one build.
+struct Builder<'a> {
+    bounds: &'a [Aabb3],
+    centroids: Vec<Vec3>,
+    indices: Vec<u32>,
+    nodes: Vec<BvhNode>,
+    params: BuildParams,
+    max_depth: u32,
+}
+
+/// One SAH bin: the bounds and count of the primitives whose centroid falls in it.
+#[derive(Clone, Copy)]
+struct Bin {
+    bounds: Aabb3,
+    count: u32,
+}
+
+/// The chosen binned split of a node.
+struct SahSplit {
+    axis: usize,
+    /// Primitives in bins `0..=last_left_bin` go left.
+    last_left_bin: usize,
+    /// `A(L)·n_L + A(R)·n_R` in half-area units.
+    cost: f32,
+}
+
+/// Maps a centroid coordinate to its bin; shared by binning and partitioning so that
+/// both agree exactly.
+#[derive(Clone, Copy)]
+struct BinMap {
+    origin: f32,
+    scale: f32,
+    last: usize,
+}
+
+impl BinMap {
+    #[inline]
+    fn bin(&self, c: f32) -> usize {
+        // `as usize` saturates (and maps NaN to 0), so no index can leave 0..=last.
+        (((c - self.origin) * self.scale) as usize).min(self.last)
+    }
+}
+
+pub(super) fn build(bounds: &[Aabb3], params: &BuildParams) -> Result<Bvh, BuildError> {
+    params.check()?;
+    if bounds.len() > MAX_PRIMITIVES {
+        return Err(BuildError::TooManyPrimitives(bounds.len()));
+    }
+    let indices: Vec<u32> = (0..bounds.len() as u32).filter(|&i| bounds[i as usize].is_valid()).collect();
+    let excluded = (bounds.len() - indices.len()) as u32;
+    let centroids = bounds.iter().map(Aabb3::centroid).collect();
+    let mut builder = Builder {
+        bounds,
+        centroids,
+        nodes: Vec::with_capacity((2 * indices.len()).max(1)),
+        indices,
+        params: *params,
+        max_depth: 0,
+    };
+    let len = builder.indices.len();
+    builder.build_node(0, len, 0);
+    Ok(Bvh {
+        nodes: builder.nodes,
+        indices: builder.indices,
+        input_count: bounds.len() as u32,
+        excluded,
+        max_depth: builder.max_depth,
+        params: *params,
+    })
+}
+
+/// `⌈log2 n⌉`: the depth a median split needs below a node of `n` primitives.
+#[inline]
+fn ceil_log2(n: usize) -> u32 {
+    if n <= 1 { 0 } else { usize::BITS - (n - 1).leading_zeros() }
+}
+
+impl Builder<'_> {
+    /// Builds the subtree over `indices[start..end]` at `depth`; returns its node index.
+    fn build_node(&mut self, start: usize, end: usize, depth: u32) -> u32 {
+        let index = self.nodes.len() as u32;
+        self.max_depth = self.max_depth.max(depth);
+        let (bounds, centroid_bounds) = self.range_bounds(start, end);
+        self.nodes.push(BvhNode::leaf(bounds, start as u32, (end - start) as u32));
+        let count = end - start;
+        let max_leaf = self.params.max_leaf_size as usize;
+        if count <= 1 {
+            return index;
+        }
+        // The depth guard: once SAH splits have used up the slack, median splits (which
+        // halve the count) take over, so no input can push a leaf past MAX_DEPTH.
+        let must_balance = depth + ceil_log2(count) + 1 >= MAX_DEPTH;
+        let mid = match self.params.strategy {
+            BuildStrategy::Median => {
+                if count <= max_leaf {
+                    return index;
+                }
+                self.median_split(start, end, &centroid_bounds)
+            }
+            BuildStrategy::BinnedSah { .. } if must_balance => {
+                if count <= max_leaf {
+                    return index;
+                }
+                self.median_split(start, end, &centroid_bounds)
+            }
+            BuildStrategy::BinnedSah { bins } => {
+                match self.best_sah_split(start, end, &centroid_bounds, bins as usize) {
+                    Some(split) => {
+                        // Costs in half-area units; C_t = C_i = 1 (see the module docs).
+                        let leaf_cost = count as f32 * bounds.half_area();
+                        let split_cost = bounds.half_area() + split.cost;
+                        if count <= max_leaf && leaf_cost <= split_cost {
+                            return index;
+                        }
+                        self.partition(start, end, &centroid_bounds, &split, bins as usize)
+                    }
+                    // All centroids coincide: nothing to tell them apart, so halve by index.
+                    None if count <= max_leaf => return index,
+                    None => start + count / 2,
+                }
+            }
+        };
+        let left = self.build_node(start, mid, depth + 1);
+        let right = self.build_node(mid, end, depth + 1);
+        self.nodes[index as usize] = BvhNode::inner(bounds, left, right);
+        index
+    }
+
+    fn range_bounds(&self, start: usize, end: usize) -> (Aabb3, Aabb3) {
+        let mut bounds = Aabb3::EMPTY;
+        let mut centroids = Aabb3::EMPTY;
+        for &i in &self.indices[start..end] {
+            bounds = bounds.union(self.bounds[i as usize]);
+            centroids = centroids.grow(self.centroids[i as usize]);
+        }
+        (bounds, centroids)
+    }
+
+    /// The specification's split: order by centroid on the widest centroid axis (ties by
+    /// primitive index) and cut at `len / 2`. A selection gives the same two halves as a
+    /// full sort in O(n); halves that become leaves are then sorted so that each leaf's
+    /// order is exactly that of the full sort too.
+    fn median_split(&mut self, start: usize, end: usize, centroid_bounds: &Aabb3) -> usize {
+        let axis = centroid_bounds.largest_axis();
+        let centroids = &self.centroids;
+        let order = |a: &u32, b: &u32| -> Ordering {
+            centroids[*a as usize][axis].total_cmp(&centroids[*b as usize][axis]).then(a.cmp(b))
+        };
+        let slice = &mut self.indices[start..end];
+        let half = slice.len() / 2;
+        slice.select_nth_unstable_by(half, order);
+        let max_leaf = self.params.max_leaf_size as usize;
+        let (lower, upper) = slice.split_at_mut(half);
+        for side in [lower, upper] {
+            if side.len() <= max_leaf {
+                side.sort_unstable_by(order);
+            }
+        }
+        start + half
+    }
+
+    fn bin_map(centroid_bounds: &Aabb3, axis: usize, bins: usize) -> Option<BinMap> {
+        let extent = centroid_bounds.max[axis] - centroid_bounds.min[axis];
+        let scale = bins as f32 / extent;
+        (extent > 0.0 && scale.is_finite()).then_some(BinMap {
+            origin: centroid_bounds.min[axis],
+            scale,
+            last: bins - 1,
+        })
+    }
+
+    fn best_sah_split(
+        &self,
+        start: usize,
+        end: usize,
+        centroid_bounds: &Aabb3,
+        bins: usize,
+    ) -> Option<SahSplit> {
+        let mut best: Option<SahSplit> = None;
+        for axis in 0..3 {
+            let Some(map) = Self::bin_map(centroid_bounds, axis, bins) else { continue };
+            let mut binned = [Bin { bounds: Aabb3::EMPTY, count: 0 }; BuildParams::MAX_BINS as usize];
+            for &i in &self.indices[start..end] {
+                let bin = &mut binned[map.bin(self.centroids[i as usize][axis])];
+                bin.bounds = bin.bounds.union(self.bounds[i as usize]);
+                bin.count += 1;
+            }
+            // Right-to-left sweep: cost of everything right of each split plane.
+            let mut right_cost = [0.0f32; BuildParams::MAX_BINS as usize];
+            let mut acc = Bin { bounds: Aabb3::EMPTY, count: 0 };
+            for b in (1..bins).rev() {
+                acc.bounds = acc.bounds.union(binned[b].bounds);
+                acc.count += binned[b].count;
+                right_cost[b] =
+                    if acc.count == 0 { f32::NAN } else { acc.bounds.half_area() * acc.count as f32 };
+            }
+            let mut left = Bin { bounds: Aabb3::EMPTY, count: 0 };
+            for b in 0..bins - 1 {
+                left.bounds = left.bounds.union(binned[b].bounds);
+                left.count += binned[b].count;
+                let right = right_cost[b + 1];
+                if left.count == 0 || right.is_nan() {
+                    continue;
+                }
+                let cost = left.bounds.half_area() * left.count as f32 + right;
+                if best.as_ref().is_none_or(|s| cost < s.cost) {
+                    best = Some(SahSplit { axis, last_left_bin: b, cost });
+                }
+            }
+        }
+        best
+    }
+
+    fn partition(
+        &mut self,
+        start: usize,
+        end: usize,
+        centroid_bounds: &Aabb3,
+        split: &SahSplit,
+        bins: usize,
+    ) -> usize {
+        let Some(map) = Self::bin_map(centroid_bounds, split.axis, bins) else {
+            return start + (end - start) / 2;
+        };
+        let centroids = &self.centroids;
+        let slice = &mut self.indices[start..end];
+        let mut left = 0;
+        for i in 0..slice.len() {
+            if map.bin(centroids[slice[i] as usize][split.axis]) <= split.last_left_bin {
+                slice.swap(left, i);
+                left += 1;
+            }
+        }
+        start + left
+    }
+}

@@ -1,0 +1,138 @@
+//! The one BVH used by every level: a flat node array plus a flat primitive index array.
+//!
+//! [`Bvh`] knows only boxes; the entity TLAS, the triangle BLAS and the scene TLAS wrap it
+//! and add their primitives' exact tests.
+
+mod build;
+mod node;
+mod stats;
+mod traverse;
+mod validate;
+
+pub use build::{BuildError, BuildParams, BuildStrategy, MAX_PRIMITIVES};
+pub use node::{BvhNode, NodeKind};
+pub use stats::{BvhStats, NoStats, QueryStats, TraversalStats};
+pub use traverse::{OverlapIter, PrimitiveBoxes};
+pub use validate::ValidationError;
+
+pub(crate) use traverse::OverlapWalker;
+
+use crate::Aabb3;
+
+/// The deepest a leaf can sit (the root is at depth 0): the builders never exceed it on
+/// any input, and traversal stacks are sized from it, so they cannot overflow.
+pub const MAX_DEPTH: u32 = 64;
+
+/// A bounding volume hierarchy over primitives known by their boxes.
+///
+/// Node 0 is the root. A tree over no (valid) primitives is a single empty leaf, which
+/// every query misses.
+///
+/// ```
+/// use accel_core::{Aabb3, Bvh, BuildParams, Vec3};
+/// let boxes: Vec<Aabb3> = (0..100)
+///     .map(|i| Aabb3::new(Vec3::splat(i as f32), Vec3::splat(i as f32 + 0.5)))
+///     .collect();
+/// let bvh = Bvh::build(&boxes, &BuildParams::sah())?;
+/// bvh.validate(&boxes)?;
+/// assert_eq!(bvh.primitive_count(), 100);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+#[derive(Clone, Debug, PartialEq)]
+pub struct Bvh {
+    nodes: Vec<BvhNode>,
+    indices: Vec<u32>,
+    input_count: u32,
+    excluded: u32,
+    max_depth: u32,
+    params: BuildParams,
+}
+
+impl Bvh {
+    /// Builds a BVH over `bounds` (primitive `i` has box `bounds[i]`).
+    ///
+    /// Boxes that are not [valid](Aabb3::is_valid) (NaN, infinite, empty) are left out and
+    /// counted by [`Bvh::excluded`]; queries never return them.
+    pub fn build(bounds: &[Aabb3], params: &BuildParams) -> Result<Self, BuildError> {
+        build::build(bounds, params)
+    }
+
+    /// The nodes; index 0 is the root, children follow their parents.
+    #[inline]
+    pub fn nodes(&self) -> &[BvhNode] {
+        &self.nodes
+    }
+
+    /// The primitive indices that leaves refer to by slot.
+    #[inline]
+    pub fn indices(&self) -> &[u32] {
+        &self.indices
+    }
+
+    /// The root node.
+    #[inline]
+    pub fn root(&self) -> &BvhNode {
+        // The builder always pushes the root.
+        &self.nodes[0]
+    }
+
+    /// Bounds of everything in the tree (empty for an empty tree).
+    #[inline]
+    pub fn bounds(&self) -> Aabb3 {
+        self.root().bounds()
+    }
+
+    /// Primitives in the tree (excluded ones not counted).
+    #[inline]
+    pub fn primitive_count(&self) -> usize {
+        self.indices.len()
+    }
+
+    /// Primitives the build was given, excluded ones included.
+    #[inline]
+    pub fn input_count(&self) -> usize {
+        self.input_count as usize
+    }
+
+    /// Primitives left out because their box was NaN, infinite or empty.
+    #[inline]
+    pub fn excluded(&self) -> usize {
+        self.excluded as usize
+    }
+
+    /// Depth of the deepest leaf (root = 0); never above [`MAX_DEPTH`].
+    #[inline]
+    pub fn depth(&self) -> u32 {
+        self.max_depth
+    }
+
+    /// The parameters it was built with.
+    #[inline]
+    pub fn params(&self) -> &BuildParams {
+        &self.params
+    }
+
+    /// Memory held by nodes and indices, in bytes.
+    #[inline]
+    pub fn bytes(&self) -> usize {
+        self.nodes.len() * std::mem::size_of::<BvhNode>() + self.indices.len() * 4
+    }
+
+    /// Visits, in depth-first order, every leaf whose bounds pass `node_test` (inner nodes
+    /// are descended when their bounds pass), calling `leaf` with its slot range. Stops
+    /// early when `leaf` returns `true`. Allocates nothing.
+    #[inline]
+    pub fn for_each_leaf<S: TraversalStats>(
+        &self,
+        mut node_test: impl FnMut(&Aabb3) -> bool,
+        mut leaf: impl FnMut(std::ops::Range<usize>, &mut S) -> bool,
+        stats: &mut S,
+    ) {
+        let mut walker = OverlapWalker::new();
+        while let Some(range) = walker.next_leaf(self, &mut node_test, stats) {
+            if leaf(range, stats) {
+                return;
+            }
+        }
+    }
+}

@@ -1,0 +1,173 @@
+//! Rays and the ray–box slab test.
+
+use crate::Aabb3;
+use glam::Vec3;
+
+/// Relative widening of a box's exit distance that covers the rounding of the slab test
+/// itself: `2·γ(3)` with `γ(n) = n·ε / (1 - n·ε)` (Ize 2013, "Robust BVH ray traversal").
+/// With it no ray slips between two boxes that share a face, which the watertight triangle
+/// test relies on.
+const EXIT_WIDENING: f32 = 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
+
+/// A ray `origin + t · direction` for `t` in the half-open range `t_min <= t < t_max`.
+///
+/// The direction is used as given, not normalised, so `t` is measured in multiples of its
+/// length; instancing relies on that (a ray carried into object space keeps its `t`).
+/// The inverse direction is cached for the slab test; a zero component (`0.0` or `-0.0`)
+/// gives an infinite inverse of the matching sign, which the slab test handles exactly.
+///
+/// ```
+/// use accel_core::{Aabb3, Ray, Vec3};
+/// let ray = Ray::new(Vec3::new(0.5, 0.5, -1.0), Vec3::Z);
+/// let unit = Aabb3::new(Vec3::ZERO, Vec3::ONE);
+/// assert_eq!(ray.intersect_aabb(&unit, ray.t_max), Some(1.0));
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ray {
+    /// Start point.
+    pub origin: Vec3,
+    /// Direction (any non-zero length).
+    pub direction: Vec3,
+    /// Component-wise `1 / direction`, kept in step by the constructors.
+    pub inv_direction: Vec3,
+    /// Smallest accepted `t` (inclusive).
+    pub t_min: f32,
+    /// Largest accepted `t` (exclusive).
+    pub t_max: f32,
+}
+
+impl Ray {
+    /// A ray over `0 <= t < +∞`.
+    #[inline]
+    pub fn new(origin: Vec3, direction: Vec3) -> Self {
+        Self::with_range(origin, direction, 0.0, f32::INFINITY)
+    }
+
+    /// A ray over `t_min <= t < t_max`.
+    #[inline]
+    pub fn with_range(origin: Vec3, direction: Vec3, t_min: f32, t_max: f32) -> Self {
+        Self { origin, direction, inv_direction: direction.recip(), t_min, t_max }
+    }
+
+    /// The point at parameter `t`.
+    #[inline]
+    pub fn at(&self, t: f32) -> Vec3 {
+        self.origin + self.direction * t
+    }
+
+    /// True when a query with this ray can return anything: finite origin, finite non-zero
+    /// direction, and a range that is not NaN with `t_min < t_max`. Queries return no hit
+    /// for any other ray.
+    #[inline]
+    pub fn is_valid(&self) -> bool {
+        self.origin.is_finite()
+            && self.direction.is_finite()
+            && self.direction != Vec3::ZERO
+            && self.t_min < self.t_max
+    }
+
+    /// Slab test: the parameter at which the ray enters `aabb` (clamped to `t_min`), or
+    /// `None` when it misses the box within `t_min..=t_max`.
+    ///
+    /// Boundaries count as inside: a ray that starts inside, starts on a face, or runs
+    /// along a face (a zero direction component with the origin on that face's plane) hits.
+    /// The exit distance is widened by a few ulps so that rounding never loses a hit.
+    #[inline]
+    pub fn intersect_aabb(&self, aabb: &Aabb3, t_max: f32) -> Option<f32> {
+        let (near, far) = self.slab_interval(aabb);
+        let t_near = near.max(self.t_min);
+        let t_far = far.min(t_max);
+        (t_near <= t_far).then_some(t_near)
+    }
+
+    /// The raw slab interval `(entry, exit)` over all `t`, with the exit widened by the
+    /// rounding bound. `entry > exit` means a miss; NaN never appears in the result for a
+    /// valid ray.
+    #[inline]
+    pub(crate) fn slab_interval(&self, aabb: &Aabb3) -> (f32, f32) {
+        // Sign-selected planes (Williams et al. 2005): with an infinite inverse, `0 · ∞`
+        // gives NaN only when the origin lies exactly on that plane, and `f32::max`/`min`
+        // ignore NaN, so such an axis does not constrain the interval: touching counts.
+        let mut near = f32::NEG_INFINITY;
+        let mut far = f32::INFINITY;
+        for axis in 0..3 {
+            let inv = self.inv_direction[axis];
+            let o = self.origin[axis];
+            let (lo, hi) = if inv.is_sign_negative() {
+                (aabb.max[axis], aabb.min[axis])
+            } else {
+                (aabb.min[axis], aabb.max[axis])
+            };
+            near = near.max((lo - o) * inv);
+            far = far.min((hi - o) * inv);
+        }
+        // Scaling (not adding) keeps ±∞ exits infinite instead of turning them into NaN.
+        (near, far * (1.0 + EXIT_WIDENING.copysign(far)))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn unit() -> Aabb3 {
+        Aabb3::new(Vec3::ZERO, Vec3::ONE)
+    }
+
+    #[test]
+    fn zero_and_negative_zero_direction_components() {
+        for dir in [Vec3::new(1.0, 0.0, 0.0), Vec3::new(1.0, -0.0, -0.0), Vec3::new(-1.0, 0.0, -0.0)] {
+            let origin = Vec3::new(if dir.x > 0.0 { -1.0 } else { 2.0 }, 0.5, 0.5);
+            let ray = Ray::new(origin, dir);
+            assert_eq!(ray.intersect_aabb(&unit(), f32::INFINITY), Some(1.0), "{dir:?}");
+            // Outside the slab of a zero component: a miss whatever the sign of zero.
+            let off = Ray::new(origin + Vec3::new(0.0, 1.5, 0.0), dir);
+            assert_eq!(off.intersect_aabb(&unit(), f32::INFINITY), None, "{dir:?}");
+        }
+    }
+
+    #[test]
+    fn ray_along_a_face_or_edge_touches() {
+        // Origin on the plane y = 0 (a face), direction parallel to it.
+        for y in [0.0, 1.0] {
+            for dy in [0.0, -0.0] {
+                let ray = Ray::new(Vec3::new(-1.0, y, 0.5), Vec3::new(1.0, dy, 0.0));
+                assert_eq!(ray.intersect_aabb(&unit(), f32::INFINITY), Some(1.0));
+            }
+        }
+        // Along an edge: two zero components, both on planes.
+        let ray = Ray::new(Vec3::new(0.0, 1.0, -3.0), Vec3::new(0.0, -0.0, 2.0));
+        assert_eq!(ray.intersect_aabb(&unit(), f32::INFINITY), Some(1.5));
+    }
+
+    #[test]
+    fn starting_inside_or_on_a_face() {
+        let inside = Ray::new(Vec3::splat(0.5), Vec3::new(0.3, -0.2, 0.9));
+        assert_eq!(inside.intersect_aabb(&unit(), f32::INFINITY), Some(0.0));
+        let on_face = Ray::new(Vec3::new(0.0, 0.5, 0.5), Vec3::new(-1.0, 0.0, 0.0));
+        assert_eq!(on_face.intersect_aabb(&unit(), f32::INFINITY), Some(0.0));
+        let pointing_away = Ray::new(Vec3::new(-0.1, 0.5, 0.5), Vec3::new(-1.0, 0.0, 0.0));
+        assert_eq!(pointing_away.intersect_aabb(&unit(), f32::INFINITY), None);
+    }
+
+    #[test]
+    fn range_limits_and_degenerate_boxes() {
+        let ray = Ray::new(Vec3::new(0.5, 0.5, -1.0), Vec3::Z);
+        assert_eq!(ray.intersect_aabb(&unit(), 0.5), None);
+        assert_eq!(ray.intersect_aabb(&unit(), 1.0), Some(1.0));
+        let flat = Aabb3::new(Vec3::new(0.0, 0.0, 2.0), Vec3::new(1.0, 1.0, 2.0));
+        assert_eq!(ray.intersect_aabb(&flat, f32::INFINITY), Some(3.0));
+        assert_eq!(ray.intersect_aabb(&Aabb3::EMPTY, f32::INFINITY), None);
+        let ranged = Ray::with_range(ray.origin, ray.direction, 1.5, 10.0);
+        assert_eq!(ranged.intersect_aabb(&unit(), f32::INFINITY), Some(1.5));
+    }
+
+    #[test]
+    fn validity() {
+        assert!(Ray::new(Vec3::ZERO, Vec3::X).is_valid());
+        assert!(!Ray::new(Vec3::ZERO, Vec3::ZERO).is_valid());
+        assert!(!Ray::new(Vec3::splat(f32::NAN), Vec3::X).is_valid());
+        assert!(!Ray::with_range(Vec3::ZERO, Vec3::X, f32::NAN, 1.0).is_valid());
+        assert!(!Ray::with_range(Vec3::ZERO, Vec3::X, 2.0, 1.0).is_valid());
+    }
+}

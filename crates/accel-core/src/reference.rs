@@ -1,0 +1,55 @@
+//! Brute-force twins of every query: the oracles that tests and `accel validate` compare
+//! the BVH answers with. They share the primitive tests with the BVH queries and apply the
+//! same rules (invalid boxes and triangles are never returned), but test every primitive.
+
+use crate::blas::Hit;
+use crate::triangle::{Intersector, Triangle};
+use crate::{Aabb3, Ray};
+use glam::Vec3;
+
+/// Ids of valid boxes that contain `p`, ascending.
+pub fn point_query(bounds: &[Aabb3], p: Vec3) -> Vec<u32> {
+    ids_where(bounds, |b| b.contains_point(p))
+}
+
+/// Ids of valid boxes that overlap `query`, ascending.
+pub fn aabb_query(bounds: &[Aabb3], query: &Aabb3) -> Vec<u32> {
+    ids_where(bounds, |b| b.overlaps(query))
+}
+
+/// Ids of triangles with finite corners whose bounds overlap `query`, ascending.
+pub fn triangles_overlapping(triangles: &[Triangle], query: &Aabb3) -> Vec<u32> {
+    let bounds: Vec<Aabb3> = triangles.iter().map(Triangle::bounds).collect();
+    aabb_query(&bounds, query)
+}
+
+/// The closest hit over all triangles with finite corners, the lowest id winning exact
+/// ties of `t`.
+pub fn closest_hit(triangles: &[Triangle], ray: &Ray, intersector: Intersector) -> Option<Hit> {
+    if !ray.is_valid() {
+        return None;
+    }
+    let mut best: Option<Hit> = None;
+    for (id, tri) in triangles.iter().enumerate() {
+        if !tri.bounds().is_valid() {
+            continue;
+        }
+        let t_max = best.map_or(ray.t_max, |b| b.t);
+        if let Some(h) = tri.intersect_with(intersector, ray, t_max) {
+            best = Some(Hit { t: h.t, u: h.u, v: h.v, triangle: id as u32 });
+        }
+    }
+    best
+}
+
+/// True when any triangle with finite corners is hit in the ray's range.
+pub fn any_hit(triangles: &[Triangle], ray: &Ray, intersector: Intersector) -> bool {
+    ray.is_valid()
+        && triangles
+            .iter()
+            .any(|tri| tri.bounds().is_valid() && tri.intersect_with(intersector, ray, ray.t_max).is_some())
+}
+
+fn ids_where(bounds: &[Aabb3], keep: impl Fn(&Aabb3) -> bool) -> Vec<u32> {
+    bounds.iter().enumerate().filter(|(_, b)| b.is_valid() && keep(b)).map(|(i, _)| i as u32).collect()
+}

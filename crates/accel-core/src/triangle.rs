@@ -1,0 +1,325 @@
+//! Triangles and the two ray–triangle tests: Möller–Trumbore and watertight.
+
+use crate::{Aabb3, Ray};
+use glam::{DVec3, Vec3};
+
+/// A triangle by its three corners.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[repr(C)]
+pub struct Triangle {
+    /// First corner; barycentric `u = v = 0` there.
+    pub v0: Vec3,
+    /// Second corner (`u = 1`).
+    pub v1: Vec3,
+    /// Third corner (`v = 1`).
+    pub v2: Vec3,
+}
+
+/// Where a ray meets a triangle: the hit point is `ray.at(t)`, and also
+/// `(1 - u - v)·v0 + u·v1 + v·v2`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TriangleHit {
+    /// Ray parameter of the hit.
+    pub t: f32,
+    /// Barycentric weight of `v1`.
+    pub u: f32,
+    /// Barycentric weight of `v2`.
+    pub v: f32,
+}
+
+/// Which ray–triangle test a BLAS uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Hash)]
+pub enum Intersector {
+    /// Möller–Trumbore 1997: fast, no precomputation; a ray through a shared edge or vertex
+    /// can, in rare cases, miss both triangles because of rounding.
+    #[default]
+    MollerTrumbore,
+    /// Woop, Benthin, Wald 2013: edge functions evaluated in a ray-aligned shear frame, with
+    /// a double-precision retry on exact zeros, so a ray through a shared edge or vertex of a
+    /// closed mesh always hits at least one of the triangles.
+    Watertight,
+}
+
+impl Triangle {
+    /// A triangle from its corners.
+    #[inline]
+    pub const fn new(v0: Vec3, v1: Vec3, v2: Vec3) -> Self {
+        Self { v0, v1, v2 }
+    }
+
+    /// Bounding box of the three corners.
+    #[inline]
+    pub fn bounds(&self) -> Aabb3 {
+        Aabb3::new(self.v0.min(self.v1).min(self.v2), self.v0.max(self.v1).max(self.v2))
+    }
+
+    /// Mean of the three corners.
+    #[inline]
+    pub fn centroid(&self) -> Vec3 {
+        (self.v0 + self.v1 + self.v2) * (1.0 / 3.0)
+    }
+
+    /// Area (zero for degenerate triangles).
+    #[inline]
+    pub fn area(&self) -> f32 {
+        0.5 * (self.v1 - self.v0).cross(self.v2 - self.v0).length()
+    }
+
+    /// Geometric normal `(v1 - v0) × (v2 - v0)`, not normalised.
+    #[inline]
+    pub fn normal(&self) -> Vec3 {
+        (self.v1 - self.v0).cross(self.v2 - self.v0)
+    }
+
+    /// Möller–Trumbore intersection for `ray.t_min <= t < t_max`; both faces hit.
+    ///
+    /// ```
+    /// use accel_core::{Ray, Triangle, Vec3};
+    /// let tri = Triangle::new(Vec3::ZERO, Vec3::X, Vec3::Y);
+    /// let hit = tri.intersect(&Ray::new(Vec3::new(0.25, 0.5, 2.0), -Vec3::Z), f32::INFINITY);
+    /// let hit = hit.unwrap();
+    /// assert_eq!((hit.t, hit.u, hit.v), (2.0, 0.25, 0.5));
+    /// ```
+    #[inline]
+    pub fn intersect(&self, ray: &Ray, t_max: f32) -> Option<TriangleHit> {
+        let e1 = self.v1 - self.v0;
+        let e2 = self.v2 - self.v0;
+        let p = ray.direction.cross(e2);
+        let det = e1.dot(p);
+        if det == 0.0 || !det.is_finite() {
+            return None;
+        }
+        let inv_det = 1.0 / det;
+        let s = ray.origin - self.v0;
+        let u = s.dot(p) * inv_det;
+        // Written as negated conjunctions so NaN is rejected too.
+        if !(u >= 0.0 && u <= 1.0) {
+            return None;
+        }
+        let q = s.cross(e1);
+        let v = ray.direction.dot(q) * inv_det;
+        if !(v >= 0.0 && u + v <= 1.0) {
+            return None;
+        }
+        let t = e2.dot(q) * inv_det;
+        (t >= ray.t_min && t < t_max).then_some(TriangleHit { t, u, v })
+    }
+
+    /// Watertight intersection for `ray.t_min <= t < t_max`, using the ray's precomputed
+    /// shear frame (see [`WatertightRay`]); both faces hit.
+    #[inline]
+    pub fn intersect_watertight(&self, ray: &WatertightRay, t_max: f32) -> Option<TriangleHit> {
+        let [kx, ky, kz] = ray.axes;
+        let a = self.v0 - ray.origin;
+        let b = self.v1 - ray.origin;
+        let c = self.v2 - ray.origin;
+        let ax = a[kx] - ray.shear.x * a[kz];
+        let ay = a[ky] - ray.shear.y * a[kz];
+        let bx = b[kx] - ray.shear.x * b[kz];
+        let by = b[ky] - ray.shear.y * b[kz];
+        let cx = c[kx] - ray.shear.x * c[kz];
+        let cy = c[ky] - ray.shear.y * c[kz];
+        let mut eu = cx * by - cy * bx;
+        let mut ev = ax * cy - ay * cx;
+        let mut ew = bx * ay - by * ax;
+        if eu == 0.0 || ev == 0.0 || ew == 0.0 {
+            // An exact zero may be a rounding artefact: decide the edge in double precision,
+            // where the products of f32 values are exact.
+            let (ax, ay, bx, by, cx, cy) = (ax as f64, ay as f64, bx as f64, by as f64, cx as f64, cy as f64);
+            eu = (cx * by - cy * bx) as f32;
+            ev = (ax * cy - ay * cx) as f32;
+            ew = (bx * ay - by * ax) as f32;
+        }
+        let any_negative = eu < 0.0 || ev < 0.0 || ew < 0.0;
+        let any_positive = eu > 0.0 || ev > 0.0 || ew > 0.0;
+        if any_negative && any_positive {
+            return None;
+        }
+        let det = eu + ev + ew;
+        if det == 0.0 || !det.is_finite() {
+            return None;
+        }
+        let az = ray.shear.z * a[kz];
+        let bz = ray.shear.z * b[kz];
+        let cz = ray.shear.z * c[kz];
+        let inv_det = 1.0 / det;
+        let t = (eu * az + ev * bz + ew * cz) * inv_det;
+        (t >= ray.t_min && t < t_max).then_some(TriangleHit { t, u: ev * inv_det, v: ew * inv_det })
+    }
+
+    /// The test chosen by `intersector`, for callers that hold a plain [`Ray`].
+    #[inline]
+    pub fn intersect_with(&self, intersector: Intersector, ray: &Ray, t_max: f32) -> Option<TriangleHit> {
+        match intersector {
+            Intersector::MollerTrumbore => self.intersect(ray, t_max),
+            Intersector::Watertight => self.intersect_watertight(&WatertightRay::new(ray), t_max),
+        }
+    }
+
+    /// Squared distance from `p` to the nearest point of the triangle, in double precision.
+    pub fn distance_squared_to_point(&self, p: Vec3) -> f64 {
+        let (a, b, c, p) = (self.v0.as_dvec3(), self.v1.as_dvec3(), self.v2.as_dvec3(), p.as_dvec3());
+        (closest_point_on_triangle(p, a, b, c) - p).length_squared()
+    }
+}
+
+/// Closest point of triangle `abc` to `p` (Ericson, Real-Time Collision Detection, 5.1.5).
+fn closest_point_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> DVec3 {
+    let ab = b - a;
+    let ac = c - a;
+    let ap = p - a;
+    let d1 = ab.dot(ap);
+    let d2 = ac.dot(ap);
+    if d1 <= 0.0 && d2 <= 0.0 {
+        return a;
+    }
+    let bp = p - b;
+    let d3 = ab.dot(bp);
+    let d4 = ac.dot(bp);
+    if d3 >= 0.0 && d4 <= d3 {
+        return b;
+    }
+    let vc = d1 * d4 - d3 * d2;
+    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        return a + ab * (d1 / (d1 - d3));
+    }
+    let cp = p - c;
+    let d5 = ab.dot(cp);
+    let d6 = ac.dot(cp);
+    if d6 >= 0.0 && d5 <= d6 {
+        return c;
+    }
+    let vb = d5 * d2 - d1 * d6;
+    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        return a + ac * (d2 / (d2 - d6));
+    }
+    let va = d3 * d6 - d5 * d4;
+    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
+        return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
+    }
+    let denom = va + vb + vc;
+    if denom == 0.0 {
+        // Degenerate (collinear) triangle: the nearest of its three edges.
+        let candidates =
+            [closest_on_segment(p, a, b), closest_on_segment(p, b, c), closest_on_segment(p, c, a)];
+        return candidates.into_iter().fold(a, |best, q| {
+            if (q - p).length_squared() < (best - p).length_squared() { q } else { best }
+        });
+    }
+    let v = vb / denom;
+    let w = vc / denom;
+    a + ab * v + ac * w
+}
+
+fn closest_on_segment(p: DVec3, a: DVec3, b: DVec3) -> DVec3 {
+    let ab = b - a;
+    let len2 = ab.length_squared();
+    if len2 == 0.0 {
+        return a;
+    }
+    a + ab * ((p - a).dot(ab) / len2).clamp(0.0, 1.0)
+}
+
+/// A ray prepared for [`Triangle::intersect_watertight`]: the axis permutation that makes
+/// the largest direction component `z`, and the shear that maps the direction onto `+z`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WatertightRay {
+    /// Ray origin.
+    pub origin: Vec3,
+    /// `[kx, ky, kz]`: `kz` is the axis of the largest |direction| component.
+    pub axes: [usize; 3],
+    /// `(dx/dz, dy/dz, 1/dz)` in the permuted frame.
+    pub shear: Vec3,
+    /// Smallest accepted `t` (inclusive).
+    pub t_min: f32,
+}
+
+impl WatertightRay {
+    /// Precomputes the shear frame of `ray`.
+    #[inline]
+    pub fn new(ray: &Ray) -> Self {
+        let d = ray.direction;
+        let abs = d.abs();
+        let kz = if abs.x >= abs.y && abs.x >= abs.z {
+            0
+        } else if abs.y >= abs.z {
+            1
+        } else {
+            2
+        };
+        let mut kx = (kz + 1) % 3;
+        let mut ky = (kx + 1) % 3;
+        if d[kz] < 0.0 {
+            // Keep the winding of the edge functions when looking down -z.
+            std::mem::swap(&mut kx, &mut ky);
+        }
+        let dz = d[kz];
+        Self {
+            origin: ray.origin,
+            axes: [kx, ky, kz],
+            shear: Vec3::new(d[kx] / dz, d[ky] / dz, 1.0 / dz),
+            t_min: ray.t_min,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tri() -> Triangle {
+        Triangle::new(Vec3::new(0.0, 0.0, 0.0), Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.0, 1.0, 0.0))
+    }
+
+    #[test]
+    fn both_tests_agree_on_a_simple_hit() {
+        let ray = Ray::new(Vec3::new(0.2, 0.3, 1.0), Vec3::new(0.0, 0.0, -2.0));
+        let m = tri().intersect(&ray, f32::INFINITY).unwrap();
+        let w = tri().intersect_watertight(&WatertightRay::new(&ray), f32::INFINITY).unwrap();
+        assert_eq!(m.t, 0.5);
+        assert!((w.t - 0.5).abs() < 1e-6);
+        assert!((m.u - 0.2).abs() < 1e-6 && (m.v - 0.3).abs() < 1e-6);
+        assert!((w.u - 0.2).abs() < 1e-6 && (w.v - 0.3).abs() < 1e-6);
+    }
+
+    #[test]
+    fn misses_outside_range_and_back_side_hits() {
+        let ray = Ray::new(Vec3::new(0.2, 0.3, -1.0), Vec3::Z);
+        assert!(tri().intersect(&ray, f32::INFINITY).is_some());
+        assert!(tri().intersect(&ray, 1.0).is_none());
+        assert!(tri().intersect(&Ray::new(Vec3::new(0.8, 0.8, 1.0), -Vec3::Z), f32::INFINITY).is_none());
+        let behind = Ray::new(Vec3::new(0.2, 0.3, 1.0), Vec3::Z);
+        assert!(tri().intersect(&behind, f32::INFINITY).is_none());
+        assert!(tri().intersect_watertight(&WatertightRay::new(&behind), f32::INFINITY).is_none());
+    }
+
+    #[test]
+    fn degenerate_and_parallel_never_hit() {
+        let needle = Triangle::new(Vec3::ZERO, Vec3::X, Vec3::X * 2.0);
+        let ray = Ray::new(Vec3::new(0.5, 0.0, 1.0), -Vec3::Z);
+        assert!(needle.intersect(&ray, f32::INFINITY).is_none());
+        assert!(needle.intersect_watertight(&WatertightRay::new(&ray), f32::INFINITY).is_none());
+        let parallel = Ray::new(Vec3::new(-1.0, 0.2, 0.0), Vec3::X);
+        assert!(tri().intersect(&parallel, f32::INFINITY).is_none());
+    }
+
+    #[test]
+    fn watertight_hits_a_shared_edge_from_both_sides() {
+        // Two triangles sharing the diagonal of a square; the ray goes exactly through it.
+        let a = Triangle::new(Vec3::new(0.0, 0.0, 0.0), Vec3::new(1.0, 0.0, 0.0), Vec3::new(1.0, 1.0, 0.0));
+        let b = Triangle::new(Vec3::new(0.0, 0.0, 0.0), Vec3::new(1.0, 1.0, 0.0), Vec3::new(0.0, 1.0, 0.0));
+        let ray = WatertightRay::new(&Ray::new(Vec3::new(0.3, 0.3, 5.0), -Vec3::Z));
+        let hits = [a, b].iter().filter(|t| t.intersect_watertight(&ray, f32::INFINITY).is_some()).count();
+        assert!(hits >= 1);
+    }
+
+    #[test]
+    fn point_distance() {
+        let t = tri();
+        assert_eq!(t.distance_squared_to_point(Vec3::new(0.2, 0.2, 3.0)), 9.0);
+        assert_eq!(t.distance_squared_to_point(Vec3::new(-1.0, 0.0, 0.0)), 1.0);
+        assert!((t.distance_squared_to_point(Vec3::new(1.0, 1.0, 0.0)) - 0.5).abs() < 1e-12);
+        let needle = Triangle::new(Vec3::ZERO, Vec3::X, Vec3::X * 2.0);
+        assert_eq!(needle.distance_squared_to_point(Vec3::new(1.5, 2.0, 0.0)), 4.0);
+    }
+}
