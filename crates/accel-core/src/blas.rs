@@ -25,8 +25,9 @@ pub struct Hit {
 ///
 /// Triangles are stored in leaf order, so a leaf's triangles are contiguous in memory;
 /// [`Hit::triangle`] and query results use the ids of the input order. Triangles with
-/// NaN or infinite corners are left out of the build. Degenerate (zero-area) triangles are
-/// kept but never hit a ray.
+/// NaN or infinite corners and [degenerate](Triangle::is_degenerate) ones (zero area,
+/// collinear, slivers) are left out of the build and counted by `bvh().excluded()`: they
+/// are never hit and never returned.
 ///
 /// ```
 /// use accel_core::{BuildParams, Ray, TriangleBlas, Vec3};
@@ -59,7 +60,7 @@ impl PrimitiveBoxes for TriangleBlas {
 impl TriangleBlas {
     /// Builds over a triangle soup (triangle `i` is `triangles[i]`).
     pub fn from_triangles(triangles: &[Triangle], params: &BuildParams) -> Result<Self, BuildError> {
-        let bounds: Vec<Aabb3> = triangles.iter().map(Triangle::bounds).collect();
+        let bounds = usable_bounds(triangles);
         let bvh = Bvh::build(&bounds, params)?;
         let triangles = bvh.indices().iter().map(|&i| triangles[i as usize]).collect();
         Ok(Self { bvh, triangles, intersector: Intersector::default() })
@@ -261,6 +262,12 @@ impl TriangleBlas {
         );
         found
     }
+}
+
+/// Each triangle's bounds, or the empty box for one that is not
+/// [usable](Triangle::is_usable): the boxes a BLAS is built over (and validated against).
+pub fn usable_bounds(triangles: &[Triangle]) -> Vec<Aabb3> {
+    triangles.iter().map(|t| if t.is_usable() { t.bounds() } else { Aabb3::EMPTY }).collect()
 }
 
 /// Resolves an indexed mesh into triangles, checking every index.

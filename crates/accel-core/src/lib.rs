@@ -48,6 +48,7 @@
 mod aabb;
 mod blas;
 pub mod bvh;
+pub mod generate;
 mod query;
 mod ray;
 pub mod reference;
@@ -55,7 +56,7 @@ mod tlas;
 mod triangle;
 
 pub use aabb::Aabb3;
-pub use blas::{Hit, TriangleBlas, triangles_from_indexed};
+pub use blas::{Hit, TriangleBlas, triangles_from_indexed, usable_bounds};
 pub use bvh::{
     BuildError, BuildParams, BuildStrategy, Bvh, BvhNode, BvhStats, MAX_DEPTH, NoStats, NodeKind, QueryStats,
     TraversalStats, ValidationError,

@@ -17,13 +17,12 @@ pub fn aabb_query(bounds: &[Aabb3], query: &Aabb3) -> Vec<u32> {
     ids_where(bounds, |b| b.overlaps(query))
 }
 
-/// Ids of triangles with finite corners whose bounds overlap `query`, ascending.
+/// Ids of [usable](Triangle::is_usable) triangles whose bounds overlap `query`, ascending.
 pub fn triangles_overlapping(triangles: &[Triangle], query: &Aabb3) -> Vec<u32> {
-    let bounds: Vec<Aabb3> = triangles.iter().map(Triangle::bounds).collect();
-    aabb_query(&bounds, query)
+    aabb_query(&crate::blas::usable_bounds(triangles), query)
 }
 
-/// The closest hit over all triangles with finite corners, the lowest id winning exact
+/// The closest hit over all [usable](Triangle::is_usable) triangles, the lowest id winning exact
 /// ties of `t`.
 pub fn closest_hit(triangles: &[Triangle], ray: &Ray, intersector: Intersector) -> Option<Hit> {
     if !ray.is_valid() {
@@ -31,7 +30,7 @@ pub fn closest_hit(triangles: &[Triangle], ray: &Ray, intersector: Intersector) 
     }
     let mut best: Option<Hit> = None;
     for (id, tri) in triangles.iter().enumerate() {
-        if !tri.bounds().is_valid() {
+        if !tri.is_usable() {
             continue;
         }
         let t_max = best.map_or(ray.t_max, |b| b.t);
@@ -42,12 +41,12 @@ pub fn closest_hit(triangles: &[Triangle], ray: &Ray, intersector: Intersector) 
     best
 }
 
-/// True when any triangle with finite corners is hit in the ray's range.
+/// True when any [usable](Triangle::is_usable) triangle is hit in the ray's range.
 pub fn any_hit(triangles: &[Triangle], ray: &Ray, intersector: Intersector) -> bool {
     ray.is_valid()
         && triangles
             .iter()
-            .any(|tri| tri.bounds().is_valid() && tri.intersect_with(intersector, ray, ray.t_max).is_some())
+            .any(|tri| tri.is_usable() && tri.intersect_with(intersector, ray, ray.t_max).is_some())
 }
 
 fn ids_where(bounds: &[Aabb3], keep: impl Fn(&Aabb3) -> bool) -> Vec<u32> {

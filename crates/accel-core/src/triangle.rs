@@ -65,6 +65,29 @@ impl Triangle {
         0.5 * (self.v1 - self.v0).cross(self.v2 - self.v0).length()
     }
 
+    /// True when the triangle cannot be hit reliably in f32: a repeated corner, collinear
+    /// corners, or a sliver whose height (over its longest edge) is within 16 ulps of its
+    /// coordinates' magnitude, computed in double precision. For such shapes the computed
+    /// plane is rounding noise, and ray tests report hits far off the triangle; BLASes
+    /// leave them out (counted as excluded), so they are never hit and never returned.
+    pub fn is_degenerate(&self) -> bool {
+        let (a, b, c) = (self.v0.as_dvec3(), self.v1.as_dvec3(), self.v2.as_dvec3());
+        let (e1, e2, e3) = (b - a, c - a, c - b);
+        let area2 = e1.cross(e2).length_squared();
+        let longest2 = e1.length_squared().max(e2.length_squared()).max(e3.length_squared());
+        let magnitude = a.abs().max(b.abs()).max(c.abs()).max_element();
+        let min_height = 16.0 * f32::EPSILON as f64 * magnitude;
+        // height = |e1 × e2| / longest edge; compared squared, with no division.
+        !(area2 > min_height * min_height * longest2)
+    }
+
+    /// True when the triangle takes part in BLAS builds and queries: finite corners and
+    /// not [degenerate](Self::is_degenerate).
+    #[inline]
+    pub fn is_usable(&self) -> bool {
+        self.bounds().is_valid() && !self.is_degenerate()
+    }
+
     /// Geometric normal `(v1 - v0) × (v2 - v0)`, not normalised.
     #[inline]
     pub fn normal(&self) -> Vec3 {
