@@ -1,1 +1,151 @@
-fn main() {}
+//! Proves that no query allocates: a counting global allocator watches every query form
+//! (slice, callback, iterator, rays, statistics on and off) after the structures are built.
+//!
+//! Runs without the test harness (`harness = false`) so that no other thread allocates
+//! while the count is read.
+
+// A global allocator is `unsafe` to implement; this one only forwards to `System`.
+#![allow(unsafe_code)]
+
+use accel_core::generate::{SplitMix64, random_boxes, terrain};
+use accel_core::{Aabb3, BuildParams, EntityTlas, Intersector, QueryStats, Ray, TriangleBlas, Vec3};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+// SAFETY: every method forwards to `System` with the caller's arguments unchanged, so the
+// `GlobalAlloc` contract is `System`'s; the counter has no effect on the memory returned.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: forwarded as is (see the impl).
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: forwarded as is (see the impl).
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: forwarded as is (see the impl).
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: forwarded as is (see the impl).
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Runs `f` and returns how many allocations it made.
+fn allocations_in(f: impl FnOnce()) -> usize {
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    f();
+    ALLOCATIONS.load(Ordering::SeqCst) - before
+}
+
+fn main() {
+    // The counter must see an allocation, or a zero below would mean nothing.
+    let seen = allocations_in(|| drop(std::hint::black_box(vec![1u8; 16])));
+    assert!(seen >= 1, "the counting allocator is not in use");
+    let boxes = random_boxes(20_000, 100.0, 3.0, 1);
+    let mesh = terrain(100, 100.0, 2);
+    let mut rng = SplitMix64::new(3);
+    let rays: Vec<Ray> = (0..2_000)
+        .map(|_| Ray::new(Vec3::new(rng.range(0.0, 100.0), 30.0, rng.range(0.0, 100.0)), rng.unit_vector()))
+        .collect();
+    let probes: Vec<Aabb3> = (0..500)
+        .map(|_| {
+            let p = Vec3::new(rng.range(0.0, 100.0), rng.range(0.0, 100.0), rng.range(0.0, 100.0));
+            Aabb3::new(p, p + Vec3::splat(5.0))
+        })
+        .collect();
+    let mut out = vec![0u32; 64];
+    let mut failures = 0;
+    let mut passed = 0;
+    for params in [BuildParams::median(), BuildParams::sah()] {
+        let tlas = EntityTlas::build(&boxes, &params).expect("valid parameters");
+        let blas = TriangleBlas::from_indexed(&mesh.vertices, &mesh.indices, &params).expect("valid mesh");
+        let watertight = blas.clone().with_intersector(Intersector::Watertight);
+        let mut sink = 0u64;
+        let mut stats = QueryStats::default();
+        let checks: [(&str, usize); 6] = [
+            (
+                "tlas slice queries",
+                allocations_in(|| {
+                    for q in &probes {
+                        sink += tlas.query_point(q.min, &mut out).count as u64;
+                        sink += tlas.query_aabb(*q, &mut out).count as u64;
+                        sink += tlas.query_aabb_with_stats(*q, &mut out[..2], &mut stats).count as u64;
+                    }
+                }),
+            ),
+            (
+                "tlas callbacks and iterators",
+                allocations_in(|| {
+                    for q in &probes {
+                        tlas.for_each_point(q.max, |id| sink += id as u64);
+                        tlas.for_each_aabb(*q, |id| sink += id as u64);
+                        sink += tlas.iter_aabb(*q).map(u64::from).sum::<u64>();
+                        sink += tlas.iter_point(q.min).count() as u64;
+                    }
+                }),
+            ),
+            (
+                "blas closest hit",
+                allocations_in(|| {
+                    for r in &rays {
+                        sink += blas.intersect(r).map_or(0, |h| h.triangle as u64);
+                        sink += blas.intersect_with_stats(r, &mut stats).map_or(0, |h| h.triangle as u64);
+                    }
+                }),
+            ),
+            (
+                "blas any hit",
+                allocations_in(|| {
+                    for r in &rays {
+                        sink += blas.occluded(r) as u64 + blas.occluded_with_stats(r, &mut stats) as u64;
+                    }
+                }),
+            ),
+            (
+                "blas watertight",
+                allocations_in(|| {
+                    for r in &rays {
+                        sink += watertight.intersect(r).is_some() as u64 + watertight.occluded(r) as u64;
+                    }
+                }),
+            ),
+            (
+                "blas box queries",
+                allocations_in(|| {
+                    for q in &probes {
+                        sink += blas.query_aabb(*q, &mut out).count as u64;
+                        blas.for_each_aabb(*q, |id| sink += id as u64);
+                        sink += blas.iter_aabb(*q).count() as u64;
+                    }
+                }),
+            ),
+        ];
+        assert!(sink > 0, "the queries found nothing: the test would prove nothing");
+        for (name, count) in checks {
+            if count == 0 {
+                passed += 1;
+                println!("test no_alloc::{name} ({:?}) ... ok", params.strategy);
+            } else {
+                failures += 1;
+                println!("test no_alloc::{name} ({:?}) ... FAILED: {count} allocations", params.strategy);
+            }
+        }
+    }
+    println!("\n{passed} passed, {failures} failed");
+    if failures > 0 {
+        std::process::exit(1);
+    }
+}
