@@ -10,7 +10,7 @@
 //! - [`EntityTlas`]: point-containment and box-overlap queries over entity boxes.
 //! - [`TriangleBlas`]: closest-hit and any-hit ray queries and box queries over a mesh,
 //!   with Möller–Trumbore or a [watertight](Intersector::Watertight) triangle test.
-//! - [`reference`]: brute-force twins of every query, and [`Bvh::validate`] for the
+//! - [`reference`](mod@reference): brute-force twins of every query, and [`Bvh::validate`] for the
 //!   structural invariants.
 //! - [`TraversalStats`]: opt-in per-query counters (free when off, via [`NoStats`]) and
 //!   [`Bvh::stats`] for structure figures (SAH cost, depth, leaf sizes, bytes).

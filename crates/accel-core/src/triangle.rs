@@ -78,7 +78,7 @@ impl Triangle {
         let magnitude = a.abs().max(b.abs()).max(c.abs()).max_element();
         let min_height = 16.0 * f32::EPSILON as f64 * magnitude;
         // height = |e1 × e2| / longest edge; compared squared, with no division.
-        !(area2 > min_height * min_height * longest2)
+        area2.partial_cmp(&(min_height * min_height * longest2)) != Some(std::cmp::Ordering::Greater)
     }
 
     /// True when the triangle takes part in BLAS builds and queries: finite corners and
@@ -116,7 +116,7 @@ impl Triangle {
         let s = ray.origin - self.v0;
         let u = s.dot(p) * inv_det;
         // Written as negated conjunctions so NaN is rejected too.
-        if !(u >= 0.0 && u <= 1.0) {
+        if !(0.0..=1.0).contains(&u) {
             return None;
         }
         let q = s.cross(e1);

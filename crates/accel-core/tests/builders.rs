@@ -1,6 +1,8 @@
 //! Builder behaviour: the median build is exactly the specification's, SAH beats it, depth
 //! stays bounded on adversarial inputs, statistics add up, bad parameters are refused.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on failure
+
 use accel_core::generate::{random_boxes, terrain};
 use accel_core::{Aabb3, BuildError, BuildParams, Bvh, BvhNode, MAX_DEPTH, TriangleBlas, Vec3};
 use std::cmp::Ordering;

@@ -4,6 +4,9 @@
 //! Runs without the test harness (`harness = false`) so that no other thread allocates
 //! while the count is read.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+// tests may panic on failure
+
 // A global allocator is `unsafe` to implement; this one only forwards to `System`.
 #![allow(unsafe_code)]
 

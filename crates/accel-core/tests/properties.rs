@@ -1,6 +1,8 @@
 //! Property tests: every query, on both builders, equals its brute-force twin on random
 //! and degenerate inputs; every build passes `validate()`.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on failure
+
 use accel_core::{Aabb3, BuildParams, EntityTlas, Intersector, Ray, Triangle, TriangleBlas, Vec3, reference};
 use proptest::prelude::*;
 

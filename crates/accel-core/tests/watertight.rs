@@ -1,6 +1,8 @@
 //! Watertightness: rays from inside a closed mesh far from the origin, aimed exactly at its
 //! vertices and edge points, must all hit with the watertight test.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on failure
+
 use accel_core::generate::{SplitMix64, icosphere};
 use accel_core::{BuildParams, Intersector, Ray, TriangleBlas, Vec3};
 

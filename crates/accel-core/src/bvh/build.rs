@@ -87,10 +87,10 @@ impl BuildParams {
         if !(1..=Self::MAX_LEAF_SIZE).contains(&self.max_leaf_size) {
             return Err(BuildError::InvalidLeafSize(self.max_leaf_size));
         }
-        if let BuildStrategy::BinnedSah { bins } = self.strategy {
-            if !(Self::MIN_BINS..=Self::MAX_BINS).contains(&bins) {
-                return Err(BuildError::InvalidBinCount(bins));
-            }
+        if let BuildStrategy::BinnedSah { bins } = self.strategy
+            && !(Self::MIN_BINS..=Self::MAX_BINS).contains(&bins)
+        {
+            return Err(BuildError::InvalidBinCount(bins));
         }
         Ok(())
     }

@@ -65,7 +65,7 @@ impl OverlapWalker {
         stats: &mut S,
     ) -> Option<usize> {
         loop {
-            while let Some(slot) = self.leaf.next() {
+            for slot in self.leaf.by_ref() {
                 stats.primitive_test();
                 if prim_test(slot) {
                     stats.candidate();
