@@ -12,6 +12,8 @@
 //!   with Möller–Trumbore or a [watertight](Intersector::Watertight) triangle test.
 //! - [`reference`](mod@reference): brute-force twins of every query, and [`Bvh::validate`] for the
 //!   structural invariants.
+//! - [`Scene`]: meshes (one BLAS each, built once) placed by instances under a TLAS, for
+//!   world-space closest-hit and any-hit rays.
 //! - [`TraversalStats`]: opt-in per-query counters (free when off, via [`NoStats`]) and
 //!   [`Bvh::stats`] for structure figures (SAH cost, depth, leaf sizes, bytes).
 //!
@@ -52,6 +54,7 @@ pub mod generate;
 mod query;
 mod ray;
 pub mod reference;
+mod scene;
 mod tlas;
 mod triangle;
 
@@ -61,8 +64,9 @@ pub use bvh::{
     BuildError, BuildParams, BuildStrategy, Bvh, BvhNode, BvhStats, MAX_DEPTH, NoStats, NodeKind, QueryStats,
     TraversalStats, ValidationError,
 };
-pub use glam::Vec3;
+pub use glam::{Affine3A, Mat4, Vec3};
 pub use query::QueryResult;
 pub use ray::Ray;
+pub use scene::{Instance, InstanceId, MeshId, Scene, SceneBuilder, SceneHit, SceneStats, transform_bounds};
 pub use tlas::EntityTlas;
 pub use triangle::{Intersector, Triangle, TriangleHit, WatertightRay};

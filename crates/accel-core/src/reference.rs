@@ -52,3 +52,39 @@ pub fn any_hit(triangles: &[Triangle], ray: &Ray, intersector: Intersector) -> b
 fn ids_where(bounds: &[Aabb3], keep: impl Fn(&Aabb3) -> bool) -> Vec<u32> {
     bounds.iter().enumerate().filter(|(_, b)| b.is_valid() && keep(b)).map(|(i, _)| i as u32).collect()
 }
+
+/// The closest hit of a world ray over every instance and every usable triangle of its
+/// mesh (`meshes[instance.mesh]`), in instance then triangle order, the ray carried into
+/// object space exactly as [`Scene`](crate::Scene) does. Instances with empty world
+/// bounds (singular transforms) are never hit.
+pub fn scene_closest_hit(
+    meshes: &[Vec<Triangle>],
+    instances: &[crate::Instance],
+    ray: &Ray,
+    intersector: Intersector,
+) -> Option<crate::SceneHit> {
+    if !ray.is_valid() {
+        return None;
+    }
+    let mut best: Option<crate::SceneHit> = None;
+    for (id, instance) in instances.iter().enumerate() {
+        if instance.world_bounds.is_empty() {
+            continue;
+        }
+        let mut local = instance.object_ray(ray);
+        local.t_max = best.map_or(ray.t_max, |b| b.t);
+        if let Some(h) = meshes.get(instance.mesh as usize).and_then(|m| closest_hit(m, &local, intersector)) {
+            best = Some(crate::SceneHit { t: h.t, u: h.u, v: h.v, instance: id as u32, triangle: h.triangle });
+        }
+    }
+    best
+}
+
+/// True when a world ray hits any usable triangle of any instance in its range.
+pub fn scene_any_hit(meshes: &[Vec<Triangle>], instances: &[crate::Instance], ray: &Ray, intersector: Intersector) -> bool {
+    ray.is_valid()
+        && instances.iter().any(|instance| {
+            !instance.world_bounds.is_empty()
+                && meshes.get(instance.mesh as usize).is_some_and(|m| any_hit(m, &instance.object_ray(ray), intersector))
+        })
+}

@@ -6,6 +6,9 @@
 use accel_core::{Aabb3, BuildParams, EntityTlas, Intersector, Ray, Triangle, TriangleBlas, Vec3, reference};
 use proptest::prelude::*;
 
+mod common;
+use common::{grazing, t_tolerance};
+
 /// Both builders, with small leaves and bins too so that deep trees appear in small inputs.
 fn all_params() -> [BuildParams; 4] {
     [
@@ -81,27 +84,6 @@ fn sorted(mut v: Vec<u32>) -> Vec<u32> {
     v
 }
 
-/// Absolute tolerance on `t` for comparing two triangles' hits: the rounding error of a
-/// ray–triangle `t` grows with the magnitude of the coordinates involved (origin and
-/// corners, in units of the direction's length), not with `t` alone. `2^-17` of that
-/// magnitude is a few dozen ulps.
-fn t_tolerance(tris: &[Triangle], ray: &Ray, t: f32) -> f32 {
-    let extent = tris.iter().fold(0.0f32, |m, tri| {
-        m.max(tri.bounds().min.abs().max_element()).max(tri.bounds().max.abs().max_element())
-    });
-    let magnitude = t.abs() + (ray.origin.abs().max_element() + extent) / ray.direction.length();
-    magnitude * (1.0 / 131_072.0)
-}
-
-/// Barycentric distance from an edge below which a hit is "grazing": f32 rounding of
-/// `u`, `v` and `u + v` can accept a point just outside the triangle that the (exact) box
-/// test then rightly prunes.
-const GRAZING: f32 = 1.0 / 65_536.0;
-
-fn grazing(u: f32, v: f32) -> bool {
-    u.min(v).min(1.0 - u - v) <= GRAZING
-}
-
 /// Checks a BVH closest hit against the brute-force one. The rule (also `accel validate`'s):
 ///
 /// - the same triangle gives the same `t`, `u`, `v`, bit for bit;
@@ -110,7 +92,7 @@ fn grazing(u: f32, v: f32) -> bool {
 ///   point to `t`s a few ulps apart, and the box test may prune the one whose rounded `t`
 ///   fell below the box's exact entry);
 /// - the BVH may miss (or hit farther) only when the brute-force hit is grazing — within
-///   [`GRAZING`] of an edge in barycentric terms — or within the tolerance of `t_max`.
+///   `common::GRAZING` of an edge in barycentric terms — or within the tolerance of `t_max`.
 fn assert_same_closest(tris: &[Triangle], blas: &TriangleBlas, ray: &Ray) -> Result<(), TestCaseError> {
     let got = blas.intersect(ray);
     let want = reference::closest_hit(tris, ray, blas.intersector());
@@ -155,7 +137,7 @@ fn assert_same_closest(tris: &[Triangle], blas: &TriangleBlas, ray: &Ray) -> Res
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: common::cases(256), ..ProptestConfig::default() })]
 
     #[test]
     fn tlas_point_and_aabb_queries_equal_brute_force(

@@ -120,6 +120,8 @@ pub enum BuildError {
         /// How many vertices there are.
         vertex_count: usize,
     },
+    /// An instance names a mesh that was never added.
+    UnknownMesh(u32),
 }
 
 impl fmt::Display for BuildError {
@@ -137,6 +139,7 @@ impl fmt::Display for BuildError {
             Self::TooManyPrimitives(n) => {
                 write!(f, "{n} primitives exceed the {} a BVH can address", MAX_PRIMITIVES)
             }
+            Self::UnknownMesh(mesh) => write!(f, "instance uses mesh {mesh}, which does not exist"),
             Self::IndexOutOfRange { triangle, index, vertex_count } => write!(
                 f,
                 "triangle {triangle} uses vertex {index}, but there are only {vertex_count} vertices"

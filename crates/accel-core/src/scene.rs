@@ -1,0 +1,330 @@
+//! Scenes: triangle meshes (one BLAS each, built once) placed by instances, with a TLAS
+//! over the instances' world bounds, answering world-space ray queries.
+
+use crate::blas::Hit;
+use crate::bvh::{BuildError, BuildParams, Bvh, NoStats, QueryStats, TraversalStats};
+use crate::triangle::{Intersector, Triangle};
+use crate::{Aabb3, EntityTlas, Ray, TriangleBlas};
+use glam::{Affine3A, Vec3};
+use std::sync::Arc;
+
+/// Index of a mesh in a [`Scene`], in the order meshes were added.
+pub type MeshId = u32;
+/// Index of an instance in a [`Scene`], in the order instances were added.
+pub type InstanceId = u32;
+
+/// One placement of a mesh in the world.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Instance {
+    /// The mesh it places.
+    pub mesh: MeshId,
+    /// Object space to world space.
+    pub world_from_object: Affine3A,
+    /// World space to object space: the cached inverse of `world_from_object`.
+    pub object_from_world: Affine3A,
+    /// The mesh's bounds carried into world space (the box around its eight transformed
+    /// corners); empty when the transform is not finite or not invertible, so that such
+    /// an instance is left out of the TLAS and never hit.
+    pub world_bounds: Aabb3,
+}
+
+impl Instance {
+    /// The world ray `ray` in this instance's object space. The direction is transformed
+    /// but not renormalised, so `t` means the same point in both spaces and hits of
+    /// different instances compare directly.
+    #[inline]
+    pub fn object_ray(&self, ray: &Ray) -> Ray {
+        Ray::with_range(
+            self.object_from_world.transform_point3(ray.origin),
+            self.object_from_world.transform_vector3(ray.direction),
+            ray.t_min,
+            ray.t_max,
+        )
+    }
+}
+
+/// The closest hit of a world ray in a scene.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SceneHit {
+    /// Ray parameter (world and object space agree, see [`Instance::object_ray`]).
+    pub t: f32,
+    /// Barycentric weight of the triangle's `v1`.
+    pub u: f32,
+    /// Barycentric weight of the triangle's `v2`.
+    pub v: f32,
+    /// The instance hit.
+    pub instance: InstanceId,
+    /// The triangle hit, by its index in its mesh.
+    pub triangle: u32,
+}
+
+/// Counters of a scene query, the two levels apart.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SceneStats {
+    /// TLAS traversal: nodes visited, leaves, instance tests (`primitive_tests`) and
+    /// instances whose BLAS was entered (`candidates`).
+    pub tlas: QueryStats,
+    /// BLAS traversals summed over the instances entered; `primitive_tests` are triangle
+    /// tests.
+    pub blas: QueryStats,
+}
+
+impl SceneStats {
+    /// Adds another query's counts to these.
+    pub fn accumulate(&mut self, other: &SceneStats) {
+        self.tlas.accumulate(&other.tlas);
+        self.blas.accumulate(&other.blas);
+    }
+
+    /// Nodes visited at both levels.
+    pub fn nodes_visited(&self) -> u64 {
+        self.tlas.nodes_visited + self.blas.nodes_visited
+    }
+
+    /// Leaves visited at both levels.
+    pub fn leaves_visited(&self) -> u64 {
+        self.tlas.leaves_visited + self.blas.leaves_visited
+    }
+}
+
+/// Collects meshes and instances, then builds a [`Scene`].
+///
+/// Each mesh's BLAS is built exactly once, when the mesh is added, however many instances
+/// use it; [`Scene::blas_builds`] reports the count.
+///
+/// ```
+/// use accel_core::{BuildParams, Ray, SceneBuilder, Vec3};
+/// use glam::Affine3A;
+/// let mut builder = SceneBuilder::new(BuildParams::sah());
+/// let quad = builder.add_mesh(
+///     &[Vec3::ZERO, Vec3::X, Vec3::new(1.0, 1.0, 0.0), Vec3::Y],
+///     &[[0, 1, 2], [0, 2, 3]],
+/// )?;
+/// for i in 0..10 {
+///     builder.add_instance(quad, Affine3A::from_translation(Vec3::new(2.0 * i as f32, 0.0, 0.0)))?;
+/// }
+/// let scene = builder.build()?;
+/// assert_eq!(scene.blas_builds(), 1);
+/// let hit = scene.intersect(&Ray::new(Vec3::new(6.5, 0.5, 3.0), -Vec3::Z)).unwrap();
+/// assert_eq!((hit.instance, hit.t), (3, 3.0));
+/// # Ok::<(), accel_core::BuildError>(())
+/// ```
+#[derive(Clone, Debug)]
+pub struct SceneBuilder {
+    params: BuildParams,
+    tlas_params: BuildParams,
+    intersector: Intersector,
+    meshes: Vec<Arc<TriangleBlas>>,
+    instances: Vec<Instance>,
+}
+
+impl SceneBuilder {
+    /// A builder whose BLASes and TLAS use `params`.
+    pub fn new(params: BuildParams) -> Self {
+        Self { params, tlas_params: params, intersector: Intersector::default(), meshes: Vec::new(), instances: Vec::new() }
+    }
+
+    /// Uses other parameters for the TLAS than for the BLASes.
+    pub fn with_tlas_params(mut self, params: BuildParams) -> Self {
+        self.tlas_params = params;
+        self
+    }
+
+    /// The ray–triangle test of meshes added from now on.
+    pub fn with_intersector(mut self, intersector: Intersector) -> Self {
+        self.intersector = intersector;
+        self
+    }
+
+    /// Adds an indexed mesh and builds its BLAS (once); returns its id.
+    pub fn add_mesh(&mut self, vertices: &[Vec3], indices: &[[u32; 3]]) -> Result<MeshId, BuildError> {
+        let blas = TriangleBlas::from_indexed(vertices, indices, &self.params)?.with_intersector(self.intersector);
+        Ok(self.add_blas(Arc::new(blas)))
+    }
+
+    /// Adds a triangle soup and builds its BLAS (once); returns its id.
+    pub fn add_triangles(&mut self, triangles: &[Triangle]) -> Result<MeshId, BuildError> {
+        let blas = TriangleBlas::from_triangles(triangles, &self.params)?.with_intersector(self.intersector);
+        Ok(self.add_blas(Arc::new(blas)))
+    }
+
+    /// Adds an already built BLAS (shared, not copied); returns its id.
+    pub fn add_blas(&mut self, blas: Arc<TriangleBlas>) -> MeshId {
+        self.meshes.push(blas);
+        (self.meshes.len() - 1) as MeshId
+    }
+
+    /// Places mesh `mesh` with `world_from_object`; returns the instance id.
+    pub fn add_instance(&mut self, mesh: MeshId, world_from_object: Affine3A) -> Result<InstanceId, BuildError> {
+        let blas = self.meshes.get(mesh as usize).ok_or(BuildError::UnknownMesh(mesh))?;
+        self.instances.push(make_instance(mesh, world_from_object, blas.bounds()));
+        Ok((self.instances.len() - 1) as InstanceId)
+    }
+
+    /// Builds the TLAS over the instances.
+    pub fn build(self) -> Result<Scene, BuildError> {
+        let bounds: Vec<Aabb3> = self.instances.iter().map(|i| i.world_bounds).collect();
+        let tlas = EntityTlas::build(&bounds, &self.tlas_params)?;
+        Ok(Scene { blas_builds: self.meshes.len(), meshes: self.meshes, instances: self.instances, tlas })
+    }
+}
+
+fn make_instance(mesh: MeshId, world_from_object: Affine3A, object_bounds: Aabb3) -> Instance {
+    let invertible = world_from_object.is_finite() && world_from_object.matrix3.determinant() != 0.0;
+    let object_from_world = if invertible { world_from_object.inverse() } else { Affine3A::ZERO };
+    let world_bounds = if invertible && object_from_world.is_finite() && !object_bounds.is_empty() {
+        transform_bounds(&world_from_object, &object_bounds)
+    } else {
+        Aabb3::EMPTY
+    };
+    Instance { mesh, world_from_object, object_from_world, world_bounds }
+}
+
+/// The box around the eight transformed corners of `b`.
+pub fn transform_bounds(m: &Affine3A, b: &Aabb3) -> Aabb3 {
+    (0..8).fold(Aabb3::EMPTY, |acc, k| {
+        let corner = Vec3::new(
+            if k & 1 == 0 { b.min.x } else { b.max.x },
+            if k & 2 == 0 { b.min.y } else { b.max.y },
+            if k & 4 == 0 { b.min.z } else { b.max.z },
+        );
+        acc.grow(m.transform_point3(corner))
+    })
+}
+
+/// Meshes (BLASes) placed by instances under a TLAS.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    meshes: Vec<Arc<TriangleBlas>>,
+    instances: Vec<Instance>,
+    tlas: EntityTlas,
+    blas_builds: usize,
+}
+
+impl Scene {
+    /// The meshes' BLASes, by [`MeshId`].
+    pub fn meshes(&self) -> &[Arc<TriangleBlas>] {
+        &self.meshes
+    }
+
+    /// The instances, by [`InstanceId`].
+    pub fn instances(&self) -> &[Instance] {
+        &self.instances
+    }
+
+    /// The TLAS over the instances' world bounds (entity ids are instance ids).
+    pub fn tlas(&self) -> &EntityTlas {
+        &self.tlas
+    }
+
+    /// BLAS builds it took to make this scene: one per mesh, never one per instance.
+    pub fn blas_builds(&self) -> usize {
+        self.blas_builds
+    }
+
+    /// World bounds of all instances.
+    pub fn bounds(&self) -> Aabb3 {
+        self.tlas.bvh().bounds()
+    }
+
+    /// Triangles in the world: each instance counts its mesh's triangles.
+    pub fn instanced_triangle_count(&self) -> usize {
+        self.instances.iter().map(|i| self.meshes[i.mesh as usize].triangle_count()).sum()
+    }
+
+    /// The closest hit of a world ray with `ray.t_min <= t < ray.t_max`.
+    #[inline]
+    pub fn intersect(&self, ray: &Ray) -> Option<SceneHit> {
+        self.closest(ray, &mut NoStats, &mut NoStats)
+    }
+
+    /// [`Self::intersect`], counting both levels' traversal into `stats`.
+    #[inline]
+    pub fn intersect_with_stats(&self, ray: &Ray, stats: &mut SceneStats) -> Option<SceneHit> {
+        let SceneStats { tlas, blas } = stats;
+        self.closest(ray, tlas, blas)
+    }
+
+    /// True when anything is hit with `ray.t_min <= t < ray.t_max`.
+    #[inline]
+    pub fn occluded(&self, ray: &Ray) -> bool {
+        self.any(ray, &mut NoStats, &mut NoStats)
+    }
+
+    /// [`Self::occluded`], counting both levels' traversal into `stats`.
+    #[inline]
+    pub fn occluded_with_stats(&self, ray: &Ray, stats: &mut SceneStats) -> bool {
+        let SceneStats { tlas, blas } = stats;
+        self.any(ray, tlas, blas)
+    }
+
+    #[inline]
+    fn tlas_bvh(&self) -> &Bvh {
+        self.tlas.bvh()
+    }
+
+    fn closest<T: TraversalStats, B: TraversalStats>(&self, ray: &Ray, tlas_stats: &mut T, blas_stats: &mut B) -> Option<SceneHit> {
+        if !ray.is_valid() {
+            return None;
+        }
+        let mut best: Option<SceneHit> = None;
+        let ids = self.tlas_bvh().indices();
+        self.tlas_bvh().traverse_ray(
+            ray,
+            |slots, t_max, tlas_stats| {
+                for slot in slots {
+                    let id = ids[slot];
+                    let instance = &self.instances[id as usize];
+                    tlas_stats.primitive_test();
+                    if ray.intersect_aabb(&instance.world_bounds, *t_max).is_none() {
+                        continue;
+                    }
+                    tlas_stats.candidate();
+                    let mut local = instance.object_ray(ray);
+                    local.t_max = *t_max;
+                    if let Some(h) = self.meshes[instance.mesh as usize].intersect_with_stats(&local, blas_stats) {
+                        *t_max = h.t;
+                        best = Some(SceneHit { t: h.t, u: h.u, v: h.v, instance: id, triangle: h.triangle });
+                    }
+                }
+                false
+            },
+            tlas_stats,
+        );
+        best
+    }
+
+    fn any<T: TraversalStats, B: TraversalStats>(&self, ray: &Ray, tlas_stats: &mut T, blas_stats: &mut B) -> bool {
+        if !ray.is_valid() {
+            return false;
+        }
+        let mut found = false;
+        let ids = self.tlas_bvh().indices();
+        self.tlas_bvh().traverse_ray(
+            ray,
+            |slots, t_max, tlas_stats| {
+                for slot in slots {
+                    let instance = &self.instances[ids[slot] as usize];
+                    tlas_stats.primitive_test();
+                    if ray.intersect_aabb(&instance.world_bounds, *t_max).is_none() {
+                        continue;
+                    }
+                    tlas_stats.candidate();
+                    if self.meshes[instance.mesh as usize].occluded_with_stats(&instance.object_ray(ray), blas_stats) {
+                        found = true;
+                        return true;
+                    }
+                }
+                false
+            },
+            tlas_stats,
+        );
+        found
+    }
+}
+
+impl From<SceneHit> for Hit {
+    fn from(h: SceneHit) -> Self {
+        Hit { t: h.t, u: h.u, v: h.v, triangle: h.triangle }
+    }
+}

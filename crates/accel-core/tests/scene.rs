@@ -1,0 +1,131 @@
+//! Scenes: world-space ray queries over instanced meshes equal the brute-force twin, BLASes
+//! are built once per mesh, and transforms carry rays without renormalising.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on failure
+
+mod common;
+
+use accel_core::generate::{icosphere, terrain};
+use accel_core::{Affine3A, BuildParams, Intersector, Ray, SceneBuilder, Triangle, Vec3, reference};
+use common::grazing;
+use glam::Quat;
+use proptest::prelude::*;
+
+fn mesh_library() -> Vec<Vec<Triangle>> {
+    vec![
+        icosphere(1).triangles(),
+        terrain(6, 4.0, 3).triangles(),
+        vec![Triangle::new(Vec3::ZERO, Vec3::X, Vec3::Y), Triangle::new(Vec3::ZERO, Vec3::Y, Vec3::Z)],
+    ]
+}
+
+fn transform() -> impl Strategy<Value = Affine3A> {
+    let scale = prop_oneof![
+        4 => (0.3f32..3.0, 0.3f32..3.0, 0.3f32..3.0).prop_map(|(x, y, z)| Vec3::new(x, y, z)),
+        1 => Just(Vec3::new(-1.0, 1.0, 1.0)), // a mirror
+        1 => Just(Vec3::splat(1.0)),
+        1 => Just(Vec3::new(1.0, 0.0, 1.0)), // singular: never hit
+    ];
+    let axis = (-1.0f32..1.0, -1.0f32..1.0, -1.0f32..1.0).prop_map(|(x, y, z)| Vec3::new(x, y, z + 1.5).normalize());
+    (scale, axis, 0.0f32..6.3, (-6.0f32..6.0, -6.0f32..6.0, -6.0f32..6.0))
+        .prop_map(|(s, axis, angle, (x, y, z))| {
+            Affine3A::from_scale_rotation_translation(s, Quat::from_axis_angle(axis, angle), Vec3::new(x, y, z))
+        })
+}
+
+fn direction() -> impl Strategy<Value = Vec3> {
+    let c = prop_oneof![3 => -1.0f32..1.0, 1 => Just(0.0f32), 1 => Just(-0.0f32)];
+    (c.clone(), c.clone(), c).prop_map(|(x, y, z)| Vec3::new(x, y, z)).prop_filter("non-zero", |d| *d != Vec3::ZERO)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: common::cases(128), ..ProptestConfig::default() })]
+
+    #[test]
+    fn scene_rays_equal_brute_force(
+        placements in proptest::collection::vec((0u32..3, transform()), 0..24),
+        rays in proptest::collection::vec(((-8.0f32..8.0, -8.0f32..8.0, -8.0f32..8.0), direction(), prop_oneof![Just(f32::INFINITY), 0.5f32..20.0]), 1..40),
+        median in any::<bool>(),
+        watertight in any::<bool>(),
+    ) {
+        let library = mesh_library();
+        let params = if median { BuildParams::median() } else { BuildParams::sah() };
+        let intersector = if watertight { Intersector::Watertight } else { Intersector::MollerTrumbore };
+        let mut builder = SceneBuilder::new(params).with_intersector(intersector);
+        for tris in &library {
+            builder.add_triangles(tris).unwrap();
+        }
+        for (mesh, m) in &placements {
+            builder.add_instance(*mesh, *m).unwrap();
+        }
+        let scene = builder.build().unwrap();
+        prop_assert_eq!(scene.blas_builds(), library.len());
+        let bounds: Vec<_> = scene.instances().iter().map(|i| i.world_bounds).collect();
+        scene.tlas().bvh().validate(&bounds).unwrap();
+        for ((x, y, z), d, t_max) in rays {
+            let ray = Ray::with_range(Vec3::new(x, y, z), d, 0.0, t_max);
+            let got = scene.intersect(&ray);
+            let want = reference::scene_closest_hit(&library, scene.instances(), &ray, intersector);
+            // World-space tolerance: transforms add their rounding to the triangle test's.
+            let tol = |t: f32| (t.abs() + 20.0 / d.length()) * (1.0 / 32_768.0);
+            let excusable = |w: &accel_core::SceneHit| grazing(w.u, w.v) || ray.t_max - w.t <= tol(w.t);
+            match (got, want) {
+                (None, None) => {}
+                (Some(g), Some(w)) if (g.instance, g.triangle) == (w.instance, w.triangle) => {
+                    prop_assert_eq!((g.t, g.u, g.v), (w.t, w.u, w.v));
+                }
+                (Some(g), Some(w)) => {
+                    prop_assert!(g.t >= w.t, "scene {:?} nearer than brute {:?}", g, w);
+                    prop_assert!(g.t - w.t <= tol(w.t) || excusable(&w), "scene {:?} vs brute {:?}", g, w);
+                }
+                (None, Some(w)) => prop_assert!(excusable(&w), "scene missed {:?} for {:?}", w, ray),
+                (Some(g), None) => prop_assert!(false, "scene hit {:?} that brute force misses", g),
+            }
+            let any = scene.occluded(&ray);
+            let brute_any = reference::scene_any_hit(&library, scene.instances(), &ray, intersector);
+            if any != brute_any {
+                prop_assert!(!any, "scene any-hit found what brute force does not");
+                prop_assert!(want.is_some_and(|w| excusable(&w)), "scene any-hit missed for {:?}", ray);
+            }
+        }
+    }
+}
+
+#[test]
+fn a_mesh_is_built_once_however_many_instances_use_it() {
+    let sphere = icosphere(2);
+    let mut builder = SceneBuilder::new(BuildParams::sah());
+    let a = builder.add_mesh(&sphere.vertices, &sphere.indices).unwrap();
+    let b = builder.add_triangles(&terrain(4, 1.0, 1).triangles()).unwrap();
+    for i in 0..500 {
+        let mesh = if i % 3 == 0 { b } else { a };
+        builder.add_instance(mesh, Affine3A::from_translation(Vec3::new(i as f32 * 3.0, 0.0, 0.0))).unwrap();
+    }
+    let scene = builder.build().unwrap();
+    assert_eq!(scene.blas_builds(), 2);
+    assert_eq!(scene.instances().len(), 500);
+    assert_eq!(scene.instanced_triangle_count(), 167 * 32 + 333 * 320);
+    // Instances share the BLAS rather than copying it.
+    assert!(std::sync::Arc::ptr_eq(&scene.meshes()[0], &scene.meshes()[a as usize]));
+    assert!(SceneBuilder::new(BuildParams::sah()).add_instance(0, Affine3A::IDENTITY).is_err());
+}
+
+#[test]
+fn transformed_rays_keep_t_comparable_across_instances() {
+    // The same unit quad, scaled by 4 and by 0.5, at different depths along -z.
+    let quad = [Triangle::new(Vec3::new(-1.0, -1.0, 0.0), Vec3::new(1.0, -1.0, 0.0), Vec3::new(1.0, 1.0, 0.0)),
+        Triangle::new(Vec3::new(-1.0, -1.0, 0.0), Vec3::new(1.0, 1.0, 0.0), Vec3::new(-1.0, 1.0, 0.0))];
+    let mut builder = SceneBuilder::new(BuildParams::sah());
+    let m = builder.add_triangles(&quad).unwrap();
+    builder.add_instance(m, Affine3A::from_scale_rotation_translation(Vec3::splat(4.0), Quat::IDENTITY, Vec3::new(0.0, 0.0, -10.0))).unwrap();
+    builder.add_instance(m, Affine3A::from_scale_rotation_translation(Vec3::splat(0.5), Quat::IDENTITY, Vec3::new(0.0, 0.0, -6.0))).unwrap();
+    let scene = builder.build().unwrap();
+    let ray = Ray::new(Vec3::new(0.1, 0.1, 0.0), Vec3::new(0.0, 0.0, -2.0));
+    let hit = scene.intersect(&ray).unwrap();
+    // t is in units of the world direction (length 2): the small quad at z = -6 is hit at t = 3.
+    assert_eq!((hit.instance, hit.t), (1, 3.0));
+    let past = Ray::new(Vec3::new(1.0, 1.0, 0.0), Vec3::new(0.0, 0.0, -1.0));
+    assert_eq!(scene.intersect(&past).map(|h| (h.instance, h.t)), Some((0, 10.0)));
+    assert!(scene.occluded(&ray));
+    assert!(!scene.occluded(&Ray::with_range(ray.origin, ray.direction, 0.0, 2.9)));
+}
