@@ -73,18 +73,27 @@ pub fn scene_closest_hit(
         }
         let mut local = instance.object_ray(ray);
         local.t_max = best.map_or(ray.t_max, |b| b.t);
-        if let Some(h) = meshes.get(instance.mesh as usize).and_then(|m| closest_hit(m, &local, intersector)) {
-            best = Some(crate::SceneHit { t: h.t, u: h.u, v: h.v, instance: id as u32, triangle: h.triangle });
+        if let Some(h) = meshes.get(instance.mesh as usize).and_then(|m| closest_hit(m, &local, intersector))
+        {
+            best =
+                Some(crate::SceneHit { t: h.t, u: h.u, v: h.v, instance: id as u32, triangle: h.triangle });
         }
     }
     best
 }
 
 /// True when a world ray hits any usable triangle of any instance in its range.
-pub fn scene_any_hit(meshes: &[Vec<Triangle>], instances: &[crate::Instance], ray: &Ray, intersector: Intersector) -> bool {
+pub fn scene_any_hit(
+    meshes: &[Vec<Triangle>],
+    instances: &[crate::Instance],
+    ray: &Ray,
+    intersector: Intersector,
+) -> bool {
     ray.is_valid()
         && instances.iter().any(|instance| {
             !instance.world_bounds.is_empty()
-                && meshes.get(instance.mesh as usize).is_some_and(|m| any_hit(m, &instance.object_ray(ray), intersector))
+                && meshes
+                    .get(instance.mesh as usize)
+                    .is_some_and(|m| any_hit(m, &instance.object_ray(ray), intersector))
         })
 }

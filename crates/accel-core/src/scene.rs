@@ -121,7 +121,13 @@ pub struct SceneBuilder {
 impl SceneBuilder {
     /// A builder whose BLASes and TLAS use `params`.
     pub fn new(params: BuildParams) -> Self {
-        Self { params, tlas_params: params, intersector: Intersector::default(), meshes: Vec::new(), instances: Vec::new() }
+        Self {
+            params,
+            tlas_params: params,
+            intersector: Intersector::default(),
+            meshes: Vec::new(),
+            instances: Vec::new(),
+        }
     }
 
     /// Uses other parameters for the TLAS than for the BLASes.
@@ -138,7 +144,8 @@ impl SceneBuilder {
 
     /// Adds an indexed mesh and builds its BLAS (once); returns its id.
     pub fn add_mesh(&mut self, vertices: &[Vec3], indices: &[[u32; 3]]) -> Result<MeshId, BuildError> {
-        let blas = TriangleBlas::from_indexed(vertices, indices, &self.params)?.with_intersector(self.intersector);
+        let blas =
+            TriangleBlas::from_indexed(vertices, indices, &self.params)?.with_intersector(self.intersector);
         Ok(self.add_blas(Arc::new(blas)))
     }
 
@@ -155,7 +162,11 @@ impl SceneBuilder {
     }
 
     /// Places mesh `mesh` with `world_from_object`; returns the instance id.
-    pub fn add_instance(&mut self, mesh: MeshId, world_from_object: Affine3A) -> Result<InstanceId, BuildError> {
+    pub fn add_instance(
+        &mut self,
+        mesh: MeshId,
+        world_from_object: Affine3A,
+    ) -> Result<InstanceId, BuildError> {
         let blas = self.meshes.get(mesh as usize).ok_or(BuildError::UnknownMesh(mesh))?;
         self.instances.push(make_instance(mesh, world_from_object, blas.bounds()));
         Ok((self.instances.len() - 1) as InstanceId)
@@ -263,7 +274,12 @@ impl Scene {
         self.tlas.bvh()
     }
 
-    fn closest<T: TraversalStats, B: TraversalStats>(&self, ray: &Ray, tlas_stats: &mut T, blas_stats: &mut B) -> Option<SceneHit> {
+    fn closest<T: TraversalStats, B: TraversalStats>(
+        &self,
+        ray: &Ray,
+        tlas_stats: &mut T,
+        blas_stats: &mut B,
+    ) -> Option<SceneHit> {
         if !ray.is_valid() {
             return None;
         }
@@ -282,7 +298,9 @@ impl Scene {
                     tlas_stats.candidate();
                     let mut local = instance.object_ray(ray);
                     local.t_max = *t_max;
-                    if let Some(h) = self.meshes[instance.mesh as usize].intersect_with_stats(&local, blas_stats) {
+                    if let Some(h) =
+                        self.meshes[instance.mesh as usize].intersect_with_stats(&local, blas_stats)
+                    {
                         *t_max = h.t;
                         best = Some(SceneHit { t: h.t, u: h.u, v: h.v, instance: id, triangle: h.triangle });
                     }
@@ -294,7 +312,12 @@ impl Scene {
         best
     }
 
-    fn any<T: TraversalStats, B: TraversalStats>(&self, ray: &Ray, tlas_stats: &mut T, blas_stats: &mut B) -> bool {
+    fn any<T: TraversalStats, B: TraversalStats>(
+        &self,
+        ray: &Ray,
+        tlas_stats: &mut T,
+        blas_stats: &mut B,
+    ) -> bool {
         if !ray.is_valid() {
             return false;
         }
@@ -310,7 +333,9 @@ impl Scene {
                         continue;
                     }
                     tlas_stats.candidate();
-                    if self.meshes[instance.mesh as usize].occluded_with_stats(&instance.object_ray(ray), blas_stats) {
+                    if self.meshes[instance.mesh as usize]
+                        .occluded_with_stats(&instance.object_ray(ray), blas_stats)
+                    {
                         found = true;
                         return true;
                     }

@@ -26,16 +26,24 @@ fn transform() -> impl Strategy<Value = Affine3A> {
         1 => Just(Vec3::splat(1.0)),
         1 => Just(Vec3::new(1.0, 0.0, 1.0)), // singular: never hit
     ];
-    let axis = (-1.0f32..1.0, -1.0f32..1.0, -1.0f32..1.0).prop_map(|(x, y, z)| Vec3::new(x, y, z + 1.5).normalize());
-    (scale, axis, 0.0f32..6.3, (-6.0f32..6.0, -6.0f32..6.0, -6.0f32..6.0))
-        .prop_map(|(s, axis, angle, (x, y, z))| {
-            Affine3A::from_scale_rotation_translation(s, Quat::from_axis_angle(axis, angle), Vec3::new(x, y, z))
-        })
+    let axis =
+        (-1.0f32..1.0, -1.0f32..1.0, -1.0f32..1.0).prop_map(|(x, y, z)| Vec3::new(x, y, z + 1.5).normalize());
+    (scale, axis, 0.0f32..6.3, (-6.0f32..6.0, -6.0f32..6.0, -6.0f32..6.0)).prop_map(
+        |(s, axis, angle, (x, y, z))| {
+            Affine3A::from_scale_rotation_translation(
+                s,
+                Quat::from_axis_angle(axis, angle),
+                Vec3::new(x, y, z),
+            )
+        },
+    )
 }
 
 fn direction() -> impl Strategy<Value = Vec3> {
     let c = prop_oneof![3 => -1.0f32..1.0, 1 => Just(0.0f32), 1 => Just(-0.0f32)];
-    (c.clone(), c.clone(), c).prop_map(|(x, y, z)| Vec3::new(x, y, z)).prop_filter("non-zero", |d| *d != Vec3::ZERO)
+    (c.clone(), c.clone(), c)
+        .prop_map(|(x, y, z)| Vec3::new(x, y, z))
+        .prop_filter("non-zero", |d| *d != Vec3::ZERO)
 }
 
 proptest! {
@@ -113,12 +121,32 @@ fn a_mesh_is_built_once_however_many_instances_use_it() {
 #[test]
 fn transformed_rays_keep_t_comparable_across_instances() {
     // The same unit quad, scaled by 4 and by 0.5, at different depths along -z.
-    let quad = [Triangle::new(Vec3::new(-1.0, -1.0, 0.0), Vec3::new(1.0, -1.0, 0.0), Vec3::new(1.0, 1.0, 0.0)),
-        Triangle::new(Vec3::new(-1.0, -1.0, 0.0), Vec3::new(1.0, 1.0, 0.0), Vec3::new(-1.0, 1.0, 0.0))];
+    let quad = [
+        Triangle::new(Vec3::new(-1.0, -1.0, 0.0), Vec3::new(1.0, -1.0, 0.0), Vec3::new(1.0, 1.0, 0.0)),
+        Triangle::new(Vec3::new(-1.0, -1.0, 0.0), Vec3::new(1.0, 1.0, 0.0), Vec3::new(-1.0, 1.0, 0.0)),
+    ];
     let mut builder = SceneBuilder::new(BuildParams::sah());
     let m = builder.add_triangles(&quad).unwrap();
-    builder.add_instance(m, Affine3A::from_scale_rotation_translation(Vec3::splat(4.0), Quat::IDENTITY, Vec3::new(0.0, 0.0, -10.0))).unwrap();
-    builder.add_instance(m, Affine3A::from_scale_rotation_translation(Vec3::splat(0.5), Quat::IDENTITY, Vec3::new(0.0, 0.0, -6.0))).unwrap();
+    builder
+        .add_instance(
+            m,
+            Affine3A::from_scale_rotation_translation(
+                Vec3::splat(4.0),
+                Quat::IDENTITY,
+                Vec3::new(0.0, 0.0, -10.0),
+            ),
+        )
+        .unwrap();
+    builder
+        .add_instance(
+            m,
+            Affine3A::from_scale_rotation_translation(
+                Vec3::splat(0.5),
+                Quat::IDENTITY,
+                Vec3::new(0.0, 0.0, -6.0),
+            ),
+        )
+        .unwrap();
     let scene = builder.build().unwrap();
     let ray = Ray::new(Vec3::new(0.1, 0.1, 0.0), Vec3::new(0.0, 0.0, -2.0));
     let hit = scene.intersect(&ray).unwrap();

@@ -1,0 +1,246 @@
+//! glTF through the `gltf` crate: document, buffers, the node walk and the primitives.
+
+use crate::{ImportError, InstanceData, MeshData, SceneData, buffers};
+use accel_core::{Mat4, Vec3};
+use gltf::mesh::Mode;
+use std::path::Path;
+
+pub(crate) fn load(path: &Path, bytes: &[u8]) -> Result<SceneData, ImportError> {
+    let gltf = gltf::Gltf::from_slice(bytes).map_err(|e| ImportError::gltf(path, shorten(&e.to_string())))?;
+    let document = &gltf.document;
+    let buffers = buffers::resolve(path, document, gltf.blob.as_deref())?;
+    let mut data = SceneData::default();
+    let mut skipped = SkippedPrimitives::default();
+    for mesh in document.meshes() {
+        data.meshes.push(load_mesh(path, &mesh, &buffers, &mut skipped)?);
+    }
+    skipped.warn(&mut data.warnings);
+    let scene = document.default_scene().or_else(|| document.scenes().next());
+    match scene {
+        Some(scene) => walk_scene(path, document, &scene, &mut data)?,
+        None => data.warnings.push("the file has no scene: no instances".into()),
+    }
+    Ok(data)
+}
+
+/// The first few of a long list of validation errors (they come `;`-separated), so an
+/// error stays one readable line.
+fn shorten(message: &str) -> String {
+    let parts: Vec<&str> = message.split("; ").filter(|p| !p.trim().is_empty()).collect();
+    if parts.len() <= 3 {
+        return message.trim_end_matches([';', ' ']).to_owned();
+    }
+    format!("{}; … and {} more", parts[..3].join("; "), parts.len() - 3)
+}
+
+/// Depth-first over the scene's nodes with an explicit stack (no recursion, so deep
+/// hierarchies cannot overflow the call stack), accumulating transforms; one instance per
+/// node with a mesh, in visit order.
+fn walk_scene(
+    path: &Path,
+    document: &gltf::Document,
+    scene: &gltf::Scene,
+    data: &mut SceneData,
+) -> Result<(), ImportError> {
+    let node_count = document.nodes().len();
+    let mut stack: Vec<(gltf::Node, Mat4)> = scene.nodes().map(|n| (n, Mat4::IDENTITY)).collect();
+    stack.reverse();
+    let mut visits = 0usize;
+    while let Some((node, parent)) = stack.pop() {
+        visits += 1;
+        // In a valid file every node has at most one parent, so a walk visits each node
+        // at most once: more visits mean a cycle (or a shared child).
+        if visits > node_count {
+            return Err(ImportError::gltf(
+                path,
+                "the node hierarchy has a cycle (or a node with two parents)",
+            ));
+        }
+        let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
+        if let Some(mesh) = node.mesh() {
+            data.instances.push(InstanceData {
+                mesh: mesh.index() as u32,
+                world_from_object: world,
+                name: node.name().unwrap_or_default().to_owned(),
+            });
+        }
+        stack.extend(node.children().collect::<Vec<_>>().into_iter().rev().map(|c| (c, world)));
+    }
+    Ok(())
+}
+
+/// Counts of primitives that carry no triangles, for one warning line.
+#[derive(Default)]
+struct SkippedPrimitives {
+    points: usize,
+    lines: usize,
+    no_positions: usize,
+}
+
+impl SkippedPrimitives {
+    fn warn(&self, warnings: &mut Vec<String>) {
+        if self.points > 0 {
+            warnings.push(format!("skipped {} point primitive(s)", self.points));
+        }
+        if self.lines > 0 {
+            warnings.push(format!("skipped {} line primitive(s)", self.lines));
+        }
+        if self.no_positions > 0 {
+            warnings.push(format!("skipped {} primitive(s) without positions", self.no_positions));
+        }
+    }
+}
+
+fn load_mesh(
+    path: &Path,
+    mesh: &gltf::Mesh,
+    buffers: &[Vec<u8>],
+    skipped: &mut SkippedPrimitives,
+) -> Result<MeshData, ImportError> {
+    let mut out = MeshData { name: mesh.name().unwrap_or_default().to_owned(), ..Default::default() };
+    for primitive in mesh.primitives() {
+        match primitive.mode() {
+            Mode::Points => {
+                skipped.points += 1;
+                continue;
+            }
+            Mode::Lines | Mode::LineLoop | Mode::LineStrip => {
+                skipped.lines += 1;
+                continue;
+            }
+            Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan => {}
+        }
+        let Some(positions) = primitive.get(&gltf::Semantic::Positions) else {
+            skipped.no_positions += 1;
+            continue;
+        };
+        let what = |name: &str| format!("mesh {} primitive {} {name}", mesh.index(), primitive.index());
+        check_accessor(path, &positions, buffers, &what("positions"))?;
+        if let Some(indices) = primitive.indices() {
+            check_accessor(path, &indices, buffers, &what("indices"))?;
+        }
+        let reader = primitive.reader(|b| buffers.get(b.index()).map(|d| d.as_slice()));
+        let vertices: Vec<Vec3> = reader
+            .read_positions()
+            .ok_or_else(|| ImportError::gltf(path, format!("{} cannot be read", what("positions"))))?
+            .map(Vec3::from_array)
+            .collect();
+        let indices: Vec<u32> = match reader.read_indices() {
+            Some(indices) => indices.into_u32().collect(),
+            None => (0..vertices.len() as u32).collect(),
+        };
+        if let Some(&bad) = indices.iter().find(|&&i| i as usize >= vertices.len()) {
+            return Err(ImportError::gltf(
+                path,
+                format!("{} uses vertex {bad} of {}", what("indices"), vertices.len()),
+            ));
+        }
+        let base = u32::try_from(out.vertices.len())
+            .ok()
+            .filter(|b| b.checked_add(vertices.len() as u32).is_some())
+            .ok_or_else(|| {
+                ImportError::gltf(path, format!("mesh {} has more than 2^32 vertices", mesh.index()))
+            })?;
+        out.indices.extend(assemble(primitive.mode(), &indices).map(|t| t.map(|i| i + base)));
+        out.vertices.extend(vertices);
+    }
+    Ok(out)
+}
+
+/// Triangles of a list, strip or fan, as index triples (strips alternate winding).
+fn assemble(mode: Mode, indices: &[u32]) -> Box<dyn Iterator<Item = [u32; 3]> + '_> {
+    match mode {
+        Mode::TriangleStrip => Box::new(
+            indices
+                .windows(3)
+                .enumerate()
+                .map(|(k, w)| if k % 2 == 0 { [w[0], w[1], w[2]] } else { [w[1], w[0], w[2]] }),
+        ),
+        Mode::TriangleFan => match indices.split_first() {
+            Some((&first, rest)) => Box::new(rest.windows(2).map(move |w| [first, w[0], w[1]])),
+            None => Box::new(std::iter::empty()),
+        },
+        _ => Box::new(indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]])),
+    }
+}
+
+/// Checks that an accessor's elements (and a sparse accessor's index and value lists) lie
+/// inside their buffer views and the views inside their buffers, before anything is read
+/// or allocated from its declared count.
+fn check_accessor(
+    path: &Path,
+    accessor: &gltf::Accessor,
+    buffers: &[Vec<u8>],
+    what: &str,
+) -> Result<(), ImportError> {
+    let fail = |why: String| ImportError::gltf(path, format!("{what}: {why}"));
+    let element = accessor.size();
+    if let Some(view) = accessor.view() {
+        let stride = view.stride().unwrap_or(element);
+        check_range(&view, buffers, accessor.offset(), accessor.count(), stride, element).map_err(fail)?;
+    }
+    if let Some(sparse) = accessor.sparse() {
+        let count = sparse.count();
+        if count > accessor.count() {
+            return Err(fail(format!("{count} sparse values for {} elements", accessor.count())));
+        }
+        let indices = sparse.indices();
+        let index_size = match indices.index_type() {
+            gltf::accessor::sparse::IndexType::U8 => 1,
+            gltf::accessor::sparse::IndexType::U16 => 2,
+            gltf::accessor::sparse::IndexType::U32 => 4,
+        };
+        check_range(&indices.view(), buffers, indices.offset(), count, index_size, index_size)
+            .map_err(fail)?;
+        let values = sparse.values();
+        check_range(&values.view(), buffers, values.offset(), count, element, element).map_err(fail)?;
+    }
+    Ok(())
+}
+
+fn check_range(
+    view: &gltf::buffer::View,
+    buffers: &[Vec<u8>],
+    offset: usize,
+    count: usize,
+    stride: usize,
+    element: usize,
+) -> Result<(), String> {
+    let buffer_len = buffers.get(view.buffer().index()).map_or(0, Vec::len);
+    let view_end = view.offset().checked_add(view.length()).ok_or("buffer view overflows")?;
+    if view_end > buffer_len {
+        return Err(format!(
+            "buffer view {} ends at byte {view_end} of a {buffer_len}-byte buffer",
+            view.index()
+        ));
+    }
+    if count == 0 {
+        return Ok(());
+    }
+    let end = (count - 1)
+        .checked_mul(stride)
+        .and_then(|x| x.checked_add(offset))
+        .and_then(|x| x.checked_add(element))
+        .ok_or("declared count overflows")?;
+    if end > view.length() {
+        return Err(format!("{count} elements need {end} bytes of a {}-byte buffer view", view.length()));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn strips_and_fans() {
+        let strip: Vec<_> = assemble(Mode::TriangleStrip, &[0, 1, 2, 3, 4]).collect();
+        assert_eq!(strip, [[0, 1, 2], [2, 1, 3], [2, 3, 4]]);
+        let fan: Vec<_> = assemble(Mode::TriangleFan, &[0, 1, 2, 3]).collect();
+        assert_eq!(fan, [[0, 1, 2], [0, 2, 3]]);
+        let list: Vec<_> = assemble(Mode::Triangles, &[0, 1, 2, 3, 4]).collect();
+        assert_eq!(list, [[0, 1, 2]]);
+        assert_eq!(assemble(Mode::TriangleFan, &[]).count(), 0);
+        assert_eq!(assemble(Mode::TriangleStrip, &[0, 1]).count(), 0);
+    }
+}

@@ -1,0 +1,124 @@
+//! OBJ through tobj.
+
+use crate::{ImportError, InstanceData, MeshData, SceneData};
+use accel_core::{Mat4, Vec3};
+use std::io::Read;
+use std::path::Path;
+
+/// Decompresses a `.obj.gz` and loads it.
+pub(crate) fn load_gz(path: &Path, bytes: &[u8]) -> Result<SceneData, ImportError> {
+    let mut text = Vec::new();
+    flate2::read::MultiGzDecoder::new(bytes)
+        .read_to_end(&mut text)
+        .map_err(|e| ImportError::obj(path, format!("bad gzip data: {e}")))?;
+    load(path, &text)
+}
+
+/// Loads OBJ text: every object/group is a mesh with one identity instance.
+pub(crate) fn load(path: &Path, bytes: &[u8]) -> Result<SceneData, ImportError> {
+    let options = tobj::LoadOptions {
+        triangulate: true,
+        single_index: false,
+        ignore_points: true,
+        ignore_lines: true,
+        ..Default::default()
+    };
+    // tobj reads `l a b c …` polylines as faces and would triangulate them: drop them first.
+    let (text, polylines) = without_polylines(bytes);
+    let mut reader = std::io::BufReader::new(text.as_slice());
+    // Materials are not needed: refusing every .mtl also makes a missing one harmless.
+    let (models, _materials) =
+        tobj::load_obj_buf(&mut reader, &options, |_| Err(tobj::LoadError::OpenFileFailed))
+            .map_err(|e| ImportError::obj(path, e.to_string()))?;
+    let mut data = SceneData::default();
+    if polylines > 0 {
+        data.warnings.push(format!("skipped {polylines} line element(s) ('l')"));
+    }
+    let mut empty = 0;
+    for model in models {
+        let mesh = model.mesh;
+        if mesh.indices.is_empty() {
+            // Only points, lines or faces of fewer than three vertices: nothing to trace.
+            empty += 1;
+            continue;
+        }
+        if mesh.positions.len() % 3 != 0 || mesh.indices.len() % 3 != 0 {
+            return Err(ImportError::obj(
+                path,
+                format!("object '{}' has incomplete vertices or faces", model.name),
+            ));
+        }
+        let vertices: Vec<Vec3> =
+            mesh.positions.chunks_exact(3).map(|p| Vec3::new(p[0], p[1], p[2])).collect();
+        let indices: Vec<[u32; 3]> = mesh.indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect();
+        if let Some(bad) = mesh.indices.iter().find(|&&i| i as usize >= vertices.len()) {
+            return Err(ImportError::obj(
+                path,
+                format!("object '{}' uses vertex {bad} of {}", model.name, vertices.len()),
+            ));
+        }
+        let id = data.meshes.len() as u32;
+        data.instances.push(InstanceData {
+            mesh: id,
+            world_from_object: Mat4::IDENTITY,
+            name: model.name.clone(),
+        });
+        data.meshes.push(MeshData { name: model.name, vertices, indices });
+    }
+    if empty > 0 {
+        data.warnings.push(format!("skipped {empty} object(s) without triangles"));
+    }
+    Ok(data)
+}
+
+/// The OBJ text without its `l` (polyline) statements, and how many were removed.
+fn without_polylines(bytes: &[u8]) -> (Vec<u8>, usize) {
+    let mut out = Vec::with_capacity(bytes.len());
+    let mut removed = 0;
+    for line in bytes.split_inclusive(|&b| b == b'\n') {
+        let trimmed = line.trim_ascii_start();
+        if trimmed.first() == Some(&b'l') && trimmed.get(1).is_some_and(u8::is_ascii_whitespace) {
+            removed += 1;
+            out.push(b'\n'); // keep line numbers in tobj's messages stable
+        } else {
+            out.extend_from_slice(line);
+        }
+    }
+    (out, removed)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn polylines_are_removed_and_faces_kept() {
+        let text = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nl 1 2 3 4\n  l 1 2\nf 1 2 3\nlabel\n";
+        let (out, n) = without_polylines(text);
+        assert_eq!(n, 2);
+        assert_eq!(out, b"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\n\n\nf 1 2 3\nlabel\n");
+        let data = load(Path::new("t.obj"), text).unwrap();
+        assert_eq!(data.mesh_triangle_count(), 1);
+        assert_eq!(data.warnings, ["skipped 2 line element(s) ('l')"]);
+        let lines_only = load(Path::new("t.obj"), b"v 0 0 0\nv 1 0 0\nv 0 1 0\nl 1 2 3\n").unwrap();
+        assert!(lines_only.meshes.is_empty());
+    }
+
+    #[test]
+    fn quads_and_polygons_are_fanned_and_groups_are_meshes() {
+        let text =
+            b"v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\ng a\nf 1 2 3 4\ng b\nf 1 2 3 4 5\nf -1 -2 -3\n";
+        let data = load(Path::new("t.obj"), text).unwrap();
+        assert_eq!(data.meshes.len(), 2);
+        assert_eq!(data.meshes[0].indices.len(), 2);
+        assert_eq!(data.meshes[1].indices.len(), 4);
+        assert_eq!(data.instances.len(), 2);
+        assert_eq!(data.meshes[1].name, "b");
+        assert!(
+            load(Path::new("bad.obj"), b"v 0 0 0\nf 1 2 9\n")
+                .unwrap_err()
+                .to_string()
+                .starts_with("bad.obj: ")
+        );
+    }
+}
