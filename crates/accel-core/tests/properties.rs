@@ -66,7 +66,7 @@ fn direction() -> impl Strategy<Value = Vec3> {
     let component = prop_oneof![3 => -1.0f32..1.0, 1 => Just(0.0f32), 1 => Just(-0.0f32), 1 => Just(1.0f32)];
     (component.clone(), component.clone(), component)
         .prop_map(|(x, y, z)| Vec3::new(x, y, z))
-        .prop_filter("non-zero", |d| *d != Vec3::ZERO)
+        .prop_map(|d| if d == Vec3::ZERO { Vec3::X } else { d })
 }
 
 fn ray(s: f32) -> impl Strategy<Value = Ray> {

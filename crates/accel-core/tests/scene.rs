@@ -43,7 +43,7 @@ fn direction() -> impl Strategy<Value = Vec3> {
     let c = prop_oneof![3 => -1.0f32..1.0, 1 => Just(0.0f32), 1 => Just(-0.0f32)];
     (c.clone(), c.clone(), c)
         .prop_map(|(x, y, z)| Vec3::new(x, y, z))
-        .prop_filter("non-zero", |d| *d != Vec3::ZERO)
+        .prop_map(|d| if d == Vec3::ZERO { Vec3::X } else { d })
 }
 
 proptest! {
