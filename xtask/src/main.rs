@@ -2,7 +2,12 @@
 //!
 //! - `ci`: what `.ci/run` runs — formatting check, clippy with warnings denied, the whole
 //!   test suite.
+//! - `assets`: regenerates `assets/demo.glb`, the bundled demo scene (deterministic).
 
+mod demo_scene;
+mod glb;
+
+use std::path::PathBuf;
 use std::process::{Command, ExitCode};
 
 /// The CI steps, in order: each is a cargo invocation.
@@ -23,13 +28,27 @@ fn ci() -> Result<(), String> {
     CI_STEPS.iter().try_for_each(|step| run_cargo(step))
 }
 
+/// Where the demo scene lives in the repository.
+fn demo_path() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/demo.glb")
+}
+
+fn assets() -> Result<(), String> {
+    let bytes = demo_scene::generate();
+    let path = demo_path();
+    std::fs::write(&path, &bytes).map_err(|e| format!("{}: {e}", path.display()))?;
+    eprintln!("xtask: wrote {} ({} bytes)", path.display(), bytes.len());
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let task = std::env::args().nth(1);
     let result = match task.as_deref() {
         Some("ci") => ci(),
+        Some("assets") => assets(),
         _ => {
             eprintln!(
-                "usage: cargo xtask <task>\n\ntasks:\n  ci    fmt check, clippy -D warnings, cargo test --workspace (what .ci/run runs)"
+                "usage: cargo xtask <task>\n\ntasks:\n  ci       fmt check, clippy -D warnings, cargo test --workspace (what .ci/run runs)\n  assets   regenerate assets/demo.glb"
             );
             return ExitCode::from(2);
         }
@@ -40,5 +59,31 @@ fn main() -> ExitCode {
             eprintln!("xtask: {e}");
             ExitCode::FAILURE
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    #[test]
+    fn the_committed_demo_scene_is_what_the_generator_makes() {
+        let fresh = demo_scene::generate();
+        assert_eq!(fresh, demo_scene::generate(), "the generator is not deterministic");
+        let committed = std::fs::read(demo_path()).unwrap();
+        assert!(committed == fresh, "assets/demo.glb is stale: run `cargo xtask assets`");
+    }
+
+    #[test]
+    fn the_demo_scene_loads_as_a_two_level_workload() {
+        let data =
+            accel_import::load_bytes(&demo_path(), &demo_scene::generate(), accel_import::Format::Gltf)
+                .unwrap();
+        assert_eq!(data.meshes.len(), 5);
+        assert_eq!(data.instances.len(), 1 + 6 * 11 + 12 * 20 + 80);
+        let tris = data.instanced_triangle_count();
+        assert!((200_000..400_000).contains(&tris), "{tris} triangles");
+        assert!(data.warnings.is_empty(), "{:?}", data.warnings);
     }
 }
