@@ -22,12 +22,18 @@ fn lathe(profile: &[(f32, f32)], segments: u32) -> IndexedMesh {
             mesh.vertices.push(Vec3::new(r * a.cos(), y, r * a.sin()));
         }
     }
-    for ring in 0..profile.len() as u32 - 1 {
+    for ring in 0..profile.len() - 1 {
+        let r = ring as u32;
         for s in 0..segments {
-            let (a, b) = (ring * segments + s, ring * segments + (s + 1) % segments);
+            let (a, b) = (r * segments + s, r * segments + (s + 1) % segments);
             let (c, d) = (a + segments, b + segments);
-            mesh.indices.push([a, c, b]);
-            mesh.indices.push([b, c, d]);
+            // A ring of radius 0 is a single point: one triangle per segment, not two.
+            if profile[ring].0 > 0.0 {
+                mesh.indices.push([a, c, b]);
+            }
+            if profile[ring + 1].0 > 0.0 {
+                mesh.indices.push([b, c, d]);
+            }
         }
     }
     mesh
@@ -102,7 +108,19 @@ pub fn generate() -> Vec<u8> {
         ("rock".to_string(), rock(7)),
         (
             "tree".to_string(),
-            lathe(&[(0.35, 0.0), (0.3, 2.5), (2.4, 2.5), (1.2, 5.0), (1.9, 5.0), (0.0, 8.5)], 16),
+            lathe(
+                &[
+                    (0.35, 0.0),
+                    (0.3, 2.5),
+                    (2.4, 2.5),
+                    (1.6, 4.0),
+                    (1.2, 5.0),
+                    (1.9, 5.0),
+                    (1.2, 6.8),
+                    (0.0, 8.5),
+                ],
+                24,
+            ),
         ),
         ("house".to_string(), house()),
         (
@@ -186,7 +204,7 @@ pub fn generate() -> Vec<u8> {
     // are exercised.
     let rocks = add(&mut nodes, "rocks".into(), Transform::Identity, None);
     nodes[root].children.push(rocks);
-    for r in 0..80 {
+    for r in 0..100 {
         let (x, z) = (rng.range(5.0, 395.0), rng.range(5.0, 395.0));
         let s = rng.range(0.8, 3.5);
         let m = Mat4::from_translation(Vec3::new(x, height_at(x, z), z))

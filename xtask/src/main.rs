@@ -81,9 +81,18 @@ mod tests {
             accel_import::load_bytes(&demo_path(), &demo_scene::generate(), accel_import::Format::Gltf)
                 .unwrap();
         assert_eq!(data.meshes.len(), 5);
-        assert_eq!(data.instances.len(), 1 + 6 * 11 + 12 * 20 + 80);
+        assert_eq!(data.instances.len(), 1 + 6 * 11 + 12 * 20 + 100);
         let tris = data.instanced_triangle_count();
         assert!((200_000..400_000).contains(&tris), "{tris} triangles");
         assert!(data.warnings.is_empty(), "{:?}", data.warnings);
+        // Every generated triangle is a real one: nothing for the BLAS builder to exclude.
+        for mesh in &data.meshes {
+            let tris = accel_core::triangles_from_indexed(&mesh.vertices, &mesh.indices).unwrap();
+            assert!(
+                tris.iter().all(accel_core::Triangle::is_usable),
+                "{} has degenerate triangles",
+                mesh.name
+            );
+        }
     }
 }

@@ -143,14 +143,27 @@ impl TriangleBlas {
     /// True when anything is hit with `ray.t_min <= t < ray.t_max`; stops at the first hit.
     #[inline]
     pub fn occluded(&self, ray: &Ray) -> bool {
-        self.occluded_with_stats(ray, &mut NoStats)
+        self.first_hit_with_stats(ray, &mut NoStats).is_some()
     }
 
     /// [`Self::occluded`], counting the traversal into `stats`.
     #[inline]
     pub fn occluded_with_stats<S: TraversalStats>(&self, ray: &Ray, stats: &mut S) -> bool {
+        self.first_hit_with_stats(ray, stats).is_some()
+    }
+
+    /// The first hit found in `ray.t_min <= t < ray.t_max` — any hit, not the closest —
+    /// at the cost of [`Self::occluded`].
+    #[inline]
+    pub fn first_hit(&self, ray: &Ray) -> Option<Hit> {
+        self.first_hit_with_stats(ray, &mut NoStats)
+    }
+
+    /// [`Self::first_hit`], counting the traversal into `stats`.
+    #[inline]
+    pub fn first_hit_with_stats<S: TraversalStats>(&self, ray: &Ray, stats: &mut S) -> Option<Hit> {
         if !ray.is_valid() {
-            return false;
+            return None;
         }
         match self.intersector {
             Intersector::MollerTrumbore => self.any(ray, stats, |tri, t_max| tri.intersect(ray, t_max)),
@@ -243,16 +256,16 @@ impl TriangleBlas {
         ray: &Ray,
         stats: &mut S,
         test: impl Fn(&Triangle, f32) -> Option<TriangleHit>,
-    ) -> bool {
-        let mut found = false;
+    ) -> Option<Hit> {
+        let mut found = None;
         self.bvh.traverse_ray(
             ray,
             |slots, t_max, stats| {
                 for slot in slots {
                     stats.primitive_test();
-                    if test(&self.triangles[slot], *t_max).is_some() {
+                    if let Some(h) = test(&self.triangles[slot], *t_max) {
                         stats.candidate();
-                        found = true;
+                        found = Some(Hit { t: h.t, u: h.u, v: h.v, triangle: self.bvh.indices()[slot] });
                         return true;
                     }
                 }

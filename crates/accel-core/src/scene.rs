@@ -259,12 +259,24 @@ impl Scene {
     /// True when anything is hit with `ray.t_min <= t < ray.t_max`.
     #[inline]
     pub fn occluded(&self, ray: &Ray) -> bool {
-        self.any(ray, &mut NoStats, &mut NoStats)
+        self.any(ray, &mut NoStats, &mut NoStats).is_some()
     }
 
     /// [`Self::occluded`], counting both levels' traversal into `stats`.
     #[inline]
     pub fn occluded_with_stats(&self, ray: &Ray, stats: &mut SceneStats) -> bool {
+        self.first_hit_with_stats(ray, stats).is_some()
+    }
+
+    /// The first hit found — any hit, not the closest — at the cost of [`Self::occluded`].
+    #[inline]
+    pub fn first_hit(&self, ray: &Ray) -> Option<SceneHit> {
+        self.any(ray, &mut NoStats, &mut NoStats)
+    }
+
+    /// [`Self::first_hit`], counting both levels' traversal into `stats`.
+    #[inline]
+    pub fn first_hit_with_stats(&self, ray: &Ray, stats: &mut SceneStats) -> Option<SceneHit> {
         let SceneStats { tlas, blas } = stats;
         self.any(ray, tlas, blas)
     }
@@ -317,26 +329,26 @@ impl Scene {
         ray: &Ray,
         tlas_stats: &mut T,
         blas_stats: &mut B,
-    ) -> bool {
+    ) -> Option<SceneHit> {
         if !ray.is_valid() {
-            return false;
+            return None;
         }
-        let mut found = false;
+        let mut found = None;
         let ids = self.tlas_bvh().indices();
         self.tlas_bvh().traverse_ray(
             ray,
             |slots, t_max, tlas_stats| {
                 for slot in slots {
-                    let instance = &self.instances[ids[slot] as usize];
+                    let id = ids[slot];
+                    let instance = &self.instances[id as usize];
                     tlas_stats.primitive_test();
                     if ray.intersect_aabb(&instance.world_bounds, *t_max).is_none() {
                         continue;
                     }
                     tlas_stats.candidate();
-                    if self.meshes[instance.mesh as usize]
-                        .occluded_with_stats(&instance.object_ray(ray), blas_stats)
-                    {
-                        found = true;
+                    let mesh = &self.meshes[instance.mesh as usize];
+                    if let Some(h) = mesh.first_hit_with_stats(&instance.object_ray(ray), blas_stats) {
+                        found = Some(SceneHit { t: h.t, u: h.u, v: h.v, instance: id, triangle: h.triangle });
                         return true;
                     }
                 }

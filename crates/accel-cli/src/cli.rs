@@ -1,0 +1,206 @@
+//! Command-line syntax (the DESIGN.md contract).
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+
+/// BVH acceleration structures for OBJ and glTF scenes: structure statistics, tracing,
+/// queries, validation against brute force and obvhs, and pictures.
+///
+/// Without a SCENE, every command uses the bundled demo scene.
+#[derive(Parser, Debug)]
+#[command(name = "accel", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Structure report: scene, TLAS and each BLAS (nodes, leaves, depth, SAH cost,
+    /// leaf sizes, bytes, build time), and totals.
+    Stats(StatsArgs),
+    /// Traces rays (from a file, a camera, or random) and reports hits and traversal work.
+    Trace(TraceArgs),
+    /// Answers box or point queries on a TLAS over a scene's instances or a file of boxes.
+    Query(QueryArgs),
+    /// Checks every query kind against brute force, and ray hits against obvhs.
+    Validate(ValidateArgs),
+    /// Renders a ray-traced picture (shaded, depth, normals, or a traversal heatmap).
+    Render(RenderArgs),
+}
+
+/// Options every command takes.
+#[derive(Args, Debug, Clone)]
+pub struct Common {
+    /// Print exactly one JSON object on stdout (logs go to stderr).
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// How the BVHs are built.
+#[derive(Args, Debug, Clone)]
+pub struct BuildOptions {
+    /// Builder for the BLASes and the TLAS.
+    #[arg(long, value_enum, default_value_t = Builder::Sah)]
+    pub builder: Builder,
+    /// Largest leaf (default: 8 for SAH, 4 for median).
+    #[arg(long, value_name = "N")]
+    pub leaf_size: Option<u32>,
+    /// SAH bins per axis (8..=64).
+    #[arg(long, value_name = "N", default_value_t = accel_core::BuildParams::DEFAULT_BINS)]
+    pub bins: u32,
+    /// Use the watertight ray–triangle test instead of Möller–Trumbore.
+    #[arg(long)]
+    pub watertight: bool,
+}
+
+#[derive(ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Builder {
+    /// Binned surface area heuristic.
+    Sah,
+    /// The specification's median split.
+    Median,
+}
+
+#[derive(Args, Debug)]
+pub struct StatsArgs {
+    /// A .obj, .obj.gz, .gltf or .glb file (default: the bundled demo scene).
+    pub scene: Option<PathBuf>,
+    #[command(flatten)]
+    pub build: BuildOptions,
+    #[command(flatten)]
+    pub common: Common,
+}
+
+#[derive(Args, Debug)]
+#[command(group(clap::ArgGroup::new("source").required(true).args(["rays", "camera", "random"])))]
+pub struct TraceArgs {
+    /// A .obj, .obj.gz, .gltf or .glb file (default: the bundled demo scene).
+    pub scene: Option<PathBuf>,
+    /// A ray file: `ox oy oz dx dy dz [tmin tmax]` a line, `#` comments.
+    #[arg(long, value_name = "FILE")]
+    pub rays: Option<PathBuf>,
+    /// Primary rays of the default camera, W × H.
+    #[arg(long, num_args = 2, value_names = ["W", "H"])]
+    pub camera: Option<Vec<u32>>,
+    /// N random rays: origins in the scene bounds, uniform directions.
+    #[arg(long, value_name = "N")]
+    pub random: Option<usize>,
+    /// Seed for --random.
+    #[arg(long, value_name = "S", default_value_t = 1)]
+    pub seed: u64,
+    /// Any-hit (shadow) queries instead of closest hit.
+    #[arg(long)]
+    pub any_hit: bool,
+    /// Worker threads (default: all cores); 1 traces on the main thread only.
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
+    /// Write a hit file: `i t instance triangle u v` or `i miss` a line, in input order.
+    #[arg(long, value_name = "OUT")]
+    pub hits: Option<PathBuf>,
+    #[command(flatten)]
+    pub build: BuildOptions,
+    #[command(flatten)]
+    pub common: Common,
+}
+
+#[derive(Args, Debug)]
+#[command(group(clap::ArgGroup::new("entity_source").args(["scene", "entities"])))]
+#[command(group(clap::ArgGroup::new("query_source").required(true).args(["aabbs", "points"])))]
+pub struct QueryArgs {
+    /// A scene whose instances (their world bounds) are the entities (default: the demo
+    /// scene, unless --entities is given).
+    pub scene: Option<PathBuf>,
+    /// An entity file: `minx miny minz maxx maxy maxz` a line; ids are line order.
+    #[arg(long, value_name = "FILE")]
+    pub entities: Option<PathBuf>,
+    /// A query file of boxes (`minx miny minz maxx maxy maxz`).
+    #[arg(long, value_name = "FILE")]
+    pub aabbs: Option<PathBuf>,
+    /// A query file of points (`x y z`).
+    #[arg(long, value_name = "FILE")]
+    pub points: Option<PathBuf>,
+    /// Write a result file: `i id id …` a line, ids ascending.
+    #[arg(long, value_name = "OUT")]
+    pub out: Option<PathBuf>,
+    #[command(flatten)]
+    pub build: BuildOptions,
+    #[command(flatten)]
+    pub common: Common,
+}
+
+#[derive(Args, Debug)]
+pub struct ValidateArgs {
+    /// A .obj, .obj.gz, .gltf or .glb file (default: the bundled demo scene).
+    pub scene: Option<PathBuf>,
+    /// Random rays to compare with obvhs (a sample of them also with brute force).
+    #[arg(long, value_name = "N", default_value_t = 20_000)]
+    pub rays: usize,
+    /// Seed for the random rays and query boxes.
+    #[arg(long, value_name = "S", default_value_t = 7)]
+    pub seed: u64,
+    #[command(flatten)]
+    pub build: BuildOptions,
+    #[command(flatten)]
+    pub common: Common,
+}
+
+#[derive(ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RenderMode {
+    /// Lambert shading from the geometric normal.
+    Shaded,
+    /// Distance, near bright, far dark.
+    Depth,
+    /// World-space normals as colours.
+    Normals,
+    /// Nodes visited per pixel, with a colour legend.
+    Heatmap,
+}
+
+#[derive(Args, Debug)]
+pub struct RenderArgs {
+    /// A .obj, .obj.gz, .gltf or .glb file (default: the bundled demo scene).
+    pub scene: Option<PathBuf>,
+    /// The PNG to write.
+    #[arg(short = 'o', long = "output", value_name = "FILE.png")]
+    pub output: PathBuf,
+    /// What each pixel shows.
+    #[arg(long, value_enum, default_value_t = RenderMode::Shaded)]
+    pub mode: RenderMode,
+    /// Width in pixels.
+    #[arg(long, value_name = "W", default_value_t = 960)]
+    pub width: u32,
+    /// Height in pixels.
+    #[arg(long, value_name = "H", default_value_t = 540)]
+    pub height: u32,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
+    #[command(flatten)]
+    pub build: BuildOptions,
+    #[command(flatten)]
+    pub common: Common,
+}
+
+impl BuildOptions {
+    /// The core build parameters these options describe.
+    pub fn params(&self) -> accel_core::BuildParams {
+        let base = match self.builder {
+            Builder::Sah => accel_core::BuildParams::sah().with_bins(self.bins),
+            Builder::Median => accel_core::BuildParams::median(),
+        };
+        match self.leaf_size {
+            Some(n) => base.with_max_leaf_size(n),
+            None => base,
+        }
+    }
+
+    /// The ray–triangle test chosen.
+    pub fn intersector(&self) -> accel_core::Intersector {
+        if self.watertight {
+            accel_core::Intersector::Watertight
+        } else {
+            accel_core::Intersector::MollerTrumbore
+        }
+    }
+}

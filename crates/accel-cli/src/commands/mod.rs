@@ -1,0 +1,116 @@
+//! One module per command, and what they share: parallel tracing and JSON forms.
+
+mod query;
+mod render;
+mod stats;
+mod trace;
+mod validate;
+
+use crate::cli::{Cli, Command};
+use crate::failure::{Failure, Result};
+use accel_core::{BvhStats, Ray, Scene, SceneHit, SceneStats};
+use rayon::prelude::*;
+use serde_json::{Value, json};
+use std::process::ExitCode;
+use std::time::Instant;
+
+/// Runs the parsed command line.
+pub fn run(cli: Cli) -> Result<ExitCode> {
+    match cli.command {
+        Command::Stats(args) => stats::run(&args),
+        Command::Trace(args) => trace::run(&args),
+        Command::Query(args) => query::run(&args),
+        Command::Validate(args) => validate::run(&args),
+        Command::Render(args) => render::run(&args),
+    }
+}
+
+/// Prints `value` as the one JSON object on stdout.
+pub fn print_json(value: &Value) {
+    println!("{}", serde_json::to_string_pretty(value).unwrap_or_else(|_| "{}".into()));
+}
+
+/// A BVH's structure figures as JSON.
+pub fn bvh_json(s: &BvhStats, build_seconds: f64) -> Value {
+    json!({
+        "nodes": s.nodes,
+        "leaves": s.leaves,
+        "primitives": s.primitives,
+        "excluded": s.excluded,
+        "depth": s.max_depth,
+        "mean_leaf_depth": s.mean_leaf_depth,
+        "sah_cost": s.sah_cost,
+        "leaf_size_histogram": s.leaf_size_histogram,
+        "bytes": s.bytes,
+        "build_seconds": build_seconds,
+    })
+}
+
+/// `[minx, miny, minz, maxx, maxy, maxz]`, or null for an empty box.
+pub fn bounds_json(b: &accel_core::Aabb3) -> Value {
+    if b.is_empty() { Value::Null } else { json!([b.min.x, b.min.y, b.min.z, b.max.x, b.max.y, b.max.z]) }
+}
+
+/// Threads to use: `requested`, or all cores.
+pub fn thread_count(requested: Option<usize>) -> Result<usize> {
+    match requested {
+        Some(0) => Err(Failure::input("--threads must be at least 1")),
+        Some(n) => Ok(n),
+        None => Ok(std::thread::available_parallelism().map_or(1, |n| n.get())),
+    }
+}
+
+/// What tracing a batch of rays produced.
+pub struct Traced {
+    /// Per ray, in input order: the closest hit (or, for any-hit, the first hit found).
+    pub hits: Vec<Option<SceneHit>>,
+    pub stats: SceneStats,
+    /// Wall time of the tracing alone (no thread-pool start-up, no loading or building).
+    pub seconds: f64,
+}
+
+/// Rays per parallel task: large enough to amortise scheduling, small enough to balance.
+const CHUNK: usize = 1024;
+
+/// Traces `rays` on `threads` threads; one thread runs on the calling thread only.
+pub fn trace_rays(scene: &Scene, rays: &[Ray], any_hit: bool, threads: usize) -> Result<Traced> {
+    let bar = crate::progress::bar(rays.len() as u64, "tracing");
+    let trace_chunk = |chunk: &[Ray]| {
+        let mut stats = SceneStats::default();
+        let hits: Vec<Option<SceneHit>> = chunk
+            .iter()
+            .map(|r| {
+                if any_hit {
+                    scene.first_hit_with_stats(r, &mut stats)
+                } else {
+                    scene.intersect_with_stats(r, &mut stats)
+                }
+            })
+            .collect();
+        bar.inc(chunk.len() as u64);
+        (hits, stats)
+    };
+    let (parts, seconds) = if threads == 1 {
+        let start = Instant::now();
+        let parts: Vec<_> = rays.chunks(CHUNK).map(trace_chunk).collect();
+        (parts, start.elapsed().as_secs_f64())
+    } else {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| Failure::input(format!("cannot start {threads} threads: {e}")))?;
+        pool.install(|| {
+            let start = Instant::now();
+            let parts: Vec<_> = rays.par_chunks(CHUNK).map(trace_chunk).collect();
+            (parts, start.elapsed().as_secs_f64())
+        })
+    };
+    bar.finish_and_clear();
+    let mut stats = SceneStats::default();
+    let mut hits = Vec::with_capacity(rays.len());
+    for (h, s) in parts {
+        hits.extend(h);
+        stats.accumulate(&s);
+    }
+    Ok(Traced { hits, stats, seconds })
+}

@@ -1,0 +1,388 @@
+//! `accel validate`: every query kind against brute force, and ray closest hits against
+//! obvhs's BVH2 on the same world-space triangles.
+//!
+//! The agreement rule (the property tests use the same one):
+//! - **agree**: the same triangle with the same `t`, `u`, `v` (brute force: bit for bit;
+//!   obvhs, whose triangle test differs: `t` within the tolerance), or both miss;
+//! - **tie**: a different triangle at a `t` within the tolerance `2^-15 · (|t| + (|o| +
+//!   scene extent) / |d|)` — coplanar or touching triangles round the same point apart;
+//! - **grazing**: the reference's hit lies within `2^-12` (barycentric) of an edge of its
+//!   triangle, where f32 rounding decides either way; expected in a tiny fraction;
+//! - **degenerate** (obvhs only): obvhs hit a sliver triangle that accel excludes;
+//! - **disagree**: anything else.
+//!
+//! Exit 1 when anything disagrees, when a structure fails `validate()`, or when grazing
+//! differences exceed 0.1% of the rays compared.
+
+use super::{print_json, thread_count, trace_rays};
+use crate::camera::random_rays;
+use crate::cli::ValidateArgs;
+use crate::failure::Result;
+use crate::scene_input::{self, LoadedScene};
+use accel_core::generate::SplitMix64;
+use accel_core::{
+    Aabb3, Intersector, Ray, SceneHit, Triangle, Vec3, reference, triangles_from_indexed, usable_bounds,
+};
+use serde_json::{Value, json};
+use std::process::ExitCode;
+use std::time::Instant;
+
+/// Brute-force triangle tests the ray sample may cost.
+const BRUTE_FORCE_BUDGET: f64 = 3e8;
+/// Barycentric distance from an edge that makes a hit "grazing".
+const GRAZING: f32 = 1.0 / 4096.0;
+/// Largest share of grazing differences that still passes.
+const GRAZING_ALLOWED: f64 = 0.001;
+
+/// One line of the table.
+#[derive(Default)]
+struct Check {
+    name: String,
+    checked: usize,
+    agree: usize,
+    tie: usize,
+    grazing: usize,
+    degenerate: usize,
+    disagree: usize,
+    note: String,
+}
+
+impl Check {
+    fn new(name: &str) -> Self {
+        Self { name: name.into(), ..Default::default() }
+    }
+
+    fn count(&mut self, outcome: Outcome) {
+        self.checked += 1;
+        match outcome {
+            Outcome::Agree => self.agree += 1,
+            Outcome::Tie => self.tie += 1,
+            Outcome::Grazing => self.grazing += 1,
+            Outcome::Degenerate => self.degenerate += 1,
+            Outcome::Disagree => self.disagree += 1,
+        }
+    }
+
+    fn passes(&self) -> bool {
+        self.disagree == 0 && (self.grazing as f64) <= GRAZING_ALLOWED * self.checked as f64
+    }
+
+    fn json(&self) -> Value {
+        json!({
+            "check": self.name, "checked": self.checked, "agree": self.agree, "tie": self.tie,
+            "grazing": self.grazing, "degenerate": self.degenerate, "disagree": self.disagree,
+            "pass": self.passes(), "note": self.note,
+        })
+    }
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+enum Outcome {
+    Agree,
+    Tie,
+    Grazing,
+    Degenerate,
+    Disagree,
+}
+
+fn grazing(u: f32, v: f32) -> bool {
+    u.min(v).min(1.0 - u - v) <= GRAZING
+}
+
+pub fn run(args: &ValidateArgs) -> Result<ExitCode> {
+    let threads = thread_count(None)?;
+    let loaded = scene_input::load(args.scene.as_deref(), &args.build)?;
+    let scene = &loaded.scene;
+    let intersector = args.build.intersector();
+    let meshes: Vec<Vec<Triangle>> = loaded
+        .data
+        .meshes
+        .iter()
+        .map(|m| triangles_from_indexed(&m.vertices, &m.indices))
+        .collect::<std::result::Result<_, _>>()?;
+    let extent = scene.bounds().min.abs().max(scene.bounds().max.abs()).max_element();
+    let tolerance = |ray: &Ray, t: f32| {
+        (t.abs() + (ray.origin.abs().max_element() + extent) / ray.direction.length()) / 32_768.0
+    };
+    let start = Instant::now();
+    let mut checks = vec![structure_check(&loaded, &meshes)];
+
+    let rays = random_rays(&scene.bounds(), args.rays, args.seed);
+    let traced = trace_rays(scene, &rays, false, threads)?;
+    let tris = scene.instanced_triangle_count().max(1) as f64;
+    let sample = ((BRUTE_FORCE_BUDGET / tris) as usize).clamp(50, rays.len().max(50)).min(rays.len());
+    let sample_rays = &rays[..sample];
+    let sampled = |name: &str| {
+        let mut c = Check::new(name);
+        if sample < rays.len() {
+            c.note = format!("sample of {sample} of {} rays", rays.len());
+        }
+        c
+    };
+
+    let mut closest = sampled("closest hit vs brute force");
+    for (ray, got) in sample_rays.iter().zip(&traced.hits) {
+        let want = reference::scene_closest_hit(&meshes, scene.instances(), ray, intersector);
+        closest.count(compare_hits(*got, want, tolerance(ray, want.map_or(0.0, |w| w.t)), ray));
+    }
+    checks.push(closest);
+
+    let mut any = sampled("any hit vs brute force");
+    for ray in sample_rays {
+        let got = scene.occluded(ray);
+        let want = reference::scene_any_hit(&meshes, scene.instances(), ray, intersector);
+        let outcome = if got == want {
+            Outcome::Agree
+        } else {
+            // A miss is excusable only when every brute-force hit is grazing.
+            let all_grazing = scene.instances().iter().all(|inst| {
+                let local = inst.object_ray(ray);
+                inst.world_bounds.is_empty()
+                    || meshes[inst.mesh as usize].iter().filter(|t| t.is_usable()).all(|t| {
+                        t.intersect_with(intersector, &local, local.t_max).is_none_or(|h| grazing(h.u, h.v))
+                    })
+            });
+            if !got && all_grazing { Outcome::Grazing } else { Outcome::Disagree }
+        };
+        any.count(outcome);
+    }
+    checks.push(any);
+
+    checks.push(tlas_checks(&loaded, args.seed, 4000));
+    checks.push(blas_box_checks(&loaded, &meshes, args.seed, 2000));
+    checks.push(obvhs_check(&loaded, &meshes, &rays, &traced.hits, &tolerance));
+    let seconds = start.elapsed().as_secs_f64();
+
+    let pass = checks.iter().all(Check::passes);
+    if args.common.json {
+        print_json(&json!({
+            "scene": loaded.path.display().to_string(),
+            "rays": rays.len(),
+            "brute_force_rays": sample,
+            "pass": pass,
+            "seconds": seconds,
+            "checks": checks.iter().map(Check::json).collect::<Vec<_>>(),
+        }));
+    } else {
+        println!(
+            "scene {} — {} rays ({} also brute force), {:.2} s\n",
+            loaded.path.display(),
+            rays.len(),
+            sample,
+            seconds
+        );
+        println!(
+            "{:<34} {:>8} {:>8} {:>6} {:>8} {:>10} {:>9}  {:<6} {}",
+            "check", "checked", "agree", "tie", "grazing", "degenerate", "disagree", "result", "note"
+        );
+        for c in &checks {
+            println!(
+                "{:<34} {:>8} {:>8} {:>6} {:>8} {:>10} {:>9}  {:<6} {}",
+                c.name,
+                c.checked,
+                c.agree,
+                c.tie,
+                c.grazing,
+                c.degenerate,
+                c.disagree,
+                if c.passes() { "ok" } else { "FAIL" },
+                c.note
+            );
+        }
+        println!("\n{}", if pass { "all checks agree" } else { "DIFFERENCES FOUND" });
+    }
+    Ok(if pass { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+/// The rule for two scene hits, `want` being the reference.
+fn compare_hits(got: Option<SceneHit>, want: Option<SceneHit>, tol: f32, ray: &Ray) -> Outcome {
+    match (got, want) {
+        (None, None) => Outcome::Agree,
+        (Some(g), Some(w)) if (g.instance, g.triangle) == (w.instance, w.triangle) => {
+            if (g.t, g.u, g.v) == (w.t, w.u, w.v) { Outcome::Agree } else { Outcome::Disagree }
+        }
+        (Some(g), Some(w)) if g.t >= w.t && g.t - w.t <= tol => Outcome::Tie,
+        (_, Some(w)) if grazing(w.u, w.v) || ray.t_max - w.t <= tol => Outcome::Grazing,
+        (Some(g), _) if grazing(g.u, g.v) => Outcome::Grazing,
+        _ => Outcome::Disagree,
+    }
+}
+
+/// `validate()` on the TLAS and every BLAS.
+fn structure_check(loaded: &LoadedScene, meshes: &[Vec<Triangle>]) -> Check {
+    let mut c = Check::new("structure (validate)");
+    let scene = &loaded.scene;
+    let boxes: Vec<Aabb3> = scene.instances().iter().map(|i| i.world_bounds).collect();
+    let mut failures = Vec::new();
+    let mut record = |ok: std::result::Result<(), accel_core::ValidationError>, what: String| match ok {
+        Ok(()) => Outcome::Agree,
+        Err(e) => {
+            failures.push(format!("{what}: {e}"));
+            Outcome::Disagree
+        }
+    };
+    let outcome = record(scene.tlas().bvh().validate(&boxes), "TLAS".into());
+    c.count(outcome);
+    for (id, (blas, tris)) in scene.meshes().iter().zip(meshes).enumerate() {
+        let outcome = record(blas.bvh().validate(&usable_bounds(tris)), format!("BLAS {id}"));
+        c.count(outcome);
+    }
+    c.note = if failures.is_empty() { "TLAS and every BLAS".into() } else { failures.join("; ") };
+    c
+}
+
+/// TLAS point and box queries over the instances' world bounds against brute force.
+fn tlas_checks(loaded: &LoadedScene, seed: u64, count: usize) -> Check {
+    let scene = &loaded.scene;
+    let boxes: Vec<Aabb3> = scene.instances().iter().map(|i| i.world_bounds).collect();
+    let mut c = Check::new("TLAS point + box queries");
+    let mut rng = SplitMix64::new(seed ^ 0x7115);
+    let b = if scene.bounds().is_valid() { scene.bounds() } else { Aabb3::new(Vec3::ZERO, Vec3::ONE) };
+    let mut out = vec![0u32; boxes.len()];
+    for k in 0..count {
+        let p = rng.point_in(&b);
+        let q = if k % 2 == 0 {
+            Aabb3::new(p, p)
+        } else {
+            Aabb3::new(p, p).expand(rng.range(0.0, 0.1) * b.extent().max_element())
+        };
+        let r = scene.tlas().query_aabb(q, &mut out);
+        let mut got = out[..r.count].to_vec();
+        got.sort_unstable();
+        let want =
+            if k % 2 == 0 { reference::point_query(&boxes, p) } else { reference::aabb_query(&boxes, &q) };
+        c.count(if got == want && !r.truncated { Outcome::Agree } else { Outcome::Disagree });
+    }
+    c
+}
+
+/// BLAS box queries of every mesh against brute force.
+fn blas_box_checks(loaded: &LoadedScene, meshes: &[Vec<Triangle>], seed: u64, count: usize) -> Check {
+    let mut c = Check::new("BLAS box queries");
+    let mut rng = SplitMix64::new(seed ^ 0xB1A5);
+    let blases = loaded.scene.meshes();
+    if blases.is_empty() {
+        return c;
+    }
+    let mut out = Vec::new();
+    for k in 0..count {
+        let id = k % blases.len();
+        let (blas, tris) = (&blases[id], &meshes[id]);
+        if !blas.bounds().is_valid() {
+            continue;
+        }
+        let p = rng.point_in(&blas.bounds());
+        let q = Aabb3::new(p, p).expand(rng.range(0.0, 0.05) * blas.bounds().extent().max_element());
+        out.resize(tris.len(), 0);
+        let r = blas.query_aabb(q, &mut out);
+        let mut got = out[..r.count].to_vec();
+        got.sort_unstable();
+        c.count(if got == reference::triangles_overlapping(tris, &q) {
+            Outcome::Agree
+        } else {
+            Outcome::Disagree
+        });
+    }
+    c
+}
+
+/// obvhs BVH2 (medium build) closest hits on the same world-space triangles and rays.
+fn obvhs_check(
+    loaded: &LoadedScene,
+    meshes: &[Vec<Triangle>],
+    rays: &[Ray],
+    hits: &[Option<SceneHit>],
+    tolerance: &dyn Fn(&Ray, f32) -> f32,
+) -> Check {
+    let scene = &loaded.scene;
+    let mut world: Vec<obvhs::triangle::Triangle> = Vec::new();
+    let mut owner: Vec<(u32, u32)> = Vec::new();
+    for (id, inst) in scene.instances().iter().enumerate() {
+        if inst.world_bounds.is_empty() {
+            continue;
+        }
+        for (t, tri) in meshes[inst.mesh as usize].iter().enumerate() {
+            let m = &inst.world_from_object;
+            world.push(obvhs::triangle::Triangle {
+                v0: m.transform_point3(tri.v0).into(),
+                v1: m.transform_point3(tri.v1).into(),
+                v2: m.transform_point3(tri.v2).into(),
+            });
+            owner.push((id as u32, t as u32));
+        }
+    }
+    let mut c = Check::new("closest hit vs obvhs BVH2");
+    c.note = "obvhs 0.4 medium build".into();
+    if world.is_empty() {
+        return c;
+    }
+    let bvh = obvhs::bvh2::builder::build_bvh2_from_tris(
+        &world,
+        obvhs::BvhBuildParams::medium_build(),
+        &mut Default::default(),
+    );
+    for (ray, got) in rays.iter().zip(hits) {
+        let mut hit = obvhs::ray::RayHit::none();
+        let o_ray = obvhs::ray::Ray::new(ray.origin.into(), ray.direction.into(), ray.t_min, ray.t_max);
+        let found =
+            bvh.ray_traverse(o_ray, &mut hit, |r, id| world[bvh.primitive_indices[id] as usize].intersect(r));
+        let theirs = found.then(|| {
+            let flat = bvh.primitive_indices[hit.primitive_id as usize] as usize;
+            (owner[flat], hit.t, flat)
+        });
+        let outcome = match (got, theirs) {
+            (None, None) => Outcome::Agree,
+            (Some(g), Some(((inst, tri), t, flat))) => {
+                let tol = tolerance(ray, t);
+                if (g.t - t).abs() <= tol {
+                    if (g.instance, g.triangle) == (inst, tri) { Outcome::Agree } else { Outcome::Tie }
+                } else {
+                    classify_other(
+                        ray,
+                        &world[flat],
+                        &meshes[scene.instances()[inst as usize].mesh as usize][tri as usize],
+                        Some(*g),
+                    )
+                }
+            }
+            (Some(g), None) => {
+                if grazing(g.u, g.v) {
+                    Outcome::Grazing
+                } else {
+                    Outcome::Disagree
+                }
+            }
+            (None, Some(((inst, tri), _, flat))) => classify_other(
+                ray,
+                &world[flat],
+                &meshes[scene.instances()[inst as usize].mesh as usize][tri as usize],
+                None,
+            ),
+        };
+        c.count(outcome);
+    }
+    c.note = format!("obvhs 0.4 medium build, {} world triangles", world.len());
+    c
+}
+
+/// Why obvhs's hit (on `theirs`, world space) differs from accel's `ours`: a sliver accel
+/// excludes, a grazing hit on either side, or a real disagreement.
+fn classify_other(
+    ray: &Ray,
+    theirs: &obvhs::triangle::Triangle,
+    object_tri: &Triangle,
+    ours: Option<SceneHit>,
+) -> Outcome {
+    if object_tri.is_degenerate() {
+        return Outcome::Degenerate;
+    }
+    let world = Triangle::new(theirs.v0.into(), theirs.v1.into(), theirs.v2.into());
+    let their_grazing = world
+        .intersect_with(Intersector::MollerTrumbore, ray, f32::INFINITY)
+        .is_none_or(|h| grazing(h.u, h.v));
+    if their_grazing || ours.is_some_and(|g| grazing(g.u, g.v)) {
+        Outcome::Grazing
+    } else {
+        Outcome::Disagree
+    }
+}
