@@ -23,8 +23,8 @@ impl Camera {
             (Vec3::ZERO, 1.0)
         };
         let tan_half_fov = 25f32.to_radians().tan();
-        let back = Vec3::new(0.55, 0.6, 0.75).normalize();
-        let eye = centre + back * (radius / tan_half_fov.atan().sin()) * 0.9;
+        let back = Vec3::new(0.5, 0.7, 0.8).normalize();
+        let eye = centre + back * (radius / tan_half_fov.atan().sin()) * 0.62;
         let forward = (centre - eye).normalize();
         let right = forward.cross(Vec3::Y).normalize();
         let up = right.cross(forward);

@@ -1,0 +1,397 @@
+//! The `accel` binary end to end, on the bundled demo scene and on small scenes written
+//! here: JSON keys, exit codes, file formats, brute-force agreement of query files.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on failure
+
+mod common;
+
+use accel_core::generate::SplitMix64;
+use accel_core::{Aabb3, Vec3, reference};
+use common::{accel, assert_one_line_error, scratch};
+use std::fmt::Write as _;
+
+#[test]
+fn help_works_for_every_command() {
+    for cmd in ["stats", "trace", "query", "validate", "render"] {
+        let run = accel(&[cmd, "--help"]);
+        assert_eq!(run.code, 0, "{cmd} --help: {}", run.stderr);
+        assert!(run.stdout.contains("--json"), "{cmd} --help lacks --json");
+    }
+    assert_eq!(accel(&["--help"]).code, 0);
+    assert_eq!(accel(&["frobnicate"]).code, 2);
+    assert_eq!(accel(&["trace"]).code, 2, "trace needs a ray source");
+}
+
+#[test]
+fn stats_json_on_the_demo_scene() {
+    let run = accel(&["stats", "--json"]);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let j = run.json();
+    for key in ["triangles", "meshes", "instances", "tlas", "blas", "instances_list", "totals", "bounds"] {
+        assert!(j.get(key).is_some(), "missing key {key}");
+    }
+    assert_eq!(j["meshes"], 5);
+    assert_eq!(j["instances"], 407);
+    let blas = j["blas"].as_array().unwrap();
+    assert_eq!(blas.len(), 5);
+    // Instanced triangle count = Σ over BLASes of triangles × users.
+    let instanced: u64 =
+        blas.iter().map(|b| b["triangles"].as_u64().unwrap() * b["instances"].as_u64().unwrap()).sum();
+    assert_eq!(j["triangles"].as_u64().unwrap(), instanced);
+    assert!(instanced > 200_000);
+    assert_eq!(j["totals"]["blas_builds"], 5);
+    let list = j["instances_list"].as_array().unwrap();
+    assert_eq!(list.len(), 407);
+    for (i, inst) in list.iter().enumerate() {
+        assert_eq!(inst["id"], i);
+        let b = inst["world_bounds"].as_array().unwrap();
+        assert_eq!(b.len(), 6);
+        assert!((0..3).all(|k| b[k].as_f64().unwrap() <= b[k + 3].as_f64().unwrap()));
+    }
+    for level in std::iter::once(&j["tlas"]).chain(blas) {
+        let sah = level["sah_cost"].as_f64().unwrap();
+        assert!(sah >= 1.0 && sah < 100.0, "SAH cost {sah}");
+        assert!(level["depth"].as_u64().unwrap() <= 64);
+        let hist: u64 =
+            level["leaf_size_histogram"].as_array().unwrap().iter().map(|c| c.as_u64().unwrap()).sum();
+        assert_eq!(hist, level["leaves"].as_u64().unwrap());
+    }
+    // The median builder gives another tree over the same scene.
+    let median = accel(&["stats", "--json", "--builder", "median", "--leaf-size", "4"]).json();
+    assert_eq!(median["triangles"], j["triangles"]);
+    assert!(median["blas"][0]["sah_cost"].as_f64().unwrap() > blas[0]["sah_cost"].as_f64().unwrap());
+    // Without --json: a table, not JSON.
+    let text = accel(&["stats"]);
+    assert!(text.stdout.contains("SAH cost") && text.stdout.contains("terrain"));
+}
+
+#[test]
+fn trace_json_and_hit_files_are_consistent_across_threads() {
+    let dir = scratch("trace");
+    let (one, two) = (dir.join("one.hits"), dir.join("two.hits"));
+    let a = accel(&[
+        "trace",
+        "--random",
+        "20000",
+        "--seed",
+        "3",
+        "--threads",
+        "1",
+        "--json",
+        "--hits",
+        one.to_str().unwrap(),
+    ]);
+    assert_eq!(a.code, 0, "{}", a.stderr);
+    let b = accel(&[
+        "trace",
+        "--random",
+        "20000",
+        "--seed",
+        "3",
+        "--threads",
+        "2",
+        "--json",
+        "--hits",
+        two.to_str().unwrap(),
+    ]);
+    let (ja, jb) = (a.json(), b.json());
+    for key in [
+        "rays",
+        "hits",
+        "build_seconds",
+        "trace_seconds",
+        "mrays_per_s",
+        "threads",
+        "nodes_visited",
+        "leaves_visited",
+        "triangle_tests",
+        "nodes_per_ray",
+        "triangle_tests_per_ray",
+    ] {
+        assert!(ja.get(key).is_some(), "missing {key}");
+    }
+    assert_eq!(ja["rays"], 20000);
+    assert_eq!(ja["threads"], 1);
+    assert_eq!(jb["threads"], 2);
+    assert_eq!(ja["hits"], jb["hits"]);
+    assert_eq!(ja["nodes_visited"], jb["nodes_visited"]);
+    let hits = std::fs::read_to_string(&one).unwrap();
+    assert_eq!(hits, std::fs::read_to_string(&two).unwrap(), "hit files differ between thread counts");
+    assert_eq!(hits.lines().count(), 20000);
+    let hit_lines = hits.lines().filter(|l| !l.ends_with(" miss")).count();
+    assert_eq!(hit_lines as u64, ja["hits"].as_u64().unwrap());
+    for (i, line) in hits.lines().enumerate() {
+        let f: Vec<&str> = line.split(' ').collect();
+        assert_eq!(f[0], i.to_string());
+        assert!(f.len() == 2 && f[1] == "miss" || f.len() == 6, "bad hit line {line}");
+    }
+    let any = accel(&["trace", "--random", "20000", "--seed", "3", "--any-hit", "--json"]).json();
+    assert_eq!(any["hits"], ja["hits"], "any-hit and closest-hit must agree on which rays hit");
+    assert!(any["nodes_visited"].as_u64() < ja["nodes_visited"].as_u64());
+    let cam = accel(&["trace", "--camera", "64", "36", "--json"]).json();
+    assert_eq!(cam["rays"], 64 * 36);
+}
+
+#[test]
+fn ray_files_are_read_as_documented() {
+    let dir = scratch("rayfile");
+    let rays = dir.join("rays.txt");
+    // Straight down onto the terrain from high above its middle, with an unnormalised
+    // direction; the second stops short; the third points up and misses.
+    std::fs::write(
+        &rays,
+        "# a comment\n200 500 200 0 -10 0\n\n200 500 200 0 -1 0 0 10 # short\n200 500 200 0 1 0\n",
+    )
+    .unwrap();
+    let out = dir.join("hits.txt");
+    let run = accel(&["trace", "--rays", rays.to_str().unwrap(), "--hits", out.to_str().unwrap(), "--json"]);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    assert_eq!(run.json()["rays"], 3);
+    let text = std::fs::read_to_string(&out).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let first: Vec<&str> = lines[0].split(' ').collect();
+    let t: f32 = first[1].parse().unwrap();
+    // Directions are normalised: t is the distance from y = 500 down to the ground (|y| < 50).
+    assert!((450.0..550.0).contains(&t), "t = {t}");
+    assert_eq!(first[2], "0", "the terrain is instance 0");
+    assert_eq!(lines[1], "1 miss");
+    assert_eq!(lines[2], "2 miss");
+}
+
+#[test]
+fn bad_text_files_name_the_file_and_line() {
+    let dir = scratch("badtext");
+    let cases = [
+        ("short.rays", "0 0 0 1 0\n", "line 1"),
+        ("nan.rays", "0 0 0 1 0 0\n0 nan 0 1 0 0\n", "line 2"),
+        ("zero.rays", "\n\n0 0 0 0 0 0\n", "line 3"),
+        ("word.rays", "0 0 0 1 0 x\n", "line 1"),
+    ];
+    for (name, text, line) in cases {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        let run = accel(&["trace", "--rays", p.to_str().unwrap()]);
+        assert_one_line_error(&run, name);
+        assert!(run.stderr.contains(line), "{name}: {}", run.stderr);
+    }
+    let ents = dir.join("bad.entities");
+    std::fs::write(&ents, "0 0 0 1 1 1\n1 1 1 0 0 0\n").unwrap();
+    let q = dir.join("q.points");
+    std::fs::write(&q, "0 0 0\n").unwrap();
+    let run = accel(&["query", "--entities", ents.to_str().unwrap(), "--points", q.to_str().unwrap()]);
+    assert_one_line_error(&run, "bad.entities");
+    assert!(run.stderr.contains("line 2"));
+    let missing = accel(&["stats", "/no/such/scene.obj"]);
+    assert_one_line_error(&missing, "/no/such/scene.obj");
+    let unknown = dir.join("scene.ply");
+    std::fs::write(&unknown, "ply\n").unwrap();
+    assert_one_line_error(&accel(&["stats", unknown.to_str().unwrap()]), "scene.ply");
+    let bad_obj = dir.join("bad.obj");
+    std::fs::write(&bad_obj, "v 0 0 0\nv 1 0 0\nf 1 2 7\n").unwrap();
+    assert_one_line_error(&accel(&["trace", bad_obj.to_str().unwrap(), "--random", "10"]), "bad.obj");
+    assert_eq!(accel(&["stats", "--bins", "3"]).code, 2);
+}
+
+#[test]
+fn query_result_files_equal_brute_force() {
+    let dir = scratch("query");
+    let mut rng = SplitMix64::new(5);
+    let boxes: Vec<Aabb3> = (0..3000)
+        .map(|_| {
+            let p = Vec3::new(rng.range(0.0, 50.0), rng.range(0.0, 50.0), rng.range(0.0, 50.0));
+            Aabb3::new(p, p + Vec3::new(rng.range(0.0, 4.0), rng.range(0.0, 4.0), rng.range(0.0, 4.0)))
+        })
+        .collect();
+    let mut text = String::from("# entities\n");
+    for b in &boxes {
+        // `{:?}` prints f32s so that they parse back exactly.
+        writeln!(text, "{:?} {:?} {:?} {:?} {:?} {:?}", b.min.x, b.min.y, b.min.z, b.max.x, b.max.y, b.max.z)
+            .unwrap();
+        text.push_str("\n# blank lines and comments are not counted\n");
+    }
+    let ents = dir.join("e.txt");
+    std::fs::write(&ents, text).unwrap();
+    let queries: Vec<Aabb3> = (0..500)
+        .map(|_| {
+            let p = Vec3::new(rng.range(-5.0, 55.0), rng.range(-5.0, 55.0), rng.range(-5.0, 55.0));
+            Aabb3::new(p, p + Vec3::splat(rng.range(0.0, 6.0)))
+        })
+        .collect();
+    let qtext: String = queries
+        .iter()
+        .map(|q| {
+            format!("{:?} {:?} {:?} {:?} {:?} {:?}\n", q.min.x, q.min.y, q.min.z, q.max.x, q.max.y, q.max.z)
+        })
+        .collect();
+    let ptext: String =
+        queries.iter().map(|q| format!("{:?} {:?} {:?}\n", q.min.x, q.min.y, q.min.z)).collect();
+    let (qf, pf, out) = (dir.join("q.txt"), dir.join("p.txt"), dir.join("out.txt"));
+    std::fs::write(&qf, qtext).unwrap();
+    std::fs::write(&pf, ptext).unwrap();
+    for builder in ["sah", "median"] {
+        for (flag, file) in [("--aabbs", &qf), ("--points", &pf)] {
+            let run = accel(&[
+                "query",
+                "--entities",
+                ents.to_str().unwrap(),
+                flag,
+                file.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "--builder",
+                builder,
+                "--json",
+            ]);
+            assert_eq!(run.code, 0, "{}", run.stderr);
+            let j = run.json();
+            for key in ["queries", "candidates", "seconds", "nodes_visited"] {
+                assert!(j.get(key).is_some(), "missing {key}");
+            }
+            assert_eq!(j["queries"], 500);
+            let result = std::fs::read_to_string(&out).unwrap();
+            let mut total = 0;
+            for (i, line) in result.lines().enumerate() {
+                let mut fields = line.split(' ');
+                assert_eq!(fields.next().unwrap(), i.to_string());
+                let ids: Vec<u32> = fields.map(|f| f.parse().unwrap()).collect();
+                let want = if flag == "--aabbs" {
+                    reference::aabb_query(&boxes, &queries[i])
+                } else {
+                    reference::point_query(&boxes, queries[i].min)
+                };
+                assert_eq!(ids, want, "query {i} ({flag}, {builder})");
+                total += ids.len();
+            }
+            assert_eq!(j["candidates"], total);
+            assert!(total > 0);
+        }
+    }
+    // With a scene, the entities are its instances.
+    let scene = accel(&["query", "--points", pf.to_str().unwrap(), "--json"]).json();
+    assert_eq!(scene["entities"], 407);
+}
+
+#[test]
+fn validate_agrees_on_the_demo_scene() {
+    let run = accel(&["validate", "--rays", "3000", "--json"]);
+    assert_eq!(run.code, 0, "{}\n{}", run.stdout, run.stderr);
+    let j = run.json();
+    assert_eq!(j["pass"], true);
+    let checks = j["checks"].as_array().unwrap();
+    assert!(checks.len() >= 6);
+    for c in checks {
+        assert_eq!(c["disagree"], 0, "{c}");
+        assert!(c["checked"].as_u64().unwrap() > 0, "{c}");
+    }
+    let table = accel(&["validate", "--rays", "500"]);
+    assert_eq!(table.code, 0);
+    assert!(table.stdout.contains("closest hit vs obvhs BVH2"));
+}
+
+#[test]
+fn render_writes_pngs_in_every_mode() {
+    let dir = scratch("render");
+    for mode in ["shaded", "depth", "normals", "heatmap"] {
+        let out = dir.join(format!("{mode}.png"));
+        let run = accel(&[
+            "render",
+            "-o",
+            out.to_str().unwrap(),
+            "--mode",
+            mode,
+            "--width",
+            "160",
+            "--height",
+            "100",
+            "--json",
+        ]);
+        assert_eq!(run.code, 0, "{mode}: {}", run.stderr);
+        let bytes = std::fs::read(&out).unwrap();
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+        // IHDR: width and height, big-endian, at bytes 16..24.
+        assert_eq!(u32::from_be_bytes(bytes[16..20].try_into().unwrap()), 160);
+        assert_eq!(u32::from_be_bytes(bytes[20..24].try_into().unwrap()), 100);
+        let j = run.json();
+        assert!(j["hits"].as_u64().unwrap() > 1000, "{mode}: the camera should see the scene");
+        if mode == "heatmap" {
+            assert!(j["max_nodes_visited"].as_u64().unwrap() > 10);
+        }
+    }
+    assert_eq!(accel(&["render", "-o", "/tmp/x.png", "--width", "0"]).code, 2);
+}
+
+/// A glTF written here: one triangle mesh used by two nodes (a shared BLAS), a parent
+/// with a matrix and a child with TRS, and a second, non-default scene.
+fn small_gltf() -> String {
+    use base64::Engine;
+    let mut bin = Vec::new();
+    for v in [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]] {
+        for c in v {
+            bin.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    for i in [0u16, 1, 2, 0] {
+        bin.extend_from_slice(&i.to_le_bytes());
+    }
+    let b64 = base64::engine::general_purpose::STANDARD.encode(&bin);
+    // Parent: translate by (10, 0, 0) as a column-major matrix. Child: TRS with a 90° turn
+    // about z (quaternion [0, 0, sin 45°, cos 45°]), scale 2, translation (0, 5, 0).
+    format!(
+        r#"{{"asset":{{"version":"2.0"}},"scene":1,
+"scenes":[{{"nodes":[2]}},{{"nodes":[0,2]}}],
+"nodes":[{{"matrix":[1,0,0,0, 0,1,0,0, 0,0,1,0, 10,0,0,1],"mesh":0,"children":[1]}},
+{{"translation":[0,5,0],"rotation":[0,0,0.70710677,0.70710677],"scale":[2,2,2],"mesh":0}},
+{{"mesh":0,"translation":[0,0,-3]}}],
+"meshes":[{{"primitives":[{{"attributes":{{"POSITION":0}},"indices":1}}]}}],
+"accessors":[{{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}},
+{{"bufferView":1,"componentType":5123,"count":3,"type":"SCALAR"}}],
+"bufferViews":[{{"buffer":0,"byteOffset":0,"byteLength":36}},{{"buffer":0,"byteOffset":36,"byteLength":6}}],
+"buffers":[{{"byteLength":44,"uri":"data:application/octet-stream;base64,{b64}"}}]}}"#
+    )
+}
+
+#[test]
+fn gltf_transforms_accumulate_and_shared_meshes_are_built_once() {
+    let dir = scratch("gltf");
+    let scene = dir.join("small.gltf");
+    std::fs::write(&scene, small_gltf()).unwrap();
+    let j = accel(&["stats", scene.to_str().unwrap(), "--json"]).json();
+    assert_eq!(j["meshes"], 1);
+    assert_eq!(j["instances"], 3, "default scene 1: nodes 0, its child 1, and 2");
+    assert_eq!(j["totals"]["blas_builds"], 1);
+    assert_eq!(j["triangles"], 3);
+    let bounds = |i: usize| -> Vec<f64> {
+        j["instances_list"][i]["world_bounds"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect()
+    };
+    let close = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-5);
+    // Node 0: the triangle moved to x = 10..11.
+    assert!(close(&bounds(0), &[10.0, 0.0, 0.0, 11.0, 1.0, 0.0]), "{:?}", bounds(0));
+    // Node 1 (child of 0): scaled by 2, turned 90° about z (x → y, y → -x), moved up 5, then by the parent.
+    assert!(close(&bounds(1), &[8.0, 5.0, 0.0, 10.0, 7.0, 0.0]), "{:?}", bounds(1));
+    assert!(close(&bounds(2), &[0.0, 0.0, -3.0, 1.0, 1.0, -3.0]), "{:?}", bounds(2));
+    // A ray down the z axis through the child instance hits it at the expected place.
+    let rays = dir.join("r.txt");
+    std::fs::write(&rays, "9.5 5.5 5 0 0 -1\n0.25 0.25 5 0 0 -1\n").unwrap();
+    let hits = dir.join("h.txt");
+    assert_eq!(
+        accel(&[
+            "trace",
+            scene.to_str().unwrap(),
+            "--rays",
+            rays.to_str().unwrap(),
+            "--hits",
+            hits.to_str().unwrap()
+        ])
+        .code,
+        0
+    );
+    let text = std::fs::read_to_string(&hits).unwrap();
+    let lines: Vec<Vec<&str>> = text.lines().map(|l| l.split(' ').collect()).collect();
+    assert_eq!((lines[0][1], lines[0][2], lines[0][3]), ("5", "1", "0"));
+    assert_eq!((lines[1][1], lines[1][2]), ("8", "2"));
+}
