@@ -144,7 +144,7 @@ pub fn generate() -> Vec<u8> {
     nodes[root].children.push(villages);
     for v in 0..6 {
         let centre = Vec3::new(rng.range(60.0, 340.0), 0.0, rng.range(60.0, 340.0));
-        let yaw = rng.range(0.0, 6.28);
+        let yaw = rng.range(0.0, std::f32::consts::TAU);
         let village = add(&mut nodes, format!("village{v}"), trs(centre, yaw, Vec3::ONE), None);
         nodes[villages].children.push(village);
         let to_world = Mat4::from_translation(centre) * Mat4::from_rotation_y(yaw);
@@ -191,7 +191,7 @@ pub fn generate() -> Vec<u8> {
                 format!("grove{c}/tree{t}"),
                 trs(
                     Vec3::new(local.x, y - 0.2, local.z),
-                    rng.range(0.0, 6.28),
+                    rng.range(0.0, std::f32::consts::TAU),
                     Vec3::new(s, s * rng.range(0.8, 1.3), s),
                 ),
                 Some(2),
@@ -210,7 +210,7 @@ pub fn generate() -> Vec<u8> {
         let m = Mat4::from_translation(Vec3::new(x, height_at(x, z), z))
             * Mat4::from_quat(Quat::from_euler(
                 glam::EulerRot::YXZ,
-                rng.range(0.0, 6.28),
+                rng.range(0.0, std::f32::consts::TAU),
                 rng.range(-0.3, 0.3),
                 rng.range(-0.3, 0.3),
             ))

@@ -85,10 +85,10 @@ pub fn write(meshes: &[(String, IndexedMesh)], nodes: &[Node], roots: &[usize]) 
         "buffers": [{"byteLength": bin.len()}],
     });
     let mut json_bytes = serde_json::to_vec(&document).unwrap_or_default();
-    while json_bytes.len() % 4 != 0 {
+    while !json_bytes.len().is_multiple_of(4) {
         json_bytes.push(b' ');
     }
-    while bin.len() % 4 != 0 {
+    while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
     let total = 12 + 8 + json_bytes.len() + 8 + bin.len();
@@ -112,7 +112,7 @@ fn push_view(
     bytes: impl Iterator<Item = u8>,
     target: Option<u32>,
 ) -> usize {
-    while bin.len() % 4 != 0 {
+    while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
     let start = bin.len();

@@ -134,6 +134,6 @@ mod tests {
         let mut img = Image::new(20, 10, [0; 3]);
         let w = img.text(-3, 1, "10", 1, [255; 3]);
         assert_eq!(w, 12);
-        assert!(img.pixels.iter().any(|p| *p == [255; 3]));
+        assert!(img.pixels.contains(&[255; 3]));
     }
 }

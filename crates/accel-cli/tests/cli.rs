@@ -50,7 +50,7 @@ fn stats_json_on_the_demo_scene() {
     }
     for level in std::iter::once(&j["tlas"]).chain(blas) {
         let sah = level["sah_cost"].as_f64().unwrap();
-        assert!(sah >= 1.0 && sah < 100.0, "SAH cost {sah}");
+        assert!((1.0..100.0).contains(&sah), "SAH cost {sah}");
         assert!(level["depth"].as_u64().unwrap() <= 64);
         let hist: u64 =
             level["leaf_size_histogram"].as_array().unwrap().iter().map(|c| c.as_u64().unwrap()).sum();

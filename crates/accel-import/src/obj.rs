@@ -16,13 +16,7 @@ pub(crate) fn load_gz(path: &Path, bytes: &[u8]) -> Result<SceneData, ImportErro
 
 /// Loads OBJ text: every object/group is a mesh with one identity instance.
 pub(crate) fn load(path: &Path, bytes: &[u8]) -> Result<SceneData, ImportError> {
-    let options = tobj::LoadOptions {
-        triangulate: true,
-        single_index: false,
-        ignore_points: true,
-        ignore_lines: true,
-        ..Default::default()
-    };
+    let options = load_options();
     // tobj reads `l a b c …` polylines as faces and would triangulate them: drop them first.
     let (text, polylines) = without_polylines(bytes);
     let mut reader = std::io::BufReader::new(text.as_slice());
@@ -69,6 +63,18 @@ pub(crate) fn load(path: &Path, bytes: &[u8]) -> Result<SceneData, ImportError> 
         data.warnings.push(format!("skipped {empty} object(s) without triangles"));
     }
     Ok(data)
+}
+
+/// Fan triangulation, points and lines ignored. Set field by field: tobj has more fields
+/// behind features that another crate in a build may enable.
+#[allow(clippy::field_reassign_with_default)]
+fn load_options() -> tobj::LoadOptions {
+    let mut options = tobj::LoadOptions::default();
+    options.triangulate = true;
+    options.single_index = false;
+    options.ignore_points = true;
+    options.ignore_lines = true;
+    options
 }
 
 /// The OBJ text without its `l` (polyline) statements, and how many were removed.

@@ -172,8 +172,8 @@ pub fn run(args: &ValidateArgs) -> Result<ExitCode> {
             seconds
         );
         println!(
-            "{:<34} {:>8} {:>8} {:>6} {:>8} {:>10} {:>9}  {:<6} {}",
-            "check", "checked", "agree", "tie", "grazing", "degenerate", "disagree", "result", "note"
+            "{:<34} {:>8} {:>8} {:>6} {:>8} {:>10} {:>9}  {:<6} note",
+            "check", "checked", "agree", "tie", "grazing", "degenerate", "disagree", "result"
         );
         for c in &checks {
             println!(
