@@ -1,7 +1,7 @@
 //! Project automation, run as `cargo xtask <task>`.
 //!
-//! - `ci`: what `.ci/run` runs — formatting check, clippy with warnings denied, the whole
-//!   test suite.
+//! - `ci`: what `.ci/run` runs — formatting check, clippy and rustdoc with warnings denied,
+//!   the whole test suite.
 //! - `assets`: regenerates `assets/demo.glb`, the bundled demo scene (deterministic).
 
 mod demo_scene;
@@ -14,13 +14,19 @@ use std::process::{Command, ExitCode};
 const CI_STEPS: &[&[&str]] = &[
     &["fmt", "--all", "--", "--check"],
     &["clippy", "--workspace", "--all-targets", "--", "-D", "warnings"],
+    &["doc", "--workspace", "--no-deps"],
     &["test", "--workspace"],
 ];
 
 fn run_cargo(args: &[&str]) -> Result<(), String> {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     eprintln!("xtask: cargo {}", args.join(" "));
-    let status = Command::new(&cargo).args(args).status().map_err(|e| format!("cannot run {cargo}: {e}"))?;
+    // `cargo doc` must be warning-free too, as in .ci/run.
+    let status = Command::new(&cargo)
+        .args(args)
+        .env("RUSTDOCFLAGS", "-D warnings")
+        .status()
+        .map_err(|e| format!("cannot run {cargo}: {e}"))?;
     if status.success() { Ok(()) } else { Err(format!("cargo {} failed ({status})", args.join(" "))) }
 }
 
