@@ -21,12 +21,13 @@ const CI_STEPS: &[&[&str]] = &[
 fn run_cargo(args: &[&str]) -> Result<(), String> {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     eprintln!("xtask: cargo {}", args.join(" "));
-    // `cargo doc` must be warning-free too, as in .ci/run.
-    let status = Command::new(&cargo)
-        .args(args)
-        .env("RUSTDOCFLAGS", "-D warnings")
-        .status()
-        .map_err(|e| format!("cannot run {cargo}: {e}"))?;
+    let mut command = Command::new(&cargo);
+    command.args(args);
+    if args.first() == Some(&"doc") {
+        // Documentation must be warning-free too, as in .ci/run.
+        command.env("RUSTDOCFLAGS", "-D warnings");
+    }
+    let status = command.status().map_err(|e| format!("cannot run {cargo}: {e}"))?;
     if status.success() { Ok(()) } else { Err(format!("cargo {} failed ({status})", args.join(" "))) }
 }
 
