@@ -5,8 +5,12 @@ use crate::bvh::{
 };
 use crate::query::{QueryResult, SliceSink};
 use crate::triangle::{Intersector, Triangle, TriangleHit, WatertightRay};
-use crate::{Aabb3, Ray};
+use crate::{Aabb3, Capsule, Ray};
 use glam::Vec3;
+
+/// What a slot holds once its triangle has become unusable in a refit: NaN corners make
+/// every test reject it (NaN bounds overlap nothing, NaN determinants are refused).
+const NEVER_HIT: Triangle = Triangle::new(Vec3::NAN, Vec3::NAN, Vec3::NAN);
 
 /// The closest hit of a ray on a mesh.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -74,6 +78,46 @@ impl TriangleBlas {
     ) -> Result<Self, BuildError> {
         let triangles = triangles_from_indexed(vertices, indices)?;
         Self::from_triangles(&triangles, params)
+    }
+
+    /// Refits to moved triangles (triangle `i` is now `triangles[i]`, in input order),
+    /// keeping the tree; no allocation. Triangles excluded at build time stay out; one that
+    /// has become unusable (NaN, degenerate) stays in its leaf but is never hit or
+    /// returned. Check [`Bvh::sah_growth`] to decide when to rebuild instead.
+    pub fn refit(&mut self, triangles: &[Triangle]) -> Result<(), BuildError> {
+        if triangles.len() != self.bvh.input_count() {
+            return Err(BuildError::CountMismatch { given: triangles.len(), built: self.bvh.input_count() });
+        }
+        for (slot, &id) in self.bvh.indices().iter().enumerate() {
+            let t = triangles[id as usize];
+            self.triangles[slot] = if t.is_usable() { t } else { NEVER_HIT };
+        }
+        let slots = &self.triangles;
+        self.bvh.refit_slots(|slot| slots[slot].bounds());
+        Ok(())
+    }
+
+    /// [`Self::refit`] for an indexed mesh whose vertices moved; an index past `vertices`
+    /// is an error (and then nothing changes). No allocation.
+    pub fn refit_indexed(&mut self, vertices: &[Vec3], indices: &[[u32; 3]]) -> Result<(), BuildError> {
+        if indices.len() != self.bvh.input_count() {
+            return Err(BuildError::CountMismatch { given: indices.len(), built: self.bvh.input_count() });
+        }
+        if let Some((triangle, &index)) = indices
+            .iter()
+            .enumerate()
+            .find_map(|(t, idx)| idx.iter().find(|&&i| i as usize >= vertices.len()).map(|i| (t, i)))
+        {
+            return Err(BuildError::IndexOutOfRange { triangle, index, vertex_count: vertices.len() });
+        }
+        for (slot, &id) in self.bvh.indices().iter().enumerate() {
+            let [a, b, c] = indices[id as usize];
+            let t = Triangle::new(vertices[a as usize], vertices[b as usize], vertices[c as usize]);
+            self.triangles[slot] = if t.is_usable() { t } else { NEVER_HIT };
+        }
+        let slots = &self.triangles;
+        self.bvh.refit_slots(|slot| slots[slot].bounds());
+        Ok(())
     }
 
     /// The same BLAS with another ray–triangle test.
@@ -172,6 +216,45 @@ impl TriangleBlas {
                 self.any(ray, stats, |tri, t_max| tri.intersect_watertight(&prepared, t_max))
             }
         }
+    }
+
+    /// The closest hit along the segment `a → b`: `t` is the distance from `a`, in
+    /// `[0, |b - a|]` (both ends included). A segment of zero length hits nothing.
+    #[inline]
+    pub fn intersect_segment(&self, a: Vec3, b: Vec3) -> Option<Hit> {
+        segment_ray(a, b).and_then(|r| self.intersect(&r))
+    }
+
+    /// Ids of triangles that come within the capsule's radius of its segment (exact
+    /// segment–triangle distance), into `out`.
+    #[inline]
+    pub fn query_capsule(&self, capsule: &Capsule, out: &mut [u32]) -> QueryResult {
+        self.query_capsule_with_stats(capsule, out, &mut NoStats)
+    }
+
+    /// [`Self::query_capsule`], counting the traversal into `stats`.
+    #[inline]
+    pub fn query_capsule_with_stats<S: TraversalStats>(
+        &self,
+        capsule: &Capsule,
+        out: &mut [u32],
+        stats: &mut S,
+    ) -> QueryResult {
+        let mut sink = SliceSink::new(out);
+        let envelope = capsule.envelope();
+        let mut walker = OverlapWalker::new();
+        let ids = self.bvh.indices();
+        while let Some(slot) = walker.next_slot(
+            &self.bvh,
+            &mut |b: &Aabb3| b.overlaps(&envelope) && capsule.may_overlap_node(b),
+            &mut |slot| capsule.touches_triangle(&self.triangles[slot]),
+            stats,
+        ) {
+            if !sink.push(ids[slot]) {
+                break;
+            }
+        }
+        sink.finish()
     }
 
     /// Ids of triangles whose bounds overlap `query`, into `out`.
@@ -275,6 +358,13 @@ impl TriangleBlas {
         );
         found
     }
+}
+
+/// The ray that covers the segment `a → b` exactly: unit direction, `t` from 0 to
+/// `|b - a|` inclusive; `None` for a zero-length or non-finite segment.
+pub fn segment_ray(a: Vec3, b: Vec3) -> Option<Ray> {
+    let length = (b - a).length();
+    (length > 0.0 && length.is_finite()).then(|| Ray::with_range(a, (b - a) / length, 0.0, length.next_up()))
 }
 
 /// Each triangle's bounds, or the empty box for one that is not

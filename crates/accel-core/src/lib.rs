@@ -50,6 +50,7 @@
 mod aabb;
 mod blas;
 pub mod bvh;
+mod envelope;
 pub mod generate;
 mod query;
 mod ray;
@@ -57,16 +58,22 @@ pub mod reference;
 mod scene;
 mod tlas;
 mod triangle;
+mod update;
 
 pub use aabb::Aabb3;
-pub use blas::{Hit, TriangleBlas, triangles_from_indexed, usable_bounds};
+pub use blas::{Hit, TriangleBlas, segment_ray, triangles_from_indexed, usable_bounds};
 pub use bvh::{
     BuildError, BuildParams, BuildStrategy, Bvh, BvhNode, BvhStats, MAX_DEPTH, NoStats, NodeKind, QueryStats,
     TraversalStats, ValidationError,
 };
+pub use envelope::{Capsule, segment_box_distance_squared, segment_triangle_distance_squared};
 pub use glam::{Affine3A, Mat4, Vec3};
 pub use query::QueryResult;
 pub use ray::Ray;
-pub use scene::{Instance, InstanceId, MeshId, Scene, SceneBuilder, SceneHit, SceneStats, transform_bounds};
+pub use scene::{
+    Instance, InstanceId, MeshId, PathHit, PathStats, Scene, SceneBuilder, SceneHit, SceneStats,
+    transform_bounds,
+};
 pub use tlas::EntityTlas;
 pub use triangle::{Intersector, Triangle, TriangleHit, WatertightRay};
+pub use update::{UpdateAction, UpdatePolicy, UpdateReport};

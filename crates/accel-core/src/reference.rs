@@ -97,3 +97,61 @@ pub fn scene_any_hit(
                     .is_some_and(|m| any_hit(m, &instance.object_ray(ray), intersector))
         })
 }
+
+/// Ids of valid boxes within the capsule's radius of its segment, ascending.
+pub fn capsule_query(bounds: &[Aabb3], capsule: &crate::Capsule) -> Vec<u32> {
+    ids_where(bounds, |b| capsule.overlaps_aabb(b))
+}
+
+/// Ids of usable triangles within the capsule's radius of its segment, ascending.
+pub fn capsule_triangles(triangles: &[Triangle], capsule: &crate::Capsule) -> Vec<u32> {
+    triangles
+        .iter()
+        .enumerate()
+        .filter(|(_, t)| t.is_usable() && capsule.touches_triangle(t))
+        .map(|(i, _)| i as u32)
+        .collect()
+}
+
+/// The closest hit along the segment `a → b` (`t` = distance from `a`, both ends
+/// included), as [`TriangleBlas::intersect_segment`](crate::TriangleBlas::intersect_segment).
+pub fn segment_closest_hit(
+    triangles: &[Triangle],
+    a: Vec3,
+    b: Vec3,
+    intersector: Intersector,
+) -> Option<Hit> {
+    crate::segment_ray(a, b).and_then(|r| closest_hit(triangles, &r, intersector))
+}
+
+/// The first hit along a polyline path, as [`Scene::trace_path`](crate::Scene::trace_path)
+/// computes it, with every instance and triangle tested on every segment.
+pub fn path_first_hit(
+    meshes: &[Vec<Triangle>],
+    instances: &[crate::Instance],
+    points: &[Vec3],
+    radius: f32,
+    intersector: Intersector,
+) -> Option<crate::PathHit> {
+    let mut travelled = 0.0f32;
+    for (i, pair) in points.windows(2).enumerate() {
+        if !crate::Capsule::new(pair[0], pair[1], radius).is_valid() {
+            return None;
+        }
+        if let Some(ray) = crate::segment_ray(pair[0], pair[1]) {
+            if let Some(h) = scene_closest_hit(meshes, instances, &ray, intersector) {
+                return Some(crate::PathHit {
+                    segment: i as u32,
+                    t: h.t,
+                    distance: travelled + h.t,
+                    instance: h.instance,
+                    triangle: h.triangle,
+                    u: h.u,
+                    v: h.v,
+                });
+            }
+            travelled += (pair[1] - pair[0]).length();
+        }
+    }
+    None
+}

@@ -2,9 +2,11 @@
 //! over the instances' world bounds, answering world-space ray queries.
 
 use crate::blas::Hit;
-use crate::bvh::{BuildError, BuildParams, Bvh, NoStats, QueryStats, TraversalStats};
+use crate::blas::segment_ray;
+use crate::bvh::{BuildError, BuildParams, Bvh, NoStats, OverlapWalker, QueryStats, TraversalStats};
 use crate::triangle::{Intersector, Triangle};
-use crate::{Aabb3, EntityTlas, Ray, TriangleBlas};
+use crate::update::{UpdatePolicy, UpdateReport};
+use crate::{Aabb3, Capsule, EntityTlas, Ray, TriangleBlas};
 use glam::{Affine3A, Vec3};
 use std::sync::Arc;
 
@@ -56,6 +58,54 @@ pub struct SceneHit {
     pub instance: InstanceId,
     /// The triangle hit, by its index in its mesh.
     pub triangle: u32,
+}
+
+/// The first hit along a polyline path.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PathHit {
+    /// Index of the segment hit (segment `i` runs from point `i` to point `i + 1`).
+    pub segment: u32,
+    /// Distance from the start of that segment.
+    pub t: f32,
+    /// Distance along the whole path: the earlier segments' lengths plus `t`.
+    pub distance: f32,
+    /// The instance hit.
+    pub instance: InstanceId,
+    /// The triangle hit, by its index in its mesh.
+    pub triangle: u32,
+    /// Barycentric weight of the triangle's `v1`.
+    pub u: f32,
+    /// Barycentric weight of the triangle's `v2`.
+    pub v: f32,
+}
+
+/// Counters of path queries, with the prune audit: how many instances each stage kept.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct PathStats {
+    /// Segments examined (up to and including the one hit).
+    pub segments: u64,
+    /// Instances whose world box overlapped a segment's envelope.
+    pub envelope_candidates: u64,
+    /// Of those, instances whose box lies within the radius of the segment (capsule).
+    pub capsule_candidates: u64,
+    /// Of those, instances whose triangles the segment really hit.
+    pub exact_hits: u64,
+    /// TLAS traversal work.
+    pub tlas: QueryStats,
+    /// BLAS traversal work (`primitive_tests` are triangle tests).
+    pub blas: QueryStats,
+}
+
+impl PathStats {
+    /// Adds another query's counts to these.
+    pub fn accumulate(&mut self, o: &PathStats) {
+        self.segments += o.segments;
+        self.envelope_candidates += o.envelope_candidates;
+        self.capsule_candidates += o.capsule_candidates;
+        self.exact_hits += o.exact_hits;
+        self.tlas.accumulate(&o.tlas);
+        self.blas.accumulate(&o.blas);
+    }
 }
 
 /// Counters of a scene query, the two levels apart.
@@ -176,7 +226,13 @@ impl SceneBuilder {
     pub fn build(self) -> Result<Scene, BuildError> {
         let bounds: Vec<Aabb3> = self.instances.iter().map(|i| i.world_bounds).collect();
         let tlas = EntityTlas::build(&bounds, &self.tlas_params)?;
-        Ok(Scene { blas_builds: self.meshes.len(), meshes: self.meshes, instances: self.instances, tlas })
+        Ok(Scene {
+            blas_builds: self.meshes.len(),
+            meshes: self.meshes,
+            instances: self.instances,
+            tlas,
+            bounds,
+        })
     }
 }
 
@@ -210,9 +266,128 @@ pub struct Scene {
     instances: Vec<Instance>,
     tlas: EntityTlas,
     blas_builds: usize,
+    /// The instances' world bounds, by instance id: what the TLAS is refitted to.
+    bounds: Vec<Aabb3>,
 }
 
 impl Scene {
+    /// Moves the instances (instance `i` now has `world_from_object[i]`) and updates the
+    /// TLAS as `policy` says; the BLASes are untouched. Allocates only when it rebuilds.
+    pub fn update_instances(
+        &mut self,
+        world_from_object: &[Affine3A],
+        policy: UpdatePolicy,
+    ) -> Result<UpdateReport, BuildError> {
+        if world_from_object.len() != self.instances.len() {
+            return Err(BuildError::CountMismatch {
+                given: world_from_object.len(),
+                built: self.instances.len(),
+            });
+        }
+        for (instance, &m) in self.instances.iter_mut().zip(world_from_object) {
+            *instance = make_instance(instance.mesh, m, self.meshes[instance.mesh as usize].bounds());
+        }
+        self.update_tlas(policy)
+    }
+
+    /// Refits mesh `mesh` to moved triangles (see [`TriangleBlas::refit`]), then updates
+    /// the world bounds of the instances that use it and the TLAS as `policy` says. A BLAS
+    /// still shared with another scene is copied first (copy on write).
+    pub fn refit_mesh(
+        &mut self,
+        mesh: MeshId,
+        triangles: &[Triangle],
+        policy: UpdatePolicy,
+    ) -> Result<UpdateReport, BuildError> {
+        let blas = self.meshes.get_mut(mesh as usize).ok_or(BuildError::UnknownMesh(mesh))?;
+        Arc::make_mut(blas).refit(triangles)?;
+        let object_bounds = blas.bounds();
+        for instance in self.instances.iter_mut().filter(|i| i.mesh == mesh) {
+            *instance = make_instance(mesh, instance.world_from_object, object_bounds);
+        }
+        self.update_tlas(policy)
+    }
+
+    /// The first hit along the polyline `points[0] → points[1] → …` (a curved ray
+    /// approximated by segments), where `radius` bounds how far the true path strays from
+    /// the polyline. Each segment is pruned by the TLAS — its envelope, then the capsule
+    /// test on each instance box — before exact BLAS tests along the segment itself; the
+    /// first segment with a hit gives its closest hit. Fewer than two points, or an
+    /// invalid radius, hit nothing. Allocates nothing.
+    pub fn trace_path(&self, points: &[Vec3], radius: f32) -> Option<PathHit> {
+        self.trace_path_with_stats(points, radius, &mut PathStats::default())
+    }
+
+    /// [`Self::trace_path`], counting the work and the prune audit into `stats`.
+    pub fn trace_path_with_stats(
+        &self,
+        points: &[Vec3],
+        radius: f32,
+        stats: &mut PathStats,
+    ) -> Option<PathHit> {
+        let mut travelled = 0.0f32;
+        for (i, pair) in points.windows(2).enumerate() {
+            let (a, b) = (pair[0], pair[1]);
+            let capsule = Capsule::new(a, b, radius);
+            if !capsule.is_valid() {
+                return None;
+            }
+            stats.segments += 1;
+            if let Some(ray) = segment_ray(a, b) {
+                if let Some(hit) = self.segment_hit(&capsule, &ray, stats) {
+                    return Some(PathHit {
+                        segment: i as u32,
+                        t: hit.t,
+                        distance: travelled + hit.t,
+                        instance: hit.instance,
+                        triangle: hit.triangle,
+                        u: hit.u,
+                        v: hit.v,
+                    });
+                }
+                travelled += (b - a).length();
+            }
+        }
+        None
+    }
+
+    /// The closest hit of one segment's `ray` among the instances its capsule keeps.
+    fn segment_hit(&self, capsule: &Capsule, ray: &Ray, stats: &mut PathStats) -> Option<SceneHit> {
+        let envelope = capsule.envelope();
+        let mut walker = OverlapWalker::new();
+        let mut best: Option<SceneHit> = None;
+        let ids = self.tlas_bvh().indices();
+        let PathStats { envelope_candidates, capsule_candidates, exact_hits, tlas, blas, .. } = stats;
+        while let Some(slot) = walker.next_slot(
+            self.tlas_bvh(),
+            &mut |b: &Aabb3| b.overlaps(&envelope),
+            &mut |slot| self.instances[ids[slot] as usize].world_bounds.overlaps(&envelope),
+            tlas,
+        ) {
+            *envelope_candidates += 1;
+            let id = ids[slot];
+            let instance = &self.instances[id as usize];
+            if !capsule.overlaps_aabb(&instance.world_bounds) {
+                continue;
+            }
+            *capsule_candidates += 1;
+            let mut local = instance.object_ray(ray);
+            local.t_max = best.map_or(ray.t_max, |h| h.t);
+            if let Some(h) = self.meshes[instance.mesh as usize].intersect_with_stats(&local, blas) {
+                *exact_hits += 1;
+                best = Some(SceneHit { t: h.t, u: h.u, v: h.v, instance: id, triangle: h.triangle });
+            }
+        }
+        best
+    }
+
+    fn update_tlas(&mut self, policy: UpdatePolicy) -> Result<UpdateReport, BuildError> {
+        for (b, instance) in self.bounds.iter_mut().zip(&self.instances) {
+            *b = instance.world_bounds;
+        }
+        self.tlas.update(&self.bounds, policy)
+    }
+
     /// The meshes' BLASes, by [`MeshId`].
     pub fn meshes(&self) -> &[Arc<TriangleBlas>] {
         &self.meshes

@@ -1,10 +1,11 @@
 //! The entity TLAS: a BVH over entity boxes answering point and box queries.
 
-use crate::Aabb3;
 use crate::bvh::{
     BuildError, BuildParams, Bvh, NoStats, OverlapIter, OverlapWalker, PrimitiveBoxes, TraversalStats,
 };
 use crate::query::{QueryResult, SliceSink};
+use crate::update::{UpdateAction, UpdatePolicy, UpdateReport};
+use crate::{Aabb3, Capsule};
 use glam::Vec3;
 
 /// A BVH over entity bounding boxes (the specification's FieldTLAS and GeometryTLAS in one
@@ -57,6 +58,53 @@ impl EntityTlas {
         let bvh = Bvh::build(bounds, params)?;
         let slot_bounds = bvh.indices().iter().map(|&i| bounds[i as usize]).collect();
         Ok(Self { bvh, slot_bounds })
+    }
+
+    /// Follows moved entities (entity `i` now has box `bounds[i]`) as `policy` says; the
+    /// per-frame entry point of a moving scene. Allocates only when it rebuilds.
+    ///
+    /// ```
+    /// use accel_core::{Aabb3, BuildParams, EntityTlas, UpdateAction, UpdatePolicy, Vec3};
+    /// let mut boxes: Vec<Aabb3> = (0..100).map(|i| Aabb3::new(Vec3::splat(i as f32), Vec3::splat(i as f32 + 1.0))).collect();
+    /// let mut tlas = EntityTlas::build(&boxes, &BuildParams::sah())?;
+    /// boxes.reverse(); // everything moves far: the old tree fits badly
+    /// let report = tlas.update(&boxes, UpdatePolicy::Auto { max_sah_growth: 1.5 })?;
+    /// assert_eq!(report.action, UpdateAction::Rebuilt);
+    /// assert_eq!(tlas.iter_point(Vec3::splat(0.5)).collect::<Vec<_>>(), [99]);
+    /// # Ok::<(), accel_core::BuildError>(())
+    /// ```
+    pub fn update(&mut self, bounds: &[Aabb3], policy: UpdatePolicy) -> Result<UpdateReport, BuildError> {
+        let rebuild = match policy {
+            UpdatePolicy::Rebuild => true,
+            UpdatePolicy::Refit => false,
+            UpdatePolicy::Auto { max_sah_growth } => {
+                self.refit(bounds)?;
+                self.bvh.sah_growth() > max_sah_growth
+            }
+        };
+        if rebuild {
+            *self = Self::build(bounds, &self.bvh.params().clone())?;
+        } else if policy == UpdatePolicy::Refit {
+            self.refit(bounds)?;
+        }
+        Ok(UpdateReport {
+            action: if rebuild { UpdateAction::Rebuilt } else { UpdateAction::Refitted },
+            sah_cost: self.bvh.sah_cost(),
+            sah_growth: self.bvh.sah_growth(),
+        })
+    }
+
+    /// Refits to moved entities (entity `i` now has box `bounds[i]`), keeping the tree's
+    /// topology; no allocation. See [`Bvh::refit`].
+    pub fn refit(&mut self, bounds: &[Aabb3]) -> Result<(), BuildError> {
+        self.bvh.refit(bounds)?;
+        for (slot, &id) in self.bvh.indices().iter().enumerate() {
+            // An invalid box (inverted, NaN, infinite) is stored as the canonical empty box,
+            // which overlaps nothing, so the entity drops out of every query.
+            let b = bounds[id as usize];
+            self.slot_bounds[slot] = if b.is_valid() { b } else { Aabb3::EMPTY };
+        }
+        Ok(())
     }
 
     /// The underlying BVH (for statistics, validation and drawing).
@@ -144,6 +192,66 @@ impl EntityTlas {
     #[inline]
     pub fn iter_aabb(&self, query: Aabb3) -> OverlapIter<'_, Self> {
         OverlapIter::new(self, query)
+    }
+
+    /// Ids of entities whose box overlaps the envelope of the segment `a → b` with radius
+    /// bound `radius` (`Aabb3::from_segment(a, b).expand(radius)`), into `out`: the
+    /// specification's swept-segment pruning.
+    #[inline]
+    pub fn query_segment_envelope(&self, a: Vec3, b: Vec3, radius: f32, out: &mut [u32]) -> QueryResult {
+        self.query_box_into(Capsule::new(a, b, radius).envelope(), out, &mut NoStats)
+    }
+
+    /// Ids of entities whose box comes within `radius` of the segment `a → b` (exact
+    /// segment–box distance), into `out`: a subset of [`Self::query_segment_envelope`].
+    #[inline]
+    pub fn query_capsule(&self, capsule: &Capsule, out: &mut [u32]) -> QueryResult {
+        self.query_capsule_with_stats(capsule, out, &mut NoStats)
+    }
+
+    /// [`Self::query_capsule`], counting the traversal into `stats`.
+    #[inline]
+    pub fn query_capsule_with_stats<S: TraversalStats>(
+        &self,
+        capsule: &Capsule,
+        out: &mut [u32],
+        stats: &mut S,
+    ) -> QueryResult {
+        let mut sink = SliceSink::new(out);
+        self.visit_capsule(capsule, stats, |id| sink.push(id));
+        sink.finish()
+    }
+
+    /// Calls `f` with the id of every entity whose box comes within the capsule's radius of
+    /// its segment.
+    #[inline]
+    pub fn for_each_capsule(&self, capsule: &Capsule, mut f: impl FnMut(u32)) {
+        self.visit_capsule(capsule, &mut NoStats, |id| {
+            f(id);
+            true
+        });
+    }
+
+    #[inline]
+    fn visit_capsule<S: TraversalStats>(
+        &self,
+        capsule: &Capsule,
+        stats: &mut S,
+        mut f: impl FnMut(u32) -> bool,
+    ) {
+        let envelope = capsule.envelope();
+        let mut walker = OverlapWalker::new();
+        let ids = self.bvh.indices();
+        while let Some(slot) = walker.next_slot(
+            &self.bvh,
+            &mut |b: &Aabb3| b.overlaps(&envelope) && capsule.may_overlap_node(b),
+            &mut |slot| capsule.overlaps_aabb(&self.slot_bounds[slot]),
+            stats,
+        ) {
+            if !f(ids[slot]) {
+                return;
+            }
+        }
     }
 
     #[inline]

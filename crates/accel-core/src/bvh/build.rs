@@ -122,6 +122,13 @@ pub enum BuildError {
     },
     /// An instance names a mesh that was never added.
     UnknownMesh(u32),
+    /// A refit or update was given a different number of primitives than the tree holds.
+    CountMismatch {
+        /// Primitives given.
+        given: usize,
+        /// Primitives the tree was built over.
+        built: usize,
+    },
 }
 
 impl fmt::Display for BuildError {
@@ -138,6 +145,9 @@ impl fmt::Display for BuildError {
             ),
             Self::TooManyPrimitives(n) => {
                 write!(f, "{n} primitives exceed the {} a BVH can address", MAX_PRIMITIVES)
+            }
+            Self::CountMismatch { given, built } => {
+                write!(f, "{given} primitives given, but the tree was built over {built}")
             }
             Self::UnknownMesh(mesh) => write!(f, "instance uses mesh {mesh}, which does not exist"),
             Self::IndexOutOfRange { triangle, index, vertex_count } => write!(
@@ -215,14 +225,17 @@ pub(super) fn build(bounds: &[Aabb3], params: &BuildParams) -> Result<Bvh, Build
     };
     let len = builder.indices.len();
     builder.build_node(0, len, 0);
-    Ok(Bvh {
+    let mut bvh = Bvh {
         nodes: builder.nodes,
         indices: builder.indices,
         input_count: bounds.len() as u32,
         excluded,
         max_depth: builder.max_depth,
         params: *params,
-    })
+        build_sah_cost: 0.0,
+    };
+    bvh.build_sah_cost = bvh.sah_cost();
+    Ok(bvh)
 }
 
 /// `⌈log2 n⌉`: the depth a median split needs below a node of `n` primitives.

@@ -5,6 +5,7 @@
 
 mod build;
 mod node;
+mod refit;
 mod stats;
 mod traverse;
 mod validate;
@@ -46,6 +47,8 @@ pub struct Bvh {
     excluded: u32,
     max_depth: u32,
     params: BuildParams,
+    /// SAH cost right after the build, the reference for [`Bvh::sah_growth`].
+    build_sah_cost: f64,
 }
 
 impl Bvh {

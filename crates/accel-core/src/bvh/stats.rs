@@ -108,15 +108,11 @@ impl Bvh {
         let mut leaves = 0usize;
         let mut depth_sum = 0u64;
         let mut histogram = vec![0usize; 1];
-        let mut inner_area = 0.0f64;
-        let mut leaf_area = 0.0f64;
         // Depth of each node, filled top-down (children follow parents).
         let mut depth = vec![0u32; self.nodes.len()];
         for (i, node) in self.nodes.iter().enumerate() {
-            let area = node.bounds().surface_area() as f64;
             match node.kind() {
                 NodeKind::Inner { left, right } => {
-                    inner_area += area;
                     depth[left as usize] = depth[i] + 1;
                     depth[right as usize] = depth[i] + 1;
                 }
@@ -124,7 +120,6 @@ impl Bvh {
                     let count = range.len();
                     leaves += 1;
                     depth_sum += depth[i] as u64;
-                    leaf_area += area * count as f64;
                     if histogram.len() <= count {
                         histogram.resize(count + 1, 0);
                     }
@@ -132,7 +127,6 @@ impl Bvh {
                 }
             }
         }
-        let root_area = self.bounds().surface_area() as f64;
         BvhStats {
             nodes: self.nodes.len(),
             leaves,
@@ -141,7 +135,7 @@ impl Bvh {
             max_depth: self.max_depth,
             mean_leaf_depth: if leaves == 0 { 0.0 } else { depth_sum as f64 / leaves as f64 },
             leaf_size_histogram: histogram,
-            sah_cost: if root_area > 0.0 { (inner_area + leaf_area) / root_area } else { 0.0 },
+            sah_cost: self.sah_cost(),
             bytes: self.bytes(),
         }
     }

@@ -78,8 +78,8 @@ impl fmt::Display for ValidationError {
 impl std::error::Error for ValidationError {}
 
 impl Bvh {
-    /// Checks every invariant against the boxes the tree was built from: every valid
-    /// primitive in exactly one leaf and no invalid one in any; children after parents and
+    /// Checks every invariant against the primitives' boxes (as built, or as last refitted):
+    /// every valid primitive in exactly one leaf, none twice; children after parents and
     /// each node reached once; every node's bounds containing its children's (and a leaf's,
     /// its primitives'); every leaf within [`MAX_DEPTH`].
     pub fn validate(&self, bounds: &[Aabb3]) -> Result<(), ValidationError> {
@@ -125,7 +125,8 @@ impl Bvh {
                             return Err(ValidationError::PrimitiveCount { primitive: p, times: 1 });
                         };
                         seen[p as usize] += 1;
-                        if !outer.contains_aabb(b) {
+                        // An invalid box (one that became NaN in a refit) adds nothing.
+                        if b.is_valid() && !outer.contains_aabb(b) {
                             return Err(ValidationError::NotContained { node: i });
                         }
                     }
@@ -133,8 +134,10 @@ impl Bvh {
             }
         }
         for (p, (&times, b)) in seen.iter().zip(bounds).enumerate() {
-            let expected = u32::from(b.is_valid());
-            if times != expected {
+            // Valid boxes exactly once. An invalid one may sit in a leaf at most once: a
+            // refit keeps primitives whose new box is invalid, and queries reject them.
+            let bad = if b.is_valid() { times != 1 } else { times > 1 };
+            if bad {
                 return Err(ValidationError::PrimitiveCount { primitive: p as u32, times });
             }
         }

@@ -1,0 +1,87 @@
+//! Refit: new bounds for the same tree, in one bottom-up sweep; and the measure of how far
+//! a refitted tree has decayed from a fresh build.
+
+use super::{BuildError, Bvh, NodeKind};
+use crate::Aabb3;
+
+impl Bvh {
+    /// Recomputes every node's bounds from `bounds` (primitive `i` now has box
+    /// `bounds[i]`), keeping the topology: one reverse sweep over the node array (children
+    /// follow their parents), no allocation.
+    ///
+    /// Primitives left out at build time stay out. A primitive whose new box is not
+    /// [valid](Aabb3::is_valid) stays in its leaf but adds nothing to the bounds, so it
+    /// cannot poison its ancestors; callers' exact tests must reject it (the TLAS and BLAS
+    /// do). Use [`Bvh::sah_growth`] to see how much the tree has decayed.
+    ///
+    /// ```
+    /// use accel_core::{Aabb3, BuildParams, Bvh, Vec3};
+    /// let mut boxes: Vec<Aabb3> = (0..64).map(|i| Aabb3::new(Vec3::splat(i as f32), Vec3::splat(i as f32 + 1.0))).collect();
+    /// let mut bvh = Bvh::build(&boxes, &BuildParams::sah())?;
+    /// for b in &mut boxes {
+    ///     *b = Aabb3::new(b.min * 2.0, b.max * 2.0);
+    /// }
+    /// bvh.refit(&boxes)?;
+    /// bvh.validate(&boxes)?;
+    /// assert_eq!(bvh.bounds().max, Vec3::splat(128.0));
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    pub fn refit(&mut self, bounds: &[Aabb3]) -> Result<(), BuildError> {
+        if bounds.len() != self.input_count() {
+            return Err(BuildError::CountMismatch { given: bounds.len(), built: self.input_count() });
+        }
+        // Taken out (not copied) so the sweep can read it while it writes the nodes.
+        let indices = std::mem::take(&mut self.indices);
+        self.refit_slots(|slot| bounds[indices[slot] as usize]);
+        self.indices = indices;
+        Ok(())
+    }
+
+    /// The sweep behind every refit: `slot_bounds(slot)` is the new box of the primitive
+    /// in that slot of the index array.
+    pub(crate) fn refit_slots(&mut self, slot_bounds: impl Fn(usize) -> Aabb3) {
+        for i in (0..self.nodes.len()).rev() {
+            let b = match self.nodes[i].kind() {
+                NodeKind::Leaf(range) => range.fold(Aabb3::EMPTY, |acc, slot| {
+                    let b = slot_bounds(slot);
+                    if b.is_valid() { acc.union(b) } else { acc }
+                }),
+                NodeKind::Inner { left, right } => {
+                    self.nodes[left as usize].bounds().union(self.nodes[right as usize].bounds())
+                }
+            };
+            self.nodes[i].min = b.min;
+            self.nodes[i].max = b.max;
+        }
+    }
+
+    /// The SAH cost the tree had when it was built (see [`BvhStats::sah_cost`](super::BvhStats)).
+    #[inline]
+    pub fn build_sah_cost(&self) -> f64 {
+        self.build_sah_cost
+    }
+
+    /// The SAH cost of the tree as it is now: one pass over the nodes, no allocation.
+    pub fn sah_cost(&self) -> f64 {
+        let root_area = self.bounds().surface_area() as f64;
+        if root_area <= 0.0 {
+            return 0.0;
+        }
+        let sum: f64 = self
+            .nodes
+            .iter()
+            .map(|n| {
+                let a = n.bounds().surface_area() as f64;
+                if n.is_leaf() { a * n.right as f64 } else { a }
+            })
+            .sum();
+        sum / root_area
+    }
+
+    /// How much the tree has decayed since its build: current SAH cost over the cost at
+    /// build time (1 for a fresh tree; refits of moving primitives make it grow). A tree
+    /// whose build cost was 0 (empty, or a root of zero area) reports 1.
+    pub fn sah_growth(&self) -> f64 {
+        if self.build_sah_cost > 0.0 { self.sah_cost() / self.build_sah_cost } else { 1.0 }
+    }
+}
