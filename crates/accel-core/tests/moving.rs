@@ -118,11 +118,14 @@ proptest! {
         let library = vec![sphere.clone()];
         for _ in 0..64 {
             let ray = Ray::new(Vec3::new(rng.range(-15.0, 15.0), rng.range(-15.0, 15.0), rng.range(-15.0, 15.0)), rng.unit_vector());
-            let got = scene.intersect(&ray).map(|h| (h.instance, h.triangle, h.t));
-            let want = reference::scene_closest_hit(&library, scene.instances(), &ray, Intersector::MollerTrumbore).map(|h| (h.instance, h.triangle, h.t));
-            // Random rays on a closed mesh almost never graze; ties are between instances
-            // that overlap exactly, which random placements do not make.
-            prop_assert_eq!(got, want);
+            let got = scene.intersect(&ray);
+            let want = reference::scene_closest_hit(&library, scene.instances(), &ray, Intersector::MollerTrumbore);
+            // Random rays on a closed mesh almost never graze. Two instances placed
+            // identically (equal seeds) tie exactly: the same t and triangle, either instance.
+            prop_assert_eq!(got.map(|h| (h.t, h.triangle)), want.map(|h| (h.t, h.triangle)));
+            if let (Some(g), Some(w)) = (got, want) {
+                prop_assert!(g.instance == w.instance || moved[g.instance as usize] == moved[w.instance as usize]);
+            }
         }
     }
 }

@@ -76,7 +76,7 @@ proptest! {
             let want = reference::scene_closest_hit(&library, scene.instances(), &ray, intersector);
             // World-space tolerance: transforms add their rounding to the triangle test's.
             let tol = |t: f32| (t.abs() + 20.0 / d.length()) * (1.0 / 32_768.0);
-            let excusable = |w: &accel_core::SceneHit| grazing(w.u, w.v) || ray.t_max - w.t <= tol(w.t);
+            let excusable = |w: &accel_core::SceneHit| grazing(w.u, w.v) || ray.t_max - w.t <= tol(w.t) || w.t - ray.t_min <= tol(w.t);
             match (got, want) {
                 (None, None) => {}
                 (Some(g), Some(w)) if (g.instance, g.triangle) == (w.instance, w.triangle) => {

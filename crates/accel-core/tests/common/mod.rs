@@ -41,11 +41,15 @@ pub fn cases(default: u32) -> u32 {
 ///   point to `t`s a few ulps apart, and the box test may prune the one whose rounded `t`
 ///   fell below the box's exact entry);
 /// - the BVH may miss (or hit farther) only when the brute-force hit is grazing — within
-///   [`GRAZING`] of an edge in barycentric terms — or within the tolerance of `t_max`.
+///   [`GRAZING`] of an edge in barycentric terms — or within the tolerance of either
+///   end of the ray's range (`t_min` or `t_max`), where rounding decides either way.
 pub fn assert_same_closest(tris: &[Triangle], blas: &TriangleBlas, ray: &Ray) -> Result<(), TestCaseError> {
     let got = blas.intersect(ray);
     let want = reference::closest_hit(tris, ray, blas.intersector());
-    let excusable = |w: &accel_core::Hit| grazing(w.u, w.v) || ray.t_max - w.t <= t_tolerance(tris, ray, w.t);
+    let excusable = |w: &accel_core::Hit| {
+        let tol = t_tolerance(tris, ray, w.t);
+        grazing(w.u, w.v) || ray.t_max - w.t <= tol || w.t - ray.t_min <= tol
+    };
     if let Some(g) = got {
         let own = tris[g.triangle as usize].intersect_with(blas.intersector(), ray, ray.t_max);
         prop_assert_eq!(
