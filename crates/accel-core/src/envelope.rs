@@ -93,6 +93,10 @@ pub fn segment_box_distance_squared(a: Vec3, b: Vec3, bx: &Aabb3) -> f64 {
     }
     let (a, d) = (a.as_dvec3(), (b - a).as_dvec3());
     let (lo, hi) = (bx.min.as_dvec3(), bx.max.as_dvec3());
+    if segment_crosses_box(a, d, lo, hi) {
+        // Exactly 0, not the rounding residue of a minimisation at the boundary.
+        return 0.0;
+    }
     let gap = |t: f64| {
         let p = a + d * t;
         (lo - p).max(p - hi).max(DVec3::ZERO).length_squared()
@@ -139,6 +143,23 @@ pub fn segment_box_distance_squared(a: Vec3, b: Vec3, bx: &Aabb3) -> f64 {
         }
     }
     best
+}
+
+/// True when `a + t·d`, `t` in `[0, 1]`, meets the box `[lo, hi]` (slab test in f64).
+fn segment_crosses_box(a: DVec3, d: DVec3, lo: DVec3, hi: DVec3) -> bool {
+    let (mut near, mut far) = (0.0f64, 1.0f64);
+    for k in 0..3 {
+        if d[k] == 0.0 {
+            if a[k] < lo[k] || a[k] > hi[k] {
+                return false;
+            }
+            continue;
+        }
+        let (t1, t2) = ((lo[k] - a[k]) / d[k], (hi[k] - a[k]) / d[k]);
+        near = near.max(t1.min(t2));
+        far = far.min(t1.max(t2));
+    }
+    near <= far
 }
 
 /// Squared distance between the segments `p1 → q1` and `p2 → q2` (Ericson, Real-Time
@@ -246,7 +267,7 @@ mod tests {
             let sampled = (0..=2000)
                 .map(|i| b.distance_squared_to_point(p.lerp(q, i as f32 / 2000.0)) as f64)
                 .fold(f64::INFINITY, f64::min);
-            assert!(exact <= sampled + 1e-6, "exact {exact} above a sampled {sampled}");
+            assert!(exact <= sampled * (1.0 + 1e-6) + 1e-9, "exact {exact} above a sampled {sampled}");
             assert!(sampled - exact < 1e-3 * (1.0 + sampled), "exact {exact} far below sampled {sampled}");
         }
     }

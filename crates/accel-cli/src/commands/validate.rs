@@ -202,7 +202,9 @@ fn compare_hits(got: Option<SceneHit>, want: Option<SceneHit>, tol: f32, ray: &R
             if (g.t, g.u, g.v) == (w.t, w.u, w.v) { Outcome::Agree } else { Outcome::Disagree }
         }
         (Some(g), Some(w)) if g.t >= w.t && g.t - w.t <= tol => Outcome::Tie,
-        (_, Some(w)) if grazing(w.u, w.v) || ray.t_max - w.t <= tol || w.t - ray.t_min <= tol => Outcome::Grazing,
+        (_, Some(w)) if grazing(w.u, w.v) || ray.t_max - w.t <= tol || w.t - ray.t_min <= tol => {
+            Outcome::Grazing
+        }
         (Some(g), _) if grazing(g.u, g.v) => Outcome::Grazing,
         _ => Outcome::Disagree,
     }
