@@ -27,6 +27,9 @@ pub enum Command {
     Validate(ValidateArgs),
     /// Renders a ray-traced picture (shaded, depth, normals, or a traversal heatmap).
     Render(RenderArgs),
+    /// Moves the instances (or random entities) frame by frame and reports update time,
+    /// SAH growth and query cost under an update policy.
+    Animate(AnimateArgs),
 }
 
 /// Options every command takes.
@@ -73,7 +76,7 @@ pub struct StatsArgs {
 }
 
 #[derive(Args, Debug)]
-#[command(group(clap::ArgGroup::new("source").required(true).args(["rays", "camera", "random"])))]
+#[command(group(clap::ArgGroup::new("source").required(true).args(["rays", "camera", "random", "paths"])))]
 pub struct TraceArgs {
     /// A .obj, .obj.gz, .gltf or .glb file (default: the bundled demo scene).
     pub scene: Option<PathBuf>,
@@ -89,6 +92,10 @@ pub struct TraceArgs {
     /// Seed for --random.
     #[arg(long, value_name = "S", default_value_t = 1)]
     pub seed: u64,
+    /// Curved rays as polylines: `r x0 y0 z0 x1 y1 z1 …` a line (radius bound, then at
+    /// least two points); each is pruned by its segments' envelopes and capsules.
+    #[arg(long, value_name = "FILE")]
+    pub paths: Option<PathBuf>,
     /// Any-hit (shadow) queries instead of closest hit.
     #[arg(long)]
     pub any_hit: bool,
@@ -176,6 +183,44 @@ pub struct RenderArgs {
     /// Worker threads (default: all cores).
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
+    #[command(flatten)]
+    pub build: BuildOptions,
+    #[command(flatten)]
+    pub common: Common,
+}
+
+#[derive(ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Policy {
+    /// Rebuild the TLAS every frame.
+    Rebuild,
+    /// Refit the TLAS every frame.
+    Refit,
+    /// Refit, and rebuild once the SAH cost has grown past --max-sah-growth.
+    Auto,
+}
+
+#[derive(Args, Debug)]
+pub struct AnimateArgs {
+    /// A scene whose instances move (default: the demo scene, unless --entities is given).
+    pub scene: Option<PathBuf>,
+    /// Animate N random entity boxes instead of a scene's instances.
+    #[arg(long, value_name = "N", conflicts_with = "scene")]
+    pub entities: Option<usize>,
+    /// Frames to simulate.
+    #[arg(long, value_name = "N", default_value_t = 60)]
+    pub frames: usize,
+    /// How the TLAS follows the motion.
+    #[arg(long, value_enum, default_value_t = Policy::Auto)]
+    pub policy: Policy,
+    /// The SAH growth that makes --policy auto rebuild.
+    #[arg(long, value_name = "G", default_value_t = 1.3)]
+    pub max_sah_growth: f64,
+    /// Box queries per frame that measure query cost.
+    #[arg(long, value_name = "N", default_value_t = 1000)]
+    pub queries: usize,
+    /// Seed for the motion, the entities and the queries.
+    #[arg(long, value_name = "S", default_value_t = 1)]
+    pub seed: u64,
     #[command(flatten)]
     pub build: BuildOptions,
     #[command(flatten)]

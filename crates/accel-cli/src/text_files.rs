@@ -96,6 +96,49 @@ pub fn read_points(path: &Path) -> Result<Vec<Vec3>> {
         .collect()
 }
 
+/// A curved ray: its radius bound and its polyline.
+pub struct PathLine {
+    pub radius: f32,
+    pub points: Vec<Vec3>,
+}
+
+/// Reads a path file: `r x0 y0 z0 x1 y1 z1 …` a line, at least two points, `r >= 0`.
+pub fn read_paths(path: &Path) -> Result<Vec<PathLine>> {
+    numeric_lines(path)?
+        .into_iter()
+        .map(|(line, v)| {
+            let bad = |why: String| Failure::in_file(path, format!("line {line}: {why}"));
+            if v.len() < 7 || (v.len() - 1) % 3 != 0 {
+                return Err(bad(format!(
+                    "expected r and at least two x y z points, found {} numbers",
+                    v.len()
+                )));
+            }
+            if v[0] < 0.0 {
+                return Err(bad("the radius bound is negative".into()));
+            }
+            Ok(PathLine {
+                radius: v[0],
+                points: v[1..].chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect(),
+            })
+        })
+        .collect()
+}
+
+/// Writes a path hit file: `i segment t distance instance triangle`, or `i miss`.
+pub fn write_path_hits(path: &Path, hits: &[Option<accel_core::PathHit>]) -> Result<()> {
+    let mut text = String::with_capacity(hits.len() * 40);
+    for (i, h) in hits.iter().enumerate() {
+        let _ = match h {
+            Some(h) => {
+                writeln!(text, "{i} {} {} {} {} {}", h.segment, h.t, h.distance, h.instance, h.triangle)
+            }
+            None => writeln!(text, "{i} miss"),
+        };
+    }
+    std::fs::write(path, text).map_err(|e| Failure::in_file(path, e))
+}
+
 /// One ray's outcome for a hit file.
 pub enum HitLine {
     Hit { t: f32, instance: u32, triangle: u32, u: f32, v: f32 },

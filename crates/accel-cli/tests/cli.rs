@@ -395,3 +395,72 @@ fn gltf_transforms_accumulate_and_shared_meshes_are_built_once() {
     assert_eq!((lines[0][1], lines[0][2], lines[0][3]), ("5", "1", "0"));
     assert_eq!((lines[1][1], lines[1][2]), ("8", "2"));
 }
+
+#[test]
+fn trace_paths_reports_hits_and_the_prune_audit() {
+    let dir = scratch("paths");
+    // A unit quad at z = 0 in an OBJ.
+    let scene = dir.join("quad.obj");
+    std::fs::write(&scene, "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n").unwrap();
+    let paths = dir.join("p.txt");
+    // Path 0 goes down through the quad on its second segment; path 1 stays above it;
+    // path 2 is a zero-length first segment then down (radius 0).
+    std::fs::write(
+        &paths,
+        "0.1 0.5 0.5 3  0.5 0.5 1  0.5 0.5 -1\n0.5 -1 -1 1  2 2 1\n0 0.25 0.25 2  0.25 0.25 2  0.25 0.25 -2\n",
+    )
+    .unwrap();
+    let hits = dir.join("h.txt");
+    let run = accel(&["trace", scene.to_str().unwrap(), "--paths", paths.to_str().unwrap(), "--hits", hits.to_str().unwrap(), "--json"]);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let j = run.json();
+    for key in ["paths", "hits", "segments_tested", "envelope_candidates", "capsule_candidates", "exact_hits", "trace_seconds", "nodes_visited"] {
+        assert!(j.get(key).is_some(), "missing {key}");
+    }
+    assert_eq!((j["paths"].as_u64(), j["hits"].as_u64()), (Some(3), Some(2)));
+    assert!(j["envelope_candidates"].as_u64() >= j["capsule_candidates"].as_u64());
+    assert!(j["capsule_candidates"].as_u64() >= j["exact_hits"].as_u64());
+    let text = std::fs::read_to_string(&hits).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines[0], "0 1 1 3 0 0", "segment 1, t 1, distance 2 + 1, instance 0, triangle 0");
+    assert_eq!(lines[1], "1 miss");
+    let third: Vec<&str> = lines[2].split(' ').collect();
+    assert_eq!((third[1], third[2], third[3]), ("1", "2", "2"));
+    let bad = dir.join("bad.txt");
+    std::fs::write(&bad, "0.1 0 0 0 1 1 1\n0.1 0 0 0\n").unwrap();
+    let run = accel(&["trace", scene.to_str().unwrap(), "--paths", bad.to_str().unwrap()]);
+    assert_one_line_error(&run, "bad.txt");
+    assert!(run.stderr.contains("line 2"));
+}
+
+#[test]
+fn animate_reports_each_policy() {
+    for (policy, expect) in [("rebuild", Some("rebuild")), ("refit", Some("refit")), ("auto", None)] {
+        let run = accel(&["animate", "--entities", "3000", "--frames", "12", "--policy", policy, "--json"]);
+        assert_eq!(run.code, 0, "{policy}: {}", run.stderr);
+        let j = run.json();
+        let frames = j["frames"].as_array().unwrap();
+        assert_eq!(frames.len(), 12);
+        for f in frames {
+            if let Some(a) = expect {
+                assert_eq!(f["action"], a, "{policy}");
+            }
+            let g = f["sah_growth"].as_f64().unwrap();
+            assert!(g >= 0.5, "{policy}: growth {g}");
+            if policy == "auto" {
+                assert!(g <= 1.3 + 1e-9, "auto must keep growth under its threshold, got {g}");
+            }
+            assert!(f["nodes_per_query"].as_f64().unwrap() > 0.0);
+        }
+        assert!(j["summary"]["fresh_build_nodes_per_query"].as_f64().unwrap() > 0.0);
+    }
+    // Refitting a drifting set decays: later frames cost more than a fresh build.
+    let refit = accel(&["animate", "--entities", "3000", "--frames", "40", "--policy", "refit", "--json"]).json();
+    let s = &refit["summary"];
+    assert!(s["final_nodes_per_query"].as_f64() > s["fresh_build_nodes_per_query"].as_f64());
+    // The demo scene's instances move too.
+    let scene = accel(&["animate", "--frames", "3", "--policy", "refit", "--json"]);
+    assert_eq!(scene.code, 0, "{}", scene.stderr);
+    assert_eq!(scene.json()["entities"], 407);
+    assert_eq!(accel(&["animate", "--frames", "0"]).code, 2);
+}

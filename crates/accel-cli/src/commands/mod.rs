@@ -1,5 +1,6 @@
 //! One module per command, and what they share: parallel tracing and JSON forms.
 
+mod animate;
 mod query;
 mod render;
 mod stats;
@@ -22,6 +23,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Command::Query(args) => query::run(&args),
         Command::Validate(args) => validate::run(&args),
         Command::Render(args) => render::run(&args),
+        Command::Animate(args) => animate::run(&args),
     }
 }
 

@@ -13,6 +13,11 @@ pub fn run(args: &TraceArgs) -> Result<ExitCode> {
     let threads = thread_count(args.threads)?;
     // Read the ray file before the (slower) scene, so a bad line fails fast.
     let file_rays = args.rays.as_deref().map(text_files::read_rays).transpose()?;
+    if let Some(paths) = &args.paths {
+        let lines = text_files::read_paths(paths)?;
+        let loaded = scene_input::load(args.scene.as_deref(), &args.build)?;
+        return trace_paths(args, &loaded, &lines, threads);
+    }
     let loaded = scene_input::load(args.scene.as_deref(), &args.build)?;
     let scene = &loaded.scene;
     let (rays, source) = match (file_rays, &args.camera, args.random) {
@@ -27,7 +32,9 @@ pub fn run(args: &TraceArgs) -> Result<ExitCode> {
         (None, None, Some(n)) => {
             (random_rays(&scene.bounds(), n, args.seed), format!("random {n} seed {}", args.seed))
         }
-        (None, None, None) => return Err(Failure::input("give --rays FILE, --camera W H or --random N")),
+        (None, None, None) => {
+            return Err(Failure::input("give --rays FILE, --camera W H, --random N or --paths FILE"));
+        }
     };
     let traced = trace_rays(scene, &rays, args.any_hit, threads)?;
     if let Some(out) = &args.hits {
@@ -95,6 +102,103 @@ pub fn run(args: &TraceArgs) -> Result<ExitCode> {
         s.leaves_visited() as f64 / n,
         triangle_tests as f64 / n,
         s.tlas.primitive_tests as f64 / n
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `trace --paths`: curved rays, each pruned segment by segment, with the prune audit.
+fn trace_paths(
+    args: &TraceArgs,
+    loaded: &scene_input::LoadedScene,
+    paths: &[text_files::PathLine],
+    threads: usize,
+) -> Result<ExitCode> {
+    use accel_core::{PathHit, PathStats};
+    use rayon::prelude::*;
+    let scene = &loaded.scene;
+    let trace = |p: &text_files::PathLine| {
+        let mut stats = PathStats::default();
+        let hit = scene.trace_path_with_stats(&p.points, p.radius, &mut stats);
+        (hit, stats)
+    };
+    let bar = crate::progress::bar(paths.len() as u64, "tracing");
+    let start = std::time::Instant::now();
+    let results: Vec<(Option<PathHit>, PathStats)> = if threads == 1 {
+        paths
+            .iter()
+            .map(|p| {
+                bar.inc(1);
+                trace(p)
+            })
+            .collect()
+    } else {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| Failure::input(format!("cannot start {threads} threads: {e}")))?;
+        pool.install(|| {
+            paths
+                .par_iter()
+                .map(|p| {
+                    bar.inc(1);
+                    trace(p)
+                })
+                .collect()
+        })
+    };
+    let seconds = start.elapsed().as_secs_f64();
+    bar.finish_and_clear();
+    let mut stats = PathStats::default();
+    for (_, s) in &results {
+        stats.accumulate(s);
+    }
+    let hits: Vec<Option<PathHit>> = results.iter().map(|r| r.0).collect();
+    if let Some(out) = &args.hits {
+        text_files::write_path_hits(out, &hits)?;
+    }
+    let n = paths.len().max(1) as f64;
+    let hit_count = hits.iter().filter(|h| h.is_some()).count();
+    let nodes = stats.tlas.nodes_visited + stats.blas.nodes_visited;
+    if args.common.json {
+        print_json(&json!({
+            "scene": loaded.path.display().to_string(),
+            "source": args.paths.as_ref().map(|p| p.display().to_string()),
+            "query": "path",
+            "paths": paths.len(),
+            "hits": hit_count,
+            "segments_tested": stats.segments,
+            "envelope_candidates": stats.envelope_candidates,
+            "capsule_candidates": stats.capsule_candidates,
+            "exact_hits": stats.exact_hits,
+            "load_seconds": loaded.load_seconds,
+            "build_seconds": loaded.build_seconds(),
+            "trace_seconds": seconds,
+            "threads": threads,
+            "nodes_visited": nodes,
+            "leaves_visited": stats.tlas.leaves_visited + stats.blas.leaves_visited,
+            "triangle_tests": stats.blas.primitive_tests,
+            "nodes_per_path": nodes as f64 / n,
+            "triangle_tests_per_path": stats.blas.primitive_tests as f64 / n,
+        }));
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!("scene          {}", loaded.path.display());
+    println!(
+        "paths          {} ({} segments tested), {hit_count} hit ({:.1}%)",
+        paths.len(),
+        stats.segments,
+        hit_count as f64 / n * 100.0
+    );
+    println!("threads        {threads}");
+    println!("trace          {:.2} ms", seconds * 1e3);
+    println!(
+        "prune audit    envelope kept {} instances, capsule {}, exact hits {}",
+        stats.envelope_candidates, stats.capsule_candidates, stats.exact_hits
+    );
+    println!(
+        "per path       {:.1} nodes, {:.1} triangle tests",
+        nodes as f64 / n,
+        stats.blas.primitive_tests as f64 / n
     );
     Ok(ExitCode::SUCCESS)
 }

@@ -1,0 +1,190 @@
+//! `accel animate`: a moving workload under an update policy, frame by frame — update
+//! time, SAH growth and query cost — so a user can choose a policy from figures.
+
+use super::print_json;
+use crate::cli::{AnimateArgs, Policy};
+use crate::failure::{Failure, Result};
+use crate::scene_input;
+use accel_core::generate::{SplitMix64, random_boxes};
+use accel_core::{Aabb3, Affine3A, EntityTlas, QueryStats, UpdateAction, UpdatePolicy, UpdateReport, Vec3};
+use serde_json::json;
+use std::process::ExitCode;
+use std::time::Instant;
+
+/// What moves: free entity boxes, or a scene's instances.
+enum Workload {
+    Entities { tlas: EntityTlas, boxes: Vec<Aabb3>, velocity: Vec<Vec3>, world: Aabb3 },
+    Scene { scene: Box<accel_core::Scene>, start: Vec<Affine3A>, velocity: Vec<Vec3> },
+}
+
+impl Workload {
+    /// Advances one frame and updates the TLAS; returns the report and the update time.
+    fn step(&mut self, frame: usize, policy: UpdatePolicy) -> Result<(UpdateReport, f64)> {
+        match self {
+            Workload::Entities { tlas, boxes, velocity, world } => {
+                for (b, v) in boxes.iter_mut().zip(velocity.iter_mut()) {
+                    // Drift, bouncing off the walls of the world box.
+                    for k in 0..3 {
+                        if (b.min[k] + v[k] < world.min[k]) || (b.max[k] + v[k] > world.max[k]) {
+                            v[k] = -v[k];
+                        }
+                    }
+                    *b = Aabb3::new(b.min + *v, b.max + *v);
+                }
+                let start = Instant::now();
+                let report = tlas.update(boxes, policy).map_err(Failure::input)?;
+                Ok((report, start.elapsed().as_secs_f64()))
+            }
+            Workload::Scene { scene, start, velocity } => {
+                let moved: Vec<Affine3A> = start
+                    .iter()
+                    .zip(velocity.iter())
+                    .map(|(m, v)| Affine3A::from_translation(*v * frame as f32) * *m)
+                    .collect();
+                let t0 = Instant::now();
+                let report = scene.update_instances(&moved, policy).map_err(Failure::input)?;
+                Ok((report, t0.elapsed().as_secs_f64()))
+            }
+        }
+    }
+
+    fn tlas(&self) -> &EntityTlas {
+        match self {
+            Workload::Entities { tlas, .. } => tlas,
+            Workload::Scene { scene, .. } => scene.tlas(),
+        }
+    }
+
+    /// The entity boxes as they are now.
+    fn boxes(&self) -> Vec<Aabb3> {
+        match self {
+            Workload::Entities { boxes, .. } => boxes.clone(),
+            Workload::Scene { scene, .. } => scene.instances().iter().map(|i| i.world_bounds).collect(),
+        }
+    }
+}
+
+/// Mean nodes visited per query box.
+fn query_cost(tlas: &EntityTlas, queries: &[Aabb3], out: &mut [u32]) -> f64 {
+    let mut stats = QueryStats::default();
+    for q in queries {
+        tlas.query_aabb_with_stats(*q, out, &mut stats);
+    }
+    stats.nodes_visited as f64 / queries.len().max(1) as f64
+}
+
+pub fn run(args: &AnimateArgs) -> Result<ExitCode> {
+    if args.frames == 0 {
+        return Err(Failure::input("--frames must be at least 1"));
+    }
+    let policy = match args.policy {
+        Policy::Rebuild => UpdatePolicy::Rebuild,
+        Policy::Refit => UpdatePolicy::Refit,
+        Policy::Auto => UpdatePolicy::Auto { max_sah_growth: args.max_sah_growth },
+    };
+    let params = args.build.params();
+    params.check().map_err(Failure::input)?;
+    let mut rng = SplitMix64::new(args.seed);
+    let (mut workload, source) = match args.entities {
+        Some(n) => {
+            let world = Aabb3::new(Vec3::ZERO, Vec3::splat(100.0));
+            let boxes = random_boxes(n, 98.0, 2.0, args.seed);
+            let velocity = (0..n).map(|_| rng.unit_vector() * rng.range(0.0, 0.5)).collect();
+            let tlas = EntityTlas::build(&boxes, &params).map_err(Failure::input)?;
+            (
+                Workload::Entities { tlas, boxes, velocity, world },
+                format!("{n} random entities drifting up to 0.5 per frame in a 100³ box"),
+            )
+        }
+        None => {
+            let loaded = scene_input::load(args.scene.as_deref(), &args.build)?;
+            let extent = loaded.scene.bounds().extent().max_element();
+            let start: Vec<Affine3A> = loaded.scene.instances().iter().map(|i| i.world_from_object).collect();
+            let velocity = start.iter().map(|_| rng.unit_vector() * rng.range(0.0, 0.002 * extent)).collect();
+            let name = format!(
+                "{}: {} instances drifting up to 0.2% of the scene per frame",
+                loaded.path.display(),
+                start.len()
+            );
+            (Workload::Scene { scene: Box::new(loaded.scene), start, velocity }, name)
+        }
+    };
+    let world = workload.tlas().bvh().bounds();
+    let queries: Vec<Aabb3> = (0..args.queries)
+        .map(|_| {
+            let p = rng.point_in(&world);
+            Aabb3::new(p, p).expand(world.extent().max_element() * 0.025)
+        })
+        .collect();
+    let mut out = vec![0u32; workload.tlas().len()];
+    let mut frames = Vec::with_capacity(args.frames);
+    for frame in 1..=args.frames {
+        let (report, seconds) = workload.step(frame, policy)?;
+        let cost = query_cost(workload.tlas(), &queries, &mut out);
+        frames.push((frame, report, seconds, cost));
+    }
+    // The yardstick: a fresh build over the final positions.
+    let fresh = EntityTlas::build(&workload.boxes(), &params).map_err(Failure::input)?;
+    let fresh_cost = query_cost(&fresh, &queries, &mut out);
+    let rebuilds = frames.iter().filter(|f| f.1.action == UpdateAction::Rebuilt).count();
+    let mean_us = frames.iter().map(|f| f.2).sum::<f64>() / frames.len() as f64 * 1e6;
+    let max_us = frames.iter().map(|f| f.2).fold(0.0, f64::max) * 1e6;
+    let last = frames.last().map_or(0.0, |f| f.3);
+    let policy_name = format!("{:?}", args.policy).to_lowercase();
+    if args.common.json {
+        print_json(&json!({
+            "workload": source,
+            "entities": workload.tlas().len(),
+            "policy": policy_name,
+            "max_sah_growth": args.max_sah_growth,
+            "queries": queries.len(),
+            "frames": frames.iter().map(|(frame, r, s, cost)| json!({
+                "frame": frame,
+                "action": if r.action == UpdateAction::Rebuilt { "rebuild" } else { "refit" },
+                "update_seconds": s,
+                "sah_cost": r.sah_cost,
+                "sah_growth": r.sah_growth,
+                "nodes_per_query": cost,
+            })).collect::<Vec<_>>(),
+            "summary": {
+                "rebuilds": rebuilds,
+                "mean_update_us": mean_us,
+                "max_update_us": max_us,
+                "final_nodes_per_query": last,
+                "fresh_build_nodes_per_query": fresh_cost,
+            },
+        }));
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!("workload   {source}");
+    println!(
+        "policy     {policy_name}{}\n",
+        if args.policy == Policy::Auto {
+            format!(" (rebuild past SAH growth {})", args.max_sah_growth)
+        } else {
+            String::new()
+        }
+    );
+    println!(
+        "{:>6} {:<8} {:>11} {:>9} {:>8} {:>12}",
+        "frame", "action", "update µs", "SAH cost", "growth", "nodes/query"
+    );
+    let stride = (frames.len() / 20).max(1);
+    for (i, (frame, r, s, cost)) in frames.iter().enumerate() {
+        // Up to ~20 rows, always every rebuild and the last frame.
+        if i % stride == 0 || r.action == UpdateAction::Rebuilt || i + 1 == frames.len() {
+            let action = if r.action == UpdateAction::Rebuilt { "rebuild" } else { "refit" };
+            println!(
+                "{frame:>6} {action:<8} {:>11.1} {:>9.2} {:>8.3} {cost:>12.1}",
+                s * 1e6,
+                r.sah_cost,
+                r.sah_growth
+            );
+        }
+    }
+    println!(
+        "\n{} frames: {rebuilds} rebuilds, update mean {mean_us:.1} µs, max {max_us:.1} µs; query cost now {last:.1} nodes/query, a fresh build {fresh_cost:.1}",
+        frames.len()
+    );
+    Ok(ExitCode::SUCCESS)
+}
