@@ -411,10 +411,27 @@ fn trace_paths_reports_hits_and_the_prune_audit() {
     )
     .unwrap();
     let hits = dir.join("h.txt");
-    let run = accel(&["trace", scene.to_str().unwrap(), "--paths", paths.to_str().unwrap(), "--hits", hits.to_str().unwrap(), "--json"]);
+    let run = accel(&[
+        "trace",
+        scene.to_str().unwrap(),
+        "--paths",
+        paths.to_str().unwrap(),
+        "--hits",
+        hits.to_str().unwrap(),
+        "--json",
+    ]);
     assert_eq!(run.code, 0, "{}", run.stderr);
     let j = run.json();
-    for key in ["paths", "hits", "segments_tested", "envelope_candidates", "capsule_candidates", "exact_hits", "trace_seconds", "nodes_visited"] {
+    for key in [
+        "paths",
+        "hits",
+        "segments_tested",
+        "envelope_candidates",
+        "capsule_candidates",
+        "exact_hits",
+        "trace_seconds",
+        "nodes_visited",
+    ] {
         assert!(j.get(key).is_some(), "missing {key}");
     }
     assert_eq!((j["paths"].as_u64(), j["hits"].as_u64()), (Some(3), Some(2)));
@@ -455,7 +472,8 @@ fn animate_reports_each_policy() {
         assert!(j["summary"]["fresh_build_nodes_per_query"].as_f64().unwrap() > 0.0);
     }
     // Refitting a drifting set decays: later frames cost more than a fresh build.
-    let refit = accel(&["animate", "--entities", "3000", "--frames", "40", "--policy", "refit", "--json"]).json();
+    let refit =
+        accel(&["animate", "--entities", "3000", "--frames", "40", "--policy", "refit", "--json"]).json();
     let s = &refit["summary"];
     assert!(s["final_nodes_per_query"].as_f64() > s["fresh_build_nodes_per_query"].as_f64());
     // The demo scene's instances move too.

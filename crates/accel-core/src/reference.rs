@@ -30,11 +30,11 @@ pub fn closest_hit(triangles: &[Triangle], ray: &Ray, intersector: Intersector) 
     }
     let mut best: Option<Hit> = None;
     for (id, tri) in triangles.iter().enumerate() {
-        if !tri.is_usable() {
-            continue;
-        }
         let t_max = best.map_or(ray.t_max, |b| b.t);
-        if let Some(h) = tri.intersect_with(intersector, ray, t_max) {
+        // Usability is checked only on a hit: the same answer, at a fraction of the cost.
+        if let Some(h) = tri.intersect_with(intersector, ray, t_max)
+            && tri.is_usable()
+        {
             best = Some(Hit { t: h.t, u: h.u, v: h.v, triangle: id as u32 });
         }
     }
@@ -46,7 +46,7 @@ pub fn any_hit(triangles: &[Triangle], ray: &Ray, intersector: Intersector) -> b
     ray.is_valid()
         && triangles
             .iter()
-            .any(|tri| tri.is_usable() && tri.intersect_with(intersector, ray, ray.t_max).is_some())
+            .any(|tri| tri.intersect_with(intersector, ray, ray.t_max).is_some() && tri.is_usable())
 }
 
 fn ids_where(bounds: &[Aabb3], keep: impl Fn(&Aabb3) -> bool) -> Vec<u32> {
@@ -108,7 +108,7 @@ pub fn capsule_triangles(triangles: &[Triangle], capsule: &crate::Capsule) -> Ve
     triangles
         .iter()
         .enumerate()
-        .filter(|(_, t)| t.is_usable() && capsule.touches_triangle(t))
+        .filter(|(_, t)| capsule.touches_triangle(t) && t.is_usable())
         .map(|(i, _)| i as u32)
         .collect()
 }

@@ -65,12 +65,15 @@ impl EntityTlas {
     ///
     /// ```
     /// use accel_core::{Aabb3, BuildParams, EntityTlas, UpdateAction, UpdatePolicy, Vec3};
-    /// let mut boxes: Vec<Aabb3> = (0..100).map(|i| Aabb3::new(Vec3::splat(i as f32), Vec3::splat(i as f32 + 1.0))).collect();
+    /// let boxes: Vec<Aabb3> = (0..100).map(|i| Aabb3::new(Vec3::splat(i as f32), Vec3::splat(i as f32 + 1.0))).collect();
     /// let mut tlas = EntityTlas::build(&boxes, &BuildParams::sah())?;
-    /// boxes.reverse(); // everything moves far: the old tree fits badly
-    /// let report = tlas.update(&boxes, UpdatePolicy::Auto { max_sah_growth: 1.5 })?;
+    /// // Every box jumps far from its neighbours in the tree: a refit would fit badly.
+    /// let moved: Vec<Aabb3> = (0..100).map(|i| boxes[(i * 37) % 100]).collect();
+    /// let report = tlas.update(&moved, UpdatePolicy::Auto { max_sah_growth: 1.5 })?;
     /// assert_eq!(report.action, UpdateAction::Rebuilt);
-    /// assert_eq!(tlas.iter_point(Vec3::splat(0.5)).collect::<Vec<_>>(), [99]);
+    /// assert_eq!(report.sah_growth, 1.0);
+    /// // Entity 27 now sits where entity 99 was (27 · 37 = 999).
+    /// assert_eq!(tlas.iter_point(Vec3::splat(99.5)).collect::<Vec<_>>(), [27]);
     /// # Ok::<(), accel_core::BuildError>(())
     /// ```
     pub fn update(&mut self, bounds: &[Aabb3], policy: UpdatePolicy) -> Result<UpdateReport, BuildError> {

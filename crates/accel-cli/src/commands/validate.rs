@@ -21,14 +21,15 @@ use crate::failure::Result;
 use crate::scene_input::{self, LoadedScene};
 use accel_core::generate::SplitMix64;
 use accel_core::{
-    Aabb3, Intersector, Ray, SceneHit, Triangle, Vec3, reference, triangles_from_indexed, usable_bounds,
+    Aabb3, Capsule, Intersector, Ray, SceneHit, Triangle, Vec3, reference, triangles_from_indexed,
+    usable_bounds,
 };
 use serde_json::{Value, json};
 use std::process::ExitCode;
 use std::time::Instant;
 
 /// Brute-force triangle tests the ray sample may cost.
-const BRUTE_FORCE_BUDGET: f64 = 3e8;
+const BRUTE_FORCE_BUDGET: f64 = 1.5e8;
 /// Barycentric distance from an edge that makes a hit "grazing".
 const GRAZING: f32 = 1.0 / 4096.0;
 /// Largest share of grazing differences that still passes.
@@ -149,7 +150,10 @@ pub fn run(args: &ValidateArgs) -> Result<ExitCode> {
     checks.push(any);
 
     checks.push(tlas_checks(&loaded, args.seed, 4000));
+    checks.push(tlas_capsule_checks(&loaded, args.seed, 2000));
     checks.push(blas_box_checks(&loaded, &meshes, args.seed, 2000));
+    checks.push(blas_capsule_checks(&loaded, &meshes, args.seed, 500));
+    checks.push(path_checks(&loaded, &meshes, args.seed, (sample / 8).max(20), intersector, &tolerance));
     checks.push(obvhs_check(&loaded, &meshes, &rays, &traced.hits, &tolerance));
     let seconds = start.elapsed().as_secs_f64();
 
@@ -255,6 +259,111 @@ fn tlas_checks(loaded: &LoadedScene, seed: u64, count: usize) -> Check {
             if k % 2 == 0 { reference::point_query(&boxes, p) } else { reference::aabb_query(&boxes, &q) };
         c.count(if got == want && !r.truncated { Outcome::Agree } else { Outcome::Disagree });
     }
+    c
+}
+
+/// TLAS capsule queries (segment + radius) over the instances' world bounds against brute
+/// force, each also checked to lie inside its envelope's answer.
+fn tlas_capsule_checks(loaded: &LoadedScene, seed: u64, count: usize) -> Check {
+    let scene = &loaded.scene;
+    let boxes: Vec<Aabb3> = scene.instances().iter().map(|i| i.world_bounds).collect();
+    let mut c = Check::new("TLAS capsule queries");
+    let mut rng = SplitMix64::new(seed ^ 0xCA95);
+    let b = if scene.bounds().is_valid() { scene.bounds() } else { Aabb3::new(Vec3::ZERO, Vec3::ONE) };
+    let size = b.extent().max_element();
+    let mut out = vec![0u32; boxes.len()];
+    for _ in 0..count {
+        let a = rng.point_in(&b);
+        let capsule =
+            Capsule::new(a, a + rng.unit_vector() * rng.range(0.0, 0.2 * size), rng.range(0.0, 0.02 * size));
+        let r = scene.tlas().query_capsule(&capsule, &mut out);
+        let mut got = out[..r.count].to_vec();
+        got.sort_unstable();
+        let envelope = reference::aabb_query(&boxes, &capsule.envelope());
+        let ok =
+            got == reference::capsule_query(&boxes, &capsule) && got.iter().all(|id| envelope.contains(id));
+        c.count(if ok { Outcome::Agree } else { Outcome::Disagree });
+    }
+    c
+}
+
+/// BLAS capsule queries of every mesh against brute force.
+fn blas_capsule_checks(loaded: &LoadedScene, meshes: &[Vec<Triangle>], seed: u64, count: usize) -> Check {
+    let mut c = Check::new("BLAS capsule queries");
+    let mut rng = SplitMix64::new(seed ^ 0xCA96);
+    let blases = loaded.scene.meshes();
+    let mut out = Vec::new();
+    for k in 0..count {
+        let Some(id) = (!blases.is_empty()).then_some(k % blases.len().max(1)) else { break };
+        let (blas, tris) = (&blases[id], &meshes[id]);
+        if !blas.bounds().is_valid() {
+            continue;
+        }
+        let size = blas.bounds().extent().max_element();
+        let a = rng.point_in(&blas.bounds());
+        let capsule =
+            Capsule::new(a, a + rng.unit_vector() * rng.range(0.0, 0.3 * size), rng.range(0.0, 0.03 * size));
+        out.resize(tris.len(), 0);
+        let r = blas.query_capsule(&capsule, &mut out);
+        let mut got = out[..r.count].to_vec();
+        got.sort_unstable();
+        c.count(if got == reference::capsule_triangles(tris, &capsule) {
+            Outcome::Agree
+        } else {
+            Outcome::Disagree
+        });
+    }
+    c
+}
+
+/// Curved paths (8-segment arcs) through the scene against the brute-force path tracer.
+fn path_checks(
+    loaded: &LoadedScene,
+    meshes: &[Vec<Triangle>],
+    seed: u64,
+    count: usize,
+    intersector: Intersector,
+    tolerance: &dyn Fn(&Ray, f32) -> f32,
+) -> Check {
+    let scene = &loaded.scene;
+    let mut c = Check::new("curved paths vs brute force");
+    let mut rng = SplitMix64::new(seed ^ 0x9A75);
+    let b = if scene.bounds().is_valid() { scene.bounds() } else { Aabb3::new(Vec3::ZERO, Vec3::ONE) };
+    let size = b.extent().max_element();
+    for _ in 0..count {
+        let (o, d) = (rng.point_in(&b), rng.unit_vector() * 0.1 * size);
+        let bend = rng.unit_vector() * 0.02 * size;
+        let points: Vec<Vec3> = (0..9)
+            .map(|k| {
+                let t = k as f32 / 4.0;
+                o + d * t + bend * t * t
+            })
+            .collect();
+        let radius = 0.02 * size / 16.0;
+        let got = scene.trace_path(&points, radius);
+        let want = reference::path_first_hit(meshes, scene.instances(), &points, radius, intersector);
+        let outcome = match (got, want) {
+            (None, None) => Outcome::Agree,
+            (Some(g), Some(w)) if g.segment == w.segment => {
+                let ray = accel_core::segment_ray(points[w.segment as usize], points[w.segment as usize + 1]);
+                let tol = ray.map_or(0.0, |r| tolerance(&r, w.t));
+                if (g.instance, g.triangle) == (w.instance, w.triangle) && g.t == w.t {
+                    Outcome::Agree
+                } else if (g.t - w.t).abs() <= tol {
+                    Outcome::Tie
+                } else if grazing(w.u, w.v) || grazing(g.u, g.v) {
+                    Outcome::Grazing
+                } else {
+                    Outcome::Disagree
+                }
+            }
+            (_, Some(w)) if grazing(w.u, w.v) => Outcome::Grazing,
+            (Some(g), _) if grazing(g.u, g.v) => Outcome::Grazing,
+            _ => Outcome::Disagree,
+        };
+        c.count(outcome);
+    }
+    c.note = "8-segment arcs".into();
     c
 }
 

@@ -172,6 +172,9 @@ struct Builder<'a> {
     nodes: Vec<BvhNode>,
     params: BuildParams,
     max_depth: u32,
+    /// SAH scratch, one entry per bin, reused by every node.
+    bins: Vec<Bin>,
+    right_cost: Vec<f32>,
 }
 
 /// One SAH bin: the bounds and count of the primitives whose centroid falls in it.
@@ -222,6 +225,8 @@ pub(super) fn build(bounds: &[Aabb3], params: &BuildParams) -> Result<Bvh, Build
         indices,
         params: *params,
         max_depth: 0,
+        bins: vec![Bin { bounds: Aabb3::EMPTY, count: 0 }; BuildParams::MAX_BINS as usize],
+        right_cost: vec![0.0; BuildParams::MAX_BINS as usize],
     };
     let len = builder.indices.len();
     builder.build_node(0, len, 0);
@@ -339,7 +344,7 @@ impl Builder<'_> {
     }
 
     fn best_sah_split(
-        &self,
+        &mut self,
         start: usize,
         end: usize,
         centroid_bounds: &Aabb3,
@@ -348,14 +353,17 @@ impl Builder<'_> {
         let mut best: Option<SahSplit> = None;
         for axis in 0..3 {
             let Some(map) = Self::bin_map(centroid_bounds, axis, bins) else { continue };
-            let mut binned = [Bin { bounds: Aabb3::EMPTY, count: 0 }; BuildParams::MAX_BINS as usize];
+            // Reused scratch: clearing `bins` entries per axis, not a 64-entry array per node,
+            // keeps small nodes cheap (they are most of the nodes).
+            let binned = &mut self.bins[..bins];
+            binned.fill(Bin { bounds: Aabb3::EMPTY, count: 0 });
+            let right_cost = &mut self.right_cost[..bins];
             for &i in &self.indices[start..end] {
                 let bin = &mut binned[map.bin(self.centroids[i as usize][axis])];
                 bin.bounds = bin.bounds.union(self.bounds[i as usize]);
                 bin.count += 1;
             }
             // Right-to-left sweep: cost of everything right of each split plane.
-            let mut right_cost = [0.0f32; BuildParams::MAX_BINS as usize];
             let mut acc = Bin { bounds: Aabb3::EMPTY, count: 0 };
             for b in (1..bins).rev() {
                 acc.bounds = acc.bounds.union(binned[b].bounds);
