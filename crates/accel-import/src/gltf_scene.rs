@@ -6,9 +6,19 @@ use gltf::mesh::Mode;
 use std::path::Path;
 
 pub(crate) fn load(path: &Path, bytes: &[u8]) -> Result<SceneData, ImportError> {
-    let gltf = gltf::Gltf::from_slice(bytes).map_err(|e| ImportError::gltf(path, shorten(&e.to_string())))?;
-    let document = &gltf.document;
-    let buffers = buffers::resolve(path, document, gltf.blob.as_deref())?;
+    if bytes.starts_with(b"glTF") {
+        check_glb_header(path, bytes)?;
+    }
+    let gltf = gltf::Gltf::from_slice_without_validation(bytes)
+        .map_err(|e| ImportError::gltf(path, shorten(&e.to_string())))?;
+    let blob = gltf.blob;
+    // gltf's validation indexes POSITION accessors unchecked: check those indices first,
+    // then validate.
+    let root = gltf.document.into_json();
+    check_position_indices(path, &root)?;
+    let document =
+        &gltf::Document::from_json(root).map_err(|e| ImportError::gltf(path, shorten(&e.to_string())))?;
+    let buffers = buffers::resolve(path, document, blob.as_deref())?;
     let mut data = SceneData::default();
     let mut skipped = SkippedPrimitives::default();
     for mesh in document.meshes() {
@@ -21,6 +31,46 @@ pub(crate) fn load(path: &Path, bytes: &[u8]) -> Result<SceneData, ImportError> 
         None => data.warnings.push("the file has no scene: no instances".into()),
     }
     Ok(data)
+}
+
+/// The GLB header's own consistency (magic, version 2, a length that covers the header
+/// and fits the file), checked before the gltf crate reads it: it subtracts unchecked.
+fn check_glb_header(path: &Path, bytes: &[u8]) -> Result<(), ImportError> {
+    let word = |at: usize| bytes.get(at..at + 4).map(|w| u32::from_le_bytes([w[0], w[1], w[2], w[3]]));
+    let (Some(version), Some(length)) = (word(4), word(8)) else {
+        return Err(ImportError::gltf(path, "GLB header is truncated"));
+    };
+    if version != 2 {
+        return Err(ImportError::gltf(path, format!("GLB version {version} (only 2 is supported)")));
+    }
+    if (length as usize) < 20 || length as usize > bytes.len() {
+        return Err(ImportError::gltf(
+            path,
+            format!("GLB header declares {length} bytes, the file has {}", bytes.len()),
+        ));
+    }
+    Ok(())
+}
+
+/// Every primitive's POSITION accessor index names an accessor.
+fn check_position_indices(path: &Path, root: &gltf::json::Root) -> Result<(), ImportError> {
+    for (m, mesh) in root.meshes.iter().enumerate() {
+        for (p, primitive) in mesh.primitives.iter().enumerate() {
+            for (semantic, index) in &primitive.attributes {
+                if index.value() >= root.accessors.len() {
+                    return Err(ImportError::gltf(
+                        path,
+                        format!(
+                            "mesh {m} primitive {p} attribute {semantic:?} names accessor {} of {}",
+                            index.value(),
+                            root.accessors.len()
+                        ),
+                    ));
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The first few of a long list of validation errors (they come `;`-separated), so an
@@ -115,9 +165,27 @@ fn load_mesh(
             continue;
         };
         let what = |name: &str| format!("mesh {} primitive {} {name}", mesh.index(), primitive.index());
+        use gltf::accessor::{DataType, Dimensions};
+        // The reader asserts these kinds; the spec requires them.
+        if (positions.data_type(), positions.dimensions()) != (DataType::F32, Dimensions::Vec3) {
+            return Err(ImportError::gltf(path, format!("{} are not float VEC3", what("positions"))));
+        }
         check_accessor(path, &positions, buffers, &what("positions"))?;
         if let Some(indices) = primitive.indices() {
+            let integer = matches!(indices.data_type(), DataType::U8 | DataType::U16 | DataType::U32);
+            if !integer || indices.dimensions() != Dimensions::Scalar {
+                return Err(ImportError::gltf(
+                    path,
+                    format!("{} are not unsigned integer scalars", what("indices")),
+                ));
+            }
             check_accessor(path, &indices, buffers, &what("indices"))?;
+            if indices.count() == 0 {
+                continue;
+            }
+        }
+        if positions.count() == 0 {
+            continue;
         }
         let reader = primitive.reader(|b| buffers.get(b.index()).map(|d| d.as_slice()));
         let vertices: Vec<Vec3> = reader

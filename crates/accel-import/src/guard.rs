@@ -7,6 +7,8 @@ use std::sync::Once;
 thread_local! {
     /// Set while this thread runs a guarded load, so its panics are not printed.
     static GUARDED: Cell<bool> = const { Cell::new(false) };
+    /// Where the last guarded panic happened (file and line), for the error message.
+    static LOCATION: std::cell::RefCell<Option<String>> = const { std::cell::RefCell::new(None) };
 }
 
 static HOOK: Once = Once::new();
@@ -18,7 +20,10 @@ pub(crate) fn catch<T>(f: impl FnOnce() -> T) -> Result<T, String> {
     HOOK.call_once(|| {
         let previous = std::panic::take_hook();
         std::panic::set_hook(Box::new(move |info| {
-            if !GUARDED.with(Cell::get) {
+            if GUARDED.with(Cell::get) {
+                let at = info.location().map(|l| format!("{}:{}", l.file(), l.line()));
+                LOCATION.with(|slot| *slot.borrow_mut() = at);
+            } else {
                 previous(info);
             }
         }));
@@ -27,10 +32,18 @@ pub(crate) fn catch<T>(f: impl FnOnce() -> T) -> Result<T, String> {
     let result = catch_unwind(AssertUnwindSafe(f));
     GUARDED.with(|g| g.set(was));
     result.map_err(|payload| {
-        payload
+        let message = payload
             .downcast_ref::<&str>()
             .map(|s| s.to_string())
             .or_else(|| payload.downcast_ref::<String>().cloned())
-            .unwrap_or_else(|| "unknown panic".into())
+            .unwrap_or_else(|| "unknown panic".into());
+        // One line, with where it happened (inside which parser).
+        let message = message.split_whitespace().collect::<Vec<_>>().join(" ");
+        match LOCATION.with(|slot| slot.borrow_mut().take()) {
+            Some(at) => {
+                format!("{message} at {}", at.rsplit_once("/src/").map_or(at.as_str(), |(_, tail)| tail))
+            }
+            None => message,
+        }
     })
 }

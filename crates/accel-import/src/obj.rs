@@ -17,8 +17,9 @@ pub(crate) fn load_gz(path: &Path, bytes: &[u8]) -> Result<SceneData, ImportErro
 /// Loads OBJ text: every object/group is a mesh with one identity instance.
 pub(crate) fn load(path: &Path, bytes: &[u8]) -> Result<SceneData, ImportError> {
     let options = load_options();
-    // tobj reads `l a b c …` polylines as faces and would triangulate them: drop them first.
-    let (text, polylines) = without_polylines(bytes);
+    // tobj reads `l a b c …` polylines as faces and would triangulate them, and refuses a
+    // whole file over one `f` without vertices: drop both first.
+    let (text, polylines, empty_faces) = without_polylines(bytes);
     let mut reader = std::io::BufReader::new(text.as_slice());
     // Materials are not needed: refusing every .mtl also makes a missing one harmless.
     let (models, _materials) =
@@ -27,6 +28,9 @@ pub(crate) fn load(path: &Path, bytes: &[u8]) -> Result<SceneData, ImportError> 
     let mut data = SceneData::default();
     if polylines > 0 {
         data.warnings.push(format!("skipped {polylines} line element(s) ('l')"));
+    }
+    if empty_faces > 0 {
+        data.warnings.push(format!("skipped {empty_faces} face(s) without vertices"));
     }
     let mut empty = 0;
     for model in models {
@@ -77,20 +81,32 @@ fn load_options() -> tobj::LoadOptions {
     options
 }
 
-/// The OBJ text without its `l` (polyline) statements, and how many were removed.
-fn without_polylines(bytes: &[u8]) -> (Vec<u8>, usize) {
+/// The OBJ text without its `l` (polyline) statements and its `f` statements that name no
+/// vertex, with how many of each were removed.
+fn without_polylines(bytes: &[u8]) -> (Vec<u8>, usize, usize) {
     let mut out = Vec::with_capacity(bytes.len());
-    let mut removed = 0;
+    let (mut polylines, mut empty_faces) = (0, 0);
     for line in bytes.split_inclusive(|&b| b == b'\n') {
-        let trimmed = line.trim_ascii_start();
-        if trimmed.first() == Some(&b'l') && trimmed.get(1).is_some_and(u8::is_ascii_whitespace) {
-            removed += 1;
+        let mut words = line.split(|b| b.is_ascii_whitespace()).filter(|w| !w.is_empty());
+        let keyword = words.next();
+        let drop = match keyword {
+            Some(b"l") => {
+                polylines += 1;
+                true
+            }
+            Some(b"f") if words.next().is_none() => {
+                empty_faces += 1;
+                true
+            }
+            _ => false,
+        };
+        if drop {
             out.push(b'\n'); // keep line numbers in tobj's messages stable
         } else {
             out.extend_from_slice(line);
         }
     }
-    (out, removed)
+    (out, polylines, empty_faces)
 }
 
 #[cfg(test)]
@@ -100,8 +116,8 @@ mod tests {
     #[test]
     fn polylines_are_removed_and_faces_kept() {
         let text = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nl 1 2 3 4\n  l 1 2\nf 1 2 3\nlabel\n";
-        let (out, n) = without_polylines(text);
-        assert_eq!(n, 2);
+        let (out, n, empty) = without_polylines(text);
+        assert_eq!((n, empty), (2, 0));
         assert_eq!(out, b"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\n\n\nf 1 2 3\nlabel\n");
         let data = load(Path::new("t.obj"), text).unwrap();
         assert_eq!(data.mesh_triangle_count(), 1);
