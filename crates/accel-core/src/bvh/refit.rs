@@ -63,15 +63,20 @@ impl Bvh {
 
     /// The SAH cost of the tree as it is now: one pass over the nodes, no allocation.
     pub fn sah_cost(&self) -> f64 {
-        let root_area = self.bounds().surface_area() as f64;
-        if root_area <= 0.0 {
+        // Areas in f64: f32 products overflow for coordinates near 1e20 and beyond.
+        let area = |b: Aabb3| {
+            let e = b.extent().as_dvec3();
+            e.x * e.y + e.y * e.z + e.z * e.x
+        };
+        let root_area = area(self.bounds());
+        if !(root_area > 0.0 && root_area.is_finite()) {
             return 0.0;
         }
         let sum: f64 = self
             .nodes
             .iter()
             .map(|n| {
-                let a = n.bounds().surface_area() as f64;
+                let a = area(n.bounds());
                 if n.is_leaf() { a * n.right as f64 } else { a }
             })
             .sum();

@@ -101,7 +101,7 @@ pub fn all_params() -> [BuildParams; 4] {
 
 /// A coordinate scale from 1e-6 to 1e6, so every test runs at many magnitudes.
 pub fn scale() -> impl Strategy<Value = f32> {
-    prop_oneof![Just(1e-6f32), Just(1e-3), Just(1.0), Just(1e3), Just(1e6)]
+    prop_oneof![Just(1e-30f32), Just(1e-6), Just(1e-3), Just(1.0), Just(1e3), Just(1e6), Just(1e30)]
 }
 
 /// Coordinates on a coarse grid half the time, so that shared planes, touching boxes and
