@@ -482,3 +482,28 @@ fn animate_reports_each_policy() {
     assert_eq!(scene.json()["entities"], 407);
     assert_eq!(accel(&["animate", "--frames", "0"]).code, 2);
 }
+
+#[test]
+fn the_corrupt_corpus_gives_exit_2_or_a_load_never_a_panic() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../accel-import/tests/corrupt");
+    let mut files: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).filter(|p| accel_import::Format::of(p).is_some()).collect();
+    files.sort();
+    assert!(files.len() >= 25);
+    let (mut loaded, mut refused) = (0, 0);
+    for f in &files {
+        let run = accel(&["stats", f.to_str().unwrap(), "--json"]);
+        if run.code == 0 {
+            loaded += 1;
+            let j = run.json();
+            if f.ends_with("nan_vertices.obj") {
+                // The triangle with a NaN and an infinite corner is left out of the BLAS, and counted.
+                assert_eq!((j["triangles"].as_u64(), j["excluded_triangles"].as_u64()), (Some(2), Some(1)));
+            }
+        } else {
+            refused += 1;
+            assert_one_line_error(&run, &f.file_name().unwrap().to_string_lossy());
+        }
+    }
+    eprintln!("{} corrupt files: {loaded} load, {refused} exit 2", files.len());
+    assert!(loaded >= 5 && refused >= 15);
+}
