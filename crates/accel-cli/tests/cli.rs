@@ -486,7 +486,11 @@ fn animate_reports_each_policy() {
 #[test]
 fn the_corrupt_corpus_gives_exit_2_or_a_load_never_a_panic() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../accel-import/tests/corrupt");
-    let mut files: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).filter(|p| accel_import::Format::of(p).is_some()).collect();
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| accel_import::Format::of(p).is_some())
+        .collect();
     files.sort();
     assert!(files.len() >= 25);
     let (mut loaded, mut refused) = (0, 0);

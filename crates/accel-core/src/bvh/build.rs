@@ -230,6 +230,9 @@ pub(super) fn build(bounds: &[Aabb3], params: &BuildParams) -> Result<Bvh, Build
     };
     let len = builder.indices.len();
     builder.build_node(0, len, 0);
+    // Up to 2n - 1 nodes were reserved; SAH leaves hold several primitives, so give back
+    // what the tree did not use.
+    builder.nodes.shrink_to_fit();
     let mut bvh = Bvh {
         nodes: builder.nodes,
         indices: builder.indices,
