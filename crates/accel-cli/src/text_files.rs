@@ -10,8 +10,13 @@ use std::path::Path;
 /// with 1-based line numbers; every value must be a finite number.
 fn numeric_lines(path: &Path) -> Result<Vec<(usize, Vec<f32>)>> {
     let bytes = std::fs::read(path).map_err(|e| Failure::in_file(path, e))?;
+    parse_numeric(path, &bytes)
+}
+
+/// [`numeric_lines`] on bytes already read; `path` names the file in errors.
+fn parse_numeric(path: &Path, bytes: &[u8]) -> Result<Vec<(usize, Vec<f32>)>> {
     let text =
-        String::from_utf8(bytes).map_err(|e| Failure::in_file(path, format!("not UTF-8 text ({e})")))?;
+        std::str::from_utf8(bytes).map_err(|e| Failure::in_file(path, format!("not UTF-8 text ({e})")))?;
     let mut out = Vec::new();
     for (i, raw) in text.lines().enumerate() {
         let line_no = i + 1;
@@ -35,7 +40,11 @@ fn numeric_lines(path: &Path) -> Result<Vec<(usize, Vec<f32>)>> {
 /// Reads a ray file: `ox oy oz dx dy dz [tmin tmax]` a line. Directions are normalised, so
 /// `t` is a distance; `tmin`/`tmax` default to 0 and infinity.
 pub fn read_rays(path: &Path) -> Result<Vec<Ray>> {
-    numeric_lines(path)?
+    rays_from(path, numeric_lines(path)?)
+}
+
+fn rays_from(path: &Path, lines: Vec<(usize, Vec<f32>)>) -> Result<Vec<Ray>> {
+    lines
         .into_iter()
         .map(|(line, v)| {
             let bad = |why: &str| Failure::in_file(path, format!("line {line}: {why}"));
@@ -59,7 +68,11 @@ pub fn read_rays(path: &Path) -> Result<Vec<Ray>> {
 /// Reads a box file: `minx miny minz maxx maxy maxz` a line; ids are line order (data
 /// lines only). A box with `min > max` on some axis is an error.
 pub fn read_boxes(path: &Path) -> Result<Vec<Aabb3>> {
-    numeric_lines(path)?
+    boxes_from(path, numeric_lines(path)?)
+}
+
+fn boxes_from(path: &Path, lines: Vec<(usize, Vec<f32>)>) -> Result<Vec<Aabb3>> {
+    lines
         .into_iter()
         .map(|(line, v)| {
             if v.len() != 6 {
@@ -82,7 +95,11 @@ pub fn read_boxes(path: &Path) -> Result<Vec<Aabb3>> {
 
 /// Reads a point file: `x y z` a line.
 pub fn read_points(path: &Path) -> Result<Vec<Vec3>> {
-    numeric_lines(path)?
+    points_from(path, numeric_lines(path)?)
+}
+
+fn points_from(path: &Path, lines: Vec<(usize, Vec<f32>)>) -> Result<Vec<Vec3>> {
+    lines
         .into_iter()
         .map(|(line, v)| {
             if v.len() != 3 {
@@ -104,7 +121,11 @@ pub struct PathLine {
 
 /// Reads a path file: `r x0 y0 z0 x1 y1 z1 …` a line, at least two points, `r >= 0`.
 pub fn read_paths(path: &Path) -> Result<Vec<PathLine>> {
-    numeric_lines(path)?
+    paths_from(path, numeric_lines(path)?)
+}
+
+fn paths_from(path: &Path, lines: Vec<(usize, Vec<f32>)>) -> Result<Vec<PathLine>> {
+    lines
         .into_iter()
         .map(|(line, v)| {
             let bad = |why: String| Failure::in_file(path, format!("line {line}: {why}"));
@@ -170,4 +191,62 @@ pub fn write_results(path: &Path, results: &[Vec<u32>]) -> Result<()> {
         text.push('\n');
     }
     std::fs::write(path, text).map_err(|e| Failure::in_file(path, e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use accel_core::generate::SplitMix64;
+
+    /// A bounded mutation fuzzer over the four text formats: every input parses or gives
+    /// one error line that names the file and a line number; nothing panics.
+    #[test]
+    fn fuzzed_text_files_parse_or_fail_with_a_line_number() {
+        let seeds: [&[u8]; 4] = [
+            b"# rays\n0 0 0 1 0 0\n1 2 3 0 -1 0 0.5 10\n",
+            b"0 0 0 1 1 1\n-1 -1 -1 2 2 2 # a box\n",
+            b"0.5 0.5 0.5\n1e3 -2e-3 7\n",
+            b"0.1 0 0 0 1 1 1 2 0 2\n0 0 0 0 0 0 1\n",
+        ];
+        let path = Path::new("fuzz.txt");
+        let mut rng = SplitMix64::new(99);
+        let (mut ok, mut errors) = (0usize, 0usize);
+        let start = std::time::Instant::now();
+        let mut runs = 0usize;
+        while start.elapsed().as_secs_f64() < 2.0 {
+            let kind = runs % 4;
+            let mut data = seeds[kind].to_vec();
+            for _ in 0..1 + rng.next_u64() % 6 {
+                let at = (rng.next_u64() as usize) % (data.len() + 1);
+                match rng.next_u64() % 5 {
+                    0 => data.insert(at, b" 0123456789.-+eE#\nnaif\xff"[(rng.next_u64() % 20) as usize]),
+                    1 if at < data.len() => {
+                        data.remove(at);
+                    }
+                    2 => data.truncate(at),
+                    3 => data.splice(at..at, b"nan ".iter().copied()).for_each(drop),
+                    _ => data.splice(at..at, b"1e39 ".iter().copied()).for_each(drop),
+                }
+            }
+            runs += 1;
+            let parsed = parse_numeric(path, &data).and_then(|lines| match kind {
+                0 => rays_from(path, lines).map(|v| v.len()),
+                1 => boxes_from(path, lines).map(|v| v.len()),
+                2 => points_from(path, lines).map(|v| v.len()),
+                _ => paths_from(path, lines).map(|v| v.len()),
+            });
+            match parsed {
+                Ok(_) => ok += 1,
+                Err(e) => {
+                    errors += 1;
+                    assert!(e.message.starts_with("fuzz.txt: "), "{}", e.message);
+                    assert!(!e.message.contains('\n'), "{}", e.message);
+                    assert!(e.message.contains("line ") || e.message.contains("UTF-8"), "{}", e.message);
+                    assert_eq!(e.code, 2);
+                }
+            }
+        }
+        eprintln!("text formats: {runs} runs, {ok} parsed, {errors} refused with a line number");
+        assert!(ok > 0 && errors > 0);
+    }
 }

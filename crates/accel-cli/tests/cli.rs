@@ -117,6 +117,21 @@ fn trace_json_and_hit_files_are_consistent_across_threads() {
     assert_eq!(ja["nodes_visited"], jb["nodes_visited"]);
     let hits = std::fs::read_to_string(&one).unwrap();
     assert_eq!(hits, std::fs::read_to_string(&two).unwrap(), "hit files differ between thread counts");
+    let eight = dir.join("eight.hits");
+    let c = accel(&[
+        "trace",
+        "--random",
+        "20000",
+        "--seed",
+        "3",
+        "--threads",
+        "8",
+        "--json",
+        "--hits",
+        eight.to_str().unwrap(),
+    ]);
+    assert_eq!(c.json()["nodes_visited"], ja["nodes_visited"]);
+    assert_eq!(hits, std::fs::read_to_string(&eight).unwrap(), "hit files differ with 8 threads");
     assert_eq!(hits.lines().count(), 20000);
     let hit_lines = hits.lines().filter(|l| !l.ends_with(" miss")).count();
     assert_eq!(hit_lines as u64, ja["hits"].as_u64().unwrap());
