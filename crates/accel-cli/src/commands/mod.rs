@@ -62,6 +62,14 @@ pub fn thread_count(requested: Option<usize>) -> Result<usize> {
     }
 }
 
+/// A rayon pool of `threads` workers (the commands' `--threads`).
+pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| Failure::input(format!("cannot start {threads} threads: {e}")))
+}
+
 /// What tracing a batch of rays produced.
 pub struct Traced {
     /// Per ray, in input order: the closest hit (or, for any-hit, the first hit found).
@@ -97,10 +105,7 @@ pub fn trace_rays(scene: &Scene, rays: &[Ray], any_hit: bool, threads: usize) ->
         let parts: Vec<_> = rays.chunks(CHUNK).map(trace_chunk).collect();
         (parts, start.elapsed().as_secs_f64())
     } else {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .map_err(|e| Failure::input(format!("cannot start {threads} threads: {e}")))?;
+        let pool = thread_pool(threads)?;
         pool.install(|| {
             let start = Instant::now();
             let parts: Vec<_> = rays.par_chunks(CHUNK).map(trace_chunk).collect();

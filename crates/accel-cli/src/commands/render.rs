@@ -30,10 +30,7 @@ pub fn run(args: &RenderArgs) -> Result<ExitCode> {
     let camera = Camera::framing(&loaded.scene.bounds());
     // The heatmap keeps a strip at the bottom for its legend.
     let image_h = if args.mode == RenderMode::Heatmap { h - LEGEND } else { h };
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| Failure::input(format!("cannot start {threads} threads: {e}")))?;
+    let pool = super::thread_pool(threads)?;
     let bar = crate::progress::bar(image_h as u64, "rendering");
     let start = Instant::now();
     let samples: Vec<(Option<SceneHit>, u64)> = pool.install(|| {

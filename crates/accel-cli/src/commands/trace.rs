@@ -132,10 +132,7 @@ fn trace_paths(
             })
             .collect()
     } else {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .map_err(|e| Failure::input(format!("cannot start {threads} threads: {e}")))?;
+        let pool = super::thread_pool(threads)?;
         pool.install(|| {
             paths
                 .par_iter()
