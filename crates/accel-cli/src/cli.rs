@@ -30,6 +30,9 @@ pub enum Command {
     /// Moves the instances (or random entities) frame by frame and reports update time,
     /// SAH growth and query cost under an update policy.
     Animate(AnimateArgs),
+    /// Side by side with obvhs on the same world-space triangles and rays: build time, SAH
+    /// cost, closest-hit and any-hit throughput (primary and random rays), and the ratios.
+    Bench(BenchArgs),
 }
 
 /// Options every command takes.
@@ -219,6 +222,28 @@ pub struct AnimateArgs {
     #[arg(long, value_name = "N", default_value_t = 1000)]
     pub queries: usize,
     /// Seed for the motion, the entities and the queries.
+    #[arg(long, value_name = "S", default_value_t = 1)]
+    pub seed: u64,
+    #[command(flatten)]
+    pub build: BuildOptions,
+    #[command(flatten)]
+    pub common: Common,
+}
+
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// A .obj, .obj.gz, .gltf or .glb file (default: the bundled demo scene).
+    pub scene: Option<PathBuf>,
+    /// Rays per kind (primary camera rays and random rays).
+    #[arg(long, value_name = "N", default_value_t = 262_144)]
+    pub rays: usize,
+    /// Threads for the multi-threaded runs (default: all cores).
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
+    /// Timed repetitions of each measurement; the median is reported.
+    #[arg(long, value_name = "N", default_value_t = 3)]
+    pub repeats: usize,
+    /// Seed for the random rays.
     #[arg(long, value_name = "S", default_value_t = 1)]
     pub seed: u64,
     #[command(flatten)]

@@ -1,6 +1,7 @@
 //! One module per command, and what they share: parallel tracing and JSON forms.
 
 mod animate;
+mod bench;
 mod query;
 mod render;
 mod stats;
@@ -24,6 +25,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Command::Validate(args) => validate::run(&args),
         Command::Render(args) => render::run(&args),
         Command::Animate(args) => animate::run(&args),
+        Command::Bench(args) => bench::run(&args),
     }
 }
 

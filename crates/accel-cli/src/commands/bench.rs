@@ -1,0 +1,303 @@
+//! `accel bench`: accel and obvhs side by side, in one process, on the same world-space
+//! triangles and the same rays: build time, SAH cost (one formula for both), closest-hit
+//! and any-hit throughput for primary and random rays, single- and multi-threaded, with
+//! medians over repetitions and the ratios accel / obvhs.
+//!
+//! obvhs runs in its documented configuration: `BvhBuildParams::medium_build()` for BVH2 and
+//! CWBVH, its `Triangle::intersect`, triangles reordered by `primitive_indices` so the
+//! callback indexes them directly (as its own benchmark does).
+
+use super::{print_json, thread_count, thread_pool};
+use crate::camera::{Camera, random_rays};
+use crate::cli::BenchArgs;
+use crate::failure::{Failure, Result};
+use crate::scene_input;
+use accel_core::{Affine3A, Ray, Triangle, TriangleBlas, triangles_from_indexed};
+use rayon::prelude::*;
+use serde_json::{Value, json};
+use std::process::ExitCode;
+use std::time::Instant;
+
+/// The engines compared.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Engine {
+    Accel,
+    ObvhsBvh2,
+    ObvhsCwbvh,
+}
+
+impl Engine {
+    const ALL: [Engine; 3] = [Engine::Accel, Engine::ObvhsBvh2, Engine::ObvhsCwbvh];
+
+    fn name(self) -> &'static str {
+        match self {
+            Engine::Accel => "accel",
+            Engine::ObvhsBvh2 => "obvhs BVH2",
+            Engine::ObvhsCwbvh => "obvhs CWBVH",
+        }
+    }
+}
+
+/// The three structures over one triangle list.
+struct Structures {
+    accel: TriangleBlas,
+    bvh2: obvhs::bvh2::Bvh2,
+    cwbvh: obvhs::cwbvh::CwBvh,
+    /// World triangles in BVH2 / CWBVH slot order, for direct indexing in callbacks.
+    bvh2_tris: Vec<obvhs::triangle::Triangle>,
+    cwbvh_tris: Vec<obvhs::triangle::Triangle>,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied().unwrap_or(0.0)
+}
+
+/// Runs `f` `repeats` times and returns the median seconds and the last result.
+fn timed<T>(repeats: usize, mut f: impl FnMut() -> T) -> (f64, T) {
+    let mut times = Vec::with_capacity(repeats);
+    let mut last = None;
+    for _ in 0..repeats.max(1) {
+        let start = Instant::now();
+        last = Some(f());
+        times.push(start.elapsed().as_secs_f64());
+    }
+    (median(times), last.unwrap_or_else(|| f()))
+}
+
+fn obvhs_ray(r: &Ray) -> obvhs::ray::Ray {
+    obvhs::ray::Ray::new(r.origin.into(), r.direction.into(), r.t_min, r.t_max)
+}
+
+/// Closest-hit distance of one ray (infinity for a miss).
+fn closest(s: &Structures, engine: Engine, r: &Ray) -> f32 {
+    match engine {
+        Engine::Accel => s.accel.intersect(r).map_or(f32::INFINITY, |h| h.t),
+        Engine::ObvhsBvh2 => {
+            let mut hit = obvhs::ray::RayHit::none();
+            s.bvh2.ray_traverse(obvhs_ray(r), &mut hit, |ray, id| s.bvh2_tris[id].intersect(ray));
+            hit.t
+        }
+        Engine::ObvhsCwbvh => {
+            let mut hit = obvhs::ray::RayHit::none();
+            s.cwbvh.ray_traverse(obvhs_ray(r), &mut hit, |ray, id| s.cwbvh_tris[id].intersect(ray));
+            hit.t
+        }
+    }
+}
+
+/// Any-hit (shadow) test of one ray.
+fn occluded(s: &Structures, engine: Engine, r: &Ray) -> bool {
+    match engine {
+        Engine::Accel => s.accel.occluded(r),
+        Engine::ObvhsBvh2 => {
+            !s.bvh2.ray_traverse_miss(obvhs_ray(r), |ray, id| s.bvh2_tris[id].intersect(ray))
+        }
+        Engine::ObvhsCwbvh => {
+            !s.cwbvh.ray_traverse_miss(obvhs_ray(r), |ray, id| s.cwbvh_tris[id].intersect(ray))
+        }
+    }
+}
+
+/// `(Σ_inner A + Σ_leaf A·count) / A_root` over obvhs's BVH2 nodes, A = surface area.
+fn bvh2_sah(bvh: &obvhs::bvh2::Bvh2) -> f64 {
+    let area = |n: &obvhs::bvh2::node::Bvh2Node| {
+        let e = (n.aabb.max - n.aabb.min).max(glam::Vec3A::ZERO).as_dvec3();
+        2.0 * (e.x * e.y + e.y * e.z + e.z * e.x)
+    };
+    let Some(root) = bvh.nodes.first() else { return 0.0 };
+    let sum: f64 = bvh
+        .nodes
+        .iter()
+        .map(|n| if n.prim_count == 0 { area(n) } else { area(n) * n.prim_count as f64 })
+        .sum();
+    if area(root) > 0.0 { sum / area(root) } else { 0.0 }
+}
+
+pub fn run(args: &BenchArgs) -> Result<ExitCode> {
+    let threads = thread_count(args.threads)?;
+    if args.rays == 0 {
+        return Err(Failure::input("--rays must be at least 1"));
+    }
+    let (path, data, _) = scene_input::load_data(args.scene.as_deref())?;
+    // The same world-space triangles for every engine: instances flattened.
+    let mut world: Vec<Triangle> = Vec::new();
+    for inst in &data.instances {
+        let Some(mesh) = data.meshes.get(inst.mesh as usize) else { continue };
+        let m = Affine3A::from_mat4(inst.world_from_object);
+        let tris =
+            triangles_from_indexed(&mesh.vertices, &mesh.indices).map_err(|e| Failure::in_file(&path, e))?;
+        world.extend(tris.iter().map(|t| {
+            Triangle::new(m.transform_point3(t.v0), m.transform_point3(t.v1), m.transform_point3(t.v2))
+        }));
+    }
+    if world.is_empty() {
+        return Err(Failure::in_file(&path, "the scene has no triangles to benchmark"));
+    }
+    let o_tris: Vec<obvhs::triangle::Triangle> = world
+        .iter()
+        .map(|t| obvhs::triangle::Triangle { v0: t.v0.into(), v1: t.v1.into(), v2: t.v2.into() })
+        .collect();
+    let params = args.build.params();
+    params.check().map_err(Failure::input)?;
+    let r = args.repeats;
+    let bar = crate::progress::spinner("building");
+    let (accel_build, accel) = timed(r, || TriangleBlas::from_triangles(&world, &params));
+    let accel = accel.map_err(Failure::input)?.with_intersector(args.build.intersector());
+    let (bvh2_build, bvh2) = timed(r, || {
+        obvhs::bvh2::builder::build_bvh2_from_tris(
+            &o_tris,
+            obvhs::BvhBuildParams::medium_build(),
+            &mut Default::default(),
+        )
+    });
+    let (cwbvh_build, cwbvh) = timed(r, || {
+        obvhs::cwbvh::builder::build_cwbvh_from_tris(
+            &o_tris,
+            obvhs::BvhBuildParams::medium_build(),
+            &mut Default::default(),
+        )
+    });
+    bar.finish_and_clear();
+    let s = Structures {
+        bvh2_tris: bvh2.primitive_indices.iter().map(|&i| o_tris[i as usize]).collect(),
+        cwbvh_tris: cwbvh.primitive_indices.iter().map(|&i| o_tris[i as usize]).collect(),
+        accel,
+        bvh2,
+        cwbvh,
+    };
+    let bounds = s.accel.bounds();
+    let w = ((args.rays as f64 * 16.0 / 9.0).sqrt().round() as u32).max(1);
+    let h = (args.rays as u32 / w).max(1);
+    let ray_sets = [
+        ("primary", Camera::framing(&bounds).rays(w, h)),
+        ("random", random_rays(&bounds, args.rays, args.seed)),
+    ];
+    let pool = thread_pool(threads)?;
+
+    let mut rows: Vec<Value> = Vec::new();
+    let mut table: Vec<(String, [f64; 3])> = Vec::new();
+    let mut agreement = Vec::new();
+    for (kind, rays) in &ray_sets {
+        // Agreement first (not timed): accel's closest hits against obvhs BVH2's.
+        let ours: Vec<f32> = rays.iter().map(|r| closest(&s, Engine::Accel, r)).collect();
+        let theirs: Vec<f32> = rays.iter().map(|r| closest(&s, Engine::ObvhsBvh2, r)).collect();
+        let agree = ours
+            .iter()
+            .zip(&theirs)
+            .filter(|(a, b)| a == b || (*a - *b).abs() <= 1e-4 * (1.0 + b.abs()))
+            .count();
+        agreement.push(json!({"rays": kind, "agree": agree, "of": rays.len()}));
+        let mut stats = accel_core::QueryStats::default();
+        for r in rays.iter() {
+            s.accel.intersect_with_stats(r, &mut stats);
+        }
+        let per_ray = stats.nodes_visited as f64 / rays.len() as f64;
+        for (query, threaded) in [("closest", false), ("any", false), ("closest", true)] {
+            let mut rates = [0.0f64; 3];
+            // Interleaved: each repetition runs every engine once, so drift hits all alike.
+            let mut times: [Vec<f64>; 3] = Default::default();
+            for _ in 0..r.max(1) {
+                for (k, engine) in Engine::ALL.into_iter().enumerate() {
+                    let run_one = || -> usize {
+                        if query == "closest" {
+                            rays.iter().filter(|ray| closest(&s, engine, ray).is_finite()).count()
+                        } else {
+                            rays.iter().filter(|ray| occluded(&s, engine, ray)).count()
+                        }
+                    };
+                    let start = Instant::now();
+                    let hits = if threaded {
+                        pool.install(|| {
+                            rays.par_chunks(1024)
+                                .map(|c| c.iter().filter(|ray| closest(&s, engine, ray).is_finite()).count())
+                                .sum::<usize>()
+                        })
+                    } else {
+                        run_one()
+                    };
+                    times[k].push(start.elapsed().as_secs_f64());
+                    std::hint::black_box(hits);
+                }
+            }
+            for k in 0..3 {
+                rates[k] = rays.len() as f64 / median(std::mem::take(&mut times[k])) / 1e6;
+            }
+            let label = format!(
+                "{kind} {query}-hit{}",
+                if threaded { format!(", {threads} threads") } else { ", 1 thread".into() }
+            );
+            let best_obvhs = rates[1].max(rates[2]);
+            rows.push(json!({
+                "rays": kind, "query": query, "threads": if threaded { threads } else { 1 },
+                "mrays_per_s": {"accel": rates[0], "obvhs_bvh2": rates[1], "obvhs_cwbvh": rates[2]},
+                "ratio_vs_best_obvhs": rates[0] / best_obvhs,
+                "accel_nodes_per_ray": per_ray,
+            }));
+            table.push((label, rates));
+        }
+    }
+    let sah = [s.accel.bvh().stats().sah_cost, bvh2_sah(&s.bvh2)];
+    let builds = [accel_build, bvh2_build, cwbvh_build];
+    if args.common.json {
+        print_json(&json!({
+            "scene": path.display().to_string(),
+            "triangles": world.len(),
+            "rays": args.rays,
+            "threads": threads,
+            "repeats": r,
+            "obvhs_config": "medium_build, Triangle::intersect, primitives reordered",
+            "build_seconds": {"accel": builds[0], "obvhs_bvh2": builds[1], "obvhs_cwbvh": builds[2]},
+            "build_ratio_vs_bvh2": builds[0] / builds[1],
+            "sah_cost": {"accel": sah[0], "obvhs_bvh2": sah[1]},
+            "trace": rows,
+            "agreement_with_obvhs_bvh2": agreement,
+        }));
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!(
+        "scene {} — {} world triangles, {} rays per kind, medians of {r}, {threads} threads for the threaded rows\n",
+        path.display(),
+        world.len(),
+        args.rays
+    );
+    println!(
+        "{:<40} {:>12} {:>12} {:>12} {:>9}",
+        "",
+        Engine::Accel.name(),
+        Engine::ObvhsBvh2.name(),
+        Engine::ObvhsCwbvh.name(),
+        "ratio"
+    );
+    println!(
+        "{:<40} {:>12.2} {:>12.2} {:>12.2} {:>9.2}",
+        "build ms (1 thread)",
+        builds[0] * 1e3,
+        builds[1] * 1e3,
+        builds[2] * 1e3,
+        builds[0] / builds[1]
+    );
+    println!("{:<40} {:>12.2} {:>12.2} {:>12} {:>9.2}", "SAH cost", sah[0], sah[1], "-", sah[0] / sah[1]);
+    for (label, rates) in &table {
+        println!(
+            "{:<40} {:>12.2} {:>12.2} {:>12.2} {:>9.2}",
+            format!("{label} Mrays/s"),
+            rates[0],
+            rates[1],
+            rates[2],
+            rates[0] / rates[1].max(rates[2])
+        );
+    }
+    for a in &agreement {
+        println!(
+            "agreement with obvhs BVH2, {} rays: {}/{}",
+            a["rays"].as_str().unwrap_or(""),
+            a["agree"],
+            a["of"]
+        );
+    }
+    println!(
+        "\nratio: accel / obvhs (build: over BVH2; trace: over the faster obvhs engine). obvhs: medium_build."
+    );
+    Ok(ExitCode::SUCCESS)
+}
