@@ -62,7 +62,7 @@ fn timed<T>(repeats: usize, mut f: impl FnMut() -> T) -> (f64, T) {
         last = Some(f());
         times.push(start.elapsed().as_secs_f64());
     }
-    (median(times), last.unwrap_or_else(|| f()))
+    (median(times), last.unwrap_or_else(f))
 }
 
 fn obvhs_ray(r: &Ray) -> obvhs::ray::Ray {
