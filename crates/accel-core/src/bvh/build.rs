@@ -12,7 +12,7 @@
 
 use super::{Bvh, BvhNode, MAX_DEPTH};
 use crate::Aabb3;
-use glam::Vec3;
+use glam::Vec3A;
 use std::cmp::Ordering;
 use std::fmt;
 
@@ -24,7 +24,7 @@ pub enum BuildStrategy {
     /// index. Balanced, fast, and SAH-blind.
     Median,
     /// Binned surface area heuristic (Wald 2007) with `bins` equal-width centroid bins per
-    /// axis.
+    /// axis (a node of `n < bins` primitives uses `n` bins).
     BinnedSah {
         /// Bins per axis, `MIN_BINS..=MAX_BINS`.
         bins: u32,
@@ -165,23 +165,71 @@ impl std::error::Error for BuildError {}
 pub const MAX_PRIMITIVES: usize = (i32::MAX as usize) / 2;
 
 /// Working state of one build.
-struct Builder<'a> {
-    bounds: &'a [Aabb3],
-    centroids: Vec<Vec3>,
+struct Builder {
+    /// The primitives' boxes and centroids in SIMD form: unions are two instructions.
+    bounds: Vec<Box4>,
+    centroids: Vec<Vec3A>,
     indices: Vec<u32>,
     nodes: Vec<BvhNode>,
     params: BuildParams,
     max_depth: u32,
-    /// SAH scratch, one entry per bin, reused by every node.
+    /// SAH scratch, one entry per bin, reused by every node: the bins, and the right-to-left
+    /// accumulation of them.
     bins: Vec<Bin>,
-    right_cost: Vec<f32>,
+    right: Vec<Bin>,
 }
 
-/// One SAH bin: the bounds and count of the primitives whose centroid falls in it.
+/// A box in SIMD lanes, for the builder's inner loops. Only valid (finite) boxes and the
+/// empty box ever enter it, so lane-wise min/max need no NaN care.
+#[derive(Clone, Copy)]
+struct Box4 {
+    min: Vec3A,
+    max: Vec3A,
+}
+
+impl Box4 {
+    const EMPTY: Self = Self { min: Vec3A::INFINITY, max: Vec3A::NEG_INFINITY };
+
+    #[inline(always)]
+    fn union(self, o: Self) -> Self {
+        Self { min: self.min.min(o.min), max: self.max.max(o.max) }
+    }
+
+    #[inline(always)]
+    fn grow(self, p: Vec3A) -> Self {
+        Self { min: self.min.min(p), max: self.max.max(p) }
+    }
+
+    /// `xy + yz + zx` of the extent; 0 for the empty box.
+    #[inline(always)]
+    fn half_area(&self) -> f32 {
+        let e = (self.max - self.min).max(Vec3A::ZERO);
+        e.x * e.y + e.y * e.z + e.z * e.x
+    }
+
+    fn to_aabb(self) -> Aabb3 {
+        if self.min.cmpgt(self.max).any() { Aabb3::EMPTY } else { Aabb3::new(self.min.into(), self.max.into()) }
+    }
+}
+
+/// One SAH bin: the bounds, centroid bounds and count of the primitives whose centroid
+/// falls in it (so a split's children inherit exact bounds without another pass).
 #[derive(Clone, Copy)]
 struct Bin {
-    bounds: Aabb3,
+    bounds: Box4,
+    centroids: Box4,
     count: u32,
+}
+
+impl Bin {
+    const EMPTY: Self = Self { bounds: Box4::EMPTY, centroids: Box4::EMPTY, count: 0 };
+
+    #[inline(always)]
+    fn merge(&mut self, o: &Bin) {
+        self.bounds = self.bounds.union(o.bounds);
+        self.centroids = self.centroids.union(o.centroids);
+        self.count += o.count;
+    }
 }
 
 /// The chosen binned split of a node.
@@ -191,6 +239,9 @@ struct SahSplit {
     last_left_bin: usize,
     /// `A(L)·n_L + A(R)·n_R` in half-area units.
     cost: f32,
+    /// Bounds and centroid bounds of the two sides.
+    left: (Box4, Box4),
+    right: (Box4, Box4),
 }
 
 /// Maps a centroid coordinate to its bin; shared by binning and partitioning so that
@@ -217,19 +268,20 @@ pub(super) fn build(bounds: &[Aabb3], params: &BuildParams) -> Result<Bvh, Build
     }
     let indices: Vec<u32> = (0..bounds.len() as u32).filter(|&i| bounds[i as usize].is_valid()).collect();
     let excluded = (bounds.len() - indices.len()) as u32;
-    let centroids = bounds.iter().map(Aabb3::centroid).collect();
+    let centroids = bounds.iter().map(|b| Vec3A::from(b.centroid())).collect();
+    let boxes = bounds.iter().map(|b| Box4 { min: b.min.into(), max: b.max.into() }).collect();
     let mut builder = Builder {
-        bounds,
+        bounds: boxes,
         centroids,
         nodes: Vec::with_capacity((2 * indices.len()).max(1)),
         indices,
         params: *params,
         max_depth: 0,
-        bins: vec![Bin { bounds: Aabb3::EMPTY, count: 0 }; BuildParams::MAX_BINS as usize],
-        right_cost: vec![0.0; BuildParams::MAX_BINS as usize],
+        bins: vec![Bin::EMPTY; BuildParams::MAX_BINS as usize],
+        right: vec![Bin::EMPTY; BuildParams::MAX_BINS as usize],
     };
     let len = builder.indices.len();
-    builder.build_node(0, len, 0);
+    builder.build_node(0, len, 0, None);
     // Up to 2n - 1 nodes were reserved; SAH leaves hold several primitives, so give back
     // what the tree did not use.
     builder.nodes.shrink_to_fit();
@@ -252,12 +304,15 @@ fn ceil_log2(n: usize) -> u32 {
     if n <= 1 { 0 } else { usize::BITS - (n - 1).leading_zeros() }
 }
 
-impl Builder<'_> {
+impl Builder {
     /// Builds the subtree over `indices[start..end]` at `depth`; returns its node index.
-    fn build_node(&mut self, start: usize, end: usize, depth: u32) -> u32 {
+    /// Builds the subtree over `indices[start..end]` at `depth`, whose bounds and centroid
+    /// bounds are `known` when the parent's SAH sweep already has them; returns its index.
+    fn build_node(&mut self, start: usize, end: usize, depth: u32, known: Option<(Box4, Box4)>) -> u32 {
         let index = self.nodes.len() as u32;
         self.max_depth = self.max_depth.max(depth);
-        let (bounds, centroid_bounds) = self.range_bounds(start, end);
+        let (bounds4, centroid_bounds4) = known.unwrap_or_else(|| self.range_bounds(start, end));
+        let (bounds, centroid_bounds) = (bounds4.to_aabb(), centroid_bounds4.to_aabb());
         self.nodes.push(BvhNode::leaf(bounds, start as u32, (end - start) as u32));
         let count = end - start;
         let max_leaf = self.params.max_leaf_size as usize;
@@ -267,21 +322,24 @@ impl Builder<'_> {
         // The depth guard: once SAH splits have used up the slack, median splits (which
         // halve the count) take over, so no input can push a leaf past MAX_DEPTH.
         let must_balance = depth + ceil_log2(count) + 1 >= MAX_DEPTH;
-        let mid = match self.params.strategy {
+        let (mid, children) = match self.params.strategy {
             BuildStrategy::Median => {
                 if count <= max_leaf {
                     return index;
                 }
-                self.median_split(start, end, &centroid_bounds)
+                (self.median_split(start, end, &centroid_bounds), None)
             }
             BuildStrategy::BinnedSah { .. } if must_balance => {
                 if count <= max_leaf {
                     return index;
                 }
-                self.median_split(start, end, &centroid_bounds)
+                (self.median_split(start, end, &centroid_bounds), None)
             }
             BuildStrategy::BinnedSah { bins } => {
-                match self.best_sah_split(start, end, &centroid_bounds, bins as usize) {
+                // A node of n primitives fills at most n bins: sweeping more is wasted work,
+                // and most nodes are small.
+                let bins = (bins as usize).min(count.max(2));
+                match self.best_sah_split(start, end, &centroid_bounds, bins) {
                     Some(split) => {
                         // Costs in half-area units; C_t = C_i = 1 (see the module docs).
                         let leaf_cost = count as f32 * bounds.half_area();
@@ -289,23 +347,24 @@ impl Builder<'_> {
                         if count <= max_leaf && leaf_cost <= split_cost {
                             return index;
                         }
-                        self.partition(start, end, &centroid_bounds, &split, bins as usize)
+                        let mid = self.partition(start, end, &centroid_bounds, &split, bins);
+                        (mid, Some((split.left, split.right)))
                     }
                     // All centroids coincide: nothing to tell them apart, so halve by index.
                     None if count <= max_leaf => return index,
-                    None => start + count / 2,
+                    None => (start + count / 2, None),
                 }
             }
         };
-        let left = self.build_node(start, mid, depth + 1);
-        let right = self.build_node(mid, end, depth + 1);
+        let left = self.build_node(start, mid, depth + 1, children.map(|c| c.0));
+        let right = self.build_node(mid, end, depth + 1, children.map(|c| c.1));
         self.nodes[index as usize] = BvhNode::inner(bounds, left, right);
         index
     }
 
-    fn range_bounds(&self, start: usize, end: usize) -> (Aabb3, Aabb3) {
-        let mut bounds = Aabb3::EMPTY;
-        let mut centroids = Aabb3::EMPTY;
+    fn range_bounds(&self, start: usize, end: usize) -> (Box4, Box4) {
+        let mut bounds = Box4::EMPTY;
+        let mut centroids = Box4::EMPTY;
         for &i in &self.indices[start..end] {
             bounds = bounds.union(self.bounds[i as usize]);
             centroids = centroids.grow(self.centroids[i as usize]);
@@ -359,32 +418,37 @@ impl Builder<'_> {
             // Reused scratch: clearing `bins` entries per axis, not a 64-entry array per node,
             // keeps small nodes cheap (they are most of the nodes).
             let binned = &mut self.bins[..bins];
-            binned.fill(Bin { bounds: Aabb3::EMPTY, count: 0 });
-            let right_cost = &mut self.right_cost[..bins];
+            binned.fill(Bin::EMPTY);
             for &i in &self.indices[start..end] {
-                let bin = &mut binned[map.bin(self.centroids[i as usize][axis])];
+                let c = self.centroids[i as usize];
+                let bin = &mut binned[map.bin(c[axis])];
                 bin.bounds = bin.bounds.union(self.bounds[i as usize]);
+                bin.centroids = bin.centroids.grow(c);
                 bin.count += 1;
             }
-            // Right-to-left sweep: cost of everything right of each split plane.
-            let mut acc = Bin { bounds: Aabb3::EMPTY, count: 0 };
+            // Right-to-left sweep: everything right of each split plane.
+            let right = &mut self.right[..bins];
+            let mut acc = Bin::EMPTY;
             for b in (1..bins).rev() {
-                acc.bounds = acc.bounds.union(binned[b].bounds);
-                acc.count += binned[b].count;
-                right_cost[b] =
-                    if acc.count == 0 { f32::NAN } else { acc.bounds.half_area() * acc.count as f32 };
+                acc.merge(&binned[b]);
+                right[b] = acc;
             }
-            let mut left = Bin { bounds: Aabb3::EMPTY, count: 0 };
+            let mut left = Bin::EMPTY;
             for b in 0..bins - 1 {
-                left.bounds = left.bounds.union(binned[b].bounds);
-                left.count += binned[b].count;
-                let right = right_cost[b + 1];
-                if left.count == 0 || right.is_nan() {
+                left.merge(&binned[b]);
+                let r = &right[b + 1];
+                if left.count == 0 || r.count == 0 {
                     continue;
                 }
-                let cost = left.bounds.half_area() * left.count as f32 + right;
+                let cost = left.bounds.half_area() * left.count as f32 + r.bounds.half_area() * r.count as f32;
                 if best.as_ref().is_none_or(|s| cost < s.cost) {
-                    best = Some(SahSplit { axis, last_left_bin: b, cost });
+                    best = Some(SahSplit {
+                        axis,
+                        last_left_bin: b,
+                        cost,
+                        left: (left.bounds, left.centroids),
+                        right: (r.bounds, r.centroids),
+                    });
                 }
             }
         }

@@ -1,6 +1,7 @@
 //! Iterative traversal on fixed-size stacks: overlap walks and front-to-back ray walks.
 
 use super::{Bvh, MAX_DEPTH, TraversalStats};
+use crate::ray::RayBoxTest;
 use crate::{Aabb3, Ray};
 use std::ops::Range;
 
@@ -91,8 +92,10 @@ impl Bvh {
         stats: &mut S,
     ) {
         let mut t_max = ray.t_max;
+        let test = RayBoxTest::new(ray);
         stats.node();
-        if ray.intersect_aabb(&self.root().bounds(), t_max).is_none() {
+        let root = self.root();
+        if test.entry(root.min, root.max, t_max).is_none() {
             return;
         }
         let mut stack = [(0u32, 0.0f32); STACK_SIZE];
@@ -109,8 +112,9 @@ impl Bvh {
                 let (left, right) = (node.left as u32, node.right as u32);
                 stats.node();
                 stats.node();
-                let hit_left = ray.intersect_aabb(&self.nodes[left as usize].bounds(), t_max);
-                let hit_right = ray.intersect_aabb(&self.nodes[right as usize].bounds(), t_max);
+                let (l, r) = (&self.nodes[left as usize], &self.nodes[right as usize]);
+                let hit_left = test.entry(l.min, l.max, t_max);
+                let hit_right = test.entry(r.min, r.max, t_max);
                 match (hit_left, hit_right) {
                     (Some(tl), Some(tr)) => {
                         let (near, far, t_far) = if tl <= tr { (left, right, tr) } else { (right, left, tl) };
