@@ -1,7 +1,7 @@
 //! The triangle BLAS: a BVH over one mesh's triangles with exact ray and box queries.
 
 use crate::bvh::{
-    BuildError, BuildParams, Bvh, NoStats, OverlapIter, OverlapWalker, PrimitiveBoxes, TraversalStats,
+    BuildError, BuildParams, Bvh, NoStats, OverlapIter, OverlapWalker, PrimitiveBoxes, TraversalStats, Wide4,
 };
 use crate::query::{QueryResult, SliceSink};
 use crate::triangle::{Intersector, Triangle, TriangleHit, WatertightRay};
@@ -46,6 +46,8 @@ pub struct Hit {
 #[derive(Clone, Debug, PartialEq)]
 pub struct TriangleBlas {
     bvh: Bvh,
+    /// The 4-wide view of `bvh` that ray queries walk (derived, refitted with it).
+    wide: Wide4,
     triangles: Vec<Triangle>,
     intersector: Intersector,
 }
@@ -67,7 +69,8 @@ impl TriangleBlas {
         let bounds = usable_bounds(triangles);
         let bvh = Bvh::build(&bounds, params)?;
         let triangles = bvh.indices().iter().map(|&i| triangles[i as usize]).collect();
-        Ok(Self { bvh, triangles, intersector: Intersector::default() })
+        let wide = Wide4::from_bvh(&bvh);
+        Ok(Self { bvh, wide, triangles, intersector: Intersector::default() })
     }
 
     /// Builds over an indexed mesh; an index past `vertices` is an error, not a panic.
@@ -94,6 +97,7 @@ impl TriangleBlas {
         }
         let slots = &self.triangles;
         self.bvh.refit_slots(|slot| slots[slot].bounds());
+        self.wide.refit_from(&self.bvh);
         Ok(())
     }
 
@@ -117,6 +121,7 @@ impl TriangleBlas {
         }
         let slots = &self.triangles;
         self.bvh.refit_slots(|slot| slots[slot].bounds());
+        self.wide.refit_from(&self.bvh);
         Ok(())
     }
 
@@ -156,10 +161,10 @@ impl TriangleBlas {
         self.bvh.bounds()
     }
 
-    /// Bytes held: nodes, indices and the triangle copy.
+    /// Bytes held: binary and wide nodes, indices and the triangle copy.
     #[inline]
     pub fn bytes(&self) -> usize {
-        self.bvh.bytes() + self.triangles.len() * std::mem::size_of::<Triangle>()
+        self.bvh.bytes() + self.wide.bytes() + self.triangles.len() * std::mem::size_of::<Triangle>()
     }
 
     /// The closest hit with `ray.t_min <= t < ray.t_max`, or `None`. An invalid ray (see
@@ -315,7 +320,7 @@ impl TriangleBlas {
         test: impl Fn(&Triangle, f32) -> Option<TriangleHit>,
     ) -> Option<Hit> {
         let mut best: Option<(TriangleHit, usize)> = None;
-        self.bvh.traverse_ray(
+        self.wide.traverse_ray(
             ray,
             |slots, t_max, stats| {
                 for slot in slots {
@@ -341,7 +346,7 @@ impl TriangleBlas {
         test: impl Fn(&Triangle, f32) -> Option<TriangleHit>,
     ) -> Option<Hit> {
         let mut found = None;
-        self.bvh.traverse_ray(
+        self.wide.traverse_ray(
             ray,
             |slots, t_max, stats| {
                 for slot in slots {

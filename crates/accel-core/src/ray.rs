@@ -7,7 +7,7 @@ use glam::{BVec3A, Vec3, Vec3A};
 /// itself: `2·γ(3)` with `γ(n) = n·ε / (1 - n·ε)` (Ize 2013, "Robust BVH ray traversal").
 /// With it no ray slips between two boxes that share a face, which the watertight triangle
 /// test relies on.
-const EXIT_WIDENING: f32 = 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
+pub(crate) const EXIT_WIDENING: f32 = 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
 
 /// A ray `origin + t · direction` for `t` in the half-open range `t_min <= t < t_max`.
 ///
@@ -122,7 +122,8 @@ impl RayBoxTest {
     #[inline(always)]
     pub(crate) fn new(ray: &Ray) -> Self {
         let inv = ray.inv_direction;
-        let negative = BVec3A::new(inv.x.is_sign_negative(), inv.y.is_sign_negative(), inv.z.is_sign_negative());
+        let negative =
+            BVec3A::new(inv.x.is_sign_negative(), inv.y.is_sign_negative(), inv.z.is_sign_negative());
         Self { origin: ray.origin.into(), inv: inv.into(), negative, t_min: Vec3A::splat(ray.t_min) }
     }
 
@@ -219,7 +220,12 @@ mod tests {
                 Vec3::new(pick(&mut rng), pick(&mut rng), pick(&mut rng)),
                 Vec3::new(pick(&mut rng), pick(&mut rng), pick(&mut rng)),
             );
-            let ray = Ray::with_range(o, d, rng.range(0.0, 0.5), if rng.next_u64() % 2 == 0 { f32::INFINITY } else { 3.0 });
+            let ray = Ray::with_range(
+                o,
+                d,
+                rng.range(0.0, 0.5),
+                if rng.next_u64() % 2 == 0 { f32::INFINITY } else { 3.0 },
+            );
             if !ray.is_valid() {
                 continue;
             }

@@ -208,7 +208,11 @@ impl Box4 {
     }
 
     fn to_aabb(self) -> Aabb3 {
-        if self.min.cmpgt(self.max).any() { Aabb3::EMPTY } else { Aabb3::new(self.min.into(), self.max.into()) }
+        if self.min.cmpgt(self.max).any() {
+            Aabb3::EMPTY
+        } else {
+            Aabb3::new(self.min.into(), self.max.into())
+        }
     }
 }
 
@@ -440,7 +444,8 @@ impl Builder {
                 if left.count == 0 || r.count == 0 {
                     continue;
                 }
-                let cost = left.bounds.half_area() * left.count as f32 + r.bounds.half_area() * r.count as f32;
+                let cost =
+                    left.bounds.half_area() * left.count as f32 + r.bounds.half_area() * r.count as f32;
                 if best.as_ref().is_none_or(|s| cost < s.cost) {
                     best = Some(SahSplit {
                         axis,

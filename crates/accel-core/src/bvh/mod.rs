@@ -6,9 +6,11 @@
 mod build;
 mod node;
 mod refit;
+mod stack;
 mod stats;
 mod traverse;
 mod validate;
+mod wide;
 
 pub use build::{BuildError, BuildParams, BuildStrategy, MAX_PRIMITIVES};
 pub use node::{BvhNode, NodeKind};
@@ -17,6 +19,7 @@ pub use traverse::{OverlapIter, PrimitiveBoxes};
 pub use validate::ValidationError;
 
 pub(crate) use traverse::OverlapWalker;
+pub(crate) use wide::Wide4;
 
 use crate::Aabb3;
 
