@@ -224,7 +224,7 @@ mod tests {
                 o,
                 d,
                 rng.range(0.0, 0.5),
-                if rng.next_u64() % 2 == 0 { f32::INFINITY } else { 3.0 },
+                if rng.next_u64().is_multiple_of(2) { f32::INFINITY } else { 3.0 },
             );
             if !ray.is_valid() {
                 continue;
