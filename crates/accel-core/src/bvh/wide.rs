@@ -159,8 +159,8 @@ impl Wide4 {
     ) {
         let test = Wide4RayTest::new(ray);
         let mut t_max = ray.t_max;
-        // (child code, leaf count, entry distance)
-        let mut stack: FixedStack<(i32, u32, f32), STACK_SIZE> = FixedStack::new();
+        // (inner child, entry distance): leaves never wait on the stack.
+        let mut stack: FixedStack<(i32, f32), STACK_SIZE> = FixedStack::new();
         let mut current = 0usize;
         loop {
             let node = &self.nodes[current];
@@ -168,33 +168,50 @@ impl Wide4 {
                 stats.node();
             }
             let (t_near, hits) = test.entries(node, t_max);
-            // Push hits farthest first, so the nearest is popped first.
+            // The node's hits, nearest first (insertion sort: at most four).
             let mut order = [(0.0f32, 0usize); 4];
             let mut k = 0;
             let mut bits = hits;
             while bits != 0 {
                 let lane = bits.trailing_zeros() as usize;
                 bits &= bits - 1;
-                order[k] = (t_near[lane], lane);
+                let t = t_near[lane];
+                let mut at = k;
+                while at > 0 && order[at - 1].0 > t {
+                    order[at] = order[at - 1];
+                    at -= 1;
+                }
+                order[at] = (t, lane);
                 k += 1;
             }
-            order[..k].sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
+            // Leaves are tested at once, nearest first, so a hit shrinks `t_max` before the
+            // inner children are even pushed; those go on the stack farthest first.
+            let mut inner = [(0i32, 0.0f32); 4];
+            let mut n_inner = 0;
             for &(t, lane) in &order[..k] {
-                stack.push((node.child[lane], node.count[lane], t));
-            }
-            loop {
-                let Some((child, count, t_entry)) = stack.pop() else { return };
-                if t_entry > t_max {
-                    continue;
-                }
-                if child >= 0 {
-                    current = child as usize;
+                if t > t_max {
                     break;
                 }
-                stats.leaf();
-                let start = (-(child as i64) - 1) as usize;
-                if leaf(start..start + count as usize, &mut t_max, stats) {
-                    return;
+                let child = node.child[lane];
+                if child >= 0 {
+                    inner[n_inner] = (child, t);
+                    n_inner += 1;
+                } else {
+                    stats.leaf();
+                    let start = (-(child as i64) - 1) as usize;
+                    if leaf(start..start + node.count[lane] as usize, &mut t_max, stats) {
+                        return;
+                    }
+                }
+            }
+            for &(child, t) in inner[..n_inner].iter().rev() {
+                stack.push((child, t));
+            }
+            loop {
+                let Some((child, t_entry)) = stack.pop() else { return };
+                if t_entry <= t_max {
+                    current = child as usize;
+                    break;
                 }
             }
         }
