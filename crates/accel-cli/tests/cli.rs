@@ -526,3 +526,32 @@ fn the_corrupt_corpus_gives_exit_2_or_a_load_never_a_panic() {
     eprintln!("{} corrupt files: {loaded} load, {refused} exit 2", files.len());
     assert!(loaded >= 5 && refused >= 15);
 }
+
+#[test]
+fn bench_reports_both_sides_and_their_ratios() {
+    let run = accel(&["bench", "--rays", "4000", "--repeats", "1", "--json"]);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let j = run.json();
+    for key in
+        ["triangles", "build_seconds", "sah_cost", "trace", "agreement_with_obvhs_bvh2", "obvhs_config"]
+    {
+        assert!(j.get(key).is_some(), "missing {key}");
+    }
+    assert_eq!(j["triangles"], 279_296);
+    for side in ["accel", "obvhs_bvh2", "obvhs_cwbvh"] {
+        assert!(j["build_seconds"][side].as_f64().unwrap() > 0.0, "{side}");
+    }
+    let rows = j["trace"].as_array().unwrap();
+    assert_eq!(rows.len(), 6, "primary and random × closest, any, closest threaded");
+    for r in rows {
+        for side in ["accel", "obvhs_bvh2", "obvhs_cwbvh"] {
+            assert!(r["mrays_per_s"][side].as_f64().unwrap() > 0.0, "{r}");
+        }
+        assert!(r["ratio_vs_best_obvhs"].as_f64().unwrap() > 0.0);
+    }
+    for a in j["agreement_with_obvhs_bvh2"].as_array().unwrap() {
+        let (agree, of) = (a["agree"].as_u64().unwrap(), a["of"].as_u64().unwrap());
+        assert!(agree as f64 >= 0.999 * of as f64, "{a}");
+    }
+    assert_eq!(accel(&["bench", "--rays", "0"]).code, 2);
+}
