@@ -142,7 +142,11 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
     params.check().map_err(Failure::input)?;
     let r = args.repeats;
     let bar = crate::progress::spinner("building");
-    let (accel_build, accel) = timed(r, || TriangleBlas::from_triangles(&world, &params));
+    let pool = thread_pool(threads)?;
+    let single = thread_pool(1)?;
+    let (accel_build, accel) = single.install(|| timed(r, || TriangleBlas::from_triangles(&world, &params)));
+    let (accel_build_threaded, _) =
+        pool.install(|| timed(r, || TriangleBlas::from_triangles(&world, &params)));
     let accel = accel.map_err(Failure::input)?.with_intersector(args.build.intersector());
     let (bvh2_build, bvh2) = timed(r, || {
         obvhs::bvh2::builder::build_bvh2_from_tris(
@@ -247,7 +251,7 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
             "threads": threads,
             "repeats": r,
             "obvhs_config": "medium_build, Triangle::intersect, primitives reordered",
-            "build_seconds": {"accel": builds[0], "obvhs_bvh2": builds[1], "obvhs_cwbvh": builds[2]},
+            "build_seconds": {"accel": builds[0], "accel_threaded": accel_build_threaded, "obvhs_bvh2": builds[1], "obvhs_cwbvh": builds[2]},
             "build_ratio_vs_bvh2": builds[0] / builds[1],
             "sah_cost": {"accel": sah[0], "obvhs_bvh2": sah[1]},
             "trace": rows,
@@ -276,6 +280,14 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
         builds[1] * 1e3,
         builds[2] * 1e3,
         builds[0] / builds[1]
+    );
+    println!(
+        "{:<40} {:>12.2} {:>12} {:>12} {:>9.2}",
+        format!("build ms ({threads} threads)"),
+        accel_build_threaded * 1e3,
+        "-",
+        "-",
+        accel_build / accel_build_threaded
     );
     println!("{:<40} {:>12.2} {:>12.2} {:>12} {:>9.2}", "SAH cost", sah[0], sah[1], "-", sah[0] / sah[1]);
     for (label, rates) in &table {

@@ -10,6 +10,8 @@
 //! and `C_i · n · A(node) <= C_t · A(node) + C_i · (A(L)·n_L + A(R)·n_R)` for the best binned
 //! split; above `max_leaf_size` it is always split.
 
+#[cfg(feature = "parallel")]
+use super::NodeKind;
 use super::{Bvh, BvhNode, MAX_DEPTH};
 use crate::Aabb3;
 use glam::Vec3A;
@@ -164,14 +166,26 @@ impl std::error::Error for BuildError {}
 /// tree of `n` primitives has fewer than `2n` nodes.
 pub const MAX_PRIMITIVES: usize = (i32::MAX as usize) / 2;
 
-/// Working state of one build.
-struct Builder {
-    /// The primitives' boxes and centroids in SIMD form: unions are two instructions.
+/// What every part of a build reads: the primitives' boxes and centroids in SIMD form
+/// (unions are two instructions), and the parameters.
+struct Shared {
     bounds: Vec<Box4>,
     centroids: Vec<Vec3A>,
-    indices: Vec<u32>,
-    nodes: Vec<BvhNode>,
     params: BuildParams,
+}
+
+/// Subtrees at least this large are built on two threads (with the `parallel` feature).
+#[cfg(feature = "parallel")]
+const PARALLEL_THRESHOLD: usize = 4096;
+
+/// Working state of one build, or of one subtree of it built on another thread.
+struct Builder<'s, 'i> {
+    shared: &'s Shared,
+    /// The part of the index array this builder partitions; `indices[0]` is slot `offset`.
+    indices: &'i mut [u32],
+    offset: usize,
+    /// This builder's nodes; child indices are local to it until merged into the parent's.
+    nodes: Vec<BvhNode>,
     max_depth: u32,
     /// SAH scratch, one entry per bin, reused by every node: the bins, and the right-to-left
     /// accumulation of them.
@@ -270,36 +284,44 @@ pub(super) fn build(bounds: &[Aabb3], params: &BuildParams) -> Result<Bvh, Build
     if bounds.len() > MAX_PRIMITIVES {
         return Err(BuildError::TooManyPrimitives(bounds.len()));
     }
-    let indices: Vec<u32> = (0..bounds.len() as u32).filter(|&i| bounds[i as usize].is_valid()).collect();
+    let mut indices: Vec<u32> = (0..bounds.len() as u32).filter(|&i| bounds[i as usize].is_valid()).collect();
     let excluded = (bounds.len() - indices.len()) as u32;
-    let centroids = bounds.iter().map(|b| Vec3A::from(b.centroid())).collect();
-    let boxes = bounds.iter().map(|b| Box4 { min: b.min.into(), max: b.max.into() }).collect();
-    let mut builder = Builder {
-        bounds: boxes,
-        centroids,
-        nodes: Vec::with_capacity((2 * indices.len()).max(1)),
-        indices,
+    let shared = Shared {
+        centroids: bounds.iter().map(|b| Vec3A::from(b.centroid())).collect(),
+        bounds: bounds.iter().map(|b| Box4 { min: b.min.into(), max: b.max.into() }).collect(),
         params: *params,
-        max_depth: 0,
-        bins: vec![Bin::EMPTY; BuildParams::MAX_BINS as usize],
-        right: vec![Bin::EMPTY; BuildParams::MAX_BINS as usize],
     };
-    let len = builder.indices.len();
-    builder.build_node(0, len, 0, None);
+    let len = indices.len();
+    let (mut nodes, max_depth) = {
+        let mut builder = Builder::new(&shared, &mut indices, 0, node_capacity(len));
+        builder.build_node(0, len, 0, None);
+        (builder.nodes, builder.max_depth)
+    };
     // Up to 2n - 1 nodes were reserved; SAH leaves hold several primitives, so give back
     // what the tree did not use.
-    builder.nodes.shrink_to_fit();
+    nodes.shrink_to_fit();
     let mut bvh = Bvh {
-        nodes: builder.nodes,
-        indices: builder.indices,
+        nodes,
+        indices,
         input_count: bounds.len() as u32,
         excluded,
-        max_depth: builder.max_depth,
+        max_depth,
         params: *params,
         build_sah_cost: 0.0,
     };
     bvh.build_sah_cost = bvh.sah_cost();
     Ok(bvh)
+}
+
+/// Nodes to reserve for a subtree of `n` primitives: all it can need (`2n - 1`) when it
+/// is built in one piece; none when it will be assembled from parallel halves, which would
+/// otherwise hold the reservation and the halves at once.
+fn node_capacity(n: usize) -> usize {
+    #[cfg(feature = "parallel")]
+    if n >= PARALLEL_THRESHOLD {
+        return 1;
+    }
+    (2 * n).max(1)
 }
 
 /// `⌈log2 n⌉`: the depth a median split needs below a node of `n` primitives.
@@ -308,7 +330,65 @@ fn ceil_log2(n: usize) -> u32 {
     if n <= 1 { 0 } else { usize::BITS - (n - 1).leading_zeros() }
 }
 
-impl Builder {
+impl<'s, 'i> Builder<'s, 'i> {
+    fn new(shared: &'s Shared, indices: &'i mut [u32], offset: usize, capacity: usize) -> Self {
+        Self {
+            shared,
+            indices,
+            offset,
+            nodes: Vec::with_capacity(capacity),
+            max_depth: 0,
+            bins: vec![Bin::EMPTY; BuildParams::MAX_BINS as usize],
+            right: vec![Bin::EMPTY; BuildParams::MAX_BINS as usize],
+        }
+    }
+
+    /// The index-array slots `start..end` (global slot numbers).
+    #[inline(always)]
+    fn slots(&self, start: usize, end: usize) -> &[u32] {
+        &self.indices[start - self.offset..end - self.offset]
+    }
+
+    /// Builds the two children of a large node on two threads, each into its own node
+    /// list over its own half of the index array, then appends them in the order the
+    /// sequential build would have made them: the tree is the same, bit for bit.
+    #[cfg(feature = "parallel")]
+    fn build_children_in_parallel(
+        &mut self,
+        (start, mid, end): (usize, usize, usize),
+        depth: u32,
+        children: Option<((Box4, Box4), (Box4, Box4))>,
+    ) -> (u32, u32) {
+        let shared = self.shared;
+        let offset = self.offset;
+        let indices = std::mem::take(&mut self.indices);
+        let (left_slots, right_slots) = indices.split_at_mut(mid - offset);
+        let subtree = |slots: &mut [u32], first: usize, last: usize, base: usize, known| {
+            let mut b = Builder::new(shared, slots, base, node_capacity(last - first));
+            b.build_node(first, last, depth + 1, known);
+            (b.nodes, b.max_depth)
+        };
+        let (left, right) = rayon::join(
+            || subtree(left_slots, start, mid, offset, children.map(|c| c.0)),
+            || subtree(right_slots, mid, end, mid, children.map(|c| c.1)),
+        );
+        self.indices = indices;
+        (self.append(left), self.append(right))
+    }
+
+    /// Appends a subtree built by another builder, shifting its child indices; returns the
+    /// index of its root.
+    #[cfg(feature = "parallel")]
+    fn append(&mut self, (nodes, max_depth): (Vec<BvhNode>, u32)) -> u32 {
+        let base = self.nodes.len() as u32;
+        self.nodes.extend(nodes.into_iter().map(|n| match n.kind() {
+            NodeKind::Inner { left, right } => BvhNode::inner(n.bounds(), left + base, right + base),
+            NodeKind::Leaf(_) => n,
+        }));
+        self.max_depth = self.max_depth.max(max_depth);
+        base
+    }
+
     /// Builds the subtree over `indices[start..end]` at `depth`; returns its node index.
     /// Builds the subtree over `indices[start..end]` at `depth`, whose bounds and centroid
     /// bounds are `known` when the parent's SAH sweep already has them; returns its index.
@@ -319,14 +399,14 @@ impl Builder {
         let (bounds, centroid_bounds) = (bounds4.to_aabb(), centroid_bounds4.to_aabb());
         self.nodes.push(BvhNode::leaf(bounds, start as u32, (end - start) as u32));
         let count = end - start;
-        let max_leaf = self.params.max_leaf_size as usize;
+        let max_leaf = self.shared.params.max_leaf_size as usize;
         if count <= 1 {
             return index;
         }
         // The depth guard: once SAH splits have used up the slack, median splits (which
         // halve the count) take over, so no input can push a leaf past MAX_DEPTH.
         let must_balance = depth + ceil_log2(count) + 1 >= MAX_DEPTH;
-        let (mid, children) = match self.params.strategy {
+        let (mid, children) = match self.shared.params.strategy {
             BuildStrategy::Median => {
                 if count <= max_leaf {
                     return index;
@@ -360,6 +440,12 @@ impl Builder {
                 }
             }
         };
+        #[cfg(feature = "parallel")]
+        if count >= PARALLEL_THRESHOLD {
+            let (left, right) = self.build_children_in_parallel((start, mid, end), depth, children);
+            self.nodes[index as usize] = BvhNode::inner(bounds, left, right);
+            return index;
+        }
         let left = self.build_node(start, mid, depth + 1, children.map(|c| c.0));
         let right = self.build_node(mid, end, depth + 1, children.map(|c| c.1));
         self.nodes[index as usize] = BvhNode::inner(bounds, left, right);
@@ -369,9 +455,9 @@ impl Builder {
     fn range_bounds(&self, start: usize, end: usize) -> (Box4, Box4) {
         let mut bounds = Box4::EMPTY;
         let mut centroids = Box4::EMPTY;
-        for &i in &self.indices[start..end] {
-            bounds = bounds.union(self.bounds[i as usize]);
-            centroids = centroids.grow(self.centroids[i as usize]);
+        for &i in self.slots(start, end) {
+            bounds = bounds.union(self.shared.bounds[i as usize]);
+            centroids = centroids.grow(self.shared.centroids[i as usize]);
         }
         (bounds, centroids)
     }
@@ -382,14 +468,14 @@ impl Builder {
     /// order is exactly that of the full sort too.
     fn median_split(&mut self, start: usize, end: usize, centroid_bounds: &Aabb3) -> usize {
         let axis = centroid_bounds.largest_axis();
-        let centroids = &self.centroids;
+        let centroids = &self.shared.centroids;
         let order = |a: &u32, b: &u32| -> Ordering {
             centroids[*a as usize][axis].total_cmp(&centroids[*b as usize][axis]).then(a.cmp(b))
         };
-        let slice = &mut self.indices[start..end];
+        let max_leaf = self.shared.params.max_leaf_size as usize;
+        let slice = &mut self.indices[start - self.offset..end - self.offset];
         let half = slice.len() / 2;
         slice.select_nth_unstable_by(half, order);
-        let max_leaf = self.params.max_leaf_size as usize;
         let (lower, upper) = slice.split_at_mut(half);
         for side in [lower, upper] {
             if side.len() <= max_leaf {
@@ -423,10 +509,10 @@ impl Builder {
             // keeps small nodes cheap (they are most of the nodes).
             let binned = &mut self.bins[..bins];
             binned.fill(Bin::EMPTY);
-            for &i in &self.indices[start..end] {
-                let c = self.centroids[i as usize];
+            for &i in &self.indices[start - self.offset..end - self.offset] {
+                let c = self.shared.centroids[i as usize];
                 let bin = &mut binned[map.bin(c[axis])];
-                bin.bounds = bin.bounds.union(self.bounds[i as usize]);
+                bin.bounds = bin.bounds.union(self.shared.bounds[i as usize]);
                 bin.centroids = bin.centroids.grow(c);
                 bin.count += 1;
             }
@@ -471,8 +557,8 @@ impl Builder {
         let Some(map) = Self::bin_map(centroid_bounds, split.axis, bins) else {
             return start + (end - start) / 2;
         };
-        let centroids = &self.centroids;
-        let slice = &mut self.indices[start..end];
+        let centroids = &self.shared.centroids;
+        let slice = &mut self.indices[start - self.offset..end - self.offset];
         let mut left = 0;
         for i in 0..slice.len() {
             if map.bin(centroids[slice[i] as usize][split.axis]) <= split.last_left_bin {
