@@ -375,7 +375,14 @@ pub fn segment_ray(a: Vec3, b: Vec3) -> Option<Ray> {
 /// Each triangle's bounds, or the empty box for one that is not
 /// [usable](Triangle::is_usable): the boxes a BLAS is built over (and validated against).
 pub fn usable_bounds(triangles: &[Triangle]) -> Vec<Aabb3> {
-    triangles.iter().map(|t| if t.is_usable() { t.bounds() } else { Aabb3::EMPTY }).collect()
+    let bounds = |t: &Triangle| if t.is_usable() { t.bounds() } else { Aabb3::EMPTY };
+    #[cfg(feature = "parallel")]
+    {
+        use rayon::prelude::*;
+        triangles.par_iter().map(bounds).collect()
+    }
+    #[cfg(not(feature = "parallel"))]
+    triangles.iter().map(bounds).collect()
 }
 
 /// Resolves an indexed mesh into triangles, checking every index.

@@ -286,11 +286,16 @@ pub(super) fn build(bounds: &[Aabb3], params: &BuildParams) -> Result<Bvh, Build
     }
     let mut indices: Vec<u32> = (0..bounds.len() as u32).filter(|&i| bounds[i as usize].is_valid()).collect();
     let excluded = (bounds.len() - indices.len()) as u32;
-    let shared = Shared {
-        centroids: bounds.iter().map(|b| Vec3A::from(b.centroid())).collect(),
-        bounds: bounds.iter().map(|b| Box4 { min: b.min.into(), max: b.max.into() }).collect(),
-        params: *params,
+    let centroid = |b: &Aabb3| Vec3A::from(b.centroid());
+    let boxed = |b: &Aabb3| Box4 { min: b.min.into(), max: b.max.into() };
+    #[cfg(feature = "parallel")]
+    let (centroids, boxes) = {
+        use rayon::prelude::*;
+        (bounds.par_iter().map(centroid).collect(), bounds.par_iter().map(boxed).collect())
     };
+    #[cfg(not(feature = "parallel"))]
+    let (centroids, boxes) = (bounds.iter().map(centroid).collect(), bounds.iter().map(boxed).collect());
+    let shared = Shared { centroids, bounds: boxes, params: *params };
     let len = indices.len();
     let (mut nodes, max_depth) = {
         let mut builder = Builder::new(&shared, &mut indices, 0, node_capacity(len));
@@ -508,14 +513,42 @@ impl<'s, 'i> Builder<'s, 'i> {
             // Reused scratch: clearing `bins` entries per axis, not a 64-entry array per node,
             // keeps small nodes cheap (they are most of the nodes).
             let binned = &mut self.bins[..bins];
+            let slots = &self.indices[start - self.offset..end - self.offset];
+            let shared = self.shared;
+            let fill = |binned: &mut [Bin], slots: &[u32]| {
+                for &i in slots {
+                    let c = shared.centroids[i as usize];
+                    let bin = &mut binned[map.bin(c[axis])];
+                    bin.bounds = bin.bounds.union(shared.bounds[i as usize]);
+                    bin.centroids = bin.centroids.grow(c);
+                    bin.count += 1;
+                }
+            };
             binned.fill(Bin::EMPTY);
-            for &i in &self.indices[start - self.offset..end - self.offset] {
-                let c = self.shared.centroids[i as usize];
-                let bin = &mut binned[map.bin(c[axis])];
-                bin.bounds = bin.bounds.union(self.shared.bounds[i as usize]);
-                bin.centroids = bin.centroids.grow(c);
-                bin.count += 1;
+            #[cfg(feature = "parallel")]
+            if slots.len() >= PARALLEL_THRESHOLD {
+                // Bins merge exactly (unions and counts), so chunking changes nothing.
+                use rayon::prelude::*;
+                let merged = slots
+                    .par_chunks(PARALLEL_THRESHOLD)
+                    .map(|chunk| {
+                        let mut local = vec![Bin::EMPTY; bins];
+                        fill(&mut local, chunk);
+                        local
+                    })
+                    .reduce(
+                        || vec![Bin::EMPTY; bins],
+                        |mut a, b| {
+                            a.iter_mut().zip(&b).for_each(|(x, y)| x.merge(y));
+                            a
+                        },
+                    );
+                binned.copy_from_slice(&merged);
+            } else {
+                fill(binned, slots);
             }
+            #[cfg(not(feature = "parallel"))]
+            fill(binned, slots);
             // Right-to-left sweep: everything right of each split plane.
             let right = &mut self.right[..bins];
             let mut acc = Bin::EMPTY;
