@@ -16,9 +16,10 @@ const STACK_SIZE: usize = 3 * MAX_DEPTH as usize + 8;
 /// No binary node behind this lane.
 const NO_SOURCE: u32 = u32::MAX;
 
-/// Up to four children, in lanes. Empty lanes hold the empty box, which every ray misses.
+/// Up to four children, in lanes: 128 bytes, two cache lines, aligned to them. Empty lanes
+/// hold the empty box, which every ray misses.
 #[derive(Clone, Copy, Debug, PartialEq)]
-#[repr(C)]
+#[repr(C, align(64))]
 struct Node4 {
     min_x: Vec4,
     min_y: Vec4,
@@ -31,10 +32,6 @@ struct Node4 {
     child: [i32; 4],
     /// Per lane, a leaf's primitive count.
     count: [u32; 4],
-    /// Per lane, the binary node it mirrors (for refits), or `NO_SOURCE`.
-    source: [u32; 4],
-    /// Lanes in use.
-    lanes: u32,
 }
 
 impl Node4 {
@@ -47,9 +44,13 @@ impl Node4 {
         max_z: Vec4::NEG_INFINITY,
         child: [-1; 4],
         count: [0; 4],
-        source: [NO_SOURCE; 4],
-        lanes: 0,
     };
+
+    /// Lanes in use (those with a non-empty box), for statistics only.
+    #[inline(always)]
+    fn lanes(&self) -> u32 {
+        self.min_x.cmple(self.max_x).bitmask().count_ones()
+    }
 
     fn set_bounds(&mut self, lane: usize, bvh: &Bvh, node: u32) {
         let n = &bvh.nodes[node as usize];
@@ -66,34 +67,41 @@ impl Node4 {
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct Wide4 {
     nodes: Vec<Node4>,
+    /// Per node and lane, the binary node it mirrors (for refits), or `NO_SOURCE`; kept
+    /// apart so traversal loads only what it tests.
+    sources: Vec<[u32; 4]>,
 }
 
 impl Wide4 {
     /// Collapses `bvh`: every wide node takes a binary node's children and keeps opening
     /// the inner child of largest surface area until it holds four.
     pub(crate) fn from_bvh(bvh: &Bvh) -> Self {
-        let mut wide = Self { nodes: Vec::with_capacity(bvh.nodes.len() / 2 + 1) };
+        let capacity = bvh.nodes.len() / 2 + 1;
+        let mut wide = Self { nodes: Vec::with_capacity(capacity), sources: Vec::with_capacity(capacity) };
         let root = bvh.root();
         if root.is_leaf() {
             let mut n = Node4::EMPTY;
+            let mut source = [NO_SOURCE; 4];
             if !root.leaf_range().is_empty() {
                 n.set_bounds(0, bvh, 0);
                 n.child[0] = root.left;
                 n.count[0] = root.right as u32;
-                n.source[0] = 0;
-                n.lanes = 1;
+                source[0] = 0;
             }
             wide.nodes.push(n);
+            wide.sources.push(source);
         } else {
             wide.collapse(bvh, 0);
         }
         wide.nodes.shrink_to_fit();
+        wide.sources.shrink_to_fit();
         wide
     }
 
     fn collapse(&mut self, bvh: &Bvh, binary: u32) -> i32 {
         let index = self.nodes.len();
         self.nodes.push(Node4::EMPTY);
+        self.sources.push([NO_SOURCE; 4]);
         let mut kids = [0u32; 4];
         let mut n = 0;
         if let NodeKind::Inner { left, right } = bvh.nodes[binary as usize].kind() {
@@ -116,7 +124,7 @@ impl Wide4 {
         let mut node = Node4::EMPTY;
         for (lane, &kid) in kids[..n].iter().enumerate() {
             node.set_bounds(lane, bvh, kid);
-            node.source[lane] = kid;
+            self.sources[index][lane] = kid;
             let b = &bvh.nodes[kid as usize];
             if b.is_leaf() {
                 node.child[lane] = b.left;
@@ -125,17 +133,15 @@ impl Wide4 {
                 node.child[lane] = self.collapse(bvh, kid);
             }
         }
-        node.lanes = n as u32;
         self.nodes[index] = node;
         index as i32
     }
 
     /// Copies the boxes of the mirrored binary nodes again after a refit of `bvh`.
     pub(crate) fn refit_from(&mut self, bvh: &Bvh) {
-        for node in &mut self.nodes {
-            for lane in 0..4 {
-                if node.source[lane] != NO_SOURCE {
-                    let source = node.source[lane];
+        for (node, sources) in self.nodes.iter_mut().zip(&self.sources) {
+            for (lane, &source) in sources.iter().enumerate() {
+                if source != NO_SOURCE {
                     node.set_bounds(lane, bvh, source);
                 }
             }
@@ -144,7 +150,7 @@ impl Wide4 {
 
     /// Bytes held by the wide nodes.
     pub(crate) fn bytes(&self) -> usize {
-        self.nodes.len() * std::mem::size_of::<Node4>()
+        self.nodes.len() * (std::mem::size_of::<Node4>() + std::mem::size_of::<[u32; 4]>())
     }
 
     /// The front-to-back ray walk of [`Bvh::traverse_ray`] over the wide nodes: the same
@@ -164,7 +170,7 @@ impl Wide4 {
         let mut current = 0usize;
         loop {
             let node = &self.nodes[current];
-            for _ in 0..node.lanes {
+            for _ in 0..node.lanes() {
                 stats.node();
             }
             let (t_near, hits) = test.entries(node, t_max);
@@ -257,5 +263,16 @@ impl Wide4RayTest {
         }
         let far = (far * (Vec4::ONE + Vec4::splat(EXIT_WIDENING).copysign(far))).min(Vec4::splat(t_max));
         (near.to_array(), near.cmple(far).bitmask())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_wide_node_is_two_cache_lines() {
+        assert_eq!(std::mem::size_of::<Node4>(), 128);
+        assert_eq!(std::mem::align_of::<Node4>(), 64);
     }
 }
