@@ -5,13 +5,26 @@ use accel_core::{Mat4, Vec3};
 use std::io::Read;
 use std::path::Path;
 
+/// The most a `.obj.gz` may expand to: a cap on memory against decompression bombs (the
+/// largest real OBJ scenes are a few GiB of text).
+const MAX_GUNZIPPED: u64 = 8 << 30;
+
 /// Decompresses a `.obj.gz` and loads it.
 pub(crate) fn load_gz(path: &Path, bytes: &[u8]) -> Result<SceneData, ImportError> {
+    load(path, &gunzip(path, bytes, MAX_GUNZIPPED)?)
+}
+
+/// The gzip stream's content, refused past `limit` bytes.
+fn gunzip(path: &Path, bytes: &[u8], limit: u64) -> Result<Vec<u8>, ImportError> {
     let mut text = Vec::new();
     flate2::read::MultiGzDecoder::new(bytes)
+        .take(limit + 1)
         .read_to_end(&mut text)
         .map_err(|e| ImportError::obj(path, format!("bad gzip data: {e}")))?;
-    load(path, &text)
+    if text.len() as u64 > limit {
+        return Err(ImportError::obj(path, format!("expands past {limit} bytes")));
+    }
+    Ok(text)
 }
 
 /// Loads OBJ text: every object/group is a mesh with one identity instance.
@@ -124,6 +137,18 @@ mod tests {
         assert_eq!(data.warnings, ["skipped 2 line element(s) ('l')"]);
         let lines_only = load(Path::new("t.obj"), b"v 0 0 0\nv 1 0 0\nv 0 1 0\nl 1 2 3\n").unwrap();
         assert!(lines_only.meshes.is_empty());
+    }
+
+    #[test]
+    fn gzip_expansion_is_capped() {
+        use std::io::Write;
+        let mut enc = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::best());
+        enc.write_all(&vec![b'#'; 1 << 20]).unwrap();
+        let gz = enc.finish().unwrap();
+        assert!(gz.len() < 10_000, "a compact bomb: {} bytes", gz.len());
+        let err = gunzip(Path::new("bomb.obj.gz"), &gz, 1 << 16).unwrap_err().to_string();
+        assert!(err.starts_with("bomb.obj.gz: ") && err.contains("expands past 65536 bytes"), "{err}");
+        assert_eq!(gunzip(Path::new("ok.obj.gz"), &gz, 1 << 21).unwrap().len(), 1 << 20);
     }
 
     #[test]
