@@ -187,8 +187,8 @@ struct Builder<'s, 'i> {
     /// This builder's nodes; child indices are local to it until merged into the parent's.
     nodes: Vec<BvhNode>,
     max_depth: u32,
-    /// SAH scratch, one entry per bin, reused by every node: the bins, and the right-to-left
-    /// accumulation of them.
+    /// SAH scratch reused by every node: the bins of the three axes (`MAX_BINS` apart), and
+    /// the right-to-left accumulation of one axis.
     bins: Vec<Bin>,
     right: Vec<Bin>,
 }
@@ -343,7 +343,7 @@ impl<'s, 'i> Builder<'s, 'i> {
             offset,
             nodes: Vec::with_capacity(capacity),
             max_depth: 0,
-            bins: vec![Bin::EMPTY; BuildParams::MAX_BINS as usize],
+            bins: vec![Bin::EMPTY; 3 * BuildParams::MAX_BINS as usize],
             right: vec![Bin::EMPTY; BuildParams::MAX_BINS as usize],
         }
     }
@@ -507,48 +507,63 @@ impl<'s, 'i> Builder<'s, 'i> {
         centroid_bounds: &Aabb3,
         bins: usize,
     ) -> Option<SahSplit> {
-        let mut best: Option<SahSplit> = None;
-        for axis in 0..3 {
-            let Some(map) = Self::bin_map(centroid_bounds, axis, bins) else { continue };
-            // Reused scratch: clearing `bins` entries per axis, not a 64-entry array per node,
-            // keeps small nodes cheap (they are most of the nodes).
-            let binned = &mut self.bins[..bins];
-            let slots = &self.indices[start - self.offset..end - self.offset];
-            let shared = self.shared;
-            let fill = |binned: &mut [Bin], slots: &[u32]| {
-                for &i in slots {
-                    let c = shared.centroids[i as usize];
-                    let bin = &mut binned[map.bin(c[axis])];
-                    bin.bounds = bin.bounds.union(shared.bounds[i as usize]);
-                    bin.centroids = bin.centroids.grow(c);
-                    bin.count += 1;
+        let maps = [0, 1, 2].map(|axis| Self::bin_map(centroid_bounds, axis, bins));
+        if maps.iter().all(Option::is_none) {
+            return None;
+        }
+        let stride = BuildParams::MAX_BINS as usize;
+        let slots = &self.indices[start - self.offset..end - self.offset];
+        let shared = self.shared;
+        // One pass over the primitives bins all three axes (axis k uses entries
+        // `k * stride ..`): each box and centroid is loaded once, not three times.
+        let fill = |binned: &mut [Bin], slots: &[u32]| {
+            for &i in slots {
+                let c = shared.centroids[i as usize];
+                let b = shared.bounds[i as usize];
+                for (axis, map) in maps.iter().enumerate() {
+                    if let Some(map) = map {
+                        let bin = &mut binned[axis * stride + map.bin(c[axis])];
+                        bin.bounds = bin.bounds.union(b);
+                        bin.centroids = bin.centroids.grow(c);
+                        bin.count += 1;
+                    }
                 }
-            };
-            binned.fill(Bin::EMPTY);
-            #[cfg(feature = "parallel")]
-            if slots.len() >= PARALLEL_THRESHOLD {
-                // Bins merge exactly (unions and counts), so chunking changes nothing.
-                use rayon::prelude::*;
-                let merged = slots
-                    .par_chunks(PARALLEL_THRESHOLD)
-                    .map(|chunk| {
-                        let mut local = vec![Bin::EMPTY; bins];
-                        fill(&mut local, chunk);
-                        local
-                    })
-                    .reduce(
-                        || vec![Bin::EMPTY; bins],
-                        |mut a, b| {
-                            a.iter_mut().zip(&b).for_each(|(x, y)| x.merge(y));
-                            a
-                        },
-                    );
-                binned.copy_from_slice(&merged);
-            } else {
-                fill(binned, slots);
             }
-            #[cfg(not(feature = "parallel"))]
-            fill(binned, slots);
+        };
+        // Reused scratch: clearing only `bins` entries per axis keeps small nodes cheap.
+        for axis in 0..3 {
+            self.bins[axis * stride..axis * stride + bins].fill(Bin::EMPTY);
+        }
+        #[cfg(feature = "parallel")]
+        if slots.len() >= PARALLEL_THRESHOLD {
+            // Bins merge exactly (unions and counts), so chunking changes nothing.
+            use rayon::prelude::*;
+            let merged = slots
+                .par_chunks(PARALLEL_THRESHOLD)
+                .map(|chunk| {
+                    let mut local = vec![Bin::EMPTY; 3 * stride];
+                    fill(&mut local, chunk);
+                    local
+                })
+                .reduce(
+                    || vec![Bin::EMPTY; 3 * stride],
+                    |mut a, b| {
+                        a.iter_mut().zip(&b).for_each(|(x, y)| x.merge(y));
+                        a
+                    },
+                );
+            self.bins.copy_from_slice(&merged);
+        } else {
+            fill(&mut self.bins, slots);
+        }
+        #[cfg(not(feature = "parallel"))]
+        fill(&mut self.bins, slots);
+        let mut best: Option<SahSplit> = None;
+        for (axis, map) in maps.iter().enumerate() {
+            if map.is_none() {
+                continue;
+            }
+            let binned = &self.bins[axis * stride..axis * stride + bins];
             // Right-to-left sweep: everything right of each split plane.
             let right = &mut self.right[..bins];
             let mut acc = Bin::EMPTY;
