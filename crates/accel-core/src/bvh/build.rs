@@ -274,8 +274,9 @@ struct BinMap {
 impl BinMap {
     #[inline]
     fn bin(&self, c: f32) -> usize {
-        // `as usize` saturates (and maps NaN to 0), so no index can leave 0..=last.
-        (((c - self.origin) * self.scale) as usize).min(self.last)
+        // `as i32` saturates (and maps NaN to 0), so no index can leave 0..=last; it is
+        // cheaper than a cast to usize, and gives the same bins.
+        (((c - self.origin) * self.scale) as i32).clamp(0, self.last as i32) as usize
     }
 }
 
