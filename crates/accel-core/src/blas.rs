@@ -1,8 +1,6 @@
 //! The triangle BLAS: a BVH over one mesh's triangles with exact ray and box queries.
 
-use crate::bvh::{
-    BuildError, BuildParams, Bvh, NoStats, OverlapIter, OverlapWalker, PrimitiveBoxes, TraversalStats, Wide4,
-};
+use crate::bvh::{BuildError, BuildParams, Bvh, NoStats, OverlapIter, PrimitiveBoxes, TraversalStats, Wide4};
 use crate::query::{QueryResult, SliceSink};
 use crate::triangle::{Intersector, Triangle, TriangleHit, WatertightRay};
 use crate::{Aabb3, Capsule, Ray};
@@ -247,18 +245,12 @@ impl TriangleBlas {
     ) -> QueryResult {
         let mut sink = SliceSink::new(out);
         let envelope = capsule.envelope();
-        let mut walker = OverlapWalker::new();
-        let ids = self.bvh.indices();
-        while let Some(slot) = walker.next_slot(
-            &self.bvh,
-            &mut |b: &Aabb3| b.overlaps(&envelope) && capsule.may_overlap_node(b),
-            &mut |slot| capsule.touches_triangle(&self.triangles[slot]),
+        self.bvh.visit_ids(
+            |b| b.overlaps(&envelope) && capsule.may_overlap_node(b),
+            |slot| capsule.touches_triangle(&self.triangles[slot]),
             stats,
-        ) {
-            if !sink.push(ids[slot]) {
-                break;
-            }
-        }
+            |id| sink.push(id),
+        );
         sink.finish()
     }
 
@@ -297,19 +289,13 @@ impl TriangleBlas {
     }
 
     #[inline]
-    fn visit_aabb<S: TraversalStats>(&self, query: Aabb3, stats: &mut S, mut f: impl FnMut(u32) -> bool) {
-        let mut walker = OverlapWalker::new();
-        let ids = self.bvh.indices();
-        while let Some(slot) = walker.next_slot(
-            &self.bvh,
-            &mut |b: &Aabb3| b.overlaps(&query),
-            &mut |slot| self.triangles[slot].bounds().overlaps(&query),
+    fn visit_aabb<S: TraversalStats>(&self, query: Aabb3, stats: &mut S, f: impl FnMut(u32) -> bool) {
+        self.bvh.visit_ids(
+            |b| b.overlaps(&query),
+            |slot| self.triangles[slot].bounds().overlaps(&query),
             stats,
-        ) {
-            if !f(ids[slot]) {
-                return;
-            }
-        }
+            f,
+        );
     }
 
     #[inline]

@@ -467,6 +467,27 @@ impl Scene {
         tlas_stats: &mut T,
         blas_stats: &mut B,
     ) -> Option<SceneHit> {
+        self.walk_instances::<false, T, B>(ray, tlas_stats, blas_stats)
+    }
+
+    fn any<T: TraversalStats, B: TraversalStats>(
+        &self,
+        ray: &Ray,
+        tlas_stats: &mut T,
+        blas_stats: &mut B,
+    ) -> Option<SceneHit> {
+        self.walk_instances::<true, T, B>(ray, tlas_stats, blas_stats)
+    }
+
+    /// The two-level ray walk: TLAS front to back, each instance's box tested exactly, the
+    /// ray carried into the instances it reaches. `ANY` stops at the first hit; otherwise
+    /// every hit shrinks `t_max` and the closest is kept.
+    fn walk_instances<const ANY: bool, T: TraversalStats, B: TraversalStats>(
+        &self,
+        ray: &Ray,
+        tlas_stats: &mut T,
+        blas_stats: &mut B,
+    ) -> Option<SceneHit> {
         if !ray.is_valid() {
             return None;
         }
@@ -485,11 +506,18 @@ impl Scene {
                     tlas_stats.candidate();
                     let mut local = instance.object_ray(ray);
                     local.t_max = *t_max;
-                    if let Some(h) =
-                        self.meshes[instance.mesh as usize].intersect_with_stats(&local, blas_stats)
-                    {
-                        *t_max = h.t;
+                    let mesh = &self.meshes[instance.mesh as usize];
+                    let hit = if ANY {
+                        mesh.first_hit_with_stats(&local, blas_stats)
+                    } else {
+                        mesh.intersect_with_stats(&local, blas_stats)
+                    };
+                    if let Some(h) = hit {
                         best = Some(SceneHit { t: h.t, u: h.u, v: h.v, instance: id, triangle: h.triangle });
+                        if ANY {
+                            return true;
+                        }
+                        *t_max = h.t;
                     }
                 }
                 false
@@ -497,41 +525,6 @@ impl Scene {
             tlas_stats,
         );
         best
-    }
-
-    fn any<T: TraversalStats, B: TraversalStats>(
-        &self,
-        ray: &Ray,
-        tlas_stats: &mut T,
-        blas_stats: &mut B,
-    ) -> Option<SceneHit> {
-        if !ray.is_valid() {
-            return None;
-        }
-        let mut found = None;
-        let ids = self.tlas_bvh().indices();
-        self.tlas_bvh().traverse_ray(
-            ray,
-            |slots, t_max, tlas_stats| {
-                for slot in slots {
-                    let id = ids[slot];
-                    let instance = &self.instances[id as usize];
-                    tlas_stats.primitive_test();
-                    if ray.intersect_aabb(&instance.world_bounds, *t_max).is_none() {
-                        continue;
-                    }
-                    tlas_stats.candidate();
-                    let mesh = &self.meshes[instance.mesh as usize];
-                    if let Some(h) = mesh.first_hit_with_stats(&instance.object_ray(ray), blas_stats) {
-                        found = Some(SceneHit { t: h.t, u: h.u, v: h.v, instance: id, triangle: h.triangle });
-                        return true;
-                    }
-                }
-                false
-            },
-            tlas_stats,
-        );
-        found
     }
 }
 

@@ -1,8 +1,6 @@
 //! The entity TLAS: a BVH over entity boxes answering point and box queries.
 
-use crate::bvh::{
-    BuildError, BuildParams, Bvh, NoStats, OverlapIter, OverlapWalker, PrimitiveBoxes, TraversalStats,
-};
+use crate::bvh::{BuildError, BuildParams, Bvh, NoStats, OverlapIter, PrimitiveBoxes, TraversalStats};
 use crate::query::{QueryResult, SliceSink};
 use crate::update::{UpdateAction, UpdatePolicy, UpdateReport};
 use crate::{Aabb3, Capsule};
@@ -236,25 +234,14 @@ impl EntityTlas {
     }
 
     #[inline]
-    fn visit_capsule<S: TraversalStats>(
-        &self,
-        capsule: &Capsule,
-        stats: &mut S,
-        mut f: impl FnMut(u32) -> bool,
-    ) {
+    fn visit_capsule<S: TraversalStats>(&self, capsule: &Capsule, stats: &mut S, f: impl FnMut(u32) -> bool) {
         let envelope = capsule.envelope();
-        let mut walker = OverlapWalker::new();
-        let ids = self.bvh.indices();
-        while let Some(slot) = walker.next_slot(
-            &self.bvh,
-            &mut |b: &Aabb3| b.overlaps(&envelope) && capsule.may_overlap_node(b),
-            &mut |slot| capsule.overlaps_aabb(&self.slot_bounds[slot]),
+        self.bvh.visit_ids(
+            |b| b.overlaps(&envelope) && capsule.may_overlap_node(b),
+            |slot| capsule.overlaps_aabb(&self.slot_bounds[slot]),
             stats,
-        ) {
-            if !f(ids[slot]) {
-                return;
-            }
-        }
+            f,
+        );
     }
 
     #[inline]
@@ -274,18 +261,7 @@ impl EntityTlas {
 
     /// The one overlap walk behind every form: `f` gets each id and returns whether to go on.
     #[inline]
-    fn visit_box<S: TraversalStats>(&self, query: Aabb3, stats: &mut S, mut f: impl FnMut(u32) -> bool) {
-        let mut walker = OverlapWalker::new();
-        let ids = self.bvh.indices();
-        while let Some(slot) = walker.next_slot(
-            &self.bvh,
-            &mut |b: &Aabb3| b.overlaps(&query),
-            &mut |slot| self.slot_bounds[slot].overlaps(&query),
-            stats,
-        ) {
-            if !f(ids[slot]) {
-                return;
-            }
-        }
+    fn visit_box<S: TraversalStats>(&self, query: Aabb3, stats: &mut S, f: impl FnMut(u32) -> bool) {
+        self.bvh.visit_ids(|b| b.overlaps(&query), |slot| self.slot_bounds[slot].overlaps(&query), stats, f);
     }
 }

@@ -79,6 +79,25 @@ impl OverlapWalker {
 }
 
 impl Bvh {
+    /// The overlap walk behind every box, point and capsule query: `f` gets the id of each
+    /// primitive in a leaf reached through `node_test` that passes `prim_test` (by slot),
+    /// and returns whether to go on.
+    #[inline]
+    pub(crate) fn visit_ids<S: TraversalStats>(
+        &self,
+        mut node_test: impl FnMut(&Aabb3) -> bool,
+        mut prim_test: impl FnMut(usize) -> bool,
+        stats: &mut S,
+        mut f: impl FnMut(u32) -> bool,
+    ) {
+        let mut walker = OverlapWalker::new();
+        while let Some(slot) = walker.next_slot(self, &mut node_test, &mut prim_test, stats) {
+            if !f(self.indices[slot]) {
+                return;
+            }
+        }
+    }
+
     /// Front-to-back ray walk. `leaf` receives each leaf's slot range that the ray reaches
     /// within the current `t_max`, may lower `t_max` (closest hit), and returns `true` to
     /// stop (any hit). Children are tested against the ray before they are entered; the
