@@ -431,6 +431,33 @@ impl Scene {
         self.closest(ray, tlas, blas)
     }
 
+    /// [`Self::intersect`] with any statistics sinks for the two levels — a
+    /// [`crate::NodeRecorder`] for the BLAS level records which nodes of which instance the
+    /// ray entered (the sink hears [`TraversalStats::instance`] before each BLAS walk).
+    ///
+    /// ```
+    /// use accel_core::{BuildParams, NodeRecorder, Ray, SceneBuilder, Vec3};
+    /// use glam::Affine3A;
+    /// let mut builder = SceneBuilder::new(BuildParams::sah());
+    /// let quad = builder.add_mesh(&[Vec3::ZERO, Vec3::X, Vec3::new(1.0, 1.0, 0.0)], &[[0, 1, 2]])?;
+    /// builder.add_instance(quad, Affine3A::from_translation(Vec3::new(5.0, 0.0, 0.0)))?;
+    /// let scene = builder.build()?;
+    /// let (mut tlas, mut blas) = (NodeRecorder::default(), NodeRecorder::default());
+    /// let ray = Ray::new(Vec3::new(5.2, 0.2, 1.0), -Vec3::Z);
+    /// assert!(scene.intersect_observed(&ray, &mut tlas, &mut blas).is_some());
+    /// assert_eq!(blas.visits.first().and_then(|v| v.instance), Some(0));
+    /// # Ok::<(), accel_core::BuildError>(())
+    /// ```
+    #[inline]
+    pub fn intersect_observed<T: TraversalStats, B: TraversalStats>(
+        &self,
+        ray: &Ray,
+        tlas_stats: &mut T,
+        blas_stats: &mut B,
+    ) -> Option<SceneHit> {
+        self.closest(ray, tlas_stats, blas_stats)
+    }
+
     /// True when anything is hit with `ray.t_min <= t < ray.t_max`.
     #[inline]
     pub fn occluded(&self, ray: &Ray) -> bool {
@@ -507,6 +534,7 @@ impl Scene {
                     let mut local = instance.object_ray(ray);
                     local.t_max = *t_max;
                     let mesh = &self.meshes[instance.mesh as usize];
+                    blas_stats.instance(id);
                     let hit = if ANY {
                         mesh.first_hit_with_stats(&local, blas_stats)
                     } else {

@@ -14,7 +14,7 @@ mod wide;
 
 pub use build::{BuildError, BuildParams, BuildStrategy, MAX_PRIMITIVES};
 pub use node::{BvhNode, NodeKind};
-pub use stats::{BvhStats, NoStats, QueryStats, TraversalStats};
+pub use stats::{BvhStats, NoStats, NodeRecorder, NodeVisit, QueryStats, TraversalStats};
 pub use traverse::{OverlapIter, PrimitiveBoxes};
 pub use validate::ValidationError;
 

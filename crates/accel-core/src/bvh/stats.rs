@@ -5,6 +5,9 @@ use super::{Bvh, NodeKind};
 /// Receives traversal events. Every method defaults to nothing, so [`NoStats`] compiles
 /// away entirely: the plain query functions pass it, the `_with_stats` forms take yours.
 pub trait TraversalStats {
+    /// True for sinks that want node identities ([`Self::entered`]). The walks look them
+    /// up only then, so counters and [`NoStats`] pay nothing for the feature.
+    const RECORDS_NODES: bool = false;
     /// A node's bounds were tested against the query.
     #[inline(always)]
     fn node(&mut self) {}
@@ -17,6 +20,96 @@ pub trait TraversalStats {
     /// One primitive passed its exact test and was reported (or became the closest hit).
     #[inline(always)]
     fn candidate(&mut self) {}
+    /// The walk entered binary node `node` (an index into [`Bvh::nodes`]): the root when a
+    /// ray walk begins, any other node when its box passed the query's test and the walk
+    /// went into it (an inner node) or on to its primitives (a leaf). Called only when
+    /// [`Self::RECORDS_NODES`] is true. The 4-wide ray walk tests the boxes of the nodes it
+    /// keeps in lanes, so binary nodes it collapsed away are never entered.
+    #[inline(always)]
+    fn entered(&mut self, node: u32) {
+        let _ = node;
+    }
+    /// A scene walk is about to walk instance `instance`'s BLAS: the events that follow, up
+    /// to the next call, belong to that instance.
+    #[inline(always)]
+    fn instance(&mut self, instance: u32) {
+        let _ = instance;
+    }
+}
+
+/// Counters plus the nodes a walk entered, in order, for tools that show a query's path
+/// (the viewer highlights them). It allocates as it records: keep it out of hot paths.
+///
+/// ```
+/// use accel_core::{BuildParams, NodeRecorder, Ray, TriangleBlas, Triangle, Vec3};
+/// let tris: Vec<Triangle> = (0..64)
+///     .map(|i| {
+///         let x = i as f32;
+///         Triangle::new(Vec3::new(x, 0.0, 0.0), Vec3::new(x + 1.0, 0.0, 0.0), Vec3::new(x, 1.0, 0.0))
+///     })
+///     .collect();
+/// let blas = TriangleBlas::from_triangles(&tris, &BuildParams::sah())?;
+/// let mut recorder = NodeRecorder::default();
+/// let hit = blas.intersect_with_stats(&Ray::new(Vec3::new(10.2, 0.2, 1.0), -Vec3::Z), &mut recorder);
+/// assert_eq!(hit.map(|h| h.triangle), Some(10));
+/// assert_eq!(recorder.visits.first().map(|v| v.node), Some(0)); // the walk starts at the root
+/// assert!(recorder.stats.primitive_tests >= 1);
+/// # Ok::<(), accel_core::BuildError>(())
+/// ```
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct NodeRecorder {
+    /// The counters, as [`QueryStats`] would count them.
+    pub stats: QueryStats,
+    /// Every node entered, in the order the walk entered it.
+    pub visits: Vec<NodeVisit>,
+    current_instance: Option<u32>,
+}
+
+/// One node entered by a recorded walk.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct NodeVisit {
+    /// The instance whose BLAS was being walked (`None` outside a scene's BLAS walk: a
+    /// TLAS or a lone BVH).
+    pub instance: Option<u32>,
+    /// The binary node's index.
+    pub node: u32,
+}
+
+impl NodeRecorder {
+    /// Forgets what was recorded, keeping the capacity.
+    pub fn clear(&mut self) {
+        self.stats = QueryStats::default();
+        self.visits.clear();
+        self.current_instance = None;
+    }
+}
+
+impl TraversalStats for NodeRecorder {
+    const RECORDS_NODES: bool = true;
+    #[inline]
+    fn node(&mut self) {
+        self.stats.node();
+    }
+    #[inline]
+    fn leaf(&mut self) {
+        self.stats.leaf();
+    }
+    #[inline]
+    fn primitive_test(&mut self) {
+        self.stats.primitive_test();
+    }
+    #[inline]
+    fn candidate(&mut self) {
+        self.stats.candidate();
+    }
+    #[inline]
+    fn entered(&mut self, node: u32) {
+        self.visits.push(NodeVisit { instance: self.current_instance, node });
+    }
+    #[inline]
+    fn instance(&mut self, instance: u32) {
+        self.current_instance = Some(instance);
+    }
 }
 
 /// The zero-sized "no statistics" sink.

@@ -37,10 +37,14 @@ impl OverlapWalker {
     ) -> Option<Range<usize>> {
         while self.len > 0 {
             self.len -= 1;
-            let node = &bvh.nodes[self.stack[self.len] as usize];
+            let index = self.stack[self.len];
+            let node = &bvh.nodes[index as usize];
             stats.node();
             if !node_test(&node.bounds()) {
                 continue;
+            }
+            if S::RECORDS_NODES {
+                stats.entered(index);
             }
             if node.is_leaf() {
                 stats.leaf();
@@ -121,6 +125,9 @@ impl Bvh {
         let mut len = 0usize;
         let mut current = 0u32;
         loop {
+            if S::RECORDS_NODES {
+                stats.entered(current);
+            }
             let node = &self.nodes[current as usize];
             if node.is_leaf() {
                 stats.leaf();

@@ -70,6 +70,9 @@ pub(crate) struct Wide4 {
     /// Per node and lane, the binary node it mirrors (for refits), or `NO_SOURCE`; kept
     /// apart so traversal loads only what it tests.
     sources: Vec<[u32; 4]>,
+    /// Per node, the binary inner node it was collapsed from (`NO_SOURCE` for a root that
+    /// is a leaf), for walks that record the nodes they enter.
+    origins: Vec<u32>,
 }
 
 impl Wide4 {
@@ -77,7 +80,11 @@ impl Wide4 {
     /// the inner child of largest surface area until it holds four.
     pub(crate) fn from_bvh(bvh: &Bvh) -> Self {
         let capacity = bvh.nodes.len() / 2 + 1;
-        let mut wide = Self { nodes: Vec::with_capacity(capacity), sources: Vec::with_capacity(capacity) };
+        let mut wide = Self {
+            nodes: Vec::with_capacity(capacity),
+            sources: Vec::with_capacity(capacity),
+            origins: Vec::with_capacity(capacity),
+        };
         let root = bvh.root();
         if root.is_leaf() {
             let mut n = Node4::EMPTY;
@@ -90,11 +97,13 @@ impl Wide4 {
             }
             wide.nodes.push(n);
             wide.sources.push(source);
+            wide.origins.push(NO_SOURCE);
         } else {
             wide.collapse(bvh, 0);
         }
         wide.nodes.shrink_to_fit();
         wide.sources.shrink_to_fit();
+        wide.origins.shrink_to_fit();
         wide
     }
 
@@ -102,6 +111,7 @@ impl Wide4 {
         let index = self.nodes.len();
         self.nodes.push(Node4::EMPTY);
         self.sources.push([NO_SOURCE; 4]);
+        self.origins.push(binary);
         let mut kids = [0u32; 4];
         let mut n = 0;
         if let NodeKind::Inner { left, right } = bvh.nodes[binary as usize].kind() {
@@ -150,7 +160,7 @@ impl Wide4 {
 
     /// Bytes held by the wide nodes.
     pub(crate) fn bytes(&self) -> usize {
-        self.nodes.len() * (std::mem::size_of::<Node4>() + std::mem::size_of::<[u32; 4]>())
+        self.nodes.len() * (std::mem::size_of::<Node4>() + std::mem::size_of::<[u32; 4]>() + 4)
     }
 
     /// The front-to-back ray walk of [`Bvh::traverse_ray`] over the wide nodes: the same
@@ -169,6 +179,9 @@ impl Wide4 {
         let mut stack: FixedStack<(i32, f32), STACK_SIZE> = FixedStack::new();
         let mut current = 0usize;
         loop {
+            if S::RECORDS_NODES && self.origins[current] != NO_SOURCE {
+                stats.entered(self.origins[current]);
+            }
             let node = &self.nodes[current];
             for _ in 0..node.lanes() {
                 stats.node();
@@ -203,6 +216,9 @@ impl Wide4 {
                     inner[n_inner] = (child, t);
                     n_inner += 1;
                 } else {
+                    if S::RECORDS_NODES {
+                        stats.entered(self.sources[current][lane]);
+                    }
                     stats.leaf();
                     let start = (-(child as i64) - 1) as usize;
                     if leaf(start..start + node.count[lane] as usize, &mut t_max, stats) {

@@ -1,0 +1,176 @@
+//! Property tests of `NodeRecorder`: recording a walk changes neither its answer nor its
+//! counters, and the nodes it reports are exactly the ones the walk could have entered.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on failure
+
+use accel_core::{
+    Aabb3, Bvh, EntityTlas, NodeKind, NodeRecorder, QueryStats, Ray, SceneBuilder, TriangleBlas, Vec3,
+};
+use glam::Affine3A;
+use proptest::prelude::*;
+use std::collections::HashSet;
+
+mod common;
+use common::{all_params, boxes, point, ray, triangles};
+
+/// Parent of every node, by index (`u32::MAX` for the root).
+fn parents(bvh: &Bvh) -> Vec<u32> {
+    let mut parent = vec![u32::MAX; bvh.nodes().len()];
+    for (i, n) in bvh.nodes().iter().enumerate() {
+        if let NodeKind::Inner { left, right } = n.kind() {
+            parent[left as usize] = i as u32;
+            parent[right as usize] = i as u32;
+        }
+    }
+    parent
+}
+
+/// The leaf holding `id`.
+fn leaf_of(bvh: &Bvh, id: u32) -> Option<u32> {
+    let slot = bvh.indices().iter().position(|&x| x == id)?;
+    bvh.nodes().iter().position(|n| n.is_leaf() && n.leaf_range().contains(&slot)).map(|i| i as u32)
+}
+
+/// Nodes whose box, and every ancestor's box, passes `test`: what a full overlap walk enters.
+fn reachable(bvh: &Bvh, test: impl Fn(&Aabb3) -> bool) -> HashSet<u32> {
+    let mut out = HashSet::new();
+    let mut stack = vec![0u32];
+    while let Some(i) = stack.pop() {
+        let n = &bvh.nodes()[i as usize];
+        if !test(&n.bounds()) {
+            continue;
+        }
+        out.insert(i);
+        if let NodeKind::Inner { left, right } = n.kind() {
+            stack.extend([left, right]);
+        }
+    }
+    out
+}
+
+fn check_ray_walk(bvh: &Bvh, ray: &Ray, recorder: &NodeRecorder, hit: Option<u32>) -> Result<(), TestCaseError> {
+    let nodes: Vec<u32> = recorder.visits.iter().map(|v| v.node).collect();
+    let unique: HashSet<u32> = nodes.iter().copied().collect();
+    prop_assert_eq!(unique.len(), nodes.len(), "a node was entered twice: {:?}", nodes);
+    for &n in &nodes {
+        prop_assert!((n as usize) < bvh.nodes().len());
+        if n != 0 {
+            // Entered only through its box: the ray reaches it within the ray's range.
+            let b = bvh.nodes()[n as usize].bounds();
+            prop_assert!(ray.intersect_aabb(&b, ray.t_max).is_some(), "node {} entered but missed", n);
+            // Its parent was tested (its lanes hold the node) or entered before it.
+        }
+    }
+    let parent = parents(bvh);
+    for (k, &n) in nodes.iter().enumerate() {
+        // Every entered node below the root has an entered ancestor earlier in the order.
+        if n != 0 {
+            let mut a = parent[n as usize];
+            let mut found = false;
+            while a != u32::MAX {
+                if nodes[..k].contains(&a) {
+                    found = true;
+                    break;
+                }
+                a = parent[a as usize];
+            }
+            prop_assert!(found, "node {} entered before any ancestor", n);
+        }
+    }
+    if let Some(id) = hit {
+        let leaf = leaf_of(bvh, id).unwrap();
+        prop_assert!(unique.contains(&leaf), "the hit's leaf {} was not entered", leaf);
+    }
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: common::cases(256), ..ProptestConfig::default() })]
+
+    #[test]
+    fn recorded_ray_walks_answer_and_count_like_plain_ones(
+        tris in triangles(),
+        rays in proptest::collection::vec(ray(1.0), 1..24),
+    ) {
+        for params in all_params() {
+            let blas = TriangleBlas::from_triangles(&tris, &params).unwrap();
+            for r in &rays {
+                let mut counted = QueryStats::default();
+                let want = blas.intersect_with_stats(r, &mut counted);
+                let mut recorder = NodeRecorder::default();
+                let got = blas.intersect_with_stats(r, &mut recorder);
+                prop_assert_eq!(got, want);
+                prop_assert_eq!(recorder.stats, counted);
+                if r.is_valid() && !blas.bvh().nodes().is_empty() {
+                    check_ray_walk(blas.bvh(), r, &recorder, got.map(|h| h.triangle))?;
+                }
+                prop_assert!(recorder.visits.iter().all(|v| v.instance.is_none()));
+
+                let mut counted = QueryStats::default();
+                let want = blas.first_hit_with_stats(r, &mut counted);
+                recorder.clear();
+                let got = blas.first_hit_with_stats(r, &mut recorder);
+                prop_assert_eq!(got, want);
+                prop_assert_eq!(recorder.stats, counted);
+                if r.is_valid() && !blas.bvh().nodes().is_empty() {
+                    check_ray_walk(blas.bvh(), r, &recorder, got.map(|h| h.triangle))?;
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn recorded_overlap_walks_enter_exactly_the_reachable_nodes(
+        bounds in boxes(),
+        probes in proptest::collection::vec((point(), point()), 1..16),
+    ) {
+        let s = bounds.first().map_or(1.0, |b| b.max.abs().max_element().max(b.min.abs().max_element()).max(1e-6));
+        for params in all_params() {
+            let tlas = EntityTlas::build(&bounds, &params).unwrap();
+            let mut out = vec![0u32; bounds.len()];
+            for &(a, b) in &probes {
+                let q = Aabb3::from_segment(a * s, b * s);
+                let mut recorder = NodeRecorder::default();
+                let mut counted = QueryStats::default();
+                let want = tlas.query_aabb_with_stats(q, &mut out, &mut counted);
+                let got = tlas.query_aabb_with_stats(q, &mut out, &mut recorder);
+                prop_assert_eq!(got, want);
+                prop_assert_eq!(recorder.stats, counted);
+                let entered: HashSet<u32> = recorder.visits.iter().map(|v| v.node).collect();
+                prop_assert_eq!(entered.len(), recorder.visits.len());
+                prop_assert_eq!(entered, reachable(tlas.bvh(), |b| b.overlaps(&q)));
+            }
+        }
+    }
+
+    #[test]
+    fn scene_walks_tag_blas_visits_with_their_instance(
+        tris in triangles(),
+        offsets in proptest::collection::vec(point(), 1..6),
+        rays in proptest::collection::vec(ray(1.0), 1..16),
+    ) {
+        let mut builder = SceneBuilder::new(accel_core::BuildParams::sah());
+        let vertices: Vec<Vec3> = tris.iter().flat_map(|t| [t.v0, t.v1, t.v2]).collect();
+        let indices: Vec<[u32; 3]> = (0..tris.len() as u32).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
+        let mesh = builder.add_mesh(&vertices, &indices).unwrap();
+        for &o in &offsets {
+            builder.add_instance(mesh, Affine3A::from_translation(o)).unwrap();
+        }
+        let scene = builder.build().unwrap();
+        for r in &rays {
+            let (mut tlas, mut blas) = (NodeRecorder::default(), NodeRecorder::default());
+            let got = scene.intersect_observed(r, &mut tlas, &mut blas);
+            prop_assert_eq!(got, scene.intersect(r));
+            let mut counted = accel_core::SceneStats::default();
+            scene.intersect_with_stats(r, &mut counted);
+            prop_assert_eq!((tlas.stats, blas.stats), (counted.tlas, counted.blas));
+            prop_assert!(tlas.visits.iter().all(|v| v.instance.is_none()));
+            prop_assert!(blas.visits.iter().all(|v| v.instance.is_some_and(|i| (i as usize) < offsets.len())));
+            if let Some(h) = got {
+                let bvh = scene.meshes()[0].bvh();
+                let leaf = leaf_of(bvh, h.triangle).unwrap();
+                prop_assert!(blas.visits.iter().any(|v| v.instance == Some(h.instance) && v.node == leaf));
+            }
+        }
+    }
+}
