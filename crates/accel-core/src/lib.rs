@@ -63,8 +63,8 @@ mod update;
 pub use aabb::Aabb3;
 pub use blas::{Hit, TriangleBlas, segment_ray, triangles_from_indexed, usable_bounds};
 pub use bvh::{
-    BuildError, BuildParams, BuildStrategy, Bvh, BvhNode, BvhStats, MAX_DEPTH, NoStats, NodeKind, NodeRecorder, NodeVisit, QueryStats,
-    TraversalStats, ValidationError,
+    BuildError, BuildParams, BuildStrategy, Bvh, BvhNode, BvhStats, MAX_DEPTH, NoStats, NodeKind,
+    NodeRecorder, NodeVisit, QueryStats, TraversalStats, ValidationError,
 };
 pub use envelope::{Capsule, segment_box_distance_squared, segment_triangle_distance_squared};
 pub use glam::{Affine3A, Mat4, Vec3};

@@ -48,7 +48,12 @@ fn reachable(bvh: &Bvh, test: impl Fn(&Aabb3) -> bool) -> HashSet<u32> {
     out
 }
 
-fn check_ray_walk(bvh: &Bvh, ray: &Ray, recorder: &NodeRecorder, hit: Option<u32>) -> Result<(), TestCaseError> {
+fn check_ray_walk(
+    bvh: &Bvh,
+    ray: &Ray,
+    recorder: &NodeRecorder,
+    hit: Option<u32>,
+) -> Result<(), TestCaseError> {
     let nodes: Vec<u32> = recorder.visits.iter().map(|v| v.node).collect();
     let unique: HashSet<u32> = nodes.iter().copied().collect();
     prop_assert_eq!(unique.len(), nodes.len(), "a node was entered twice: {:?}", nodes);

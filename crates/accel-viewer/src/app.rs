@@ -1,0 +1,365 @@
+//! The viewer's state and its actions: open a scene, rebuild, pick, trace the heatmap,
+//! and the frame that shows them (panel at the left, the view in the central panel). The
+//! same `ViewerApp` runs in the window (through eframe), in headless frames and in the UI
+//! tests; only who owns the wgpu device differs.
+
+use crate::boxes::BoxSets;
+use crate::camera::OrbitCamera;
+use crate::document::Document;
+use crate::geometry::MeshGeometry;
+use crate::heatmap::Heatmap;
+use crate::options::{BuilderChoice, ColourBy, ViewMode, ViewOptions};
+use crate::picking::{Pick, pick};
+use crate::render::{
+    FrameRequest, FrameUniforms, HighlightUpload, OverlayUpload, SceneRenderer, SceneUpload, ViewCallback,
+};
+use egui::{PointerButton, Rect, Sense};
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+/// How the viewer starts: the scene (`None`: the demo), the view and the builder.
+#[derive(Clone, Debug, Default)]
+pub struct Startup {
+    /// The scene file; `None` opens the bundled demo scene.
+    pub scene: Option<PathBuf>,
+    /// What the view shows.
+    pub options: ViewOptions,
+    /// How the structures are built.
+    pub builder: BuilderChoice,
+}
+
+/// The heatmap on screen and what it was traced for.
+struct ShownHeatmap {
+    map: Heatmap,
+    upload: Arc<OverlayUpload>,
+    key: HeatKey,
+}
+
+/// What a heatmap depends on: when it changes, the heatmap is traced again.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct HeatKey {
+    camera: OrbitCamera,
+    size: [u32; 2],
+    scene: u64,
+}
+
+/// The viewer application.
+pub struct ViewerApp {
+    doc: Option<Document>,
+    upload: Option<Arc<SceneUpload>>,
+    /// Counts builds, so a heatmap knows which one it shows.
+    scene_serial: u64,
+    error: Option<String>,
+    /// The panel's file field.
+    pub(crate) path_field: String,
+    /// What the view shows (the panel edits it).
+    pub options: ViewOptions,
+    /// The builder the panel shows; applied when it differs from the document's.
+    pub builder: BuilderChoice,
+    /// The camera.
+    pub camera: OrbitCamera,
+    pick: Option<Pick>,
+    highlight: Option<Arc<HighlightUpload>>,
+    heatmap: Option<ShownHeatmap>,
+    /// The view's size in pixels at the last frame.
+    view_size: [u32; 2],
+    /// The view's rectangle in points at the last frame.
+    view_rect: Rect,
+    drawn_boxes: u32,
+    frame_seconds: f64,
+    last_frame: Option<Instant>,
+}
+
+impl ViewerApp {
+    /// Creates the app and opens the start-up scene, putting the renderer into
+    /// `render_state`'s callback resources. A scene that fails to open leaves the viewer
+    /// empty with the error shown in the panel.
+    pub fn new(render_state: &egui_wgpu::RenderState, startup: Startup) -> Self {
+        let renderer = SceneRenderer::new(&render_state.device, render_state.target_format);
+        render_state.renderer.write().callback_resources.insert(renderer);
+        let mut app = Self {
+            doc: None,
+            upload: None,
+            scene_serial: 0,
+            error: None,
+            path_field: startup.scene.as_ref().map(|p| p.display().to_string()).unwrap_or_default(),
+            options: startup.options,
+            builder: startup.builder,
+            camera: OrbitCamera::default(),
+            pick: None,
+            highlight: None,
+            heatmap: None,
+            view_size: [1, 1],
+            view_rect: Rect::NOTHING,
+            drawn_boxes: 0,
+            frame_seconds: 0.0,
+            last_frame: None,
+        };
+        app.open(startup.scene.as_deref());
+        app
+    }
+
+    /// Opens `path` (`None`: the demo scene) with the current builder. On failure the
+    /// scene shown stays and the error is kept for the panel.
+    pub fn open(&mut self, path: Option<&Path>) {
+        match Document::open(path, self.builder) {
+            Ok(doc) => {
+                self.camera.frame(&doc.scene.bounds());
+                self.set_document(doc);
+                self.error = None;
+            }
+            Err(e) => self.error = Some(e.to_string()),
+        }
+    }
+
+    fn set_document(&mut self, doc: Document) {
+        let geometry = MeshGeometry::from_scene(&doc.data);
+        let boxes = BoxSets::from_scene(&doc.scene);
+        self.upload = Some(SceneUpload::new(geometry, boxes));
+        self.scene_serial += 1;
+        self.builder = doc.builder;
+        self.doc = Some(doc);
+        self.clear_pick();
+        self.heatmap = None;
+    }
+
+    /// Rebuilds the open scene with `self.builder` if it differs from the one used.
+    pub fn apply_builder(&mut self) {
+        let Some(doc) = &self.doc else { return };
+        if doc.builder == self.builder {
+            return;
+        }
+        match doc.rebuild(self.builder) {
+            Ok(doc) => {
+                self.set_document(doc);
+                self.error = None;
+            }
+            Err(e) => {
+                self.error = Some(e.to_string());
+                self.builder = doc.builder;
+            }
+        }
+    }
+
+    /// The open scene.
+    pub fn document(&self) -> Option<&Document> {
+        self.doc.as_ref()
+    }
+
+    /// The last error (a scene that failed to open or build).
+    pub fn error(&self) -> Option<&str> {
+        self.error.as_deref()
+    }
+
+    /// The last picked ray.
+    pub fn pick(&self) -> Option<&Pick> {
+        self.pick.as_ref()
+    }
+
+    /// The heatmap on screen: nodes per pixel and its scale.
+    pub fn heatmap(&self) -> Option<&Heatmap> {
+        self.heatmap.as_ref().map(|h| &h.map)
+    }
+
+    /// Boxes drawn in the last frame (one instanced draw per range).
+    pub fn drawn_boxes(&self) -> u32 {
+        self.drawn_boxes
+    }
+
+    /// Triangles the view draws per frame.
+    pub fn drawn_triangles(&self) -> u64 {
+        self.upload.as_ref().map_or(0, |u| u.geometry.drawn_triangles())
+    }
+
+    /// The box sets of the open scene.
+    pub fn boxes(&self) -> Option<&BoxSets> {
+        self.upload.as_ref().map(|u| &u.boxes)
+    }
+
+    /// The view's rectangle (points) at the last frame.
+    pub fn view_rect(&self) -> Rect {
+        self.view_rect
+    }
+
+    /// Casts the primary ray through the view point at `fraction` (of width and height,
+    /// from the top left) and highlights what it visited.
+    pub fn pick_at(&mut self, fraction: [f32; 2]) {
+        let Some(doc) = &self.doc else { return };
+        let aspect = self.view_size[0] as f32 / self.view_size[1].max(1) as f32;
+        let p = pick(doc, self.camera.ray_through(fraction, aspect));
+        self.highlight = Some(HighlightUpload::new(p.highlight.clone()));
+        self.pick = Some(p);
+    }
+
+    /// Forgets the picked ray.
+    pub fn clear_pick(&mut self) {
+        self.pick = None;
+        self.highlight = None;
+    }
+
+    /// The deepest depth of the boxes the layer shows.
+    pub fn max_depth(&self) -> u32 {
+        let Some(boxes) = self.boxes() else { return 0 };
+        let tlas = if self.options.layer.shows_tlas() { boxes.tlas.max_depth() } else { 0 };
+        let blas = if self.options.layer.shows_blas() { boxes.blas.max_depth() } else { 0 };
+        tlas.max(blas)
+    }
+
+    /// The ranges of the box buffer the current options draw.
+    pub fn box_ranges(&self) -> Vec<Range<u32>> {
+        let Some(boxes) = self.boxes() else { return Vec::new() };
+        let o = &self.options;
+        let mut ranges = Vec::with_capacity(2);
+        let layers = [
+            (o.layer.shows_tlas(), &boxes.tlas, &boxes.tlas_leaves),
+            (o.layer.shows_blas(), &boxes.blas, &boxes.blas_leaves),
+        ];
+        for (shown, all, leaves) in layers {
+            if shown {
+                let segment = if o.leaves_only { leaves } else { all };
+                let r = segment.range(o.depth.first, o.depth.last);
+                if !r.is_empty() {
+                    ranges.push(r);
+                }
+            }
+        }
+        ranges
+    }
+
+    /// Traces the heatmap again if the heatmap mode is on and the view changed since.
+    fn refresh_heatmap(&mut self, interacting: bool) {
+        if self.options.mode != ViewMode::Heatmap {
+            self.heatmap = None;
+            return;
+        }
+        let Some(doc) = &self.doc else { return };
+        let key = HeatKey { camera: self.camera, size: self.view_size, scene: self.scene_serial };
+        let stale = self.heatmap.as_ref().is_none_or(|h| h.key != key);
+        // While the mouse moves the camera, keep the old picture: one trace when it stops.
+        if stale && !(interacting && self.heatmap.is_some()) {
+            let map = Heatmap::trace(&doc.scene, &self.camera, key.size[0], key.size[1]);
+            let upload = OverlayUpload::new(map.width, map.height, map.rgba());
+            self.heatmap = Some(ShownHeatmap { map, upload, key });
+        }
+    }
+
+    /// Opens files dropped on the window (the first one).
+    fn take_dropped_files(&mut self, ctx: &egui::Context) {
+        let dropped = ctx.input(|i| i.raw.dropped_files.first().map(|f| f.path().to_path_buf()));
+        if let Some(path) = dropped {
+            self.path_field = path.display().to_string();
+            self.open(Some(&path));
+        }
+    }
+
+    /// Shows one frame: the panel, then the view.
+    pub fn ui(&mut self, ui: &mut egui::Ui) {
+        let now = Instant::now();
+        if let Some(last) = self.last_frame {
+            // Smoothed, so the figure can be read while the view moves.
+            let dt = now.duration_since(last).as_secs_f64();
+            self.frame_seconds =
+                if self.frame_seconds == 0.0 { dt } else { 0.9 * self.frame_seconds + 0.1 * dt };
+        }
+        self.last_frame = Some(now);
+        self.take_dropped_files(ui.ctx());
+        egui::Panel::left("controls").resizable(true).default_size(300.0).show(ui, |ui| {
+            egui::ScrollArea::vertical().show(ui, |ui| crate::panel::show(self, ui));
+        });
+        let any_down = ui.input(|i| i.pointer.any_down());
+        if !any_down {
+            self.apply_builder();
+        }
+        egui::CentralPanel::no_frame().show(ui, |ui| self.view(ui));
+    }
+
+    /// The central view: camera input, picking, and the paint callback.
+    fn view(&mut self, ui: &mut egui::Ui) {
+        let rect = ui.max_rect();
+        let response = ui.allocate_rect(rect, Sense::click_and_drag());
+        let ppp = ui.ctx().pixels_per_point();
+        self.view_rect = rect;
+        self.view_size =
+            [(rect.width() * ppp).round().max(1.0) as u32, (rect.height() * ppp).round().max(1.0) as u32];
+
+        let mut interacting = false;
+        if response.dragged_by(PointerButton::Primary) {
+            let d = response.drag_delta();
+            self.camera.orbit(glam::Vec2::new(d.x, d.y));
+            interacting = true;
+        }
+        if response.dragged_by(PointerButton::Secondary) || response.dragged_by(PointerButton::Middle) {
+            let d = response.drag_delta();
+            self.camera.pan(glam::Vec2::new(d.x, d.y), rect.height());
+            interacting = true;
+        }
+        if response.hovered() {
+            let scroll = ui.input(|i| i.smooth_scroll_delta.y);
+            if scroll != 0.0 {
+                self.camera.zoom(scroll);
+                interacting = true;
+            }
+        }
+        if ui.input(|i| i.key_pressed(egui::Key::F))
+            && !ui.ctx().egui_wants_keyboard_input()
+            && let Some(doc) = &self.doc
+        {
+            self.camera.frame(&doc.scene.bounds());
+        }
+        if response.clicked()
+            && let Some(pos) = response.interact_pointer_pos()
+        {
+            let f =
+                [(pos.x - rect.min.x) / rect.width().max(1.0), (pos.y - rect.min.y) / rect.height().max(1.0)];
+            self.pick_at(f);
+        }
+        self.refresh_heatmap(interacting);
+
+        let box_ranges = self.box_ranges();
+        self.drawn_boxes = box_ranges.iter().map(|r| r.len() as u32).sum();
+        let aspect = self.view_size[0] as f32 / self.view_size[1] as f32;
+        let colouring = match self.options.colour_by {
+            ColourBy::Depth => 0,
+            ColourBy::LeafSize => 1,
+            ColourBy::Sah => 2,
+        };
+        let frame = FrameRequest {
+            size: self.view_size,
+            uniforms: FrameUniforms::new(
+                self.camera.view_projection(aspect),
+                self.camera.eye(),
+                colouring,
+                0.85,
+            ),
+            scene: self.upload.clone(),
+            box_ranges,
+            xray: self.options.xray,
+            highlight: self.highlight.clone(),
+            overlay: self.heatmap.as_ref().map(|h| h.upload.clone()),
+        };
+        ui.painter().add(egui_wgpu::Callback::new_paint_callback(rect, ViewCallback { frame }));
+        if self.doc.is_none() {
+            let text = self.error.as_deref().unwrap_or("no scene: drop a file here or open one in the panel");
+            ui.painter().text(
+                rect.center(),
+                egui::Align2::CENTER_CENTER,
+                text,
+                egui::FontId::proportional(16.0),
+                egui::Color32::LIGHT_RED,
+            );
+        }
+    }
+
+    /// Seconds between the last two frames, smoothed (0 before the second frame).
+    pub fn frame_seconds(&self) -> f64 {
+        self.frame_seconds
+    }
+}
+
+impl eframe::App for ViewerApp {
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        ViewerApp::ui(self, ui);
+    }
+}

@@ -1,0 +1,166 @@
+//! The orbit camera: a target, two angles and a distance. Its projection is the one the
+//! renderer draws with and the one picking and the heatmap cast rays through, so a click
+//! lands where the pixel shows.
+
+use accel_core::{Aabb3, Ray};
+use glam::{Mat4, Vec2, Vec3};
+
+/// Vertical field of view, radians.
+const FOV_Y: f32 = 0.8;
+/// Pitch stays short of the poles so that "up" stays defined.
+const MAX_PITCH: f32 = 1.55;
+
+/// A camera orbiting `target` at `distance`, `yaw` around +Y and `pitch` above the
+/// horizon (radians), looking at the target.
+///
+/// ```
+/// use accel_viewer::OrbitCamera;
+/// use accel_core::{Aabb3, Vec3};
+/// let mut camera = OrbitCamera::default();
+/// camera.frame(&Aabb3::new(Vec3::splat(-1.0), Vec3::splat(1.0)));
+/// let ray = camera.ray_through([0.5, 0.5], 1.0);
+/// // The centre of the view looks at the target.
+/// assert!(ray.direction.normalize().dot((camera.target - camera.eye()).normalize()) > 0.999);
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OrbitCamera {
+    /// The point looked at and orbited.
+    pub target: Vec3,
+    /// Rotation around +Y, radians.
+    pub yaw: f32,
+    /// Elevation above the XZ plane, radians, within ±1.55.
+    pub pitch: f32,
+    /// Distance from the target.
+    pub distance: f32,
+    /// Size of the framed scene, which sets the clip planes.
+    pub scene_radius: f32,
+}
+
+impl Default for OrbitCamera {
+    fn default() -> Self {
+        Self { target: Vec3::ZERO, yaw: 0.6, pitch: 0.45, distance: 5.0, scene_radius: 1.0 }
+    }
+}
+
+impl OrbitCamera {
+    /// Moves the target to the centre of `bounds` and backs off until the whole box fits
+    /// in the view, keeping the angles. An empty box frames the unit box.
+    pub fn frame(&mut self, bounds: &Aabb3) {
+        let (center, radius) = if bounds.is_empty() || !bounds.min.is_finite() || !bounds.max.is_finite() {
+            (Vec3::ZERO, 1.0)
+        } else {
+            let r = 0.5 * (bounds.max - bounds.min).length();
+            (bounds.centroid(), if r > 0.0 { r } else { 1.0 })
+        };
+        self.target = center;
+        self.scene_radius = radius;
+        self.distance = radius / (0.5 * FOV_Y).sin() * 1.05;
+    }
+
+    /// The eye position.
+    pub fn eye(&self) -> Vec3 {
+        let (sy, cy) = self.yaw.sin_cos();
+        let (sp, cp) = self.pitch.sin_cos();
+        self.target + self.distance * Vec3::new(cp * sy, sp, cp * cy)
+    }
+
+    /// Turns the camera by a mouse drag of `delta` points.
+    pub fn orbit(&mut self, delta: Vec2) {
+        self.yaw -= delta.x * 0.008;
+        self.pitch = (self.pitch + delta.y * 0.008).clamp(-MAX_PITCH, MAX_PITCH);
+    }
+
+    /// Slides the target in the view plane by a drag of `delta` points in a view
+    /// `view_height` points tall, so the scene follows the mouse.
+    pub fn pan(&mut self, delta: Vec2, view_height: f32) {
+        let forward = (self.target - self.eye()).normalize();
+        let right = forward.cross(Vec3::Y).normalize_or(Vec3::X);
+        let up = right.cross(forward);
+        let per_point = 2.0 * self.distance * (0.5 * FOV_Y).tan() / view_height.max(1.0);
+        self.target += (-delta.x * right + delta.y * up) * per_point;
+    }
+
+    /// Zooms by a scroll of `amount` (positive: closer).
+    pub fn zoom(&mut self, amount: f32) {
+        let floor = self.scene_radius * 1e-4;
+        self.distance = (self.distance * (-amount * 0.002).exp()).max(floor);
+    }
+
+    fn clip_planes(&self) -> (f32, f32) {
+        let far = self.distance + 2.0 * self.scene_radius;
+        let near = (self.distance - 2.0 * self.scene_radius).max(far * 1e-4);
+        (near, far)
+    }
+
+    /// World to clip space for a view of `aspect` = width / height (depth 0..1).
+    pub fn view_projection(&self, aspect: f32) -> Mat4 {
+        let (near, far) = self.clip_planes();
+        // WebGPU's clip space: depth 0..1, Y up.
+        let projection = glam::camera::rh::proj::directx::perspective(FOV_Y, aspect.max(1e-3), near, far);
+        projection * glam::camera::rh::view::look_at_mat4(self.eye(), self.target, Vec3::Y)
+    }
+
+    /// The primary ray through a point of the view given as fractions `[x, y]` of its width
+    /// and height (from the top left), for a view of `aspect` = width / height. Its
+    /// direction is unit length, so `t` is a distance.
+    pub fn ray_through(&self, fraction: [f32; 2], aspect: f32) -> Ray {
+        let eye = self.eye();
+        let forward = (self.target - eye).normalize();
+        let right = forward.cross(Vec3::Y).normalize_or(Vec3::X);
+        let up = right.cross(forward);
+        let half_h = (0.5 * FOV_Y).tan();
+        let x = (2.0 * fraction[0] - 1.0) * half_h * aspect.max(1e-3);
+        let y = (1.0 - 2.0 * fraction[1]) * half_h;
+        Ray::new(eye, (forward + x * right + y * up).normalize())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rays_land_where_the_projection_draws() {
+        let mut camera = OrbitCamera::default();
+        camera.frame(&Aabb3::new(Vec3::new(-3.0, 0.0, -1.0), Vec3::new(5.0, 2.0, 4.0)));
+        camera.orbit(Vec2::new(37.0, -12.0));
+        let aspect = 1.6;
+        let view_projection = camera.view_projection(aspect);
+        for fraction in [[0.5, 0.5], [0.1, 0.2], [0.9, 0.7], [0.0, 1.0]] {
+            let ray = camera.ray_through(fraction, aspect);
+            let point = ray.origin + ray.direction * camera.distance;
+            let clip = view_projection * point.extend(1.0);
+            let ndc = clip.truncate() / clip.w;
+            let back = [(ndc.x + 1.0) * 0.5, (1.0 - ndc.y) * 0.5];
+            assert!(
+                (back[0] - fraction[0]).abs() < 1e-4 && (back[1] - fraction[1]).abs() < 1e-4,
+                "{fraction:?} -> {back:?}"
+            );
+            assert!((0.0..=1.0).contains(&ndc.z));
+        }
+    }
+
+    #[test]
+    fn framing_fits_the_box_and_survives_empty_boxes() {
+        let mut camera = OrbitCamera::default();
+        camera.frame(&Aabb3::EMPTY);
+        assert!(camera.distance.is_finite() && camera.distance > 0.0);
+        let bounds = Aabb3::new(Vec3::splat(-10.0), Vec3::splat(10.0));
+        camera.frame(&bounds);
+        let view_projection = camera.view_projection(1.0);
+        for corner in 0..8 {
+            let p = Vec3::new(
+                if corner & 1 == 0 { -10.0 } else { 10.0 },
+                if corner & 2 == 0 { -10.0 } else { 10.0 },
+                if corner & 4 == 0 { -10.0 } else { 10.0 },
+            );
+            let clip = view_projection * p.extend(1.0);
+            let ndc = clip.truncate() / clip.w;
+            assert!(ndc.x.abs() <= 1.0 && ndc.y.abs() <= 1.0 && (0.0..=1.0).contains(&ndc.z), "{p} -> {ndc}");
+        }
+        camera.zoom(-1e9);
+        assert!(camera.distance.is_finite());
+        camera.zoom(1e9);
+        assert!(camera.distance > 0.0);
+    }
+}

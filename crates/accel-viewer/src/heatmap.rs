@@ -1,0 +1,88 @@
+//! The traversal-cost image of a view: one primary ray per pixel traced with accel-core on
+//! every core, coloured by the nodes it visited at both levels.
+
+use crate::camera::OrbitCamera;
+use crate::colour;
+use accel_core::{Scene, SceneStats};
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// A heatmap image and its scale.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Heatmap {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// Nodes visited per pixel (TLAS + BLAS), row by row from the top.
+    pub nodes: Vec<u32>,
+    /// The scale's top: the most nodes any pixel visited (at least 1).
+    pub max_nodes: u32,
+    /// Mean nodes visited per pixel.
+    pub mean_nodes: f64,
+    /// Seconds it took to trace.
+    pub seconds: f64,
+}
+
+impl Heatmap {
+    /// Traces a `width × height` view of `scene` seen by `camera`.
+    pub fn trace(scene: &Scene, camera: &OrbitCamera, width: u32, height: u32) -> Self {
+        let start = Instant::now();
+        let (width, height) = (width.max(1), height.max(1));
+        let aspect = width as f32 / height as f32;
+        let mut nodes = vec![0u32; width as usize * height as usize];
+        nodes.par_chunks_mut(width as usize).enumerate().for_each(|(y, row)| {
+            for (x, cell) in row.iter_mut().enumerate() {
+                let fraction = [(x as f32 + 0.5) / width as f32, (y as f32 + 0.5) / height as f32];
+                let ray = camera.ray_through(fraction, aspect);
+                let mut stats = SceneStats::default();
+                scene.intersect_with_stats(&ray, &mut stats);
+                *cell = stats.nodes_visited().min(u32::MAX as u64) as u32;
+            }
+        });
+        let max_nodes = nodes.iter().copied().max().unwrap_or(0).max(1);
+        let mean_nodes = nodes.iter().map(|&n| n as f64).sum::<f64>() / nodes.len() as f64;
+        Self { width, height, nodes, max_nodes, mean_nodes, seconds: start.elapsed().as_secs_f64() }
+    }
+
+    /// The image as RGBA8, on the shared colour scale from 0 to [`Self::max_nodes`].
+    pub fn rgba(&self) -> Vec<u8> {
+        let top = self.max_nodes as f32;
+        self.nodes
+            .iter()
+            .flat_map(|&n| {
+                let [r, g, b] = colour::scale(n as f32 / top);
+                [r, g, b, 255]
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use accel_core::{BuildParams, SceneBuilder, generate};
+    use glam::Affine3A;
+
+    #[test]
+    fn pixels_count_what_a_single_ray_counts() {
+        let sphere = generate::icosphere(3);
+        let mut builder = SceneBuilder::new(BuildParams::sah());
+        let mesh = builder.add_mesh(&sphere.vertices, &sphere.indices).unwrap();
+        builder.add_instance(mesh, Affine3A::IDENTITY).unwrap();
+        let scene = builder.build().unwrap();
+        let mut camera = OrbitCamera::default();
+        camera.frame(&scene.bounds());
+        let map = Heatmap::trace(&scene, &camera, 40, 30);
+        assert_eq!(map.nodes.len(), 1200);
+        assert_eq!(map.rgba().len(), 4800);
+        let centre = (15 * 40 + 20) as usize;
+        let ray = camera.ray_through([20.5 / 40.0, 15.5 / 30.0], 40.0 / 30.0);
+        let mut stats = SceneStats::default();
+        assert!(scene.intersect_with_stats(&ray, &mut stats).is_some());
+        assert_eq!(map.nodes[centre] as u64, stats.nodes_visited());
+        // Corners miss the sphere and cost less than the middle.
+        assert!(map.nodes[0] < map.nodes[centre]);
+        assert!(map.max_nodes >= map.nodes[centre] && map.mean_nodes > 0.0);
+    }
+}

@@ -1,0 +1,32 @@
+//! `accel-viewer`: a scene drawn with wgpu inside an egui window, its BVH bounds overlaid
+//! as lines — TLAS boxes, every instance's BLAS boxes in world space, or both — coloured by
+//! depth, leaf size or SAH contribution, with a depth range, "leaves only", the structure
+//! figures and the builder, picked rays with the nodes they visited, and a traversal-cost
+//! heatmap traced with accel-core on every core.
+//!
+//! The same [`ViewerApp`] runs in the window, headless ([`headless::run`]: a PNG, no
+//! display) and in the UI tests. The parts:
+//!
+//! - [`document`] — the open scene, built, with its figures;
+//! - [`geometry`], [`boxes`] — what the GPU draws, laid out once per build (boxes sorted by
+//!   depth, so a depth range is one contiguous draw);
+//! - [`render`] — the wgpu renderer and the egui paint callback;
+//! - [`camera`], [`picking`], [`heatmap`] — the view's rays;
+//! - [`app`], `panel` — the state, its actions and the UI.
+
+pub mod app;
+pub mod boxes;
+pub mod camera;
+pub mod colour;
+pub mod document;
+pub mod geometry;
+pub mod headless;
+pub mod heatmap;
+pub mod options;
+mod panel;
+pub mod picking;
+pub mod render;
+
+pub use app::{Startup, ViewerApp};
+pub use camera::OrbitCamera;
+pub use options::{BoxLayer, BuilderChoice, ColourBy, DepthRange, ViewMode, ViewOptions};

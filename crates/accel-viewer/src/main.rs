@@ -1,0 +1,214 @@
+//! `accel-viewer [SCENE]`: the window, or with `--screenshot FILE.png` one frame rendered
+//! offscreen and written as a PNG.
+
+use accel_viewer::headless::{self, HeadlessFrame};
+use accel_viewer::{
+    BoxLayer, BuilderChoice, ColourBy, DepthRange, Startup, ViewMode, ViewOptions, ViewerApp,
+};
+use clap::{Parser, ValueEnum};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum Boxes {
+    None,
+    Tlas,
+    Blas,
+    Both,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum Colour {
+    Depth,
+    LeafSize,
+    Sah,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum Mode {
+    Shaded,
+    Heatmap,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum Builder {
+    Sah,
+    Median,
+}
+
+/// View a scene with its BVH bounds (OBJ, .obj.gz, glTF, GLB; the bundled demo scene when
+/// none is given).
+#[derive(Debug, Parser)]
+#[command(name = "accel-viewer", version)]
+struct Args {
+    /// The scene file.
+    scene: Option<PathBuf>,
+    /// Render one frame offscreen (no window, no display), write it here and exit.
+    #[arg(long, value_name = "FILE.png")]
+    screenshot: Option<PathBuf>,
+    /// Picture width in pixels (with --screenshot).
+    #[arg(long, default_value_t = 1280)]
+    width: u32,
+    /// Picture height in pixels (with --screenshot).
+    #[arg(long, default_value_t = 800)]
+    height: u32,
+    /// Depths shown: A..B, A.. or A.
+    #[arg(long, value_name = "A..B")]
+    depth: Option<DepthRange>,
+    /// Shaded scene or traversal-cost heatmap.
+    #[arg(long, value_enum, default_value_t = Mode::Shaded)]
+    mode: Mode,
+    /// Which boxes to overlay.
+    #[arg(long, value_enum, default_value_t = Boxes::Blas)]
+    boxes: Boxes,
+    /// What colours the boxes.
+    #[arg(long, value_enum, default_value_t = Colour::Depth)]
+    colour: Colour,
+    /// Only leaf boxes.
+    #[arg(long)]
+    leaves_only: bool,
+    /// Hide boxes behind geometry (default: drawn through it).
+    #[arg(long)]
+    occluded_boxes: bool,
+    /// The builder.
+    #[arg(long, value_enum, default_value_t = Builder::Sah)]
+    builder: Builder,
+    /// SAH bins.
+    #[arg(long, default_value_t = accel_core::BuildParams::DEFAULT_BINS)]
+    bins: u32,
+    /// Largest leaf.
+    #[arg(long)]
+    max_leaf_size: Option<u32>,
+    /// With --screenshot: cast a ray through the view at X,Y (fractions of its width and
+    /// height from the top left) and show its visited nodes.
+    #[arg(long, value_name = "X,Y", value_parser = parse_pair)]
+    pick: Option<[f32; 2]>,
+    /// With --screenshot: turn the camera by YAW,PITCH degrees after picking, so the ray is
+    /// seen from the side.
+    #[arg(long, value_name = "YAW,PITCH", value_parser = parse_pair, allow_hyphen_values = true)]
+    turn: Option<[f32; 2]>,
+    /// With --screenshot: time this many more frames and print their median.
+    #[arg(long, default_value_t = 0)]
+    time_frames: usize,
+}
+
+fn parse_pair(s: &str) -> Result<[f32; 2], String> {
+    let (a, b) = s.split_once(',').ok_or_else(|| format!("{s:?}: expected two numbers, X,Y"))?;
+    let n = |t: &str| {
+        t.trim()
+            .parse::<f32>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| format!("{s:?}: {t:?} is not a number"))
+    };
+    Ok([n(a)?, n(b)?])
+}
+
+fn startup(args: &Args) -> Startup {
+    let options = ViewOptions {
+        layer: match args.boxes {
+            Boxes::None => BoxLayer::None,
+            Boxes::Tlas => BoxLayer::Tlas,
+            Boxes::Blas => BoxLayer::Blas,
+            Boxes::Both => BoxLayer::Both,
+        },
+        colour_by: match args.colour {
+            Colour::Depth => ColourBy::Depth,
+            Colour::LeafSize => ColourBy::LeafSize,
+            Colour::Sah => ColourBy::Sah,
+        },
+        depth: args.depth.unwrap_or_default(),
+        leaves_only: args.leaves_only,
+        xray: !args.occluded_boxes,
+        mode: match args.mode {
+            Mode::Shaded => ViewMode::Shaded,
+            Mode::Heatmap => ViewMode::Heatmap,
+        },
+    };
+    let sah = matches!(args.builder, Builder::Sah);
+    let default_leaf =
+        if sah { accel_core::BuildParams::sah() } else { accel_core::BuildParams::median() }.max_leaf_size;
+    let builder =
+        BuilderChoice { sah, bins: args.bins, max_leaf_size: args.max_leaf_size.unwrap_or(default_leaf) };
+    Startup { scene: args.scene.clone(), options, builder }
+}
+
+fn fail(message: impl std::fmt::Display) -> ExitCode {
+    eprintln!("accel-viewer: {message}");
+    ExitCode::from(2)
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    let startup = startup(&args);
+    if let Err(e) = startup.builder.params().check() {
+        return fail(format!("builder: {e}"));
+    }
+    if let Some(out) = &args.screenshot {
+        let frame = HeadlessFrame {
+            startup,
+            width: args.width,
+            height: args.height,
+            pick: args.pick,
+            turn: args.turn.unwrap_or([0.0, 0.0]),
+            timed_frames: args.time_frames,
+        };
+        let report = match headless::run(&frame) {
+            Ok(r) => r,
+            Err(e) => return fail(e),
+        };
+        if let Err(e) = headless::write_png(out, &report.rgba, report.size) {
+            return fail(e);
+        }
+        println!(
+            "{}: {}×{} on {}, {} boxes and {} triangles drawn",
+            out.display(),
+            report.size[0],
+            report.size[1],
+            report.adapter,
+            report.drawn_boxes,
+            report.drawn_triangles
+        );
+        if let Some(p) = &report.pick {
+            println!("picked ray: {p}");
+        }
+        if !report.frame_seconds.is_empty() {
+            let mut t = report.frame_seconds.clone();
+            t.sort_by(f64::total_cmp);
+            println!(
+                "frame time over {} frames: median {:.1} ms, min {:.1} ms, max {:.1} ms",
+                t.len(),
+                t[t.len() / 2] * 1e3,
+                t[0] * 1e3,
+                t[t.len() - 1] * 1e3
+            );
+        }
+        return ExitCode::SUCCESS;
+    }
+    // A bad scene named on the command line is refused before any window opens.
+    if let Some(path) = &startup.scene
+        && let Err(e) = accel_import::load(path)
+    {
+        return fail(e);
+    }
+    let options = eframe::NativeOptions {
+        renderer: eframe::Renderer::Wgpu,
+        viewport: egui::ViewportBuilder::default()
+            .with_inner_size([1280.0, 800.0])
+            .with_drag_and_drop(true)
+            .with_title("accel viewer"),
+        ..Default::default()
+    };
+    let result = eframe::run_native(
+        "accel viewer",
+        options,
+        Box::new(move |cc| {
+            let state = cc.wgpu_render_state.as_ref().ok_or("eframe started without its wgpu renderer")?;
+            Ok(Box::new(ViewerApp::new(state, startup)))
+        }),
+    );
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => fail(e),
+    }
+}

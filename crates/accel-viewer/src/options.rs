@@ -1,0 +1,233 @@
+//! What the view shows and how the structures are built: the state behind the panel's
+//! controls, also set from the command line for headless frames.
+
+use accel_core::{BuildParams, BuildStrategy};
+use std::fmt;
+use std::str::FromStr;
+
+/// Which hierarchy's boxes are overlaid.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum BoxLayer {
+    /// No boxes: the shaded scene only.
+    None,
+    /// The TLAS over the instances, in world space.
+    Tlas,
+    /// Every instance's BLAS, transformed into world space.
+    #[default]
+    Blas,
+    /// Both, each with its own depths.
+    Both,
+}
+
+impl BoxLayer {
+    /// Every choice, in panel order.
+    pub const ALL: [BoxLayer; 4] = [BoxLayer::None, BoxLayer::Tlas, BoxLayer::Blas, BoxLayer::Both];
+
+    /// Whether TLAS boxes are drawn.
+    pub fn shows_tlas(self) -> bool {
+        matches!(self, BoxLayer::Tlas | BoxLayer::Both)
+    }
+
+    /// Whether BLAS boxes are drawn.
+    pub fn shows_blas(self) -> bool {
+        matches!(self, BoxLayer::Blas | BoxLayer::Both)
+    }
+
+    /// The panel's label.
+    pub fn label(self) -> &'static str {
+        match self {
+            BoxLayer::None => "none",
+            BoxLayer::Tlas => "TLAS",
+            BoxLayer::Blas => "BLAS",
+            BoxLayer::Both => "both",
+        }
+    }
+}
+
+/// What colours the boxes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum ColourBy {
+    /// The node's depth in its tree.
+    #[default]
+    Depth,
+    /// A leaf's primitive count (inner nodes grey).
+    LeafSize,
+    /// The node's share of the tree's SAH cost (log scale).
+    Sah,
+}
+
+impl ColourBy {
+    /// Every choice, in panel order.
+    pub const ALL: [ColourBy; 3] = [ColourBy::Depth, ColourBy::LeafSize, ColourBy::Sah];
+
+    /// The panel's label.
+    pub fn label(self) -> &'static str {
+        match self {
+            ColourBy::Depth => "depth",
+            ColourBy::LeafSize => "leaf size",
+            ColourBy::Sah => "SAH contribution",
+        }
+    }
+}
+
+/// How the scene itself is drawn.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum ViewMode {
+    /// Shaded triangles (with the boxes chosen on top).
+    #[default]
+    Shaded,
+    /// The traversal-cost image of the view (nodes visited per pixel) over the scene.
+    Heatmap,
+}
+
+/// An inclusive range of tree depths, `0` being the root.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct DepthRange {
+    /// Shallowest depth shown.
+    pub first: u32,
+    /// Deepest depth shown.
+    pub last: u32,
+}
+
+impl DepthRange {
+    /// Every depth.
+    pub const ALL: DepthRange = DepthRange { first: 0, last: u32::MAX };
+}
+
+impl Default for DepthRange {
+    fn default() -> Self {
+        Self::ALL
+    }
+}
+
+/// Why a command-line value was refused.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct ParseError(String);
+
+impl FromStr for DepthRange {
+    type Err = ParseError;
+
+    /// `A..B` (inclusive), `A..` (to the deepest) or `A` (one depth).
+    fn from_str(s: &str) -> Result<Self, ParseError> {
+        let bad = || ParseError(format!("depth range {s:?}: expected A..B, A.. or A with whole numbers"));
+        let number = |t: &str| t.trim().parse::<u32>().map_err(|_| bad());
+        match s.split_once("..") {
+            Some((a, b)) => {
+                let first = number(a)?;
+                let last = if b.trim().is_empty() { u32::MAX } else { number(b.trim_start_matches('='))? };
+                if last < first {
+                    return Err(ParseError(format!("depth range {s:?}: the end is before the start")));
+                }
+                Ok(DepthRange { first, last })
+            }
+            None => {
+                let d = number(s)?;
+                Ok(DepthRange { first: d, last: d })
+            }
+        }
+    }
+}
+
+impl fmt::Display for DepthRange {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.last == u32::MAX {
+            write!(f, "{}..", self.first)
+        } else {
+            write!(f, "{}..{}", self.first, self.last)
+        }
+    }
+}
+
+/// The builder chosen in the panel.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct BuilderChoice {
+    /// Binned SAH (true) or the specification's median split.
+    pub sah: bool,
+    /// SAH bins, `BuildParams::MIN_BINS..=MAX_BINS`.
+    pub bins: u32,
+    /// Largest leaf, `1..=BuildParams::MAX_LEAF_SIZE`.
+    pub max_leaf_size: u32,
+}
+
+impl Default for BuilderChoice {
+    fn default() -> Self {
+        Self::from_params(&BuildParams::sah())
+    }
+}
+
+impl BuilderChoice {
+    /// The choice matching `params`.
+    pub fn from_params(params: &BuildParams) -> Self {
+        match params.strategy {
+            BuildStrategy::BinnedSah { bins } => {
+                Self { sah: true, bins, max_leaf_size: params.max_leaf_size }
+            }
+            BuildStrategy::Median => {
+                Self { sah: false, bins: BuildParams::DEFAULT_BINS, max_leaf_size: params.max_leaf_size }
+            }
+        }
+    }
+
+    /// The BLAS build parameters (checked when built).
+    pub fn params(&self) -> BuildParams {
+        let base = if self.sah { BuildParams::sah().with_bins(self.bins) } else { BuildParams::median() };
+        base.with_max_leaf_size(self.max_leaf_size)
+    }
+
+    /// One line for the panel and reports.
+    pub fn describe(&self) -> String {
+        if self.sah {
+            format!("binned SAH, {} bins, leaves ≤ {}", self.bins, self.max_leaf_size)
+        } else {
+            format!("median split, leaves ≤ {}", self.max_leaf_size)
+        }
+    }
+}
+
+/// Everything that decides what the view draws, apart from the camera.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ViewOptions {
+    /// Which boxes.
+    pub layer: BoxLayer,
+    /// Their colouring.
+    pub colour_by: ColourBy,
+    /// Depths shown.
+    pub depth: DepthRange,
+    /// Leaves only.
+    pub leaves_only: bool,
+    /// Boxes drawn through the geometry (true) or hidden behind it.
+    pub xray: bool,
+    /// Shaded or heatmap.
+    pub mode: ViewMode,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn depth_ranges_parse_and_refuse() {
+        assert_eq!("2..5".parse(), Ok(DepthRange { first: 2, last: 5 }));
+        assert_eq!("2..=5".parse(), Ok(DepthRange { first: 2, last: 5 }));
+        assert_eq!("3..".parse(), Ok(DepthRange { first: 3, last: u32::MAX }));
+        assert_eq!("7".parse(), Ok(DepthRange { first: 7, last: 7 }));
+        for bad in ["", "a..b", "5..2", "-1..3", "1...", "..4x"] {
+            assert!(bad.parse::<DepthRange>().is_err(), "{bad:?} accepted");
+        }
+        assert_eq!("3..".parse::<DepthRange>().map(|r| r.to_string()), Ok("3..".to_owned()));
+    }
+
+    #[test]
+    fn builder_choices_round_trip_and_stay_checked() {
+        for params in [
+            BuildParams::sah(),
+            BuildParams::median(),
+            BuildParams::sah().with_bins(32).with_max_leaf_size(2),
+        ] {
+            assert_eq!(BuilderChoice::from_params(&params).params(), params);
+        }
+        let bad = BuilderChoice { sah: true, bins: 3, max_leaf_size: 4 };
+        assert!(bad.params().check().is_err());
+    }
+}

@@ -1,0 +1,269 @@
+//! The side panel: the scene and its file field, the builder, the structure figures, the
+//! box controls with their legend, the heatmap's scale and the picked ray.
+
+use crate::app::ViewerApp;
+use crate::boxes::LegendRanges;
+use crate::colour;
+use crate::document::TreeFigures;
+use crate::options::{BoxLayer, ColourBy, DepthRange, ViewMode};
+use accel_core::BuildParams;
+use egui::{Color32, RichText, Ui};
+use std::path::PathBuf;
+
+/// Shows the panel's sections.
+pub(crate) fn show(app: &mut ViewerApp, ui: &mut Ui) {
+    ui.heading("accel viewer");
+    scene_section(app, ui);
+    ui.separator();
+    builder_section(app, ui);
+    ui.separator();
+    figures_section(app, ui);
+    ui.separator();
+    boxes_section(app, ui);
+    ui.separator();
+    mode_section(app, ui);
+    ui.separator();
+    pick_section(app, ui);
+    ui.separator();
+    ui.label(
+        RichText::new("drag: orbit · right drag: pan · scroll: zoom · F: frame · click: cast a ray")
+            .weak()
+            .small(),
+    );
+}
+
+fn scene_section(app: &mut ViewerApp, ui: &mut Ui) {
+    if let Some(doc) = app.document() {
+        ui.label(RichText::new(doc.name()).strong());
+        ui.label(format!(
+            "{} meshes · {} instances · {} triangles ({} instanced)",
+            doc.data.meshes.len(),
+            doc.data.instances.len(),
+            doc.data.mesh_triangle_count(),
+            doc.data.instanced_triangle_count()
+        ));
+    }
+    let mut open = None;
+    ui.horizontal(|ui| {
+        let field = egui::TextEdit::singleline(&mut app.path_field)
+            .hint_text("scene file (.obj, .gltf, .glb)")
+            .desired_width(180.0);
+        let response = ui.add(field);
+        let entered = response.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
+        if ui.button("Open").clicked() || entered {
+            open = Some(Some(PathBuf::from(app.path_field.trim())));
+        }
+        if ui.button("Demo").clicked() {
+            open = Some(None);
+        }
+    });
+    if let Some(path) = open {
+        app.open(path.as_deref());
+    }
+    if let Some(e) = app.error() {
+        ui.colored_label(Color32::from_rgb(255, 110, 110), e);
+    }
+}
+
+fn builder_section(app: &mut ViewerApp, ui: &mut Ui) {
+    ui.label(RichText::new("Builder (TLAS and BLAS)").strong());
+    ui.horizontal(|ui| {
+        ui.radio_value(&mut app.builder.sah, false, "median");
+        ui.radio_value(&mut app.builder.sah, true, "binned SAH");
+    });
+    ui.add_enabled(
+        app.builder.sah,
+        egui::Slider::new(&mut app.builder.bins, BuildParams::MIN_BINS..=BuildParams::MAX_BINS).text("bins"),
+    );
+    ui.add(
+        egui::Slider::new(&mut app.builder.max_leaf_size, 1..=BuildParams::MAX_LEAF_SIZE)
+            .text("max leaf size"),
+    );
+}
+
+fn figures_section(app: &ViewerApp, ui: &mut Ui) {
+    let Some(doc) = app.document() else { return };
+    ui.label(RichText::new("Structure").strong());
+    ui.label(format!(
+        "{} · built in {:.1} ms (loaded in {:.1} ms)",
+        doc.builder.describe(),
+        doc.build_seconds * 1e3,
+        doc.load_seconds * 1e3
+    ));
+    egui::Grid::new("figures").striped(true).show(ui, |ui| {
+        ui.label("");
+        ui.label("TLAS");
+        ui.label("BLAS (all meshes)");
+        ui.end_row();
+        let row = |ui: &mut Ui, name: &str, f: &dyn Fn(&TreeFigures) -> String| {
+            ui.label(name);
+            ui.label(f(&doc.tlas));
+            ui.label(f(&doc.blas));
+            ui.end_row();
+        };
+        row(ui, "trees", &|t| t.trees.to_string());
+        row(ui, "nodes", &|t| t.nodes.to_string());
+        row(ui, "leaves", &|t| t.leaves.to_string());
+        row(ui, "primitives", &|t| t.primitives.to_string());
+        row(ui, "depth", &|t| t.max_depth.to_string());
+        row(ui, "SAH cost", &|t| format!("{:.2}", t.sah_cost));
+        row(ui, "bytes", &|t| format!("{:.1} KiB", t.bytes as f64 / 1024.0));
+    });
+}
+
+fn boxes_section(app: &mut ViewerApp, ui: &mut Ui) {
+    ui.label(RichText::new("Boxes").strong());
+    ui.horizontal(|ui| {
+        for layer in BoxLayer::ALL {
+            ui.radio_value(&mut app.options.layer, layer, layer.label());
+        }
+    });
+    ui.horizontal(|ui| {
+        ui.label("colour by");
+        for by in ColourBy::ALL {
+            ui.radio_value(&mut app.options.colour_by, by, by.label());
+        }
+    });
+    let deepest = app.max_depth();
+    let DepthRange { mut first, mut last } = app.options.depth;
+    first = first.min(deepest);
+    last = last.min(deepest);
+    let from = ui.add(egui::Slider::new(&mut first, 0..=deepest).text("depth from"));
+    let to = ui.add(egui::Slider::new(&mut last, 0..=deepest).text("depth to"));
+    if from.changed() || to.changed() {
+        // Moving one end past the other drags the other along.
+        if from.changed() && first > last {
+            last = first;
+        }
+        if to.changed() && last < first {
+            first = last;
+        }
+        app.options.depth = DepthRange { first, last: if last == deepest { u32::MAX } else { last } };
+    }
+    ui.horizontal(|ui| {
+        ui.checkbox(&mut app.options.leaves_only, "leaves only");
+        ui.checkbox(&mut app.options.xray, "through geometry");
+    });
+    ui.label(format!("boxes drawn: {}", app.drawn_boxes()));
+    if let Some(boxes) = app.boxes() {
+        if let Some(doc) = app.document()
+            && boxes.blas_instances_shown < doc.data.instances.len()
+        {
+            ui.colored_label(
+                Color32::YELLOW,
+                format!(
+                    "BLAS boxes of {} of {} instances (box budget)",
+                    boxes.blas_instances_shown,
+                    doc.data.instances.len()
+                ),
+            );
+        }
+        let layers = [
+            (app.options.layer.shows_tlas(), "TLAS", boxes.tlas_legend),
+            (app.options.layer.shows_blas(), "BLAS", boxes.blas_legend),
+        ];
+        for (shown, name, legend) in layers {
+            if shown {
+                box_legend(ui, name, app.options.colour_by, &legend);
+            }
+        }
+    }
+}
+
+/// The colour bar with its two ends.
+fn colour_bar(ui: &mut Ui, low: &str, high: &str) {
+    let (rect, _) =
+        ui.allocate_exact_size(egui::vec2(ui.available_width().min(260.0), 12.0), egui::Sense::hover());
+    let steps = 48;
+    for k in 0..steps {
+        let [r, g, b] = colour::scale(k as f32 / (steps - 1) as f32);
+        let x0 = rect.left() + rect.width() * k as f32 / steps as f32;
+        let x1 = rect.left() + rect.width() * (k + 1) as f32 / steps as f32;
+        let cell = egui::Rect::from_min_max(egui::pos2(x0, rect.top()), egui::pos2(x1 + 0.5, rect.bottom()));
+        ui.painter().rect_filled(cell, 0.0, Color32::from_rgb(r, g, b));
+    }
+    ui.horizontal(|ui| {
+        ui.label(RichText::new(low).small());
+        ui.with_layout(egui::Layout::right_to_left(egui::Align::Center), |ui| {
+            ui.label(RichText::new(high).small())
+        });
+    });
+}
+
+fn box_legend(ui: &mut Ui, name: &str, by: ColourBy, legend: &LegendRanges) {
+    match by {
+        ColourBy::Depth => {
+            ui.label(format!("{name} depth"));
+            colour_bar(ui, "0 (root)", &legend.max_depth.to_string());
+        }
+        ColourBy::LeafSize => {
+            ui.label(format!("{name} leaf size (inner nodes grey)"));
+            colour_bar(ui, "1", &legend.max_leaf_size.max(1).to_string());
+        }
+        ColourBy::Sah => {
+            ui.label(format!("{name} SAH contribution (log)"));
+            colour_bar(ui, &format!("{:.1e}", legend.sah.0), &format!("{:.2}", legend.sah.1));
+        }
+    }
+}
+
+fn mode_section(app: &mut ViewerApp, ui: &mut Ui) {
+    ui.horizontal(|ui| {
+        ui.label(RichText::new("View").strong());
+        ui.radio_value(&mut app.options.mode, ViewMode::Shaded, "shaded");
+        ui.radio_value(&mut app.options.mode, ViewMode::Heatmap, "heatmap");
+    });
+    if let Some(map) = app.heatmap() {
+        ui.label(format!(
+            "nodes visited per pixel (mean {:.1}); {}×{} rays in {:.0} ms",
+            map.mean_nodes,
+            map.width,
+            map.height,
+            map.seconds * 1e3
+        ));
+        colour_bar(ui, "0", &map.max_nodes.to_string());
+    }
+    if app.frame_seconds() > 0.0 {
+        ui.label(RichText::new(format!("frame {:.1} ms", app.frame_seconds() * 1e3)).weak());
+    }
+}
+
+fn pick_section(app: &mut ViewerApp, ui: &mut Ui) {
+    ui.label(RichText::new("Picked ray").strong());
+    let Some(p) = app.pick() else {
+        ui.label(RichText::new("click the scene to cast a ray").weak());
+        return;
+    };
+    match &p.hit {
+        Some(h) => {
+            let mesh = if h.mesh_name.is_empty() {
+                format!("mesh {}", h.mesh)
+            } else {
+                format!("mesh {} ({})", h.mesh, h.mesh_name)
+            };
+            ui.label(format!("hit: instance {}, {mesh}, triangle {}", h.hit.instance, h.hit.triangle));
+            ui.label(format!(
+                "t = {:.4}, point ({:.3}, {:.3}, {:.3})",
+                h.hit.t, h.point.x, h.point.y, h.point.z
+            ));
+        }
+        None => {
+            ui.label("no hit");
+        }
+    }
+    ui.label(format!(
+        "TLAS: {} nodes tested, {} entered, {} leaves, {} instance tests",
+        p.tlas.nodes_visited, p.tlas_nodes, p.tlas.leaves_visited, p.tlas.primitive_tests
+    ));
+    ui.label(format!(
+        "BLAS ({} instances): {} nodes tested, {} entered, {} leaves, {} triangle tests",
+        p.instances_entered,
+        p.blas.nodes_visited,
+        p.blas_nodes,
+        p.blas.leaves_visited,
+        p.blas.primitive_tests
+    ));
+    if ui.button("Clear ray").clicked() {
+        app.clear_pick();
+    }
+}
