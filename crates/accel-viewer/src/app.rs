@@ -60,6 +60,8 @@ pub struct ViewerApp {
     pub builder: BuilderChoice,
     /// The camera.
     pub camera: OrbitCamera,
+    /// Show build, trace and frame times in the panel (off for pixel-exact snapshots).
+    pub show_timings: bool,
     pick: Option<Pick>,
     highlight: Option<Arc<HighlightUpload>>,
     heatmap: Option<ShownHeatmap>,
@@ -88,6 +90,7 @@ impl ViewerApp {
             options: startup.options,
             builder: startup.builder,
             camera: OrbitCamera::default(),
+            show_timings: true,
             pick: None,
             highlight: None,
             heatmap: None,

@@ -82,8 +82,11 @@ impl OrbitCamera {
 
     /// Zooms by a scroll of `amount` (positive: closer).
     pub fn zoom(&mut self, amount: f32) {
-        let floor = self.scene_radius * 1e-4;
-        self.distance = (self.distance * (-amount * 0.002).exp()).max(floor);
+        // One step changes the distance by at most e^±4, and it stays within sight of
+        // the scene: wild scroll deltas can neither pass through the target nor reach
+        // infinity.
+        let step = (-amount * 0.002).clamp(-4.0, 4.0).exp();
+        self.distance = (self.distance * step).clamp(self.scene_radius * 1e-4, self.scene_radius * 1e4);
     }
 
     fn clip_planes(&self) -> (f32, f32) {

@@ -16,8 +16,12 @@ pub struct Heatmap {
     pub height: u32,
     /// Nodes visited per pixel (TLAS + BLAS), row by row from the top.
     pub nodes: Vec<u32>,
-    /// The scale's top: the most nodes any pixel visited (at least 1).
+    /// The most nodes any pixel visited (at least 1).
     pub max_nodes: u32,
+    /// The colour scale's top: the 99.5th percentile of the pixels' counts (at least 1),
+    /// so that a few costly pixels do not wash the rest out; pixels above it show the top
+    /// colour.
+    pub scale_top: u32,
     /// Mean nodes visited per pixel.
     pub mean_nodes: f64,
     /// Seconds it took to trace.
@@ -42,12 +46,24 @@ impl Heatmap {
         });
         let max_nodes = nodes.iter().copied().max().unwrap_or(0).max(1);
         let mean_nodes = nodes.iter().map(|&n| n as f64).sum::<f64>() / nodes.len() as f64;
-        Self { width, height, nodes, max_nodes, mean_nodes, seconds: start.elapsed().as_secs_f64() }
+        let mut sorted = nodes.clone();
+        let at = ((sorted.len() - 1) as f64 * 0.995).round() as usize;
+        let (_, &mut top, _) = sorted.select_nth_unstable(at);
+        let scale_top = top.max(1);
+        Self {
+            width,
+            height,
+            nodes,
+            max_nodes,
+            scale_top,
+            mean_nodes,
+            seconds: start.elapsed().as_secs_f64(),
+        }
     }
 
-    /// The image as RGBA8, on the shared colour scale from 0 to [`Self::max_nodes`].
+    /// The image as RGBA8, on the shared colour scale from 0 to [`Self::scale_top`].
     pub fn rgba(&self) -> Vec<u8> {
-        let top = self.max_nodes as f32;
+        let top = self.scale_top as f32;
         self.nodes
             .iter()
             .flat_map(|&n| {
@@ -84,5 +100,9 @@ mod tests {
         // Corners miss the sphere and cost less than the middle.
         assert!(map.nodes[0] < map.nodes[centre]);
         assert!(map.max_nodes >= map.nodes[centre] && map.mean_nodes > 0.0);
+        assert!(map.scale_top <= map.max_nodes && map.scale_top >= map.nodes[0]);
+        let top_colour = crate::colour::scale(1.0);
+        let hottest = map.nodes.iter().position(|&n| n == map.max_nodes).unwrap();
+        assert_eq!(map.rgba()[4 * hottest..4 * hottest + 3], top_colour);
     }
 }

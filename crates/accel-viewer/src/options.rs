@@ -185,8 +185,9 @@ impl BuilderChoice {
     }
 }
 
-/// Everything that decides what the view draws, apart from the camera.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+/// Everything that decides what the view draws, apart from the camera. The default shows
+/// every BLAS box, coloured by depth, through the geometry, over the shaded scene.
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ViewOptions {
     /// Which boxes.
     pub layer: BoxLayer,
@@ -200,6 +201,19 @@ pub struct ViewOptions {
     pub xray: bool,
     /// Shaded or heatmap.
     pub mode: ViewMode,
+}
+
+impl Default for ViewOptions {
+    fn default() -> Self {
+        Self {
+            layer: BoxLayer::default(),
+            colour_by: ColourBy::default(),
+            depth: DepthRange::ALL,
+            leaves_only: false,
+            xray: true,
+            mode: ViewMode::default(),
+        }
+    }
 }
 
 #[cfg(test)]

@@ -84,12 +84,16 @@ fn builder_section(app: &mut ViewerApp, ui: &mut Ui) {
 fn figures_section(app: &ViewerApp, ui: &mut Ui) {
     let Some(doc) = app.document() else { return };
     ui.label(RichText::new("Structure").strong());
-    ui.label(format!(
-        "{} · built in {:.1} ms (loaded in {:.1} ms)",
-        doc.builder.describe(),
-        doc.build_seconds * 1e3,
-        doc.load_seconds * 1e3
-    ));
+    if app.show_timings {
+        ui.label(format!(
+            "{} · built in {:.1} ms (loaded in {:.1} ms)",
+            doc.builder.describe(),
+            doc.build_seconds * 1e3,
+            doc.load_seconds * 1e3
+        ));
+    } else {
+        ui.label(doc.builder.describe());
+    }
     egui::Grid::new("figures").striped(true).show(ui, |ui| {
         ui.label("");
         ui.label("TLAS");
@@ -214,16 +218,14 @@ fn mode_section(app: &mut ViewerApp, ui: &mut Ui) {
         ui.radio_value(&mut app.options.mode, ViewMode::Heatmap, "heatmap");
     });
     if let Some(map) = app.heatmap() {
+        let took = if app.show_timings { format!(" in {:.0} ms", map.seconds * 1e3) } else { String::new() };
         ui.label(format!(
-            "nodes visited per pixel (mean {:.1}); {}×{} rays in {:.0} ms",
-            map.mean_nodes,
-            map.width,
-            map.height,
-            map.seconds * 1e3
+            "nodes visited per pixel (mean {:.1}); {}×{} rays{took}",
+            map.mean_nodes, map.width, map.height
         ));
-        colour_bar(ui, "0", &map.max_nodes.to_string());
+        colour_bar(ui, "0", &format!("{}+ (99.5%; max {})", map.scale_top, map.max_nodes));
     }
-    if app.frame_seconds() > 0.0 {
+    if app.show_timings && app.frame_seconds() > 0.0 {
         ui.label(RichText::new(format!("frame {:.1} ms", app.frame_seconds() * 1e3)).weak());
     }
 }

@@ -1,0 +1,193 @@
+//! UI tests: the real app (eframe through egui_kittest, rendered with wgpu on whatever
+//! adapter is there — Mesa's lavapipe or llvmpipe on machines without a GPU). The panel's
+//! controls change what is drawn, clicks cast rays, and snapshots of the whole window are
+//! compared with committed baselines (`UPDATE_SNAPSHOTS=1 cargo test -p accel-viewer --test
+//! ui` rewrites them).
+
+use accel_viewer::{BoxLayer, Startup, ViewMode, ViewerApp};
+use egui::accesskit::Role;
+use egui_kittest::kittest::Queryable;
+use egui_kittest::{Harness, SnapshotOptions};
+
+const SIZE: [f32; 2] = [1000.0, 840.0];
+
+fn harness(startup: Startup) -> Harness<'static, ViewerApp> {
+    let mut harness = Harness::builder().with_size(SIZE).wgpu().build_eframe(move |cc| {
+        let state = cc.wgpu_render_state.as_ref().expect("kittest's wgpu renderer gives a render state");
+        let mut app = ViewerApp::new(state, startup);
+        app.show_timings = false;
+        app
+    });
+    harness.run();
+    harness
+}
+
+fn demo() -> Harness<'static, ViewerApp> {
+    harness(Startup::default())
+}
+
+/// Clicks the primary button at `pos` (a press and a release without moving: a click).
+fn click_at(harness: &mut Harness<'_, ViewerApp>, pos: egui::Pos2) {
+    harness.hover_at(pos);
+    harness.run();
+    harness.drag_at(pos);
+    harness.drop_at(pos);
+    harness.run();
+}
+
+#[test]
+fn the_depth_sliders_choose_the_boxes_drawn() {
+    let mut h = demo();
+    let boxes = h.state().boxes().expect("the demo opened").clone();
+    let all = h.state().drawn_boxes();
+    assert_eq!(all as usize, boxes.blas.range(0, u32::MAX).len());
+    assert!(all > 10_000, "the demo's BLAS boxes: {all}");
+
+    h.get_by_role_and_label(Role::Slider, "depth to").set_value_accesskit(2.0);
+    h.run();
+    let shallow = h.state().drawn_boxes();
+    assert_eq!(shallow as usize, boxes.blas.range(0, 2).len());
+    assert!(shallow < all);
+
+    h.get_by_role_and_label(Role::Slider, "depth from").set_value_accesskit(2.0);
+    h.run();
+    assert_eq!(h.state().drawn_boxes() as usize, boxes.blas.range(2, 2).len());
+    // One depth of every instance's BLAS: at most 4 nodes per root.
+    assert!(h.state().drawn_boxes() <= 4 * h.state().document().map_or(0, |d| d.data.instances.len()) as u32);
+}
+
+#[test]
+fn layers_and_leaves_only_choose_the_boxes_drawn() {
+    let mut h = demo();
+    let boxes = h.state().boxes().expect("the demo opened").clone();
+    h.get_by_label("leaves only").click();
+    h.run();
+    assert_eq!(h.state().drawn_boxes() as usize, boxes.blas_leaves.range(0, u32::MAX).len());
+
+    h.get_by_role_and_label(Role::RadioButton, "TLAS").click();
+    h.run();
+    assert_eq!(h.state().options.layer, BoxLayer::Tlas);
+    assert_eq!(h.state().drawn_boxes() as usize, boxes.tlas_leaves.range(0, u32::MAX).len());
+
+    h.get_by_role_and_label(Role::RadioButton, "both").click();
+    h.run();
+    let both = boxes.tlas_leaves.range(0, u32::MAX).len() + boxes.blas_leaves.range(0, u32::MAX).len();
+    assert_eq!(h.state().drawn_boxes() as usize, both);
+
+    h.get_by_role_and_label(Role::RadioButton, "none").click();
+    h.run();
+    assert_eq!(h.state().drawn_boxes(), 0);
+}
+
+#[test]
+fn a_click_on_the_mesh_hits_and_a_click_on_empty_space_misses() {
+    let mut h = demo();
+    let view = h.state().view_rect();
+    assert!(view.width() > 100.0 && view.height() > 100.0, "{view:?}");
+
+    click_at(&mut h, view.center());
+    let pick = h.state().pick().expect("a click casts a ray");
+    let hit = pick.hit.as_ref().expect("the middle of the framed demo is terrain");
+    assert!(pick.blas.primitive_tests > 0 && pick.blas_nodes > 0);
+    let doc = h.state().document().expect("open");
+    assert_eq!(
+        doc.scene.intersect(&pick.ray).map(|x| (x.instance, x.triangle)),
+        Some((hit.hit.instance, hit.hit.triangle))
+    );
+    h.get_by_label_contains("hit: instance");
+
+    // The top right corner of the view looks past the scene.
+    click_at(&mut h, view.right_top() + egui::vec2(-4.0, 4.0));
+    let pick = h.state().pick().expect("a click casts a ray");
+    assert!(pick.hit.is_none(), "{:?}", pick.hit);
+    h.get_by_label("no hit");
+
+    h.get_by_label("Clear ray").click_accesskit();
+    h.run();
+    assert!(h.state().pick().is_none());
+}
+
+#[test]
+fn changing_the_builder_rebuilds_and_updates_the_figures() {
+    let mut h = demo();
+    let before = h.state().document().expect("open").blas;
+    h.get_by_role_and_label(Role::RadioButton, "median").click();
+    h.run();
+    let doc = h.state().document().expect("still open");
+    assert!(!doc.builder.sah);
+    assert_ne!(doc.blas.sah_cost, before.sah_cost);
+    assert_eq!(doc.blas.primitives, before.primitives);
+    h.get_by_label_contains("median split");
+
+    h.get_by_role_and_label(Role::RadioButton, "binned SAH").click();
+    h.get_by_role_and_label(Role::Slider, "max leaf size").set_value_accesskit(2.0);
+    h.run();
+    let doc = h.state().document().expect("still open");
+    assert!(doc.builder.sah && doc.builder.max_leaf_size == 2);
+    assert!(doc.blas.leaves > before.leaves, "smaller leaves make more of them");
+}
+
+#[test]
+fn a_bad_file_shows_its_error_and_keeps_the_scene() {
+    let dir = std::env::temp_dir().join(format!("accel-viewer-ui-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let bad = dir.join("broken.glb");
+    std::fs::write(&bad, b"glTF\x02\x00\x00\x00garbage").expect("write");
+
+    let mut h = demo();
+    let field = h.get_by_role(Role::TextInput);
+    field.focus();
+    field.type_text(&bad.display().to_string());
+    h.run();
+    h.get_by_label("Open").click();
+    h.run();
+    let error = h.state().error().expect("the broken file is refused").to_owned();
+    assert!(error.contains("broken.glb"), "{error}");
+    assert!(h.state().document().is_some_and(|d| d.name() == "demo.glb"), "the demo stays open");
+    h.get_by_label_contains("broken.glb");
+
+    // A bad scene at start-up: an empty viewer that says why, not a crash.
+    let h = harness(Startup { scene: Some(dir.join("missing.obj")), ..Startup::default() });
+    assert!(h.state().document().is_none());
+    assert!(h.state().error().is_some_and(|e| e.contains("missing.obj")));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn heatmap_mode_traces_the_view_with_its_scale() {
+    let mut h = demo();
+    h.get_by_role_and_label(Role::RadioButton, "heatmap").click_accesskit();
+    h.run();
+    assert_eq!(h.state().options.mode, ViewMode::Heatmap);
+    let view = h.state().view_rect();
+    let map = h.state().heatmap().expect("traced");
+    assert_eq!((map.width, map.height), (view.width().round() as u32, view.height().round() as u32));
+    assert!(map.max_nodes > 1 && map.mean_nodes > 1.0);
+    h.get_by_label_contains("nodes visited per pixel");
+}
+
+fn snapshot_options() -> SnapshotOptions {
+    // Lines and triangles rasterised by different Mesa builds may differ at a few pixels.
+    SnapshotOptions::new().max_failed_pixels(600)
+}
+
+#[test]
+fn snapshots_of_the_demo() {
+    let mut h = demo();
+    h.snapshot_options("demo_blas_boxes", &snapshot_options());
+
+    h.get_by_role_and_label(Role::Slider, "depth from").set_value_accesskit(3.0);
+    h.get_by_role_and_label(Role::Slider, "depth to").set_value_accesskit(5.0);
+    h.run();
+    h.snapshot_options("demo_depth_3_to_5", &snapshot_options());
+
+    let view = h.state().view_rect();
+    click_at(&mut h, view.center());
+    h.state_mut().camera.yaw += 0.9;
+    h.run();
+    h.snapshot_options("demo_picked_ray", &snapshot_options());
+
+    h.get_by_role_and_label(Role::RadioButton, "heatmap").click_accesskit();
+    h.run();
+    h.snapshot_options("demo_heatmap", &snapshot_options());
+}
