@@ -4,6 +4,8 @@
 //! compared with committed baselines (`UPDATE_SNAPSHOTS=1 cargo test -p accel-viewer --test
 //! ui` rewrites them).
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on failure
+
 use accel_viewer::{BoxLayer, Startup, ViewMode, ViewerApp};
 use egui::accesskit::Role;
 use egui_kittest::kittest::Queryable;
