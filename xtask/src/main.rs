@@ -3,6 +3,8 @@
 //! - `ci`: what `.ci/run` runs — formatting check, clippy and rustdoc with warnings denied,
 //!   the whole test suite.
 //! - `assets`: regenerates `assets/demo.glb`, the bundled demo scene (deterministic).
+//! - `screenshots`: renders the README's viewer pictures (`docs/viewer-*.png`) with
+//!   `accel-viewer --screenshot` (headless: no window, no display).
 
 mod demo_scene;
 mod glb;
@@ -48,14 +50,36 @@ fn assets() -> Result<(), String> {
     Ok(())
 }
 
+/// The README's viewer pictures: file name under `docs/`, and the viewer's arguments.
+const SCREENSHOTS: &[(&str, &[&str])] = &[
+    ("viewer-blas-boxes.png", &[]),
+    ("viewer-depth-range.png", &["--depth", "3..5"]),
+    ("viewer-picked-ray.png", &["--boxes", "none", "--pick", "0.58,0.52", "--turn", "55,-8"]),
+    ("viewer-heatmap.png", &["--mode", "heatmap", "--boxes", "none"]),
+    ("viewer-tlas-boxes.png", &["--boxes", "tlas", "--colour", "sah"]),
+];
+
+fn screenshots() -> Result<(), String> {
+    let docs = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../docs");
+    for (name, args) in SCREENSHOTS {
+        let out = docs.join(name);
+        let out = out.to_str().ok_or("the docs path is not UTF-8")?;
+        let mut all = vec!["run", "--release", "--quiet", "-p", "accel-viewer", "--", "--screenshot", out];
+        all.extend_from_slice(args);
+        run_cargo(&all)?;
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let task = std::env::args().nth(1);
     let result = match task.as_deref() {
         Some("ci") => ci(),
         Some("assets") => assets(),
+        Some("screenshots") => screenshots(),
         _ => {
             eprintln!(
-                "usage: cargo xtask <task>\n\ntasks:\n  ci       fmt check, clippy -D warnings, cargo test --workspace (what .ci/run runs)\n  assets   regenerate assets/demo.glb"
+                "usage: cargo xtask <task>\n\ntasks:\n  ci       fmt check, clippy -D warnings, cargo test --workspace (what .ci/run runs)\n  assets   regenerate assets/demo.glb\n  screenshots  render docs/viewer-*.png with accel-viewer --screenshot"
             );
             return ExitCode::from(2);
         }

@@ -19,6 +19,10 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
+/// Most boxes drawn while the camera moves (see [`ViewerApp::box_ranges`]): about ten
+/// frames a second on this machine's software renderer.
+pub const MOVING_BOX_BUDGET: u32 = 40_000;
+
 /// How the viewer starts: the scene (`None`: the demo), the view and the builder.
 #[derive(Clone, Debug, Default)]
 pub struct Startup {
@@ -210,8 +214,11 @@ impl ViewerApp {
         tlas.max(blas)
     }
 
-    /// The ranges of the box buffer the current options draw.
-    pub fn box_ranges(&self) -> Vec<Range<u32>> {
+    /// The ranges of the box buffer the current options draw. With a `budget`, each
+    /// layer's depth range is cut short at the deepest depth that keeps its boxes within
+    /// it (always keeping the first depth): the view stays fluid while the camera moves,
+    /// and the cut is a shorter contiguous range, not per-frame work.
+    pub fn box_ranges(&self, budget: Option<u32>) -> Vec<Range<u32>> {
         let Some(boxes) = self.boxes() else { return Vec::new() };
         let o = &self.options;
         let mut ranges = Vec::with_capacity(2);
@@ -222,7 +229,13 @@ impl ViewerApp {
         for (shown, all, leaves) in layers {
             if shown {
                 let segment = if o.leaves_only { leaves } else { all };
-                let r = segment.range(o.depth.first, o.depth.last);
+                let mut last = o.depth.last.min(segment.max_depth());
+                if let Some(budget) = budget {
+                    while last > o.depth.first && segment.range(o.depth.first, last).len() > budget as usize {
+                        last -= 1;
+                    }
+                }
+                let r = segment.range(o.depth.first, last);
                 if !r.is_empty() {
                     ranges.push(r);
                 }
@@ -320,7 +333,7 @@ impl ViewerApp {
         }
         self.refresh_heatmap(interacting);
 
-        let box_ranges = self.box_ranges();
+        let box_ranges = self.box_ranges(interacting.then_some(MOVING_BOX_BUDGET));
         self.drawn_boxes = box_ranges.iter().map(|r| r.len() as u32).sum();
         let aspect = self.view_size[0] as f32 / self.view_size[1] as f32;
         let colouring = match self.options.colour_by {

@@ -87,7 +87,8 @@ struct Args {
     /// seen from the side.
     #[arg(long, value_name = "YAW,PITCH", value_parser = parse_pair, allow_hyphen_values = true)]
     turn: Option<[f32; 2]>,
-    /// With --screenshot: time this many more frames and print their median.
+    /// With --screenshot: time this many more frames and print their median. In the
+    /// window: draw this many frames back to back, print their times and close.
     #[arg(long, default_value_t = 0)]
     time_frames: usize,
 }
@@ -131,6 +132,40 @@ fn startup(args: &Args) -> Startup {
     let builder =
         BuilderChoice { sah, bins: args.bins, max_leaf_size: args.max_leaf_size.unwrap_or(default_leaf) };
     Startup { scene: args.scene.clone(), options, builder }
+}
+
+/// The window drawing frames back to back for `--time-frames`: it prints the time between
+/// frames (what a user waits for: UI, view render, present) and closes.
+struct TimedWindow {
+    app: ViewerApp,
+    frames: usize,
+    times: Vec<f64>,
+    last: Option<std::time::Instant>,
+}
+
+impl eframe::App for TimedWindow {
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        self.app.ui(ui);
+        let now = std::time::Instant::now();
+        if let Some(last) = self.last.replace(now) {
+            self.times.push(now.duration_since(last).as_secs_f64());
+        }
+        if self.times.len() == self.frames {
+            let mut t = self.times.clone();
+            t.sort_by(f64::total_cmp);
+            println!(
+                "window: {} frames, {} boxes drawn: median {:.1} ms, min {:.1} ms, max {:.1} ms",
+                t.len(),
+                self.app.drawn_boxes(),
+                t[t.len() / 2] * 1e3,
+                t[0] * 1e3,
+                t[t.len() - 1] * 1e3
+            );
+            ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
+        } else {
+            ui.ctx().request_repaint();
+        }
+    }
 }
 
 fn fail(message: impl std::fmt::Display) -> ExitCode {
@@ -199,12 +234,18 @@ fn main() -> ExitCode {
             .with_title("accel viewer"),
         ..Default::default()
     };
+    let timed_frames = args.time_frames;
     let result = eframe::run_native(
         "accel viewer",
         options,
         Box::new(move |cc| {
             let state = cc.wgpu_render_state.as_ref().ok_or("eframe started without its wgpu renderer")?;
-            Ok(Box::new(ViewerApp::new(state, startup)))
+            let app = ViewerApp::new(state, startup);
+            if timed_frames == 0 {
+                Ok(Box::new(app))
+            } else {
+                Ok(Box::new(TimedWindow { app, frames: timed_frames, times: Vec::new(), last: None }))
+            }
         }),
     );
     match result {

@@ -6,6 +6,7 @@ use crate::boxes::LegendRanges;
 use crate::colour;
 use crate::document::TreeFigures;
 use crate::options::{BoxLayer, ColourBy, DepthRange, ViewMode};
+use crate::picking;
 use accel_core::BuildParams;
 use egui::{Color32, RichText, Ui};
 use std::path::PathBuf;
@@ -265,6 +266,15 @@ fn pick_section(app: &mut ViewerApp, ui: &mut Ui) {
         p.blas.leaves_visited,
         p.blas.primitive_tests
     ));
+    ui.horizontal_wrapped(|ui| {
+        let key = |ui: &mut Ui, rgb: [u8; 3], text: &str| {
+            ui.colored_label(Color32::from_rgb(rgb[0], rgb[1], rgb[2]), RichText::new(text).small());
+        };
+        key(ui, picking::TLAS_VISITED, "TLAS entered");
+        key(ui, picking::BLAS_VISITED, "BLAS entered");
+        key(ui, picking::LEAF_TESTED, "leaf tested");
+        key(ui, picking::HIT, "hit leaf, triangle");
+    });
     if ui.button("Clear ray").clicked() {
         app.clear_pick();
     }

@@ -110,6 +110,41 @@ fn a_click_on_the_mesh_hits_and_a_click_on_empty_space_misses() {
 }
 
 #[test]
+fn dragging_orbits_with_fewer_boxes_and_scrolling_zooms() {
+    let mut h = demo();
+    let all = h.state().drawn_boxes();
+    let (yaw, distance) = (h.state().camera.yaw, h.state().camera.distance);
+    let view = h.state().view_rect();
+    let start = view.center();
+    h.hover_at(start);
+    h.drag_at(start);
+    h.run();
+    h.hover_at(start + egui::vec2(60.0, 0.0));
+    h.run();
+    assert!(h.state().camera.yaw != yaw, "a drag turns the camera");
+    let moving = h.state().drawn_boxes();
+    assert!(moving <= accel_viewer::app::MOVING_BOX_BUDGET && moving > 0, "{moving} boxes while moving");
+    h.drop_at(start + egui::vec2(60.0, 0.0));
+    h.run();
+    assert_eq!(h.state().drawn_boxes(), all, "every box again once the camera stops");
+    assert!(h.state().pick().is_none(), "a drag is not a click");
+
+    h.hover_at(start);
+    h.event(egui::Event::MouseWheel {
+        unit: egui::MouseWheelUnit::Point,
+        delta: egui::vec2(0.0, 120.0),
+        modifiers: egui::Modifiers::NONE,
+        phase: egui::TouchPhase::Move,
+        source: egui::MouseWheelSource::Wheel,
+    });
+    h.run();
+    assert!(h.state().camera.distance < distance, "scrolling up comes closer");
+    h.key_press(egui::Key::F);
+    h.run();
+    assert!((h.state().camera.distance - distance).abs() < 1e-3 * distance, "F frames the scene again");
+}
+
+#[test]
 fn changing_the_builder_rebuilds_and_updates_the_figures() {
     let mut h = demo();
     let before = h.state().document().expect("open").blas;
@@ -169,8 +204,11 @@ fn heatmap_mode_traces_the_view_with_its_scale() {
 }
 
 fn snapshot_options() -> SnapshotOptions {
-    // Lines and triangles rasterised by different Mesa builds may differ at a few pixels.
-    SnapshotOptions::new().max_failed_pixels(600)
+    // Baselines come from lavapipe (Vulkan). The GL fallback (llvmpipe) rasterises lines
+    // by other rules: on the densest picture, all BLAS boxes, 5 348 of its 840 000 pixels
+    // differ; anything that changes what is drawn (a depth range, a layer, the highlight)
+    // changes far more.
+    SnapshotOptions::new().max_failed_pixels(6_500)
 }
 
 #[test]

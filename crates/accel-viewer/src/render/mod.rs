@@ -165,6 +165,7 @@ pub struct SceneRenderer {
     overlay_pipeline: wgpu::RenderPipeline,
     blit_pipeline: wgpu::RenderPipeline,
     frame_buffer: wgpu::Buffer,
+    cube_edges: wgpu::Buffer,
     frame_bind_group: wgpu::BindGroup,
     picture_layout: wgpu::BindGroupLayout,
     sampler: wgpu::Sampler,
@@ -185,6 +186,9 @@ fn buffer_with(device: &wgpu::Device, label: &str, bytes: &[u8], usage: wgpu::Bu
     };
     device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents, usage })
 }
+
+/// The cube's 12 edges as a line list over its 8 corners (bit 0 x, bit 1 y, bit 2 z).
+const CUBE_EDGES: [u16; 24] = [0, 1, 2, 3, 4, 5, 6, 7, 0, 2, 1, 3, 4, 6, 5, 7, 0, 4, 1, 5, 2, 6, 3, 7];
 
 const BOX_ATTRIBUTES: [wgpu::VertexAttribute; 7] = wgpu::vertex_attr_array![
     0 => Float32x3, 1 => Uint32, 2 => Float32x3, 3 => Uint32, 4 => Float32x3, 5 => Uint32, 6 => Float32x3
@@ -368,6 +372,8 @@ impl SceneRenderer {
             min_filter: wgpu::FilterMode::Nearest,
             ..wgpu::SamplerDescriptor::default()
         });
+        let cube_edges =
+            buffer_with(device, "cube edges", bytemuck::cast_slice(&CUBE_EDGES), wgpu::BufferUsages::INDEX);
         Self {
             mesh_pipeline,
             box_pipeline_xray,
@@ -375,6 +381,7 @@ impl SceneRenderer {
             overlay_pipeline,
             blit_pipeline,
             frame_buffer,
+            cube_edges,
             frame_bind_group,
             picture_layout,
             sampler,
@@ -572,6 +579,7 @@ impl SceneRenderer {
                 pass.draw(0..3, 0..1);
             }
             pass.set_pipeline(if frame.xray { &self.box_pipeline_xray } else { &self.box_pipeline_depth });
+            pass.set_index_buffer(self.cube_edges.slice(..), wgpu::IndexFormat::Uint16);
             for range in &frame.box_ranges {
                 let end = range.end.min(scene.box_count);
                 if range.start >= end {
@@ -581,13 +589,14 @@ impl SceneRenderer {
                     0,
                     scene.boxes.slice(range.start as u64 * BOX_BYTES..end as u64 * BOX_BYTES),
                 );
-                pass.draw(0..24, 0..end - range.start);
+                pass.draw_indexed(0..24, 0, 0..end - range.start);
             }
         }
         if let Some(h) = self.highlight.as_ref().filter(|h| h.count > 0) {
             pass.set_pipeline(&self.box_pipeline_xray);
+            pass.set_index_buffer(self.cube_edges.slice(..), wgpu::IndexFormat::Uint16);
             pass.set_vertex_buffer(0, h.buffer.slice(..h.count as u64 * BOX_BYTES));
-            pass.draw(0..24, 0..h.count);
+            pass.draw_indexed(0..24, 0, 0..h.count);
         }
     }
 

@@ -56,21 +56,10 @@ struct BoxOut {
     @location(0) colour: vec4<f32>,
 };
 
-// Corner `i` (0..24) of the cube [-1, 1]^3 drawn as a line list: 12 edges, four along
-// each axis, each edge two corners.
+// Corner `i` (0..8) of the cube [-1, 1]^3: bit 0 is x, bit 1 y, bit 2 z. The 12 edges
+// come from an index buffer, so each box runs this shader 8 times, not 24.
 fn cube_corner(i: u32) -> vec3<f32> {
-    let edge = i / 2u;
-    let along = f32(i % 2u) * 2.0 - 1.0;
-    let k = edge % 4u;
-    let a = f32(k & 1u) * 2.0 - 1.0;
-    let b = f32((k >> 1u) & 1u) * 2.0 - 1.0;
-    let axis = edge / 4u;
-    if (axis == 0u) {
-        return vec3<f32>(along, a, b);
-    } else if (axis == 1u) {
-        return vec3<f32>(a, along, b);
-    }
-    return vec3<f32>(a, b, along);
+    return vec3<f32>(f32(i & 1u), f32((i >> 1u) & 1u), f32((i >> 2u) & 1u)) * 2.0 - 1.0;
 }
 
 @vertex
