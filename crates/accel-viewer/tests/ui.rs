@@ -190,6 +190,37 @@ fn a_bad_file_shows_its_error_and_keeps_the_scene() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A file dropped on the window, as an integration hands it to egui.
+#[derive(Debug)]
+struct Dropped(std::path::PathBuf);
+
+impl egui::DroppedFile for Dropped {
+    fn path(&self) -> &std::path::Path {
+        &self.0
+    }
+    fn bytes(&self) -> Result<Vec<u8>, String> {
+        std::fs::read(&self.0).map_err(|e| e.to_string())
+    }
+}
+
+#[test]
+fn a_file_dropped_on_the_window_opens() {
+    let dir = std::env::temp_dir().join(format!("accel-viewer-drop-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let quad = dir.join("quad.obj");
+    std::fs::write(&quad, "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n").expect("write");
+
+    let mut h = demo();
+    h.input_mut().dropped_files.push(std::sync::Arc::new(Dropped(quad.clone())));
+    h.run();
+    let doc = h.state().document().expect("open");
+    assert_eq!(doc.name(), "quad.obj");
+    assert_eq!(doc.data.instanced_triangle_count(), 2);
+    assert!(h.state().error().is_none());
+    h.get_by_label("quad.obj");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn heatmap_mode_traces_the_view_with_its_scale() {
     let mut h = demo();
