@@ -66,6 +66,8 @@ pub enum Builder {
     Sah,
     /// The specification's median split.
     Median,
+    /// High quality: binned SAH, then reinsertion rounds (cheaper trees, slower builds).
+    Quality,
 }
 
 #[derive(Args, Debug)]
@@ -258,6 +260,7 @@ impl BuildOptions {
         let base = match self.builder {
             Builder::Sah => accel_core::BuildParams::sah().with_bins(self.bins),
             Builder::Median => accel_core::BuildParams::median(),
+            Builder::Quality => accel_core::BuildParams::high_quality().with_bins(self.bins),
         };
         match self.leaf_size {
             Some(n) => base.with_max_leaf_size(n),

@@ -443,7 +443,7 @@ impl Scene {
     /// builder.add_instance(quad, Affine3A::from_translation(Vec3::new(5.0, 0.0, 0.0)))?;
     /// let scene = builder.build()?;
     /// let (mut tlas, mut blas) = (NodeRecorder::default(), NodeRecorder::default());
-    /// let ray = Ray::new(Vec3::new(5.2, 0.2, 1.0), -Vec3::Z);
+    /// let ray = Ray::new(Vec3::new(5.6, 0.2, 1.0), -Vec3::Z);
     /// assert!(scene.intersect_observed(&ray, &mut tlas, &mut blas).is_some());
     /// assert_eq!(blas.visits.first().and_then(|v| v.instance), Some(0));
     /// # Ok::<(), accel_core::BuildError>(())

@@ -70,6 +70,37 @@ fn sah_costs_less_than_median_on_a_mesh_and_bins_help() {
 }
 
 #[test]
+fn reinsertion_lowers_the_sah_cost_and_keeps_every_primitive() {
+    let mesh = terrain(48, 100.0, 3);
+    let tris = mesh.triangles();
+    // Clutter of mixed sizes, where top-down splits go wrong most: what reinsertion fixes.
+    let mut clutter = random_boxes(3000, 100.0, 0.5, 11);
+    clutter.extend(random_boxes(300, 100.0, 20.0, 12));
+    for (name, boxes) in [("terrain", accel_core::usable_bounds(&tris)), ("clutter", clutter)] {
+        for base in [BuildParams::sah(), BuildParams::median(), BuildParams::sah().with_max_leaf_size(1)] {
+            let plain = Bvh::build(&boxes, &base).unwrap();
+            let refined = Bvh::build(&boxes, &base.with_reinsertion(4)).unwrap();
+            refined.validate(&boxes).unwrap();
+            let (a, b) = (plain.stats(), refined.stats());
+            assert_eq!(a.leaf_size_histogram, b.leaf_size_histogram, "{name}: leaves stay as built");
+            assert_eq!((a.nodes, a.primitives), (b.nodes, b.primitives));
+            assert!(
+                b.sah_cost <= a.sah_cost * (1.0 + 1e-9),
+                "{name} {base:?}: {} -> {}",
+                a.sah_cost,
+                b.sah_cost
+            );
+            eprintln!("{name} {base:?}: {} -> {}", a.sah_cost, b.sah_cost);
+            if name == "clutter" {
+                // Observed: 0.6% (median) to 1.7% (SAH, 1-leaves) cheaper; a no-op fails.
+                assert!(b.sah_cost < a.sah_cost * 0.997, "{name} {base:?}: {} -> {}", a.sah_cost, b.sah_cost);
+            }
+            assert_eq!(refined, Bvh::build(&boxes, &base.with_reinsertion(4)).unwrap(), "deterministic");
+        }
+    }
+}
+
+#[test]
 fn depth_stays_bounded_on_adversarial_inputs() {
     let n = 20_000;
     let line: Vec<Aabb3> = (0..n)
@@ -95,6 +126,7 @@ fn depth_stays_bounded_on_adversarial_inputs() {
             BuildParams::median(),
             BuildParams::sah(),
             BuildParams::sah().with_max_leaf_size(1).with_bins(64),
+            BuildParams::high_quality().with_max_leaf_size(1),
         ] {
             let bvh = Bvh::build(&boxes, &params).unwrap();
             bvh.validate(&boxes).unwrap();
@@ -161,6 +193,11 @@ fn bad_parameters_and_indices_are_typed_errors() {
     let boxes = random_boxes(10, 1.0, 1.0, 1);
     assert_eq!(Bvh::build(&boxes, &BuildParams::sah().with_bins(4)), Err(BuildError::InvalidBinCount(4)));
     assert_eq!(Bvh::build(&boxes, &BuildParams::sah().with_bins(65)), Err(BuildError::InvalidBinCount(65)));
+    let too_many = BuildParams::MAX_REINSERTION_PASSES + 1;
+    assert_eq!(
+        Bvh::build(&boxes, &BuildParams::sah().with_reinsertion(too_many)),
+        Err(BuildError::InvalidReinsertionPasses(too_many))
+    );
     assert_eq!(
         Bvh::build(&boxes, &BuildParams::median().with_max_leaf_size(0)),
         Err(BuildError::InvalidLeafSize(0))

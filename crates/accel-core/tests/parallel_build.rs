@@ -15,9 +15,12 @@ fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
 fn trees_are_identical_at_any_thread_count() {
     let boxes = random_boxes(60_000, 100.0, 2.0, 1);
     let tris = terrain(160, 100.0, 2).triangles();
-    for params in
-        [BuildParams::sah(), BuildParams::median(), BuildParams::sah().with_bins(32).with_max_leaf_size(2)]
-    {
+    for params in [
+        BuildParams::sah(),
+        BuildParams::median(),
+        BuildParams::sah().with_bins(32).with_max_leaf_size(2),
+        BuildParams::high_quality(),
+    ] {
         let one = in_pool(1, || Bvh::build(&boxes, &params).unwrap());
         one.validate(&boxes).unwrap();
         let blas_one = in_pool(1, || TriangleBlas::from_triangles(&tris, &params).unwrap());

@@ -34,6 +34,8 @@ enum Mode {
 enum Builder {
     Sah,
     Median,
+    /// Binned SAH, then reinsertion (cheaper trees, slower builds).
+    Quality,
 }
 
 /// View a scene with its BVH bounds (OBJ, .obj.gz, glTF, GLB; the bundled demo scene when
@@ -126,11 +128,15 @@ fn startup(args: &Args) -> Startup {
             Mode::Heatmap => ViewMode::Heatmap,
         },
     };
-    let sah = matches!(args.builder, Builder::Sah);
+    let sah = !matches!(args.builder, Builder::Median);
     let default_leaf =
         if sah { accel_core::BuildParams::sah() } else { accel_core::BuildParams::median() }.max_leaf_size;
-    let builder =
-        BuilderChoice { sah, bins: args.bins, max_leaf_size: args.max_leaf_size.unwrap_or(default_leaf) };
+    let builder = BuilderChoice {
+        sah,
+        bins: args.bins,
+        max_leaf_size: args.max_leaf_size.unwrap_or(default_leaf),
+        reinsertion: matches!(args.builder, Builder::Quality),
+    };
     Startup { scene: args.scene.clone(), options, builder }
 }
 

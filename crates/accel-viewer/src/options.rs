@@ -148,6 +148,8 @@ pub struct BuilderChoice {
     pub bins: u32,
     /// Largest leaf, `1..=BuildParams::MAX_LEAF_SIZE`.
     pub max_leaf_size: u32,
+    /// Reinsertion after the build (the high-quality mode's refinement).
+    pub reinsertion: bool,
 }
 
 impl Default for BuilderChoice {
@@ -159,12 +161,12 @@ impl Default for BuilderChoice {
 impl BuilderChoice {
     /// The choice matching `params`.
     pub fn from_params(params: &BuildParams) -> Self {
+        let reinsertion = params.reinsertion_passes > 0;
+        let max_leaf_size = params.max_leaf_size;
         match params.strategy {
-            BuildStrategy::BinnedSah { bins } => {
-                Self { sah: true, bins, max_leaf_size: params.max_leaf_size }
-            }
+            BuildStrategy::BinnedSah { bins } => Self { sah: true, bins, max_leaf_size, reinsertion },
             BuildStrategy::Median => {
-                Self { sah: false, bins: BuildParams::DEFAULT_BINS, max_leaf_size: params.max_leaf_size }
+                Self { sah: false, bins: BuildParams::DEFAULT_BINS, max_leaf_size, reinsertion }
             }
         }
     }
@@ -172,15 +174,17 @@ impl BuilderChoice {
     /// The BLAS build parameters (checked when built).
     pub fn params(&self) -> BuildParams {
         let base = if self.sah { BuildParams::sah().with_bins(self.bins) } else { BuildParams::median() };
-        base.with_max_leaf_size(self.max_leaf_size)
+        let passes = if self.reinsertion { BuildParams::high_quality().reinsertion_passes } else { 0 };
+        base.with_max_leaf_size(self.max_leaf_size).with_reinsertion(passes)
     }
 
     /// One line for the panel and reports.
     pub fn describe(&self) -> String {
+        let refined = if self.reinsertion { ", reinsertion" } else { "" };
         if self.sah {
-            format!("binned SAH, {} bins, leaves ≤ {}", self.bins, self.max_leaf_size)
+            format!("binned SAH, {} bins, leaves ≤ {}{refined}", self.bins, self.max_leaf_size)
         } else {
-            format!("median split, leaves ≤ {}", self.max_leaf_size)
+            format!("median split, leaves ≤ {}{refined}", self.max_leaf_size)
         }
     }
 }
@@ -238,10 +242,11 @@ mod tests {
             BuildParams::sah(),
             BuildParams::median(),
             BuildParams::sah().with_bins(32).with_max_leaf_size(2),
+            BuildParams::high_quality(),
         ] {
             assert_eq!(BuilderChoice::from_params(&params).params(), params);
         }
-        let bad = BuilderChoice { sah: true, bins: 3, max_leaf_size: 4 };
+        let bad = BuilderChoice { sah: true, bins: 3, max_leaf_size: 4, reinsertion: false };
         assert!(bad.params().check().is_err());
     }
 }

@@ -80,6 +80,7 @@ fn builder_section(app: &mut ViewerApp, ui: &mut Ui) {
         egui::Slider::new(&mut app.builder.max_leaf_size, 1..=BuildParams::MAX_LEAF_SIZE)
             .text("max leaf size"),
     );
+    ui.checkbox(&mut app.builder.reinsertion, "reinsertion (cheaper tree, slower build)");
 }
 
 fn figures_section(app: &ViewerApp, ui: &mut Ui) {

@@ -162,6 +162,14 @@ fn changing_the_builder_rebuilds_and_updates_the_figures() {
     let doc = h.state().document().expect("still open");
     assert!(doc.builder.sah && doc.builder.max_leaf_size == 2);
     assert!(doc.blas.leaves > before.leaves, "smaller leaves make more of them");
+
+    let plain = doc.blas.sah_cost;
+    h.get_by_label_contains("reinsertion").click_accesskit();
+    h.run();
+    let doc = h.state().document().expect("still open");
+    assert!(doc.builder.reinsertion);
+    assert!(doc.blas.sah_cost < plain, "reinsertion lowers the SAH cost: {plain} -> {}", doc.blas.sah_cost);
+    h.get_by_label_contains("leaves ≤ 2, reinsertion");
 }
 
 #[test]

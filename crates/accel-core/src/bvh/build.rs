@@ -49,6 +49,10 @@ pub struct BuildParams {
     /// The largest leaf, `1..=MAX_LEAF_SIZE`. The median builder makes every node of at most
     /// this many primitives a leaf; SAH may stop earlier.
     pub max_leaf_size: u32,
+    /// Rounds of reinsertion after the build, `0..=MAX_REINSERTION_PASSES` (0: none):
+    /// subtrees move to where they lower the SAH cost (Bittner et al. 2013). Slower builds,
+    /// cheaper trees; the leaves stay as built.
+    pub reinsertion_passes: u32,
 }
 
 impl BuildParams {
@@ -62,16 +66,34 @@ impl BuildParams {
     pub const DEFAULT_BINS: u32 = 16;
     /// Largest leaf size accepted.
     pub const MAX_LEAF_SIZE: u32 = 64;
+    /// Most reinsertion rounds accepted.
+    pub const MAX_REINSERTION_PASSES: u32 = 16;
 
     /// The specification's median build with leaves of at most 4.
     pub const fn median() -> Self {
-        Self { strategy: BuildStrategy::Median, max_leaf_size: 4 }
+        Self { strategy: BuildStrategy::Median, max_leaf_size: 4, reinsertion_passes: 0 }
     }
 
     /// Binned SAH with [`Self::DEFAULT_BINS`] bins and leaves of at most 8 (the SAH decides
     /// below that), the default for triangle BLASes.
     pub const fn sah() -> Self {
-        Self { strategy: BuildStrategy::BinnedSah { bins: Self::DEFAULT_BINS }, max_leaf_size: 8 }
+        Self {
+            strategy: BuildStrategy::BinnedSah { bins: Self::DEFAULT_BINS },
+            max_leaf_size: 8,
+            reinsertion_passes: 0,
+        }
+    }
+
+    /// The high-quality mode: [`Self::sah`], then reinsertion rounds until a round moves
+    /// nothing (at most 4). Cheaper trees for a few times the build time; worth it for
+    /// static geometry traced many times.
+    pub const fn high_quality() -> Self {
+        Self::sah().with_reinsertion(4)
+    }
+
+    /// The same parameters with `passes` rounds of reinsertion after the build.
+    pub const fn with_reinsertion(self, passes: u32) -> Self {
+        Self { reinsertion_passes: passes, ..self }
     }
 
     /// The same parameters with another bin count (turns a median build into SAH).
@@ -88,6 +110,9 @@ impl BuildParams {
     pub fn check(&self) -> Result<(), BuildError> {
         if !(1..=Self::MAX_LEAF_SIZE).contains(&self.max_leaf_size) {
             return Err(BuildError::InvalidLeafSize(self.max_leaf_size));
+        }
+        if self.reinsertion_passes > Self::MAX_REINSERTION_PASSES {
+            return Err(BuildError::InvalidReinsertionPasses(self.reinsertion_passes));
         }
         if let BuildStrategy::BinnedSah { bins } = self.strategy
             && !(Self::MIN_BINS..=Self::MAX_BINS).contains(&bins)
@@ -111,6 +136,8 @@ pub enum BuildError {
     InvalidLeafSize(u32),
     /// SAH bin count outside `BuildParams::MIN_BINS..=BuildParams::MAX_BINS`.
     InvalidBinCount(u32),
+    /// Reinsertion rounds above `BuildParams::MAX_REINSERTION_PASSES`.
+    InvalidReinsertionPasses(u32),
     /// More primitives than the 32-bit node encoding can address.
     TooManyPrimitives(usize),
     /// An indexed mesh names a vertex that does not exist.
@@ -144,6 +171,11 @@ impl fmt::Display for BuildError {
                 "SAH bin count {n} is outside {}..={}",
                 BuildParams::MIN_BINS,
                 BuildParams::MAX_BINS
+            ),
+            Self::InvalidReinsertionPasses(n) => write!(
+                f,
+                "{n} reinsertion passes exceed the {} accepted",
+                BuildParams::MAX_REINSERTION_PASSES
             ),
             Self::TooManyPrimitives(n) => {
                 write!(f, "{n} primitives exceed the {} a BVH can address", MAX_PRIMITIVES)
@@ -298,11 +330,14 @@ pub(super) fn build(bounds: &[Aabb3], params: &BuildParams) -> Result<Bvh, Build
     let (centroids, boxes) = (bounds.iter().map(centroid).collect(), bounds.iter().map(boxed).collect());
     let shared = Shared { centroids, bounds: boxes, params: *params };
     let len = indices.len();
-    let (mut nodes, max_depth) = {
+    let (mut nodes, mut max_depth) = {
         let mut builder = Builder::new(&shared, &mut indices, 0, node_capacity(len));
         builder.build_node(0, len, 0, None);
         (builder.nodes, builder.max_depth)
     };
+    if let Some(depth) = super::reinsert::optimize(&mut nodes, &mut indices, params.reinsertion_passes) {
+        max_depth = depth;
+    }
     // Up to 2n - 1 nodes were reserved; SAH leaves hold several primitives, so give back
     // what the tree did not use.
     nodes.shrink_to_fit();

@@ -6,6 +6,7 @@
 mod build;
 mod node;
 mod refit;
+mod reinsert;
 mod stack;
 mod stats;
 mod traverse;

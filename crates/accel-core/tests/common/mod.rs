@@ -89,13 +89,16 @@ pub fn assert_same_closest(tris: &[Triangle], blas: &TriangleBlas, ray: &Ray) ->
     Ok(())
 }
 
-/// Both builders, with small leaves and bins too so that deep trees appear in small inputs.
-pub fn all_params() -> [BuildParams; 4] {
+/// Both builders and the high-quality mode (SAH + reinsertion), with small leaves and
+/// bins too so that deep trees appear in small inputs.
+pub fn all_params() -> [BuildParams; 6] {
     [
         BuildParams::median(),
         BuildParams::sah(),
         BuildParams::sah().with_bins(8).with_max_leaf_size(1),
         BuildParams::median().with_max_leaf_size(2),
+        BuildParams::high_quality(),
+        BuildParams::high_quality().with_max_leaf_size(1),
     ]
 }
 
