@@ -1,63 +1,87 @@
-//! Baseline criterion benchmarks of accel-core: both builders, and the four queries
-//! (TLAS point, TLAS box, BLAS closest hit, BLAS any hit), plus statistics on vs off.
+//! Criterion benchmarks of accel-core at three sizes (see `accel_benches::SIZES`): every
+//! builder — median, SAH and the high-quality mode (SAH + reinsertion) — for BLASes and
+//! TLASes, and every query kind — TLAS point, box and capsule; BLAS closest hit, any hit,
+//! segment, box and capsule — plus the cost of statistics on vs off. `cargo xtask bench`
+//! runs them and writes `docs/BENCHMARKS.md`.
 
 // A benchmark with bad fixed parameters should stop loudly.
 #![allow(clippy::expect_used)]
 
-use accel_benches::{bench_boxes, bench_mesh, bench_probes, bench_rays};
-use accel_core::{BuildParams, EntityTlas, QueryStats, TriangleBlas};
+use accel_benches::{SIZES, bench_boxes_of, bench_mesh_of, bench_probes, bench_rays};
+use accel_core::{BuildParams, Capsule, EntityTlas, QueryStats, TriangleBlas, Vec3};
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
 use std::time::Duration;
 
-fn builders() -> [(&'static str, BuildParams); 2] {
-    [("median", BuildParams::median()), ("sah", BuildParams::sah())]
+fn builders() -> [(&'static str, BuildParams); 3] {
+    [("median", BuildParams::median()), ("sah", BuildParams::sah()), ("quality", BuildParams::high_quality())]
 }
 
 fn build(c: &mut Criterion) {
-    let tris = bench_mesh();
-    let boxes = bench_boxes();
     let mut group = c.benchmark_group("build");
-    group.sample_size(10).measurement_time(Duration::from_secs(4));
-    for (name, params) in builders() {
-        group.throughput(Throughput::Elements(tris.len() as u64));
-        group.bench_with_input(BenchmarkId::new("blas_100k_tris", name), &params, |b, p| {
-            b.iter(|| TriangleBlas::from_triangles(black_box(&tris), p))
-        });
-        group.throughput(Throughput::Elements(boxes.len() as u64));
-        group.bench_with_input(BenchmarkId::new("tlas_10k_boxes", name), &params, |b, p| {
-            b.iter(|| EntityTlas::build(black_box(&boxes), p))
-        });
+    group.sample_size(10).measurement_time(Duration::from_secs(3)).warm_up_time(Duration::from_millis(500));
+    for (size, cells, entities) in SIZES {
+        let tris = bench_mesh_of(cells);
+        let boxes = bench_boxes_of(entities);
+        for (name, params) in builders() {
+            group.throughput(Throughput::Elements(tris.len() as u64));
+            group.bench_with_input(BenchmarkId::new(format!("blas_{name}"), size), &params, |b, p| {
+                b.iter(|| TriangleBlas::from_triangles(black_box(&tris), p))
+            });
+            group.throughput(Throughput::Elements(boxes.len() as u64));
+            group.bench_with_input(BenchmarkId::new(format!("tlas_{name}"), size), &params, |b, p| {
+                b.iter(|| EntityTlas::build(black_box(&boxes), p))
+            });
+        }
     }
     group.finish();
 }
 
 fn queries(c: &mut Criterion) {
-    let tris = bench_mesh();
-    let boxes = bench_boxes();
     let rays = bench_rays(10_000);
     let probes = bench_probes(10_000);
+    let capsules: Vec<Capsule> =
+        probes.iter().map(|q| Capsule::new(q.min, q.min + Vec3::new(2.0, -1.0, 1.5), 0.5)).collect();
     let mut group = c.benchmark_group("query");
-    group.sample_size(20).measurement_time(Duration::from_secs(3));
-    for (name, params) in builders() {
+    group.sample_size(10).measurement_time(Duration::from_secs(2)).warm_up_time(Duration::from_millis(300));
+    for (size, cells, entities) in SIZES {
+        let tris = bench_mesh_of(cells);
+        let boxes = bench_boxes_of(entities);
+        let params = BuildParams::sah();
         let tlas = EntityTlas::build(&boxes, &params).expect("valid parameters");
         let blas = TriangleBlas::from_triangles(&tris, &params).expect("valid parameters");
-        let mut out = vec![0u32; 256];
+        let mut out = vec![0u32; 4096];
         group.throughput(Throughput::Elements(probes.len() as u64));
-        group.bench_function(BenchmarkId::new("tlas_point_10k", name), |b| {
+        group.bench_function(BenchmarkId::new("tlas_point", size), |b| {
             b.iter(|| probes.iter().map(|q| tlas.query_point(q.min, &mut out).count).sum::<usize>())
         });
-        group.bench_function(BenchmarkId::new("tlas_aabb_10k", name), |b| {
+        group.bench_function(BenchmarkId::new("tlas_aabb", size), |b| {
             b.iter(|| probes.iter().map(|q| tlas.query_aabb(*q, &mut out).count).sum::<usize>())
         });
+        group.bench_function(BenchmarkId::new("tlas_capsule", size), |b| {
+            b.iter(|| capsules.iter().map(|q| tlas.query_capsule(q, &mut out).count).sum::<usize>())
+        });
+        group.bench_function(BenchmarkId::new("blas_aabb", size), |b| {
+            b.iter(|| probes.iter().map(|q| blas.query_aabb(*q, &mut out).count).sum::<usize>())
+        });
+        group.bench_function(BenchmarkId::new("blas_capsule", size), |b| {
+            b.iter(|| capsules.iter().map(|q| blas.query_capsule(q, &mut out).count).sum::<usize>())
+        });
         group.throughput(Throughput::Elements(rays.len() as u64));
-        group.bench_function(BenchmarkId::new("blas_closest_hit_10k", name), |b| {
+        group.bench_function(BenchmarkId::new("blas_closest_hit", size), |b| {
             b.iter(|| rays.iter().filter_map(|r| blas.intersect(r)).count())
         });
-        group.bench_function(BenchmarkId::new("blas_any_hit_10k", name), |b| {
+        group.bench_function(BenchmarkId::new("blas_any_hit", size), |b| {
             b.iter(|| rays.iter().filter(|r| blas.occluded(r)).count())
         });
-        group.bench_function(BenchmarkId::new("blas_closest_hit_10k_with_stats", name), |b| {
+        group.bench_function(BenchmarkId::new("blas_segment", size), |b| {
+            b.iter(|| {
+                rays.iter()
+                    .filter_map(|r| blas.intersect_segment(r.origin, r.origin + r.direction * 15.0))
+                    .count()
+            })
+        });
+        group.bench_function(BenchmarkId::new("blas_closest_hit_with_stats", size), |b| {
             b.iter(|| {
                 let mut stats = QueryStats::default();
                 let hits = rays.iter().filter_map(|r| blas.intersect_with_stats(r, &mut stats)).count();

@@ -30,6 +30,9 @@ fn builds(c: &mut Criterion) {
     group.bench_function("accel_sah", |b| {
         b.iter(|| TriangleBlas::from_triangles(black_box(&tris), &BuildParams::sah()))
     });
+    group.bench_function("accel_quality", |b| {
+        b.iter(|| TriangleBlas::from_triangles(black_box(&tris), &BuildParams::high_quality()))
+    });
     group.bench_function("obvhs_bvh2_medium", |b| {
         b.iter(|| {
             obvhs::bvh2::builder::build_bvh2_from_tris(

@@ -9,9 +9,19 @@ pub fn bench_mesh() -> Vec<Triangle> {
     terrain(224, 100.0, 42).triangles()
 }
 
-/// The benchmark entity boxes: 10,000 boxes of side up to 2 in `[0, 100]³`.
-pub fn bench_boxes() -> Vec<Aabb3> {
-    random_boxes(10_000, 100.0, 2.0, 43)
+/// The three workload sizes of the core suite: a name, terrain cells per side (the mesh
+/// has `2 · cells²` triangles) and entity boxes.
+pub const SIZES: [(&str, u32, usize); 3] =
+    [("10k", 72, 1_000), ("100k", 224, 10_000), ("300k", 388, 100_000)];
+
+/// A terrain of `cells × cells` squares (`2 · cells²` triangles) over `[0, 100]²`.
+pub fn bench_mesh_of(cells: u32) -> Vec<Triangle> {
+    terrain(cells, 100.0, 42).triangles()
+}
+
+/// `count` entity boxes of side up to 2 in `[0, 100]³`.
+pub fn bench_boxes_of(count: usize) -> Vec<Aabb3> {
+    random_boxes(count, 100.0, 2.0, 43)
 }
 
 /// Rays from above the terrain in random downward-ish directions (most hit), unit length.

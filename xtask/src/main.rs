@@ -3,9 +3,12 @@
 //! - `ci`: what `.ci/run` runs — formatting check, clippy and rustdoc with warnings denied,
 //!   the whole test suite.
 //! - `assets`: regenerates `assets/demo.glb`, the bundled demo scene (deterministic).
+//! - `bench`: runs the criterion suites and writes `docs/BENCHMARKS.md` from their
+//!   medians.
 //! - `screenshots`: renders the README's viewer pictures (`docs/viewer-*.png`) with
 //!   `accel-viewer --screenshot` (headless: no window, no display).
 
+mod bench_report;
 mod demo_scene;
 mod glb;
 
@@ -71,15 +74,30 @@ fn screenshots() -> Result<(), String> {
     Ok(())
 }
 
+fn bench() -> Result<(), String> {
+    run_cargo(&["bench", "-p", "accel-benches"])?;
+    let estimates = bench_report::read_estimates(&bench_report::criterion_dir())?;
+    if estimates.is_empty() {
+        return Err("criterion saved no estimates".into());
+    }
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let out = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../docs/BENCHMARKS.md");
+    std::fs::write(&out, bench_report::render(&estimates, cores))
+        .map_err(|e| format!("{}: {e}", out.display()))?;
+    eprintln!("xtask: wrote {} ({} benchmarks)", out.display(), estimates.len());
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let task = std::env::args().nth(1);
     let result = match task.as_deref() {
         Some("ci") => ci(),
         Some("assets") => assets(),
         Some("screenshots") => screenshots(),
+        Some("bench") => bench(),
         _ => {
             eprintln!(
-                "usage: cargo xtask <task>\n\ntasks:\n  ci       fmt check, clippy -D warnings, cargo test --workspace (what .ci/run runs)\n  assets   regenerate assets/demo.glb\n  screenshots  render docs/viewer-*.png with accel-viewer --screenshot"
+                "usage: cargo xtask <task>\n\ntasks:\n  ci       fmt check, clippy -D warnings, cargo test --workspace (what .ci/run runs)\n  assets   regenerate assets/demo.glb\n  bench    run the criterion suites, write docs/BENCHMARKS.md\n  screenshots  render docs/viewer-*.png with accel-viewer --screenshot"
             );
             return ExitCode::from(2);
         }
