@@ -8,7 +8,7 @@
 #![allow(clippy::expect_used)]
 
 use accel_benches::{SIZES, bench_boxes_of, bench_mesh_of, bench_probes, bench_rays};
-use accel_core::{BuildParams, Capsule, EntityTlas, QueryStats, TriangleBlas, Vec3};
+use accel_core::{BuildParams, Capsule, EntityTlas, QueryStats, TriangleBlas, Vec3, reference};
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
 use std::time::Duration;
@@ -58,6 +58,19 @@ fn queries(c: &mut Criterion) {
         group.bench_function(BenchmarkId::new("tlas_aabb", size), |b| {
             b.iter(|| probes.iter().map(|q| tlas.query_aabb(*q, &mut out).count).sum::<usize>())
         });
+        // The brute-force twins over a tenth of the probes (throughput keeps the rows
+        // comparable): what the TLAS must beat by 10× at 100k boxes.
+        let few = &probes[..probes.len() / 10];
+        group.throughput(Throughput::Elements(few.len() as u64));
+        group.bench_function(BenchmarkId::new("tlas_point_brute_force", size), |b| {
+            b.iter(|| {
+                few.iter().map(|q| reference::point_query(black_box(&boxes), q.min).len()).sum::<usize>()
+            })
+        });
+        group.bench_function(BenchmarkId::new("tlas_aabb_brute_force", size), |b| {
+            b.iter(|| few.iter().map(|q| reference::aabb_query(black_box(&boxes), q).len()).sum::<usize>())
+        });
+        group.throughput(Throughput::Elements(probes.len() as u64));
         group.bench_function(BenchmarkId::new("tlas_capsule", size), |b| {
             b.iter(|| capsules.iter().map(|q| tlas.query_capsule(q, &mut out).count).sum::<usize>())
         });

@@ -6,6 +6,7 @@ use serde_json::Value;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+use std::time::SystemTime;
 
 /// One benchmark's saved result.
 #[derive(Debug, Clone, PartialEq)]
@@ -22,8 +23,10 @@ pub struct Estimate {
     pub elements: Option<u64>,
 }
 
-/// Reads every `*/new/benchmark.json` + `estimates.json` pair under `root`.
-pub fn read_estimates(root: &Path) -> Result<Vec<Estimate>, String> {
+/// Reads every `*/new/benchmark.json` + `estimates.json` pair under `root` whose estimates
+/// were written at or after `since` (all of them for `None`), so that results of
+/// benchmarks that no longer exist stay out of the report.
+pub fn read_estimates(root: &Path, since: Option<SystemTime>) -> Result<Vec<Estimate>, String> {
     let mut found = Vec::new();
     let mut stack = vec![root.to_path_buf()];
     while let Some(dir) = stack.pop() {
@@ -32,6 +35,14 @@ pub fn read_estimates(root: &Path) -> Result<Vec<Estimate>, String> {
             let path = entry.path();
             if path.is_dir() {
                 if path.file_name().is_some_and(|n| n == "new") {
+                    let fresh = since.is_none_or(|t| {
+                        std::fs::metadata(path.join("estimates.json"))
+                            .and_then(|m| m.modified())
+                            .is_ok_and(|m| m >= t)
+                    });
+                    if !fresh {
+                        continue;
+                    }
                     if let Some(e) = read_one(&path)? {
                         found.push(e);
                     }
@@ -103,10 +114,21 @@ pub fn format_time(ns: f64) -> String {
     }
 }
 
+/// A rate for people: elements per second with an SI prefix.
+pub fn format_rate(per_second: f64) -> String {
+    if per_second >= 1e6 {
+        format!("{:.2} M/s", per_second / 1e6)
+    } else if per_second >= 1e3 {
+        format!("{:.1} k/s", per_second / 1e3)
+    } else {
+        format!("{per_second:.0} /s")
+    }
+}
+
 fn cell(e: &Estimate) -> String {
     match e.elements {
         Some(n) if e.median_ns > 0.0 => {
-            format!("{} ({:.2} M/s)", format_time(e.median_ns), n as f64 / e.median_ns * 1e3)
+            format!("{} ({})", format_time(e.median_ns), format_rate(n as f64 / e.median_ns * 1e9))
         }
         _ => format_time(e.median_ns),
     }
@@ -121,7 +143,8 @@ pub fn render(estimates: &[Estimate], cores: usize) -> String {
         "Written by `cargo xtask bench` from criterion's medians (`cargo bench -p accel-benches`), on a \
          {cores}-core machine. Times per batch; in brackets, elements (primitives built, queries or rays) \
          per second. These machines are shared and noisy: compare rows of one run, and see `accel bench` \
-         for ratios on real scenes.\n"
+         for ratios on real scenes. In `build` and `query`, a column names the size of the terrain \
+         mesh (10k, 100k, 300k triangles); TLAS rows use 1 000, 10 000 and 100 000 entity boxes.\n"
     );
     let mut groups: BTreeMap<&str, Vec<&Estimate>> = BTreeMap::new();
     for e in estimates {
@@ -219,8 +242,10 @@ mod tests {
         write(&dir, "vs_obvhs_trace", "closest/accel", "", 3.0e6, Some(10_000));
         write(&dir, "vs_obvhs_trace", "closest/obvhs_bvh2", "", 4.5e6, Some(10_000));
         std::fs::create_dir_all(dir.join("report")).unwrap();
-        let estimates = read_estimates(&dir).unwrap();
+        let estimates = read_estimates(&dir, None).unwrap();
         assert_eq!(estimates.len(), 5);
+        let later = SystemTime::now() + std::time::Duration::from_secs(3600);
+        assert!(read_estimates(&dir, Some(later)).unwrap().is_empty(), "old results are left out");
         let md = render(&estimates, 2);
         assert!(md.contains("| benchmark | 10k | 100k | 300k |"), "{md}");
         assert!(
@@ -237,5 +262,8 @@ mod tests {
         assert_eq!(format_time(950.0), "950 ns");
         assert_eq!(format_time(12_345.0), "12.3 µs");
         assert_eq!(format_time(2.5e9), "2.50 s");
+        assert_eq!(format_rate(2.5e6), "2.50 M/s");
+        assert_eq!(format_rate(1_250.0), "1.2 k/s");
+        assert_eq!(format_rate(12.0), "12 /s");
     }
 }

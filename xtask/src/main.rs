@@ -4,7 +4,7 @@
 //!   the whole test suite.
 //! - `assets`: regenerates `assets/demo.glb`, the bundled demo scene (deterministic).
 //! - `bench`: runs the criterion suites and writes `docs/BENCHMARKS.md` from their
-//!   medians.
+//!   medians (`bench --report`: from the results criterion saved last, without running).
 //! - `screenshots`: renders the README's viewer pictures (`docs/viewer-*.png`) with
 //!   `accel-viewer --screenshot` (headless: no window, no display).
 
@@ -74,9 +74,17 @@ fn screenshots() -> Result<(), String> {
     Ok(())
 }
 
-fn bench() -> Result<(), String> {
-    run_cargo(&["bench", "-p", "accel-benches"])?;
-    let estimates = bench_report::read_estimates(&bench_report::criterion_dir())?;
+/// Runs the suites (unless `report_only`) and writes the report from what they saved.
+fn bench(report_only: bool) -> Result<(), String> {
+    // Criterion's file times have a coarse grain on some file systems: a second of slack.
+    let start = std::time::SystemTime::now() - std::time::Duration::from_secs(1);
+    let since = if report_only {
+        None
+    } else {
+        run_cargo(&["bench", "-p", "accel-benches"])?;
+        Some(start)
+    };
+    let estimates = bench_report::read_estimates(&bench_report::criterion_dir(), since)?;
     if estimates.is_empty() {
         return Err("criterion saved no estimates".into());
     }
@@ -94,10 +102,10 @@ fn main() -> ExitCode {
         Some("ci") => ci(),
         Some("assets") => assets(),
         Some("screenshots") => screenshots(),
-        Some("bench") => bench(),
+        Some("bench") => bench(std::env::args().nth(2).as_deref() == Some("--report")),
         _ => {
             eprintln!(
-                "usage: cargo xtask <task>\n\ntasks:\n  ci       fmt check, clippy -D warnings, cargo test --workspace (what .ci/run runs)\n  assets   regenerate assets/demo.glb\n  bench    run the criterion suites, write docs/BENCHMARKS.md\n  screenshots  render docs/viewer-*.png with accel-viewer --screenshot"
+                "usage: cargo xtask <task>\n\ntasks:\n  ci       fmt check, clippy -D warnings, cargo test --workspace (what .ci/run runs)\n  assets   regenerate assets/demo.glb\n  bench    run the criterion suites, write docs/BENCHMARKS.md (--report: write it from the saved results)\n  screenshots  render docs/viewer-*.png with accel-viewer --screenshot"
             );
             return ExitCode::from(2);
         }
