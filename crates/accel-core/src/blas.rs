@@ -1,6 +1,9 @@
 //! The triangle BLAS: a BVH over one mesh's triangles with exact ray and box queries.
 
-use crate::bvh::{BuildError, BuildParams, Bvh, NoStats, OverlapIter, PrimitiveBoxes, TraversalStats, Wide4};
+use crate::bvh::{
+    BuildError, BuildParams, Bvh, NO_SOURCE, NoStats, OverlapIter, PrimitiveBoxes, TraversalStats, Wide4,
+};
+use crate::packet::{PacketRay, TrianglePacket};
 use crate::query::{QueryResult, SliceSink};
 use crate::triangle::{Intersector, Triangle, TriangleHit, WatertightRay};
 use crate::{Aabb3, Capsule, Ray};
@@ -46,6 +49,9 @@ pub struct TriangleBlas {
     bvh: Bvh,
     /// The 4-wide view of `bvh` that ray queries walk (derived, refitted with it).
     wide: Wide4,
+    /// The triangles again, four to a packet in the wide view's leaf order, for its
+    /// Möller–Trumbore leaf test (rewritten by every refit).
+    packets: Vec<TrianglePacket>,
     triangles: Vec<Triangle>,
     intersector: Intersector,
 }
@@ -66,9 +72,11 @@ impl TriangleBlas {
     pub fn from_triangles(triangles: &[Triangle], params: &BuildParams) -> Result<Self, BuildError> {
         let bounds = usable_bounds(triangles);
         let bvh = Bvh::build(&bounds, params)?;
-        let triangles = bvh.indices().iter().map(|&i| triangles[i as usize]).collect();
+        let triangles: Vec<Triangle> = bvh.indices().iter().map(|&i| triangles[i as usize]).collect();
         let wide = Wide4::from_bvh(&bvh);
-        Ok(Self { bvh, wide, triangles, intersector: Intersector::default() })
+        let mut packets = vec![TrianglePacket::new([None; 4]); wide.packet_slots().len()];
+        write_packets(&mut packets, &wide, &triangles);
+        Ok(Self { bvh, wide, packets, triangles, intersector: Intersector::default() })
     }
 
     /// Builds over an indexed mesh; an index past `vertices` is an error, not a panic.
@@ -93,9 +101,7 @@ impl TriangleBlas {
             let t = triangles[id as usize];
             self.triangles[slot] = if t.is_usable() { t } else { NEVER_HIT };
         }
-        let slots = &self.triangles;
-        self.bvh.refit_slots(|slot| slots[slot].bounds());
-        self.wide.refit_from(&self.bvh);
+        self.refit_structures();
         Ok(())
     }
 
@@ -117,10 +123,16 @@ impl TriangleBlas {
             let t = Triangle::new(vertices[a as usize], vertices[b as usize], vertices[c as usize]);
             self.triangles[slot] = if t.is_usable() { t } else { NEVER_HIT };
         }
+        self.refit_structures();
+        Ok(())
+    }
+
+    /// Carries the slots' new triangles into the boxes and the packets.
+    fn refit_structures(&mut self) {
         let slots = &self.triangles;
         self.bvh.refit_slots(|slot| slots[slot].bounds());
         self.wide.refit_from(&self.bvh);
-        Ok(())
+        write_packets(&mut self.packets, &self.wide, &self.triangles);
     }
 
     /// The same BLAS with another ray–triangle test.
@@ -159,10 +171,13 @@ impl TriangleBlas {
         self.bvh.bounds()
     }
 
-    /// Bytes held: binary and wide nodes, indices and the triangle copy.
+    /// Bytes held: binary and wide nodes, indices, the triangle copy and its packets.
     #[inline]
     pub fn bytes(&self) -> usize {
-        self.bvh.bytes() + self.wide.bytes() + self.triangles.len() * std::mem::size_of::<Triangle>()
+        self.bvh.bytes()
+            + self.wide.bytes()
+            + self.triangles.len() * std::mem::size_of::<Triangle>()
+            + self.packets.len() * std::mem::size_of::<TrianglePacket>()
     }
 
     /// The closest hit with `ray.t_min <= t < ray.t_max`, or `None`. An invalid ray (see
@@ -179,7 +194,7 @@ impl TriangleBlas {
             return None;
         }
         match self.intersector {
-            Intersector::MollerTrumbore => self.closest(ray, stats, |tri, t_max| tri.intersect(ray, t_max)),
+            Intersector::MollerTrumbore => self.closest_in_packets(ray, stats),
             Intersector::Watertight => {
                 let prepared = WatertightRay::new(ray);
                 self.closest(ray, stats, |tri, t_max| tri.intersect_watertight(&prepared, t_max))
@@ -213,7 +228,7 @@ impl TriangleBlas {
             return None;
         }
         match self.intersector {
-            Intersector::MollerTrumbore => self.any(ray, stats, |tri, t_max| tri.intersect(ray, t_max)),
+            Intersector::MollerTrumbore => self.any_in_packets(ray, stats),
             Intersector::Watertight => {
                 let prepared = WatertightRay::new(ray);
                 self.any(ray, stats, |tri, t_max| tri.intersect_watertight(&prepared, t_max))
@@ -298,6 +313,76 @@ impl TriangleBlas {
         );
     }
 
+    /// The slot behind lane `lane` of packet `packet`.
+    #[inline(always)]
+    fn id_in_packet(&self, packet: usize, lane: usize) -> u32 {
+        self.bvh.indices()[self.wide.packet_slots()[packet][lane] as usize]
+    }
+
+    /// Closest hit with the packet test (Möller–Trumbore, four triangles per step).
+    #[inline]
+    fn closest_in_packets<S: TraversalStats>(&self, ray: &Ray, stats: &mut S) -> Option<Hit> {
+        let prepared = PacketRay::new(ray);
+        let mut best: Option<(TriangleHit, usize, usize)> = None;
+        self.wide.traverse_ray::<true, S>(
+            &self.bvh,
+            ray,
+            |packets, count, t_max, stats| {
+                for _ in 0..count {
+                    stats.primitive_test();
+                }
+                for packet in packets {
+                    let hits = prepared.test(&self.packets[packet], *t_max);
+                    if let Some(lane) = hits.nearest() {
+                        stats.candidate();
+                        let hit = hits.lane(lane);
+                        *t_max = hit.t;
+                        best = Some((hit, packet, lane));
+                    }
+                }
+                false
+            },
+            stats,
+        );
+        best.map(|(h, packet, lane)| Hit {
+            t: h.t,
+            u: h.u,
+            v: h.v,
+            triangle: self.id_in_packet(packet, lane),
+        })
+    }
+
+    /// Any hit with the packet test.
+    #[inline]
+    fn any_in_packets<S: TraversalStats>(&self, ray: &Ray, stats: &mut S) -> Option<Hit> {
+        let prepared = PacketRay::new(ray);
+        let mut found = None;
+        self.wide.traverse_ray::<false, S>(
+            &self.bvh,
+            ray,
+            |packets, count, t_max, stats| {
+                for _ in 0..count {
+                    stats.primitive_test();
+                }
+                for packet in packets {
+                    let hits = prepared.test(&self.packets[packet], *t_max);
+                    if hits.mask != 0 {
+                        stats.candidate();
+                        let lane = hits.mask.trailing_zeros() as usize;
+                        let h = hits.lane(lane);
+                        found =
+                            Some(Hit { t: h.t, u: h.u, v: h.v, triangle: self.id_in_packet(packet, lane) });
+                        return true;
+                    }
+                }
+                false
+            },
+            stats,
+        );
+        found
+    }
+
+    /// Closest hit with a scalar triangle test, lane by lane through the packets' slots.
     #[inline]
     fn closest<S: TraversalStats>(
         &self,
@@ -306,10 +391,11 @@ impl TriangleBlas {
         test: impl Fn(&Triangle, f32) -> Option<TriangleHit>,
     ) -> Option<Hit> {
         let mut best: Option<(TriangleHit, usize)> = None;
-        self.wide.traverse_ray(
+        self.wide.traverse_ray::<true, S>(
+            &self.bvh,
             ray,
-            |slots, t_max, stats| {
-                for slot in slots {
+            |packets, _, t_max, stats| {
+                for slot in self.slots_of(packets) {
                     stats.primitive_test();
                     if let Some(hit) = test(&self.triangles[slot], *t_max) {
                         stats.candidate();
@@ -324,6 +410,7 @@ impl TriangleBlas {
         best.map(|(h, slot)| Hit { t: h.t, u: h.u, v: h.v, triangle: self.bvh.indices()[slot] })
     }
 
+    /// Any hit with a scalar triangle test.
     #[inline]
     fn any<S: TraversalStats>(
         &self,
@@ -332,10 +419,11 @@ impl TriangleBlas {
         test: impl Fn(&Triangle, f32) -> Option<TriangleHit>,
     ) -> Option<Hit> {
         let mut found = None;
-        self.wide.traverse_ray(
+        self.wide.traverse_ray::<false, S>(
+            &self.bvh,
             ray,
-            |slots, t_max, stats| {
-                for slot in slots {
+            |packets, _, t_max, stats| {
+                for slot in self.slots_of(packets) {
                     stats.primitive_test();
                     if let Some(h) = test(&self.triangles[slot], *t_max) {
                         stats.candidate();
@@ -348,6 +436,19 @@ impl TriangleBlas {
             stats,
         );
         found
+    }
+
+    /// The slots in a leaf's packets, padding left out.
+    #[inline(always)]
+    fn slots_of(&self, packets: std::ops::Range<usize>) -> impl Iterator<Item = usize> + '_ {
+        self.wide.packet_slots()[packets].iter().flatten().filter(|&&s| s != NO_SOURCE).map(|&s| s as usize)
+    }
+}
+
+/// Writes every packet from the triangles of its slots (padding lanes never hit).
+fn write_packets(packets: &mut [TrianglePacket], wide: &Wide4, triangles: &[Triangle]) {
+    for (packet, slots) in packets.iter_mut().zip(wide.packet_slots()) {
+        *packet = TrianglePacket::new(slots.map(|s| triangles.get(s as usize)));
     }
 }
 

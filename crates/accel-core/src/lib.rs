@@ -52,6 +52,7 @@ mod blas;
 pub mod bvh;
 mod envelope;
 pub mod generate;
+mod packet;
 mod query;
 mod ray;
 pub mod reference;

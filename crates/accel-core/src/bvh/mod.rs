@@ -20,7 +20,7 @@ pub use traverse::{OverlapIter, PrimitiveBoxes};
 pub use validate::ValidationError;
 
 pub(crate) use traverse::OverlapWalker;
-pub(crate) use wide::Wide4;
+pub(crate) use wide::{NO_SOURCE, Wide4};
 
 use crate::Aabb3;
 

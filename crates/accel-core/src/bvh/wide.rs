@@ -2,46 +2,57 @@
 //! four children in SIMD lanes, so one step tests four boxes at once and loads two cache
 //! lines instead of four. It is derived from the binary tree after every build (and
 //! refitted from it, without allocating); the binary tree stays the one source of truth.
+//!
+//! Its leaves are packets of four primitive slots: a binary subtree of at most
+//! [`PACKET_LANES`] primitives becomes one leaf lane (its slots gathered into one packet),
+//! because four primitives tested together in SIMD lanes cost about what one costs alone;
+//! a bigger binary leaf takes as many packets as it needs. The owner stores its primitives
+//! in that packet order (see [`Wide4::packet_slots`]).
 
 use super::stack::FixedStack;
 use super::{Bvh, MAX_DEPTH, NodeKind, TraversalStats};
 use crate::Ray;
-use crate::ray::EXIT_WIDENING;
-use glam::{BVec4A, Vec4};
+use crate::ray::{EXIT_WIDENING, RayBoxTest};
+use glam::Vec4;
 use std::ops::Range;
 
 /// Stack entries a wide walk can need: every step pops one entry and pushes at most four.
 const STACK_SIZE: usize = 3 * MAX_DEPTH as usize + 8;
 
-/// No binary node behind this lane.
-const NO_SOURCE: u32 = u32::MAX;
+/// No binary node behind this lane; no primitive slot in this packet lane.
+pub(crate) const NO_SOURCE: u32 = u32::MAX;
+
+/// Primitives per leaf packet.
+pub(crate) const PACKET_LANES: usize = 4;
+
+/// A binary subtree with at most this many primitives becomes one leaf lane.
+const GATHER_LIMIT: usize = 8;
 
 /// Up to four children, in lanes: 128 bytes, two cache lines, aligned to them. Empty lanes
 /// hold the empty box, which every ray misses.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(C, align(64))]
 struct Node4 {
-    min_x: Vec4,
-    min_y: Vec4,
-    min_z: Vec4,
-    max_x: Vec4,
-    max_y: Vec4,
-    max_z: Vec4,
-    /// Per lane, the spec's encoding: `>= 0` a child `Node4`, `< 0` a leaf starting at slot
-    /// `-child - 1`.
+    /// Per lane, the planes `min.x, min.y, min.z, max.x, max.y, max.z` in that order, so
+    /// a ray picks its near and far plane of each axis by index (see [`Wide4RayTest`]).
+    planes: [Vec4; 6],
+    /// Per lane, the spec's encoding: `>= 0` a child `Node4`, `< 0` a leaf whose packets
+    /// start at `-child - 1`.
     child: [i32; 4],
-    /// Per lane, a leaf's primitive count.
+    /// Per lane, a leaf's primitive count (its packets: the count over four, rounded up).
     count: [u32; 4],
 }
 
 impl Node4 {
     const EMPTY: Self = Self {
-        min_x: Vec4::INFINITY,
-        min_y: Vec4::INFINITY,
-        min_z: Vec4::INFINITY,
-        max_x: Vec4::NEG_INFINITY,
-        max_y: Vec4::NEG_INFINITY,
-        max_z: Vec4::NEG_INFINITY,
+        planes: [
+            Vec4::INFINITY,
+            Vec4::INFINITY,
+            Vec4::INFINITY,
+            Vec4::NEG_INFINITY,
+            Vec4::NEG_INFINITY,
+            Vec4::NEG_INFINITY,
+        ],
         child: [-1; 4],
         count: [0; 4],
     };
@@ -49,17 +60,15 @@ impl Node4 {
     /// Lanes in use (those with a non-empty box), for statistics only.
     #[inline(always)]
     fn lanes(&self) -> u32 {
-        self.min_x.cmple(self.max_x).bitmask().count_ones()
+        self.planes[0].cmple(self.planes[3]).bitmask().count_ones()
     }
 
     fn set_bounds(&mut self, lane: usize, bvh: &Bvh, node: u32) {
         let n = &bvh.nodes[node as usize];
-        self.min_x[lane] = n.min.x;
-        self.min_y[lane] = n.min.y;
-        self.min_z[lane] = n.min.z;
-        self.max_x[lane] = n.max.x;
-        self.max_y[lane] = n.max.y;
-        self.max_z[lane] = n.max.z;
+        for axis in 0..3 {
+            self.planes[axis][lane] = n.min[axis];
+            self.planes[axis + 3][lane] = n.max[axis];
+        }
     }
 }
 
@@ -73,45 +82,51 @@ pub(crate) struct Wide4 {
     /// Per node, the binary inner node it was collapsed from (`NO_SOURCE` for a root that
     /// is a leaf), for walks that record the nodes they enter.
     origins: Vec<u32>,
+    /// Per leaf packet, the binary slots in its lanes (`NO_SOURCE` pads a leaf's last one).
+    packet_slots: Vec<[u32; PACKET_LANES]>,
 }
 
 impl Wide4 {
     /// Collapses `bvh`: every wide node takes a binary node's children and keeps opening
-    /// the inner child of largest surface area until it holds four.
+    /// the inner child of largest surface area until it holds four; a child with at most
+    /// [`PACKET_LANES`] primitives below it is not opened but becomes one packet leaf.
     pub(crate) fn from_bvh(bvh: &Bvh) -> Self {
         let capacity = bvh.nodes.len() / 2 + 1;
         let mut wide = Self {
             nodes: Vec::with_capacity(capacity),
             sources: Vec::with_capacity(capacity),
             origins: Vec::with_capacity(capacity),
+            packet_slots: Vec::with_capacity(bvh.indices.len() / 2 + 1),
         };
-        let root = bvh.root();
-        if root.is_leaf() {
+        let below = primitives_below(bvh);
+        if bvh.root().is_leaf() || below[0] as usize <= GATHER_LIMIT {
             let mut n = Node4::EMPTY;
             let mut source = [NO_SOURCE; 4];
-            if !root.leaf_range().is_empty() {
+            if below[0] > 0 {
                 n.set_bounds(0, bvh, 0);
-                n.child[0] = root.left;
-                n.count[0] = root.right as u32;
+                (n.child[0], n.count[0]) = wide.packet_leaf(bvh, 0);
                 source[0] = 0;
             }
             wide.nodes.push(n);
             wide.sources.push(source);
             wide.origins.push(NO_SOURCE);
         } else {
-            wide.collapse(bvh, 0);
+            wide.collapse(bvh, &below, 0);
         }
         wide.nodes.shrink_to_fit();
         wide.sources.shrink_to_fit();
         wide.origins.shrink_to_fit();
+        wide.packet_slots.shrink_to_fit();
         wide
     }
 
-    fn collapse(&mut self, bvh: &Bvh, binary: u32) -> i32 {
+    fn collapse(&mut self, bvh: &Bvh, below: &[u32], binary: u32) -> i32 {
         let index = self.nodes.len();
         self.nodes.push(Node4::EMPTY);
         self.sources.push([NO_SOURCE; 4]);
         self.origins.push(binary);
+        let opens =
+            |node: u32| !bvh.nodes[node as usize].is_leaf() && below[node as usize] as usize > GATHER_LIMIT;
         let mut kids = [0u32; 4];
         let mut n = 0;
         if let NodeKind::Inner { left, right } = bvh.nodes[binary as usize].kind() {
@@ -120,7 +135,7 @@ impl Wide4 {
             n = 2;
         }
         while n < 4 {
-            let widest = (0..n).filter(|&k| !bvh.nodes[kids[k] as usize].is_leaf()).max_by(|&a, &b| {
+            let widest = (0..n).filter(|&k| opens(kids[k])).max_by(|&a, &b| {
                 let area = |k: usize| bvh.nodes[kids[k] as usize].bounds().half_area();
                 area(a).total_cmp(&area(b)).then(b.cmp(&a))
             });
@@ -135,16 +150,53 @@ impl Wide4 {
         for (lane, &kid) in kids[..n].iter().enumerate() {
             node.set_bounds(lane, bvh, kid);
             self.sources[index][lane] = kid;
-            let b = &bvh.nodes[kid as usize];
-            if b.is_leaf() {
-                node.child[lane] = b.left;
-                node.count[lane] = b.right as u32;
+            if opens(kid) {
+                node.child[lane] = self.collapse(bvh, below, kid);
             } else {
-                node.child[lane] = self.collapse(bvh, kid);
+                (node.child[lane], node.count[lane]) = self.packet_leaf(bvh, kid);
             }
         }
         self.nodes[index] = node;
         index as i32
+    }
+
+    /// Gathers the slots below binary node `binary` (left to right) into new packets: the
+    /// leaf lane's `(child, count)`.
+    fn packet_leaf(&mut self, bvh: &Bvh, binary: u32) -> (i32, u32) {
+        let first = self.packet_slots.len();
+        let mut lane = PACKET_LANES;
+        let mut count = 0u32;
+        // Depth-first, left first: one pending right child per level at most.
+        let mut pending: FixedStack<u32, { MAX_DEPTH as usize + 2 }> = FixedStack::new();
+        pending.push(binary);
+        while let Some(node) = pending.pop() {
+            match bvh.nodes[node as usize].kind() {
+                NodeKind::Inner { left, right } => {
+                    pending.push(right);
+                    pending.push(left);
+                }
+                NodeKind::Leaf(slots) => {
+                    for slot in slots {
+                        if lane == PACKET_LANES {
+                            self.packet_slots.push([NO_SOURCE; PACKET_LANES]);
+                            lane = 0;
+                        }
+                        if let Some(packet) = self.packet_slots.last_mut() {
+                            packet[lane] = slot as u32;
+                        }
+                        lane += 1;
+                        count += 1;
+                    }
+                }
+            }
+        }
+        (-(first as i32) - 1, count)
+    }
+
+    /// Per leaf packet, the binary slots of its lanes (`NO_SOURCE` for an unused lane):
+    /// the order in which the owner lays out its primitives for the leaf test.
+    pub(crate) fn packet_slots(&self) -> &[[u32; PACKET_LANES]] {
+        &self.packet_slots
     }
 
     /// Copies the boxes of the mirrored binary nodes again after a refit of `bvh`.
@@ -161,16 +213,20 @@ impl Wide4 {
     /// Bytes held by the wide nodes.
     pub(crate) fn bytes(&self) -> usize {
         self.nodes.len() * (std::mem::size_of::<Node4>() + std::mem::size_of::<[u32; 4]>() + 4)
+            + self.packet_slots.len() * std::mem::size_of::<[u32; PACKET_LANES]>()
     }
 
     /// The front-to-back ray walk of [`Bvh::traverse_ray`] over the wide nodes: the same
-    /// boxes with the same slab test (lane by lane, bit for bit), so the same leaves are
-    /// reached; the hits of a node are visited nearest first.
+    /// boxes with the same slab test (lane by lane, bit for bit); the hits of a node are
+    /// visited nearest first. `leaf` gets a leaf's packets and primitive count, may lower
+    /// `t_max` (closest hit) and returns `true` to stop (any hit). `bvh` is the tree this
+    /// view was collapsed from, read only by walks that record the nodes they enter.
     #[inline]
-    pub(crate) fn traverse_ray<S: TraversalStats>(
+    pub(crate) fn traverse_ray<const NEAREST_FIRST: bool, S: TraversalStats>(
         &self,
+        bvh: &Bvh,
         ray: &Ray,
-        mut leaf: impl FnMut(Range<usize>, &mut f32, &mut S) -> bool,
+        mut leaf: impl FnMut(Range<usize>, u32, &mut f32, &mut S) -> bool,
         stats: &mut S,
     ) {
         let test = Wide4RayTest::new(ray);
@@ -196,7 +252,7 @@ impl Wide4 {
                 bits &= bits - 1;
                 let t = t_near[lane];
                 let mut at = k;
-                while at > 0 && order[at - 1].0 > t {
+                while NEAREST_FIRST && at > 0 && order[at - 1].0 > t {
                     order[at] = order[at - 1];
                     at -= 1;
                 }
@@ -217,11 +273,13 @@ impl Wide4 {
                     n_inner += 1;
                 } else {
                     if S::RECORDS_NODES {
-                        stats.entered(self.sources[current][lane]);
+                        record_packet_leaf(bvh, ray, self.sources[current][lane], stats);
                     }
                     stats.leaf();
-                    let start = (-(child as i64) - 1) as usize;
-                    if leaf(start..start + node.count[lane] as usize, &mut t_max, stats) {
+                    let first = (-(child as i64) - 1) as usize;
+                    let count = node.count[lane];
+                    let packets = first..first + (count as usize).div_ceil(PACKET_LANES);
+                    if leaf(packets, count, &mut t_max, stats) {
                         return;
                     }
                 }
@@ -240,11 +298,57 @@ impl Wide4 {
     }
 }
 
-/// A ray splatted across lanes, with the sign-selected planes as lane masks.
+/// Records a leaf lane's binary node and, when it stands for a subtree gathered into one
+/// packet, the nodes of that subtree the ray passes through within its range (parents
+/// before children). All of the subtree's triangles are tested together, so a box is not
+/// judged against the `t_max` of the moment: a triangle on a box's face can be hit at a
+/// `t` a rounding below the box's entry distance, and its leaf must show as visited.
+fn record_packet_leaf<S: TraversalStats>(bvh: &Bvh, ray: &Ray, source: u32, stats: &mut S) {
+    let test = RayBoxTest::new(ray);
+    let mut pending: FixedStack<u32, { MAX_DEPTH as usize + 2 }> = FixedStack::new();
+    stats.entered(source);
+    if let NodeKind::Inner { left, right } = bvh.nodes[source as usize].kind() {
+        pending.push(right);
+        pending.push(left);
+    }
+    while let Some(node) = pending.pop() {
+        let n = &bvh.nodes[node as usize];
+        if test.entry(n.min, n.max, ray.t_max).is_none() {
+            continue;
+        }
+        stats.entered(node);
+        if let NodeKind::Inner { left, right } = n.kind() {
+            pending.push(right);
+            pending.push(left);
+        }
+    }
+}
+
+/// Per binary node, the primitives in the leaves below it.
+fn primitives_below(bvh: &Bvh) -> Vec<u32> {
+    let mut below = vec![0u32; bvh.nodes.len()];
+    // Post-order without recursion: a node is summed once both children are.
+    let mut pending: Vec<(u32, bool)> = vec![(0, false)];
+    while let Some((node, children_done)) = pending.pop() {
+        match bvh.nodes[node as usize].kind() {
+            NodeKind::Leaf(slots) => below[node as usize] = slots.len() as u32,
+            NodeKind::Inner { left, right } if children_done => {
+                below[node as usize] = below[left as usize] + below[right as usize];
+            }
+            NodeKind::Inner { left, right } => pending.extend([(node, true), (right, false), (left, false)]),
+        }
+    }
+    below
+}
+
+/// A ray splatted across lanes, with the index of its near and far plane on each axis:
+/// picking planes by the direction's sign once per ray saves the node test a select per
+/// plane.
 struct Wide4RayTest {
     origin: [Vec4; 3],
     inv: [Vec4; 3],
-    negative: [BVec4A; 3],
+    near_plane: [usize; 3],
+    far_plane: [usize; 3],
     t_min: Vec4,
 }
 
@@ -253,11 +357,14 @@ impl Wide4RayTest {
     fn new(ray: &Ray) -> Self {
         let o = ray.origin;
         let i = ray.inv_direction;
-        let neg = |v: f32| BVec4A::splat(v.is_sign_negative());
+        // A negative direction meets the max plane first; `-0.0` counts as negative, as
+        // its infinite inverse does.
+        let near = |axis: usize| if i[axis].is_sign_negative() { axis + 3 } else { axis };
         Self {
             origin: [Vec4::splat(o.x), Vec4::splat(o.y), Vec4::splat(o.z)],
             inv: [Vec4::splat(i.x), Vec4::splat(i.y), Vec4::splat(i.z)],
-            negative: [neg(i.x), neg(i.y), neg(i.z)],
+            near_plane: [near(0), near(1), near(2)],
+            far_plane: [(near(0) + 3) % 6, (near(1) + 3) % 6, (near(2) + 3) % 6],
             t_min: Vec4::splat(ray.t_min),
         }
     }
@@ -265,13 +372,11 @@ impl Wide4RayTest {
     /// Entry distances of the four lanes and the bitmask of the lanes hit within `t_max`.
     #[inline(always)]
     fn entries(&self, n: &Node4, t_max: f32) -> ([f32; 4], u32) {
-        let lo = [n.min_x, n.min_y, n.min_z];
-        let hi = [n.max_x, n.max_y, n.max_z];
         let mut near = self.t_min;
         let mut far = Vec4::INFINITY;
         for k in 0..3 {
-            let near_plane = Vec4::select(self.negative[k], hi[k], lo[k]);
-            let far_plane = Vec4::select(self.negative[k], lo[k], hi[k]);
+            let near_plane = n.planes[self.near_plane[k]];
+            let far_plane = n.planes[self.far_plane[k]];
             // NaN (0 · ∞: the origin on a plane it runs along) must not constrain: as the
             // first operand of SSE max/min it yields the second; f32::max/min ignore it.
             near = ((near_plane - self.origin[k]) * self.inv[k]).max(near);

@@ -1,0 +1,207 @@
+//! Four triangles in SIMD lanes, for the BLAS's wide ray walk: one Möller–Trumbore test
+//! runs on all four at once. Corners are stored as a first corner and two precomputed
+//! edges, in leaf order, so a leaf's packets sit next to each other in memory.
+//!
+//! Each lane computes exactly what [`Triangle::intersect`] computes — the same operations
+//! in the same order on the same `f32` values — so the packet test answers bit for bit
+//! like the scalar one, and swapping one for the other changes no hit.
+
+use crate::Ray;
+use crate::triangle::{Triangle, TriangleHit};
+use glam::{BVec4A, Vec4};
+
+/// What a lane with no triangle holds: NaN corners, whose determinant is NaN, so the lane
+/// never hits.
+const EMPTY_LANE: Triangle = Triangle::new(glam::Vec3::NAN, glam::Vec3::NAN, glam::Vec3::NAN);
+
+/// Up to four triangles: per axis, the first corners and the two edges from it, in lanes
+/// (144 bytes).
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(16))]
+pub(crate) struct TrianglePacket {
+    v0: [Vec4; 3],
+    e1: [Vec4; 3],
+    e2: [Vec4; 3],
+}
+
+/// Bit for bit, so that packets with empty (NaN) lanes equal their copies.
+impl PartialEq for TrianglePacket {
+    fn eq(&self, other: &Self) -> bool {
+        let bits =
+            |p: &Self| [p.v0, p.e1, p.e2].map(|axes| axes.map(|lanes| lanes.to_array().map(f32::to_bits)));
+        bits(self) == bits(other)
+    }
+}
+
+impl TrianglePacket {
+    /// A packet of the given triangles; lanes without one (`None`) never hit.
+    pub(crate) fn new(lanes: [Option<&Triangle>; 4]) -> Self {
+        let mut p = Self { v0: [Vec4::ZERO; 3], e1: [Vec4::ZERO; 3], e2: [Vec4::ZERO; 3] };
+        for (lane, t) in lanes.iter().enumerate() {
+            p.set(lane, t.unwrap_or(&EMPTY_LANE));
+        }
+        p
+    }
+
+    /// Puts `t` in `lane`, with its edges computed as the scalar test computes them.
+    pub(crate) fn set(&mut self, lane: usize, t: &Triangle) {
+        let e1 = t.v1 - t.v0;
+        let e2 = t.v2 - t.v0;
+        for axis in 0..3 {
+            self.v0[axis][lane] = t.v0[axis];
+            self.e1[axis][lane] = e1[axis];
+            self.e2[axis][lane] = e2[axis];
+        }
+    }
+}
+
+/// A ray splatted across lanes for [`TrianglePacket`] tests.
+pub(crate) struct PacketRay {
+    origin: [Vec4; 3],
+    direction: [Vec4; 3],
+    t_min: Vec4,
+}
+
+impl PacketRay {
+    #[inline(always)]
+    pub(crate) fn new(ray: &Ray) -> Self {
+        let (o, d) = (ray.origin, ray.direction);
+        Self {
+            origin: [Vec4::splat(o.x), Vec4::splat(o.y), Vec4::splat(o.z)],
+            direction: [Vec4::splat(d.x), Vec4::splat(d.y), Vec4::splat(d.z)],
+            t_min: Vec4::splat(ray.t_min),
+        }
+    }
+
+    /// Möller–Trumbore on the four lanes for `t_min <= t < t_max`: the lanes hit (as a
+    /// bitmask) and their `t`, `u`, `v`.
+    #[inline(always)]
+    pub(crate) fn test(&self, p: &TrianglePacket, t_max: f32) -> PacketHits {
+        let [dx, dy, dz] = self.direction;
+        let [e1x, e1y, e1z] = p.e1;
+        let [e2x, e2y, e2z] = p.e2;
+        // p = d × e2, det = e1 · p, written as glam's `Vec3::cross` and `Vec3::dot` are.
+        let px = dy * e2z - e2y * dz;
+        let py = dz * e2x - e2z * dx;
+        let pz = dx * e2y - e2x * dy;
+        let det = e1x * px + e1y * py + e1z * pz;
+        let inv_det = Vec4::ONE / det;
+        let sx = self.origin[0] - p.v0[0];
+        let sy = self.origin[1] - p.v0[1];
+        let sz = self.origin[2] - p.v0[2];
+        let u = (sx * px + sy * py + sz * pz) * inv_det;
+        // q = s × e1.
+        let qx = sy * e1z - e1y * sz;
+        let qy = sz * e1x - e1z * sx;
+        let qz = sx * e1y - e1x * sy;
+        let v = (dx * qx + dy * qy + dz * qz) * inv_det;
+        let t = (e2x * qx + e2y * qy + e2z * qz) * inv_det;
+        // Every comparison is false on NaN, as the scalar test's are.
+        let usable: BVec4A = det.cmpne(Vec4::ZERO) & det.abs().cmplt(Vec4::INFINITY);
+        let inside =
+            u.cmpge(Vec4::ZERO) & u.cmple(Vec4::ONE) & v.cmpge(Vec4::ZERO) & (u + v).cmple(Vec4::ONE);
+        let in_range = t.cmpge(self.t_min) & t.cmplt(Vec4::splat(t_max));
+        PacketHits { mask: (usable & inside & in_range).bitmask(), t, u, v }
+    }
+}
+
+/// The lanes of a packet a ray hits.
+pub(crate) struct PacketHits {
+    /// Bit `k` set: lane `k` is hit.
+    pub(crate) mask: u32,
+    t: Vec4,
+    u: Vec4,
+    v: Vec4,
+}
+
+impl PacketHits {
+    /// The hit in `lane`.
+    #[inline(always)]
+    pub(crate) fn lane(&self, lane: usize) -> TriangleHit {
+        TriangleHit { t: self.t[lane], u: self.u[lane], v: self.v[lane] }
+    }
+
+    /// The nearest hit lane, the lowest among equal `t` (what testing the lanes one by one
+    /// with a shrinking `t_max` keeps), or `None`.
+    #[inline(always)]
+    pub(crate) fn nearest(&self) -> Option<usize> {
+        let mut bits = self.mask;
+        let mut best: Option<usize> = None;
+        while bits != 0 {
+            let lane = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            if best.is_none_or(|b| self.t[lane] < self.t[b]) {
+                best = Some(lane);
+            }
+        }
+        best
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Vec3;
+
+    fn lcg(state: &mut u64) -> f32 {
+        *state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        ((*state >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
+    }
+
+    /// Every lane answers bit for bit like `Triangle::intersect`, hits and misses, over
+    /// random triangles and rays aimed at a point of one of them (a third of them at an
+    /// edge or a corner, where rounding decides).
+    #[test]
+    fn lanes_answer_exactly_like_the_scalar_test() {
+        let mut s = 7u64;
+        let v = |s: &mut u64| Vec3::new(lcg(s), lcg(s), lcg(s));
+        let mut hits = 0;
+        for _ in 0..20_000 {
+            let tris: Vec<Triangle> =
+                (0..4).map(|_| Triangle::new(v(&mut s), v(&mut s), v(&mut s))).collect();
+            let packet = TrianglePacket::new([Some(&tris[0]), Some(&tris[1]), Some(&tris[2]), None]);
+            let target = &tris[(lcg(&mut s).abs() * 2.99) as usize];
+            let (mut a, mut b) = (lcg(&mut s).abs(), lcg(&mut s).abs());
+            match (lcg(&mut s) * 3.0) as i32 {
+                1 => a = 0.0,
+                2 => (a, b) = (1.0 - b, b),
+                _ => {}
+            }
+            let aim = target.v0 + (target.v1 - target.v0) * a * (1.0 - b) + (target.v2 - target.v0) * b;
+            let origin = v(&mut s) * 2.0;
+            let ray = Ray::with_range(origin, aim - origin, lcg(&mut s).abs() * 0.1, 1.0 + lcg(&mut s).abs());
+            let t_max = ray.t_max * (0.5 + lcg(&mut s).abs());
+            let got = PacketRay::new(&ray).test(&packet, t_max);
+            for (lane, tri) in tris.iter().enumerate().take(3) {
+                let want = tri.intersect(&ray, t_max);
+                let lane_hit = (got.mask >> lane) & 1 == 1;
+                assert_eq!(lane_hit, want.is_some(), "lane {lane}: {tri:?} {ray:?}");
+                if let Some(w) = want {
+                    hits += 1;
+                    let g = got.lane(lane);
+                    assert_eq!(
+                        (g.t.to_bits(), g.u.to_bits(), g.v.to_bits()),
+                        (w.t.to_bits(), w.u.to_bits(), w.v.to_bits())
+                    );
+                }
+            }
+            assert_eq!(got.mask & 0b1000, 0, "an empty lane hit");
+        }
+        assert!(hits > 10_000, "too few hits to mean anything: {hits}");
+    }
+
+    #[test]
+    fn nearest_keeps_the_lowest_lane_among_equal_distances() {
+        let quad =
+            Triangle::new(Vec3::new(-1.0, -1.0, 0.0), Vec3::new(1.0, -1.0, 0.0), Vec3::new(0.0, 1.0, 0.0));
+        let far = Triangle::new(quad.v0 - Vec3::Z, quad.v1 - Vec3::Z, quad.v2 - Vec3::Z);
+        let packet = TrianglePacket::new([Some(&far), Some(&quad), Some(&quad), Some(&far)]);
+        let ray = Ray::new(Vec3::new(0.0, 0.0, 5.0), -Vec3::Z);
+        let hits = PacketRay::new(&ray).test(&packet, f32::INFINITY);
+        assert_eq!(hits.mask, 0b1111);
+        assert_eq!(hits.nearest(), Some(1));
+        assert_eq!(hits.lane(1).t, 5.0);
+        assert_eq!(PacketRay::new(&ray).test(&packet, 5.5).mask, 0b0110);
+        assert_eq!(PacketRay::new(&ray).test(&packet, 5.0).mask, 0);
+    }
+}
