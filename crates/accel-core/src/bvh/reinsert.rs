@@ -289,18 +289,28 @@ pub(super) fn optimize(nodes: &mut Vec<BvhNode>, indices: &mut Vec<u32>, passes:
     }
     let mut tree = Tree::from_nodes(nodes);
     let mut heap = BinaryHeap::new();
-    let mut order: Vec<u32> = Vec::with_capacity(nodes.len());
+    let mut order: Vec<(f64, u32)> = Vec::with_capacity(nodes.len());
     for _ in 0..passes {
         order.clear();
-        order.extend((0..nodes.len() as u32).filter(|&i| {
-            let p = tree.parent[i as usize];
-            p != NONE && tree.parent[p as usize] != NONE
-        }));
-        let score = |i: u32| tree.inefficiency(i);
-        order.sort_by(|&a, &b| score(b).total_cmp(&score(a)).then(a.cmp(&b)));
-        order.truncate(order.len().div_ceil(CANDIDATE_SHARE));
+        order.extend(
+            (0..nodes.len() as u32)
+                .filter(|&i| {
+                    let p = tree.parent[i as usize];
+                    p != NONE && tree.parent[p as usize] != NONE
+                })
+                .map(|i| (tree.inefficiency(i), i)),
+        );
+        // Highest score first, ties by index: a total order, so selecting the share and
+        // sorting only it gives the order a full sort would.
+        let by_score = |a: &(f64, u32), b: &(f64, u32)| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1));
+        let share = order.len().div_ceil(CANDIDATE_SHARE);
+        if share < order.len() {
+            order.select_nth_unstable_by(share, by_score);
+            order.truncate(share);
+        }
+        order.sort_unstable_by(by_score);
         let mut moved = 0usize;
-        for &n in &order {
+        for &(_, n) in &order {
             if tree.reinsert(n, &mut heap) {
                 moved += 1;
             }
