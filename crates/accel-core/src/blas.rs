@@ -52,6 +52,9 @@ pub struct TriangleBlas {
     /// The triangles again, four to a packet in the wide view's leaf order, for its
     /// Möller–Trumbore leaf test (rewritten by every refit).
     packets: Vec<TrianglePacket>,
+    /// Per packet lane, the input id of its triangle (`NO_SOURCE` for padding): one load
+    /// from a hit to its id.
+    packet_ids: Vec<[u32; 4]>,
     triangles: Vec<Triangle>,
     intersector: Intersector,
 }
@@ -76,7 +79,12 @@ impl TriangleBlas {
         let wide = Wide4::from_bvh(&bvh);
         let mut packets = vec![TrianglePacket::new([None; 4]); wide.packet_slots().len()];
         write_packets(&mut packets, &wide, &triangles);
-        Ok(Self { bvh, wide, packets, triangles, intersector: Intersector::default() })
+        let packet_ids = wide
+            .packet_slots()
+            .iter()
+            .map(|slots| slots.map(|s| if s == NO_SOURCE { NO_SOURCE } else { bvh.indices()[s as usize] }))
+            .collect();
+        Ok(Self { bvh, wide, packets, packet_ids, triangles, intersector: Intersector::default() })
     }
 
     /// Builds over an indexed mesh; an index past `vertices` is an error, not a panic.
@@ -177,7 +185,7 @@ impl TriangleBlas {
         self.bvh.bytes()
             + self.wide.bytes()
             + self.triangles.len() * std::mem::size_of::<Triangle>()
-            + self.packets.len() * std::mem::size_of::<TrianglePacket>()
+            + self.packets.len() * (std::mem::size_of::<TrianglePacket>() + std::mem::size_of::<[u32; 4]>())
     }
 
     /// The closest hit with `ray.t_min <= t < ray.t_max`, or `None`. An invalid ray (see
@@ -313,10 +321,10 @@ impl TriangleBlas {
         );
     }
 
-    /// The slot behind lane `lane` of packet `packet`.
+    /// The input id of the triangle in lane `lane` of packet `packet`.
     #[inline(always)]
     fn id_in_packet(&self, packet: usize, lane: usize) -> u32 {
-        self.bvh.indices()[self.wide.packet_slots()[packet][lane] as usize]
+        self.packet_ids[packet][lane]
     }
 
     /// Closest hit with the packet test (Möller–Trumbore, four triangles per step).

@@ -284,8 +284,13 @@ impl Wide4 {
                     }
                 }
             }
-            for &(child, t) in inner[..n_inner].iter().rev() {
-                stack.push((child, t));
+            // The nearest inner child is entered next without a trip through the stack.
+            if let Some((&(nearest, _), rest)) = inner[..n_inner].split_first() {
+                for &(child, t) in rest.iter().rev() {
+                    stack.push((child, t));
+                }
+                current = nearest as usize;
+                continue;
             }
             loop {
                 let Some((child, t_entry)) = stack.pop() else { return };
