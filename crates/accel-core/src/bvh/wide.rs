@@ -33,42 +33,46 @@ const GATHER_LIMIT: usize = 8;
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(C, align(64))]
 struct Node4 {
-    /// Per lane, the planes `min.x, min.y, min.z, max.x, max.y, max.z` in that order, so
-    /// a ray picks its near and far plane of each axis by index (see [`Wide4RayTest`]).
-    planes: [Vec4; 6],
+    /// Per axis, the lanes' `[min, max]` planes, so that a ray picks its near and far
+    /// plane of an axis by the sign of its direction (see [`Wide4RayTest`]).
+    planes: [[Vec4; 2]; 3],
     /// Per lane, the spec's encoding: `>= 0` a child `Node4`, `< 0` a leaf whose packets
     /// start at `-child - 1`.
     child: [i32; 4],
-    /// Per lane, a leaf's primitive count (its packets: the count over four, rounded up).
-    count: [u32; 4],
+    /// Per lane, a leaf's primitive count (its packets: the count over four, rounded up);
+    /// leaves hold at most `BuildParams::MAX_LEAF_SIZE`.
+    count: [u16; 4],
+    /// Bit `k` set: lane `k` is a leaf (the sign bits of `child`, kept ready).
+    leaf_lanes: u32,
 }
 
 impl Node4 {
     const EMPTY: Self = Self {
-        planes: [
-            Vec4::INFINITY,
-            Vec4::INFINITY,
-            Vec4::INFINITY,
-            Vec4::NEG_INFINITY,
-            Vec4::NEG_INFINITY,
-            Vec4::NEG_INFINITY,
-        ],
+        planes: [[Vec4::INFINITY, Vec4::NEG_INFINITY]; 3],
         child: [-1; 4],
         count: [0; 4],
+        leaf_lanes: 0,
     };
 
     /// Lanes in use (those with a non-empty box), for statistics only.
     #[inline(always)]
     fn lanes(&self) -> u32 {
-        self.planes[0].cmple(self.planes[3]).bitmask().count_ones()
+        self.planes[0][0].cmple(self.planes[0][1]).bitmask().count_ones()
     }
 
     fn set_bounds(&mut self, lane: usize, bvh: &Bvh, node: u32) {
         let n = &bvh.nodes[node as usize];
         for axis in 0..3 {
-            self.planes[axis][lane] = n.min[axis];
-            self.planes[axis + 3][lane] = n.max[axis];
+            self.planes[axis][0][lane] = n.min[axis];
+            self.planes[axis][1][lane] = n.max[axis];
         }
+    }
+
+    /// Makes `lane` a leaf of `count` primitives whose packets start at `first`.
+    fn set_leaf(&mut self, lane: usize, (first, count): (usize, u32)) {
+        self.child[lane] = -(first as i32) - 1;
+        self.count[lane] = count as u16;
+        self.leaf_lanes |= 1 << lane;
     }
 }
 
@@ -104,7 +108,7 @@ impl Wide4 {
             let mut source = [NO_SOURCE; 4];
             if below[0] > 0 {
                 n.set_bounds(0, bvh, 0);
-                (n.child[0], n.count[0]) = wide.packet_leaf(bvh, 0);
+                n.set_leaf(0, wide.packet_leaf(bvh, 0));
                 source[0] = 0;
             }
             wide.nodes.push(n);
@@ -153,7 +157,7 @@ impl Wide4 {
             if opens(kid) {
                 node.child[lane] = self.collapse(bvh, below, kid);
             } else {
-                (node.child[lane], node.count[lane]) = self.packet_leaf(bvh, kid);
+                node.set_leaf(lane, self.packet_leaf(bvh, kid));
             }
         }
         self.nodes[index] = node;
@@ -161,8 +165,8 @@ impl Wide4 {
     }
 
     /// Gathers the slots below binary node `binary` (left to right) into new packets: the
-    /// leaf lane's `(child, count)`.
-    fn packet_leaf(&mut self, bvh: &Bvh, binary: u32) -> (i32, u32) {
+    /// first packet and the primitive count.
+    fn packet_leaf(&mut self, bvh: &Bvh, binary: u32) -> (usize, u32) {
         let first = self.packet_slots.len();
         let mut lane = PACKET_LANES;
         let mut count = 0u32;
@@ -190,7 +194,7 @@ impl Wide4 {
                 }
             }
         }
-        (-(first as i32) - 1, count)
+        (first, count)
     }
 
     /// Per leaf packet, the binary slots of its lanes (`NO_SOURCE` for an unused lane):
@@ -243,54 +247,50 @@ impl Wide4 {
                 stats.node();
             }
             let (t_near, hits) = test.entries(node, t_max);
-            // The node's hits, nearest first (insertion sort: at most four).
-            let mut order = [(0.0f32, 0usize); 4];
-            let mut k = 0;
-            let mut bits = hits;
-            while bits != 0 {
-                let lane = bits.trailing_zeros() as usize;
-                bits &= bits - 1;
-                let t = t_near[lane];
-                let mut at = k;
-                while NEAREST_FIRST && at > 0 && order[at - 1].0 > t {
-                    order[at] = order[at - 1];
-                    at -= 1;
-                }
-                order[at] = (t, lane);
-                k += 1;
-            }
-            // Leaves are tested at once, nearest first, so a hit shrinks `t_max` before the
-            // inner children are even pushed; those go on the stack farthest first.
-            let mut inner = [(0i32, 0.0f32); 4];
-            let mut n_inner = 0;
-            for &(t, lane) in &order[..k] {
-                if t > t_max {
-                    break;
-                }
-                let child = node.child[lane];
-                if child >= 0 {
-                    inner[n_inner] = (child, t);
-                    n_inner += 1;
-                } else {
+            // Leaves first, nearest first when it matters, so that a hit shrinks `t_max`
+            // before any inner child is entered or pushed.
+            let leaves = hits & node.leaf_lanes;
+            if leaves != 0 {
+                let mut order = [0usize; 4];
+                let k = lanes_in_order::<NEAREST_FIRST>(leaves, &t_near, &mut order);
+                for &lane in &order[..k] {
+                    if t_near[lane] > t_max {
+                        if NEAREST_FIRST {
+                            break;
+                        }
+                        continue;
+                    }
                     if S::RECORDS_NODES {
                         record_packet_leaf(bvh, ray, self.sources[current][lane], stats);
                     }
                     stats.leaf();
-                    let first = (-(child as i64) - 1) as usize;
-                    let count = node.count[lane];
+                    let first = (-(node.child[lane] as i64) - 1) as usize;
+                    let count = node.count[lane] as u32;
                     let packets = first..first + (count as usize).div_ceil(PACKET_LANES);
                     if leaf(packets, count, &mut t_max, stats) {
                         return;
                     }
                 }
             }
-            // The nearest inner child is entered next without a trip through the stack.
-            if let Some((&(nearest, _), rest)) = inner[..n_inner].split_first() {
-                for &(child, t) in rest.iter().rev() {
-                    stack.push((child, t));
+            // Inner children: the nearest is entered next, the others wait on the stack,
+            // farthest first.
+            let inner = hits & !node.leaf_lanes;
+            if inner != 0 {
+                let mut order = [0usize; 4];
+                let k = lanes_in_order::<NEAREST_FIRST>(inner, &t_near, &mut order);
+                let mut next: Option<(i32, f32)> = None;
+                for &lane in order[..k].iter().rev() {
+                    let t = t_near[lane];
+                    if t <= t_max
+                        && let Some(later) = next.replace((node.child[lane], t))
+                    {
+                        stack.push(later);
+                    }
                 }
-                current = nearest as usize;
-                continue;
+                if let Some((child, _)) = next {
+                    current = child as usize;
+                    continue;
+                }
             }
             loop {
                 let Some((child, t_entry)) = stack.pop() else { return };
@@ -301,6 +301,27 @@ impl Wide4 {
             }
         }
     }
+}
+
+/// Writes the lanes set in `mask` into `order` — by entry distance, nearest first, when
+/// `NEAREST_FIRST`, else lowest lane first — and returns how many there are.
+#[inline(always)]
+fn lanes_in_order<const NEAREST_FIRST: bool>(mask: u32, t_near: &[f32; 4], order: &mut [usize; 4]) -> usize {
+    let mut k = 0;
+    let mut bits = mask & 0b1111;
+    while bits != 0 {
+        let lane = bits.trailing_zeros() as usize & 3;
+        bits &= bits - 1;
+        let mut at = k & 3;
+        // Insertion sort: at most four lanes, mostly one or two.
+        while NEAREST_FIRST && at > 0 && t_near[order[at - 1] & 3] > t_near[lane] {
+            order[at] = order[at - 1];
+            at -= 1;
+        }
+        order[at] = lane;
+        k += 1;
+    }
+    k
 }
 
 /// Records a leaf lane's binary node and, when it stands for a subtree gathered into one
@@ -346,14 +367,13 @@ fn primitives_below(bvh: &Bvh) -> Vec<u32> {
     below
 }
 
-/// A ray splatted across lanes, with the index of its near and far plane on each axis:
-/// picking planes by the direction's sign once per ray saves the node test a select per
-/// plane.
+/// A ray splatted across lanes, with the side (0: min, 1: max) of its near plane on each
+/// axis: picking planes by the direction's sign once per ray saves the node test a select
+/// per plane.
 struct Wide4RayTest {
     origin: [Vec4; 3],
     inv: [Vec4; 3],
-    near_plane: [usize; 3],
-    far_plane: [usize; 3],
+    near_side: [usize; 3],
     t_min: Vec4,
 }
 
@@ -364,12 +384,11 @@ impl Wide4RayTest {
         let i = ray.inv_direction;
         // A negative direction meets the max plane first; `-0.0` counts as negative, as
         // its infinite inverse does.
-        let near = |axis: usize| if i[axis].is_sign_negative() { axis + 3 } else { axis };
+        let side = |axis: usize| i[axis].is_sign_negative() as usize;
         Self {
             origin: [Vec4::splat(o.x), Vec4::splat(o.y), Vec4::splat(o.z)],
             inv: [Vec4::splat(i.x), Vec4::splat(i.y), Vec4::splat(i.z)],
-            near_plane: [near(0), near(1), near(2)],
-            far_plane: [(near(0) + 3) % 6, (near(1) + 3) % 6, (near(2) + 3) % 6],
+            near_side: [side(0), side(1), side(2)],
             t_min: Vec4::splat(ray.t_min),
         }
     }
@@ -380,8 +399,9 @@ impl Wide4RayTest {
         let mut near = self.t_min;
         let mut far = Vec4::INFINITY;
         for k in 0..3 {
-            let near_plane = n.planes[self.near_plane[k]];
-            let far_plane = n.planes[self.far_plane[k]];
+            let side = self.near_side[k] & 1;
+            let near_plane = n.planes[k][side];
+            let far_plane = n.planes[k][side ^ 1];
             // NaN (0 · ∞: the origin on a plane it runs along) must not constrain: as the
             // first operand of SSE max/min it yields the second; f32::max/min ignore it.
             near = ((near_plane - self.origin[k]) * self.inv[k]).max(near);
