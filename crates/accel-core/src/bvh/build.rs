@@ -223,6 +223,9 @@ struct Builder<'s, 'i> {
     /// the right-to-left accumulation of one axis.
     bins: Vec<Bin>,
     right: Vec<Bin>,
+    /// Per slot of the node being split (from its start), its bin on each axis, written
+    /// while binning so that the partition reads one byte instead of the centroid again.
+    slot_bins: Vec<[u8; 3]>,
 }
 
 /// A box in SIMD lanes, for the builder's inner loops. Only valid (finite) boxes and the
@@ -303,8 +306,34 @@ struct BinMap {
     last: usize,
 }
 
+/// The three axes' [`BinMap`]s in lanes, binning a centroid on all axes at once; an axis
+/// without a map bins everything into bin 0 (and is never swept).
+#[derive(Clone, Copy)]
+struct BinMaps {
+    origin: Vec3A,
+    scale: Vec3A,
+    last: Vec3A,
+}
+
+impl BinMaps {
+    fn new(maps: &[Option<BinMap>; 3]) -> Self {
+        let lane = |f: fn(&BinMap) -> f32| Vec3A::from(maps.map(|m| m.as_ref().map_or(0.0, f)));
+        Self { origin: lane(|m| m.origin), scale: lane(|m| m.scale), last: lane(|m| m.last as f32) }
+    }
+
+    /// The bins of `c` on the three axes: what [`BinMap::bin`] gives on each (the same
+    /// product, clamped before the cast instead of after: the same bin, NaN included).
+    #[inline(always)]
+    fn bins(&self, c: Vec3A) -> [usize; 3] {
+        // SSE max returns its second operand for NaN, as the saturating cast maps NaN to 0.
+        let f = ((c - self.origin) * self.scale).max(Vec3A::ZERO).min(self.last);
+        f.as_uvec3().to_array().map(|b| b as usize)
+    }
+}
+
 impl BinMap {
-    #[inline]
+    /// The bin of one coordinate: the reference that [`BinMaps::bins`] is tested against.
+    #[cfg(test)]
     fn bin(&self, c: f32) -> usize {
         // `as i32` saturates (and maps NaN to 0), so no index can leave 0..=last; it is
         // cheaper than a cast to usize, and gives the same bins.
@@ -381,6 +410,7 @@ impl<'s, 'i> Builder<'s, 'i> {
             max_depth: 0,
             bins: vec![Bin::EMPTY; 3 * BuildParams::MAX_BINS as usize],
             right: vec![Bin::EMPTY; BuildParams::MAX_BINS as usize],
+            slot_bins: Vec::new(),
         }
     }
 
@@ -472,7 +502,7 @@ impl<'s, 'i> Builder<'s, 'i> {
                         if count <= max_leaf && leaf_cost <= split_cost {
                             return index;
                         }
-                        let mid = self.partition(start, end, &centroid_bounds, &split, bins);
+                        let mid = self.partition(start, end, &split);
                         (mid, Some((split.left, split.right)))
                     }
                     // All centroids coincide: nothing to tell them apart, so halve by index.
@@ -550,35 +580,42 @@ impl<'s, 'i> Builder<'s, 'i> {
         let stride = BuildParams::MAX_BINS as usize;
         let slots = &self.indices[start - self.offset..end - self.offset];
         let shared = self.shared;
+        let lanes = BinMaps::new(&maps);
         // One pass over the primitives bins all three axes (axis k uses entries
-        // `k * stride ..`): each box and centroid is loaded once, not three times.
-        let fill = |binned: &mut [Bin], slots: &[u32]| {
-            for &i in slots {
+        // `k * stride ..`): each box and centroid is loaded once, not three times. Each
+        // slot's bins are kept for the partition.
+        let fill = |binned: &mut [Bin], slots: &[u32], slot_bins: &mut [[u8; 3]]| {
+            for (&i, kept) in slots.iter().zip(slot_bins) {
                 let c = shared.centroids[i as usize];
                 let b = shared.bounds[i as usize];
-                for (axis, map) in maps.iter().enumerate() {
-                    if let Some(map) = map {
-                        let bin = &mut binned[axis * stride + map.bin(c[axis])];
-                        bin.bounds = bin.bounds.union(b);
-                        bin.centroids = bin.centroids.grow(c);
-                        bin.count += 1;
-                    }
+                let k = lanes.bins(c);
+                for (axis, &bin) in k.iter().enumerate() {
+                    let bin = &mut binned[axis * stride + bin];
+                    bin.bounds = bin.bounds.union(b);
+                    bin.centroids = bin.centroids.grow(c);
+                    bin.count += 1;
                 }
+                *kept = k.map(|b| b as u8);
             }
         };
         // Reused scratch: clearing only `bins` entries per axis keeps small nodes cheap.
         for axis in 0..3 {
             self.bins[axis * stride..axis * stride + bins].fill(Bin::EMPTY);
         }
+        if self.slot_bins.len() < slots.len() {
+            self.slot_bins.resize(slots.len(), [0; 3]);
+        }
+        let slot_bins = &mut self.slot_bins[..slots.len()];
         #[cfg(feature = "parallel")]
         if slots.len() >= PARALLEL_THRESHOLD {
             // Bins merge exactly (unions and counts), so chunking changes nothing.
             use rayon::prelude::*;
             let merged = slots
                 .par_chunks(PARALLEL_THRESHOLD)
-                .map(|chunk| {
+                .zip(slot_bins.par_chunks_mut(PARALLEL_THRESHOLD))
+                .map(|(chunk, kept)| {
                     let mut local = vec![Bin::EMPTY; 3 * stride];
-                    fill(&mut local, chunk);
+                    fill(&mut local, chunk, kept);
                     local
                 })
                 .reduce(
@@ -590,10 +627,10 @@ impl<'s, 'i> Builder<'s, 'i> {
                 );
             self.bins.copy_from_slice(&merged);
         } else {
-            fill(&mut self.bins, slots);
+            fill(&mut self.bins, slots, slot_bins);
         }
         #[cfg(not(feature = "parallel"))]
-        fill(&mut self.bins, slots);
+        fill(&mut self.bins, slots, slot_bins);
         let mut best: Option<SahSplit> = None;
         for (axis, map) in maps.iter().enumerate() {
             if map.is_none() {
@@ -630,26 +667,57 @@ impl<'s, 'i> Builder<'s, 'i> {
         best
     }
 
-    fn partition(
-        &mut self,
-        start: usize,
-        end: usize,
-        centroid_bounds: &Aabb3,
-        split: &SahSplit,
-        bins: usize,
-    ) -> usize {
-        let Some(map) = Self::bin_map(centroid_bounds, split.axis, bins) else {
-            return start + (end - start) / 2;
-        };
-        let centroids = &self.shared.centroids;
+    /// Moves the slots whose bin on the split axis is at most `last_left_bin` to the
+    /// front, reading the bins the SAH pass kept; returns where the right side starts.
+    fn partition(&mut self, start: usize, end: usize, split: &SahSplit) -> usize {
         let slice = &mut self.indices[start - self.offset..end - self.offset];
+        let kept = &self.slot_bins[..slice.len()];
+        let axis = split.axis;
         let mut left = 0;
-        for i in 0..slice.len() {
-            if map.bin(centroids[slice[i] as usize][split.axis]) <= split.last_left_bin {
+        // Slot `i` is still the one binned at `i` when the scan reaches it: swaps only
+        // touch positions already scanned.
+        for (i, bins) in kept.iter().enumerate() {
+            if bins[axis] as usize <= split.last_left_bin {
                 slice.swap(left, i);
                 left += 1;
             }
         }
         start + left
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Vec3;
+
+    /// The three-lane binning gives each axis the bin of the scalar map, at the edges,
+    /// outside the range and for NaN too.
+    #[test]
+    fn lane_bins_equal_the_scalar_map() {
+        let bounds = Aabb3::new(Vec3::new(-1.0, 0.0, 3.0), Vec3::new(1.0, 0.0, 1e7));
+        for bins in [2usize, 8, 16, 64] {
+            let maps = [0, 1, 2].map(|axis| Builder::bin_map(&bounds, axis, bins));
+            assert!(maps[1].is_none(), "a flat axis has no map");
+            let lanes = BinMaps::new(&maps);
+            let mut state = 1u32;
+            let mut next = || {
+                state = state.wrapping_mul(1664525).wrapping_add(1013904223);
+                (state >> 8) as f32 / (1 << 24) as f32
+            };
+            let special = [f32::NAN, -1.0, 1.0, 3.0, 1e7, 1e7f32.next_up(), -1e30, 1e30, 0.0, -0.0];
+            for k in 0..2000 {
+                let pick = |v: f32, lo: f32, hi: f32| {
+                    if k < special.len() { special[k] } else { lo + (hi - lo) * v }
+                };
+                let c = Vec3::new(pick(next(), -1.5, 1.5), 0.0, pick(next(), 0.0, 1.1e7));
+                let got = lanes.bins(c.into());
+                for axis in [0, 2] {
+                    let want = maps[axis].as_ref().map(|m| m.bin(c[axis]));
+                    assert_eq!(Some(got[axis]), want, "axis {axis}, {c:?}, {bins} bins");
+                }
+                assert_eq!(got[1], 0);
+            }
+        }
     }
 }
