@@ -332,7 +332,7 @@ impl TriangleBlas {
     fn closest_in_packets<S: TraversalStats>(&self, ray: &Ray, stats: &mut S) -> Option<Hit> {
         let prepared = PacketRay::new(ray);
         let mut best: Option<(TriangleHit, usize, usize)> = None;
-        self.wide.traverse_ray::<true, S>(
+        self.wide.traverse_ray(
             &self.bvh,
             ray,
             |packets, count, t_max, stats| {
@@ -365,7 +365,7 @@ impl TriangleBlas {
     fn any_in_packets<S: TraversalStats>(&self, ray: &Ray, stats: &mut S) -> Option<Hit> {
         let prepared = PacketRay::new(ray);
         let mut found = None;
-        self.wide.traverse_ray::<false, S>(
+        self.wide.traverse_ray(
             &self.bvh,
             ray,
             |packets, count, t_max, stats| {
@@ -399,7 +399,7 @@ impl TriangleBlas {
         test: impl Fn(&Triangle, f32) -> Option<TriangleHit>,
     ) -> Option<Hit> {
         let mut best: Option<(TriangleHit, usize)> = None;
-        self.wide.traverse_ray::<true, S>(
+        self.wide.traverse_ray(
             &self.bvh,
             ray,
             |packets, _, t_max, stats| {
@@ -427,7 +427,7 @@ impl TriangleBlas {
         test: impl Fn(&Triangle, f32) -> Option<TriangleHit>,
     ) -> Option<Hit> {
         let mut found = None;
-        self.wide.traverse_ray::<false, S>(
+        self.wide.traverse_ray(
             &self.bvh,
             ray,
             |packets, _, t_max, stats| {
