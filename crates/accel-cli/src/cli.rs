@@ -248,6 +248,11 @@ pub struct BenchArgs {
     /// Seed for the random rays.
     #[arg(long, value_name = "S", default_value_t = 1)]
     pub seed: u64,
+    /// Also build with every obvhs preset (fastest to very slow) and accel's SAH and
+    /// quality builders, one thread each, and report for each accel builder the fastest
+    /// preset that reaches its SAH cost.
+    #[arg(long)]
+    pub presets: bool,
     #[command(flatten)]
     pub build: BuildOptions,
     #[command(flatten)]

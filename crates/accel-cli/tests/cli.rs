@@ -8,6 +8,7 @@ mod common;
 use accel_core::generate::SplitMix64;
 use accel_core::{Aabb3, Vec3, reference};
 use common::{accel, assert_one_line_error, scratch};
+use serde_json::Value;
 use std::fmt::Write as _;
 
 #[test]
@@ -529,7 +530,7 @@ fn the_corrupt_corpus_gives_exit_2_or_a_load_never_a_panic() {
 
 #[test]
 fn bench_reports_both_sides_and_their_ratios() {
-    let run = accel(&["bench", "--rays", "4000", "--repeats", "1", "--json"]);
+    let run = accel(&["bench", "--rays", "4000", "--repeats", "1", "--presets", "--json"]);
     assert_eq!(run.code, 0, "{}", run.stderr);
     let j = run.json();
     for key in
@@ -553,5 +554,42 @@ fn bench_reports_both_sides_and_their_ratios() {
         let (agree, of) = (a["agree"].as_u64().unwrap(), a["of"].as_u64().unwrap());
         assert!(agree as f64 >= 0.999 * of as f64, "{a}");
     }
+    // The preset sweep: all six obvhs presets and both accel SAH builders, each matched
+    // with the fastest preset that reaches its cost (or none) and the lowest-cost one.
+    let sweep = &j["build_presets"];
+    let presets = sweep["obvhs_bvh2"].as_array().unwrap();
+    let names: Vec<&str> = presets.iter().map(|p| p["preset"].as_str().unwrap()).collect();
+    assert_eq!(
+        names,
+        ["fastest_build", "very_fast_build", "fast_build", "medium_build", "slow_build", "very_slow_build"]
+    );
+    let lowest = presets
+        .iter()
+        .min_by(|a, b| a["sah_cost"].as_f64().unwrap().total_cmp(&b["sah_cost"].as_f64().unwrap()))
+        .unwrap();
+    let accel_builds = sweep["accel"].as_array().unwrap();
+    assert_eq!(accel_builds.len(), 2);
+    for a in accel_builds {
+        let (cost, seconds) = (a["sah_cost"].as_f64().unwrap(), a["seconds"].as_f64().unwrap());
+        assert!(cost > 0.0 && seconds > 0.0, "{a}");
+        let reaching: Vec<&Value> =
+            presets.iter().filter(|p| p["sah_cost"].as_f64().unwrap() <= cost).collect();
+        match a["fastest_obvhs_reaching_cost"].as_str() {
+            None => assert!(reaching.is_empty() && a["ratio_vs_fastest_reaching"].is_null(), "{a}"),
+            Some(name) => {
+                let fastest = reaching
+                    .iter()
+                    .min_by(|x, y| x["seconds"].as_f64().unwrap().total_cmp(&y["seconds"].as_f64().unwrap()))
+                    .unwrap();
+                assert_eq!(fastest["preset"], name);
+                let ratio = a["ratio_vs_fastest_reaching"].as_f64().unwrap();
+                assert!((ratio - seconds / fastest["seconds"].as_f64().unwrap()).abs() < 1e-9 * ratio);
+            }
+        }
+        assert_eq!(a["lowest_cost_obvhs"], lowest["preset"]);
+    }
+    let quality = accel_builds.iter().find(|a| a["builder"] == "quality").unwrap();
+    let sah = accel_builds.iter().find(|a| a["builder"] == "sah").unwrap();
+    assert!(quality["sah_cost"].as_f64().unwrap() <= sah["sah_cost"].as_f64().unwrap());
     assert_eq!(accel(&["bench", "--rays", "0"]).code, 2);
 }

@@ -9,7 +9,7 @@
 
 use super::{print_json, thread_count, thread_pool};
 use crate::camera::{Camera, random_rays};
-use crate::cli::BenchArgs;
+use crate::cli::{BenchArgs, BuildOptions, Builder};
 use crate::failure::{Failure, Result};
 use crate::scene_input;
 use accel_core::{Affine3A, Ray, Triangle, TriangleBlas, triangles_from_indexed};
@@ -96,6 +96,107 @@ fn occluded(s: &Structures, engine: Engine, r: &Ray) -> bool {
         Engine::ObvhsCwbvh => {
             !s.cwbvh.ray_traverse_miss(obvhs_ray(r), |ray, id| s.cwbvh_tris[id].intersect(ray))
         }
+    }
+}
+
+/// obvhs 0.4's build presets, fastest first.
+const OBVHS_PRESETS: [(&str, fn() -> obvhs::BvhBuildParams); 6] = [
+    ("fastest_build", obvhs::BvhBuildParams::fastest_build),
+    ("very_fast_build", obvhs::BvhBuildParams::very_fast_build),
+    ("fast_build", obvhs::BvhBuildParams::fast_build),
+    ("medium_build", obvhs::BvhBuildParams::medium_build),
+    ("slow_build", obvhs::BvhBuildParams::slow_build),
+    ("very_slow_build", obvhs::BvhBuildParams::very_slow_build),
+];
+
+/// One build in the preset sweep.
+struct SweepBuild {
+    name: String,
+    seconds: f64,
+    sah_cost: f64,
+}
+
+/// Every obvhs preset and accel's SAH and quality builders over the same triangles, one
+/// thread, median of `repeats`; for each accel builder, the fastest obvhs preset whose
+/// tree costs no more (the build-time target's yardstick) and the preset of lowest cost.
+fn preset_sweep(
+    world: &[Triangle],
+    o_tris: &[obvhs::triangle::Triangle],
+    options: &BuildOptions,
+    repeats: usize,
+) -> Result<Value> {
+    let single = thread_pool(1)?;
+    let obvhs: Vec<SweepBuild> = OBVHS_PRESETS
+        .iter()
+        .map(|(name, params)| {
+            let (seconds, bvh) = single.install(|| {
+                timed(repeats, || {
+                    obvhs::bvh2::builder::build_bvh2_from_tris(o_tris, params(), &mut Default::default())
+                })
+            });
+            SweepBuild { name: (*name).into(), seconds, sah_cost: bvh2_sah(&bvh) }
+        })
+        .collect();
+    let mut accel = Vec::new();
+    for (name, builder) in [("sah", Builder::Sah), ("quality", Builder::Quality)] {
+        // The command's --bins and --leaf-size apply to both.
+        let params = BuildOptions { builder, ..options.clone() }.params();
+        let (seconds, blas) =
+            single.install(|| timed(repeats, || TriangleBlas::from_triangles(world, &params)));
+        let blas = blas.map_err(Failure::input)?;
+        let sah_cost = blas.bvh().stats().sah_cost;
+        let reaching =
+            obvhs.iter().filter(|o| o.sah_cost <= sah_cost).min_by(|a, b| a.seconds.total_cmp(&b.seconds));
+        let lowest = obvhs.iter().min_by(|a, b| a.sah_cost.total_cmp(&b.sah_cost));
+        accel.push(json!({
+            "builder": name,
+            "seconds": seconds,
+            "sah_cost": sah_cost,
+            "fastest_obvhs_reaching_cost": reaching.map(|o| o.name.clone()),
+            "ratio_vs_fastest_reaching": reaching.map(|o| seconds / o.seconds),
+            "lowest_cost_obvhs": lowest.map(|o| o.name.clone()),
+            "ratio_vs_lowest_cost_obvhs": lowest.map(|o| seconds / o.seconds),
+        }));
+    }
+    let obvhs: Vec<Value> = obvhs
+        .iter()
+        .map(|o| json!({"preset": o.name, "seconds": o.seconds, "sah_cost": o.sah_cost}))
+        .collect();
+    Ok(json!({"obvhs_bvh2": obvhs, "accel": accel}))
+}
+
+/// Prints the sweep as a table.
+fn print_sweep(sweep: &Value) {
+    println!(
+        "
+build presets, 1 thread: ms / SAH cost"
+    );
+    for o in sweep["obvhs_bvh2"].as_array().into_iter().flatten() {
+        println!(
+            "  obvhs {:<18} {:>10.2} ms {:>10.2}",
+            o["preset"].as_str().unwrap_or(""),
+            o["seconds"].as_f64().unwrap_or(0.0) * 1e3,
+            o["sah_cost"].as_f64().unwrap_or(0.0)
+        );
+    }
+    for a in sweep["accel"].as_array().into_iter().flatten() {
+        let against =
+            match (a["fastest_obvhs_reaching_cost"].as_str(), a["ratio_vs_fastest_reaching"].as_f64()) {
+                (Some(p), Some(r)) => {
+                    format!("{r:.2}× the time of {p}, the fastest preset at or below its cost")
+                }
+                _ => format!(
+                    "no preset reaches its cost; {:.2}× the time of {}, the lowest-cost preset",
+                    a["ratio_vs_lowest_cost_obvhs"].as_f64().unwrap_or(0.0),
+                    a["lowest_cost_obvhs"].as_str().unwrap_or("-")
+                ),
+            };
+        println!(
+            "  accel {:<18} {:>10.2} ms {:>10.2}   {against}",
+            a["builder"].as_str().unwrap_or(""),
+            a["seconds"].as_f64().unwrap_or(0.0) * 1e3,
+            a["sah_cost"].as_f64().unwrap_or(0.0)
+        );
     }
 }
 
@@ -243,8 +344,9 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
     }
     let sah = [s.accel.bvh().stats().sah_cost, bvh2_sah(&s.bvh2)];
     let builds = [accel_build, bvh2_build, cwbvh_build];
+    let sweep = if args.presets { Some(preset_sweep(&world, &o_tris, &args.build, r)?) } else { None };
     if args.common.json {
-        print_json(&json!({
+        let mut report = json!({
             "scene": path.display().to_string(),
             "triangles": world.len(),
             "rays": args.rays,
@@ -256,7 +358,11 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
             "sah_cost": {"accel": sah[0], "obvhs_bvh2": sah[1]},
             "trace": rows,
             "agreement_with_obvhs_bvh2": agreement,
-        }));
+        });
+        if let Some(sweep) = sweep {
+            report["build_presets"] = sweep;
+        }
+        print_json(&report);
         return Ok(ExitCode::SUCCESS);
     }
     println!(
@@ -307,6 +413,9 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
             a["agree"],
             a["of"]
         );
+    }
+    if let Some(sweep) = &sweep {
+        print_sweep(sweep);
     }
     println!(
         "\nratio: accel / obvhs (build: over BVH2; trace: over the faster obvhs engine). obvhs: medium_build."
