@@ -1,7 +1,7 @@
 //! The triangle BLAS: a BVH over one mesh's triangles with exact ray and box queries.
 
 use crate::bvh::{
-    BuildError, BuildParams, Bvh, NO_SOURCE, NoStats, OverlapIter, PrimitiveBoxes, TraversalStats, Wide4,
+    BuildError, BuildParams, Bvh, NO_SOURCE, NoStats, OverlapIter, PrimitiveBoxes, TraversalStats, WideBvh,
 };
 use crate::packet::{PacketRay, TrianglePacket};
 use crate::query::{QueryResult, SliceSink};
@@ -47,8 +47,8 @@ pub struct Hit {
 #[derive(Clone, Debug, PartialEq)]
 pub struct TriangleBlas {
     bvh: Bvh,
-    /// The 4-wide view of `bvh` that ray queries walk (derived, refitted with it).
-    wide: Wide4,
+    /// The 8-wide view of `bvh` that ray queries walk (derived, refitted with it).
+    wide: WideBvh,
     /// The triangles again, four to a packet in the wide view's leaf order, for its
     /// Möller–Trumbore leaf test (rewritten by every refit).
     packets: Vec<TrianglePacket>,
@@ -76,7 +76,7 @@ impl TriangleBlas {
         let bounds = usable_bounds(triangles);
         let bvh = Bvh::build(&bounds, params)?;
         let triangles: Vec<Triangle> = bvh.indices().iter().map(|&i| triangles[i as usize]).collect();
-        let wide = Wide4::from_bvh(&bvh);
+        let wide = WideBvh::from_bvh(&bvh);
         let mut packets = vec![TrianglePacket::new([None; 4]); wide.packet_slots().len()];
         write_packets(&mut packets, &wide, &triangles);
         let packet_ids = wide
@@ -454,7 +454,7 @@ impl TriangleBlas {
 }
 
 /// Writes every packet from the triangles of its slots (padding lanes never hit).
-fn write_packets(packets: &mut [TrianglePacket], wide: &Wide4, triangles: &[Triangle]) {
+fn write_packets(packets: &mut [TrianglePacket], wide: &WideBvh, triangles: &[Triangle]) {
     for (packet, slots) in packets.iter_mut().zip(wide.packet_slots()) {
         *packet = TrianglePacket::new(slots.map(|s| triangles.get(s as usize)));
     }

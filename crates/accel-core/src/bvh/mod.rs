@@ -20,7 +20,7 @@ pub use traverse::{OverlapIter, PrimitiveBoxes};
 pub use validate::ValidationError;
 
 pub(crate) use traverse::OverlapWalker;
-pub(crate) use wide::{NO_SOURCE, Wide4};
+pub(crate) use wide::{NO_SOURCE, WideBvh};
 
 use crate::Aabb3;
 

@@ -23,7 +23,7 @@ pub trait TraversalStats {
     /// The walk entered binary node `node` (an index into [`Bvh::nodes`]): the root when a
     /// ray walk begins, any other node when its box passed the query's test and the walk
     /// went into it (an inner node) or on to its primitives (a leaf). Called only when
-    /// [`Self::RECORDS_NODES`] is true. The 4-wide ray walk tests the boxes of the nodes it
+    /// [`Self::RECORDS_NODES`] is true. The wide ray walk tests the boxes of the nodes it
     /// keeps in lanes, so binary nodes it collapsed away are never entered.
     #[inline(always)]
     fn entered(&mut self, node: u32) {

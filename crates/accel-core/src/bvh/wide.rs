@@ -1,13 +1,19 @@
-//! A 4-wide view of a binary BVH for ray traversal: each node holds the boxes of up to
-//! four children in SIMD lanes, so one step tests four boxes at once and loads two cache
-//! lines instead of four. It is derived from the binary tree after every build (and
-//! refitted from it, without allocating); the binary tree stays the one source of truth.
+//! An 8-wide view of a binary BVH for ray traversal: each node holds the boxes of up to
+//! eight children in SIMD lanes (two groups of four), so one step tests eight boxes and a
+//! ray descends a third as many levels as in a binary tree, each a few cache lines loaded
+//! together instead of one dependent load per level. It is derived from the binary tree
+//! after every build (and refitted from it, without allocating); the binary tree stays the
+//! one source of truth.
+//!
+//! Eight lanes against four, on the same trees (random rays, one thread): bunny closest
+//! hit 4.37 → 4.73 Mrays/s, kitchen closest hit 3.50 → 3.97 and any hit 6.37 → 7.66;
+//! twelve and sixteen lanes measured within the noise of eight.
 //!
 //! Its leaves are packets of four primitive slots: a binary subtree of at most
-//! [`PACKET_LANES`] primitives becomes one leaf lane (its slots gathered into one packet),
-//! because four primitives tested together in SIMD lanes cost about what one costs alone;
-//! a bigger binary leaf takes as many packets as it needs. The owner stores its primitives
-//! in that packet order (see [`Wide4::packet_slots`]).
+//! [`GATHER_LIMIT`] primitives becomes one leaf lane (its slots gathered into one or two
+//! packets), because four primitives tested together in SIMD lanes cost about what one
+//! costs alone; a bigger binary leaf takes as many packets as it needs. The owner stores its primitives
+//! in that packet order (see [`WideBvh::packet_slots`]).
 
 use super::stack::FixedStack;
 use super::{Bvh, MAX_DEPTH, NodeKind, TraversalStats};
@@ -16,8 +22,15 @@ use crate::ray::{EXIT_WIDENING, RayBoxTest};
 use glam::Vec4;
 use std::ops::Range;
 
-/// Stack entries a wide walk can need: every step pops one entry and pushes at most four.
-const STACK_SIZE: usize = 3 * MAX_DEPTH as usize + 8;
+/// Children per wide node: `GROUPS` groups of four SIMD lanes.
+const WIDTH: usize = 8;
+
+/// Groups of four lanes per node.
+const GROUPS: usize = WIDTH / 4;
+
+/// Stack entries a wide walk can need: every step pops one entry and pushes at most
+/// `WIDTH - 1`.
+const STACK_SIZE: usize = (WIDTH - 1) * MAX_DEPTH as usize + 8;
 
 /// No binary node behind this lane; no primitive slot in this packet lane.
 pub(crate) const NO_SOURCE: u32 = u32::MAX;
@@ -25,46 +38,48 @@ pub(crate) const NO_SOURCE: u32 = u32::MAX;
 /// Primitives per leaf packet.
 pub(crate) const PACKET_LANES: usize = 4;
 
-/// A binary subtree with at most this many primitives becomes one leaf lane.
+/// A binary subtree with at most this many primitives becomes one leaf lane (measured
+/// against four: bunny random closest hit 3.3 → 3.6–3.8 Mrays/s).
 const GATHER_LIMIT: usize = 8;
 
-/// Up to four children, in lanes: 128 bytes, two cache lines, aligned to them. Empty lanes
-/// hold the empty box, which every ray misses.
+/// Up to `WIDTH` children, in lanes, aligned to cache lines. Empty lanes hold the empty
+/// box, which every ray misses.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(C, align(64))]
-struct Node4 {
-    /// Per axis, the lanes' `[min, max]` planes, so that a ray picks its near and far
-    /// plane of an axis by the sign of its direction (see [`Wide4RayTest`]).
-    planes: [[Vec4; 2]; 3],
-    /// Per lane, the spec's encoding: `>= 0` a child `Node4`, `< 0` a leaf whose packets
+struct WideNode {
+    /// Per axis, the lanes' `[min, max]` planes (four lanes per group), so that a ray picks
+    /// its near and far plane of an axis by the sign of its direction (see
+    /// [`WideRayTest`]).
+    planes: [[[Vec4; GROUPS]; 2]; 3],
+    /// Per lane, the spec's encoding: `>= 0` a child `WideNode`, `< 0` a leaf whose packets
     /// start at `-child - 1`.
-    child: [i32; 4],
+    child: [i32; WIDTH],
     /// Per lane, a leaf's primitive count (its packets: the count over four, rounded up);
     /// leaves hold at most `BuildParams::MAX_LEAF_SIZE`.
-    count: [u16; 4],
+    count: [u16; WIDTH],
     /// Bit `k` set: lane `k` is a leaf (the sign bits of `child`, kept ready).
     leaf_lanes: u32,
 }
 
-impl Node4 {
+impl WideNode {
     const EMPTY: Self = Self {
-        planes: [[Vec4::INFINITY, Vec4::NEG_INFINITY]; 3],
-        child: [-1; 4],
-        count: [0; 4],
+        planes: [[[Vec4::INFINITY; GROUPS], [Vec4::NEG_INFINITY; GROUPS]]; 3],
+        child: [-1; WIDTH],
+        count: [0; WIDTH],
         leaf_lanes: 0,
     };
 
     /// Lanes in use (those with a non-empty box), for statistics only.
     #[inline(always)]
     fn lanes(&self) -> u32 {
-        self.planes[0][0].cmple(self.planes[0][1]).bitmask().count_ones()
+        (0..GROUPS).map(|g| self.planes[0][0][g].cmple(self.planes[0][1][g]).bitmask().count_ones()).sum()
     }
 
     fn set_bounds(&mut self, lane: usize, bvh: &Bvh, node: u32) {
         let n = &bvh.nodes[node as usize];
         for axis in 0..3 {
-            self.planes[axis][0][lane] = n.min[axis];
-            self.planes[axis][1][lane] = n.max[axis];
+            self.planes[axis][0][lane / 4][lane % 4] = n.min[axis];
+            self.planes[axis][1][lane / 4][lane % 4] = n.max[axis];
         }
     }
 
@@ -76,13 +91,13 @@ impl Node4 {
     }
 }
 
-/// The 4-wide nodes; node 0 is the root.
+/// The wide nodes; node 0 is the root.
 #[derive(Clone, Debug, PartialEq)]
-pub(crate) struct Wide4 {
-    nodes: Vec<Node4>,
+pub(crate) struct WideBvh {
+    nodes: Vec<WideNode>,
     /// Per node and lane, the binary node it mirrors (for refits), or `NO_SOURCE`; kept
     /// apart so traversal loads only what it tests.
-    sources: Vec<[u32; 4]>,
+    sources: Vec<[u32; WIDTH]>,
     /// Per node, the binary inner node it was collapsed from (`NO_SOURCE` for a root that
     /// is a leaf), for walks that record the nodes they enter.
     origins: Vec<u32>,
@@ -90,10 +105,10 @@ pub(crate) struct Wide4 {
     packet_slots: Vec<[u32; PACKET_LANES]>,
 }
 
-impl Wide4 {
+impl WideBvh {
     /// Collapses `bvh`: every wide node takes a binary node's children and keeps opening
-    /// the inner child of largest surface area until it holds four; a child with at most
-    /// [`PACKET_LANES`] primitives below it is not opened but becomes one packet leaf.
+    /// the inner child of largest surface area until it holds `WIDTH`; a child with at most
+    /// [`GATHER_LIMIT`] primitives below it is not opened but becomes one packet leaf.
     pub(crate) fn from_bvh(bvh: &Bvh) -> Self {
         let capacity = bvh.nodes.len() / 2 + 1;
         let mut wide = Self {
@@ -104,8 +119,8 @@ impl Wide4 {
         };
         let below = primitives_below(bvh);
         if bvh.root().is_leaf() || below[0] as usize <= GATHER_LIMIT {
-            let mut n = Node4::EMPTY;
-            let mut source = [NO_SOURCE; 4];
+            let mut n = WideNode::EMPTY;
+            let mut source = [NO_SOURCE; WIDTH];
             if below[0] > 0 {
                 n.set_bounds(0, bvh, 0);
                 n.set_leaf(0, wide.packet_leaf(bvh, 0));
@@ -126,19 +141,19 @@ impl Wide4 {
 
     fn collapse(&mut self, bvh: &Bvh, below: &[u32], binary: u32) -> i32 {
         let index = self.nodes.len();
-        self.nodes.push(Node4::EMPTY);
-        self.sources.push([NO_SOURCE; 4]);
+        self.nodes.push(WideNode::EMPTY);
+        self.sources.push([NO_SOURCE; WIDTH]);
         self.origins.push(binary);
         let opens =
             |node: u32| !bvh.nodes[node as usize].is_leaf() && below[node as usize] as usize > GATHER_LIMIT;
-        let mut kids = [0u32; 4];
+        let mut kids = [0u32; WIDTH];
         let mut n = 0;
         if let NodeKind::Inner { left, right } = bvh.nodes[binary as usize].kind() {
             kids[0] = left;
             kids[1] = right;
             n = 2;
         }
-        while n < 4 {
+        while n < WIDTH {
             let widest = (0..n).filter(|&k| opens(kids[k])).max_by(|&a, &b| {
                 let area = |k: usize| bvh.nodes[kids[k] as usize].bounds().half_area();
                 area(a).total_cmp(&area(b)).then(b.cmp(&a))
@@ -150,7 +165,7 @@ impl Wide4 {
                 n += 1;
             }
         }
-        let mut node = Node4::EMPTY;
+        let mut node = WideNode::EMPTY;
         for (lane, &kid) in kids[..n].iter().enumerate() {
             node.set_bounds(lane, bvh, kid);
             self.sources[index][lane] = kid;
@@ -216,7 +231,7 @@ impl Wide4 {
 
     /// Bytes held by the wide nodes.
     pub(crate) fn bytes(&self) -> usize {
-        self.nodes.len() * (std::mem::size_of::<Node4>() + std::mem::size_of::<[u32; 4]>() + 4)
+        self.nodes.len() * (std::mem::size_of::<WideNode>() + std::mem::size_of::<[u32; WIDTH]>() + 4)
             + self.packet_slots.len() * std::mem::size_of::<[u32; PACKET_LANES]>()
     }
 
@@ -233,7 +248,7 @@ impl Wide4 {
         mut leaf: impl FnMut(Range<usize>, u32, &mut f32, &mut S) -> bool,
         stats: &mut S,
     ) {
-        let test = Wide4RayTest::new(ray);
+        let test = WideRayTest::new(ray);
         let mut t_max = ray.t_max;
         // (inner child, entry distance): leaves never wait on the stack.
         let mut stack: FixedStack<(i32, f32), STACK_SIZE> = FixedStack::new();
@@ -252,7 +267,7 @@ impl Wide4 {
             // on the kitchen's primary rays that is 1.27× faster than lane order).
             let leaves = hits & node.leaf_lanes;
             if leaves != 0 {
-                let mut order = [0usize; 4];
+                let mut order = [0usize; WIDTH];
                 let k = lanes_in_order(leaves, &t_near, &mut order);
                 for &lane in &order[..k] {
                     if t_near[lane] > t_max {
@@ -274,7 +289,7 @@ impl Wide4 {
             // farthest first.
             let inner = hits & !node.leaf_lanes;
             if inner != 0 {
-                let mut order = [0usize; 4];
+                let mut order = [0usize; WIDTH];
                 let k = lanes_in_order(inner, &t_near, &mut order);
                 let mut next: Option<(i32, f32)> = None;
                 for &lane in order[..k].iter().rev() {
@@ -304,15 +319,15 @@ impl Wide4 {
 /// Writes the lanes set in `mask` into `order` by entry distance, nearest first, and
 /// returns how many there are.
 #[inline(always)]
-fn lanes_in_order(mask: u32, t_near: &[f32; 4], order: &mut [usize; 4]) -> usize {
+fn lanes_in_order(mask: u32, t_near: &[f32; WIDTH], order: &mut [usize; WIDTH]) -> usize {
     let mut k = 0;
-    let mut bits = mask & 0b1111;
+    let mut bits = mask & ((1 << WIDTH) - 1);
     while bits != 0 {
-        let lane = bits.trailing_zeros() as usize & 3;
+        let lane = bits.trailing_zeros() as usize % WIDTH;
         bits &= bits - 1;
-        let mut at = k & 3;
-        // Insertion sort: at most four lanes, mostly one or two.
-        while at > 0 && t_near[order[at - 1] & 3] > t_near[lane] {
+        let mut at = k % WIDTH;
+        // Insertion sort: at most `WIDTH` lanes, mostly one to three.
+        while at > 0 && t_near[order[at - 1] % WIDTH] > t_near[lane] {
             order[at] = order[at - 1];
             at -= 1;
         }
@@ -368,14 +383,14 @@ fn primitives_below(bvh: &Bvh) -> Vec<u32> {
 /// A ray splatted across lanes, with the side (0: min, 1: max) of its near plane on each
 /// axis: picking planes by the direction's sign once per ray saves the node test a select
 /// per plane.
-struct Wide4RayTest {
+struct WideRayTest {
     origin: [Vec4; 3],
     inv: [Vec4; 3],
     near_side: [usize; 3],
     t_min: Vec4,
 }
 
-impl Wide4RayTest {
+impl WideRayTest {
     #[inline(always)]
     fn new(ray: &Ray) -> Self {
         let o = ray.origin;
@@ -391,22 +406,29 @@ impl Wide4RayTest {
         }
     }
 
-    /// Entry distances of the four lanes and the bitmask of the lanes hit within `t_max`.
+    /// Entry distances of the lanes and the bitmask of the lanes hit within `t_max`.
     #[inline(always)]
-    fn entries(&self, n: &Node4, t_max: f32) -> ([f32; 4], u32) {
-        let mut near = self.t_min;
-        let mut far = Vec4::INFINITY;
-        for k in 0..3 {
-            let side = self.near_side[k] & 1;
-            let near_plane = n.planes[k][side];
-            let far_plane = n.planes[k][side ^ 1];
-            // NaN (0 · ∞: the origin on a plane it runs along) must not constrain: as the
-            // first operand of SSE max/min it yields the second; f32::max/min ignore it.
-            near = ((near_plane - self.origin[k]) * self.inv[k]).max(near);
-            far = ((far_plane - self.origin[k]) * self.inv[k]).min(far);
+    fn entries(&self, n: &WideNode, t_max: f32) -> ([f32; WIDTH], u32) {
+        let mut t_near = [0.0f32; WIDTH];
+        let mut hits = 0u32;
+        for g in 0..GROUPS {
+            let mut near = self.t_min;
+            let mut far = Vec4::INFINITY;
+            for k in 0..3 {
+                let side = self.near_side[k] & 1;
+                let near_plane = n.planes[k][side][g];
+                let far_plane = n.planes[k][side ^ 1][g];
+                // NaN (0 · ∞: the origin on a plane it runs along) must not constrain: as
+                // the first operand of SSE max/min it yields the second; f32::max/min
+                // ignore it.
+                near = ((near_plane - self.origin[k]) * self.inv[k]).max(near);
+                far = ((far_plane - self.origin[k]) * self.inv[k]).min(far);
+            }
+            let far = (far * (Vec4::ONE + Vec4::splat(EXIT_WIDENING).copysign(far))).min(Vec4::splat(t_max));
+            t_near[4 * g..4 * g + 4].copy_from_slice(&near.to_array());
+            hits |= near.cmple(far).bitmask() << (4 * g);
         }
-        let far = (far * (Vec4::ONE + Vec4::splat(EXIT_WIDENING).copysign(far))).min(Vec4::splat(t_max));
-        (near.to_array(), near.cmple(far).bitmask())
+        (t_near, hits)
     }
 }
 
@@ -415,8 +437,8 @@ mod tests {
     use super::*;
 
     #[test]
-    fn a_wide_node_is_two_cache_lines() {
-        assert_eq!(std::mem::size_of::<Node4>(), 128);
-        assert_eq!(std::mem::align_of::<Node4>(), 64);
+    fn a_wide_node_is_whole_cache_lines() {
+        assert_eq!(std::mem::size_of::<WideNode>(), 32 * WIDTH);
+        assert_eq!(std::mem::align_of::<WideNode>(), 64);
     }
 }
