@@ -321,7 +321,7 @@ impl BinMaps {
         Self { origin: lane(|m| m.origin), scale: lane(|m| m.scale), last: lane(|m| m.last as f32) }
     }
 
-    /// The bins of `c` on the three axes: what [`BinMap::bin`] gives on each (the same
+    /// The bins of `c` on the three axes: what `BinMap::bin` gives on each (the same
     /// product, clamped before the cast instead of after: the same bin, NaN included).
     #[inline(always)]
     fn bins(&self, c: Vec3A) -> [usize; 3] {
