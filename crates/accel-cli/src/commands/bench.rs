@@ -99,8 +99,11 @@ fn occluded(s: &Structures, engine: Engine, r: &Ray) -> bool {
     }
 }
 
+/// An obvhs preset: its name and its constructor.
+type ObvhsPreset = (&'static str, fn() -> obvhs::BvhBuildParams);
+
 /// obvhs 0.4's build presets, fastest first.
-const OBVHS_PRESETS: [(&str, fn() -> obvhs::BvhBuildParams); 6] = [
+const OBVHS_PRESETS: [ObvhsPreset; 6] = [
     ("fastest_build", obvhs::BvhBuildParams::fastest_build),
     ("very_fast_build", obvhs::BvhBuildParams::very_fast_build),
     ("fast_build", obvhs::BvhBuildParams::fast_build),
