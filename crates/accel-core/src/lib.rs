@@ -65,7 +65,7 @@ pub use aabb::Aabb3;
 pub use blas::{Hit, TriangleBlas, segment_ray, triangles_from_indexed, usable_bounds};
 pub use bvh::{
     BuildError, BuildParams, BuildStrategy, Bvh, BvhNode, BvhStats, MAX_DEPTH, NoStats, NodeKind,
-    NodeRecorder, NodeVisit, QueryStats, TraversalStats, ValidationError,
+    NodeRecorder, NodeVisit, QueryStats, RAY_LEAF_GATHER, TraversalStats, ValidationError,
 };
 pub use envelope::{Capsule, segment_box_distance_squared, segment_triangle_distance_squared};
 pub use glam::{Affine3A, Mat4, Vec3};

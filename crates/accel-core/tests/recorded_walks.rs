@@ -4,7 +4,8 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on failure
 
 use accel_core::{
-    Aabb3, Bvh, EntityTlas, NodeKind, NodeRecorder, QueryStats, Ray, SceneBuilder, TriangleBlas, Vec3,
+    Aabb3, Bvh, EntityTlas, NodeKind, NodeRecorder, QueryStats, RAY_LEAF_GATHER, Ray, SceneBuilder,
+    TriangleBlas, Vec3,
 };
 use glam::Affine3A;
 use proptest::prelude::*;
@@ -23,6 +24,36 @@ fn parents(bvh: &Bvh) -> Vec<u32> {
         }
     }
     parent
+}
+
+/// Primitives in the leaves below every node.
+fn primitives_below(bvh: &Bvh) -> Vec<usize> {
+    fn count(bvh: &Bvh, i: u32, out: &mut [usize]) -> usize {
+        let n = match bvh.nodes()[i as usize].kind() {
+            NodeKind::Leaf(range) => range.len(),
+            NodeKind::Inner { left, right } => count(bvh, left, out) + count(bvh, right, out),
+        };
+        out[i as usize] = n;
+        n
+    }
+    let mut out = vec![0; bvh.nodes().len()];
+    if !out.is_empty() {
+        count(bvh, 0, &mut out);
+    }
+    out
+}
+
+/// The nodes below `i`, `i` included.
+fn subtree(bvh: &Bvh, i: u32) -> Vec<u32> {
+    let mut out = vec![i];
+    let mut k = 0;
+    while k < out.len() {
+        if let NodeKind::Inner { left, right } = bvh.nodes()[out[k] as usize].kind() {
+            out.extend([left, right]);
+        }
+        k += 1;
+    }
+    out
 }
 
 /// The leaf holding `id`.
@@ -57,16 +88,28 @@ fn check_ray_walk(
     let nodes: Vec<u32> = recorder.visits.iter().map(|v| v.node).collect();
     let unique: HashSet<u32> = nodes.iter().copied().collect();
     prop_assert_eq!(unique.len(), nodes.len(), "a node was entered twice: {:?}", nodes);
+    let parent = parents(bvh);
+    let below = primitives_below(bvh);
+    // A packet leaf of the wide walk: an entered node with at most RAY_LEAF_GATHER
+    // primitives whose parent holds more (or the root). It is entered whole.
+    let is_packet_root = |n: u32| {
+        below[n as usize] <= RAY_LEAF_GATHER
+            && (parent[n as usize] == u32::MAX || below[parent[n as usize] as usize] > RAY_LEAF_GATHER)
+    };
+    let mut inside_packets = HashSet::new();
+    for &n in nodes.iter().filter(|&&n| is_packet_root(n)) {
+        let whole = subtree(bvh, n);
+        prop_assert!(whole.iter().all(|m| unique.contains(m)), "packet {} entered in part", n);
+        inside_packets.extend(whole.into_iter().skip(1));
+    }
     for &n in &nodes {
         prop_assert!((n as usize) < bvh.nodes().len());
-        if n != 0 {
+        if n != 0 && !inside_packets.contains(&n) {
             // Entered only through its box: the ray reaches it within the ray's range.
             let b = bvh.nodes()[n as usize].bounds();
             prop_assert!(ray.intersect_aabb(&b, ray.t_max).is_some(), "node {} entered but missed", n);
-            // Its parent was tested (its lanes hold the node) or entered before it.
         }
     }
-    let parent = parents(bvh);
     for (k, &n) in nodes.iter().enumerate() {
         // Every entered node below the root has an entered ancestor earlier in the order.
         if n != 0 {

@@ -153,9 +153,14 @@ mod tests {
         let hit = p.hit.as_ref().expect("a ray down at an instance's centre hits the demo");
         assert_eq!(Some(hit.hit), doc.scene.intersect(&ray));
         assert!(p.tlas_nodes > 0 && p.blas_nodes > 0 && p.instances_entered > 0);
-        assert_eq!(
-            p.blas.leaves_visited as usize,
-            p.highlight.iter().filter(|h| h.colour_depth == crate::colour::pack(LEAF_TESTED)).count() + 1
+        // Each leaf the walk tests is one binary leaf or a gathered subtree of at most
+        // RAY_LEAF_GATHER triangles (so as many leaves at most), all drawn; one is the hit's.
+        let leaves_drawn =
+            p.highlight.iter().filter(|h| h.colour_depth == crate::colour::pack(LEAF_TESTED)).count() + 1;
+        let walk_leaves = p.blas.leaves_visited as usize;
+        assert!(
+            walk_leaves <= leaves_drawn && leaves_drawn <= walk_leaves * accel_core::RAY_LEAF_GATHER,
+            "{walk_leaves} walk leaves, {leaves_drawn} drawn"
         );
         assert_eq!(p.highlight.len(), p.tlas_nodes + p.blas_nodes + 1 + 3 + 3);
 

@@ -20,6 +20,7 @@ pub use traverse::{OverlapIter, PrimitiveBoxes};
 pub use validate::ValidationError;
 
 pub(crate) use traverse::OverlapWalker;
+pub use wide::RAY_LEAF_GATHER;
 pub(crate) use wide::{NO_SOURCE, WideBvh};
 
 use crate::Aabb3;

@@ -24,7 +24,10 @@ pub trait TraversalStats {
     /// ray walk begins, any other node when its box passed the query's test and the walk
     /// went into it (an inner node) or on to its primitives (a leaf). Called only when
     /// [`Self::RECORDS_NODES`] is true. The wide ray walk tests the boxes of the nodes it
-    /// keeps in lanes, so binary nodes it collapsed away are never entered.
+    /// keeps in lanes, so binary nodes it collapsed away are never entered; a lane that
+    /// holds a whole subtree of at most [`RAY_LEAF_GATHER`](super::RAY_LEAF_GATHER)
+    /// triangles is one leaf of the walk, and entering it enters every node below it
+    /// (all their triangles are tested together), whatever their boxes.
     #[inline(always)]
     fn entered(&mut self, node: u32) {
         let _ = node;

@@ -10,7 +10,7 @@
 //! twelve and sixteen lanes measured within the noise of eight.
 //!
 //! Its leaves are packets of four primitive slots: a binary subtree of at most
-//! [`GATHER_LIMIT`] primitives becomes one leaf lane (its slots gathered into one or two
+//! [`RAY_LEAF_GATHER`] primitives becomes one leaf lane (its slots gathered into one or two
 //! packets), because four primitives tested together in SIMD lanes cost about what one
 //! costs alone; a bigger binary leaf takes as many packets as it needs. The owner stores its primitives
 //! in that packet order (see [`WideBvh::packet_slots`]).
@@ -18,7 +18,7 @@
 use super::stack::FixedStack;
 use super::{Bvh, MAX_DEPTH, NodeKind, TraversalStats};
 use crate::Ray;
-use crate::ray::{EXIT_WIDENING, RayBoxTest};
+use crate::ray::EXIT_WIDENING;
 use glam::Vec4;
 use std::ops::Range;
 
@@ -38,9 +38,11 @@ pub(crate) const NO_SOURCE: u32 = u32::MAX;
 /// Primitives per leaf packet.
 pub(crate) const PACKET_LANES: usize = 4;
 
-/// A binary subtree with at most this many primitives becomes one leaf lane (measured
-/// against four: bunny random closest hit 3.3 → 3.6–3.8 Mrays/s).
-const GATHER_LIMIT: usize = 8;
+/// BLAS ray walks test a binary subtree of at most this many triangles as one leaf, its
+/// triangles four at a time in SIMD lanes (measured against four: bunny random closest
+/// hit 3.3 → 3.6–3.8 Mrays/s). Node-recording walks enter all of such a subtree at once
+/// (see [`TraversalStats::entered`]).
+pub const RAY_LEAF_GATHER: usize = 8;
 
 /// Up to `WIDTH` children, in lanes, aligned to cache lines. Empty lanes hold the empty
 /// box, which every ray misses.
@@ -108,7 +110,7 @@ pub(crate) struct WideBvh {
 impl WideBvh {
     /// Collapses `bvh`: every wide node takes a binary node's children and keeps opening
     /// the inner child of largest surface area until it holds `WIDTH`; a child with at most
-    /// [`GATHER_LIMIT`] primitives below it is not opened but becomes one packet leaf.
+    /// [`RAY_LEAF_GATHER`] primitives below it is not opened but becomes one packet leaf.
     pub(crate) fn from_bvh(bvh: &Bvh) -> Self {
         let capacity = bvh.nodes.len() / 2 + 1;
         let mut wide = Self {
@@ -118,7 +120,7 @@ impl WideBvh {
             packet_slots: Vec::with_capacity(bvh.indices.len() / 2 + 1),
         };
         let below = primitives_below(bvh);
-        if bvh.root().is_leaf() || below[0] as usize <= GATHER_LIMIT {
+        if bvh.root().is_leaf() || below[0] as usize <= RAY_LEAF_GATHER {
             let mut n = WideNode::EMPTY;
             let mut source = [NO_SOURCE; WIDTH];
             if below[0] > 0 {
@@ -144,8 +146,9 @@ impl WideBvh {
         self.nodes.push(WideNode::EMPTY);
         self.sources.push([NO_SOURCE; WIDTH]);
         self.origins.push(binary);
-        let opens =
-            |node: u32| !bvh.nodes[node as usize].is_leaf() && below[node as usize] as usize > GATHER_LIMIT;
+        let opens = |node: u32| {
+            !bvh.nodes[node as usize].is_leaf() && below[node as usize] as usize > RAY_LEAF_GATHER
+        };
         let mut kids = [0u32; WIDTH];
         let mut n = 0;
         if let NodeKind::Inner { left, right } = bvh.nodes[binary as usize].kind() {
@@ -274,7 +277,7 @@ impl WideBvh {
                         break;
                     }
                     if S::RECORDS_NODES {
-                        record_packet_leaf(bvh, ray, self.sources[current][lane], stats);
+                        record_packet_leaf(bvh, self.sources[current][lane], stats);
                     }
                     stats.leaf();
                     let first = (-(node.child[lane] as i64) - 1) as usize;
@@ -337,26 +340,15 @@ fn lanes_in_order(mask: u32, t_near: &[f32; WIDTH], order: &mut [usize; WIDTH]) 
     k
 }
 
-/// Records a leaf lane's binary node and, when it stands for a subtree gathered into one
-/// packet, the nodes of that subtree the ray passes through within its range (parents
-/// before children). All of the subtree's triangles are tested together, so a box is not
-/// judged against the `t_max` of the moment: a triangle on a box's face can be hit at a
-/// `t` a rounding below the box's entry distance, and its leaf must show as visited.
-fn record_packet_leaf<S: TraversalStats>(bvh: &Bvh, ray: &Ray, source: u32, stats: &mut S) {
-    let test = RayBoxTest::new(ray);
+/// Records a leaf lane's binary node and, when it stands for a subtree gathered into
+/// packets, every node of that subtree (parents before children): all of their triangles
+/// are tested together, none of their boxes.
+fn record_packet_leaf<S: TraversalStats>(bvh: &Bvh, source: u32, stats: &mut S) {
     let mut pending: FixedStack<u32, { MAX_DEPTH as usize + 2 }> = FixedStack::new();
-    stats.entered(source);
-    if let NodeKind::Inner { left, right } = bvh.nodes[source as usize].kind() {
-        pending.push(right);
-        pending.push(left);
-    }
+    pending.push(source);
     while let Some(node) = pending.pop() {
-        let n = &bvh.nodes[node as usize];
-        if test.entry(n.min, n.max, ray.t_max).is_none() {
-            continue;
-        }
         stats.entered(node);
-        if let NodeKind::Inner { left, right } = n.kind() {
+        if let NodeKind::Inner { left, right } = bvh.nodes[node as usize].kind() {
             pending.push(right);
             pending.push(left);
         }
