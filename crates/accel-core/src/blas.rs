@@ -213,13 +213,14 @@ impl TriangleBlas {
     /// True when anything is hit with `ray.t_min <= t < ray.t_max`; stops at the first hit.
     #[inline]
     pub fn occluded(&self, ray: &Ray) -> bool {
-        self.first_hit_with_stats(ray, &mut NoStats).is_some()
+        self.occluded_with_stats(ray, &mut NoStats)
     }
 
     /// [`Self::occluded`], counting the traversal into `stats`.
     #[inline]
     pub fn occluded_with_stats<S: TraversalStats>(&self, ray: &Ray, stats: &mut S) -> bool {
-        self.first_hit_with_stats(ray, stats).is_some()
+        // No id lookup: a shadow ray needs only the answer.
+        self.find_any(ray, stats).is_some()
     }
 
     /// The first hit found in `ray.t_min <= t < ray.t_max` — any hit, not the closest —
@@ -232,6 +233,12 @@ impl TriangleBlas {
     /// [`Self::first_hit`], counting the traversal into `stats`.
     #[inline]
     pub fn first_hit_with_stats<S: TraversalStats>(&self, ray: &Ray, stats: &mut S) -> Option<Hit> {
+        self.find_any(ray, stats).map(|(h, at)| Hit { t: h.t, u: h.u, v: h.v, triangle: self.id_at(at) })
+    }
+
+    /// The any-hit walk: the first hit found and where.
+    #[inline]
+    fn find_any<S: TraversalStats>(&self, ray: &Ray, stats: &mut S) -> Option<(TriangleHit, FoundAt)> {
         if !ray.is_valid() {
             return None;
         }
@@ -241,6 +248,15 @@ impl TriangleBlas {
                 let prepared = WatertightRay::new(ray);
                 self.any(ray, stats, |tri, t_max| tri.intersect_watertight(&prepared, t_max))
             }
+        }
+    }
+
+    /// The input id of the triangle found at `at`.
+    #[inline]
+    fn id_at(&self, at: FoundAt) -> u32 {
+        match at {
+            FoundAt::Packet(packet, lane) => self.id_in_packet(packet, lane),
+            FoundAt::Slot(slot) => self.bvh.indices()[slot],
         }
     }
 
@@ -362,7 +378,7 @@ impl TriangleBlas {
 
     /// Any hit with the packet test.
     #[inline]
-    fn any_in_packets<S: TraversalStats>(&self, ray: &Ray, stats: &mut S) -> Option<Hit> {
+    fn any_in_packets<S: TraversalStats>(&self, ray: &Ray, stats: &mut S) -> Option<(TriangleHit, FoundAt)> {
         let prepared = PacketRay::new(ray);
         let mut found = None;
         self.wide.traverse_ray(
@@ -377,9 +393,7 @@ impl TriangleBlas {
                     if hits.mask != 0 {
                         stats.candidate();
                         let lane = hits.mask.trailing_zeros() as usize;
-                        let h = hits.lane(lane);
-                        found =
-                            Some(Hit { t: h.t, u: h.u, v: h.v, triangle: self.id_in_packet(packet, lane) });
+                        found = Some((hits.lane(lane), FoundAt::Packet(packet, lane)));
                         return true;
                     }
                 }
@@ -425,7 +439,7 @@ impl TriangleBlas {
         ray: &Ray,
         stats: &mut S,
         test: impl Fn(&Triangle, f32) -> Option<TriangleHit>,
-    ) -> Option<Hit> {
+    ) -> Option<(TriangleHit, FoundAt)> {
         let mut found = None;
         self.wide.traverse_ray(
             &self.bvh,
@@ -435,7 +449,7 @@ impl TriangleBlas {
                     stats.primitive_test();
                     if let Some(h) = test(&self.triangles[slot], *t_max) {
                         stats.candidate();
-                        found = Some(Hit { t: h.t, u: h.u, v: h.v, triangle: self.bvh.indices()[slot] });
+                        found = Some((h, FoundAt::Slot(slot)));
                         return true;
                     }
                 }
@@ -451,6 +465,15 @@ impl TriangleBlas {
     fn slots_of(&self, packets: std::ops::Range<usize>) -> impl Iterator<Item = usize> + '_ {
         self.wide.packet_slots()[packets].iter().flatten().filter(|&&s| s != NO_SOURCE).map(|&s| s as usize)
     }
+}
+
+/// Where an any-hit walk found its hit.
+#[derive(Clone, Copy)]
+enum FoundAt {
+    /// A lane of a packet.
+    Packet(usize, usize),
+    /// A slot of the triangle array (scalar tests).
+    Slot(usize),
 }
 
 /// Writes every packet from the triangles of its slots (padding lanes never hit).
