@@ -75,15 +75,28 @@ impl TriangleBlas {
     pub fn from_triangles(triangles: &[Triangle], params: &BuildParams) -> Result<Self, BuildError> {
         let bounds = usable_bounds(triangles);
         let bvh = Bvh::build(&bounds, params)?;
-        let triangles: Vec<Triangle> = bvh.indices().iter().map(|&i| triangles[i as usize]).collect();
+        let in_slot_order = |&i: &u32| triangles[i as usize];
+        let id_of = |slots: &[u32; 4]| {
+            slots.map(|s| if s == NO_SOURCE { NO_SOURCE } else { bvh.indices()[s as usize] })
+        };
+        // Gathers that are pure functions of their index: parallel where available.
+        #[cfg(feature = "parallel")]
+        let triangles: Vec<Triangle> = {
+            use rayon::prelude::*;
+            bvh.indices().par_iter().map(in_slot_order).collect()
+        };
+        #[cfg(not(feature = "parallel"))]
+        let triangles: Vec<Triangle> = bvh.indices().iter().map(in_slot_order).collect();
         let wide = WideBvh::from_bvh(&bvh);
         let mut packets = vec![TrianglePacket::new([None; 4]); wide.packet_slots().len()];
         write_packets(&mut packets, &wide, &triangles);
-        let packet_ids = wide
-            .packet_slots()
-            .iter()
-            .map(|slots| slots.map(|s| if s == NO_SOURCE { NO_SOURCE } else { bvh.indices()[s as usize] }))
-            .collect();
+        #[cfg(feature = "parallel")]
+        let packet_ids = {
+            use rayon::prelude::*;
+            wide.packet_slots().par_iter().map(id_of).collect()
+        };
+        #[cfg(not(feature = "parallel"))]
+        let packet_ids = wide.packet_slots().iter().map(id_of).collect();
         Ok(Self { bvh, wide, packets, packet_ids, triangles, intersector: Intersector::default() })
     }
 
@@ -478,9 +491,16 @@ enum FoundAt {
 
 /// Writes every packet from the triangles of its slots (padding lanes never hit).
 fn write_packets(packets: &mut [TrianglePacket], wide: &WideBvh, triangles: &[Triangle]) {
-    for (packet, slots) in packets.iter_mut().zip(wide.packet_slots()) {
+    let write = |(packet, slots): (&mut TrianglePacket, &[u32; 4])| {
         *packet = TrianglePacket::new(slots.map(|s| triangles.get(s as usize)));
+    };
+    #[cfg(feature = "parallel")]
+    {
+        use rayon::prelude::*;
+        packets.par_iter_mut().zip(wide.packet_slots()).for_each(write);
     }
+    #[cfg(not(feature = "parallel"))]
+    packets.iter_mut().zip(wide.packet_slots()).for_each(write);
 }
 
 /// The ray that covers the segment `a → b` exactly: unit direction, `t` from 0 to
