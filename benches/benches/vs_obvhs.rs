@@ -2,7 +2,8 @@
 //! triangles) and the same rays: builds, and closest-hit / any-hit traversal of random
 //! downward rays. obvhs runs its documented `medium_build` with `Triangle::intersect` on
 //! triangles reordered by `primitive_indices`. `accel bench` gives the same comparison on
-//! any scene, with ratios.
+//! any scene, with ratios. With the `embree` feature, Embree 3 (one thread, its defaults)
+//! joins both groups.
 
 // A benchmark with bad fixed parameters should stop loudly.
 #![allow(clippy::expect_used)]
@@ -50,6 +51,10 @@ fn builds(c: &mut Criterion) {
                 &mut Default::default(),
             )
         })
+    });
+    #[cfg(feature = "embree")]
+    group.bench_function("embree", |b| {
+        b.iter(|| accel_benches::embree::EmbreeScene::new(black_box(&tris)).expect("Embree builds"))
     });
     group.finish();
 }
@@ -124,6 +129,14 @@ fn traversal(c: &mut Criterion) {
                 .count()
         })
     });
+    #[cfg(feature = "embree")]
+    {
+        let embree = accel_benches::embree::EmbreeScene::new(&tris).expect("Embree builds");
+        group.bench_function("closest/embree", |b| {
+            b.iter(|| rays.iter().filter_map(|r| embree.intersect(r)).count())
+        });
+        group.bench_function("any/embree", |b| b.iter(|| rays.iter().filter(|r| embree.occluded(r)).count()));
+    }
     group.finish();
 }
 

@@ -144,7 +144,9 @@ pub fn render(estimates: &[Estimate], cores: usize) -> String {
          {cores}-core machine. Times per batch; in brackets, elements (primitives built, queries or rays) \
          per second. These machines are shared and noisy: compare rows of one run, and see `accel bench` \
          for ratios on real scenes. In `build` and `query`, a column names the size of the terrain \
-         mesh (10k, 100k, 300k triangles); TLAS rows use 1 000, 10 000 and 100 000 entity boxes.\n"
+         mesh (10k, 100k, 300k triangles); TLAS rows use 1 000, 10 000 and 100 000 entity boxes. \
+         `embree` rows (Embree 3.13.5, one thread, its defaults) appear when the suites ran with \
+         `cargo xtask bench --embree`.\n"
     );
     let mut groups: BTreeMap<&str, Vec<&Estimate>> = BTreeMap::new();
     for e in estimates {

@@ -4,7 +4,9 @@
 //!   the whole test suite.
 //! - `assets`: regenerates `assets/demo.glb`, the bundled demo scene (deterministic).
 //! - `bench`: runs the criterion suites and writes `docs/BENCHMARKS.md` from their
-//!   medians (`bench --report`: from the results criterion saved last, without running).
+//!   medians (`bench --report`: from the results criterion saved last, without running;
+//!   `bench --embree`: with Embree 3 in the side-by-side groups, which needs Debian's
+//!   `libembree-dev`).
 //! - `screenshots`: renders the README's viewer pictures (`docs/viewer-*.png`) with
 //!   `accel-viewer --screenshot` (headless: no window, no display).
 
@@ -74,14 +76,19 @@ fn screenshots() -> Result<(), String> {
     Ok(())
 }
 
-/// Runs the suites (unless `report_only`) and writes the report from what they saved.
-fn bench(report_only: bool) -> Result<(), String> {
+/// Runs the suites (unless `report_only`; with Embree when `embree`) and writes the report
+/// from what they saved.
+fn bench(report_only: bool, embree: bool) -> Result<(), String> {
     // Criterion's file times have a coarse grain on some file systems: a second of slack.
     let start = std::time::SystemTime::now() - std::time::Duration::from_secs(1);
     let since = if report_only {
         None
     } else {
-        run_cargo(&["bench", "-p", "accel-benches"])?;
+        if embree {
+            run_cargo(&["bench", "-p", "accel-benches", "--features", "embree"])?;
+        } else {
+            run_cargo(&["bench", "-p", "accel-benches"])?;
+        }
         Some(start)
     };
     let estimates = bench_report::read_estimates(&bench_report::criterion_dir(), since)?;
@@ -102,10 +109,16 @@ fn main() -> ExitCode {
         Some("ci") => ci(),
         Some("assets") => assets(),
         Some("screenshots") => screenshots(),
-        Some("bench") => bench(std::env::args().nth(2).as_deref() == Some("--report")),
+        Some("bench") => {
+            let flags: Vec<String> = std::env::args().skip(2).collect();
+            match flags.iter().find(|f| !matches!(f.as_str(), "--report" | "--embree")) {
+                Some(unknown) => Err(format!("bench: unknown flag {unknown} (--report, --embree)")),
+                None => bench(flags.iter().any(|f| f == "--report"), flags.iter().any(|f| f == "--embree")),
+            }
+        }
         _ => {
             eprintln!(
-                "usage: cargo xtask <task>\n\ntasks:\n  ci       fmt check, clippy -D warnings, cargo test --workspace (what .ci/run runs)\n  assets   regenerate assets/demo.glb\n  bench    run the criterion suites, write docs/BENCHMARKS.md (--report: write it from the saved results)\n  screenshots  render docs/viewer-*.png with accel-viewer --screenshot"
+                "usage: cargo xtask <task>\n\ntasks:\n  ci       fmt check, clippy -D warnings, cargo test --workspace (what .ci/run runs)\n  assets   regenerate assets/demo.glb\n  bench    run the criterion suites, write docs/BENCHMARKS.md (--report: write it from the saved results; --embree: with Embree, needs libembree-dev)\n  screenshots  render docs/viewer-*.png with accel-viewer --screenshot"
             );
             return ExitCode::from(2);
         }

@@ -1,0 +1,231 @@
+//! Embree 3 (Debian's `libembree-dev`, 3.13.5) over the same triangles, for the
+//! side-by-side benchmarks: a handful of its C functions declared by hand, wrapped so that
+//! the benchmarks themselves hold no `unsafe`. Built only with the `embree` feature, which
+//! nothing in the project needs: `apt-get install libembree-dev`, then
+//! `cargo bench -p accel-benches --features embree`.
+//!
+//! The device runs with `threads=1`, so its build is one thread like the others'; the scene
+//! uses Embree's defaults (medium build quality, its best kernels for this CPU).
+
+#![allow(unsafe_code)]
+
+use accel_core::{Ray, Triangle};
+use std::ffi::{CStr, c_char, c_uint, c_void};
+use std::ptr::NonNull;
+
+const RTC_GEOMETRY_TYPE_TRIANGLE: c_uint = 0;
+const RTC_BUFFER_TYPE_INDEX: c_uint = 0;
+const RTC_BUFFER_TYPE_VERTEX: c_uint = 1;
+const RTC_FORMAT_UINT3: c_uint = 0x5003;
+const RTC_FORMAT_FLOAT3: c_uint = 0x9003;
+const RTC_INVALID_GEOMETRY_ID: c_uint = u32::MAX;
+const RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT: c_uint = 0;
+
+/// `struct RTCIntersectContext` for `RTC_MAX_INSTANCE_LEVEL_COUNT == 1` and no
+/// `RTC_MIN_WIDTH`, as Debian's `rtcore_config.h` defines them.
+#[repr(C)]
+struct IntersectContext {
+    flags: c_uint,
+    filter: Option<unsafe extern "C" fn(*const c_void)>,
+    inst_id: [c_uint; 1],
+}
+
+/// `struct RTCRay`.
+#[repr(C, align(16))]
+#[derive(Clone, Copy)]
+struct RtcRay {
+    org: [f32; 3],
+    tnear: f32,
+    dir: [f32; 3],
+    time: f32,
+    tfar: f32,
+    mask: c_uint,
+    id: c_uint,
+    flags: c_uint,
+}
+
+/// `struct RTCHit`.
+#[repr(C, align(16))]
+#[derive(Clone, Copy)]
+struct RtcHit {
+    ng: [f32; 3],
+    u: f32,
+    v: f32,
+    prim_id: c_uint,
+    geom_id: c_uint,
+    inst_id: [c_uint; 1],
+}
+
+/// `struct RTCRayHit`.
+#[repr(C)]
+struct RtcRayHit {
+    ray: RtcRay,
+    hit: RtcHit,
+}
+
+#[link(name = "embree3")]
+unsafe extern "C" {
+    fn rtcNewDevice(config: *const c_char) -> *mut c_void;
+    fn rtcReleaseDevice(device: *mut c_void);
+    fn rtcNewScene(device: *mut c_void) -> *mut c_void;
+    fn rtcReleaseScene(scene: *mut c_void);
+    fn rtcCommitScene(scene: *mut c_void);
+    fn rtcNewGeometry(device: *mut c_void, kind: c_uint) -> *mut c_void;
+    fn rtcSetNewGeometryBuffer(
+        geometry: *mut c_void,
+        kind: c_uint,
+        slot: c_uint,
+        format: c_uint,
+        stride: usize,
+        count: usize,
+    ) -> *mut c_void;
+    fn rtcCommitGeometry(geometry: *mut c_void);
+    fn rtcAttachGeometry(scene: *mut c_void, geometry: *mut c_void) -> c_uint;
+    fn rtcReleaseGeometry(geometry: *mut c_void);
+    fn rtcIntersect1(scene: *mut c_void, context: *mut IntersectContext, rayhit: *mut RtcRayHit);
+    fn rtcOccluded1(scene: *mut c_void, context: *mut IntersectContext, ray: *mut RtcRay);
+}
+
+/// An Embree device and a committed scene of one triangle mesh.
+pub struct EmbreeScene {
+    device: NonNull<c_void>,
+    scene: NonNull<c_void>,
+}
+
+impl EmbreeScene {
+    /// Builds Embree's BVH over `triangles` (each one given its own three vertices, as
+    /// accel and obvhs are given them). `None` when Embree refuses a call.
+    pub fn new(triangles: &[Triangle]) -> Option<Self> {
+        let config: &CStr = c"threads=1";
+        // SAFETY: a NUL-terminated string; the returned handle is checked.
+        let device = NonNull::new(unsafe { rtcNewDevice(config.as_ptr()) })?;
+        // SAFETY: `device` is a live device; every handle made from it is checked before use,
+        // and a failure releases what was made (the device last, through `Self`'s drop or here).
+        unsafe {
+            let Some(scene) = NonNull::new(rtcNewScene(device.as_ptr())) else {
+                rtcReleaseDevice(device.as_ptr());
+                return None;
+            };
+            let this = Self { device, scene };
+            let geometry = NonNull::new(rtcNewGeometry(device.as_ptr(), RTC_GEOMETRY_TYPE_TRIANGLE))?;
+            let n = triangles.len();
+            let vertices = rtcSetNewGeometryBuffer(
+                geometry.as_ptr(),
+                RTC_BUFFER_TYPE_VERTEX,
+                0,
+                RTC_FORMAT_FLOAT3,
+                12,
+                3 * n,
+            ) as *mut [f32; 3];
+            let indices =
+                rtcSetNewGeometryBuffer(geometry.as_ptr(), RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 12, n)
+                    as *mut [c_uint; 3];
+            if vertices.is_null() || indices.is_null() || 3 * n > u32::MAX as usize {
+                rtcReleaseGeometry(geometry.as_ptr());
+                return None;
+            }
+            // Embree allocated both buffers for exactly these counts (vertex buffers padded
+            // for its 16-byte loads), so every write below is in bounds.
+            let vertices = std::slice::from_raw_parts_mut(vertices, 3 * n);
+            let indices = std::slice::from_raw_parts_mut(indices, n);
+            for (k, t) in triangles.iter().enumerate() {
+                vertices[3 * k] = t.v0.to_array();
+                vertices[3 * k + 1] = t.v1.to_array();
+                vertices[3 * k + 2] = t.v2.to_array();
+                let first = (3 * k) as c_uint;
+                indices[k] = [first, first + 1, first + 2];
+            }
+            rtcCommitGeometry(geometry.as_ptr());
+            rtcAttachGeometry(this.scene.as_ptr(), geometry.as_ptr());
+            // The scene holds its own reference now.
+            rtcReleaseGeometry(geometry.as_ptr());
+            rtcCommitScene(this.scene.as_ptr());
+            Some(this)
+        }
+    }
+
+    fn context() -> IntersectContext {
+        // What the header's inline `rtcInitIntersectContext` writes.
+        IntersectContext {
+            flags: RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT,
+            filter: None,
+            inst_id: [RTC_INVALID_GEOMETRY_ID],
+        }
+    }
+
+    fn ray(r: &Ray) -> RtcRay {
+        RtcRay {
+            org: r.origin.to_array(),
+            tnear: r.t_min,
+            dir: r.direction.to_array(),
+            time: 0.0,
+            tfar: r.t_max,
+            mask: u32::MAX,
+            id: 0,
+            flags: 0,
+        }
+    }
+
+    /// The closest hit's `t` and triangle index, or `None`.
+    pub fn intersect(&self, r: &Ray) -> Option<(f32, u32)> {
+        let mut context = Self::context();
+        let mut rayhit = RtcRayHit {
+            ray: Self::ray(r),
+            hit: RtcHit {
+                ng: [0.0; 3],
+                u: 0.0,
+                v: 0.0,
+                prim_id: RTC_INVALID_GEOMETRY_ID,
+                geom_id: RTC_INVALID_GEOMETRY_ID,
+                inst_id: [RTC_INVALID_GEOMETRY_ID],
+            },
+        };
+        // SAFETY: a committed scene, an initialised context and a ray-hit record that live
+        // for the call.
+        unsafe { rtcIntersect1(self.scene.as_ptr(), &mut context, &mut rayhit) };
+        (rayhit.hit.geom_id != RTC_INVALID_GEOMETRY_ID).then_some((rayhit.ray.tfar, rayhit.hit.prim_id))
+    }
+
+    /// True when anything is hit (Embree sets `tfar` to −∞ then).
+    pub fn occluded(&self, r: &Ray) -> bool {
+        let mut context = Self::context();
+        let mut ray = Self::ray(r);
+        // SAFETY: as in `intersect`.
+        unsafe { rtcOccluded1(self.scene.as_ptr(), &mut context, &mut ray) };
+        ray.tfar == f32::NEG_INFINITY
+    }
+}
+
+impl Drop for EmbreeScene {
+    fn drop(&mut self) {
+        // SAFETY: both handles are live and owned by `self`; the scene goes first.
+        unsafe {
+            rtcReleaseScene(self.scene.as_ptr());
+            rtcReleaseDevice(self.device.as_ptr());
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use accel_core::{BuildParams, TriangleBlas};
+
+    /// Embree agrees with accel on the benchmark terrain's closest hits (distance within a
+    /// rounding) and on which rays are occluded.
+    #[test]
+    fn embree_agrees_with_accel() {
+        let tris = crate::bench_mesh();
+        let rays = crate::bench_rays(2000);
+        let embree = EmbreeScene::new(&tris).expect("Embree builds the terrain");
+        let accel = TriangleBlas::from_triangles(&tris, &BuildParams::sah()).expect("valid parameters");
+        for r in &rays {
+            let (ours, theirs) = (accel.intersect(r), embree.intersect(r));
+            assert_eq!(ours.is_some(), theirs.is_some(), "{r:?}");
+            if let (Some(a), Some((t, _))) = (ours, theirs) {
+                assert!((a.t - t).abs() <= 1e-4 * (1.0 + t.abs()), "{} vs {t}", a.t);
+            }
+            assert_eq!(accel.occluded(r), embree.occluded(r), "{r:?}");
+        }
+    }
+}
