@@ -1,7 +1,7 @@
 //! Rays and the ray–box slab test.
 
 use crate::Aabb3;
-use glam::{BVec3A, Vec3, Vec3A};
+use glam::Vec3;
 
 /// Relative widening of a box's exit distance that covers the rounding of the slab test
 /// itself: `2·γ(3)` with `γ(n) = n·ε / (1 - n·ε)` (Ize 2013, "Robust BVH ray traversal").
@@ -106,44 +106,6 @@ impl Ray {
     }
 }
 
-/// A ray prepared for many box tests: the slab test of [`Ray::intersect_aabb`], computed
-/// on all three axes at once in SIMD lanes, with the sign-selected planes chosen by a mask
-/// made once per ray.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct RayBoxTest {
-    origin: Vec3A,
-    inv: Vec3A,
-    /// Lanes whose direction is negative: they enter through `max` and leave through `min`.
-    negative: BVec3A,
-    t_min: Vec3A,
-}
-
-impl RayBoxTest {
-    #[inline(always)]
-    pub(crate) fn new(ray: &Ray) -> Self {
-        let inv = ray.inv_direction;
-        let negative =
-            BVec3A::new(inv.x.is_sign_negative(), inv.y.is_sign_negative(), inv.z.is_sign_negative());
-        Self { origin: ray.origin.into(), inv: inv.into(), negative, t_min: Vec3A::splat(ray.t_min) }
-    }
-
-    /// Entry distance into the box `[min, max]` within `t_min..=t_max`, bit for bit what
-    /// [`Ray::intersect_aabb`] computes.
-    #[inline(always)]
-    pub(crate) fn entry(&self, min: Vec3, max: Vec3, t_max: f32) -> Option<f32> {
-        let (min, max) = (Vec3A::from(min), Vec3A::from(max));
-        let near_planes = Vec3A::select(self.negative, max, min);
-        let far_planes = Vec3A::select(self.negative, min, max);
-        // A lane is NaN only for 0 · ∞ (origin on that plane, direction parallel to it):
-        // such an axis must not constrain. `max(NaN, t_min)` and `min(NaN, ∞)` give the
-        // second operand on every target (SSE min/max return it; f32::min/max ignore NaN).
-        let near = ((near_planes - self.origin) * self.inv).max(self.t_min).max_element();
-        let far = ((far_planes - self.origin) * self.inv).min(Vec3A::INFINITY).min_element();
-        let far = (far * (1.0 + EXIT_WIDENING.copysign(far))).min(t_max);
-        (near <= far).then_some(near)
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -198,42 +160,6 @@ mod tests {
         assert_eq!(ray.intersect_aabb(&Aabb3::EMPTY, f32::INFINITY), None);
         let ranged = Ray::with_range(ray.origin, ray.direction, 1.5, 10.0);
         assert_eq!(ranged.intersect_aabb(&unit(), f32::INFINITY), Some(1.5));
-    }
-
-    #[test]
-    fn the_prepared_test_agrees_with_the_plain_one() {
-        let mut rng = crate::generate::SplitMix64::new(3);
-        let pick = |rng: &mut crate::generate::SplitMix64| {
-            let v = rng.range(-2.0, 2.0);
-            // Grid values and signed zeros make boundary cases common.
-            match rng.next_u64() % 4 {
-                0 => v.round() * 0.5,
-                1 => 0.0,
-                2 => -0.0,
-                _ => v,
-            }
-        };
-        for _ in 0..200_000 {
-            let o = Vec3::new(pick(&mut rng), pick(&mut rng), pick(&mut rng));
-            let d = Vec3::new(pick(&mut rng), pick(&mut rng), pick(&mut rng));
-            let b = Aabb3::from_segment(
-                Vec3::new(pick(&mut rng), pick(&mut rng), pick(&mut rng)),
-                Vec3::new(pick(&mut rng), pick(&mut rng), pick(&mut rng)),
-            );
-            let ray = Ray::with_range(
-                o,
-                d,
-                rng.range(0.0, 0.5),
-                if rng.next_u64().is_multiple_of(2) { f32::INFINITY } else { 3.0 },
-            );
-            if !ray.is_valid() {
-                continue;
-            }
-            let t_max = rng.range(0.0, 4.0);
-            let plain = ray.intersect_aabb(&b, t_max);
-            let prepared = RayBoxTest::new(&ray).entry(b.min, b.max, t_max);
-            assert_eq!(plain.map(f32::to_bits), prepared.map(f32::to_bits), "{ray:?} {b:?}");
-        }
     }
 
     #[test]

@@ -3,9 +3,11 @@
 
 use crate::blas::Hit;
 use crate::blas::segment_ray;
-use crate::bvh::{BuildError, BuildParams, Bvh, NoStats, OverlapWalker, QueryStats, TraversalStats};
+use crate::bvh::{
+    BuildError, BuildParams, Bvh, NO_SOURCE, NoStats, OverlapWalker, QueryStats, TraversalStats, WideBvh,
+};
 use crate::triangle::{Intersector, Triangle};
-use crate::update::{UpdatePolicy, UpdateReport};
+use crate::update::{UpdateAction, UpdatePolicy, UpdateReport};
 use crate::{Aabb3, Capsule, EntityTlas, Ray, TriangleBlas};
 use glam::{Affine3A, Vec3};
 use std::sync::Arc;
@@ -226,11 +228,13 @@ impl SceneBuilder {
     pub fn build(self) -> Result<Scene, BuildError> {
         let bounds: Vec<Aabb3> = self.instances.iter().map(|i| i.world_bounds).collect();
         let tlas = EntityTlas::build(&bounds, &self.tlas_params)?;
+        let tlas_wide = WideBvh::from_bvh(tlas.bvh());
         Ok(Scene {
             blas_builds: self.meshes.len(),
             meshes: self.meshes,
             instances: self.instances,
             tlas,
+            tlas_wide,
             bounds,
         })
     }
@@ -265,6 +269,9 @@ pub struct Scene {
     meshes: Vec<Arc<TriangleBlas>>,
     instances: Vec<Instance>,
     tlas: EntityTlas,
+    /// The 8-wide view of the TLAS that scene rays walk (derived from `tlas`, kept in step
+    /// by every update: refitted with a refit, collapsed again after a rebuild).
+    tlas_wide: WideBvh,
     blas_builds: usize,
     /// The instances' world bounds, by instance id: what the TLAS is refitted to.
     bounds: Vec<Aabb3>,
@@ -385,7 +392,12 @@ impl Scene {
         for (b, instance) in self.bounds.iter_mut().zip(&self.instances) {
             *b = instance.world_bounds;
         }
-        self.tlas.update(&self.bounds, policy)
+        let report = self.tlas.update(&self.bounds, policy)?;
+        match report.action {
+            UpdateAction::Refitted => self.tlas_wide.refit_from(self.tlas.bvh()),
+            UpdateAction::Rebuilt => self.tlas_wide = WideBvh::from_bvh(self.tlas.bvh()),
+        }
+        Ok(report)
     }
 
     /// The meshes' BLASes, by [`MeshId`].
@@ -520,10 +532,18 @@ impl Scene {
         }
         let mut best: Option<SceneHit> = None;
         let ids = self.tlas_bvh().indices();
-        self.tlas_bvh().traverse_ray(
+        let slots_of = |packets: std::ops::Range<usize>| {
+            self.tlas_wide.packet_slots()[packets]
+                .iter()
+                .flatten()
+                .filter(|&&s| s != NO_SOURCE)
+                .map(|&s| s as usize)
+        };
+        self.tlas_wide.traverse_ray(
+            self.tlas_bvh(),
             ray,
-            |slots, t_max, tlas_stats| {
-                for slot in slots {
+            |packets, _, t_max, tlas_stats| {
+                for slot in slots_of(packets) {
                     let id = ids[slot];
                     let instance = &self.instances[id as usize];
                     tlas_stats.primitive_test();

@@ -1,8 +1,7 @@
-//! Iterative traversal on fixed-size stacks: overlap walks and front-to-back ray walks.
+//! Iterative overlap walks on fixed-size stacks (ray walks are the wide view's: `wide.rs`).
 
 use super::{Bvh, MAX_DEPTH, TraversalStats};
-use crate::ray::RayBoxTest;
-use crate::{Aabb3, Ray};
+use crate::Aabb3;
 use std::ops::Range;
 
 /// Entries a traversal stack needs: a walk that pops one node and pushes its two children
@@ -98,79 +97,6 @@ impl Bvh {
         while let Some(slot) = walker.next_slot(self, &mut node_test, &mut prim_test, stats) {
             if !f(self.indices[slot]) {
                 return;
-            }
-        }
-    }
-
-    /// Front-to-back ray walk. `leaf` receives each leaf's slot range that the ray reaches
-    /// within the current `t_max`, may lower `t_max` (closest hit), and returns `true` to
-    /// stop (any hit). Children are tested against the ray before they are entered; the
-    /// nearer is entered first and the farther waits on the stack with its entry distance,
-    /// so it is skipped once a hit comes closer.
-    #[inline]
-    pub(crate) fn traverse_ray<S: TraversalStats>(
-        &self,
-        ray: &Ray,
-        mut leaf: impl FnMut(Range<usize>, &mut f32, &mut S) -> bool,
-        stats: &mut S,
-    ) {
-        let mut t_max = ray.t_max;
-        let test = RayBoxTest::new(ray);
-        stats.node();
-        let root = self.root();
-        if test.entry(root.min, root.max, t_max).is_none() {
-            return;
-        }
-        let mut stack = [(0u32, 0.0f32); STACK_SIZE];
-        let mut len = 0usize;
-        let mut current = 0u32;
-        loop {
-            if S::RECORDS_NODES {
-                stats.entered(current);
-            }
-            let node = &self.nodes[current as usize];
-            if node.is_leaf() {
-                stats.leaf();
-                if leaf(node.leaf_range(), &mut t_max, stats) {
-                    return;
-                }
-            } else {
-                let (left, right) = (node.left as u32, node.right as u32);
-                stats.node();
-                stats.node();
-                let (l, r) = (&self.nodes[left as usize], &self.nodes[right as usize]);
-                let hit_left = test.entry(l.min, l.max, t_max);
-                let hit_right = test.entry(r.min, r.max, t_max);
-                match (hit_left, hit_right) {
-                    (Some(tl), Some(tr)) => {
-                        let (near, far, t_far) = if tl <= tr { (left, right, tr) } else { (right, left, tl) };
-                        // At most one pending entry per level: bounded by MAX_DEPTH.
-                        stack[len] = (far, t_far);
-                        len += 1;
-                        current = near;
-                        continue;
-                    }
-                    (Some(_), None) => {
-                        current = left;
-                        continue;
-                    }
-                    (None, Some(_)) => {
-                        current = right;
-                        continue;
-                    }
-                    (None, None) => {}
-                }
-            }
-            loop {
-                if len == 0 {
-                    return;
-                }
-                len -= 1;
-                let (next, t_entry) = stack[len];
-                if t_entry <= t_max {
-                    current = next;
-                    break;
-                }
             }
         }
     }

@@ -238,8 +238,8 @@ impl WideBvh {
             + self.packet_slots.len() * std::mem::size_of::<[u32; PACKET_LANES]>()
     }
 
-    /// The front-to-back ray walk of [`Bvh::traverse_ray`] over the wide nodes: the same
-    /// boxes with the same slab test (lane by lane, bit for bit); the hits of a node are
+    /// The front-to-back ray walk over the wide nodes: each lane's box is tested with the
+    /// slab test of [`Ray::intersect_aabb`] (bit for bit); the hits of a node are
     /// visited nearest first. `leaf` gets a leaf's packets and primitive count, may lower
     /// `t_max` (closest hit) and returns `true` to stop (any hit). `bvh` is the tree this
     /// view was collapsed from, read only by walks that record the nodes they enter.
@@ -427,6 +427,60 @@ impl WideRayTest {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Every lane's entry distance and hit are bit for bit those of `Ray::intersect_aabb`,
+    /// over rays and boxes on grid values and signed zeros (boundary cases).
+    #[test]
+    fn lanes_test_like_the_plain_slab_test() {
+        use crate::Aabb3;
+        use glam::Vec3;
+        let mut rng = crate::generate::SplitMix64::new(3);
+        let pick = |rng: &mut crate::generate::SplitMix64| {
+            let v = rng.range(-2.0, 2.0);
+            match rng.next_u64() % 4 {
+                0 => v.round() * 0.5,
+                1 => 0.0,
+                2 => -0.0,
+                _ => v,
+            }
+        };
+        let mut hits = 0;
+        for _ in 0..25_000 {
+            let o = Vec3::new(pick(&mut rng), pick(&mut rng), pick(&mut rng));
+            let d = Vec3::new(pick(&mut rng), pick(&mut rng), pick(&mut rng));
+            let t_min = rng.range(0.0, 0.5);
+            let ray = Ray::with_range(
+                o,
+                d,
+                t_min,
+                if rng.next_u64().is_multiple_of(2) { f32::INFINITY } else { 3.0 },
+            );
+            if !ray.is_valid() {
+                continue;
+            }
+            let mut node = WideNode::EMPTY;
+            let mut boxes = [Aabb3::EMPTY; WIDTH];
+            for (lane, b) in boxes.iter_mut().enumerate() {
+                *b = Aabb3::from_segment(
+                    Vec3::new(pick(&mut rng), pick(&mut rng), pick(&mut rng)),
+                    Vec3::new(pick(&mut rng), pick(&mut rng), pick(&mut rng)),
+                );
+                for axis in 0..3 {
+                    node.planes[axis][0][lane / 4][lane % 4] = b.min[axis];
+                    node.planes[axis][1][lane / 4][lane % 4] = b.max[axis];
+                }
+            }
+            let t_max = rng.range(0.0, 4.0);
+            let (t_near, mask) = WideRayTest::new(&ray).entries(&node, t_max);
+            for (lane, b) in boxes.iter().enumerate() {
+                let want = ray.intersect_aabb(b, t_max);
+                let got = (mask >> lane & 1 == 1).then_some(t_near[lane]);
+                assert_eq!(got.map(f32::to_bits), want.map(f32::to_bits), "{ray:?} {b:?}");
+                hits += want.is_some() as usize;
+            }
+        }
+        assert!(hits > 10_000, "{hits} hits: too few to mean anything");
+    }
 
     #[test]
     fn a_wide_node_is_whole_cache_lines() {
