@@ -211,16 +211,7 @@ impl TriangleBlas {
     /// [`Self::intersect`], counting the traversal into `stats`.
     #[inline]
     pub fn intersect_with_stats<S: TraversalStats>(&self, ray: &Ray, stats: &mut S) -> Option<Hit> {
-        if !ray.is_valid() {
-            return None;
-        }
-        match self.intersector {
-            Intersector::MollerTrumbore => self.closest_in_packets(ray, stats),
-            Intersector::Watertight => {
-                let prepared = WatertightRay::new(ray);
-                self.closest(ray, stats, |tri, t_max| tri.intersect_watertight(&prepared, t_max))
-            }
-        }
+        self.find::<false, S>(ray, stats).map(|found| self.hit_at(found))
     }
 
     /// True when anything is hit with `ray.t_min <= t < ray.t_max`; stops at the first hit.
@@ -233,7 +224,7 @@ impl TriangleBlas {
     #[inline]
     pub fn occluded_with_stats<S: TraversalStats>(&self, ray: &Ray, stats: &mut S) -> bool {
         // No id lookup: a shadow ray needs only the answer.
-        self.find_any(ray, stats).is_some()
+        self.find::<true, S>(ray, stats).is_some()
     }
 
     /// The first hit found in `ray.t_min <= t < ray.t_max` — any hit, not the closest —
@@ -246,31 +237,39 @@ impl TriangleBlas {
     /// [`Self::first_hit`], counting the traversal into `stats`.
     #[inline]
     pub fn first_hit_with_stats<S: TraversalStats>(&self, ray: &Ray, stats: &mut S) -> Option<Hit> {
-        self.find_any(ray, stats).map(|(h, at)| Hit { t: h.t, u: h.u, v: h.v, triangle: self.id_at(at) })
+        self.find::<true, S>(ray, stats).map(|found| self.hit_at(found))
     }
 
-    /// The any-hit walk: the first hit found and where.
+    /// The ray walk behind every ray query: the closest hit, or with `ANY` the first hit
+    /// found, and where it was found.
     #[inline]
-    fn find_any<S: TraversalStats>(&self, ray: &Ray, stats: &mut S) -> Option<(TriangleHit, FoundAt)> {
+    fn find<const ANY: bool, S: TraversalStats>(
+        &self,
+        ray: &Ray,
+        stats: &mut S,
+    ) -> Option<(TriangleHit, FoundAt)> {
         if !ray.is_valid() {
             return None;
         }
         match self.intersector {
-            Intersector::MollerTrumbore => self.any_in_packets(ray, stats),
+            Intersector::MollerTrumbore => self.find_in_packets::<ANY, S>(ray, stats),
             Intersector::Watertight => {
                 let prepared = WatertightRay::new(ray);
-                self.any(ray, stats, |tri, t_max| tri.intersect_watertight(&prepared, t_max))
+                self.find_in_slots::<ANY, S>(ray, stats, |tri, t_max| {
+                    tri.intersect_watertight(&prepared, t_max)
+                })
             }
         }
     }
 
-    /// The input id of the triangle found at `at`.
+    /// The public hit for a walk's result.
     #[inline]
-    fn id_at(&self, at: FoundAt) -> u32 {
-        match at {
-            FoundAt::Packet(packet, lane) => self.id_in_packet(packet, lane),
+    fn hit_at(&self, (h, at): (TriangleHit, FoundAt)) -> Hit {
+        let triangle = match at {
+            FoundAt::Packet(packet, lane) => self.packet_ids[packet][lane],
             FoundAt::Slot(slot) => self.bvh.indices()[slot],
-        }
+        };
+        Hit { t: h.t, u: h.u, v: h.v, triangle }
     }
 
     /// The closest hit along the segment `a → b`: `t` is the distance from `a`, in
@@ -350,48 +349,14 @@ impl TriangleBlas {
         );
     }
 
-    /// The input id of the triangle in lane `lane` of packet `packet`.
-    #[inline(always)]
-    fn id_in_packet(&self, packet: usize, lane: usize) -> u32 {
-        self.packet_ids[packet][lane]
-    }
-
-    /// Closest hit with the packet test (Möller–Trumbore, four triangles per step).
+    /// The walk with the packet test (Möller–Trumbore, four triangles per step): a packet's
+    /// nearest lane lowers `t_max` (closest hit), or its first hit lane ends the walk (`ANY`).
     #[inline]
-    fn closest_in_packets<S: TraversalStats>(&self, ray: &Ray, stats: &mut S) -> Option<Hit> {
-        let prepared = PacketRay::new(ray);
-        let mut best: Option<(TriangleHit, usize, usize)> = None;
-        self.wide.traverse_ray(
-            &self.bvh,
-            ray,
-            |packets, count, t_max, stats| {
-                for _ in 0..count {
-                    stats.primitive_test();
-                }
-                for packet in packets {
-                    let hits = prepared.test(&self.packets[packet], *t_max);
-                    if let Some(lane) = hits.nearest() {
-                        stats.candidate();
-                        let hit = hits.lane(lane);
-                        *t_max = hit.t;
-                        best = Some((hit, packet, lane));
-                    }
-                }
-                false
-            },
-            stats,
-        );
-        best.map(|(h, packet, lane)| Hit {
-            t: h.t,
-            u: h.u,
-            v: h.v,
-            triangle: self.id_in_packet(packet, lane),
-        })
-    }
-
-    /// Any hit with the packet test.
-    #[inline]
-    fn any_in_packets<S: TraversalStats>(&self, ray: &Ray, stats: &mut S) -> Option<(TriangleHit, FoundAt)> {
+    fn find_in_packets<const ANY: bool, S: TraversalStats>(
+        &self,
+        ray: &Ray,
+        stats: &mut S,
+    ) -> Option<(TriangleHit, FoundAt)> {
         let prepared = PacketRay::new(ray);
         let mut found = None;
         self.wide.traverse_ray(
@@ -403,11 +368,19 @@ impl TriangleBlas {
                 }
                 for packet in packets {
                     let hits = prepared.test(&self.packets[packet], *t_max);
-                    if hits.mask != 0 {
+                    let lane = if ANY {
+                        (hits.mask != 0).then(|| hits.mask.trailing_zeros() as usize)
+                    } else {
+                        hits.nearest()
+                    };
+                    if let Some(lane) = lane {
                         stats.candidate();
-                        let lane = hits.mask.trailing_zeros() as usize;
-                        found = Some((hits.lane(lane), FoundAt::Packet(packet, lane)));
-                        return true;
+                        let hit = hits.lane(lane);
+                        found = Some((hit, FoundAt::Packet(packet, lane)));
+                        if ANY {
+                            return true;
+                        }
+                        *t_max = hit.t;
                     }
                 }
                 false
@@ -417,37 +390,9 @@ impl TriangleBlas {
         found
     }
 
-    /// Closest hit with a scalar triangle test, lane by lane through the packets' slots.
+    /// The walk with a scalar triangle test, lane by lane through the packets' slots.
     #[inline]
-    fn closest<S: TraversalStats>(
-        &self,
-        ray: &Ray,
-        stats: &mut S,
-        test: impl Fn(&Triangle, f32) -> Option<TriangleHit>,
-    ) -> Option<Hit> {
-        let mut best: Option<(TriangleHit, usize)> = None;
-        self.wide.traverse_ray(
-            &self.bvh,
-            ray,
-            |packets, _, t_max, stats| {
-                for slot in self.slots_of(packets) {
-                    stats.primitive_test();
-                    if let Some(hit) = test(&self.triangles[slot], *t_max) {
-                        stats.candidate();
-                        *t_max = hit.t;
-                        best = Some((hit, slot));
-                    }
-                }
-                false
-            },
-            stats,
-        );
-        best.map(|(h, slot)| Hit { t: h.t, u: h.u, v: h.v, triangle: self.bvh.indices()[slot] })
-    }
-
-    /// Any hit with a scalar triangle test.
-    #[inline]
-    fn any<S: TraversalStats>(
+    fn find_in_slots<const ANY: bool, S: TraversalStats>(
         &self,
         ray: &Ray,
         stats: &mut S,
@@ -458,12 +403,15 @@ impl TriangleBlas {
             &self.bvh,
             ray,
             |packets, _, t_max, stats| {
-                for slot in self.slots_of(packets) {
+                for slot in self.wide.leaf_slots(packets) {
                     stats.primitive_test();
-                    if let Some(h) = test(&self.triangles[slot], *t_max) {
+                    if let Some(hit) = test(&self.triangles[slot], *t_max) {
                         stats.candidate();
-                        found = Some((h, FoundAt::Slot(slot)));
-                        return true;
+                        found = Some((hit, FoundAt::Slot(slot)));
+                        if ANY {
+                            return true;
+                        }
+                        *t_max = hit.t;
                     }
                 }
                 false
@@ -472,15 +420,9 @@ impl TriangleBlas {
         );
         found
     }
-
-    /// The slots in a leaf's packets, padding left out.
-    #[inline(always)]
-    fn slots_of(&self, packets: std::ops::Range<usize>) -> impl Iterator<Item = usize> + '_ {
-        self.wide.packet_slots()[packets].iter().flatten().filter(|&&s| s != NO_SOURCE).map(|&s| s as usize)
-    }
 }
 
-/// Where an any-hit walk found its hit.
+/// Where a ray walk found its hit.
 #[derive(Clone, Copy)]
 enum FoundAt {
     /// A lane of a packet.

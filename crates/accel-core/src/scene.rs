@@ -3,9 +3,7 @@
 
 use crate::blas::Hit;
 use crate::blas::segment_ray;
-use crate::bvh::{
-    BuildError, BuildParams, Bvh, NO_SOURCE, NoStats, OverlapWalker, QueryStats, TraversalStats, WideBvh,
-};
+use crate::bvh::{BuildError, BuildParams, Bvh, NoStats, OverlapWalker, QueryStats, TraversalStats, WideBvh};
 use crate::triangle::{Intersector, Triangle};
 use crate::update::{UpdateAction, UpdatePolicy, UpdateReport};
 use crate::{Aabb3, Capsule, EntityTlas, Ray, TriangleBlas};
@@ -532,18 +530,11 @@ impl Scene {
         }
         let mut best: Option<SceneHit> = None;
         let ids = self.tlas_bvh().indices();
-        let slots_of = |packets: std::ops::Range<usize>| {
-            self.tlas_wide.packet_slots()[packets]
-                .iter()
-                .flatten()
-                .filter(|&&s| s != NO_SOURCE)
-                .map(|&s| s as usize)
-        };
         self.tlas_wide.traverse_ray(
             self.tlas_bvh(),
             ray,
             |packets, _, t_max, tlas_stats| {
-                for slot in slots_of(packets) {
+                for slot in self.tlas_wide.leaf_slots(packets) {
                     let id = ids[slot];
                     let instance = &self.instances[id as usize];
                     tlas_stats.primitive_test();

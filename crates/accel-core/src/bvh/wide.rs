@@ -221,6 +221,13 @@ impl WideBvh {
         &self.packet_slots
     }
 
+    /// The binary slots of a leaf's packets, padding left out: what a leaf callback of
+    /// [`Self::traverse_ray`] tests when it does not use packets.
+    #[inline(always)]
+    pub(crate) fn leaf_slots(&self, packets: Range<usize>) -> impl Iterator<Item = usize> + '_ {
+        self.packet_slots[packets].iter().flatten().filter(|&&s| s != NO_SOURCE).map(|&s| s as usize)
+    }
+
     /// Copies the boxes of the mirrored binary nodes again after a refit of `bvh`.
     pub(crate) fn refit_from(&mut self, bvh: &Bvh) {
         for (node, sources) in self.nodes.iter_mut().zip(&self.sources) {
