@@ -114,30 +114,99 @@ const OBVHS_PRESETS: [ObvhsPreset; 6] = [
 
 /// One build in the preset sweep.
 struct SweepBuild {
-    name: String,
+    name: &'static str,
     seconds: f64,
     sah_cost: f64,
 }
 
-/// Every obvhs preset and accel's SAH and quality builders over the same triangles, one
-/// thread, median of `repeats`; for each accel builder, the fastest obvhs preset whose
-/// tree costs no more (the build-time target's yardstick) and the preset of lowest cost.
+/// The preset sweep: every obvhs preset and accel's SAH and quality builders.
+struct Sweep {
+    obvhs: Vec<SweepBuild>,
+    accel: Vec<SweepBuild>,
+}
+
+impl Sweep {
+    /// The fastest obvhs preset whose tree costs no more than `build`'s (the build-time
+    /// target's yardstick), if any.
+    fn fastest_reaching(&self, build: &SweepBuild) -> Option<&SweepBuild> {
+        self.obvhs
+            .iter()
+            .filter(|o| o.sah_cost <= build.sah_cost)
+            .min_by(|a, b| a.seconds.total_cmp(&b.seconds))
+    }
+
+    /// The obvhs preset of lowest cost.
+    fn lowest_cost(&self) -> Option<&SweepBuild> {
+        self.obvhs.iter().min_by(|a, b| a.sah_cost.total_cmp(&b.sah_cost))
+    }
+
+    fn to_json(&self) -> Value {
+        let lowest = self.lowest_cost();
+        let accel: Vec<Value> = self
+            .accel
+            .iter()
+            .map(|a| {
+                let reaching = self.fastest_reaching(a);
+                json!({
+                    "builder": a.name,
+                    "seconds": a.seconds,
+                    "sah_cost": a.sah_cost,
+                    "fastest_obvhs_reaching_cost": reaching.map(|o| o.name),
+                    "ratio_vs_fastest_reaching": reaching.map(|o| a.seconds / o.seconds),
+                    "lowest_cost_obvhs": lowest.map(|o| o.name),
+                    "ratio_vs_lowest_cost_obvhs": lowest.map(|o| a.seconds / o.seconds),
+                })
+            })
+            .collect();
+        let obvhs: Vec<Value> = self
+            .obvhs
+            .iter()
+            .map(|o| json!({"preset": o.name, "seconds": o.seconds, "sah_cost": o.sah_cost}))
+            .collect();
+        json!({"obvhs_bvh2": obvhs, "accel": accel})
+    }
+
+    fn print(&self) {
+        println!("\nbuild presets, 1 thread: ms / SAH cost");
+        for o in &self.obvhs {
+            println!("  obvhs {:<18} {:>10.2} ms {:>10.2}", o.name, o.seconds * 1e3, o.sah_cost);
+        }
+        for a in &self.accel {
+            let against = match (self.fastest_reaching(a), self.lowest_cost()) {
+                (Some(p), _) => format!(
+                    "{:.2}× the time of {}, the fastest preset at or below its cost",
+                    a.seconds / p.seconds,
+                    p.name
+                ),
+                (None, Some(l)) => format!(
+                    "no preset reaches its cost; {:.2}× the time of {}, the lowest-cost preset",
+                    a.seconds / l.seconds,
+                    l.name
+                ),
+                (None, None) => String::new(),
+            };
+            println!("  accel {:<18} {:>10.2} ms {:>10.2}   {against}", a.name, a.seconds * 1e3, a.sah_cost);
+        }
+    }
+}
+
+/// Builds the sweep over the same triangles, one thread, medians of `repeats`.
 fn preset_sweep(
     world: &[Triangle],
     o_tris: &[obvhs::triangle::Triangle],
     options: &BuildOptions,
     repeats: usize,
-) -> Result<Value> {
+) -> Result<Sweep> {
     let single = thread_pool(1)?;
-    let obvhs: Vec<SweepBuild> = OBVHS_PRESETS
+    let obvhs = OBVHS_PRESETS
         .iter()
-        .map(|(name, params)| {
+        .map(|&(name, params)| {
             let (seconds, bvh) = single.install(|| {
                 timed(repeats, || {
                     obvhs::bvh2::builder::build_bvh2_from_tris(o_tris, params(), &mut Default::default())
                 })
             });
-            SweepBuild { name: (*name).into(), seconds, sah_cost: bvh2_sah(&bvh) }
+            SweepBuild { name, seconds, sah_cost: bvh2_sah(&bvh) }
         })
         .collect();
     let mut accel = Vec::new();
@@ -146,61 +215,10 @@ fn preset_sweep(
         let params = BuildOptions { builder, ..options.clone() }.params();
         let (seconds, blas) =
             single.install(|| timed(repeats, || TriangleBlas::from_triangles(world, &params)));
-        let blas = blas.map_err(Failure::input)?;
-        let sah_cost = blas.bvh().stats().sah_cost;
-        let reaching =
-            obvhs.iter().filter(|o| o.sah_cost <= sah_cost).min_by(|a, b| a.seconds.total_cmp(&b.seconds));
-        let lowest = obvhs.iter().min_by(|a, b| a.sah_cost.total_cmp(&b.sah_cost));
-        accel.push(json!({
-            "builder": name,
-            "seconds": seconds,
-            "sah_cost": sah_cost,
-            "fastest_obvhs_reaching_cost": reaching.map(|o| o.name.clone()),
-            "ratio_vs_fastest_reaching": reaching.map(|o| seconds / o.seconds),
-            "lowest_cost_obvhs": lowest.map(|o| o.name.clone()),
-            "ratio_vs_lowest_cost_obvhs": lowest.map(|o| seconds / o.seconds),
-        }));
+        let sah_cost = blas.map_err(Failure::input)?.bvh().stats().sah_cost;
+        accel.push(SweepBuild { name, seconds, sah_cost });
     }
-    let obvhs: Vec<Value> = obvhs
-        .iter()
-        .map(|o| json!({"preset": o.name, "seconds": o.seconds, "sah_cost": o.sah_cost}))
-        .collect();
-    Ok(json!({"obvhs_bvh2": obvhs, "accel": accel}))
-}
-
-/// Prints the sweep as a table.
-fn print_sweep(sweep: &Value) {
-    println!(
-        "
-build presets, 1 thread: ms / SAH cost"
-    );
-    for o in sweep["obvhs_bvh2"].as_array().into_iter().flatten() {
-        println!(
-            "  obvhs {:<18} {:>10.2} ms {:>10.2}",
-            o["preset"].as_str().unwrap_or(""),
-            o["seconds"].as_f64().unwrap_or(0.0) * 1e3,
-            o["sah_cost"].as_f64().unwrap_or(0.0)
-        );
-    }
-    for a in sweep["accel"].as_array().into_iter().flatten() {
-        let against =
-            match (a["fastest_obvhs_reaching_cost"].as_str(), a["ratio_vs_fastest_reaching"].as_f64()) {
-                (Some(p), Some(r)) => {
-                    format!("{r:.2}× the time of {p}, the fastest preset at or below its cost")
-                }
-                _ => format!(
-                    "no preset reaches its cost; {:.2}× the time of {}, the lowest-cost preset",
-                    a["ratio_vs_lowest_cost_obvhs"].as_f64().unwrap_or(0.0),
-                    a["lowest_cost_obvhs"].as_str().unwrap_or("-")
-                ),
-            };
-        println!(
-            "  accel {:<18} {:>10.2} ms {:>10.2}   {against}",
-            a["builder"].as_str().unwrap_or(""),
-            a["seconds"].as_f64().unwrap_or(0.0) * 1e3,
-            a["sah_cost"].as_f64().unwrap_or(0.0)
-        );
-    }
+    Ok(Sweep { obvhs, accel })
 }
 
 /// `(Σ_inner A + Σ_leaf A·count) / A_root` over obvhs's BVH2 nodes, A = surface area.
@@ -362,8 +380,8 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
             "trace": rows,
             "agreement_with_obvhs_bvh2": agreement,
         });
-        if let Some(sweep) = sweep {
-            report["build_presets"] = sweep;
+        if let Some(sweep) = &sweep {
+            report["build_presets"] = sweep.to_json();
         }
         print_json(&report);
         return Ok(ExitCode::SUCCESS);
@@ -418,7 +436,7 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
         );
     }
     if let Some(sweep) = &sweep {
-        print_sweep(sweep);
+        sweep.print();
     }
     println!(
         "\nratio: accel / obvhs (build: over BVH2; trace: over the faster obvhs engine). obvhs: medium_build."
