@@ -137,6 +137,45 @@ fn validate_passes_on_real_scenes() {
     }
 }
 
+/// The world-space triangles of a scene, every instance flattened.
+fn world_triangles(scene: &Path) -> Vec<accel_core::Triangle> {
+    let data = accel_import::load(scene).unwrap();
+    let mut world = Vec::new();
+    for inst in &data.instances {
+        let m = Affine3A::from_mat4(inst.world_from_object);
+        let mesh = &data.meshes[inst.mesh as usize];
+        for t in triangles_from_indexed(&mesh.vertices, &mesh.indices).unwrap() {
+            world.push(accel_core::Triangle::new(
+                m.transform_point3(t.v0),
+                m.transform_point3(t.v1),
+                m.transform_point3(t.v2),
+            ));
+        }
+    }
+    world
+}
+
+/// The default build's reinsertion probe mends the kitchen (walls and floors placed deep by
+/// their centroids: SAH 54.4 → 44.7 when written) and leaves the bunny, which top-down
+/// SAH splits well, within 1% of the plain build.
+#[test]
+fn the_reinsertion_probe_mends_the_kitchen_and_leaves_the_bunny() {
+    let Some(dir) = scenes_dir() else {
+        eprintln!("skipped: ../shared/scenes not found (set ACCEL_SCENES to run)");
+        return;
+    };
+    use accel_core::{BuildParams, TriangleBlas};
+    for (name, most) in [("obj/kitchen/kitchen.obj.gz", 0.9), ("obj/stanford-bunny.obj", 1.0)] {
+        let tris = world_triangles(&dir.join(name));
+        let cost = |p: &BuildParams| TriangleBlas::from_triangles(&tris, p).unwrap().bvh().sah_cost();
+        let (plain, probed) =
+            (cost(&BuildParams::sah().with_reinsertion_probe(false)), cost(&BuildParams::sah()));
+        eprintln!("{name}: SAH {plain:.2} -> {probed:.2} with the probe");
+        assert!(probed <= plain * most, "{name}: {plain} -> {probed}");
+        assert!(probed > plain * 0.99 || most < 1.0, "{name}: {plain} -> {probed}: a full round ran");
+    }
+}
+
 #[test]
 fn stats_on_every_listed_scene_matches_the_independent_count() {
     let Some(dir) = scenes_dir() else {

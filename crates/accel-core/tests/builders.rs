@@ -78,7 +78,7 @@ fn reinsertion_lowers_the_sah_cost_and_keeps_every_primitive() {
     clutter.extend(random_boxes(300, 100.0, 20.0, 12));
     for (name, boxes) in [("terrain", accel_core::usable_bounds(&tris)), ("clutter", clutter)] {
         for base in [BuildParams::sah(), BuildParams::median(), BuildParams::sah().with_max_leaf_size(1)] {
-            let plain = Bvh::build(&boxes, &base).unwrap();
+            let plain = Bvh::build(&boxes, &base.with_reinsertion_probe(false)).unwrap();
             let refined = Bvh::build(&boxes, &base.with_reinsertion(4)).unwrap();
             refined.validate(&boxes).unwrap();
             let (a, b) = (plain.stats(), refined.stats());
@@ -98,6 +98,40 @@ fn reinsertion_lowers_the_sah_cost_and_keeps_every_primitive() {
             assert_eq!(refined, Bvh::build(&boxes, &base.with_reinsertion(4)).unwrap(), "deterministic");
         }
     }
+}
+
+#[test]
+fn the_reinsertion_probe_leaves_well_split_inputs_nearly_as_built() {
+    let terrain_boxes = accel_core::usable_bounds(&terrain(48, 100.0, 3).triangles());
+    let mut clutter = random_boxes(3000, 100.0, 0.5, 11);
+    clutter.extend(random_boxes(300, 100.0, 20.0, 12));
+    for (name, boxes) in [("terrain", terrain_boxes), ("clutter", clutter)] {
+        let plain = Bvh::build(&boxes, &BuildParams::sah().with_reinsertion_probe(false)).unwrap();
+        let probed = Bvh::build(&boxes, &BuildParams::sah()).unwrap();
+        probed.validate(&boxes).unwrap();
+        assert_eq!(probed, Bvh::build(&boxes, &BuildParams::sah()).unwrap(), "{name}: deterministic");
+        let (a, b) = (plain.stats(), probed.stats());
+        assert_eq!(a.leaf_size_histogram, b.leaf_size_histogram, "{name}: leaves stay as built");
+        eprintln!("{name}: {} -> {} with the probe", a.sah_cost, b.sah_cost);
+        assert!(b.sah_cost <= a.sah_cost * (1.0 + 1e-9), "{name}: {} -> {}", a.sah_cost, b.sah_cost);
+        // Top-down SAH splits both well (a full round gains under 1% on them, unlike the
+        // kitchen's 18%: see the real-scene test): the probe stops below 1%, so its own
+        // moves are all that changed. The full-round branch is tested on a random tree in
+        // `reinsert`'s unit tests.
+        assert!(b.sah_cost > a.sah_cost * 0.99, "{name}: {} -> {}", a.sah_cost, b.sah_cost);
+    }
+    // Median builds and explicit rounds do not probe.
+    let boxes = random_boxes(2000, 100.0, 3.0, 5);
+    let median = BuildParams::median();
+    assert!(!median.reinsertion_probe);
+    let with = Bvh::build(&boxes, &BuildParams::sah().with_reinsertion(2)).unwrap();
+    let without =
+        Bvh::build(&boxes, &BuildParams::sah().with_reinsertion(2).with_reinsertion_probe(false)).unwrap();
+    assert_eq!(
+        (with.nodes(), with.indices()),
+        (without.nodes(), without.indices()),
+        "with rounds asked for, the probe changes nothing"
+    );
 }
 
 #[test]

@@ -79,8 +79,13 @@ pub fn run(args: &StatsArgs) -> Result<ExitCode> {
             b.min.x, b.min.y, b.min.z, b.max.x, b.max.y, b.max.z
         );
     }
+    let refinement = match (params.reinsertion_passes, params.reinsertion_probe) {
+        (0, false) => String::new(),
+        (0, true) => ", reinsertion probe".to_owned(),
+        (passes, _) => format!(", up to {passes} reinsertion rounds"),
+    };
     println!(
-        "builder    {:?}, leaves ≤ {}, {:?}\n",
+        "builder    {:?}, leaves ≤ {}{refinement}, {:?}\n",
         params.strategy,
         params.max_leaf_size,
         args.build.intersector()

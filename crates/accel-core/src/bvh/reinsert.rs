@@ -22,6 +22,13 @@ const NONE: u32 = u32::MAX;
 /// them all (SAH cost 54.4 → 43.1, against 42.5 with every node) at a fifth of the time.
 const CANDIDATE_SHARE: usize = 10;
 
+/// A probing round (the default SAH build's) tries the worst-placed hundredth of the
+/// nodes ...
+const PROBE_SHARE: usize = 100;
+
+/// ... and calls for a full round when it saved at least this share of the SAH cost.
+const PROBE_GAIN: f64 = 0.01;
+
 /// Half the surface area in f64: f32 products overflow for coordinates past 1e19.
 fn area(b: &Aabb3) -> f64 {
     let e = b.extent().as_dvec3();
@@ -137,6 +144,17 @@ impl Tree {
         }
     }
 
+    /// The SAH cost times the root's area: inner areas plus leaf areas times their
+    /// primitive counts (`C_t = C_i = 1`, as the builder counts).
+    fn sah_sum(&self) -> f64 {
+        (0..self.boxes.len() as u32)
+            .map(|i| {
+                let a = area(&self.boxes[i as usize]);
+                if self.is_leaf(i) { a * self.leaf[i as usize].1 as f64 } else { a }
+            })
+            .sum()
+    }
+
     /// Σ of areas from `i` up to the root.
     fn path_area(&self, mut i: u32) -> f64 {
         let mut sum = 0.0;
@@ -216,11 +234,11 @@ impl Tree {
         best
     }
 
-    /// Tries to move `n`; true if the tree got cheaper.
-    fn reinsert(&mut self, n: u32, heap: &mut BinaryHeap<Candidate>) -> bool {
+    /// Tries to move `n`; the inner area saved if the tree got cheaper.
+    fn reinsert(&mut self, n: u32, heap: &mut BinaryHeap<Candidate>) -> Option<f64> {
         let p = self.parent[n as usize];
         if p == NONE {
-            return false;
+            return None;
         }
         let [l, r] = self.kids[p as usize];
         let sibling = if l == n { r } else { l };
@@ -233,11 +251,11 @@ impl Tree {
             // Demand a real gain, so rounding cannot make moves go round in circles.
             Some((x, cost)) if cost < saved - 1e-9 * saved.abs() && x != sibling => {
                 self.insert(n, x, freed);
-                true
+                Some(saved - cost)
             }
             _ => {
                 self.insert(n, sibling, freed);
-                false
+                None
             }
         }
     }
@@ -279,21 +297,55 @@ impl Tree {
     }
 }
 
-/// Runs up to `passes` rounds of reinsertion over the tree in `nodes` / `indices` (fewer
-/// when a round moves nothing) and lays it out again. Each round tries the largest nodes
-/// below the root's children, largest first. Returns the new depth of the deepest leaf,
-/// or `None` when there was nothing to do (no passes, or a tree too small to change).
-pub(super) fn optimize(nodes: &mut Vec<BvhNode>, indices: &mut Vec<u32>, passes: u32) -> Option<u32> {
-    if passes == 0 || nodes.len() < 5 {
+/// Runs reinsertion over the tree in `nodes` / `indices` and lays it out again: with
+/// `passes > 0`, up to that many rounds (fewer when a round moves nothing); with no passes
+/// and `probe`, one probing round over the worst-placed `1 / PROBE_SHARE` of the nodes,
+/// followed by one full round when the probe lowered the SAH cost by at least
+/// `PROBE_GAIN`. Each round tries nodes below the root's children, worst first. Returns
+/// the new depth of the deepest leaf, or `None` when the tree was left as it was.
+pub(super) fn optimize(
+    nodes: &mut Vec<BvhNode>,
+    indices: &mut Vec<u32>,
+    passes: u32,
+    probe: bool,
+) -> Option<u32> {
+    if (passes == 0 && !probe) || nodes.len() < 5 {
         return None;
     }
     let mut tree = Tree::from_nodes(nodes);
-    let mut heap = BinaryHeap::new();
-    let mut order: Vec<(f64, u32)> = Vec::with_capacity(nodes.len());
+    let mut rounds = Rounds { heap: BinaryHeap::new(), order: Vec::with_capacity(nodes.len()) };
+    if passes == 0 {
+        let before = tree.sah_sum();
+        let (moved, gain) = rounds.run(&mut tree, PROBE_SHARE);
+        if moved == 0 {
+            return None;
+        }
+        if gain >= PROBE_GAIN * before {
+            rounds.run(&mut tree, CANDIDATE_SHARE);
+        }
+    }
     for _ in 0..passes {
+        if rounds.run(&mut tree, CANDIDATE_SHARE).0 == 0 {
+            break;
+        }
+    }
+    Some(tree.write(nodes, indices))
+}
+
+/// Scratch reused by every round.
+struct Rounds {
+    heap: BinaryHeap<Candidate>,
+    order: Vec<(f64, u32)>,
+}
+
+impl Rounds {
+    /// One round over the worst-placed `1 / share` of the nodes: how many moved, and the
+    /// SAH sum they saved together (in the units of [`Tree::sah_sum`]).
+    fn run(&mut self, tree: &mut Tree, share: usize) -> (usize, f64) {
+        let order = &mut self.order;
         order.clear();
         order.extend(
-            (0..nodes.len() as u32)
+            (0..tree.boxes.len() as u32)
                 .filter(|&i| {
                     let p = tree.parent[i as usize];
                     p != NONE && tree.parent[p as usize] != NONE
@@ -303,21 +355,92 @@ pub(super) fn optimize(nodes: &mut Vec<BvhNode>, indices: &mut Vec<u32>, passes:
         // Highest score first, ties by index: a total order, so selecting the share and
         // sorting only it gives the order a full sort would.
         let by_score = |a: &(f64, u32), b: &(f64, u32)| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1));
-        let share = order.len().div_ceil(CANDIDATE_SHARE);
+        let share = order.len().div_ceil(share);
         if share < order.len() {
             order.select_nth_unstable_by(share, by_score);
             order.truncate(share);
         }
         order.sort_unstable_by(by_score);
         let mut moved = 0usize;
-        for &(_, n) in &order {
-            if tree.reinsert(n, &mut heap) {
+        let mut gain = 0.0;
+        for &(_, n) in order.iter() {
+            if let Some(saved) = tree.reinsert(n, &mut self.heap) {
                 moved += 1;
+                gain += saved;
             }
         }
-        if moved == 0 {
-            break;
-        }
+        (moved, gain)
     }
-    Some(tree.write(nodes, indices))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::generate::{SplitMix64, random_boxes};
+
+    /// A balanced tree over the boxes in a shuffled order, one per leaf: the worst kind of
+    /// tree, which any reinsertion improves by far more than 1%.
+    fn shuffled_tree(boxes: &[Aabb3], seed: u64) -> (Vec<BvhNode>, Vec<u32>) {
+        fn node(boxes: &[Aabb3], ids: &[u32], start: usize, out: &mut Vec<BvhNode>) -> u32 {
+            out.push(BvhNode::leaf(boxes[ids[start] as usize], start as u32, 1));
+            (out.len() - 1) as u32
+        }
+        fn build(boxes: &[Aabb3], ids: &[u32], lo: usize, hi: usize, out: &mut Vec<BvhNode>) -> u32 {
+            if hi - lo == 1 {
+                return node(boxes, ids, lo, out);
+            }
+            let index = out.len();
+            out.push(BvhNode::leaf(Aabb3::EMPTY, 0, 0));
+            let mid = lo + (hi - lo) / 2;
+            let l = build(boxes, ids, lo, mid, out);
+            let r = build(boxes, ids, mid, hi, out);
+            let b = out[l as usize].bounds().union(out[r as usize].bounds());
+            out[index] = BvhNode::inner(b, l, r);
+            index as u32
+        }
+        let mut rng = SplitMix64::new(seed);
+        let mut ids: Vec<u32> = (0..boxes.len() as u32).collect();
+        for i in (1..ids.len()).rev() {
+            ids.swap(i, (rng.next_u64() % (i as u64 + 1)) as usize);
+        }
+        let mut nodes = Vec::new();
+        build(boxes, &ids, 0, ids.len(), &mut nodes);
+        (nodes, ids)
+    }
+
+    fn probe_only(nodes: &[BvhNode]) -> f64 {
+        let mut tree = Tree::from_nodes(nodes);
+        let mut rounds = Rounds { heap: BinaryHeap::new(), order: Vec::new() };
+        rounds.run(&mut tree, PROBE_SHARE);
+        tree.sah_sum()
+    }
+
+    #[test]
+    fn a_probe_that_gains_calls_for_a_full_round() {
+        let boxes = random_boxes(2000, 100.0, 2.0, 9);
+        let (mut nodes, mut ids) = shuffled_tree(&boxes, 4);
+        let before = Tree::from_nodes(&nodes).sah_sum();
+        let probed = probe_only(&nodes);
+        assert!(probed < before * (1.0 - PROBE_GAIN), "the probe gains {before} -> {probed}");
+        optimize(&mut nodes, &mut ids, 0, true).unwrap();
+        let after = Tree::from_nodes(&nodes).sah_sum();
+        assert!(after < probed * 0.99, "a full round follows: {probed} -> {after}");
+        let mut sorted = ids.clone();
+        sorted.sort_unstable();
+        assert_eq!(sorted, (0..2000).collect::<Vec<u32>>(), "every primitive kept");
+    }
+
+    #[test]
+    fn a_probe_that_gains_little_stops() {
+        let boxes = random_boxes(2000, 100.0, 2.0, 9);
+        let bvh =
+            crate::Bvh::build(&boxes, &crate::BuildParams::sah().with_reinsertion_probe(false)).unwrap();
+        let (mut nodes, mut ids) = (bvh.nodes().to_vec(), bvh.indices().to_vec());
+        let before = Tree::from_nodes(&nodes).sah_sum();
+        let probed = probe_only(&nodes);
+        assert!(probed > before * (1.0 - PROBE_GAIN), "SAH splits well: {before} -> {probed}");
+        optimize(&mut nodes, &mut ids, 0, true);
+        let after = Tree::from_nodes(&nodes).sah_sum();
+        assert!((after - probed).abs() <= 1e-9 * probed, "nothing after the probe: {probed} vs {after}");
+    }
 }
