@@ -9,6 +9,13 @@ use glam::Vec3;
 /// test relies on.
 pub(crate) const EXIT_WIDENING: f32 = 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
 
+/// What an exit plane's inverse direction is scaled by: `1 + EXIT_WIDENING` (three ulps
+/// above 1). Scaling the inverse once per ray, instead of every box's exit distance, takes
+/// three operations off each box test; the extra rounding of the scaled inverse is one
+/// `ε` more than the three the bound covers, and `2·γ(3)` leaves room for it (the computed
+/// exit is at least the exact one times `(1 + 6ε)(1 - ε)^4 > 1`).
+pub(crate) const EXIT_SCALE: f32 = 1.0 + EXIT_WIDENING;
+
 /// A ray `origin + t · direction` for `t` in the half-open range `t_min <= t < t_max`.
 ///
 /// The direction is used as given, not normalised, so `t` is measured in multiples of its
@@ -99,16 +106,38 @@ impl Ray {
                 (aabb.min[axis], aabb.max[axis])
             };
             near = near.max((lo - o) * inv);
-            far = far.min((hi - o) * inv);
+            // Widened by scaling the inverse: a positive exit grows, an infinite one stays
+            // infinite, and a negative one (a box behind the origin: `hi - o` has its sign
+            // exactly) is a miss whatever its size.
+            far = far.min((hi - o) * (inv * EXIT_SCALE));
         }
-        // Scaling (not adding) keeps ±∞ exits infinite instead of turning them into NaN.
-        (near, far * (1.0 + EXIT_WIDENING.copysign(far)))
+        (near, far)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The exit scale is the rounding bound, rounded up to whole ulps of 1 (three), and a
+    /// computed exit never falls short of the exact one: a box whose exit plane is at an
+    /// exactly known distance is still hit there, over many directions.
+    #[test]
+    fn the_exit_scale_widens_by_three_ulps_and_covers_the_rounding() {
+        assert_eq!(EXIT_SCALE.to_bits(), 1f32.to_bits() + 3);
+        let mut rng = crate::generate::SplitMix64::new(21);
+        for _ in 0..100_000 {
+            let d = Vec3::new(rng.range(0.01, 3.0), rng.range(-3.0, 3.0), rng.range(-3.0, 3.0));
+            let ray = Ray::new(Vec3::ZERO, d);
+            // The exit plane x = d.x · t for t = 1 and 8 (exact: d.x times a power of two).
+            for t in [1.0f32, 8.0] {
+                let x = d.x * t;
+                let slab = Aabb3::new(Vec3::new(x * 0.5, -1e9, -1e9), Vec3::new(x, 1e9, 1e9));
+                let (_, far) = ray.slab_interval(&slab);
+                assert!(far >= t, "{d:?}: exit {far} before {t}");
+            }
+        }
+    }
 
     fn unit() -> Aabb3 {
         Aabb3::new(Vec3::ZERO, Vec3::ONE)

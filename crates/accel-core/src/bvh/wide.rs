@@ -18,7 +18,7 @@
 use super::stack::FixedStack;
 use super::{Bvh, MAX_DEPTH, NodeKind, TraversalStats};
 use crate::Ray;
-use crate::ray::EXIT_WIDENING;
+use crate::ray::EXIT_SCALE;
 use glam::Vec4;
 use std::ops::Range;
 
@@ -385,6 +385,8 @@ fn primitives_below(bvh: &Bvh) -> Vec<u32> {
 struct WideRayTest {
     origin: [Vec4; 3],
     inv: [Vec4; 3],
+    /// The inverse for exit planes, widened as [`Ray::intersect_aabb`] widens it.
+    inv_far: [Vec4; 3],
     near_side: [usize; 3],
     t_min: Vec4,
 }
@@ -400,6 +402,7 @@ impl WideRayTest {
         Self {
             origin: [Vec4::splat(o.x), Vec4::splat(o.y), Vec4::splat(o.z)],
             inv: [Vec4::splat(i.x), Vec4::splat(i.y), Vec4::splat(i.z)],
+            inv_far: [i.x, i.y, i.z].map(|i| Vec4::splat(i * EXIT_SCALE)),
             near_side: [side(0), side(1), side(2)],
             t_min: Vec4::splat(ray.t_min),
         }
@@ -421,9 +424,9 @@ impl WideRayTest {
                 // the first operand of SSE max/min it yields the second; f32::max/min
                 // ignore it.
                 near = ((near_plane - self.origin[k]) * self.inv[k]).max(near);
-                far = ((far_plane - self.origin[k]) * self.inv[k]).min(far);
+                far = ((far_plane - self.origin[k]) * self.inv_far[k]).min(far);
             }
-            let far = (far * (Vec4::ONE + Vec4::splat(EXIT_WIDENING).copysign(far))).min(Vec4::splat(t_max));
+            let far = far.min(Vec4::splat(t_max));
             t_near[4 * g..4 * g + 4].copy_from_slice(&near.to_array());
             hits |= near.cmple(far).bitmask() << (4 * g);
         }
