@@ -298,7 +298,14 @@ impl WideBvh {
             // Inner children: the nearest is entered next, the others wait on the stack,
             // farthest first.
             let inner = hits & !node.leaf_lanes;
-            if inner != 0 {
+            let first = inner.trailing_zeros() as usize % WIDTH;
+            if inner != 0 && inner & (inner - 1) == 0 {
+                // One inner hit, most nodes' case: no sort.
+                if t_near[first] <= t_max {
+                    current = node.child[first] as usize;
+                    continue;
+                }
+            } else if inner != 0 {
                 let mut order = [0usize; WIDTH];
                 let k = lanes_in_order(inner, &t_near, &mut order);
                 let mut next: Option<(i32, f32)> = None;
