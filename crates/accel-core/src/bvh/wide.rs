@@ -298,28 +298,43 @@ impl WideBvh {
             // Inner children: the nearest is entered next, the others wait on the stack,
             // farthest first.
             let inner = hits & !node.leaf_lanes;
-            let first = inner.trailing_zeros() as usize % WIDTH;
-            if inner != 0 && inner & (inner - 1) == 0 {
-                // One inner hit, most nodes' case: no sort.
-                if t_near[first] <= t_max {
-                    current = node.child[first] as usize;
-                    continue;
-                }
-            } else if inner != 0 {
-                let mut order = [0usize; WIDTH];
-                let k = lanes_in_order(inner, &t_near, &mut order);
-                let mut next: Option<(i32, f32)> = None;
-                for &lane in order[..k].iter().rev() {
-                    let t = t_near[lane];
-                    if t <= t_max
-                        && let Some(later) = next.replace((node.child[lane], t))
-                    {
-                        stack.push(later);
+            if inner != 0 {
+                let first = inner.trailing_zeros() as usize % WIDTH;
+                // The hit lanes after the first: most nodes have one or two inner hits,
+                // taken without the sort (in its order: nearest first, ties by lane).
+                let rest = inner & (inner - 1);
+                if rest == 0 {
+                    if t_near[first] <= t_max {
+                        current = node.child[first] as usize;
+                        continue;
                     }
-                }
-                if let Some((child, _)) = next {
-                    current = child as usize;
-                    continue;
+                } else if rest & (rest - 1) == 0 {
+                    let second = rest.trailing_zeros() as usize % WIDTH;
+                    let (near, far) =
+                        if t_near[second] < t_near[first] { (second, first) } else { (first, second) };
+                    if t_near[near] <= t_max {
+                        if t_near[far] <= t_max {
+                            stack.push((node.child[far], t_near[far]));
+                        }
+                        current = node.child[near] as usize;
+                        continue;
+                    }
+                } else {
+                    let mut order = [0usize; WIDTH];
+                    let k = lanes_in_order(inner, &t_near, &mut order);
+                    let mut next: Option<(i32, f32)> = None;
+                    for &lane in order[..k].iter().rev() {
+                        let t = t_near[lane];
+                        if t <= t_max
+                            && let Some(later) = next.replace((node.child[lane], t))
+                        {
+                            stack.push(later);
+                        }
+                    }
+                    if let Some((child, _)) = next {
+                        current = child as usize;
+                        continue;
+                    }
                 }
             }
             loop {
@@ -337,8 +352,26 @@ impl WideBvh {
 /// returns how many there are.
 #[inline(always)]
 fn lanes_in_order(mask: u32, t_near: &[f32; WIDTH], order: &mut [usize; WIDTH]) -> usize {
+    let mask = mask & ((1 << WIDTH) - 1);
+    if mask == 0 {
+        return 0;
+    }
+    // One or two lanes, most calls: no loop.
+    let first = mask.trailing_zeros() as usize % WIDTH;
+    let rest = mask & (mask - 1);
+    if rest == 0 {
+        order[0] = first;
+        return 1;
+    }
+    if rest & (rest - 1) == 0 {
+        let second = rest.trailing_zeros() as usize % WIDTH;
+        let swap = t_near[second] < t_near[first];
+        order[0] = if swap { second } else { first };
+        order[1] = if swap { first } else { second };
+        return 2;
+    }
     let mut k = 0;
-    let mut bits = mask & ((1 << WIDTH) - 1);
+    let mut bits = mask;
     while bits != 0 {
         let lane = bits.trailing_zeros() as usize % WIDTH;
         bits &= bits - 1;
