@@ -7,8 +7,13 @@
 //! change, only the inner nodes above them, so the cost change of a move is exact: the
 //! inner areas removed minus the inner areas added.
 //!
-//! Moves never take a leaf deeper than [`MAX_DEPTH`]. Sequential and deterministic: the
-//! same input gives the same tree at any thread count.
+//! The searches of a round run in batches of [`SEARCH_BATCH`] candidates against one state
+//! of the tree — each search sees the tree as it would be with its node taken out, without
+//! changing it, so a batch runs on rayon's threads — and the moves are then made one by
+//! one, each checked again on the tree as it is by then (an earlier move may have changed
+//! it). A search is bounded from the start by what taking its node out saves. Moves never
+//! take a leaf deeper than [`MAX_DEPTH`]. Deterministic: batches are a fixed size and
+//! moves are made in order, so the same input gives the same tree at any thread count.
 
 use super::{BvhNode, MAX_DEPTH, NodeKind};
 use crate::Aabb3;
@@ -201,62 +206,114 @@ impl Tree {
         self.refit_up(p);
     }
 
-    /// The node next to which `n` (already removed) adds least area, and that area
-    /// (the new parent's plus what its ancestors grow by); `None` if no node keeps every
-    /// leaf within [`MAX_DEPTH`].
-    fn best_place(&self, n: u32, heap: &mut BinaryHeap<Candidate>) -> Option<(u32, f64)> {
+    /// The node next to which `n` adds least area once taken out, searched on the tree as
+    /// it stands (so that several searches can run at once): `n`'s subtree is skipped, its
+    /// sibling stands where its parent is, and its ancestors count with their boxes
+    /// without it — the costs the search would see after [`Self::remove`]. `None` when no
+    /// place costs less than taking `n` out saves, or none keeps every leaf within
+    /// [`MAX_DEPTH`] (heights are those with `n` in place, never below the real ones).
+    fn best_place(&self, n: u32, heap: &mut BinaryHeap<Candidate>) -> Option<u32> {
+        let p = self.parent[n as usize];
+        if p == NONE || self.parent[p as usize] == NONE {
+            return None;
+        }
+        let [l, r] = self.kids[p as usize];
+        let sibling = if l == n { r } else { l };
+        // The ancestors above `p`, root first, each with its box without `n`.
+        let mut chain = [(NONE, Aabb3::EMPTY); MAX_DEPTH as usize + 2];
+        let mut len = 0;
+        let (mut below, mut without) = (p, self.boxes[sibling as usize]);
+        let mut a = self.parent[p as usize];
+        while a != NONE && len < chain.len() {
+            let [l, r] = self.kids[a as usize];
+            let other = if l == below { r } else { l };
+            without = without.union(self.boxes[other as usize]);
+            chain[len] = (a, without);
+            len += 1;
+            below = a;
+            a = self.parent[a as usize];
+        }
+        chain[..len].reverse();
+        // What taking `n` out saves (its parent, and what the ancestors shrink by): no place
+        // costing more is worth finding, so it bounds the search from the start.
+        let saved = area(&self.boxes[p as usize])
+            + chain[..len]
+                .iter()
+                .map(|(a, without)| area(&self.boxes[*a as usize]) - area(without))
+                .sum::<f64>();
         let nb = self.boxes[n as usize];
         let n_area = area(&nb);
         let n_height = self.height[n as usize];
         let mut best: Option<(u32, f64)> = None;
+        let limit = |best: Option<(u32, f64)>| best.map_or(saved, |(_, c)| c);
         heap.clear();
         heap.push(Candidate { induced: 0.0, node: self.root, depth: 0 });
         while let Some(Candidate { induced, node, depth }) = heap.pop() {
-            let bound = best.map_or(f64::INFINITY, |(_, c)| c);
+            let bound = limit(best);
             if induced + n_area >= bound {
                 break;
             }
-            let joined = area(&self.boxes[node as usize].union(nb));
+            let on_chain = (depth as usize) < len && chain[depth as usize].0 == node;
+            let b = if on_chain { chain[depth as usize].1 } else { self.boxes[node as usize] };
+            let joined = area(&b.union(nb));
             let cost = induced + joined;
             let deepest = depth + 1 + n_height.max(self.height[node as usize]);
             if cost < bound && deepest <= MAX_DEPTH {
                 best = Some((node, cost));
             }
             if !self.is_leaf(node) {
-                let below = induced + joined - area(&self.boxes[node as usize]);
-                if below + n_area < best.map_or(f64::INFINITY, |(_, c)| c) {
+                let below = induced + joined - area(&b);
+                if below + n_area < limit(best) {
                     for child in self.kids[node as usize] {
+                        // `p` goes with `n`: its other child takes its place.
+                        let child = if child == p { sibling } else { child };
                         heap.push(Candidate { induced: below, node: child, depth: depth + 1 });
                     }
                 }
             }
         }
-        best
+        best.map(|(x, _)| x).filter(|&x| x != sibling)
     }
 
-    /// Tries to move `n`; the inner area saved if the tree got cheaper.
-    fn reinsert(&mut self, n: u32, heap: &mut BinaryHeap<Candidate>) -> Option<f64> {
+    /// Moves `n` next to `x` if that still lowers the SAH cost, the gain counted exactly on
+    /// the tree as it is now (earlier moves may have changed it since `x` was found);
+    /// returns the inner area saved, or `None` with the tree as it was.
+    fn move_next_to(&mut self, n: u32, x: u32) -> Option<f64> {
         let p = self.parent[n as usize];
-        if p == NONE {
+        if p == NONE || x == p || x == n {
             return None;
         }
         let [l, r] = self.kids[p as usize];
         let sibling = if l == n { r } else { l };
+        if x == sibling {
+            return None;
+        }
         let grand = self.parent[p as usize];
         // What taking `n` out saves: its parent, and what the ancestors shrink by.
         let before = area(&self.boxes[p as usize]) + self.path_area(grand);
         let freed = self.remove(n);
         let saved = before - self.path_area(grand);
-        match self.best_place(n, heap) {
-            // Demand a real gain, so rounding cannot make moves go round in circles.
-            Some((x, cost)) if cost < saved - 1e-9 * saved.abs() && x != sibling => {
-                self.insert(n, x, freed);
-                Some(saved - cost)
-            }
-            _ => {
-                self.insert(n, sibling, freed);
-                None
-            }
+        let nb = self.boxes[n as usize];
+        // The cost of the new parent and of its ancestors' growth, and the depth of `x`;
+        // `x` must not have come to lie under `n`.
+        let mut cost = area(&self.boxes[x as usize].union(nb));
+        let mut depth = 0u32;
+        let mut a = self.parent[x as usize];
+        let mut under_n = false;
+        while a != NONE {
+            under_n |= a == n;
+            cost += area(&self.boxes[a as usize].union(nb)) - area(&self.boxes[a as usize]);
+            depth += 1;
+            a = self.parent[a as usize];
+        }
+        let deepest = depth + 1 + self.height[n as usize].max(self.height[x as usize]);
+        // Demand a real gain, so rounding cannot make moves go round in circles.
+        if !under_n && deepest <= MAX_DEPTH && cost < saved - 1e-9 * saved.abs() {
+            self.insert(n, x, freed);
+            Some(saved - cost)
+        } else {
+            self.insert(n, sibling, freed);
+            None
         }
     }
 
@@ -313,7 +370,7 @@ pub(super) fn optimize(
         return None;
     }
     let mut tree = Tree::from_nodes(nodes);
-    let mut rounds = Rounds { heap: BinaryHeap::new(), order: Vec::with_capacity(nodes.len()) };
+    let mut rounds = Rounds::new(nodes.len());
     if passes == 0 {
         let before = tree.sah_sum();
         let (moved, gain) = rounds.run(&mut tree, PROBE_SHARE);
@@ -332,26 +389,50 @@ pub(super) fn optimize(
     Some(tree.write(nodes, indices))
 }
 
+/// Candidates whose new places are searched together on one state of the tree (on rayon's
+/// threads where available) before they move one by one, each move checked again then. A
+/// fixed size, so the tree is the same at any thread count.
+const SEARCH_BATCH: usize = 128;
+
 /// Scratch reused by every round.
 struct Rounds {
+    /// The search's heap (with the `parallel` feature each rayon task keeps its own).
+    #[cfg(not(feature = "parallel"))]
     heap: BinaryHeap<Candidate>,
     order: Vec<(f64, u32)>,
+    places: Vec<Option<u32>>,
 }
 
 impl Rounds {
+    fn new(nodes: usize) -> Self {
+        Self {
+            #[cfg(not(feature = "parallel"))]
+            heap: BinaryHeap::new(),
+            order: Vec::with_capacity(nodes),
+            places: Vec::with_capacity(SEARCH_BATCH),
+        }
+    }
+
     /// One round over the worst-placed `1 / share` of the nodes: how many moved, and the
     /// SAH sum they saved together (in the units of [`Tree::sah_sum`]).
     fn run(&mut self, tree: &mut Tree, share: usize) -> (usize, f64) {
         let order = &mut self.order;
-        order.clear();
-        order.extend(
-            (0..tree.boxes.len() as u32)
-                .filter(|&i| {
-                    let p = tree.parent[i as usize];
-                    p != NONE && tree.parent[p as usize] != NONE
-                })
-                .map(|i| (tree.inefficiency(i), i)),
-        );
+        let candidate = |i: u32| {
+            let p = tree.parent[i as usize];
+            (p != NONE && tree.parent[p as usize] != NONE).then(|| (tree.inefficiency(i), i))
+        };
+        #[cfg(feature = "parallel")]
+        {
+            use rayon::prelude::*;
+            // In index order, as the sequential extend gives.
+            order.clear();
+            order.par_extend((0..tree.boxes.len() as u32).into_par_iter().filter_map(candidate));
+        }
+        #[cfg(not(feature = "parallel"))]
+        {
+            order.clear();
+            order.extend((0..tree.boxes.len() as u32).filter_map(candidate));
+        }
         // Highest score first, ties by index: a total order, so selecting the share and
         // sorting only it gives the order a full sort would.
         let by_score = |a: &(f64, u32), b: &(f64, u32)| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1));
@@ -363,10 +444,23 @@ impl Rounds {
         order.sort_unstable_by(by_score);
         let mut moved = 0usize;
         let mut gain = 0.0;
-        for &(_, n) in order.iter() {
-            if let Some(saved) = tree.reinsert(n, &mut self.heap) {
-                moved += 1;
-                gain += saved;
+        for batch in order.chunks(SEARCH_BATCH) {
+            let search = |heap: &mut BinaryHeap<Candidate>, &(_, n): &(f64, u32)| tree.best_place(n, heap);
+            #[cfg(feature = "parallel")]
+            {
+                use rayon::prelude::*;
+                batch.par_iter().map_init(BinaryHeap::new, search).collect_into_vec(&mut self.places);
+            }
+            #[cfg(not(feature = "parallel"))]
+            {
+                self.places.clear();
+                self.places.extend(batch.iter().map(|c| search(&mut self.heap, c)));
+            }
+            for (&(_, n), &place) in batch.iter().zip(&self.places) {
+                if let Some(saved) = place.and_then(|x| tree.move_next_to(n, x)) {
+                    moved += 1;
+                    gain += saved;
+                }
             }
         }
         (moved, gain)
@@ -410,7 +504,7 @@ mod tests {
 
     fn probe_only(nodes: &[BvhNode]) -> f64 {
         let mut tree = Tree::from_nodes(nodes);
-        let mut rounds = Rounds { heap: BinaryHeap::new(), order: Vec::new() };
+        let mut rounds = Rounds::new(nodes.len());
         rounds.run(&mut tree, PROBE_SHARE);
         tree.sah_sum()
     }
