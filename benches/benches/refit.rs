@@ -49,8 +49,12 @@ fn refit_vs_rebuild(c: &mut Criterion) {
         group.bench_with_input(BenchmarkId::new("refit", n), &n, |b, _| {
             b.iter(|| tlas.refit(black_box(&drift.boxes)))
         });
-        for (name, params) in [("rebuild_sah", BuildParams::sah()), ("rebuild_median", BuildParams::median())]
-        {
+        for (name, params) in [
+            ("rebuild_sah", BuildParams::sah()),
+            // Without the reinsertion probe: the per-frame rebuild's cheapest SAH tree.
+            ("rebuild_sah_unprobed", BuildParams::sah().with_reinsertion_probe(false)),
+            ("rebuild_median", BuildParams::median()),
+        ] {
             group.bench_with_input(BenchmarkId::new(name, n), &n, |b, _| {
                 b.iter(|| EntityTlas::build(black_box(&drift.boxes), &params))
             });

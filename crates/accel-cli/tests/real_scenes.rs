@@ -155,9 +155,8 @@ fn world_triangles(scene: &Path) -> Vec<accel_core::Triangle> {
     world
 }
 
-/// The default build's reinsertion probe mends the kitchen (walls and floors placed deep by
-/// their centroids: SAH 54.4 → 44.7 when written) and leaves the bunny, which top-down
-/// SAH splits well, within 1% of the plain build.
+/// The default build's reinsertion probe mends the kitchen (SAH 54.4 → 44.9 when written)
+/// and leaves the bunny, which top-down SAH splits well, exactly as the plain build.
 #[test]
 fn the_reinsertion_probe_mends_the_kitchen_and_leaves_the_bunny() {
     let Some(dir) = scenes_dir() else {
@@ -171,8 +170,11 @@ fn the_reinsertion_probe_mends_the_kitchen_and_leaves_the_bunny() {
         let (plain, probed) =
             (cost(&BuildParams::sah().with_reinsertion_probe(false)), cost(&BuildParams::sah()));
         eprintln!("{name}: SAH {plain:.2} -> {probed:.2} with the probe");
-        assert!(probed <= plain * most, "{name}: {plain} -> {probed}");
-        assert!(probed > plain * 0.99 || most < 1.0, "{name}: {plain} -> {probed}: a full round ran");
+        if most < 1.0 {
+            assert!(probed <= plain * most, "{name}: {plain} -> {probed}");
+        } else {
+            assert_eq!(probed, plain, "{name}: the tree changed");
+        }
     }
 }
 

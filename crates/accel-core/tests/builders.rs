@@ -115,10 +115,10 @@ fn the_reinsertion_probe_leaves_well_split_inputs_nearly_as_built() {
         eprintln!("{name}: {} -> {} with the probe", a.sah_cost, b.sah_cost);
         assert!(b.sah_cost <= a.sah_cost * (1.0 + 1e-9), "{name}: {} -> {}", a.sah_cost, b.sah_cost);
         // Top-down SAH splits both well (a full round gains under 1% on them, unlike the
-        // kitchen's 18%: see the real-scene test): the probe stops below 1%, so its own
-        // moves are all that changed. The full-round branch is tested on a random tree in
+        // kitchen's 18%: see the real-scene test): the probe gains less than 1%, so the
+        // tree stays exactly as built. The full-round branch is tested on a random tree in
         // `reinsert`'s unit tests.
-        assert!(b.sah_cost > a.sah_cost * 0.99, "{name}: {} -> {}", a.sah_cost, b.sah_cost);
+        assert_eq!((plain.nodes(), plain.indices()), (probed.nodes(), probed.indices()), "{name}");
     }
     // Median builds and explicit rounds do not probe.
     let boxes = random_boxes(2000, 100.0, 3.0, 5);

@@ -358,7 +358,7 @@ impl Tree {
 /// `passes > 0`, up to that many rounds (fewer when a round moves nothing); with no passes
 /// and `probe`, one probing round over the worst-placed `1 / PROBE_SHARE` of the nodes,
 /// followed by one full round when the probe lowered the SAH cost by at least
-/// `PROBE_GAIN`. Each round tries nodes below the root's children, worst first. Returns
+/// `PROBE_GAIN` (below that, the tree is left exactly as it was). Each round tries nodes below the root's children, worst first. Returns
 /// the new depth of the deepest leaf, or `None` when the tree was left as it was.
 pub(super) fn optimize(
     nodes: &mut Vec<BvhNode>,
@@ -374,12 +374,11 @@ pub(super) fn optimize(
     if passes == 0 {
         let before = tree.sah_sum();
         let (moved, gain) = rounds.run(&mut tree, PROBE_SHARE);
-        if moved == 0 {
+        // Too little to gain: the tree stays exactly as built, and is not laid out again.
+        if moved == 0 || gain < PROBE_GAIN * before {
             return None;
         }
-        if gain >= PROBE_GAIN * before {
-            rounds.run(&mut tree, CANDIDATE_SHARE);
-        }
+        rounds.run(&mut tree, CANDIDATE_SHARE);
     }
     for _ in 0..passes {
         if rounds.run(&mut tree, CANDIDATE_SHARE).0 == 0 {
@@ -533,8 +532,7 @@ mod tests {
         let before = Tree::from_nodes(&nodes).sah_sum();
         let probed = probe_only(&nodes);
         assert!(probed > before * (1.0 - PROBE_GAIN), "SAH splits well: {before} -> {probed}");
-        optimize(&mut nodes, &mut ids, 0, true);
-        let after = Tree::from_nodes(&nodes).sah_sum();
-        assert!((after - probed).abs() <= 1e-9 * probed, "nothing after the probe: {probed} vs {after}");
+        assert_eq!(optimize(&mut nodes, &mut ids, 0, true), None);
+        assert_eq!((&nodes[..], &ids[..]), (bvh.nodes(), bvh.indices()), "the tree stays as built");
     }
 }
