@@ -359,7 +359,7 @@ impl TriangleBlas {
     ) -> Option<(TriangleHit, FoundAt)> {
         let prepared = PacketRay::new(ray);
         let mut found = None;
-        self.wide.traverse_ray(
+        self.wide.traverse_ray::<ANY, S>(
             &self.bvh,
             ray,
             |packets, count, t_max, stats| {
@@ -399,7 +399,7 @@ impl TriangleBlas {
         test: impl Fn(&Triangle, f32) -> Option<TriangleHit>,
     ) -> Option<(TriangleHit, FoundAt)> {
         let mut found = None;
-        self.wide.traverse_ray(
+        self.wide.traverse_ray::<ANY, S>(
             &self.bvh,
             ray,
             |packets, _, t_max, stats| {

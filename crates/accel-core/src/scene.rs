@@ -530,7 +530,7 @@ impl Scene {
         }
         let mut best: Option<SceneHit> = None;
         let ids = self.tlas_bvh().indices();
-        self.tlas_wide.traverse_ray(
+        self.tlas_wide.traverse_ray::<ANY, T>(
             self.tlas_bvh(),
             ray,
             |packets, _, t_max, tlas_stats| {

@@ -250,8 +250,10 @@ impl WideBvh {
     /// visited nearest first. `leaf` gets a leaf's packets and primitive count, may lower
     /// `t_max` (closest hit) and returns `true` to stop (any hit). `bvh` is the tree this
     /// view was collapsed from, read only by walks that record the nodes they enter.
+    /// `FIRST_HIT`: `leaf` never lowers `t_max` (it stops at its first hit instead), so
+    /// no box or stack entry needs checking against it again.
     #[inline]
-    pub(crate) fn traverse_ray<S: TraversalStats>(
+    pub(crate) fn traverse_ray<const FIRST_HIT: bool, S: TraversalStats>(
         &self,
         bvh: &Bvh,
         ray: &Ray,
@@ -260,6 +262,8 @@ impl WideBvh {
     ) {
         let test = WideRayTest::new(ray);
         let mut t_max = ray.t_max;
+        // Whether entry distance `t` is still within reach (always, when `t_max` stays).
+        let within = |t: f32, t_max: f32| FIRST_HIT || t <= t_max;
         // (inner child, entry distance): leaves never wait on the stack.
         let mut stack: FixedStack<(i32, f32), STACK_SIZE> = FixedStack::new();
         let mut current = 0usize;
@@ -280,7 +284,7 @@ impl WideBvh {
                 let mut order = [0usize; WIDTH];
                 let k = lanes_in_order(leaves, &t_near, &mut order);
                 for &lane in &order[..k] {
-                    if t_near[lane] > t_max {
+                    if !within(t_near[lane], t_max) {
                         break;
                     }
                     if S::RECORDS_NODES {
@@ -304,7 +308,7 @@ impl WideBvh {
                 // taken without the sort (in its order: nearest first, ties by lane).
                 let rest = inner & (inner - 1);
                 if rest == 0 {
-                    if t_near[first] <= t_max {
+                    if within(t_near[first], t_max) {
                         current = node.child[first] as usize;
                         continue;
                     }
@@ -312,8 +316,8 @@ impl WideBvh {
                     let second = rest.trailing_zeros() as usize % WIDTH;
                     let (near, far) =
                         if t_near[second] < t_near[first] { (second, first) } else { (first, second) };
-                    if t_near[near] <= t_max {
-                        if t_near[far] <= t_max {
+                    if within(t_near[near], t_max) {
+                        if within(t_near[far], t_max) {
                             stack.push((node.child[far], t_near[far]));
                         }
                         current = node.child[near] as usize;
@@ -325,7 +329,7 @@ impl WideBvh {
                     let mut next: Option<(i32, f32)> = None;
                     for &lane in order[..k].iter().rev() {
                         let t = t_near[lane];
-                        if t <= t_max
+                        if within(t, t_max)
                             && let Some(later) = next.replace((node.child[lane], t))
                         {
                             stack.push(later);
@@ -339,7 +343,7 @@ impl WideBvh {
             }
             loop {
                 let Some((child, t_entry)) = stack.pop() else { return };
-                if t_entry <= t_max {
+                if within(t_entry, t_max) {
                     current = child as usize;
                     break;
                 }
