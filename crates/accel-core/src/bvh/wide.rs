@@ -303,29 +303,20 @@ impl WideBvh {
             // farthest first.
             let inner = hits & !node.leaf_lanes;
             if inner != 0 {
-                let first = inner.trailing_zeros() as usize % WIDTH;
-                // The hit lanes after the first: most nodes have one or two inner hits,
-                // taken without the sort (in its order: nearest first, ties by lane).
-                let rest = inner & (inner - 1);
-                if rest == 0 {
-                    if within(t_near[first], t_max) {
-                        current = node.child[first] as usize;
-                        continue;
-                    }
-                } else if rest & (rest - 1) == 0 {
-                    let second = rest.trailing_zeros() as usize % WIDTH;
-                    let (near, far) =
-                        if t_near[second] < t_near[first] { (second, first) } else { (first, second) };
+                let mut order = [0usize; WIDTH];
+                let k = lanes_in_order(inner, &t_near, &mut order);
+                // Most nodes have one or two inner hits: the nearest is entered at once,
+                // the other (if any) pushed, without the general loop.
+                let (near, far) = (order[0], order[1]);
+                if k <= 2 {
                     if within(t_near[near], t_max) {
-                        if within(t_near[far], t_max) {
+                        if k == 2 && within(t_near[far], t_max) {
                             stack.push((node.child[far], t_near[far]));
                         }
                         current = node.child[near] as usize;
                         continue;
                     }
                 } else {
-                    let mut order = [0usize; WIDTH];
-                    let k = lanes_in_order(inner, &t_near, &mut order);
                     let mut next: Option<(i32, f32)> = None;
                     for &lane in order[..k].iter().rev() {
                         let t = t_near[lane];
