@@ -4,6 +4,7 @@ use crate::bvh::{
     BuildError, BuildParams, Bvh, NO_SOURCE, NoStats, OverlapIter, PrimitiveBoxes, TraversalStats, WideBvh,
 };
 use crate::packet::{PacketRay, TrianglePacket};
+use crate::parallel;
 use crate::query::{QueryResult, SliceSink};
 use crate::triangle::{Intersector, Triangle, TriangleHit, WatertightRay};
 use crate::{Aabb3, Capsule, Ray};
@@ -75,28 +76,14 @@ impl TriangleBlas {
     pub fn from_triangles(triangles: &[Triangle], params: &BuildParams) -> Result<Self, BuildError> {
         let bounds = usable_bounds(triangles);
         let bvh = Bvh::build(&bounds, params)?;
-        let in_slot_order = |&i: &u32| triangles[i as usize];
-        let id_of = |slots: &[u32; 4]| {
-            slots.map(|s| if s == NO_SOURCE { NO_SOURCE } else { bvh.indices()[s as usize] })
-        };
-        // Gathers that are pure functions of their index: parallel where available.
-        #[cfg(feature = "parallel")]
-        let triangles: Vec<Triangle> = {
-            use rayon::prelude::*;
-            bvh.indices().par_iter().map(in_slot_order).collect()
-        };
-        #[cfg(not(feature = "parallel"))]
-        let triangles: Vec<Triangle> = bvh.indices().iter().map(in_slot_order).collect();
+        // Gathers that are pure functions of their index run on rayon's threads where
+        // available (see `parallel`).
+        let triangles = parallel::map(bvh.indices(), |&i| triangles[i as usize]);
         let wide = WideBvh::from_bvh(&bvh);
-        let mut packets = vec![TrianglePacket::new([None; 4]); wide.packet_slots().len()];
-        write_packets(&mut packets, &wide, &triangles);
-        #[cfg(feature = "parallel")]
-        let packet_ids = {
-            use rayon::prelude::*;
-            wide.packet_slots().par_iter().map(id_of).collect()
-        };
-        #[cfg(not(feature = "parallel"))]
-        let packet_ids = wide.packet_slots().iter().map(id_of).collect();
+        let packets = parallel::map(wide.packet_slots(), |slots| packet_of(slots, &triangles));
+        let packet_ids = parallel::map(wide.packet_slots(), |slots| {
+            slots.map(|s| if s == NO_SOURCE { NO_SOURCE } else { bvh.indices()[s as usize] })
+        });
         Ok(Self { bvh, wide, packets, packet_ids, triangles, intersector: Intersector::default() })
     }
 
@@ -431,10 +418,15 @@ enum FoundAt {
     Slot(usize),
 }
 
-/// Writes every packet from the triangles of its slots (padding lanes never hit).
+/// The packet of the triangles in `slots` (padding lanes never hit).
+fn packet_of(slots: &[u32; 4], triangles: &[Triangle]) -> TrianglePacket {
+    TrianglePacket::new(slots.map(|s| triangles.get(s as usize)))
+}
+
+/// Writes every packet again from the triangles of its slots.
 fn write_packets(packets: &mut [TrianglePacket], wide: &WideBvh, triangles: &[Triangle]) {
     let write = |(packet, slots): (&mut TrianglePacket, &[u32; 4])| {
-        *packet = TrianglePacket::new(slots.map(|s| triangles.get(s as usize)));
+        *packet = packet_of(slots, triangles);
     };
     #[cfg(feature = "parallel")]
     {

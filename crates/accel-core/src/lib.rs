@@ -53,6 +53,7 @@ pub mod bvh;
 mod envelope;
 pub mod generate;
 mod packet;
+mod parallel;
 mod query;
 mod ray;
 pub mod reference;

@@ -227,6 +227,16 @@ struct Shared {
     params: BuildParams,
 }
 
+impl Shared {
+    fn new(bounds: &[Aabb3], params: &BuildParams) -> Self {
+        Self {
+            bounds: crate::parallel::map(bounds, |b| Box4 { min: b.min.into(), max: b.max.into() }),
+            centroids: crate::parallel::map(bounds, |b| Vec3A::from(b.centroid())),
+            params: *params,
+        }
+    }
+}
+
 /// Subtrees at least this large are built on two threads (with the `parallel` feature).
 #[cfg(feature = "parallel")]
 const PARALLEL_THRESHOLD: usize = 4096;
@@ -369,22 +379,9 @@ pub(super) fn build(bounds: &[Aabb3], params: &BuildParams) -> Result<Bvh, Build
     }
     let mut indices: Vec<u32> = (0..bounds.len() as u32).filter(|&i| bounds[i as usize].is_valid()).collect();
     let excluded = (bounds.len() - indices.len()) as u32;
-    let centroid = |b: &Aabb3| Vec3A::from(b.centroid());
-    let boxed = |b: &Aabb3| Box4 { min: b.min.into(), max: b.max.into() };
-    #[cfg(feature = "parallel")]
-    let (centroids, boxes) = {
-        use rayon::prelude::*;
-        (bounds.par_iter().map(centroid).collect(), bounds.par_iter().map(boxed).collect())
-    };
-    #[cfg(not(feature = "parallel"))]
-    let (centroids, boxes) = (bounds.iter().map(centroid).collect(), bounds.iter().map(boxed).collect());
-    let shared = Shared { centroids, bounds: boxes, params: *params };
+    let shared = Shared::new(bounds, params);
     let len = indices.len();
-    let (mut nodes, mut max_depth) = {
-        let mut builder = Builder::new(&shared, &mut indices, 0, node_capacity(len));
-        builder.build_node(0, len, 0, None);
-        (builder.nodes, builder.max_depth)
-    };
+    let (mut nodes, mut max_depth) = build_subtree(&shared, &mut indices, 0, (0, len), 0, None);
     if let Some(depth) = super::reinsert::optimize(
         &mut nodes,
         &mut indices,
@@ -405,19 +402,112 @@ pub(super) fn build(bounds: &[Aabb3], params: &BuildParams) -> Result<Bvh, Build
         params: *params,
         build_sah_cost: 0.0,
     };
-    bvh.build_sah_cost = bvh.sah_cost();
+    bvh.build_sah_cost = bvh.sah_cost_on_threads();
     Ok(bvh)
 }
 
-/// Nodes to reserve for a subtree of `n` primitives: all it can need (`2n - 1`) when it
-/// is built in one piece; none when it will be assembled from parallel halves, which would
-/// otherwise hold the reservation and the halves at once.
-fn node_capacity(n: usize) -> usize {
+/// Builds the subtree over slots `start..end` (whose index array `indices` starts at slot
+/// `offset`) at `depth`: its nodes, child indices local to them, and its deepest leaf's
+/// depth. With the `parallel` feature a large subtree is built as a [`Part`] tree on
+/// rayon's threads and laid out once at the end, each node copied once.
+fn build_subtree(
+    shared: &Shared,
+    indices: &mut [u32],
+    offset: usize,
+    (start, end): (usize, usize),
+    depth: u32,
+    known: Option<(Box4, Box4)>,
+) -> (Vec<BvhNode>, u32) {
     #[cfg(feature = "parallel")]
-    if n >= PARALLEL_THRESHOLD {
-        return 1;
+    if end - start >= PARALLEL_THRESHOLD {
+        let (part, max_depth) = build_part(shared, indices, offset, (start, end), depth, known);
+        return (part.into_nodes(), max_depth);
     }
-    (2 * n).max(1)
+    let mut builder = Builder::new(shared, indices, offset, (2 * (end - start)).max(1));
+    builder.build_node(start, end, depth, known);
+    (builder.nodes, builder.max_depth)
+}
+
+/// A large subtree built on rayon's threads: the same nodes, in the same order, that
+/// the sequential build makes, but held as pieces until [`Part::into_nodes`] lays them
+/// out in one pass.
+#[cfg(feature = "parallel")]
+fn build_part(
+    shared: &Shared,
+    indices: &mut [u32],
+    offset: usize,
+    (start, end): (usize, usize),
+    depth: u32,
+    known: Option<(Box4, Box4)>,
+) -> (Part, u32) {
+    if end - start < PARALLEL_THRESHOLD {
+        let (nodes, max_depth) = build_subtree(shared, indices, offset, (start, end), depth, known);
+        return (Part::Nodes(nodes), max_depth);
+    }
+    let (bounds, split) = Builder::new(shared, indices, offset, 1).choose_split(start, end, depth, known);
+    let Some((mid, children)) = split else {
+        return (Part::Nodes(vec![BvhNode::leaf(bounds, start as u32, (end - start) as u32)]), depth);
+    };
+    let (left_slots, right_slots) = indices.split_at_mut(mid - offset);
+    let ((left, left_depth), (right, right_depth)) = rayon::join(
+        || build_part(shared, left_slots, offset, (start, mid), depth + 1, children.map(|c| c.0)),
+        || build_part(shared, right_slots, mid, (mid, end), depth + 1, children.map(|c| c.1)),
+    );
+    (Part::Split { bounds, children: Box::new((left, right)) }, left_depth.max(right_depth))
+}
+
+/// A subtree as built on several threads: a node list built in one piece (child
+/// indices local to it), or a large inner node over two parts.
+#[cfg(feature = "parallel")]
+enum Part {
+    Nodes(Vec<BvhNode>),
+    Split { bounds: Aabb3, children: Box<(Part, Part)> },
+}
+
+#[cfg(feature = "parallel")]
+impl Part {
+    /// Nodes in the subtree.
+    fn len(&self) -> usize {
+        match self {
+            Part::Nodes(nodes) => nodes.len(),
+            Part::Split { children, .. } => 1 + children.0.len() + children.1.len(),
+        }
+    }
+
+    /// The subtree's nodes in the sequential build's order (each node, then its left
+    /// subtree, then its right), written on rayon's threads.
+    fn into_nodes(self) -> Vec<BvhNode> {
+        let mut out = crate::parallel::map_indices(self.len(), |_| BvhNode::leaf(Aabb3::EMPTY, 0, 0));
+        self.write(&mut out, 0);
+        out
+    }
+
+    /// Writes the subtree into `out`, which it fills exactly, its root at node `at`.
+    fn write(self, out: &mut [BvhNode], at: u32) {
+        match self {
+            Part::Nodes(nodes) => {
+                for (slot, node) in out.iter_mut().zip(nodes) {
+                    *slot = match node.kind() {
+                        NodeKind::Inner { left, right } => {
+                            BvhNode::inner(node.bounds(), left + at, right + at)
+                        }
+                        NodeKind::Leaf(_) => node,
+                    };
+                }
+            }
+            Part::Split { bounds, children } => {
+                let (left, right) = *children;
+                let left_len = left.len();
+                let Some((root, rest)) = out.split_first_mut() else { return };
+                *root = BvhNode::inner(bounds, at + 1, at + 1 + left_len as u32);
+                let (left_out, right_out) = rest.split_at_mut(left_len.min(rest.len()));
+                rayon::join(
+                    || left.write(left_out, at + 1),
+                    || right.write(right_out, at + 1 + left_len as u32),
+                );
+            }
+        }
+    }
 }
 
 /// `⌈log2 n⌉`: the depth a median split needs below a node of `n` primitives.
@@ -446,77 +536,43 @@ impl<'s, 'i> Builder<'s, 'i> {
         &self.indices[start - self.offset..end - self.offset]
     }
 
-    /// Builds the two children of a large node on two threads, each into its own node
-    /// list over its own half of the index array, then appends them in the order the
-    /// sequential build would have made them: the tree is the same, bit for bit.
-    #[cfg(feature = "parallel")]
-    fn build_children_in_parallel(
-        &mut self,
-        (start, mid, end): (usize, usize, usize),
-        depth: u32,
-        children: Option<((Box4, Box4), (Box4, Box4))>,
-    ) -> (u32, u32) {
-        let shared = self.shared;
-        let offset = self.offset;
-        let indices = std::mem::take(&mut self.indices);
-        let (left_slots, right_slots) = indices.split_at_mut(mid - offset);
-        let subtree = |slots: &mut [u32], first: usize, last: usize, base: usize, known| {
-            let mut b = Builder::new(shared, slots, base, node_capacity(last - first));
-            b.build_node(first, last, depth + 1, known);
-            (b.nodes, b.max_depth)
-        };
-        let (left, right) = rayon::join(
-            || subtree(left_slots, start, mid, offset, children.map(|c| c.0)),
-            || subtree(right_slots, mid, end, mid, children.map(|c| c.1)),
-        );
-        self.indices = indices;
-        (self.append(left), self.append(right))
-    }
-
-    /// Appends a subtree built by another builder, shifting its child indices; returns the
-    /// index of its root.
-    #[cfg(feature = "parallel")]
-    fn append(&mut self, (nodes, max_depth): (Vec<BvhNode>, u32)) -> u32 {
-        let base = self.nodes.len() as u32;
-        self.nodes.extend(nodes.into_iter().map(|n| match n.kind() {
-            NodeKind::Inner { left, right } => BvhNode::inner(n.bounds(), left + base, right + base),
-            NodeKind::Leaf(_) => n,
-        }));
-        self.max_depth = self.max_depth.max(max_depth);
-        base
-    }
-
-    /// Builds the subtree over `indices[start..end]` at `depth`; returns its node index.
     /// Builds the subtree over `indices[start..end]` at `depth`, whose bounds and centroid
     /// bounds are `known` when the parent's SAH sweep already has them; returns its index.
     fn build_node(&mut self, start: usize, end: usize, depth: u32, known: Option<(Box4, Box4)>) -> u32 {
         let index = self.nodes.len() as u32;
+        let (bounds, split) = self.choose_split(start, end, depth, known);
+        self.nodes.push(BvhNode::leaf(bounds, start as u32, (end - start) as u32));
+        let Some((mid, children)) = split else { return index };
+        let left = self.build_node(start, mid, depth + 1, children.map(|c| c.0));
+        let right = self.build_node(mid, end, depth + 1, children.map(|c| c.1));
+        self.nodes[index as usize] = BvhNode::inner(bounds, left, right);
+        index
+    }
+
+    /// The bounds of the node over `indices[start..end]` at `depth`, and how it splits:
+    /// `None` for a leaf, else where the right side starts (the slots partitioned) and,
+    /// after an SAH split, the two sides' bounds and centroid bounds.
+    #[allow(clippy::type_complexity)]
+    fn choose_split(
+        &mut self,
+        start: usize,
+        end: usize,
+        depth: u32,
+        known: Option<(Box4, Box4)>,
+    ) -> (Aabb3, Option<(usize, Option<((Box4, Box4), (Box4, Box4))>)>) {
         self.max_depth = self.max_depth.max(depth);
         let (bounds4, centroid_bounds4) = known.unwrap_or_else(|| self.range_bounds(start, end));
         let (bounds, centroid_bounds) = (bounds4.to_aabb(), centroid_bounds4.to_aabb());
-        self.nodes.push(BvhNode::leaf(bounds, start as u32, (end - start) as u32));
         let count = end - start;
         let max_leaf = self.shared.params.max_leaf_size as usize;
         if count <= 1 {
-            return index;
+            return (bounds, None);
         }
         // The depth guard: once SAH splits have used up the slack, median splits (which
         // halve the count) take over, so no input can push a leaf past MAX_DEPTH.
         let must_balance = depth + ceil_log2(count) + 1 >= MAX_DEPTH;
-        let (mid, children) = match self.shared.params.strategy {
-            BuildStrategy::Median => {
-                if count <= max_leaf {
-                    return index;
-                }
-                (self.median_split(start, end, &centroid_bounds), None)
-            }
-            BuildStrategy::BinnedSah { .. } if must_balance => {
-                if count <= max_leaf {
-                    return index;
-                }
-                (self.median_split(start, end, &centroid_bounds), None)
-            }
-            BuildStrategy::BinnedSah { bins } => {
+        let split = match self.shared.params.strategy {
+            BuildStrategy::BinnedSah { bins } if !must_balance => {
                 // A node of n primitives fills at most n bins: sweeping more is wasted work,
                 // and most nodes are small.
                 let bins = (bins as usize).min(count.max(2));
@@ -526,27 +582,25 @@ impl<'s, 'i> Builder<'s, 'i> {
                         let leaf_cost = count as f32 * bounds.half_area();
                         let split_cost = bounds.half_area() + split.cost;
                         if count <= max_leaf && leaf_cost <= split_cost {
-                            return index;
+                            return (bounds, None);
                         }
                         let mid = self.partition(start, end, &split);
                         (mid, Some((split.left, split.right)))
                     }
                     // All centroids coincide: nothing to tell them apart, so halve by index.
-                    None if count <= max_leaf => return index,
+                    None if count <= max_leaf => return (bounds, None),
                     None => (start + count / 2, None),
                 }
             }
+            // The specification's median split, and the depth guard's.
+            _ => {
+                if count <= max_leaf {
+                    return (bounds, None);
+                }
+                (self.median_split(start, end, &centroid_bounds), None)
+            }
         };
-        #[cfg(feature = "parallel")]
-        if count >= PARALLEL_THRESHOLD {
-            let (left, right) = self.build_children_in_parallel((start, mid, end), depth, children);
-            self.nodes[index as usize] = BvhNode::inner(bounds, left, right);
-            return index;
-        }
-        let left = self.build_node(start, mid, depth + 1, children.map(|c| c.0));
-        let right = self.build_node(mid, end, depth + 1, children.map(|c| c.1));
-        self.nodes[index as usize] = BvhNode::inner(bounds, left, right);
-        index
+        (bounds, Some(split))
     }
 
     fn range_bounds(&self, start: usize, end: usize) -> (Box4, Box4) {
@@ -716,6 +770,26 @@ impl<'s, 'i> Builder<'s, 'i> {
 mod tests {
     use super::*;
     use glam::Vec3;
+
+    /// Building in parts on rayon's threads gives the sequential builder's nodes, slot
+    /// order and depth, bit for bit.
+    #[cfg(feature = "parallel")]
+    #[test]
+    fn building_in_parts_equals_the_sequential_build() {
+        let boxes = crate::generate::random_boxes(40_000, 100.0, 1.5, 11);
+        for params in [BuildParams::sah(), BuildParams::median(), BuildParams::sah().with_max_leaf_size(2)] {
+            let shared = Shared::new(&boxes, &params);
+            let mut in_parts: Vec<u32> = (0..boxes.len() as u32).collect();
+            let mut in_order = in_parts.clone();
+            let len = in_parts.len();
+            let (nodes, depth) = build_subtree(&shared, &mut in_parts, 0, (0, len), 0, None);
+            let mut sequential = Builder::new(&shared, &mut in_order, 0, 2 * len);
+            sequential.build_node(0, len, 0, None);
+            assert!(nodes == sequential.nodes, "{params:?}: the nodes differ");
+            assert_eq!(depth, sequential.max_depth, "{params:?}");
+            assert_eq!(in_parts, in_order, "{params:?}: the slot order differs");
+        }
+    }
 
     /// The three-lane binning gives each axis the bin of the scalar map, at the edges,
     /// outside the range and for NaN too.

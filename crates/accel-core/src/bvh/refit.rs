@@ -3,6 +3,13 @@
 
 use super::{BuildError, Bvh, NodeKind};
 use crate::Aabb3;
+use crate::parallel;
+
+/// Half the surface area in f64: f32 products overflow for coordinates near 1e20 and beyond.
+fn area(b: Aabb3) -> f64 {
+    let e = b.extent().as_dvec3();
+    e.x * e.y + e.y * e.z + e.z * e.x
+}
 
 impl Bvh {
     /// Recomputes every node's bounds from `bounds` (primitive `i` now has box
@@ -63,24 +70,27 @@ impl Bvh {
 
     /// The SAH cost of the tree as it is now: one pass over the nodes, no allocation.
     pub fn sah_cost(&self) -> f64 {
-        // Areas in f64: f32 products overflow for coordinates near 1e20 and beyond.
-        let area = |b: Aabb3| {
-            let e = b.extent().as_dvec3();
-            e.x * e.y + e.y * e.z + e.z * e.x
-        };
+        self.sah_cost_from(parallel::sum_by_chunks_in_order(self.nodes.len(), |i| self.sah_term(i)))
+    }
+
+    /// [`Self::sah_cost`], the nodes summed on rayon's threads (with the `parallel`
+    /// feature): the same bits, for the builder's one-off measure of a large tree.
+    pub(super) fn sah_cost_on_threads(&self) -> f64 {
+        self.sah_cost_from(parallel::sum_by_chunks(self.nodes.len(), |i| self.sah_term(i)))
+    }
+
+    /// Node `i`'s share of the SAH sum: its area, times its primitive count for a leaf.
+    fn sah_term(&self, i: usize) -> f64 {
+        self.nodes.get(i).map_or(0.0, |n| {
+            let a = area(n.bounds());
+            if n.is_leaf() { a * n.right as f64 } else { a }
+        })
+    }
+
+    /// The SAH sum over the root's area; 0 for an empty tree or a root without area.
+    fn sah_cost_from(&self, sum: f64) -> f64 {
         let root_area = area(self.bounds());
-        if !(root_area > 0.0 && root_area.is_finite()) {
-            return 0.0;
-        }
-        let sum: f64 = self
-            .nodes
-            .iter()
-            .map(|n| {
-                let a = area(n.bounds());
-                if n.is_leaf() { a * n.right as f64 } else { a }
-            })
-            .sum();
-        sum / root_area
+        if root_area > 0.0 && root_area.is_finite() { sum / root_area } else { 0.0 }
     }
 
     /// How much the tree has decayed since its build: current SAH cost over the cost at

@@ -17,6 +17,7 @@
 
 use super::{BvhNode, MAX_DEPTH, NodeKind};
 use crate::Aabb3;
+use crate::parallel;
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
@@ -51,6 +52,38 @@ struct Tree {
     /// Levels below the node (0 for a leaf).
     height: Vec<u32>,
     root: u32,
+}
+
+/// Each node's parent (`NONE` for the root) from the children of every node: every node
+/// has at most one parent, so the stores never meet, and on rayon's threads (with the
+/// `parallel` feature) they go through relaxed atomics, which is safe code.
+fn parents(kids: &[[u32; 2]]) -> Vec<u32> {
+    #[cfg(feature = "parallel")]
+    {
+        use rayon::prelude::*;
+        use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
+        let parent: Vec<AtomicU32> = parallel::map_indices(kids.len(), |_| AtomicU32::new(NONE));
+        kids.par_iter().enumerate().for_each(|(i, pair)| {
+            for &k in pair.iter().filter(|&&k| k != NONE) {
+                if let Some(slot) = parent.get(k as usize) {
+                    slot.store(i as u32, Relaxed);
+                }
+            }
+        });
+        parent.into_par_iter().map(AtomicU32::into_inner).collect()
+    }
+    #[cfg(not(feature = "parallel"))]
+    {
+        let mut parent = vec![NONE; kids.len()];
+        for (i, pair) in kids.iter().enumerate() {
+            for &k in pair.iter().filter(|&&k| k != NONE) {
+                if let Some(slot) = parent.get_mut(k as usize) {
+                    *slot = i as u32;
+                }
+            }
+        }
+        parent
+    }
 }
 
 /// A search entry: a node and the area its ancestors would grow by if `N` joined it.
@@ -89,35 +122,27 @@ struct Pending {
 }
 
 impl Tree {
+    /// The tree of `nodes`; the per-node arrays are filled on rayon's threads (with the
+    /// `parallel` feature), the heights in one backward pass (children follow parents).
     fn from_nodes(nodes: &[BvhNode]) -> Self {
-        let n = nodes.len();
-        let mut t = Tree {
-            boxes: nodes.iter().map(BvhNode::bounds).collect(),
-            parent: vec![NONE; n],
-            kids: vec![[NONE, NONE]; n],
-            leaf: vec![(0, 0); n],
-            height: vec![0; n],
-            root: 0,
-        };
-        for (i, node) in nodes.iter().enumerate() {
-            match node.kind() {
-                NodeKind::Inner { left, right } => {
-                    t.kids[i] = [left, right];
-                    t.parent[left as usize] = i as u32;
-                    t.parent[right as usize] = i as u32;
-                }
-                NodeKind::Leaf(range) => t.leaf[i] = (range.start as u32, range.len() as u32),
-            }
-        }
-        // Children follow parents: one backward pass gives every height.
-        for i in (0..n).rev() {
-            if let [l, r] = t.kids[i]
+        let kids = parallel::map(nodes, |node| match node.kind() {
+            NodeKind::Inner { left, right } => [left, right],
+            NodeKind::Leaf(_) => [NONE, NONE],
+        });
+        let leaf = parallel::map(nodes, |node| match node.kind() {
+            NodeKind::Inner { .. } => (0, 0),
+            NodeKind::Leaf(range) => (range.start as u32, range.len() as u32),
+        });
+        let parent = parents(&kids);
+        let mut height = vec![0u32; nodes.len()];
+        for i in (0..nodes.len()).rev() {
+            if let [l, r] = kids[i]
                 && l != NONE
             {
-                t.height[i] = 1 + t.height[l as usize].max(t.height[r as usize]);
+                height[i] = 1 + height[l as usize].max(height[r as usize]);
             }
         }
-        t
+        Tree { boxes: parallel::map(nodes, BvhNode::bounds), parent, kids, leaf, height, root: 0 }
     }
 
     /// How badly node `i` seems placed (Bittner et al. 2013's combined measure): its area,
@@ -152,12 +177,10 @@ impl Tree {
     /// The SAH cost times the root's area: inner areas plus leaf areas times their
     /// primitive counts (`C_t = C_i = 1`, as the builder counts).
     fn sah_sum(&self) -> f64 {
-        (0..self.boxes.len() as u32)
-            .map(|i| {
-                let a = area(&self.boxes[i as usize]);
-                if self.is_leaf(i) { a * self.leaf[i as usize].1 as f64 } else { a }
-            })
-            .sum()
+        parallel::sum_by_chunks(self.boxes.len(), |i| {
+            let a = area(&self.boxes[i]);
+            if self.is_leaf(i as u32) { a * self.leaf[i].1 as f64 } else { a }
+        })
     }
 
     /// Σ of areas from `i` up to the root.
@@ -393,6 +416,9 @@ pub(super) fn optimize(
 /// fixed size, so the tree is the same at any thread count.
 const SEARCH_BATCH: usize = 128;
 
+/// Nodes scored per task when a round picks its candidates.
+const SCORE_CHUNK: usize = 8192;
+
 /// Scratch reused by every round.
 struct Rounds {
     /// The search's heap (with the `parallel` feature each rayon task keeps its own).
@@ -415,27 +441,33 @@ impl Rounds {
     /// One round over the worst-placed `1 / share` of the nodes: how many moved, and the
     /// SAH sum they saved together (in the units of [`Tree::sah_sum`]).
     fn run(&mut self, tree: &mut Tree, share: usize) -> (usize, f64) {
-        let order = &mut self.order;
         let candidate = |i: u32| {
             let p = tree.parent[i as usize];
             (p != NONE && tree.parent[p as usize] != NONE).then(|| (tree.inefficiency(i), i))
         };
-        #[cfg(feature = "parallel")]
-        {
-            use rayon::prelude::*;
-            // In index order, as the sequential extend gives.
-            order.clear();
-            order.par_extend((0..tree.boxes.len() as u32).into_par_iter().filter_map(candidate));
-        }
-        #[cfg(not(feature = "parallel"))]
-        {
-            order.clear();
-            order.extend((0..tree.boxes.len() as u32).filter_map(candidate));
-        }
-        // Highest score first, ties by index: a total order, so selecting the share and
-        // sorting only it gives the order a full sort would.
+        // Highest score first, ties by index: a total order, so the worst `share` is one
+        // set, which each chunk's own worst `keep` (at least that many) must contain.
         let by_score = |a: &(f64, u32), b: &(f64, u32)| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1));
-        let share = order.len().div_ceil(share);
+        let nodes = tree.boxes.len();
+        let keep = nodes.div_ceil(share);
+        let scored = parallel::map_indices(nodes.div_ceil(SCORE_CHUNK), |c| {
+            let range = (c * SCORE_CHUNK) as u32..((c + 1) * SCORE_CHUNK).min(nodes) as u32;
+            let mut worst: Vec<(f64, u32)> = range.filter_map(candidate).collect();
+            let candidates = worst.len();
+            if keep < worst.len() {
+                worst.select_nth_unstable_by(keep, by_score);
+                worst.truncate(keep);
+            }
+            (candidates, worst)
+        });
+        let order = &mut self.order;
+        order.clear();
+        let mut candidates = 0;
+        for (count, worst) in scored {
+            candidates += count;
+            order.extend(worst);
+        }
+        let share = candidates.div_ceil(share);
         if share < order.len() {
             order.select_nth_unstable_by(share, by_score);
             order.truncate(share);

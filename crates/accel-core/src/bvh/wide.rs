@@ -44,6 +44,14 @@ pub(crate) const PACKET_LANES: usize = 4;
 /// (see [`TraversalStats::entered`]).
 pub const RAY_LEAF_GATHER: usize = 8;
 
+/// Subtrees of at least this many primitives have their large children (a quarter of
+/// that or more) collapsed on rayon's threads (with the `parallel` feature); the result is
+/// the same, bit for bit. Without threads there is nothing to gain from parts.
+#[cfg(feature = "parallel")]
+const PARALLEL_COLLAPSE: u32 = 4096;
+#[cfg(not(feature = "parallel"))]
+const PARALLEL_COLLAPSE: u32 = u32::MAX;
+
 /// Up to `WIDTH` children, in lanes, aligned to cache lines. Empty lanes hold the empty
 /// box, which every ray misses.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -112,13 +120,13 @@ impl WideBvh {
     /// the inner child of largest surface area until it holds `WIDTH`; a child with at most
     /// [`RAY_LEAF_GATHER`] primitives below it is not opened but becomes one packet leaf.
     pub(crate) fn from_bvh(bvh: &Bvh) -> Self {
-        let capacity = bvh.nodes.len() / 2 + 1;
-        let mut wide = Self {
-            nodes: Vec::with_capacity(capacity),
-            sources: Vec::with_capacity(capacity),
-            origins: Vec::with_capacity(capacity),
-            packet_slots: Vec::with_capacity(bvh.indices.len() / 2 + 1),
-        };
+        Self::from_bvh_in_parts(bvh, PARALLEL_COLLAPSE)
+    }
+
+    /// [`Self::from_bvh`], collapsing the large children of subtrees of at least
+    /// `parts_from` primitives as parts on rayon's threads (with the `parallel` feature).
+    fn from_bvh_in_parts(bvh: &Bvh, parts_from: u32) -> Self {
+        let mut wide = Self::empty(bvh.nodes.len() / 2 + 1, bvh.indices.len() / 2 + 1);
         let below = primitives_below(bvh);
         if bvh.root().is_leaf() || below[0] as usize <= RAY_LEAF_GATHER {
             let mut n = WideNode::EMPTY;
@@ -132,7 +140,7 @@ impl WideBvh {
             wide.sources.push(source);
             wide.origins.push(NO_SOURCE);
         } else {
-            wide.collapse(bvh, &below, 0);
+            wide.collapse(bvh, &below, 0, parts_from);
         }
         wide.nodes.shrink_to_fit();
         wide.sources.shrink_to_fit();
@@ -141,7 +149,17 @@ impl WideBvh {
         wide
     }
 
-    fn collapse(&mut self, bvh: &Bvh, below: &[u32], binary: u32) -> i32 {
+    /// No nodes yet, room for `nodes` and `packets`.
+    fn empty(nodes: usize, packets: usize) -> Self {
+        Self {
+            nodes: Vec::with_capacity(nodes),
+            sources: Vec::with_capacity(nodes),
+            origins: Vec::with_capacity(nodes),
+            packet_slots: Vec::with_capacity(packets),
+        }
+    }
+
+    fn collapse(&mut self, bvh: &Bvh, below: &[u32], binary: u32, parts_from: u32) -> i32 {
         let index = self.nodes.len();
         self.nodes.push(WideNode::EMPTY);
         self.sources.push([NO_SOURCE; WIDTH]);
@@ -150,36 +168,86 @@ impl WideBvh {
             !bvh.nodes[node as usize].is_leaf() && below[node as usize] as usize > RAY_LEAF_GATHER
         };
         let mut kids = [0u32; WIDTH];
+        // Per lane, the area of a child that may still be opened, or -1 for one that cannot:
+        // computed once per child rather than at every widening step.
+        let mut openable = [-1.0f32; WIDTH];
+        let area_if_opens = |node: u32| {
+            if opens(node) { bvh.nodes[node as usize].bounds().half_area().max(0.0) } else { -1.0 }
+        };
         let mut n = 0;
         if let NodeKind::Inner { left, right } = bvh.nodes[binary as usize].kind() {
-            kids[0] = left;
-            kids[1] = right;
+            kids[..2].copy_from_slice(&[left, right]);
+            openable[..2].copy_from_slice(&[area_if_opens(left), area_if_opens(right)]);
             n = 2;
         }
         while n < WIDTH {
-            let widest = (0..n).filter(|&k| opens(kids[k])).max_by(|&a, &b| {
-                let area = |k: usize| bvh.nodes[kids[k] as usize].bounds().half_area();
-                area(a).total_cmp(&area(b)).then(b.cmp(&a))
-            });
+            // The widest openable child; ties go to the lower lane.
+            let mut widest: Option<usize> = None;
+            for k in 0..n {
+                if openable[k] >= 0.0 && widest.is_none_or(|w| openable[k] > openable[w]) {
+                    widest = Some(k);
+                }
+            }
             let Some(k) = widest else { break };
             if let NodeKind::Inner { left, right } = bvh.nodes[kids[k] as usize].kind() {
                 kids[k] = left;
                 kids[n] = right;
+                openable[k] = area_if_opens(left);
+                openable[n] = area_if_opens(right);
                 n += 1;
             }
         }
+        // Large subtrees are collapsed on other threads into parts of their own, appended
+        // below in lane order: the nodes and packets the sequential walk makes, in its order.
+        let mut parts: Vec<Option<WideBvh>> = if below[binary as usize] >= parts_from {
+            crate::parallel::map(&kids[..n], |&kid| {
+                (opens(kid) && below[kid as usize] >= parts_from / 4).then(|| {
+                    let mut part = WideBvh::empty(0, 0);
+                    part.collapse(bvh, below, kid, parts_from);
+                    part
+                })
+            })
+        } else {
+            Vec::new()
+        };
         let mut node = WideNode::EMPTY;
         for (lane, &kid) in kids[..n].iter().enumerate() {
             node.set_bounds(lane, bvh, kid);
             self.sources[index][lane] = kid;
+            if let Some(part) = parts.get_mut(lane).and_then(Option::take) {
+                node.child[lane] = self.append(part);
+                continue;
+            }
             if opens(kid) {
-                node.child[lane] = self.collapse(bvh, below, kid);
+                node.child[lane] = self.collapse(bvh, below, kid, parts_from);
             } else {
                 node.set_leaf(lane, self.packet_leaf(bvh, kid));
             }
         }
         self.nodes[index] = node;
         index as i32
+    }
+
+    /// Appends a part collapsed on its own (its root is its node 0), shifting its child
+    /// and packet indices past what this one holds; returns the index of its root.
+    fn append(&mut self, part: WideBvh) -> i32 {
+        let node_base = self.nodes.len() as i32;
+        let packet_base = self.packet_slots.len() as i32;
+        self.nodes.extend(part.nodes.into_iter().map(|mut node| {
+            for (lane, child) in node.child.iter_mut().enumerate() {
+                if node.leaf_lanes & (1 << lane) != 0 {
+                    // `-first - 1` for packets from `first`: shifting `first` lowers it.
+                    *child -= packet_base;
+                } else if *child >= 0 {
+                    *child += node_base;
+                }
+            }
+            node
+        }));
+        self.sources.extend(part.sources);
+        self.origins.extend(part.origins);
+        self.packet_slots.extend(part.packet_slots);
+        node_base
     }
 
     /// Gathers the slots below binary node `binary` (left to right) into new packets: the
@@ -400,16 +468,15 @@ fn record_packet_leaf<S: TraversalStats>(bvh: &Bvh, source: u32, stats: &mut S) 
 /// Per binary node, the primitives in the leaves below it.
 fn primitives_below(bvh: &Bvh) -> Vec<u32> {
     let mut below = vec![0u32; bvh.nodes.len()];
-    // Post-order without recursion: a node is summed once both children are.
-    let mut pending: Vec<(u32, bool)> = vec![(0, false)];
-    while let Some((node, children_done)) = pending.pop() {
-        match bvh.nodes[node as usize].kind() {
-            NodeKind::Leaf(slots) => below[node as usize] = slots.len() as u32,
-            NodeKind::Inner { left, right } if children_done => {
-                below[node as usize] = below[left as usize] + below[right as usize];
+    // Children are stored after their parents: one backward sweep sums every node.
+    for i in (0..bvh.nodes.len()).rev() {
+        below[i] = match bvh.nodes[i].kind() {
+            NodeKind::Leaf(slots) => slots.len() as u32,
+            NodeKind::Inner { left, right } => {
+                let count = |k: u32| below.get(k as usize).copied().unwrap_or(0);
+                count(left) + count(right)
             }
-            NodeKind::Inner { left, right } => pending.extend([(node, true), (right, false), (left, false)]),
-        }
+        };
     }
     below
 }
@@ -472,6 +539,23 @@ impl WideRayTest {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Collapsing in parts (on rayon's threads) gives the sequential collapse's nodes and
+    /// packets, bit for bit, whatever the size from which parts are made.
+    #[test]
+    fn collapsing_in_parts_equals_the_sequential_collapse() {
+        let boxes = crate::generate::random_boxes(30_000, 100.0, 1.5, 7);
+        for params in [crate::BuildParams::sah(), crate::BuildParams::median().with_max_leaf_size(3)] {
+            let bvh = Bvh::build(&boxes, &params).unwrap_or_else(|e| panic!("{e}"));
+            let sequential = WideBvh::from_bvh_in_parts(&bvh, u32::MAX);
+            for parts_from in [PARALLEL_COLLAPSE, 64, 8] {
+                assert!(
+                    WideBvh::from_bvh_in_parts(&bvh, parts_from) == sequential,
+                    "{params:?}: parts from {parts_from} primitives differ"
+                );
+            }
+        }
+    }
 
     /// Every lane's entry distance and hit are bit for bit those of `Ray::intersect_aabb`,
     /// over rays and boxes on grid values and signed zeros (boundary cases).

@@ -1,0 +1,78 @@
+//! Data-parallel loops of the build, on rayon's threads with the `parallel` feature and
+//! in order without it. Every helper gives the same result either way, at any thread
+//! count: maps are element-wise, and sums add fixed-size chunks in a fixed order, so a
+//! floating-point total never depends on how the work was split.
+
+/// Elements per chunk of [`sum_by_chunks`]: large enough that a chunk outweighs a task.
+const SUM_CHUNK: usize = 4096;
+
+/// `f` of every element of `items`, in order.
+pub(crate) fn map<T: Sync, U: Send>(items: &[T], f: impl Fn(&T) -> U + Sync + Send) -> Vec<U> {
+    #[cfg(feature = "parallel")]
+    {
+        use rayon::prelude::*;
+        items.par_iter().map(f).collect()
+    }
+    #[cfg(not(feature = "parallel"))]
+    items.iter().map(f).collect()
+}
+
+/// `f(i)` for every `i` in `0..n`, in order.
+pub(crate) fn map_indices<U: Send>(n: usize, f: impl Fn(usize) -> U + Sync + Send) -> Vec<U> {
+    #[cfg(feature = "parallel")]
+    {
+        use rayon::prelude::*;
+        (0..n).into_par_iter().map(f).collect()
+    }
+    #[cfg(not(feature = "parallel"))]
+    (0..n).map(f).collect()
+}
+
+/// `Σ f(i)` over `i` in `0..n`, added within chunks of [`SUM_CHUNK`] indices and then
+/// chunk by chunk, in index order; no allocation. [`sum_by_chunks`] gives the same bits.
+pub(crate) fn sum_by_chunks_in_order(n: usize, f: impl Fn(usize) -> f64) -> f64 {
+    (0..n.div_ceil(SUM_CHUNK)).map(|c| chunk_sum(c, n, &f)).fold(0.0, |sum, x| sum + x)
+}
+
+/// [`sum_by_chunks_in_order`] with the chunks on rayon's threads: the same bits at any
+/// thread count (a plain parallel sum adds in an order that depends on how rayon split
+/// the work).
+pub(crate) fn sum_by_chunks(n: usize, f: impl Fn(usize) -> f64 + Sync + Send) -> f64 {
+    map_indices(n.div_ceil(SUM_CHUNK), |c| chunk_sum(c, n, &f)).into_iter().fold(0.0, |sum, x| sum + x)
+}
+
+fn chunk_sum(c: usize, n: usize, f: impl Fn(usize) -> f64) -> f64 {
+    (c * SUM_CHUNK..((c + 1) * SUM_CHUNK).min(n)).map(f).fold(0.0, |sum, x| sum + x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn maps_keep_the_order() {
+        let items: Vec<u32> = (0..10_000).collect();
+        assert_eq!(map(&items, |&x| x * 3), (0..10_000).map(|x| x * 3).collect::<Vec<_>>());
+        assert_eq!(map_indices(5, |i| i * i), vec![0, 1, 4, 9, 16]);
+        assert!(map_indices(0, |i| i).is_empty());
+    }
+
+    /// The chunked sum is the sequential chunk-by-chunk sum, bit for bit, whatever rayon
+    /// does: terms of very different sizes make any other order give other bits.
+    #[test]
+    fn chunked_sums_add_in_a_fixed_order() {
+        let term = |i: usize| if i.is_multiple_of(7) { 1e16 } else { 0.1 + i as f64 * 1e-3 };
+        for n in [0, 1, SUM_CHUNK - 1, SUM_CHUNK, 3 * SUM_CHUNK + 17] {
+            let mut want = 0.0f64;
+            for c in 0..n.div_ceil(SUM_CHUNK) {
+                let mut chunk = 0.0f64;
+                for i in c * SUM_CHUNK..((c + 1) * SUM_CHUNK).min(n) {
+                    chunk += term(i);
+                }
+                want += chunk;
+            }
+            assert_eq!(sum_by_chunks(n, term).to_bits(), want.to_bits(), "n = {n}");
+            assert_eq!(sum_by_chunks_in_order(n, term).to_bits(), want.to_bits(), "n = {n}");
+        }
+    }
+}
