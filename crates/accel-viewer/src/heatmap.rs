@@ -35,7 +35,8 @@ impl Heatmap {
         let (width, height) = (width.max(1), height.max(1));
         let aspect = width as f32 / height as f32;
         let mut nodes = vec![0u32; width as usize * height as usize];
-        nodes.par_chunks_mut(width as usize).enumerate().for_each(|(y, row)| {
+        // One task per row, so rows of sky and rows of geometry balance.
+        nodes.par_chunks_mut(width as usize).enumerate().with_max_len(1).for_each(|(y, row)| {
             for (x, cell) in row.iter_mut().enumerate() {
                 let fraction = [(x as f32 + 0.5) / width as f32, (y as f32 + 0.5) / height as f32];
                 let ray = camera.ray_through(fraction, aspect);

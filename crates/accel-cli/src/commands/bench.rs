@@ -53,8 +53,12 @@ fn median(mut v: Vec<f64>) -> f64 {
     v.get(v.len() / 2).copied().unwrap_or(0.0)
 }
 
-/// Runs `f` `repeats` times and returns the median seconds and the last result.
+/// Runs `f` once untimed, then `repeats` times, and returns the median seconds and the
+/// last result. The untimed run takes the first-use costs (a fresh pool's threads
+/// starting, their first allocations): 35-41 ms against 28-29 ms for the next builds of
+/// the horse on 2 threads.
 fn timed<T>(repeats: usize, mut f: impl FnMut() -> T) -> (f64, T) {
+    std::hint::black_box(f());
     let mut times = Vec::with_capacity(repeats);
     let mut last = None;
     for _ in 0..repeats.max(1) {
@@ -335,7 +339,12 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
                     let start = Instant::now();
                     let hits = if threaded {
                         pool.install(|| {
+                            // One task per chunk: rayon's adaptive splitting stops dividing
+                            // a range nobody steals, so one thread can be left with the
+                            // expensive part of an image (BrainStem's primary rays: 1.47×
+                            // on 2 threads as ranges, 2.07× as chunks).
                             rays.par_chunks(1024)
+                                .with_max_len(1)
                                 .map(|c| c.iter().filter(|ray| closest(&s, engine, ray).is_finite()).count())
                                 .sum::<usize>()
                         })

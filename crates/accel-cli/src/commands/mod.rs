@@ -110,7 +110,9 @@ pub fn trace_rays(scene: &Scene, rays: &[Ray], any_hit: bool, threads: usize) ->
         let pool = thread_pool(threads)?;
         pool.install(|| {
             let start = Instant::now();
-            let parts: Vec<_> = rays.par_chunks(CHUNK).map(trace_chunk).collect();
+            // One task per chunk, so that cheap and expensive parts of a ray file
+            // balance (see `bench`).
+            let parts: Vec<_> = rays.par_chunks(CHUNK).with_max_len(1).map(trace_chunk).collect();
             (parts, start.elapsed().as_secs_f64())
         })
     };

@@ -36,6 +36,8 @@ pub fn run(args: &RenderArgs) -> Result<ExitCode> {
     let samples: Vec<(Option<SceneHit>, u64)> = pool.install(|| {
         (0..image_h)
             .into_par_iter()
+            // One task per row: rows of sky and rows of dense geometry balance.
+            .with_max_len(1)
             .flat_map_iter(|y| {
                 let row: Vec<_> = (0..w)
                     .map(|x| {
