@@ -17,6 +17,20 @@ pub(crate) fn map<T: Sync, U: Send>(items: &[T], f: impl Fn(&T) -> U + Sync + Se
     items.iter().map(f).collect()
 }
 
+/// `f` of every element of `items`, its two parts in two vectors, in one pass.
+pub(crate) fn map_unzip<T: Sync, A: Send, B: Send>(
+    items: &[T],
+    f: impl Fn(&T) -> (A, B) + Sync + Send,
+) -> (Vec<A>, Vec<B>) {
+    #[cfg(feature = "parallel")]
+    {
+        use rayon::prelude::*;
+        items.par_iter().map(f).unzip()
+    }
+    #[cfg(not(feature = "parallel"))]
+    items.iter().map(f).unzip()
+}
+
 /// `f(i)` for every `i` in `0..n`, in order.
 pub(crate) fn map_indices<U: Send>(n: usize, f: impl Fn(usize) -> U + Sync + Send) -> Vec<U> {
     #[cfg(feature = "parallel")]
@@ -54,6 +68,9 @@ mod tests {
         let items: Vec<u32> = (0..10_000).collect();
         assert_eq!(map(&items, |&x| x * 3), (0..10_000).map(|x| x * 3).collect::<Vec<_>>());
         assert_eq!(map_indices(5, |i| i * i), vec![0, 1, 4, 9, 16]);
+        let (doubled, text) = map_unzip(&items, |&x| (2 * x, x.to_string()));
+        assert_eq!(doubled, (0..10_000).map(|x| 2 * x).collect::<Vec<_>>());
+        assert_eq!((text.len(), text[9_999].as_str()), (10_000, "9999"));
         assert!(map_indices(0, |i| i).is_empty());
     }
 

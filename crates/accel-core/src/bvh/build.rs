@@ -229,11 +229,10 @@ struct Shared {
 
 impl Shared {
     fn new(bounds: &[Aabb3], params: &BuildParams) -> Self {
-        Self {
-            bounds: crate::parallel::map(bounds, |b| Box4 { min: b.min.into(), max: b.max.into() }),
-            centroids: crate::parallel::map(bounds, |b| Vec3A::from(b.centroid())),
-            params: *params,
-        }
+        let (bounds, centroids) = crate::parallel::map_unzip(bounds, |b| {
+            (Box4 { min: b.min.into(), max: b.max.into() }, Vec3A::from(b.centroid()))
+        });
+        Self { bounds, centroids, params: *params }
     }
 }
 

@@ -125,13 +125,9 @@ impl Tree {
     /// The tree of `nodes`; the per-node arrays are filled on rayon's threads (with the
     /// `parallel` feature), the heights in one backward pass (children follow parents).
     fn from_nodes(nodes: &[BvhNode]) -> Self {
-        let kids = parallel::map(nodes, |node| match node.kind() {
-            NodeKind::Inner { left, right } => [left, right],
-            NodeKind::Leaf(_) => [NONE, NONE],
-        });
-        let leaf = parallel::map(nodes, |node| match node.kind() {
-            NodeKind::Inner { .. } => (0, 0),
-            NodeKind::Leaf(range) => (range.start as u32, range.len() as u32),
+        let (kids, leaf) = parallel::map_unzip(nodes, |node| match node.kind() {
+            NodeKind::Inner { left, right } => ([left, right], (0, 0)),
+            NodeKind::Leaf(range) => ([NONE, NONE], (range.start as u32, range.len() as u32)),
         });
         let parent = parents(&kids);
         let mut height = vec![0u32; nodes.len()];
