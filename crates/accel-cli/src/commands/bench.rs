@@ -69,34 +69,6 @@ fn timed<T>(repeats: usize, mut f: impl FnMut() -> T) -> (f64, T) {
     (median(times), last.unwrap_or_else(f))
 }
 
-/// [`timed`] on one thread and on `pool`, the runs alternating so that a slow spell of
-/// the machine falls on both sides of the scaling ratio: median seconds on one thread, on
-/// the pool, and the last result.
-fn timed_on_both<T: Send>(
-    repeats: usize,
-    single: &rayon::ThreadPool,
-    pool: &rayon::ThreadPool,
-    f: impl Fn() -> T + Send + Sync,
-) -> (f64, f64, T) {
-    let run = |on: &rayon::ThreadPool| {
-        on.install(|| {
-            let start = Instant::now();
-            let result = f();
-            (start.elapsed().as_secs_f64(), result)
-        })
-    };
-    std::hint::black_box((run(single), run(pool)));
-    let (mut one, mut many) = (Vec::with_capacity(repeats), Vec::with_capacity(repeats));
-    let mut last = None;
-    for _ in 0..repeats.max(1) {
-        let (seconds, result) = run(single);
-        one.push(seconds);
-        last = Some(result);
-        many.push(run(pool).0);
-    }
-    (median(one), median(many), last.unwrap_or_else(|| run(single).1))
-}
-
 fn obvhs_ray(r: &Ray) -> obvhs::ray::Ray {
     obvhs::ray::Ray::new(r.origin.into(), r.direction.into(), r.t_min, r.t_max)
 }
@@ -298,8 +270,12 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
     let bar = crate::progress::spinner("building");
     let pool = thread_pool(threads)?;
     let single = thread_pool(1)?;
-    let (accel_build, accel_build_threaded, accel) =
-        timed_on_both(r, &single, &pool, || TriangleBlas::from_triangles(&world, &params));
+    // One series per pool, not alternating builds: a pool whose threads have just slept
+    // through another pool's build starts them on one core (SciFiHelmet's 2-thread builds:
+    // 7.3-9.6 ms alternating, 6.0-6.5 ms in a series).
+    let (accel_build, accel) = single.install(|| timed(r, || TriangleBlas::from_triangles(&world, &params)));
+    let (accel_build_threaded, _) =
+        pool.install(|| timed(r, || TriangleBlas::from_triangles(&world, &params)));
     let accel = accel.map_err(Failure::input)?.with_intersector(args.build.intersector());
     let (bvh2_build, bvh2) = timed(r, || {
         obvhs::bvh2::builder::build_bvh2_from_tris(
