@@ -48,17 +48,26 @@ struct Structures {
     cwbvh_tris: Vec<obvhs::triangle::Triangle>,
 }
 
+/// How long [`timed`] runs its work before timing it.
+const WARM_UP: std::time::Duration = std::time::Duration::from_millis(100);
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v.get(v.len() / 2).copied().unwrap_or(0.0)
 }
 
-/// Runs `f` once untimed, then `repeats` times, and returns the median seconds and the
-/// last result. The untimed run takes the first-use costs (a fresh pool's threads
-/// starting, their first allocations): 35-41 ms against 28-29 ms for the next builds of
-/// the horse on 2 threads.
+/// Runs `f` untimed for at least [`WARM_UP`] (once at the least), then `repeats` times,
+/// and returns the median seconds and the last result. The untimed runs take the
+/// first-use costs: a fresh pool's threads starting and their first allocations (horse,
+/// 2 threads: 35-41 ms against 28-29 ms for the next builds), and the scheduler spreading
+/// newly woken threads over the cores (DamagedHelmet's 4 ms builds, 2 threads: 6.5-6.9 ms
+/// in the first five after one untimed build).
 fn timed<T>(repeats: usize, mut f: impl FnMut() -> T) -> (f64, T) {
+    let warm_up = Instant::now();
     std::hint::black_box(f());
+    while warm_up.elapsed() < WARM_UP {
+        std::hint::black_box(f());
+    }
     let mut times = Vec::with_capacity(repeats);
     let mut last = None;
     for _ in 0..repeats.max(1) {
