@@ -431,7 +431,7 @@ fn write_packets(packets: &mut [TrianglePacket], wide: &WideBvh, triangles: &[Tr
     #[cfg(feature = "parallel")]
     {
         use rayon::prelude::*;
-        packets.par_iter_mut().zip(wide.packet_slots()).for_each(write);
+        packets.par_iter_mut().zip(wide.packet_slots()).with_min_len(parallel::MIN_TASK).for_each(write);
     }
     #[cfg(not(feature = "parallel"))]
     packets.iter_mut().zip(wide.packet_slots()).for_each(write);
@@ -447,14 +447,7 @@ pub fn segment_ray(a: Vec3, b: Vec3) -> Option<Ray> {
 /// Each triangle's bounds, or the empty box for one that is not
 /// [usable](Triangle::is_usable): the boxes a BLAS is built over (and validated against).
 pub fn usable_bounds(triangles: &[Triangle]) -> Vec<Aabb3> {
-    let bounds = |t: &Triangle| if t.is_usable() { t.bounds() } else { Aabb3::EMPTY };
-    #[cfg(feature = "parallel")]
-    {
-        use rayon::prelude::*;
-        triangles.par_iter().map(bounds).collect()
-    }
-    #[cfg(not(feature = "parallel"))]
-    triangles.iter().map(bounds).collect()
+    parallel::map(triangles, |t| if t.is_usable() { t.bounds() } else { Aabb3::EMPTY })
 }
 
 /// Resolves an indexed mesh into triangles, checking every index.

@@ -6,12 +6,31 @@
 /// Elements per chunk of [`sum_by_chunks`]: large enough that a chunk outweighs a task.
 const SUM_CHUNK: usize = 4096;
 
-/// `f` of every element of `items`, in order.
+/// Fewest elements a map hands to one task. Waking a sleeping thread costs 35-60 µs on
+/// these virtual machines (two 20 µs tasks after a serial gap take 55 µs), more than a
+/// map over a few thousand elements takes on one: smaller maps stay on the calling thread.
+#[cfg(feature = "parallel")]
+pub(crate) const MIN_TASK: usize = 4096;
+
+/// `f` of every element of `items`, in order (on rayon's threads, in tasks of at least
+/// `MIN_TASK` elements).
 pub(crate) fn map<T: Sync, U: Send>(items: &[T], f: impl Fn(&T) -> U + Sync + Send) -> Vec<U> {
     #[cfg(feature = "parallel")]
     {
         use rayon::prelude::*;
-        items.par_iter().map(f).collect()
+        items.par_iter().with_min_len(MIN_TASK).map(f).collect()
+    }
+    #[cfg(not(feature = "parallel"))]
+    items.iter().map(f).collect()
+}
+
+/// `f` of every element of `items`, in order, each element a task of its own: for a few
+/// large pieces of work, which [`map`] would keep on one thread.
+pub(crate) fn map_tasks<T: Sync, U: Send>(items: &[T], f: impl Fn(&T) -> U + Sync + Send) -> Vec<U> {
+    #[cfg(feature = "parallel")]
+    {
+        use rayon::prelude::*;
+        items.par_iter().with_max_len(1).map(f).collect()
     }
     #[cfg(not(feature = "parallel"))]
     items.iter().map(f).collect()
@@ -25,7 +44,7 @@ pub(crate) fn map_unzip<T: Sync, A: Send, B: Send>(
     #[cfg(feature = "parallel")]
     {
         use rayon::prelude::*;
-        items.par_iter().map(f).unzip()
+        items.par_iter().with_min_len(MIN_TASK).map(f).unzip()
     }
     #[cfg(not(feature = "parallel"))]
     items.iter().map(f).unzip()
@@ -36,7 +55,7 @@ pub(crate) fn map_indices<U: Send>(n: usize, f: impl Fn(usize) -> U + Sync + Sen
     #[cfg(feature = "parallel")]
     {
         use rayon::prelude::*;
-        (0..n).into_par_iter().map(f).collect()
+        (0..n).into_par_iter().with_min_len(MIN_TASK).map(f).collect()
     }
     #[cfg(not(feature = "parallel"))]
     (0..n).map(f).collect()
@@ -52,7 +71,15 @@ pub(crate) fn sum_by_chunks_in_order(n: usize, f: impl Fn(usize) -> f64) -> f64 
 /// thread count (a plain parallel sum adds in an order that depends on how rayon split
 /// the work).
 pub(crate) fn sum_by_chunks(n: usize, f: impl Fn(usize) -> f64 + Sync + Send) -> f64 {
-    map_indices(n.div_ceil(SUM_CHUNK), |c| chunk_sum(c, n, &f)).into_iter().fold(0.0, |sum, x| sum + x)
+    let chunks = n.div_ceil(SUM_CHUNK);
+    #[cfg(feature = "parallel")]
+    let sums: Vec<f64> = {
+        use rayon::prelude::*;
+        (0..chunks).into_par_iter().map(|c| chunk_sum(c, n, &f)).collect()
+    };
+    #[cfg(not(feature = "parallel"))]
+    let sums: Vec<f64> = (0..chunks).map(|c| chunk_sum(c, n, &f)).collect();
+    sums.into_iter().fold(0.0, |sum, x| sum + x)
 }
 
 fn chunk_sum(c: usize, n: usize, f: impl Fn(usize) -> f64) -> f64 {
@@ -68,6 +95,7 @@ mod tests {
         let items: Vec<u32> = (0..10_000).collect();
         assert_eq!(map(&items, |&x| x * 3), (0..10_000).map(|x| x * 3).collect::<Vec<_>>());
         assert_eq!(map_indices(5, |i| i * i), vec![0, 1, 4, 9, 16]);
+        assert_eq!(map_tasks(&[3, 1, 2], |&x| x * 10), vec![30, 10, 20]);
         let (doubled, text) = map_unzip(&items, |&x| (2 * x, x.to_string()));
         assert_eq!(doubled, (0..10_000).map(|x| 2 * x).collect::<Vec<_>>());
         assert_eq!((text.len(), text[9_999].as_str()), (10_000, "9999"));

@@ -63,14 +63,14 @@ fn parents(kids: &[[u32; 2]]) -> Vec<u32> {
         use rayon::prelude::*;
         use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
         let parent: Vec<AtomicU32> = parallel::map_indices(kids.len(), |_| AtomicU32::new(NONE));
-        kids.par_iter().enumerate().for_each(|(i, pair)| {
+        kids.par_iter().with_min_len(parallel::MIN_TASK).enumerate().for_each(|(i, pair)| {
             for &k in pair.iter().filter(|&&k| k != NONE) {
                 if let Some(slot) = parent.get(k as usize) {
                     slot.store(i as u32, Relaxed);
                 }
             }
         });
-        parent.into_par_iter().map(AtomicU32::into_inner).collect()
+        parent.into_par_iter().with_min_len(parallel::MIN_TASK).map(AtomicU32::into_inner).collect()
     }
     #[cfg(not(feature = "parallel"))]
     {

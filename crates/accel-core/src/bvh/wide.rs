@@ -200,7 +200,7 @@ impl WideBvh {
         // Large subtrees are collapsed on other threads into parts of their own, appended
         // below in lane order: the nodes and packets the sequential walk makes, in its order.
         let mut parts: Vec<Option<WideBvh>> = if below[binary as usize] >= parts_from {
-            crate::parallel::map(&kids[..n], |&kid| {
+            crate::parallel::map_tasks(&kids[..n], |&kid| {
                 (opens(kid) && below[kid as usize] >= parts_from / 4).then(|| {
                     let mut part = WideBvh::empty(0, 0);
                     part.collapse(bvh, below, kid, parts_from);
