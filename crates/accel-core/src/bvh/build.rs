@@ -315,6 +315,16 @@ impl Bin {
     }
 }
 
+/// A side's bounds and centroid bounds, as an SAH sweep finds them.
+type SideBounds = (Box4, Box4);
+
+/// Where a node is cut: the first slot of its right side (the slots partitioned), and each
+/// side's [`SideBounds`] when an SAH sweep found them (a median split leaves them unknown).
+struct Cut {
+    mid: usize,
+    sides: Option<(SideBounds, SideBounds)>,
+}
+
 /// The chosen binned split of a node.
 struct SahSplit {
     axis: usize,
@@ -323,8 +333,8 @@ struct SahSplit {
     /// `A(L)·n_L + A(R)·n_R` in half-area units.
     cost: f32,
     /// Bounds and centroid bounds of the two sides.
-    left: (Box4, Box4),
-    right: (Box4, Box4),
+    left: SideBounds,
+    right: SideBounds,
 }
 
 /// Maps a centroid coordinate to its bin; shared by binning and partitioning so that
@@ -415,7 +425,7 @@ fn build_subtree(
     offset: usize,
     (start, end): (usize, usize),
     depth: u32,
-    known: Option<(Box4, Box4)>,
+    known: Option<SideBounds>,
 ) -> (Vec<BvhNode>, u32) {
     #[cfg(feature = "parallel")]
     if end - start >= PARALLEL_THRESHOLD {
@@ -437,20 +447,20 @@ fn build_part(
     offset: usize,
     (start, end): (usize, usize),
     depth: u32,
-    known: Option<(Box4, Box4)>,
+    known: Option<SideBounds>,
 ) -> (Part, u32) {
     if end - start < PARALLEL_THRESHOLD {
         let (nodes, max_depth) = build_subtree(shared, indices, offset, (start, end), depth, known);
         return (Part::Nodes(nodes), max_depth);
     }
     let (bounds, split) = Builder::new(shared, indices, offset, 1).choose_split(start, end, depth, known);
-    let Some((mid, children)) = split else {
+    let Some(Cut { mid, sides }) = split else {
         return (Part::Nodes(vec![BvhNode::leaf(bounds, start as u32, (end - start) as u32)]), depth);
     };
     let (left_slots, right_slots) = indices.split_at_mut(mid - offset);
     let ((left, left_depth), (right, right_depth)) = rayon::join(
-        || build_part(shared, left_slots, offset, (start, mid), depth + 1, children.map(|c| c.0)),
-        || build_part(shared, right_slots, mid, (mid, end), depth + 1, children.map(|c| c.1)),
+        || build_part(shared, left_slots, offset, (start, mid), depth + 1, sides.map(|s| s.0)),
+        || build_part(shared, right_slots, mid, (mid, end), depth + 1, sides.map(|s| s.1)),
     );
     (Part::Split { bounds, children: Box::new((left, right)) }, left_depth.max(right_depth))
 }
@@ -537,28 +547,26 @@ impl<'s, 'i> Builder<'s, 'i> {
 
     /// Builds the subtree over `indices[start..end]` at `depth`, whose bounds and centroid
     /// bounds are `known` when the parent's SAH sweep already has them; returns its index.
-    fn build_node(&mut self, start: usize, end: usize, depth: u32, known: Option<(Box4, Box4)>) -> u32 {
+    fn build_node(&mut self, start: usize, end: usize, depth: u32, known: Option<SideBounds>) -> u32 {
         let index = self.nodes.len() as u32;
         let (bounds, split) = self.choose_split(start, end, depth, known);
         self.nodes.push(BvhNode::leaf(bounds, start as u32, (end - start) as u32));
-        let Some((mid, children)) = split else { return index };
-        let left = self.build_node(start, mid, depth + 1, children.map(|c| c.0));
-        let right = self.build_node(mid, end, depth + 1, children.map(|c| c.1));
+        let Some(Cut { mid, sides }) = split else { return index };
+        let left = self.build_node(start, mid, depth + 1, sides.map(|s| s.0));
+        let right = self.build_node(mid, end, depth + 1, sides.map(|s| s.1));
         self.nodes[index as usize] = BvhNode::inner(bounds, left, right);
         index
     }
 
-    /// The bounds of the node over `indices[start..end]` at `depth`, and how it splits:
-    /// `None` for a leaf, else where the right side starts (the slots partitioned) and,
-    /// after an SAH split, the two sides' bounds and centroid bounds.
-    #[allow(clippy::type_complexity)]
+    /// The bounds of the node over `indices[start..end]` at `depth`, and where it is cut
+    /// (`None`: it stays a leaf).
     fn choose_split(
         &mut self,
         start: usize,
         end: usize,
         depth: u32,
-        known: Option<(Box4, Box4)>,
-    ) -> (Aabb3, Option<(usize, Option<((Box4, Box4), (Box4, Box4))>)>) {
+        known: Option<SideBounds>,
+    ) -> (Aabb3, Option<Cut>) {
         self.max_depth = self.max_depth.max(depth);
         let (bounds4, centroid_bounds4) = known.unwrap_or_else(|| self.range_bounds(start, end));
         let (bounds, centroid_bounds) = (bounds4.to_aabb(), centroid_bounds4.to_aabb());
@@ -570,7 +578,7 @@ impl<'s, 'i> Builder<'s, 'i> {
         // The depth guard: once SAH splits have used up the slack, median splits (which
         // halve the count) take over, so no input can push a leaf past MAX_DEPTH.
         let must_balance = depth + ceil_log2(count) + 1 >= MAX_DEPTH;
-        let split = match self.shared.params.strategy {
+        let cut = match self.shared.params.strategy {
             BuildStrategy::BinnedSah { bins } if !must_balance => {
                 // A node of n primitives fills at most n bins: sweeping more is wasted work,
                 // and most nodes are small.
@@ -584,11 +592,11 @@ impl<'s, 'i> Builder<'s, 'i> {
                             return (bounds, None);
                         }
                         let mid = self.partition(start, end, &split);
-                        (mid, Some((split.left, split.right)))
+                        Cut { mid, sides: Some((split.left, split.right)) }
                     }
                     // All centroids coincide: nothing to tell them apart, so halve by index.
                     None if count <= max_leaf => return (bounds, None),
-                    None => (start + count / 2, None),
+                    None => Cut { mid: start + count / 2, sides: None },
                 }
             }
             // The specification's median split, and the depth guard's.
@@ -596,10 +604,10 @@ impl<'s, 'i> Builder<'s, 'i> {
                 if count <= max_leaf {
                     return (bounds, None);
                 }
-                (self.median_split(start, end, &centroid_bounds), None)
+                Cut { mid: self.median_split(start, end, &centroid_bounds), sides: None }
             }
         };
-        (bounds, Some(split))
+        (bounds, Some(cut))
     }
 
     fn range_bounds(&self, start: usize, end: usize) -> (Box4, Box4) {
