@@ -50,15 +50,12 @@ pub(crate) fn map_unzip<T: Sync, A: Send, B: Send>(
     items.iter().map(f).unzip()
 }
 
-/// `f(i)` for every `i` in `0..n`, in order.
+/// `f(i)` for every `i` in `0..n`, in order, on rayon's threads (in tasks of at least
+/// `MIN_TASK` indices); only parallel code needs it.
+#[cfg(feature = "parallel")]
 pub(crate) fn map_indices<U: Send>(n: usize, f: impl Fn(usize) -> U + Sync + Send) -> Vec<U> {
-    #[cfg(feature = "parallel")]
-    {
-        use rayon::prelude::*;
-        (0..n).into_par_iter().with_min_len(MIN_TASK).map(f).collect()
-    }
-    #[cfg(not(feature = "parallel"))]
-    (0..n).map(f).collect()
+    use rayon::prelude::*;
+    (0..n).into_par_iter().with_min_len(MIN_TASK).map(f).collect()
 }
 
 /// `Σ f(i)` over `i` in `0..n`, added within chunks of [`SUM_CHUNK`] indices and then
@@ -94,12 +91,16 @@ mod tests {
     fn maps_keep_the_order() {
         let items: Vec<u32> = (0..10_000).collect();
         assert_eq!(map(&items, |&x| x * 3), (0..10_000).map(|x| x * 3).collect::<Vec<_>>());
-        assert_eq!(map_indices(5, |i| i * i), vec![0, 1, 4, 9, 16]);
         assert_eq!(map_tasks(&[3, 1, 2], |&x| x * 10), vec![30, 10, 20]);
         let (doubled, text) = map_unzip(&items, |&x| (2 * x, x.to_string()));
         assert_eq!(doubled, (0..10_000).map(|x| 2 * x).collect::<Vec<_>>());
         assert_eq!((text.len(), text[9_999].as_str()), (10_000, "9999"));
-        assert!(map_indices(0, |i| i).is_empty());
+        #[cfg(feature = "parallel")]
+        {
+            assert_eq!(map_indices(5, |i| i * i), vec![0, 1, 4, 9, 16]);
+            assert_eq!(map_indices(20_000, |i| i)[19_999], 19_999);
+            assert!(map_indices(0, |i| i).is_empty());
+        }
     }
 
     /// The chunked sum is the sequential chunk-by-chunk sum, bit for bit, whatever rayon

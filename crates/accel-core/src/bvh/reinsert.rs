@@ -446,7 +446,8 @@ impl Rounds {
         let by_score = |a: &(f64, u32), b: &(f64, u32)| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1));
         let nodes = tree.boxes.len();
         let keep = nodes.div_ceil(share);
-        let scored = parallel::map_indices(nodes.div_ceil(SCORE_CHUNK), |c| {
+        let chunks: Vec<usize> = (0..nodes.div_ceil(SCORE_CHUNK)).collect();
+        let scored = parallel::map_tasks(&chunks, |&c| {
             let range = (c * SCORE_CHUNK) as u32..((c + 1) * SCORE_CHUNK).min(nodes) as u32;
             let mut worst: Vec<(f64, u32)> = range.filter_map(candidate).collect();
             let candidates = worst.len();
