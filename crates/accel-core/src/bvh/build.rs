@@ -390,7 +390,8 @@ pub(super) fn build(bounds: &[Aabb3], params: &BuildParams) -> Result<Bvh, Build
     let excluded = (bounds.len() - indices.len()) as u32;
     let shared = Shared::new(bounds, params);
     let len = indices.len();
-    let (mut nodes, mut max_depth) = build_subtree(&shared, &mut indices, 0, (0, len), 0, None);
+    let (mut nodes, mut max_depth) =
+        build_subtree(&shared, &mut indices, Span { offset: 0, start: 0, end: len, depth: 0, known: None });
     if let Some(depth) = super::reinsert::optimize(
         &mut nodes,
         &mut indices,
@@ -415,23 +416,28 @@ pub(super) fn build(bounds: &[Aabb3], params: &BuildParams) -> Result<Bvh, Build
     Ok(bvh)
 }
 
-/// Builds the subtree over slots `start..end` (whose index array `indices` starts at slot
-/// `offset`) at `depth`: its nodes, child indices local to them, and its deepest leaf's
-/// depth. With the `parallel` feature a large subtree is built as a [`Part`] tree on
-/// rayon's threads and laid out once at the end, each node copied once.
-fn build_subtree(
-    shared: &Shared,
-    indices: &mut [u32],
+/// Where a subtree's build stands: its slots `start..end` (the index array it is handed
+/// starts at slot `offset`), its depth, and its bounds and centroid bounds when the
+/// parent's SAH sweep already has them.
+#[derive(Clone, Copy)]
+struct Span {
     offset: usize,
-    (start, end): (usize, usize),
+    start: usize,
+    end: usize,
     depth: u32,
     known: Option<SideBounds>,
-) -> (Vec<BvhNode>, u32) {
+}
+
+/// Builds the subtree over `span`: its nodes, child indices local to them, and its
+/// deepest leaf's depth. With the `parallel` feature a large subtree is built as a
+/// [`Part`] tree on rayon's threads and laid out once at the end, each node copied once.
+fn build_subtree(shared: &Shared, indices: &mut [u32], span: Span) -> (Vec<BvhNode>, u32) {
     #[cfg(feature = "parallel")]
-    if end - start >= PARALLEL_THRESHOLD {
-        let (part, max_depth) = build_part(shared, indices, offset, (start, end), depth, known);
+    if span.end - span.start >= PARALLEL_THRESHOLD {
+        let (part, max_depth) = build_part(shared, indices, span);
         return (part.into_nodes(), max_depth);
     }
+    let Span { offset, start, end, depth, known } = span;
     let mut builder = Builder::new(shared, indices, offset, (2 * (end - start)).max(1));
     builder.build_node(start, end, depth, known);
     (builder.nodes, builder.max_depth)
@@ -441,16 +447,10 @@ fn build_subtree(
 /// the sequential build makes, but held as pieces until [`Part::into_nodes`] lays them
 /// out in one pass.
 #[cfg(feature = "parallel")]
-fn build_part(
-    shared: &Shared,
-    indices: &mut [u32],
-    offset: usize,
-    (start, end): (usize, usize),
-    depth: u32,
-    known: Option<SideBounds>,
-) -> (Part, u32) {
+fn build_part(shared: &Shared, indices: &mut [u32], span: Span) -> (Part, u32) {
+    let Span { offset, start, end, depth, known } = span;
     if end - start < PARALLEL_THRESHOLD {
-        let (nodes, max_depth) = build_subtree(shared, indices, offset, (start, end), depth, known);
+        let (nodes, max_depth) = build_subtree(shared, indices, span);
         return (Part::Nodes(nodes), max_depth);
     }
     let (bounds, split) = Builder::new(shared, indices, offset, 1).choose_split(start, end, depth, known);
@@ -459,8 +459,14 @@ fn build_part(
     };
     let (left_slots, right_slots) = indices.split_at_mut(mid - offset);
     let ((left, left_depth), (right, right_depth)) = rayon::join(
-        || build_part(shared, left_slots, offset, (start, mid), depth + 1, sides.map(|s| s.0)),
-        || build_part(shared, right_slots, mid, (mid, end), depth + 1, sides.map(|s| s.1)),
+        || {
+            let left = Span { offset, start, end: mid, depth: depth + 1, known: sides.map(|s| s.0) };
+            build_part(shared, left_slots, left)
+        },
+        || {
+            let right = Span { offset: mid, start: mid, end, depth: depth + 1, known: sides.map(|s| s.1) };
+            build_part(shared, right_slots, right)
+        },
     );
     (Part::Split { bounds, children: Box::new((left, right)) }, left_depth.max(right_depth))
 }
@@ -789,7 +795,11 @@ mod tests {
             let mut in_parts: Vec<u32> = (0..boxes.len() as u32).collect();
             let mut in_order = in_parts.clone();
             let len = in_parts.len();
-            let (nodes, depth) = build_subtree(&shared, &mut in_parts, 0, (0, len), 0, None);
+            let (nodes, depth) = build_subtree(
+                &shared,
+                &mut in_parts,
+                Span { offset: 0, start: 0, end: len, depth: 0, known: None },
+            );
             let mut sequential = Builder::new(&shared, &mut in_order, 0, 2 * len);
             sequential.build_node(0, len, 0, None);
             assert!(nodes == sequential.nodes, "{params:?}: the nodes differ");
