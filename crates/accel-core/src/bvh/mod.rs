@@ -25,6 +25,13 @@ pub(crate) use wide::{NO_SOURCE, WideBvh};
 
 use crate::Aabb3;
 
+/// Half the surface area in f64, for SAH sums and reinsertion costs: f32 products
+/// overflow for coordinates past 1e19.
+fn half_area_f64(b: &Aabb3) -> f64 {
+    let e = b.extent().as_dvec3();
+    e.x * e.y + e.y * e.z + e.z * e.x
+}
+
 /// The deepest a leaf can sit (the root is at depth 0): the builders never exceed it on
 /// any input, and traversal stacks are sized from it, so they cannot overflow.
 pub const MAX_DEPTH: u32 = 64;

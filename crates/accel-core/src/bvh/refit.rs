@@ -1,15 +1,9 @@
 //! Refit: new bounds for the same tree, in one bottom-up sweep; and the measure of how far
 //! a refitted tree has decayed from a fresh build.
 
-use super::{BuildError, Bvh, NodeKind};
+use super::{BuildError, Bvh, NodeKind, half_area_f64 as area};
 use crate::Aabb3;
 use crate::parallel;
-
-/// Half the surface area in f64: f32 products overflow for coordinates near 1e20 and beyond.
-fn area(b: Aabb3) -> f64 {
-    let e = b.extent().as_dvec3();
-    e.x * e.y + e.y * e.z + e.z * e.x
-}
 
 impl Bvh {
     /// Recomputes every node's bounds from `bounds` (primitive `i` now has box
@@ -82,14 +76,14 @@ impl Bvh {
     /// Node `i`'s share of the SAH sum: its area, times its primitive count for a leaf.
     fn sah_term(&self, i: usize) -> f64 {
         self.nodes.get(i).map_or(0.0, |n| {
-            let a = area(n.bounds());
+            let a = area(&n.bounds());
             if n.is_leaf() { a * n.right as f64 } else { a }
         })
     }
 
     /// The SAH sum over the root's area; 0 for an empty tree or a root without area.
     fn sah_cost_from(&self, sum: f64) -> f64 {
-        let root_area = area(self.bounds());
+        let root_area = area(&self.bounds());
         if root_area > 0.0 && root_area.is_finite() { sum / root_area } else { 0.0 }
     }
 

@@ -15,7 +15,7 @@
 //! take a leaf deeper than [`MAX_DEPTH`]. Deterministic: batches are a fixed size and
 //! moves are made in order, so the same input gives the same tree at any thread count.
 
-use super::{BvhNode, MAX_DEPTH, NodeKind};
+use super::{BvhNode, MAX_DEPTH, NodeKind, half_area_f64 as area};
 use crate::Aabb3;
 use crate::parallel;
 use std::cmp::Ordering;
@@ -34,12 +34,6 @@ const PROBE_SHARE: usize = 100;
 
 /// ... and calls for a full round when it saved at least this share of the SAH cost.
 const PROBE_GAIN: f64 = 0.01;
-
-/// Half the surface area in f64: f32 products overflow for coordinates past 1e19.
-fn area(b: &Aabb3) -> f64 {
-    let e = b.extent().as_dvec3();
-    e.x * e.y + e.y * e.z + e.z * e.x
-}
 
 /// The tree with parent links, edited in place; laid out again at the end.
 struct Tree {
