@@ -154,12 +154,20 @@ impl Tree {
         self.kids[i as usize][0] == NONE
     }
 
-    /// Recomputes boxes and heights from `i` up to the root.
+    /// Recomputes boxes and heights from `i` up to the root, stopping at the first node
+    /// whose box and height come out as they were: its ancestors depend only on it and
+    /// their other children, so they are right already. (Not writing the unchanged nodes
+    /// near the root also keeps them in other threads' caches between batches.)
     fn refit_up(&mut self, mut i: u32) {
         while i != NONE {
             let [l, r] = self.kids[i as usize];
-            self.boxes[i as usize] = self.boxes[l as usize].union(self.boxes[r as usize]);
-            self.height[i as usize] = 1 + self.height[l as usize].max(self.height[r as usize]);
+            let b = self.boxes[l as usize].union(self.boxes[r as usize]);
+            let h = 1 + self.height[l as usize].max(self.height[r as usize]);
+            if self.boxes[i as usize] == b && self.height[i as usize] == h {
+                return;
+            }
+            self.boxes[i as usize] = b;
+            self.height[i as usize] = h;
             i = self.parent[i as usize];
         }
     }
@@ -216,7 +224,10 @@ impl Tree {
         self.kids[p as usize] = [x, n];
         self.parent[x as usize] = p;
         self.parent[n as usize] = p;
-        self.refit_up(p);
+        // `p` comes from elsewhere, so its stored box says nothing here: written first.
+        self.boxes[p as usize] = self.boxes[x as usize].union(self.boxes[n as usize]);
+        self.height[p as usize] = 1 + self.height[x as usize].max(self.height[n as usize]);
+        self.refit_up(self.parent[p as usize]);
     }
 
     /// The node next to which `n` adds least area once taken out, searched on the tree as
@@ -402,30 +413,23 @@ pub(super) fn optimize(
 }
 
 /// Candidates whose new places are searched together on one state of the tree (on rayon's
-/// threads where available) before they move one by one, each move checked again then. A
-/// fixed size, so the tree is the same at any thread count.
+/// threads where available, see [`parallel::search_then_apply`]) before they move one by
+/// one, each move checked again then. A fixed size, so the tree is the same at any thread
+/// count.
 const SEARCH_BATCH: usize = 128;
 
 /// Nodes scored per task when a round picks its candidates.
 const SCORE_CHUNK: usize = 8192;
 
-/// Scratch reused by every round.
+/// Scratch reused by every round: the candidates in the order they are tried (each
+/// thread's search heap lives for one round's batches).
 struct Rounds {
-    /// The search's heap (with the `parallel` feature each rayon task keeps its own).
-    #[cfg(not(feature = "parallel"))]
-    heap: BinaryHeap<Candidate>,
     order: Vec<(f64, u32)>,
-    places: Vec<Option<u32>>,
 }
 
 impl Rounds {
     fn new(nodes: usize) -> Self {
-        Self {
-            #[cfg(not(feature = "parallel"))]
-            heap: BinaryHeap::new(),
-            order: Vec::with_capacity(nodes),
-            places: Vec::with_capacity(SEARCH_BATCH),
-        }
+        Self { order: Vec::with_capacity(nodes) }
     }
 
     /// One round over the worst-placed `1 / share` of the nodes: how many moved, and the
@@ -464,27 +468,24 @@ impl Rounds {
             order.truncate(share);
         }
         order.sort_unstable_by(by_score);
-        let mut moved = 0usize;
-        let mut gain = 0.0;
-        for batch in order.chunks(SEARCH_BATCH) {
-            let search = |heap: &mut BinaryHeap<Candidate>, &(_, n): &(f64, u32)| tree.best_place(n, heap);
-            #[cfg(feature = "parallel")]
-            {
-                use rayon::prelude::*;
-                batch.par_iter().map_init(BinaryHeap::new, search).collect_into_vec(&mut self.places);
-            }
-            #[cfg(not(feature = "parallel"))]
-            {
-                self.places.clear();
-                self.places.extend(batch.iter().map(|c| search(&mut self.heap, c)));
-            }
-            for (&(_, n), &place) in batch.iter().zip(&self.places) {
-                if let Some(saved) = place.and_then(|x| tree.move_next_to(n, x)) {
-                    moved += 1;
-                    gain += saved;
+        let (mut moved, mut gain) = (0usize, 0.0);
+        // Each batch's places are searched on one state of the tree; the moves follow one
+        // by one, each checked again on the tree as it is then.
+        parallel::search_then_apply(
+            tree,
+            order,
+            SEARCH_BATCH,
+            BinaryHeap::new,
+            |tree, &(_, n), heap| tree.best_place(n, heap).unwrap_or(NONE),
+            |tree, batch, places| {
+                for (&(_, n), &x) in batch.iter().zip(places) {
+                    if let Some(saved) = (x != NONE).then(|| tree.move_next_to(n, x)).flatten() {
+                        moved += 1;
+                        gain += saved;
+                    }
                 }
-            }
-        }
+            },
+        );
         (moved, gain)
     }
 }

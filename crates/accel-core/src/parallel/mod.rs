@@ -3,6 +3,11 @@
 //! count: maps are element-wise, and sums add fixed-size chunks in a fixed order, so a
 //! floating-point total never depends on how the work was split.
 
+#[cfg(feature = "parallel")]
+mod batches;
+#[cfg(feature = "parallel")]
+pub(crate) use batches::search_then_apply;
+
 /// Elements per chunk of [`sum_by_chunks`]: large enough that a chunk outweighs a task.
 const SUM_CHUNK: usize = 4096;
 
@@ -56,6 +61,40 @@ pub(crate) fn map_unzip<T: Sync, A: Send, B: Send>(
 pub(crate) fn map_indices<U: Send>(n: usize, f: impl Fn(usize) -> U + Sync + Send) -> Vec<U> {
     use rayon::prelude::*;
     (0..n).into_par_iter().with_min_len(MIN_TASK).map(f).collect()
+}
+
+/// For each batch of `batch` consecutive items, `search(state, item, scratch)` for every
+/// item, then `apply(state, batch, answers)`, the answers in item order (with the
+/// `parallel` feature the searches run on the pool's threads, which stay awake from batch
+/// to batch; see `batches`). `scratch` makes each thread's reusable working memory.
+#[cfg(not(feature = "parallel"))]
+pub(crate) fn search_then_apply<S, T, W>(
+    state: &mut S,
+    items: &[T],
+    batch: usize,
+    scratch: impl Fn() -> W,
+    search: impl Fn(&S, &T, &mut W) -> u32,
+    apply: impl FnMut(&mut S, &[T], &[u32]),
+) {
+    batches_in_order(state, items, batch.max(1), scratch, search, apply);
+}
+
+/// [`search_then_apply`] on the calling thread alone.
+fn batches_in_order<S, T, W>(
+    state: &mut S,
+    items: &[T],
+    batch: usize,
+    scratch: impl Fn() -> W,
+    search: impl Fn(&S, &T, &mut W) -> u32,
+    mut apply: impl FnMut(&mut S, &[T], &[u32]),
+) {
+    let mut answers = Vec::with_capacity(batch.min(items.len()));
+    let mut own = scratch();
+    for chunk in items.chunks(batch) {
+        answers.clear();
+        answers.extend(chunk.iter().map(|item| search(state, item, &mut own)));
+        apply(state, chunk, &answers);
+    }
 }
 
 /// `Σ f(i)` over `i` in `0..n`, added within chunks of [`SUM_CHUNK`] indices and then
