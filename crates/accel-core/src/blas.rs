@@ -1,7 +1,10 @@
 //! The triangle BLAS: a BVH over one mesh's triangles with exact ray and box queries.
 
+#[cfg(target_arch = "x86_64")]
+use crate::bvh::{Avx, AvxRayTest};
 use crate::bvh::{
-    BuildError, BuildParams, Bvh, NO_SOURCE, NoStats, OverlapIter, PrimitiveBoxes, TraversalStats, WideBvh,
+    BuildError, BuildParams, Bvh, LaneTest, NO_SOURCE, NoStats, OverlapIter, PrimitiveBoxes, TraversalStats,
+    WideBvh, WideRayTest,
 };
 use crate::packet::{PacketRay, TrianglePacket};
 use crate::parallel;
@@ -229,7 +232,12 @@ impl TriangleBlas {
 
     /// The ray walk behind every ray query: the closest hit, or with `ANY` the first hit
     /// found, and where it was found.
+    ///
+    /// On x86-64 CPUs with AVX (checked once, then cached by std) the walk runs compiled
+    /// with AVX, its node test on all eight lanes at once; elsewhere on the portable test.
+    /// Both give the same answers, bit for bit (the lane tests are tested equal).
     #[inline]
+    #[allow(unsafe_code)]
     fn find<const ANY: bool, S: TraversalStats>(
         &self,
         ray: &Ray,
@@ -238,11 +246,44 @@ impl TriangleBlas {
         if !ray.is_valid() {
             return None;
         }
+        #[cfg(target_arch = "x86_64")]
+        if let Some(avx) = Avx::detect() {
+            // SAFETY: `avx` proves that this CPU runs the AVX instructions the walk is
+            // compiled with.
+            return unsafe { self.find_avx::<ANY, S>(avx, ray, stats) };
+        }
+        self.find_with::<ANY, S, WideRayTest>((), ray, stats)
+    }
+
+    /// [`Self::find`] compiled with AVX: the node test on eight lanes at a time, the rest
+    /// in VEX encoding. One thread, same triangles and rays, fastest of six alternating
+    /// runs of five against the portable walk: DamagedHelmet primary rays 1.11× (any hit)
+    /// and 1.09× (closest), SciFiHelmet 1.16× / 1.11×, bunny 1.10× (primary, any hit),
+    /// random rays bunny 1.11× (closest) / 1.05× (any), kitchen 1.05× / 1.10×.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    fn find_avx<const ANY: bool, S: TraversalStats>(
+        &self,
+        avx: Avx,
+        ray: &Ray,
+        stats: &mut S,
+    ) -> Option<(TriangleHit, FoundAt)> {
+        self.find_with::<ANY, S, AvxRayTest>(avx, ray, stats)
+    }
+
+    /// The walk with lane test `L`, by the BLAS's triangle test.
+    #[inline(always)]
+    fn find_with<const ANY: bool, S: TraversalStats, L: LaneTest>(
+        &self,
+        proof: L::Proof,
+        ray: &Ray,
+        stats: &mut S,
+    ) -> Option<(TriangleHit, FoundAt)> {
         match self.intersector {
-            Intersector::MollerTrumbore => self.find_in_packets::<ANY, S>(ray, stats),
+            Intersector::MollerTrumbore => self.find_in_packets::<ANY, S, L>(proof, ray, stats),
             Intersector::Watertight => {
                 let prepared = WatertightRay::new(ray);
-                self.find_in_slots::<ANY, S>(ray, stats, |tri, t_max| {
+                self.find_in_slots::<ANY, S, L>(proof, ray, stats, |tri, t_max| {
                     tri.intersect_watertight(&prepared, t_max)
                 })
             }
@@ -338,17 +379,19 @@ impl TriangleBlas {
 
     /// The walk with the packet test (Möller–Trumbore, four triangles per step): a packet's
     /// nearest lane lowers `t_max` (closest hit), or its first hit lane ends the walk (`ANY`).
-    #[inline]
-    fn find_in_packets<const ANY: bool, S: TraversalStats>(
+    #[inline(always)]
+    fn find_in_packets<const ANY: bool, S: TraversalStats, L: LaneTest>(
         &self,
+        proof: L::Proof,
         ray: &Ray,
         stats: &mut S,
     ) -> Option<(TriangleHit, FoundAt)> {
         let prepared = PacketRay::new(ray);
         let mut found = None;
-        self.wide.traverse_ray::<ANY, S>(
+        self.wide.traverse_ray_with::<ANY, S, L>(
             &self.bvh,
             ray,
+            proof,
             |packets, count, t_max, stats| {
                 for _ in 0..count {
                     stats.primitive_test();
@@ -378,17 +421,19 @@ impl TriangleBlas {
     }
 
     /// The walk with a scalar triangle test, lane by lane through the packets' slots.
-    #[inline]
-    fn find_in_slots<const ANY: bool, S: TraversalStats>(
+    #[inline(always)]
+    fn find_in_slots<const ANY: bool, S: TraversalStats, L: LaneTest>(
         &self,
+        proof: L::Proof,
         ray: &Ray,
         stats: &mut S,
         test: impl Fn(&Triangle, f32) -> Option<TriangleHit>,
     ) -> Option<(TriangleHit, FoundAt)> {
         let mut found = None;
-        self.wide.traverse_ray::<ANY, S>(
+        self.wide.traverse_ray_with::<ANY, S, L>(
             &self.bvh,
             ray,
+            proof,
             |packets, _, t_max, stats| {
                 for slot in self.wide.leaf_slots(packets) {
                     stats.primitive_test();
@@ -466,4 +511,51 @@ pub fn triangles_from_indexed(vertices: &[Vec3], indices: &[[u32; 3]]) -> Result
             Ok(Triangle::new(corner(0)?, corner(1)?, corner(2)?))
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bvh::QueryStats;
+    use crate::generate::{SplitMix64, terrain};
+
+    /// Where the CPU has AVX, the AVX walk and the portable walk find the same hits
+    /// (distance, barycentrics, triangle) and visit the same nodes, with both triangle
+    /// tests, for closest and any hits: the walk every ray query takes on such a CPU is
+    /// checked against the one the brute-force property tests check elsewhere.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    #[allow(unsafe_code)]
+    fn the_avx_walk_finds_what_the_portable_walk_finds() {
+        let Some(avx) = Avx::detect() else {
+            eprintln!("skipped: this CPU has no AVX");
+            return;
+        };
+        let tris = terrain(48, 100.0, 5).triangles();
+        let mut rng = SplitMix64::new(9);
+        let mut hits = 0;
+        for intersector in [Intersector::MollerTrumbore, Intersector::Watertight] {
+            let blas = TriangleBlas::from_triangles(&tris, &BuildParams::sah())
+                .unwrap()
+                .with_intersector(intersector);
+            for _ in 0..4000 {
+                let origin =
+                    Vec3::new(rng.range(-10.0, 110.0), rng.range(-5.0, 40.0), rng.range(-10.0, 110.0));
+                let ray = Ray::new(origin, rng.unit_vector());
+                let found = |at: Option<(TriangleHit, FoundAt)>| at.map(|f| blas.hit_at(f));
+                let (mut a, mut b) = (QueryStats::default(), QueryStats::default());
+                let portable = found(blas.find_with::<false, _, WideRayTest>((), &ray, &mut a));
+                // SAFETY: `avx` proves the CPU has AVX.
+                let wide = found(unsafe { blas.find_avx::<false, _>(avx, &ray, &mut b) });
+                assert_eq!(wide, portable, "{ray:?}");
+                assert_eq!(b, a, "{ray:?}");
+                let any_portable = blas.find_with::<true, _, WideRayTest>((), &ray, &mut a).is_some();
+                // SAFETY: as above.
+                let any_wide = unsafe { blas.find_avx::<true, _>(avx, &ray, &mut b) }.is_some();
+                assert_eq!(any_wide, any_portable, "{ray:?}");
+                hits += portable.is_some() as usize;
+            }
+        }
+        assert!(hits > 1000, "{hits} hits: too few to mean anything");
+    }
 }

@@ -4,6 +4,8 @@
 //! and add their primitives' exact tests.
 
 mod build;
+#[cfg(target_arch = "x86_64")]
+mod lanes_avx;
 mod node;
 mod refit;
 mod reinsert;
@@ -19,9 +21,11 @@ pub use stats::{BvhStats, NoStats, NodeRecorder, NodeVisit, QueryStats, Traversa
 pub use traverse::{OverlapIter, PrimitiveBoxes};
 pub use validate::ValidationError;
 
+#[cfg(target_arch = "x86_64")]
+pub(crate) use lanes_avx::{Avx, AvxRayTest};
 pub(crate) use traverse::OverlapWalker;
 pub use wide::RAY_LEAF_GATHER;
-pub(crate) use wide::{NO_SOURCE, WideBvh};
+pub(crate) use wide::{LaneTest, NO_SOURCE, WideBvh, WideRayTest};
 
 use crate::Aabb3;
 

@@ -23,7 +23,7 @@ use glam::Vec4;
 use std::ops::Range;
 
 /// Children per wide node: `GROUPS` groups of four SIMD lanes.
-const WIDTH: usize = 8;
+pub(crate) const WIDTH: usize = 8;
 
 /// Groups of four lanes per node.
 const GROUPS: usize = WIDTH / 4;
@@ -56,11 +56,11 @@ const PARALLEL_COLLAPSE: u32 = u32::MAX;
 /// box, which every ray misses.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(C, align(64))]
-struct WideNode {
+pub(crate) struct WideNode {
     /// Per axis, the lanes' `[min, max]` planes (four lanes per group), so that a ray picks
     /// its near and far plane of an axis by the sign of its direction (see
     /// [`WideRayTest`]).
-    planes: [[[Vec4; GROUPS]; 2]; 3],
+    pub(super) planes: [[[Vec4; GROUPS]; 2]; 3],
     /// Per lane, the spec's encoding: `>= 0` a child `WideNode`, `< 0` a leaf whose packets
     /// start at `-child - 1`.
     child: [i32; WIDTH],
@@ -325,10 +325,23 @@ impl WideBvh {
         &self,
         bvh: &Bvh,
         ray: &Ray,
+        leaf: impl FnMut(Range<usize>, u32, &mut f32, &mut S) -> bool,
+        stats: &mut S,
+    ) {
+        self.traverse_ray_with::<FIRST_HIT, S, WideRayTest>(bvh, ray, (), leaf, stats);
+    }
+
+    /// [`Self::traverse_ray`] with the lanes tested by `L` (made from `proof`).
+    #[inline(always)]
+    pub(crate) fn traverse_ray_with<const FIRST_HIT: bool, S: TraversalStats, L: LaneTest>(
+        &self,
+        bvh: &Bvh,
+        ray: &Ray,
+        proof: L::Proof,
         mut leaf: impl FnMut(Range<usize>, u32, &mut f32, &mut S) -> bool,
         stats: &mut S,
     ) {
-        let test = WideRayTest::new(ray);
+        let test = L::new(ray, proof);
         let mut t_max = ray.t_max;
         // Whether entry distance `t` is still within reach (always, when `t_max` stays).
         let within = |t: f32, t_max: f32| FIRST_HIT || t <= t_max;
@@ -481,10 +494,20 @@ fn primitives_below(bvh: &Bvh) -> Vec<u32> {
     below
 }
 
+/// A ray prepared for the box test of a wide node's lanes.
+pub(crate) trait LaneTest {
+    /// What making one needs: `()`, or a proof that the CPU has the instructions it uses.
+    type Proof: Copy;
+    /// Prepares `ray`.
+    fn new(ray: &Ray, proof: Self::Proof) -> Self;
+    /// Entry distances of the lanes and the bitmask of the lanes hit within `t_max`.
+    fn entries(&self, n: &WideNode, t_max: f32) -> ([f32; WIDTH], u32);
+}
+
 /// A ray splatted across lanes, with the side (0: min, 1: max) of its near plane on each
 /// axis: picking planes by the direction's sign once per ray saves the node test a select
-/// per plane.
-struct WideRayTest {
+/// per plane. Portable: glam's four-lane vectors (SSE2 on x86-64), a group at a time.
+pub(crate) struct WideRayTest {
     origin: [Vec4; 3],
     inv: [Vec4; 3],
     /// The inverse for exit planes, widened as [`Ray::intersect_aabb`] widens it.
@@ -493,9 +516,11 @@ struct WideRayTest {
     t_min: Vec4,
 }
 
-impl WideRayTest {
+impl LaneTest for WideRayTest {
+    type Proof = ();
+
     #[inline(always)]
-    fn new(ray: &Ray) -> Self {
+    fn new(ray: &Ray, _: ()) -> Self {
         let o = ray.origin;
         let i = ray.inv_direction;
         // A negative direction meets the max plane first; `-0.0` counts as negative, as
@@ -510,7 +535,6 @@ impl WideRayTest {
         }
     }
 
-    /// Entry distances of the lanes and the bitmask of the lanes hit within `t_max`.
     #[inline(always)]
     fn entries(&self, n: &WideNode, t_max: f32) -> ([f32; WIDTH], u32) {
         let mut t_near = [0.0f32; WIDTH];
@@ -537,8 +561,54 @@ impl WideRayTest {
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
+
+    /// A ray, a node of eight random boxes and a `t_max`, on grid values and signed zeros
+    /// (boundary cases); the ray is valid.
+    pub(in crate::bvh) fn random_case(rng: &mut crate::generate::SplitMix64) -> (Ray, WideNode, f32) {
+        random_case_with_boxes(rng).0
+    }
+
+    fn random_case_with_boxes(
+        rng: &mut crate::generate::SplitMix64,
+    ) -> ((Ray, WideNode, f32), [crate::Aabb3; WIDTH]) {
+        use crate::Aabb3;
+        use glam::Vec3;
+        let pick = |rng: &mut crate::generate::SplitMix64| {
+            let v = rng.range(-2.0, 2.0);
+            match rng.next_u64() % 4 {
+                0 => v.round() * 0.5,
+                1 => 0.0,
+                2 => -0.0,
+                _ => v,
+            }
+        };
+        let ray = loop {
+            let o = Vec3::new(pick(rng), pick(rng), pick(rng));
+            let d = Vec3::new(pick(rng), pick(rng), pick(rng));
+            let t_min = rng.range(0.0, 0.5);
+            let far = if rng.next_u64().is_multiple_of(2) { f32::INFINITY } else { 3.0 };
+            let ray = Ray::with_range(o, d, t_min, far);
+            if ray.is_valid() {
+                break ray;
+            }
+        };
+        let mut node = WideNode::EMPTY;
+        let mut boxes = [Aabb3::EMPTY; WIDTH];
+        for (lane, b) in boxes.iter_mut().enumerate() {
+            *b = Aabb3::from_segment(
+                Vec3::new(pick(rng), pick(rng), pick(rng)),
+                Vec3::new(pick(rng), pick(rng), pick(rng)),
+            );
+            for axis in 0..3 {
+                node.planes[axis][0][lane / 4][lane % 4] = b.min[axis];
+                node.planes[axis][1][lane / 4][lane % 4] = b.max[axis];
+            }
+        }
+        let t_max = rng.range(0.0, 4.0);
+        ((ray, node, t_max), boxes)
+    }
 
     /// Collapsing in parts (on rayon's threads) gives the sequential collapse's nodes and
     /// packets, bit for bit, whatever the size from which parts are made.
@@ -561,46 +631,11 @@ mod tests {
     /// over rays and boxes on grid values and signed zeros (boundary cases).
     #[test]
     fn lanes_test_like_the_plain_slab_test() {
-        use crate::Aabb3;
-        use glam::Vec3;
         let mut rng = crate::generate::SplitMix64::new(3);
-        let pick = |rng: &mut crate::generate::SplitMix64| {
-            let v = rng.range(-2.0, 2.0);
-            match rng.next_u64() % 4 {
-                0 => v.round() * 0.5,
-                1 => 0.0,
-                2 => -0.0,
-                _ => v,
-            }
-        };
         let mut hits = 0;
         for _ in 0..25_000 {
-            let o = Vec3::new(pick(&mut rng), pick(&mut rng), pick(&mut rng));
-            let d = Vec3::new(pick(&mut rng), pick(&mut rng), pick(&mut rng));
-            let t_min = rng.range(0.0, 0.5);
-            let ray = Ray::with_range(
-                o,
-                d,
-                t_min,
-                if rng.next_u64().is_multiple_of(2) { f32::INFINITY } else { 3.0 },
-            );
-            if !ray.is_valid() {
-                continue;
-            }
-            let mut node = WideNode::EMPTY;
-            let mut boxes = [Aabb3::EMPTY; WIDTH];
-            for (lane, b) in boxes.iter_mut().enumerate() {
-                *b = Aabb3::from_segment(
-                    Vec3::new(pick(&mut rng), pick(&mut rng), pick(&mut rng)),
-                    Vec3::new(pick(&mut rng), pick(&mut rng), pick(&mut rng)),
-                );
-                for axis in 0..3 {
-                    node.planes[axis][0][lane / 4][lane % 4] = b.min[axis];
-                    node.planes[axis][1][lane / 4][lane % 4] = b.max[axis];
-                }
-            }
-            let t_max = rng.range(0.0, 4.0);
-            let (t_near, mask) = WideRayTest::new(&ray).entries(&node, t_max);
+            let ((ray, node, t_max), boxes) = random_case_with_boxes(&mut rng);
+            let (t_near, mask) = WideRayTest::new(&ray, ()).entries(&node, t_max);
             for (lane, b) in boxes.iter().enumerate() {
                 let want = ray.intersect_aabb(b, t_max);
                 let got = (mask >> lane & 1 == 1).then_some(t_near[lane]);
