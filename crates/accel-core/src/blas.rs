@@ -6,7 +6,9 @@ use crate::bvh::{
     BuildError, BuildParams, Bvh, LaneTest, NO_SOURCE, NoStats, OverlapIter, PrimitiveBoxes, TraversalStats,
     WideBvh, WideRayTest,
 };
-use crate::packet::{PacketRay, TrianglePacket};
+use crate::packet::{LeafTest, PacketRay, TrianglePacket};
+#[cfg(target_arch = "x86_64")]
+use crate::packet_avx::PacketRay8;
 use crate::parallel;
 use crate::query::{QueryResult, SliceSink};
 use crate::triangle::{Intersector, Triangle, TriangleHit, WatertightRay};
@@ -252,14 +254,17 @@ impl TriangleBlas {
             // compiled with.
             return unsafe { self.find_avx::<ANY, S>(avx, ray, stats) };
         }
-        self.find_with::<ANY, S, WideRayTest>((), ray, stats)
+        self.find_with::<ANY, S, WideRayTest, PacketRay>((), ray, stats)
     }
 
-    /// [`Self::find`] compiled with AVX: the node test on eight lanes at a time, the rest
-    /// in VEX encoding. One thread, same triangles and rays, fastest of six alternating
-    /// runs of five against the portable walk: DamagedHelmet primary rays 1.11× (any hit)
-    /// and 1.09× (closest), SciFiHelmet 1.16× / 1.11×, bunny 1.10× (primary, any hit),
-    /// random rays bunny 1.11× (closest) / 1.05× (any), kitchen 1.05× / 1.10×.
+    /// [`Self::find`] compiled with AVX: the node test on eight lanes at a time, a leaf's
+    /// packets tested two at a time ([`PacketRay8`]), the rest in VEX encoding. One
+    /// thread, same triangles and rays, fastest of six alternating runs of five: the node
+    /// test alone against the portable walk, DamagedHelmet primary rays 1.11× (any hit) and
+    /// 1.09× (closest), SciFiHelmet 1.16× / 1.11×, bunny 1.10× (primary, any hit), random
+    /// rays bunny 1.11× (closest) / 1.05× (any), kitchen 1.05× / 1.10×; then the packet
+    /// pairs, DamagedHelmet primary 1.07× (any) / 1.10× (closest), SciFiHelmet 1.10× /
+    /// 1.10×, bunny random 1.06× (closest) / 1.05× (any), kitchen random any 1.00×.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
     fn find_avx<const ANY: bool, S: TraversalStats>(
@@ -268,19 +273,20 @@ impl TriangleBlas {
         ray: &Ray,
         stats: &mut S,
     ) -> Option<(TriangleHit, FoundAt)> {
-        self.find_with::<ANY, S, AvxRayTest>(avx, ray, stats)
+        self.find_with::<ANY, S, AvxRayTest, PacketRay8>(avx, ray, stats)
     }
 
-    /// The walk with lane test `L`, by the BLAS's triangle test.
+    /// The walk with lane test `L` and, for packets, leaf test `P`, by the BLAS's triangle
+    /// test.
     #[inline(always)]
-    fn find_with<const ANY: bool, S: TraversalStats, L: LaneTest>(
+    fn find_with<const ANY: bool, S: TraversalStats, L: LaneTest, P: LeafTest<Proof = L::Proof>>(
         &self,
         proof: L::Proof,
         ray: &Ray,
         stats: &mut S,
     ) -> Option<(TriangleHit, FoundAt)> {
         match self.intersector {
-            Intersector::MollerTrumbore => self.find_in_packets::<ANY, S, L>(proof, ray, stats),
+            Intersector::MollerTrumbore => self.find_in_packets::<ANY, S, L, P>(proof, ray, stats),
             Intersector::Watertight => {
                 let prepared = WatertightRay::new(ray);
                 self.find_in_slots::<ANY, S, L>(proof, ray, stats, |tri, t_max| {
@@ -380,13 +386,13 @@ impl TriangleBlas {
     /// The walk with the packet test (Möller–Trumbore, four triangles per step): a packet's
     /// nearest lane lowers `t_max` (closest hit), or its first hit lane ends the walk (`ANY`).
     #[inline(always)]
-    fn find_in_packets<const ANY: bool, S: TraversalStats, L: LaneTest>(
+    fn find_in_packets<const ANY: bool, S: TraversalStats, L: LaneTest, P: LeafTest<Proof = L::Proof>>(
         &self,
         proof: L::Proof,
         ray: &Ray,
         stats: &mut S,
     ) -> Option<(TriangleHit, FoundAt)> {
-        let prepared = PacketRay::new(ray);
+        let prepared = P::new(ray, proof);
         let mut found = None;
         self.wide.traverse_ray_with::<ANY, S, L>(
             &self.bvh,
@@ -396,24 +402,15 @@ impl TriangleBlas {
                 for _ in 0..count {
                     stats.primitive_test();
                 }
-                for packet in packets {
-                    let hits = prepared.test(&self.packets[packet], *t_max);
-                    let lane = if ANY {
-                        (hits.mask != 0).then(|| hits.mask.trailing_zeros() as usize)
-                    } else {
-                        hits.nearest()
-                    };
-                    if let Some(lane) = lane {
-                        stats.candidate();
-                        let hit = hits.lane(lane);
-                        found = Some((hit, FoundAt::Packet(packet, lane)));
-                        if ANY {
-                            return true;
-                        }
-                        *t_max = hit.t;
+                let first = packets.start;
+                let Some(leaf) = self.packets.get(packets) else { return false };
+                match prepared.leaf::<ANY, S>(leaf, t_max, stats) {
+                    Some((hit, at, lane)) => {
+                        found = Some((hit, FoundAt::Packet(first + at, lane)));
+                        ANY
                     }
+                    None => false,
                 }
-                false
             },
             stats,
         );
@@ -544,12 +541,13 @@ mod tests {
                 let ray = Ray::new(origin, rng.unit_vector());
                 let found = |at: Option<(TriangleHit, FoundAt)>| at.map(|f| blas.hit_at(f));
                 let (mut a, mut b) = (QueryStats::default(), QueryStats::default());
-                let portable = found(blas.find_with::<false, _, WideRayTest>((), &ray, &mut a));
+                let portable = found(blas.find_with::<false, _, WideRayTest, PacketRay>((), &ray, &mut a));
                 // SAFETY: `avx` proves the CPU has AVX.
                 let wide = found(unsafe { blas.find_avx::<false, _>(avx, &ray, &mut b) });
                 assert_eq!(wide, portable, "{ray:?}");
                 assert_eq!(b, a, "{ray:?}");
-                let any_portable = blas.find_with::<true, _, WideRayTest>((), &ray, &mut a).is_some();
+                let any_portable =
+                    blas.find_with::<true, _, WideRayTest, PacketRay>((), &ray, &mut a).is_some();
                 // SAFETY: as above.
                 let any_wide = unsafe { blas.find_avx::<true, _>(avx, &ray, &mut b) }.is_some();
                 assert_eq!(any_wide, any_portable, "{ray:?}");

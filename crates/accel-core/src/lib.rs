@@ -53,6 +53,8 @@ pub mod bvh;
 mod envelope;
 pub mod generate;
 mod packet;
+#[cfg(target_arch = "x86_64")]
+mod packet_avx;
 mod parallel;
 mod query;
 mod ray;

@@ -7,6 +7,7 @@
 //! like the scalar one, and swapping one for the other changes no hit.
 
 use crate::Ray;
+use crate::bvh::TraversalStats;
 use crate::triangle::{Triangle, TriangleHit};
 use glam::{BVec4A, Vec4};
 
@@ -19,9 +20,59 @@ const EMPTY_LANE: Triangle = Triangle::new(glam::Vec3::NAN, glam::Vec3::NAN, gla
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(16))]
 pub(crate) struct TrianglePacket {
-    v0: [Vec4; 3],
-    e1: [Vec4; 3],
-    e2: [Vec4; 3],
+    pub(crate) v0: [Vec4; 3],
+    pub(crate) e1: [Vec4; 3],
+    pub(crate) e2: [Vec4; 3],
+}
+
+/// A ray prepared for testing a leaf's packets.
+pub(crate) trait LeafTest {
+    /// What making one needs: `()`, or a proof that the CPU has the instructions it uses.
+    type Proof: Copy;
+    /// Prepares `ray`.
+    fn new(ray: &Ray, proof: Self::Proof) -> Self;
+    /// Tests a leaf's packets as testing them one by one in order does: for a closest hit
+    /// (`!ANY`), each packet's nearest hit below `t_max` lowers it and counts a candidate,
+    /// and the last of those is returned; with `ANY`, the first hit lane of the first packet
+    /// hit. The hit comes with its packet's place in `packets` and its lane.
+    fn leaf<const ANY: bool, S: TraversalStats>(
+        &self,
+        packets: &[TrianglePacket],
+        t_max: &mut f32,
+        stats: &mut S,
+    ) -> Option<(TriangleHit, usize, usize)>;
+}
+
+impl LeafTest for PacketRay {
+    type Proof = ();
+
+    #[inline(always)]
+    fn new(ray: &Ray, _: ()) -> Self {
+        PacketRay::new(ray)
+    }
+
+    #[inline(always)]
+    fn leaf<const ANY: bool, S: TraversalStats>(
+        &self,
+        packets: &[TrianglePacket],
+        t_max: &mut f32,
+        stats: &mut S,
+    ) -> Option<(TriangleHit, usize, usize)> {
+        let mut found = None;
+        for (at, packet) in packets.iter().enumerate() {
+            let hits = self.test(packet, *t_max);
+            if let Some(lane) = if ANY { hits.first() } else { hits.nearest() } {
+                stats.candidate();
+                let hit = hits.lane(lane);
+                if ANY {
+                    return Some((hit, at, lane));
+                }
+                *t_max = hit.t;
+                found = Some((hit, at, lane));
+            }
+        }
+        found
+    }
 }
 
 /// Bit for bit, so that packets with empty (NaN) lanes equal their copies.
@@ -119,6 +170,12 @@ impl PacketHits {
     #[inline(always)]
     pub(crate) fn lane(&self, lane: usize) -> TriangleHit {
         TriangleHit { t: self.t[lane], u: self.u[lane], v: self.v[lane] }
+    }
+
+    /// The lowest hit lane, or `None`.
+    #[inline(always)]
+    pub(crate) fn first(&self) -> Option<usize> {
+        (self.mask != 0).then(|| self.mask.trailing_zeros() as usize)
     }
 
     /// The nearest hit lane, the lowest among equal `t` (what testing the lanes one by one

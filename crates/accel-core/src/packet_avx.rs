@@ -1,0 +1,233 @@
+//! A leaf's triangle packets tested two at a time with AVX (x86-64 only, chosen at run
+//! time with the AVX ray walk): eight triangles in one Möller–Trumbore test, where the
+//! portable test ([`PacketRay`]) runs one test per packet of four. Each lane computes what
+//! the portable lane computes, operation for operation, so hits, distances and
+//! barycentrics are the same bits; the pair's answer is then read as testing the two
+//! packets one after the other reads it (the second packet's lanes count only below the
+//! first packet's nearest hit), so the walk finds the same hit and counts the same
+//! candidates.
+
+#![allow(unsafe_code)]
+
+use crate::Ray;
+use crate::bvh::{Avx, TraversalStats};
+use crate::packet::{LeafTest, PacketRay, TrianglePacket};
+use crate::triangle::TriangleHit;
+use std::arch::x86_64::{
+    __m128, __m256, _CMP_GE_OQ, _CMP_LE_OQ, _CMP_LT_OQ, _CMP_NEQ_UQ, _mm256_add_ps, _mm256_and_ps,
+    _mm256_andnot_ps, _mm256_cmp_ps, _mm256_div_ps, _mm256_movemask_ps, _mm256_mul_ps, _mm256_set_m128,
+    _mm256_set1_ps, _mm256_sub_ps,
+};
+
+/// A ray splatted across eight lanes, and across four for a leaf's last odd packet.
+pub(crate) struct PacketRay8 {
+    origin: [__m256; 3],
+    direction: [__m256; 3],
+    t_min: __m256,
+    four: PacketRay,
+}
+
+/// A pair's lanes: bits 0-3 the first packet's, 4-7 the second's.
+struct PairHits {
+    mask: u32,
+    t: [f32; 8],
+    u: [f32; 8],
+    v: [f32; 8],
+}
+
+impl PairHits {
+    #[inline(always)]
+    fn lane(&self, lane: usize) -> TriangleHit {
+        let lane = lane % 8;
+        TriangleHit { t: self.t[lane], u: self.u[lane], v: self.v[lane] }
+    }
+
+    /// The nearest of the lanes in `mask` nearer than `t_max`, the lowest among equal `t`.
+    #[inline(always)]
+    fn nearest_below(&self, mask: u32, t_max: f32) -> Option<usize> {
+        let mut bits = mask;
+        let mut best: Option<usize> = None;
+        while bits != 0 {
+            let lane = bits.trailing_zeros() as usize % 8;
+            bits &= bits - 1;
+            let t = self.t[lane];
+            if t < t_max && best.is_none_or(|b| t < self.t[b]) {
+                best = Some(lane);
+            }
+        }
+        best
+    }
+}
+
+impl LeafTest for PacketRay8 {
+    type Proof = Avx;
+
+    #[inline(always)]
+    fn new(ray: &Ray, _avx: Avx) -> Self {
+        // SAFETY: an `Avx` exists only where `is_x86_feature_detected!("avx")` said yes.
+        unsafe { prepare(ray) }
+    }
+
+    #[inline(always)]
+    fn leaf<const ANY: bool, S: TraversalStats>(
+        &self,
+        packets: &[TrianglePacket],
+        t_max: &mut f32,
+        stats: &mut S,
+    ) -> Option<(TriangleHit, usize, usize)> {
+        let mut found = None;
+        let mut pairs = packets.chunks_exact(2);
+        for (pair, two) in pairs.by_ref().enumerate() {
+            let [a, b] = [&two[0], &two[1]];
+            // SAFETY: a `PacketRay8` is made only by `new`, from an `Avx` proof.
+            let hits = unsafe { test_pair(self, a, b, *t_max) };
+            // The first packet, as if alone; then the second below what the first found
+            // (every lane hit is below the `t_max` the pair was tested with).
+            for half in 0..2 {
+                let mask = hits.mask & (0xf << (4 * half));
+                let lane = if ANY {
+                    (mask != 0).then(|| mask.trailing_zeros() as usize)
+                } else {
+                    hits.nearest_below(mask, *t_max)
+                };
+                if let Some(lane) = lane {
+                    stats.candidate();
+                    let hit = hits.lane(lane);
+                    let at = 2 * pair + half;
+                    if ANY {
+                        return Some((hit, at, lane % 4));
+                    }
+                    *t_max = hit.t;
+                    found = Some((hit, at, lane % 4));
+                }
+            }
+        }
+        if let [last] = pairs.remainder() {
+            let at = packets.len() - 1;
+            if let Some((hit, _, lane)) = self.four.leaf::<ANY, S>(std::slice::from_ref(last), t_max, stats) {
+                return Some((hit, at, lane));
+            }
+        }
+        found
+    }
+}
+
+#[target_feature(enable = "avx")]
+#[inline]
+fn prepare(ray: &Ray) -> PacketRay8 {
+    let (o, d) = (ray.origin, ray.direction);
+    PacketRay8 {
+        origin: [o.x, o.y, o.z].map(|v| _mm256_set1_ps(v)),
+        direction: [d.x, d.y, d.z].map(|v| _mm256_set1_ps(v)),
+        t_min: _mm256_set1_ps(ray.t_min),
+        four: PacketRay::new(ray),
+    }
+}
+
+/// The portable test's arithmetic on packets `a` (lanes 0-3) and `b` (lanes 4-7).
+#[target_feature(enable = "avx")]
+#[inline]
+fn test_pair(r: &PacketRay8, a: &TrianglePacket, b: &TrianglePacket, t_max: f32) -> PairHits {
+    let join = |lo: glam::Vec4, hi: glam::Vec4| {
+        _mm256_set_m128(bytemuck::cast::<_, __m128>(hi), bytemuck::cast::<_, __m128>(lo))
+    };
+    let [dx, dy, dz] = r.direction;
+    let [e1x, e1y, e1z] = [0, 1, 2].map(|k| join(a.e1[k], b.e1[k]));
+    let [e2x, e2y, e2z] = [0, 1, 2].map(|k| join(a.e2[k], b.e2[k]));
+    let [v0x, v0y, v0z] = [0, 1, 2].map(|k| join(a.v0[k], b.v0[k]));
+    let (add, sub, mul) = (_mm256_add_ps, _mm256_sub_ps, _mm256_mul_ps);
+    let px = sub(mul(dy, e2z), mul(e2y, dz));
+    let py = sub(mul(dz, e2x), mul(e2z, dx));
+    let pz = sub(mul(dx, e2y), mul(e2x, dy));
+    let det = add(add(mul(e1x, px), mul(e1y, py)), mul(e1z, pz));
+    let one = _mm256_set1_ps(1.0);
+    let inv_det = _mm256_div_ps(one, det);
+    let sx = sub(r.origin[0], v0x);
+    let sy = sub(r.origin[1], v0y);
+    let sz = sub(r.origin[2], v0z);
+    let u = mul(add(add(mul(sx, px), mul(sy, py)), mul(sz, pz)), inv_det);
+    let qx = sub(mul(sy, e1z), mul(e1y, sz));
+    let qy = sub(mul(sz, e1x), mul(e1z, sx));
+    let qz = sub(mul(sx, e1y), mul(e1x, sy));
+    let v = mul(add(add(mul(dx, qx), mul(dy, qy)), mul(dz, qz)), inv_det);
+    let t = mul(add(add(mul(e2x, qx), mul(e2y, qy)), mul(e2z, qz)), inv_det);
+    let zero = _mm256_set1_ps(0.0);
+    let abs_det = _mm256_andnot_ps(_mm256_set1_ps(-0.0), det);
+    let usable = _mm256_and_ps(
+        _mm256_cmp_ps::<_CMP_NEQ_UQ>(det, zero),
+        _mm256_cmp_ps::<_CMP_LT_OQ>(abs_det, _mm256_set1_ps(f32::INFINITY)),
+    );
+    let inside = _mm256_and_ps(
+        _mm256_and_ps(_mm256_cmp_ps::<_CMP_GE_OQ>(u, zero), _mm256_cmp_ps::<_CMP_LE_OQ>(u, one)),
+        _mm256_and_ps(_mm256_cmp_ps::<_CMP_GE_OQ>(v, zero), _mm256_cmp_ps::<_CMP_LE_OQ>(add(u, v), one)),
+    );
+    let in_range = _mm256_and_ps(
+        _mm256_cmp_ps::<_CMP_GE_OQ>(t, r.t_min),
+        _mm256_cmp_ps::<_CMP_LT_OQ>(t, _mm256_set1_ps(t_max)),
+    );
+    let mask = _mm256_movemask_ps(_mm256_and_ps(_mm256_and_ps(usable, inside), in_range)) as u32;
+    PairHits { mask, t: bytemuck::cast(t), u: bytemuck::cast(u), v: bytemuck::cast(v) }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bvh::NoStats;
+    use crate::bvh::QueryStats;
+    use crate::triangle::Triangle;
+    use glam::Vec3;
+
+    /// Leaves of one to five packets of random triangles (some lanes empty, some
+    /// triangles repeated so that distances tie), rays aimed into them: the pairwise AVX
+    /// test finds the portable test's hit, place and lane, lowers `t_max` to the same bits
+    /// and counts the same candidates, for closest and any hits.
+    #[test]
+    fn pairs_answer_like_packets_one_by_one() {
+        let Some(avx) = Avx::detect() else {
+            eprintln!("skipped: this CPU has no AVX");
+            return;
+        };
+        let mut rng = crate::generate::SplitMix64::new(21);
+        let v = |rng: &mut crate::generate::SplitMix64| {
+            Vec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0))
+        };
+        let mut hits = 0;
+        for _ in 0..20_000 {
+            let count = 1 + (rng.next_u64() % 5) as usize;
+            let tris: Vec<Triangle> =
+                (0..4 * count).map(|_| Triangle::new(v(&mut rng), v(&mut rng), v(&mut rng))).collect();
+            let packets: Vec<TrianglePacket> = (0..count)
+                .map(|p| {
+                    let lane = |k: usize| {
+                        let i = 4 * p + k;
+                        // Every seventh slot empty, every fifth a copy of the first triangle.
+                        (i % 7 != 6).then(|| if i % 5 == 4 { &tris[0] } else { &tris[i] })
+                    };
+                    TrianglePacket::new([lane(0), lane(1), lane(2), lane(3)])
+                })
+                .collect();
+            let target = &tris[(rng.next_u64() % tris.len() as u64) as usize];
+            let aim = (target.v0 + target.v1 + target.v2) / 3.0;
+            let origin = v(&mut rng) * 3.0;
+            let ray = Ray::with_range(origin, aim - origin, rng.range(0.0, 0.1), 1.0 + rng.range(0.0, 1.0));
+            let t_max = ray.t_max * rng.range(0.5, 1.5);
+            let (four, eight) = (PacketRay::new(&ray), PacketRay8::new(&ray, avx));
+            let (mut want_stats, mut got_stats) = (QueryStats::default(), QueryStats::default());
+            let (mut want_t, mut got_t) = (t_max, t_max);
+            let want = four.leaf::<false, _>(&packets, &mut want_t, &mut want_stats);
+            let got = eight.leaf::<false, _>(&packets, &mut got_t, &mut got_stats);
+            let bits = |h: Option<(TriangleHit, usize, usize)>| {
+                h.map(|(h, at, lane)| (h.t.to_bits(), h.u.to_bits(), h.v.to_bits(), at, lane))
+            };
+            assert_eq!(bits(got), bits(want), "{ray:?}");
+            assert_eq!(got_t.to_bits(), want_t.to_bits());
+            assert_eq!(got_stats, want_stats);
+            let (mut a, mut b) = (t_max, t_max);
+            let any_want = four.leaf::<true, _>(&packets, &mut a, &mut NoStats);
+            let any_got = eight.leaf::<true, _>(&packets, &mut b, &mut NoStats);
+            assert_eq!(bits(any_got), bits(any_want), "{ray:?}");
+            hits += want.is_some() as usize;
+        }
+        assert!(hits > 5_000, "{hits} hits: too few to mean anything");
+    }
+}
