@@ -394,7 +394,7 @@ impl TriangleBlas {
     ) -> Option<(TriangleHit, FoundAt)> {
         let prepared = P::new(ray, proof);
         let mut found = None;
-        self.wide.traverse_ray_with::<ANY, S, L>(
+        self.wide.traverse_ray::<ANY, S, L>(
             &self.bvh,
             ray,
             proof,
@@ -427,7 +427,7 @@ impl TriangleBlas {
         test: impl Fn(&Triangle, f32) -> Option<TriangleHit>,
     ) -> Option<(TriangleHit, FoundAt)> {
         let mut found = None;
-        self.wide.traverse_ray_with::<ANY, S, L>(
+        self.wide.traverse_ray::<ANY, S, L>(
             &self.bvh,
             ray,
             proof,

@@ -3,7 +3,12 @@
 
 use crate::blas::Hit;
 use crate::blas::segment_ray;
-use crate::bvh::{BuildError, BuildParams, Bvh, NoStats, OverlapWalker, QueryStats, TraversalStats, WideBvh};
+#[cfg(target_arch = "x86_64")]
+use crate::bvh::{Avx, AvxRayTest};
+use crate::bvh::{
+    BuildError, BuildParams, Bvh, LaneTest, NoStats, OverlapWalker, QueryStats, TraversalStats, WideBvh,
+    WideRayTest,
+};
 use crate::triangle::{Intersector, Triangle};
 use crate::update::{UpdateAction, UpdatePolicy, UpdateReport};
 use crate::{Aabb3, Capsule, EntityTlas, Ray, TriangleBlas};
@@ -518,7 +523,9 @@ impl Scene {
 
     /// The two-level ray walk: TLAS front to back, each instance's box tested exactly, the
     /// ray carried into the instances it reaches. `ANY` stops at the first hit; otherwise
-    /// every hit shrinks `t_max` and the closest is kept.
+    /// every hit shrinks `t_max` and the closest is kept. With AVX (x86-64, detected at run
+    /// time) the TLAS's nodes are tested eight lanes at a time, as the BLAS walks are.
+    #[allow(unsafe_code)]
     fn walk_instances<const ANY: bool, T: TraversalStats, B: TraversalStats>(
         &self,
         ray: &Ray,
@@ -528,11 +535,43 @@ impl Scene {
         if !ray.is_valid() {
             return None;
         }
+        #[cfg(target_arch = "x86_64")]
+        if let Some(avx) = Avx::detect() {
+            // SAFETY: `avx` proves that this CPU runs the AVX instructions the walk is
+            // compiled with.
+            return unsafe { self.walk_instances_avx::<ANY, T, B>(avx, ray, tlas_stats, blas_stats) };
+        }
+        self.walk_instances_with::<ANY, T, B, WideRayTest>((), ray, tlas_stats, blas_stats)
+    }
+
+    /// [`Self::walk_instances`] compiled with AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    fn walk_instances_avx<const ANY: bool, T: TraversalStats, B: TraversalStats>(
+        &self,
+        avx: Avx,
+        ray: &Ray,
+        tlas_stats: &mut T,
+        blas_stats: &mut B,
+    ) -> Option<SceneHit> {
+        self.walk_instances_with::<ANY, T, B, AvxRayTest>(avx, ray, tlas_stats, blas_stats)
+    }
+
+    /// The two-level walk with TLAS lane test `L`.
+    #[inline(always)]
+    fn walk_instances_with<const ANY: bool, T: TraversalStats, B: TraversalStats, L: LaneTest>(
+        &self,
+        proof: L::Proof,
+        ray: &Ray,
+        tlas_stats: &mut T,
+        blas_stats: &mut B,
+    ) -> Option<SceneHit> {
         let mut best: Option<SceneHit> = None;
         let ids = self.tlas_bvh().indices();
-        self.tlas_wide.traverse_ray::<ANY, T>(
+        self.tlas_wide.traverse_ray::<ANY, T, L>(
             self.tlas_bvh(),
             ray,
+            proof,
             |packets, _, t_max, tlas_stats| {
                 for slot in self.tlas_wide.leaf_slots(packets) {
                     let id = ids[slot];

@@ -319,21 +319,10 @@ impl WideBvh {
     /// `t_max` (closest hit) and returns `true` to stop (any hit). `bvh` is the tree this
     /// view was collapsed from, read only by walks that record the nodes they enter.
     /// `FIRST_HIT`: `leaf` never lowers `t_max` (it stops at its first hit instead), so
-    /// no box or stack entry needs checking against it again.
-    #[inline]
-    pub(crate) fn traverse_ray<const FIRST_HIT: bool, S: TraversalStats>(
-        &self,
-        bvh: &Bvh,
-        ray: &Ray,
-        leaf: impl FnMut(Range<usize>, u32, &mut f32, &mut S) -> bool,
-        stats: &mut S,
-    ) {
-        self.traverse_ray_with::<FIRST_HIT, S, WideRayTest>(bvh, ray, (), leaf, stats);
-    }
-
-    /// [`Self::traverse_ray`] with the lanes tested by `L` (made from `proof`).
+    /// no box or stack entry needs checking against it again. The lanes are tested by `L`
+    /// (made from `proof`): [`WideRayTest`] anywhere, or an AVX test where the CPU has it.
     #[inline(always)]
-    pub(crate) fn traverse_ray_with<const FIRST_HIT: bool, S: TraversalStats, L: LaneTest>(
+    pub(crate) fn traverse_ray<const FIRST_HIT: bool, S: TraversalStats, L: LaneTest>(
         &self,
         bvh: &Bvh,
         ray: &Ray,
