@@ -82,13 +82,19 @@ impl TriangleBlas {
         let bounds = usable_bounds(triangles);
         let bvh = Bvh::build(&bounds, params)?;
         // Gathers that are pure functions of their index run on rayon's threads where
-        // available (see `parallel`).
-        let triangles = parallel::map(bvh.indices(), |&i| triangles[i as usize]);
-        let wide = WideBvh::from_bvh(&bvh);
-        let packets = parallel::map(wide.packet_slots(), |slots| packet_of(slots, &triangles));
-        let packet_ids = parallel::map(wide.packet_slots(), |slots| {
-            slots.map(|s| if s == NO_SOURCE { NO_SOURCE } else { bvh.indices()[s as usize] })
-        });
+        // available (see `parallel`), and independent steps side by side.
+        let (triangles, wide) = parallel::join(
+            || parallel::map(bvh.indices(), |&i| triangles[i as usize]),
+            || WideBvh::from_bvh(&bvh),
+        );
+        let (packets, packet_ids) = parallel::join(
+            || parallel::map(wide.packet_slots(), |slots| packet_of(slots, &triangles)),
+            || {
+                parallel::map(wide.packet_slots(), |slots| {
+                    slots.map(|s| if s == NO_SOURCE { NO_SOURCE } else { bvh.indices()[s as usize] })
+                })
+            },
+        );
         Ok(Self { bvh, wide, packets, packet_ids, triangles, intersector: Intersector::default() })
     }
 

@@ -17,6 +17,16 @@ const SUM_CHUNK: usize = 4096;
 #[cfg(feature = "parallel")]
 pub(crate) const MIN_TASK: usize = 4096;
 
+/// `(a(), b())`, the two side by side on rayon's threads where available.
+pub(crate) fn join<A: Send, B: Send>(a: impl FnOnce() -> A + Send, b: impl FnOnce() -> B + Send) -> (A, B) {
+    #[cfg(feature = "parallel")]
+    {
+        rayon::join(a, b)
+    }
+    #[cfg(not(feature = "parallel"))]
+    (a(), b())
+}
+
 /// `f` of every element of `items`, in order (on rayon's threads, in tasks of at least
 /// `MIN_TASK` elements).
 pub(crate) fn map<T: Sync, U: Send>(items: &[T], f: impl Fn(&T) -> U + Sync + Send) -> Vec<U> {
