@@ -48,7 +48,7 @@ pub(crate) fn search_then_apply<S, T, W>(
     }
     let mut answers = Vec::with_capacity(batch.min(items.len()));
     let mut own = scratch();
-    let board = Board::new(batch, helpers + 1);
+    let board = Board::new(batch.min(items.len()), helpers + 1);
     let state = RwLock::new(state);
     rayon::in_place_scope(|scope| {
         for _ in 0..helpers {
