@@ -1,13 +1,16 @@
 //! glTF through the `gltf` crate: document, buffers, the node walk and the primitives.
 
-use crate::{ImportError, InstanceData, MeshData, SceneData, buffers};
+use crate::buffers::{self, Buffers};
+use crate::limits::Budget;
+use crate::{ImportError, InstanceData, MeshData, SceneData};
 use accel_core::{Mat4, Vec3};
+use glam::{Quat, Vec4};
 use gltf::mesh::Mode;
 use std::path::Path;
 
-pub(crate) fn load(path: &Path, bytes: &[u8]) -> Result<SceneData, ImportError> {
+pub(crate) fn load(path: &Path, bytes: &[u8], budget: &mut Budget) -> Result<SceneData, ImportError> {
     if bytes.starts_with(b"glTF") {
-        check_glb_header(path, bytes)?;
+        check_glb_layout(path, bytes)?;
     }
     let gltf = gltf::Gltf::from_slice_without_validation(bytes)
         .map_err(|e| ImportError::gltf(path, shorten(&e.to_string())))?;
@@ -18,11 +21,11 @@ pub(crate) fn load(path: &Path, bytes: &[u8]) -> Result<SceneData, ImportError> 
     check_position_indices(path, &root)?;
     let document =
         &gltf::Document::from_json(root).map_err(|e| ImportError::gltf(path, shorten(&e.to_string())))?;
-    let buffers = buffers::resolve(path, document, blob.as_deref())?;
+    let buffers = buffers::resolve(path, document, blob, budget)?;
     let mut data = SceneData::default();
     let mut skipped = SkippedPrimitives::default();
     for mesh in document.meshes() {
-        data.meshes.push(load_mesh(path, &mesh, &buffers, &mut skipped)?);
+        data.meshes.push(load_mesh(path, &mesh, &buffers, &mut skipped, budget)?);
     }
     skipped.warn(&mut data.warnings);
     let scene = document.default_scene().or_else(|| document.scenes().next());
@@ -33,9 +36,11 @@ pub(crate) fn load(path: &Path, bytes: &[u8]) -> Result<SceneData, ImportError> 
     Ok(data)
 }
 
-/// The GLB header's own consistency (magic, version 2, a length that covers the header
-/// and fits the file), checked before the gltf crate reads it: it subtracts unchecked.
-fn check_glb_header(path: &Path, bytes: &[u8]) -> Result<(), ImportError> {
+/// The GLB container's own consistency, checked before the gltf crate reads it (it
+/// subtracts unchecked, and misreads a misaligned chunk as an unknown chunk type): magic,
+/// version 2, a declared length equal to the file's, and chunks of whole 4-byte words
+/// that tile the rest of the file exactly, the first one JSON.
+fn check_glb_layout(path: &Path, bytes: &[u8]) -> Result<(), ImportError> {
     let word = |at: usize| bytes.get(at..at + 4).map(|w| u32::from_le_bytes([w[0], w[1], w[2], w[3]]));
     let (Some(version), Some(length)) = (word(4), word(8)) else {
         return Err(ImportError::gltf(path, "GLB header is truncated"));
@@ -43,11 +48,36 @@ fn check_glb_header(path: &Path, bytes: &[u8]) -> Result<(), ImportError> {
     if version != 2 {
         return Err(ImportError::gltf(path, format!("GLB version {version} (only 2 is supported)")));
     }
-    if (length as usize) < 20 || length as usize > bytes.len() {
+    if (length as usize) < 20 || length as usize != bytes.len() {
         return Err(ImportError::gltf(
             path,
             format!("GLB header declares {length} bytes, the file has {}", bytes.len()),
         ));
+    }
+    const JSON: u32 = 0x4E4F_534A;
+    let mut at = 12usize;
+    let mut chunk = 0;
+    while at < bytes.len() {
+        let (Some(len), Some(kind)) = (word(at), word(at + 4)) else {
+            return Err(ImportError::gltf(
+                path,
+                format!("GLB chunk {chunk} header at byte {at} is truncated"),
+            ));
+        };
+        if len % 4 != 0 {
+            return Err(ImportError::gltf(
+                path,
+                format!("GLB chunk {chunk} at byte {at} has length {len}, not a multiple of 4"),
+            ));
+        }
+        let end = (at + 8).checked_add(len as usize).filter(|&e| e <= bytes.len()).ok_or_else(|| {
+            ImportError::gltf(path, format!("GLB chunk {chunk} at byte {at} ({len} bytes) runs past the end"))
+        })?;
+        if chunk == 0 && kind != JSON {
+            return Err(ImportError::gltf(path, "the first GLB chunk is not JSON"));
+        }
+        at = end;
+        chunk += 1;
     }
     Ok(())
 }
@@ -96,6 +126,8 @@ fn walk_scene(
     let mut stack: Vec<(gltf::Node, Mat4)> = scene.nodes().map(|n| (n, Mat4::IDENTITY)).collect();
     stack.reverse();
     let mut visits = 0usize;
+    // Nodes whose rotation was renormalised: the first one and how many.
+    let mut off_unit: Option<(usize, usize)> = None;
     while let Some((node, parent)) = stack.pop() {
         visits += 1;
         // In a valid file every node has at most one parent, so a walk visits each node
@@ -106,7 +138,11 @@ fn walk_scene(
                 "the node hierarchy has a cycle (or a node with two parents)",
             ));
         }
-        let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
+        let (local, renormalised) = node_matrix(path, &node)?;
+        if renormalised {
+            off_unit.get_or_insert((node.index(), 0)).1 += 1;
+        }
+        let world = parent * local;
         if let Some(mesh) = node.mesh() {
             data.instances.push(InstanceData {
                 mesh: mesh.index() as u32,
@@ -116,7 +152,50 @@ fn walk_scene(
         }
         stack.extend(node.children().collect::<Vec<_>>().into_iter().rev().map(|c| (c, world)));
     }
+    if let Some((first, count)) = off_unit {
+        data.warnings.push(format!(
+            "normalised {count} rotation quaternion(s) that were off unit length (node {first} first)"
+        ));
+    }
     Ok(())
+}
+
+/// A node's local transform. A matrix must be finite and affine (last row 0 0 0 1, as
+/// glTF requires: it must decompose into translation, rotation and scale); a rotation
+/// quaternion is normalised, with a warning when it was noticeably off unit length (a
+/// non-unit quaternion would otherwise scale the geometry). Returns the matrix, and
+/// whether the rotation had to be renormalised.
+fn node_matrix(path: &Path, node: &gltf::Node) -> Result<(Mat4, bool), ImportError> {
+    let bad = |why: String| ImportError::gltf(path, format!("node {}: {why}", node.index()));
+    match node.transform() {
+        gltf::scene::Transform::Matrix { matrix } => {
+            let m = Mat4::from_cols_array_2d(&matrix);
+            if !m.is_finite() {
+                return Err(bad("the matrix is not finite".into()));
+            }
+            let last_row = m.row(3);
+            if (last_row - Vec4::W).abs().max_element() > 1e-5 {
+                return Err(bad(format!(
+                    "the matrix is not affine (its last row is {} {} {} {}, not 0 0 0 1)",
+                    last_row.x, last_row.y, last_row.z, last_row.w
+                )));
+            }
+            Ok((m, false))
+        }
+        gltf::scene::Transform::Decomposed { translation, rotation, scale } => {
+            let (t, s, q) =
+                (Vec3::from_array(translation), Vec3::from_array(scale), Quat::from_array(rotation));
+            if !(t.is_finite() && s.is_finite() && q.is_finite()) {
+                return Err(bad("the translation, rotation or scale is not finite".into()));
+            }
+            let length = q.length();
+            if length < 1e-6 {
+                return Err(bad("the rotation quaternion is zero".into()));
+            }
+            let matrix = Mat4::from_scale_rotation_translation(s, q / length, t);
+            Ok((matrix, (length - 1.0).abs() > 1e-3))
+        }
+    }
 }
 
 /// Counts of primitives that carry no triangles, for one warning line.
@@ -144,8 +223,9 @@ impl SkippedPrimitives {
 fn load_mesh(
     path: &Path,
     mesh: &gltf::Mesh,
-    buffers: &[Vec<u8>],
+    buffers: &Buffers,
     skipped: &mut SkippedPrimitives,
+    budget: &mut Budget,
 ) -> Result<MeshData, ImportError> {
     let mut out = MeshData { name: mesh.name().unwrap_or_default().to_owned(), ..Default::default() };
     for primitive in mesh.primitives() {
@@ -187,7 +267,14 @@ fn load_mesh(
         if positions.count() == 0 {
             continue;
         }
-        let reader = primitive.reader(|b| buffers.get(b.index()).map(|d| d.as_slice()));
+        // What reading allocates, charged before the reader allocates it: the positions
+        // as read and as kept (12 bytes each, twice), the indices as read and as
+        // triangles (4 bytes each, twice; one per vertex when there are none).
+        let vertices_count = positions.count() as u64;
+        budget.charge(&what("positions"), vertices_count, 24)?;
+        let index_count = primitive.indices().map_or(vertices_count, |i| i.count() as u64);
+        budget.charge(&what("indices"), index_count, 8)?;
+        let reader = primitive.reader(|b| buffers.get(b.index()));
         let vertices: Vec<Vec3> = reader
             .read_positions()
             .ok_or_else(|| ImportError::gltf(path, format!("{} cannot be read", what("positions"))))?
@@ -238,7 +325,7 @@ fn assemble(mode: Mode, indices: &[u32]) -> Box<dyn Iterator<Item = [u32; 3]> + 
 fn check_accessor(
     path: &Path,
     accessor: &gltf::Accessor,
-    buffers: &[Vec<u8>],
+    buffers: &Buffers,
     what: &str,
 ) -> Result<(), ImportError> {
     let fail = |why: String| ImportError::gltf(path, format!("{what}: {why}"));
@@ -262,19 +349,52 @@ fn check_accessor(
             .map_err(fail)?;
         let values = sparse.values();
         check_range(&values.view(), buffers, values.offset(), count, element, element).map_err(fail)?;
+        check_sparse_indices(&indices, index_size, count, accessor.count(), buffers).map_err(fail)?;
+    }
+    Ok(())
+}
+
+/// A sparse accessor's indices each name one of its elements, in strictly increasing
+/// order, as glTF requires (the reader would silently skip one past the end). The range
+/// was checked by [`check_range`].
+fn check_sparse_indices(
+    indices: &gltf::accessor::sparse::Indices,
+    size: usize,
+    count: usize,
+    elements: usize,
+    buffers: &Buffers,
+) -> Result<(), String> {
+    let view = indices.view();
+    let start = view.offset().checked_add(indices.offset());
+    let end = start.and_then(|s| count.checked_mul(size).and_then(|n| s.checked_add(n)));
+    let bytes = buffers
+        .get(view.buffer().index())
+        .zip(start.zip(end))
+        .and_then(|(b, (start, end))| b.get(start..end))
+        .ok_or("sparse indices lie outside their buffer")?;
+    let mut previous: Option<u64> = None;
+    for (k, raw) in bytes.chunks_exact(size).enumerate() {
+        let index = raw.iter().rev().fold(0u64, |acc, &b| acc << 8 | b as u64);
+        if index >= elements as u64 {
+            return Err(format!("sparse index {k} is {index}, past the accessor's {elements} elements"));
+        }
+        if previous.is_some_and(|p| index <= p) {
+            return Err(format!("sparse index {k} is {index}, not above the one before it"));
+        }
+        previous = Some(index);
     }
     Ok(())
 }
 
 fn check_range(
     view: &gltf::buffer::View,
-    buffers: &[Vec<u8>],
+    buffers: &Buffers,
     offset: usize,
     count: usize,
     stride: usize,
     element: usize,
 ) -> Result<(), String> {
-    let buffer_len = buffers.get(view.buffer().index()).map_or(0, Vec::len);
+    let buffer_len = buffers.len_of(view.buffer().index());
     let view_end = view.offset().checked_add(view.length()).ok_or("buffer view overflows")?;
     if view_end > buffer_len {
         return Err(format!(

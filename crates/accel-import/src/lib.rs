@@ -15,6 +15,16 @@
 //! Loading never panics: malformed files give an [`ImportError`] naming the file, and any
 //! panic inside the third-party parsers is caught and reported as one.
 //!
+//! Loading trusts no file:
+//! - **A scene reaches only its own folder.** A glTF's buffers come from the GLB chunk,
+//!   `data:` URIs, or files inside the glTF's folder (subfolders included); absolute paths,
+//!   other schemes, `..` out of the folder (plain or percent-encoded) and symbolic links
+//!   out of it are refused ([`ImportError::UriRefused`]). Only regular files are read, so a
+//!   FIFO or a device such as `/dev/zero` is an error, not a hang.
+//! - **Memory is bounded.** Every size a file declares or implies is checked against
+//!   [`Limits::max_bytes`] (default 2 GiB) before it is allocated ([`ImportError::OverLimit`]);
+//!   a file named by several buffers is read once.
+//!
 //! ```no_run
 //! let data = accel_import::load("scene.glb".as_ref())?;
 //! let scene = data.build_scene(&accel_core::BuildParams::sah())?;
@@ -26,9 +36,16 @@ mod buffers;
 mod error;
 mod gltf_scene;
 mod guard;
+mod input;
+mod limits;
 mod obj;
+mod uri;
 
 pub use error::ImportError;
+pub use input::read_input;
+pub use limits::{Limits, format_bytes};
+
+use limits::Budget;
 
 use accel_core::{Affine3A, BuildError, BuildParams, Intersector, Mat4, Scene, SceneBuilder, Vec3};
 use std::path::Path;
@@ -147,20 +164,79 @@ pub fn load_demo() -> Result<SceneData, ImportError> {
     load_bytes(Path::new(DEMO_NAME), DEMO_SCENE, Format::Gltf)
 }
 
-/// Loads an OBJ, `.obj.gz`, glTF or GLB file.
-pub fn load(path: &Path) -> Result<SceneData, ImportError> {
-    let format = Format::of(path).ok_or_else(|| ImportError::UnknownExtension { path: path.to_owned() })?;
-    let bytes = std::fs::read(path).map_err(|source| ImportError::Io { path: path.to_owned(), source })?;
-    load_bytes(path, &bytes, format)
+impl SceneData {
+    /// Bytes the meshes' vertices and triangles take in memory.
+    pub fn geometry_bytes(&self) -> u64 {
+        self.meshes
+            .iter()
+            .map(|m| (m.vertices.len() * size_of::<Vec3>() + m.indices.len() * size_of::<[u32; 3]>()) as u64)
+            .sum()
+    }
 }
 
-/// Loads from bytes already in memory; `path` names the file in errors and anchors
-/// relative references (a glTF's external buffers).
+/// Loads an OBJ, `.obj.gz`, glTF or GLB file within the default [`Limits`].
+pub fn load(path: &Path) -> Result<SceneData, ImportError> {
+    load_with(path, &Limits::default())
+}
+
+/// Loads an OBJ, `.obj.gz`, glTF or GLB file within `limits`.
+///
+/// ```no_run
+/// use accel_import::{ImportError, Limits};
+/// match accel_import::load_with("huge.obj.gz".as_ref(), &Limits::default().with_max_bytes(8 << 30)) {
+///     Ok(data) => println!("{} triangles", data.mesh_triangle_count()),
+///     Err(e @ ImportError::OverLimit { .. }) => eprintln!("too large for 8 GiB: {e}"),
+///     Err(e) => eprintln!("{e}"),
+/// }
+/// ```
+pub fn load_with(path: &Path, limits: &Limits) -> Result<SceneData, ImportError> {
+    let format = Format::of(path).ok_or_else(|| ImportError::UnknownExtension { path: path.to_owned() })?;
+    let mut budget = Budget::new(path, limits);
+    let bytes = input::read_charged(path, path, u64::MAX, &mut budget, "the file")?;
+    load_guarded(path, Source::Owned(bytes), format, &mut budget)
+}
+
+/// Loads from bytes already in memory within the default [`Limits`]; `path` names the
+/// file in errors and anchors relative references (a glTF's external buffers, which must
+/// lie in `path`'s folder).
 pub fn load_bytes(path: &Path, bytes: &[u8], format: Format) -> Result<SceneData, ImportError> {
-    let result = guard::catch(|| match format {
-        Format::Obj => obj::load(path, bytes),
-        Format::ObjGz => obj::load_gz(path, bytes),
-        Format::Gltf => gltf_scene::load(path, bytes),
+    load_bytes_with(path, bytes, format, &Limits::default())
+}
+
+/// [`load_bytes`] within `limits` (the bytes given count against them too).
+pub fn load_bytes_with(
+    path: &Path,
+    bytes: &[u8],
+    format: Format,
+    limits: &Limits,
+) -> Result<SceneData, ImportError> {
+    let mut budget = Budget::new(path, limits);
+    budget.charge("the file", bytes.len() as u64, 1)?;
+    load_guarded(path, Source::Borrowed(bytes), format, &mut budget)
+}
+
+/// A file's bytes, owned when the OBJ cleaning may change them in place.
+enum Source<'a> {
+    Owned(Vec<u8>),
+    Borrowed(&'a [u8]),
+}
+
+fn load_guarded(
+    path: &Path,
+    bytes: Source,
+    format: Format,
+    budget: &mut Budget,
+) -> Result<SceneData, ImportError> {
+    let result = guard::catch(|| match (format, bytes) {
+        (Format::Obj, Source::Owned(bytes)) => obj::load(path, bytes, budget),
+        (Format::Obj, Source::Borrowed(bytes)) => {
+            budget.charge("a copy of the text", bytes.len() as u64, 1)?;
+            obj::load(path, bytes.to_vec(), budget)
+        }
+        (Format::ObjGz, Source::Owned(bytes)) => obj::load_gz(path, &bytes, budget),
+        (Format::ObjGz, Source::Borrowed(bytes)) => obj::load_gz(path, bytes, budget),
+        (Format::Gltf, Source::Owned(bytes)) => gltf_scene::load(path, &bytes, budget),
+        (Format::Gltf, Source::Borrowed(bytes)) => gltf_scene::load(path, bytes, budget),
     });
     match result {
         Ok(loaded) => loaded,

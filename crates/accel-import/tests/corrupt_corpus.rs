@@ -26,7 +26,8 @@ const EXPECTED: &[(&str, Result<usize, &str>)] = &[
     ("deep_nesting.gltf", Ok(1)),
     // A strip of two indices holds no triangle: an empty mesh, not an error.
     ("short_strip.gltf", Ok(0)),
-    ("non_utf8.obj", Err("malformed OBJ")),
+    // A Latin-1 byte in a comment: read as Latin-1 (with a warning), not refused.
+    ("non_utf8.obj", Ok(1)),
     // Faces of 0, 1 and 2 vertices are dropped (tobj: no face / points / lines); the triangle stays.
     ("short_faces.obj", Ok(1)),
     ("negative_indices.obj", Ok(1)),
@@ -44,6 +45,38 @@ const EXPECTED: &[(&str, Result<usize, &str>)] = &[
     ("zero_count_accessor.gltf", Ok(0)),
     ("glb_length_below_header.glb", Err("GLB header declares 4 bytes")),
     ("glb_version_1.glb", Err("GLB version 1")),
+    // A scene reaches only its own folder: every other URI is refused before anything is
+    // opened (the bytes of /etc/passwd once showed up as vertex indices, /dev/zero was read
+    // until memory ran out).
+    ("uri_absolute.gltf", Err("buffer 0 URI '/etc/passwd' refused: an absolute path")),
+    ("uri_parent.gltf", Err("refused: '..' leads out of the scene's folder")),
+    ("uri_percent_parent.gltf", Err("refused: '..' leads out of the scene's folder")),
+    ("uri_dev_zero.gltf", Err("URI '/dev/zero' refused")),
+    ("uri_file_scheme.gltf", Err("refused: the 'file:' scheme is not supported")),
+    // A buffer in a file beside the glTF, the way exporters write them.
+    ("external_buffer.gltf", Ok(1)),
+    // 300 buffers naming one file: it is read once (see the test below).
+    ("shared_buffer_300.gltf", Ok(1)),
+    // Sizes are charged before allocating: 2^40 sparse elements without a buffer view
+    // once aborted the process.
+    (
+        "sparse_without_view_huge.gltf",
+        Err("mesh 0 primitive 0 positions needs 24.0 TiB, over the memory limit"),
+    ),
+    ("sparse_index_out_of_range.gltf", Err("sparse index 0 is 7, past the accessor's 3 elements")),
+    // No silently wrong transforms or containers.
+    ("non_unit_quaternion.gltf", Ok(1)),
+    ("non_affine_matrix.gltf", Err("node 0: the matrix is not affine")),
+    ("glb_trailing_bytes.glb", Err("GLB header declares 588 bytes, the file has 604")),
+    ("glb_odd_chunk.glb", Err("has length 515, not a multiple of 4")),
+    // Text that once loaded wrong or was refused without a line: a byte-order mark (it
+    // hid the first vertex and shifted every index), CR-only line ends, Latin-1 names.
+    ("bom.obj", Ok(1)),
+    ("cr_only.obj", Ok(1)),
+    ("latin1_names.obj", Ok(1)),
+    // Loads; the BLAS leaves the triangle beyond the supported coordinate range out, and
+    // counts it (see the CLI test).
+    ("beyond_range.obj", Ok(2)),
 ];
 
 #[test]
@@ -52,7 +85,7 @@ fn every_corrupt_file_has_its_documented_outcome() {
     let mut on_disk: Vec<String> = std::fs::read_dir(&dir)
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .filter(|n| n != "README.md")
+        .filter(|n| accel_import::Format::of(n.as_ref()).is_some())
         .collect();
     on_disk.sort();
     let mut listed: Vec<String> = EXPECTED.iter().map(|(n, _)| n.to_string()).collect();
@@ -92,4 +125,60 @@ fn deep_nesting_accumulates_ten_thousand_transforms() {
     // 10 000 translations of 0.001 along x.
     let x = data.instances[0].world_from_object.w_axis.x;
     assert!((x - 10.0).abs() < 1e-2, "x = {x}");
+}
+
+fn corpus(name: &str) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/corrupt").join(name)
+}
+
+#[test]
+fn files_read_as_meant_despite_a_bom_cr_line_ends_or_latin1() {
+    let reference = accel_import::load(&corpus("valid_triangle.gltf")).unwrap();
+    for name in ["bom.obj", "cr_only.obj", "latin1_names.obj"] {
+        let data = accel_import::load(&corpus(name)).unwrap();
+        assert_eq!(data.meshes[0].vertices, reference.meshes[0].vertices, "{name}");
+        assert_eq!(data.meshes[0].indices, [[0, 1, 2]], "{name}");
+    }
+    let latin1 = accel_import::load(&corpus("latin1_names.obj")).unwrap();
+    assert_eq!(latin1.meshes[0].name, "Sch\u{f6}nes_Haus");
+}
+
+#[test]
+fn a_non_unit_quaternion_is_normalised_with_a_warning() {
+    let data = accel_import::load(&corpus("non_unit_quaternion.gltf")).unwrap();
+    let m = data.instances[0].world_from_object;
+    // [0, 0, 0, 2] is the identity rotation at twice unit length: once, it scaled by 4.
+    assert!(m.abs_diff_eq(accel_core::Mat4::IDENTITY, 1e-6), "{m:?}");
+    assert_eq!(data.warnings.len(), 1);
+    assert!(data.warnings[0].contains("normalised 1 rotation quaternion(s)"), "{:?}", data.warnings);
+}
+
+#[test]
+fn a_file_named_by_300_buffers_is_read_once() {
+    let path = corpus("shared_buffer_300.gltf");
+    let file = std::fs::metadata(&path).unwrap().len();
+    // The file, one read of the 44-byte buffer, and the triangle's geometry, with room to
+    // spare — but far less than 300 reads would take (13,200 bytes).
+    let limits = accel_import::Limits::default().with_max_bytes(file + 44 + 1000);
+    let data = accel_import::load_with(&path, &limits).unwrap();
+    assert_eq!(data.instanced_triangle_count(), 1);
+}
+
+#[test]
+fn every_size_is_checked_against_the_limit_before_it_is_allocated() {
+    let path = corpus("external_buffer.gltf");
+    let file = std::fs::metadata(&path).unwrap().len();
+    let limited =
+        |bytes| accel_import::load_with(&path, &accel_import::Limits::default().with_max_bytes(bytes));
+    assert!(limited(file + 44 + 1000).is_ok());
+    match limited(file - 1) {
+        Err(accel_import::ImportError::OverLimit { what, .. }) => assert_eq!(what, "the file"),
+        other => panic!("{other:?}"),
+    }
+    match limited(file + 10) {
+        Err(accel_import::ImportError::OverLimit { what, .. }) => {
+            assert!(what.starts_with("buffer 0 ("), "{what}")
+        }
+        other => panic!("{other:?}"),
+    }
 }

@@ -4,6 +4,11 @@
 //! error. A panic that escaped the loader would fail the test; panics that the loader's
 //! guard contained are counted and printed, since each is a bug in a parser to report.
 //!
+//! The glTF seeds include one whose buffer lives in a file beside it, and one mutation puts
+//! a hostile URI in place of a buffer's (absolute paths, `..` plain and percent-encoded,
+//! other schemes, devices): a file that only had its URI changed that way must be refused
+//! as such, never loaded.
+//!
 //! `ACCEL_FUZZ_SECONDS` (default 3 per format) runs it longer.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on failure
@@ -13,8 +18,36 @@ use accel_import::{Format, ImportError};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
+/// URIs that lead out of the scene's folder or to no regular file.
+const HOSTILE_URIS: [&str; 9] = [
+    "/etc/passwd",
+    "../../../../../../etc/passwd",
+    "%2e%2e/%2e%2e/%2e%2e/etc/passwd",
+    "..%2f..%2f..%2fCargo.toml",
+    "/dev/zero",
+    "/proc/self/environ",
+    "file:///etc/passwd",
+    "..\\..\\Cargo.toml",
+    "sub/../../Cargo.toml",
+];
+
+/// `seed` with its first buffer URI (if it has one) replaced by a hostile one.
+fn with_hostile_uri(rng: &mut SplitMix64, seed: &[u8]) -> Option<Vec<u8>> {
+    let text = std::str::from_utf8(seed).ok()?;
+    let key = "\"uri\": \"";
+    let start = text.find(key)? + key.len();
+    let end = start + text[start..].find('"')?;
+    let uri = HOSTILE_URIS[(rng.next_u64() % HOSTILE_URIS.len() as u64) as usize].replace('\\', "\\\\");
+    Some(format!("{}{uri}{}", &text[..start], &text[end..]).into_bytes())
+}
+
 fn mutate(rng: &mut SplitMix64, seed: &[u8]) -> Vec<u8> {
     let mut data = seed.to_vec();
+    if rng.next_u64().is_multiple_of(8)
+        && let Some(hostile) = with_hostile_uri(rng, seed)
+    {
+        data = hostile;
+    }
     let edits = 1 + (rng.next_u64() % 8) as usize;
     for _ in 0..edits {
         let len = data.len().max(1);
@@ -67,6 +100,7 @@ fn mutate(rng: &mut SplitMix64, seed: &[u8]) -> Vec<u8> {
 
 struct Tally {
     runs: usize,
+    refused_uris: usize,
     loaded: usize,
     errors: usize,
     contained: Vec<String>,
@@ -79,12 +113,24 @@ fn fuzz(name: &str, seeds: &[(&str, Format)], seconds: f64, seed: u64) -> Tally 
         .map(|(f, fmt)| (std::fs::read(dir.join(f)).unwrap(), *fmt, dir.join(format!("fuzzed-{f}"))))
         .collect();
     let mut rng = SplitMix64::new(seed);
-    let mut t = Tally { runs: 0, loaded: 0, errors: 0, contained: Vec::new() };
+    let mut t = Tally { runs: 0, loaded: 0, errors: 0, contained: Vec::new(), refused_uris: 0 };
     let start = Instant::now();
     while start.elapsed() < Duration::from_secs_f64(seconds) {
         let (bytes, format, path) = &seeds[t.runs % seeds.len()];
-        let input = mutate(&mut rng, bytes);
         t.runs += 1;
+        // Every fourth run of a seed with a URI: only the URI changed, which must be refused.
+        if t.runs.is_multiple_of(4)
+            && let Some(input) = with_hostile_uri(&mut rng, bytes)
+        {
+            match accel_import::load_bytes(path, &input, *format) {
+                Err(ImportError::UriRefused { .. }) => t.refused_uris += 1,
+                other => {
+                    panic!("a hostile URI was not refused: {other:?}\n{}", String::from_utf8_lossy(&input))
+                }
+            }
+            continue;
+        }
+        let input = mutate(&mut rng, bytes);
         match accel_import::load_bytes(path, &input, *format) {
             Ok(_) => t.loaded += 1,
             Err(ImportError::Panicked { message, .. }) => {
@@ -103,10 +149,11 @@ fn fuzz(name: &str, seeds: &[(&str, Format)], seconds: f64, seed: u64) -> Tally 
         }
     }
     eprintln!(
-        "{name}: {} runs in {seconds} s: {} loaded, {} typed errors, {} distinct contained parser panics {:?}",
+        "{name}: {} runs in {seconds} s: {} loaded, {} typed errors, {} hostile URIs refused, {} distinct contained parser panics {:?}",
         t.runs,
         t.loaded,
         t.errors,
+        t.refused_uris,
         t.contained.len(),
         t.contained
     );
@@ -136,9 +183,10 @@ fn fuzzed_gltf_files_never_panic() {
         ("valid_triangle.gltf", Format::Gltf),
         ("valid_triangle.glb", Format::Gltf),
         ("short_strip.gltf", Format::Gltf),
+        ("external_buffer.gltf", Format::Gltf),
     ];
     let t = fuzz("glTF", &seeds, seconds(), 2);
-    assert!(t.runs > 100 && t.loaded > 0 && t.errors > 0);
+    assert!(t.runs > 100 && t.loaded > 0 && t.errors > 0 && t.refused_uris > 0);
     // Every panic the fuzzer found in the gltf crate (unchecked GLB header arithmetic, an
     // unchecked accessor index in its validation, reader assertions on accessor kinds and
     // zero counts) is now checked before gltf sees the data; tests/corrupt holds one file
