@@ -12,6 +12,11 @@ use std::path::PathBuf;
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
+    /// Memory the command may use for the scene, its files and what flags ask for (rays,
+    /// pixels, entities, frames), checked before allocating: bytes or K/M/G/T, e.g. 8G.
+    #[arg(long, global = true, value_name = "SIZE", env = "ACCEL_MAX_MEMORY",
+          default_value = "2G", value_parser = crate::budget::parse_size)]
+    pub max_memory: u64,
 }
 
 #[derive(Subcommand, Debug)]
@@ -95,17 +100,18 @@ pub struct TraceArgs {
     #[arg(long, value_name = "N")]
     pub random: Option<usize>,
     /// Seed for --random.
-    #[arg(long, value_name = "S", default_value_t = 1)]
+    #[arg(long, value_name = "S", default_value_t = 1, conflicts_with_all = ["rays", "camera", "paths"])]
     pub seed: u64,
     /// Curved rays as polylines: `r x0 y0 z0 x1 y1 z1 …` a line (radius bound, then at
     /// least two points); each is pruned by its segments' envelopes and capsules.
     #[arg(long, value_name = "FILE")]
     pub paths: Option<PathBuf>,
-    /// Any-hit (shadow) queries instead of closest hit.
-    #[arg(long)]
+    /// Any-hit (shadow) queries instead of closest hit (not for --paths, which report the
+    /// first hit along the path).
+    #[arg(long, conflicts_with = "paths")]
     pub any_hit: bool,
-    /// Worker threads (default: all cores); 1 traces on the main thread only.
-    #[arg(long, value_name = "N")]
+    /// Worker threads (default: all cores, at most 1024); 1 traces on the main thread only.
+    #[arg(long, value_name = "N", value_parser = thread_count)]
     pub threads: Option<usize>,
     /// Write a hit file: `i t instance triangle u v` or `i miss` a line, in input order.
     #[arg(long, value_name = "OUT")]
@@ -185,8 +191,8 @@ pub struct RenderArgs {
     /// Height in pixels.
     #[arg(long, value_name = "H", default_value_t = 540)]
     pub height: u32,
-    /// Worker threads (default: all cores).
-    #[arg(long, value_name = "N")]
+    /// Worker threads (default: all cores, at most 1024).
+    #[arg(long, value_name = "N", value_parser = thread_count)]
     pub threads: Option<usize>,
     #[command(flatten)]
     pub build: BuildOptions,
@@ -217,8 +223,8 @@ pub struct AnimateArgs {
     /// How the TLAS follows the motion.
     #[arg(long, value_enum, default_value_t = Policy::Auto)]
     pub policy: Policy,
-    /// The SAH growth that makes --policy auto rebuild.
-    #[arg(long, value_name = "G", default_value_t = 1.3)]
+    /// The SAH growth that makes --policy auto rebuild (a finite number above 0).
+    #[arg(long, value_name = "G", default_value_t = 1.3, value_parser = sah_growth)]
     pub max_sah_growth: f64,
     /// Box queries per frame that measure query cost.
     #[arg(long, value_name = "N", default_value_t = 1000)]
@@ -239,11 +245,12 @@ pub struct BenchArgs {
     /// Rays per kind (primary camera rays and random rays).
     #[arg(long, value_name = "N", default_value_t = 262_144)]
     pub rays: usize,
-    /// Threads for the multi-threaded runs (default: all cores).
-    #[arg(long, value_name = "N")]
+    /// Threads for the multi-threaded runs (default: all cores, at most 1024).
+    #[arg(long, value_name = "N", value_parser = thread_count)]
     pub threads: Option<usize>,
-    /// Timed repetitions of each measurement; the median is reported.
-    #[arg(long, value_name = "N", default_value_t = 3)]
+    /// Timed repetitions of each measurement (1 to 1000); the median is reported.
+    #[arg(long, value_name = "N", default_value_t = 3,
+          value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=1000))]
     pub repeats: usize,
     /// Seed for the random rays.
     #[arg(long, value_name = "S", default_value_t = 1)]
@@ -257,6 +264,26 @@ pub struct BenchArgs {
     pub build: BuildOptions,
     #[command(flatten)]
     pub common: Common,
+}
+
+/// `--threads`: 1 to [`MAX_THREADS`](crate::budget::MAX_THREADS).
+fn thread_count(text: &str) -> Result<usize, String> {
+    let n: usize = text.parse().map_err(|_| format!("'{text}' is not a whole number"))?;
+    match n {
+        0 => Err("must be at least 1".into()),
+        n if n > crate::budget::MAX_THREADS => {
+            Err(format!("{n} is more than the {} threads accel starts", crate::budget::MAX_THREADS))
+        }
+        n => Ok(n),
+    }
+}
+
+/// `--max-sah-growth`: a finite number above 0 (NaN would never rebuild).
+fn sah_growth(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(g) if g.is_finite() && g > 0.0 => Ok(g),
+        _ => Err(format!("'{text}' is not a finite number above 0")),
+    }
 }
 
 impl BuildOptions {

@@ -3,7 +3,8 @@
 use std::fmt::Display;
 use std::path::Path;
 
-/// A failed command: printed as `accel: <message>`, exits with `code`.
+/// A failed command: printed as `accel: <message>` (nothing when the message is empty),
+/// exits with `code`.
 #[derive(Debug)]
 pub struct Failure {
     pub code: u8,
@@ -11,6 +12,11 @@ pub struct Failure {
 }
 
 impl Failure {
+    /// Ends the command with `code` and no message (stdout closed by its reader).
+    pub fn quiet(code: u8) -> Self {
+        Self { code, message: String::new() }
+    }
+
     /// Bad usage or bad input: exit code 2.
     pub fn input(message: impl Display) -> Self {
         Self { code: 2, message: message.to_string() }
@@ -24,7 +30,12 @@ impl Failure {
 
 impl From<accel_import::ImportError> for Failure {
     fn from(e: accel_import::ImportError) -> Self {
-        Self::input(e)
+        match e {
+            accel_import::ImportError::OverLimit { .. } => {
+                Self::input(format!("{e}; {}", crate::budget::RAISE_HINT))
+            }
+            e => Self::input(e),
+        }
     }
 }
 

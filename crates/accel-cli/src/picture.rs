@@ -1,6 +1,7 @@
 //! Images: an RGB buffer, PNG output, a colour scale, and a tiny bitmap font for legends.
 
 use crate::failure::{Failure, Result};
+use crate::output::OutputFile;
 use std::path::Path;
 
 /// An 8-bit RGB image, row 0 at the top.
@@ -50,17 +51,18 @@ impl Image {
         cx - x
     }
 
-    /// Writes the image as an 8-bit RGB PNG.
-    pub fn write_png(&self, path: &Path) -> Result<()> {
-        let file = std::fs::File::create(path).map_err(|e| Failure::in_file(path, e))?;
-        let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), self.width, self.height);
+    /// Writes the image as an 8-bit RGB PNG to `output` (named `path` in errors) and
+    /// commits it.
+    pub fn write_png(&self, mut output: OutputFile, path: &Path) -> Result<()> {
+        let mut encoder = png::Encoder::new(output.writer(), self.width, self.height);
         encoder.set_color(png::ColorType::Rgb);
         encoder.set_depth(png::BitDepth::Eight);
         let data: Vec<u8> = self.pixels.iter().flatten().copied().collect();
         encoder
             .write_header()
-            .and_then(|mut w| w.write_image_data(&data))
-            .map_err(|e| Failure::in_file(path, format!("cannot write PNG: {e}")))
+            .and_then(|mut w| w.write_image_data(&data).and_then(|()| w.finish()))
+            .map_err(|e| Failure::in_file(path, format!("cannot write PNG: {e}")))?;
+        output.commit()
     }
 }
 

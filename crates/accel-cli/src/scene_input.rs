@@ -1,6 +1,7 @@
 //! Loading the scene a command works on (a file, or the bundled demo scene) and building
 //! its acceleration structures, timing each part.
 
+use crate::budget::Budget;
 use crate::cli::BuildOptions;
 use crate::failure::{Failure, Result};
 use accel_core::{Affine3A, Scene, SceneBuilder};
@@ -29,24 +30,31 @@ impl LoadedScene {
     }
 }
 
-/// Loads `path` (or the demo scene) without building anything.
-pub fn load_data(path: Option<&Path>) -> Result<(PathBuf, SceneData, f64)> {
+/// Bytes a triangle of a built scene takes beyond its mesh data: its BLAS (nodes, wide
+/// nodes, packets, a copy of the triangle) with room for the build's scratch arrays.
+const BLAS_BYTES_PER_TRIANGLE: u64 = 400;
+
+/// Loads `path` (or the demo scene) without building anything, within the budget, and
+/// charges the geometry kept.
+pub fn load_data(path: Option<&Path>, budget: &mut Budget) -> Result<(PathBuf, SceneData, f64)> {
     let spinner = crate::progress::spinner("loading");
     let start = Instant::now();
     let (path, data) = match path {
-        Some(p) => (p.to_owned(), accel_import::load(p)?),
+        Some(p) => (p.to_owned(), accel_import::load_with(p, &budget.import_limits())?),
         None => (PathBuf::from(DEMO_NAME), accel_import::load_demo()?),
     };
     spinner.finish_and_clear();
     for w in &data.warnings {
-        eprintln!("accel: {}: warning: {w}", path.display());
+        crate::output::note(&format!("accel: {}: warning: {w}", path.display()));
     }
+    budget.spend("the scene's meshes", 1, data.geometry_bytes())?;
     Ok((path, data, start.elapsed().as_secs_f64()))
 }
 
 /// Loads and builds: one BLAS per mesh (timed one by one), then the TLAS.
-pub fn load(path: Option<&Path>, options: &BuildOptions) -> Result<LoadedScene> {
-    let (path, data, load_seconds) = load_data(path)?;
+pub fn load(path: Option<&Path>, options: &BuildOptions, budget: &mut Budget) -> Result<LoadedScene> {
+    let (path, data, load_seconds) = load_data(path, budget)?;
+    budget.spend("the scene's BVHs", data.mesh_triangle_count(), BLAS_BYTES_PER_TRIANGLE)?;
     let params = options.params();
     params.check().map_err(Failure::input)?;
     let mut builder = SceneBuilder::new(params).with_intersector(options.intersector());

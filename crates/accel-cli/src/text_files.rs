@@ -1,24 +1,43 @@
 //! The text formats of DESIGN.md: ray files, entity/box files, point files (read), hit and
-//! result files (written). Bad lines are errors that name the file and the line.
+//! result files (written). Bad lines are errors that name the file and the line. Files are
+//! read as the scene loader reads them (regular files only, size charged to the memory
+//! limit first); a UTF-8 byte-order mark is skipped, and CR-only line ends are line ends.
+//! Written files go through [`OutputFile`]: whole, or not at all.
 
+use crate::budget::Budget;
 use crate::failure::{Failure, Result};
-use accel_core::{Aabb3, Ray, Vec3};
+use crate::output::OutputFile;
+use accel_core::{Aabb3, Ray, Triangle, Vec3};
 use std::fmt::Write as _;
 use std::path::Path;
 
+/// Bytes the parsed lines of a text file take, per byte of text, at most: a line of `n`
+/// numbers of at least two bytes each becomes `4n` bytes of values plus a vector and a
+/// line number, and then what it is parsed into (a ray: 44 bytes for 12 of text).
+const PARSED_BYTES_PER_TEXT_BYTE: u64 = 12;
+
+/// How far from the origin a ray may start: four times the triangles' coordinate range,
+/// where the triangle tests still compute exactly.
+const MAX_ORIGIN: f32 = 4.0 * Triangle::MAX_COORDINATE;
+
 /// The numbers of each data line of `path` (comments after `#` and blank lines skipped),
 /// with 1-based line numbers; every value must be a finite number.
-fn numeric_lines(path: &Path) -> Result<Vec<(usize, Vec<f32>)>> {
-    let bytes = std::fs::read(path).map_err(|e| Failure::in_file(path, e))?;
+fn numeric_lines(path: &Path, budget: &mut Budget) -> Result<Vec<(usize, Vec<f32>)>> {
+    let bytes = accel_import::read_input(path, &budget.import_limits())?;
+    budget.spend(&format!("{} parsed", path.display()), bytes.len(), PARSED_BYTES_PER_TEXT_BYTE)?;
     parse_numeric(path, &bytes)
 }
 
 /// [`numeric_lines`] on bytes already read; `path` names the file in errors.
 fn parse_numeric(path: &Path, bytes: &[u8]) -> Result<Vec<(usize, Vec<f32>)>> {
+    let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
     let text =
         std::str::from_utf8(bytes).map_err(|e| Failure::in_file(path, format!("not UTF-8 text ({e})")))?;
+    // CR alone ends lines only in a file without LF (CR before LF is stripped by `lines`).
+    let lines: Box<dyn Iterator<Item = &str>> =
+        if text.contains('\n') { Box::new(text.lines()) } else { Box::new(text.split('\r')) };
     let mut out = Vec::new();
-    for (i, raw) in text.lines().enumerate() {
+    for (i, raw) in lines.enumerate() {
         let line_no = i + 1;
         let content = raw.split('#').next().unwrap_or("").trim();
         if content.is_empty() {
@@ -39,8 +58,8 @@ fn parse_numeric(path: &Path, bytes: &[u8]) -> Result<Vec<(usize, Vec<f32>)>> {
 
 /// Reads a ray file: `ox oy oz dx dy dz [tmin tmax]` a line. Directions are normalised, so
 /// `t` is a distance; `tmin`/`tmax` default to 0 and infinity.
-pub fn read_rays(path: &Path) -> Result<Vec<Ray>> {
-    rays_from(path, numeric_lines(path)?)
+pub fn read_rays(path: &Path, budget: &mut Budget) -> Result<Vec<Ray>> {
+    rays_from(path, numeric_lines(path, budget)?)
 }
 
 fn rays_from(path: &Path, lines: Vec<(usize, Vec<f32>)>) -> Result<Vec<Ray>> {
@@ -54,21 +73,36 @@ fn rays_from(path: &Path, lines: Vec<(usize, Vec<f32>)>) -> Result<Vec<Ray>> {
                     v.len()
                 )));
             }
+            let origin = Vec3::new(v[0], v[1], v[2]);
+            if origin.abs().max_element() > MAX_ORIGIN {
+                return Err(bad(&format!("the origin lies beyond ±{MAX_ORIGIN:e}, the supported range")));
+            }
             let direction = Vec3::new(v[3], v[4], v[5]);
-            let unit = direction.try_normalize().ok_or_else(|| bad("the direction is zero"))?;
+            // Scaled to its largest component first, so that a long direction such as
+            // 0 0 -1e30 (whose squared length overflows) normalises too.
+            let largest = direction.abs().max_element();
+            let unit = (largest > 0.0)
+                .then(|| (direction / largest).try_normalize())
+                .flatten()
+                .ok_or_else(|| bad("the direction is zero"))?;
             let (t_min, t_max) = if v.len() == 8 { (v[6], v[7]) } else { (0.0, f32::INFINITY) };
+            if t_min < 0.0 {
+                return Err(bad(
+                    "tmin is negative: rays run from t = tmin ≥ 0 (move the origin back instead)",
+                ));
+            }
             if t_min > t_max {
                 return Err(bad("tmin is greater than tmax"));
             }
-            Ok(Ray::with_range(Vec3::new(v[0], v[1], v[2]), unit, t_min, t_max))
+            Ok(Ray::with_range(origin, unit, t_min, t_max))
         })
         .collect()
 }
 
 /// Reads a box file: `minx miny minz maxx maxy maxz` a line; ids are line order (data
 /// lines only). A box with `min > max` on some axis is an error.
-pub fn read_boxes(path: &Path) -> Result<Vec<Aabb3>> {
-    boxes_from(path, numeric_lines(path)?)
+pub fn read_boxes(path: &Path, budget: &mut Budget) -> Result<Vec<Aabb3>> {
+    boxes_from(path, numeric_lines(path, budget)?)
 }
 
 fn boxes_from(path: &Path, lines: Vec<(usize, Vec<f32>)>) -> Result<Vec<Aabb3>> {
@@ -94,8 +128,8 @@ fn boxes_from(path: &Path, lines: Vec<(usize, Vec<f32>)>) -> Result<Vec<Aabb3>> 
 }
 
 /// Reads a point file: `x y z` a line.
-pub fn read_points(path: &Path) -> Result<Vec<Vec3>> {
-    points_from(path, numeric_lines(path)?)
+pub fn read_points(path: &Path, budget: &mut Budget) -> Result<Vec<Vec3>> {
+    points_from(path, numeric_lines(path, budget)?)
 }
 
 fn points_from(path: &Path, lines: Vec<(usize, Vec<f32>)>) -> Result<Vec<Vec3>> {
@@ -120,8 +154,8 @@ pub struct PathLine {
 }
 
 /// Reads a path file: `r x0 y0 z0 x1 y1 z1 …` a line, at least two points, `r >= 0`.
-pub fn read_paths(path: &Path) -> Result<Vec<PathLine>> {
-    paths_from(path, numeric_lines(path)?)
+pub fn read_paths(path: &Path, budget: &mut Budget) -> Result<Vec<PathLine>> {
+    paths_from(path, numeric_lines(path, budget)?)
 }
 
 fn paths_from(path: &Path, lines: Vec<(usize, Vec<f32>)>) -> Result<Vec<PathLine>> {
@@ -147,7 +181,7 @@ fn paths_from(path: &Path, lines: Vec<(usize, Vec<f32>)>) -> Result<Vec<PathLine
 }
 
 /// Writes a path hit file: `i segment t distance instance triangle`, or `i miss`.
-pub fn write_path_hits(path: &Path, hits: &[Option<accel_core::PathHit>]) -> Result<()> {
+pub fn write_path_hits(output: OutputFile, hits: &[Option<accel_core::PathHit>]) -> Result<()> {
     let mut text = String::with_capacity(hits.len() * 40);
     for (i, h) in hits.iter().enumerate() {
         let _ = match h {
@@ -157,7 +191,7 @@ pub fn write_path_hits(path: &Path, hits: &[Option<accel_core::PathHit>]) -> Res
             None => writeln!(text, "{i} miss"),
         };
     }
-    std::fs::write(path, text).map_err(|e| Failure::in_file(path, e))
+    output.write_all(text.as_bytes())
 }
 
 /// One ray's outcome for a hit file.
@@ -167,7 +201,7 @@ pub enum HitLine {
 }
 
 /// Writes a hit file: `i t instance triangle u v`, or `i miss`.
-pub fn write_hits(path: &Path, hits: &[HitLine]) -> Result<()> {
+pub fn write_hits(output: OutputFile, hits: &[HitLine]) -> Result<()> {
     let mut text = String::with_capacity(hits.len() * 40);
     for (i, h) in hits.iter().enumerate() {
         let _ = match h {
@@ -177,11 +211,11 @@ pub fn write_hits(path: &Path, hits: &[HitLine]) -> Result<()> {
             HitLine::Miss => writeln!(text, "{i} miss"),
         };
     }
-    std::fs::write(path, text).map_err(|e| Failure::in_file(path, e))
+    output.write_all(text.as_bytes())
 }
 
 /// Writes a result file: `i id id …`, ids ascending.
-pub fn write_results(path: &Path, results: &[Vec<u32>]) -> Result<()> {
+pub fn write_results(output: OutputFile, results: &[Vec<u32>]) -> Result<()> {
     let mut text = String::new();
     for (i, ids) in results.iter().enumerate() {
         let _ = write!(text, "{i}");
@@ -190,7 +224,7 @@ pub fn write_results(path: &Path, results: &[Vec<u32>]) -> Result<()> {
         }
         text.push('\n');
     }
-    std::fs::write(path, text).map_err(|e| Failure::in_file(path, e))
+    output.write_all(text.as_bytes())
 }
 
 #[cfg(test)]
@@ -246,7 +280,9 @@ mod tests {
                 }
             }
         }
-        eprintln!("text formats: {runs} runs, {ok} parsed, {errors} refused with a line number");
+        crate::output::note(&format!(
+            "text formats: {runs} runs, {ok} parsed, {errors} refused with a line number"
+        ));
         assert!(ok > 0 && errors > 0);
     }
 }

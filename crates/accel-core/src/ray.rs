@@ -16,7 +16,15 @@ pub(crate) const EXIT_WIDENING: f32 = 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 
 /// exit is at least the exact one times `(1 + 6ε)(1 - ε)^4 > 1`).
 pub(crate) const EXIT_SCALE: f32 = 1.0 + EXIT_WIDENING;
 
-/// A ray `origin + t · direction` for `t` in the half-open range `t_min <= t < t_max`.
+/// A ray `origin + t · direction` for `t` in the half-open range `t_min <= t < t_max`,
+/// with `t_min >= 0`.
+///
+/// A range that starts behind the origin is not supported (the box tests widen exit
+/// distances in the direction of travel only): such a ray is not
+/// [valid](Self::is_valid) and no query hits it. To look behind a point, move the origin
+/// back along the direction instead. Origins should lie within
+/// ±[`Triangle::MAX_COORDINATE`](crate::Triangle::MAX_COORDINATE) · 4 for the triangle
+/// tests' products to stay finite.
 ///
 /// The direction is used as given, not normalised, so `t` is measured in multiples of its
 /// length; instancing relies on that (a ray carried into object space keeps its `t`).
@@ -63,13 +71,14 @@ impl Ray {
     }
 
     /// True when a query with this ray can return anything: finite origin, finite non-zero
-    /// direction, and a range that is not NaN with `t_min < t_max`. Queries return no hit
-    /// for any other ray.
+    /// direction, and a range that is not NaN with `0 <= t_min < t_max`. Queries return
+    /// no hit for any other ray.
     #[inline]
     pub fn is_valid(&self) -> bool {
         self.origin.is_finite()
             && self.direction.is_finite()
             && self.direction != Vec3::ZERO
+            && self.t_min >= 0.0
             && self.t_min < self.t_max
     }
 
@@ -198,5 +207,9 @@ mod tests {
         assert!(!Ray::new(Vec3::splat(f32::NAN), Vec3::X).is_valid());
         assert!(!Ray::with_range(Vec3::ZERO, Vec3::X, f32::NAN, 1.0).is_valid());
         assert!(!Ray::with_range(Vec3::ZERO, Vec3::X, 2.0, 1.0).is_valid());
+        // A range from behind the origin is refused, not half-answered: boxes flat along
+        // the ray once missed every hit at a negative t.
+        assert!(!Ray::with_range(Vec3::ZERO, Vec3::X, -1.0, 1.0).is_valid());
+        assert!(Ray::with_range(Vec3::ZERO, Vec3::X, -0.0, 1.0).is_valid());
     }
 }

@@ -288,6 +288,7 @@ impl Scene {
         world_from_object: &[Affine3A],
         policy: UpdatePolicy,
     ) -> Result<UpdateReport, BuildError> {
+        policy.check()?;
         if world_from_object.len() != self.instances.len() {
             return Err(BuildError::CountMismatch {
                 given: world_from_object.len(),
@@ -309,6 +310,7 @@ impl Scene {
         triangles: &[Triangle],
         policy: UpdatePolicy,
     ) -> Result<UpdateReport, BuildError> {
+        policy.check()?;
         let blas = self.meshes.get_mut(mesh as usize).ok_or(BuildError::UnknownMesh(mesh))?;
         Arc::make_mut(blas).refit(triangles)?;
         let object_bounds = blas.bounds();

@@ -75,6 +75,7 @@ impl EntityTlas {
     /// # Ok::<(), accel_core::BuildError>(())
     /// ```
     pub fn update(&mut self, bounds: &[Aabb3], policy: UpdatePolicy) -> Result<UpdateReport, BuildError> {
+        policy.check()?;
         let rebuild = match policy {
             UpdatePolicy::Rebuild => true,
             UpdatePolicy::Refit => false,

@@ -41,6 +41,14 @@ pub enum Intersector {
 }
 
 impl Triangle {
+    /// The largest coordinate magnitude the triangle tests support: 2^36 (about 6.9e10).
+    /// Both tests multiply three coordinate differences, which overflow `f32` for
+    /// coordinates near 1e13 (a triangle there is never hit); up to this bound every
+    /// product stays finite with room to spare, for ray origins up to four times as far
+    /// out. Triangles with a corner beyond it are not [usable](Self::is_usable): BLASes
+    /// leave them out and count them as excluded, like non-finite ones.
+    pub const MAX_COORDINATE: f32 = 68_719_476_736.0;
+
     /// A triangle from its corners.
     #[inline]
     pub const fn new(v0: Vec3, v1: Vec3, v2: Vec3) -> Self {
@@ -81,11 +89,21 @@ impl Triangle {
         area2.partial_cmp(&(min_height * min_height * longest2)) != Some(std::cmp::Ordering::Greater)
     }
 
-    /// True when the triangle takes part in BLAS builds and queries: finite corners and
-    /// not [degenerate](Self::is_degenerate).
+    /// True when the triangle takes part in BLAS builds and queries: finite corners within
+    /// ±[`MAX_COORDINATE`](Self::MAX_COORDINATE), and not
+    /// [degenerate](Self::is_degenerate).
     #[inline]
     pub fn is_usable(&self) -> bool {
-        self.bounds().is_valid() && !self.is_degenerate()
+        self.is_in_range() && !self.is_degenerate()
+    }
+
+    /// True when every corner is finite and within ±[`MAX_COORDINATE`](Self::MAX_COORDINATE):
+    /// the triangle tests can compute with it (it may still be degenerate).
+    #[inline]
+    pub fn is_in_range(&self) -> bool {
+        let b = self.bounds();
+        // Written so that NaN fails.
+        b.is_valid() && b.min.abs().max(b.max.abs()).max_element() <= Self::MAX_COORDINATE
     }
 
     /// Geometric normal `(v1 - v0) × (v2 - v0)`, not normalised.
@@ -289,6 +307,43 @@ impl WatertightRay {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Up to the supported bound, from origins four times as far out, both tests hit; near
+    /// 1e13 their products overflow and the triangle is never hit, which is why such
+    /// triangles are not usable (and so counted as excluded rather than silently missed).
+    #[test]
+    fn triangles_within_the_coordinate_range_are_hit_and_beyond_it_excluded() {
+        let mut rng = crate::generate::SplitMix64::new(3);
+        for scale in [1.0, 1e6, Triangle::MAX_COORDINATE] {
+            for _ in 0..200 {
+                let mut corner =
+                    || Vec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)) * scale;
+                let t = Triangle::new(corner(), corner(), corner());
+                if t.is_degenerate() {
+                    continue;
+                }
+                assert!(t.is_usable());
+                let origin = -t.centroid().normalize_or(Vec3::X) * 4.0 * scale;
+                let ray = Ray::new(origin, (t.centroid() - origin).normalize());
+                for intersector in [Intersector::MollerTrumbore, Intersector::Watertight] {
+                    let hit = t.intersect_with(intersector, &ray, f32::INFINITY);
+                    assert!(
+                        hit.is_some_and(|h| h.t.is_finite()),
+                        "{intersector:?} missed {t:?} at scale {scale}"
+                    );
+                }
+            }
+        }
+        let far =
+            Triangle::new(Vec3::new(1e13, 0.0, 0.0), Vec3::new(0.0, 1e13, 0.0), Vec3::new(0.0, 0.0, 1e13));
+        let at_centre = Ray::new(Vec3::ZERO, Vec3::ONE.normalize());
+        assert_eq!(far.intersect(&at_centre, f32::INFINITY), None, "the products overflow");
+        assert!(!far.is_usable() && !far.is_in_range() && !far.is_degenerate());
+        let edge = Triangle::new(Vec3::ZERO, Vec3::X, Vec3::Y * Triangle::MAX_COORDINATE);
+        assert!(edge.is_in_range());
+        assert!(!Triangle::new(Vec3::ZERO, Vec3::X, Vec3::Y * Triangle::MAX_COORDINATE * 1.01).is_in_range());
+        assert!(!Triangle::new(Vec3::ZERO, Vec3::X, Vec3::NAN).is_in_range());
+    }
 
     fn tri() -> Triangle {
         Triangle::new(Vec3::new(0.0, 0.0, 0.0), Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.0, 1.0, 0.0))

@@ -17,6 +17,31 @@ pub enum UpdatePolicy {
     },
 }
 
+impl UpdatePolicy {
+    /// Checks the policy's parameters: an [`Auto`](Self::Auto) threshold must be finite
+    /// and positive. Updates check this first and change nothing when it fails.
+    ///
+    /// ```
+    /// use accel_core::{Aabb3, BuildError, BuildParams, EntityTlas, UpdatePolicy, Vec3};
+    /// assert!(UpdatePolicy::Auto { max_sah_growth: 1.3 }.check().is_ok());
+    /// assert!(UpdatePolicy::Auto { max_sah_growth: -1.0 }.check().is_err());
+    /// // NaN once passed, and the tree was never rebuilt however far it decayed.
+    /// let boxes = [Aabb3::new(Vec3::ZERO, Vec3::ONE)];
+    /// let mut tlas = EntityTlas::build(&boxes, &BuildParams::sah())?;
+    /// let nan = UpdatePolicy::Auto { max_sah_growth: f64::NAN };
+    /// assert_eq!(tlas.update(&boxes, nan), Err(BuildError::InvalidSahGrowth));
+    /// # Ok::<(), BuildError>(())
+    /// ```
+    pub fn check(&self) -> Result<(), crate::BuildError> {
+        match *self {
+            UpdatePolicy::Auto { max_sah_growth: g } if !(g.is_finite() && g > 0.0) => {
+                Err(crate::BuildError::InvalidSahGrowth)
+            }
+            _ => Ok(()),
+        }
+    }
+}
+
 /// What an update did.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum UpdateAction {

@@ -64,12 +64,16 @@ impl<'a> Budget<'a> {
     /// error that names the file, what needed the memory and the limit.
     pub(crate) fn charge(&mut self, what: &str, count: u64, each: u64) -> Result<(), ImportError> {
         let bytes = count.saturating_mul(each);
-        match self.used.checked_add(bytes).filter(|&total| total <= self.limit) {
-            Some(total) => {
-                self.used = total;
-                Ok(())
-            }
-            None => Err(ImportError::OverLimit {
+        self.check(what, bytes)?;
+        self.used += bytes;
+        Ok(())
+    }
+
+    /// Fails as [`Self::charge`] would for `bytes` more, without taking them.
+    pub(crate) fn check(&self, what: &str, bytes: u64) -> Result<(), ImportError> {
+        match self.used.checked_add(bytes) {
+            Some(total) if total <= self.limit => Ok(()),
+            _ => Err(ImportError::OverLimit {
                 path: self.path.to_owned(),
                 what: what.to_owned(),
                 needed: bytes,

@@ -16,18 +16,29 @@ pub(crate) fn load_gz(path: &Path, bytes: &[u8], budget: &mut Budget) -> Result<
     load(path, text, budget)
 }
 
-/// The gzip stream's content, refused as soon as it expands past the budget's room.
+/// The gzip stream's content, refused as soon as it expands past what the budget could
+/// hold: the text and, at the least, what the densest OBJ text (`v 0 0 0` lines) parses
+/// into. A decompression bomb stops there, not at its end.
 fn gunzip(path: &Path, bytes: &[u8], budget: &mut Budget) -> Result<Vec<u8>, ImportError> {
-    let room = budget.remaining();
+    let mut decoder = flate2::read::MultiGzDecoder::new(bytes);
     let mut text = Vec::new();
-    flate2::read::MultiGzDecoder::new(bytes)
-        .take(room.saturating_add(1))
-        .read_to_end(&mut text)
-        .map_err(|e| ImportError::obj(path, format!("bad gzip data: {e}")))?;
-    // Past the room this fails, naming the limit; within it, the text is charged.
+    let mut chunk = vec![0u8; 1 << 20];
+    loop {
+        let n =
+            decoder.read(&mut chunk).map_err(|e| ImportError::obj(path, format!("bad gzip data: {e}")))?;
+        if n == 0 {
+            break;
+        }
+        let len = (text.len() + n) as u64;
+        budget.check("the decompressed text with its geometry", len.saturating_mul(DENSEST_TEXT_COST) / 8)?;
+        text.extend_from_slice(&chunk[..n]);
+    }
     budget.charge("the decompressed text", text.len() as u64, 1)?;
     Ok(text)
 }
+
+/// What 8 bytes of the densest OBJ text (`v 0 0 0\n`) cost: themselves and a vertex.
+const DENSEST_TEXT_COST: u64 = 8 + BYTES_PER_VERTEX;
 
 /// Bytes a vertex and a triangle take while loading: as tobj reads them (with its vectors'
 /// spare capacity) and as kept.
@@ -219,8 +230,11 @@ mod tests {
         let mut tight = Budget::new(path, &Limits::default().with_max_bytes(1 << 16));
         let err = gunzip(path, &gz, &mut tight).unwrap_err();
         assert!(matches!(err, ImportError::OverLimit { limit: 65536, .. }), "{err}");
-        assert!(err.to_string().starts_with("bomb.obj.gz: the decompressed text needs "), "{err}");
-        let mut roomy = Budget::new(path, &Limits::default().with_max_bytes(1 << 21));
+        assert!(
+            err.to_string().starts_with("bomb.obj.gz: the decompressed text with its geometry needs "),
+            "{err}"
+        );
+        let mut roomy = Budget::new(path, &Limits::default().with_max_bytes(6 << 20));
         assert_eq!(gunzip(path, &gz, &mut roomy).unwrap().len(), 1 << 20);
     }
 

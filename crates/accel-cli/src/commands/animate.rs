@@ -1,9 +1,10 @@
 //! `accel animate`: a moving workload under an update policy, frame by frame — update
 //! time, SAH growth and query cost — so a user can choose a policy from figures.
 
-use super::print_json;
+use crate::budget::Budget;
 use crate::cli::{AnimateArgs, Policy};
 use crate::failure::{Failure, Result};
+use crate::output::{print, print_json, say};
 use crate::scene_input;
 use accel_core::generate::{SplitMix64, random_boxes};
 use accel_core::{Aabb3, Affine3A, EntityTlas, QueryStats, UpdateAction, UpdatePolicy, UpdateReport, Vec3};
@@ -73,9 +74,21 @@ fn query_cost(tlas: &EntityTlas, queries: &[Aabb3], out: &mut [u32]) -> f64 {
     stats.nodes_visited as f64 / queries.len().max(1) as f64
 }
 
-pub fn run(args: &AnimateArgs) -> Result<ExitCode> {
+/// Bytes a moving entity takes: box, velocity, TLAS (twice: the yardstick's fresh build).
+const BYTES_PER_ENTITY: u64 = 400;
+/// Bytes a frame's report takes.
+const BYTES_PER_FRAME: u64 = 64;
+/// Bytes a query box takes.
+const BYTES_PER_QUERY: u64 = 24;
+
+pub fn run(args: &AnimateArgs, budget: &mut Budget) -> Result<ExitCode> {
     if args.frames == 0 {
         return Err(Failure::input("--frames must be at least 1"));
+    }
+    budget.spend("--frames reports", args.frames, BYTES_PER_FRAME)?;
+    budget.spend("--queries boxes", args.queries, BYTES_PER_QUERY)?;
+    if let Some(n) = args.entities {
+        budget.spend("--entities boxes", n, BYTES_PER_ENTITY)?;
     }
     let policy = match args.policy {
         Policy::Rebuild => UpdatePolicy::Rebuild,
@@ -97,7 +110,7 @@ pub fn run(args: &AnimateArgs) -> Result<ExitCode> {
             )
         }
         None => {
-            let loaded = scene_input::load(args.scene.as_deref(), &args.build)?;
+            let loaded = scene_input::load(args.scene.as_deref(), &args.build, budget)?;
             let extent = loaded.scene.bounds().extent().max_element();
             let start: Vec<Affine3A> = loaded.scene.instances().iter().map(|i| i.world_from_object).collect();
             let velocity = start.iter().map(|_| rng.unit_vector() * rng.range(0.0, 0.002 * extent)).collect();
@@ -153,11 +166,13 @@ pub fn run(args: &AnimateArgs) -> Result<ExitCode> {
                 "final_nodes_per_query": last,
                 "fresh_build_nodes_per_query": fresh_cost,
             },
-        }));
+        }))?;
         return Ok(ExitCode::SUCCESS);
     }
-    println!("workload   {source}");
-    println!(
+    let mut out = String::new();
+    say!(out, "workload   {source}");
+    say!(
+        out,
         "policy     {policy_name}{}\n",
         if args.policy == Policy::Auto {
             format!(" (rebuild past SAH growth {})", args.max_sah_growth)
@@ -165,16 +180,23 @@ pub fn run(args: &AnimateArgs) -> Result<ExitCode> {
             String::new()
         }
     );
-    println!(
+    say!(
+        out,
         "{:>6} {:<8} {:>11} {:>9} {:>8} {:>12}",
-        "frame", "action", "update µs", "SAH cost", "growth", "nodes/query"
+        "frame",
+        "action",
+        "update µs",
+        "SAH cost",
+        "growth",
+        "nodes/query"
     );
     let stride = (frames.len() / 20).max(1);
     for (i, (frame, r, s, cost)) in frames.iter().enumerate() {
         // Up to ~20 rows, always every rebuild and the last frame.
         if i % stride == 0 || r.action == UpdateAction::Rebuilt || i + 1 == frames.len() {
             let action = if r.action == UpdateAction::Rebuilt { "rebuild" } else { "refit" };
-            println!(
+            say!(
+                out,
                 "{frame:>6} {action:<8} {:>11.1} {:>9.2} {:>8.3} {cost:>12.1}",
                 s * 1e6,
                 r.sah_cost,
@@ -182,9 +204,11 @@ pub fn run(args: &AnimateArgs) -> Result<ExitCode> {
             );
         }
     }
-    println!(
+    say!(
+        out,
         "\n{} frames: {rebuilds} rebuilds, update mean {mean_us:.1} µs, max {max_us:.1} µs; query cost now {last:.1} nodes/query, a fresh build {fresh_cost:.1}",
         frames.len()
     );
+    print(&out)?;
     Ok(ExitCode::SUCCESS)
 }

@@ -7,10 +7,12 @@
 //! CWBVH, its `Triangle::intersect`, triangles reordered by `primitive_indices` so the
 //! callback indexes them directly (as its own benchmark does).
 
-use super::{print_json, thread_count, thread_pool};
+use super::{thread_count, thread_pool};
+use crate::budget::Budget;
 use crate::camera::{Camera, random_rays};
 use crate::cli::{BenchArgs, BuildOptions, Builder};
 use crate::failure::{Failure, Result};
+use crate::output::{print, print_json, say};
 use crate::scene_input;
 use accel_core::{Affine3A, Ray, Triangle, TriangleBlas, triangles_from_indexed};
 use rayon::prelude::*;
@@ -179,10 +181,10 @@ impl Sweep {
         json!({"obvhs_bvh2": obvhs, "accel": accel})
     }
 
-    fn print(&self) {
-        println!("\nbuild presets, 1 thread: ms / SAH cost");
+    fn print(&self, out: &mut String) {
+        say!(out, "\nbuild presets, 1 thread: ms / SAH cost");
         for o in &self.obvhs {
-            println!("  obvhs {:<18} {:>10.2} ms {:>10.2}", o.name, o.seconds * 1e3, o.sah_cost);
+            say!(out, "  obvhs {:<18} {:>10.2} ms {:>10.2}", o.name, o.seconds * 1e3, o.sah_cost);
         }
         for a in &self.accel {
             let against = match (self.fastest_reaching(a), self.lowest_cost()) {
@@ -198,7 +200,7 @@ impl Sweep {
                 ),
                 (None, None) => String::new(),
             };
-            println!("  accel {:<18} {:>10.2} ms {:>10.2}   {against}", a.name, a.seconds * 1e3, a.sah_cost);
+            say!(out, "  accel {:<18} {:>10.2} ms {:>10.2}   {against}", a.name, a.seconds * 1e3, a.sah_cost);
         }
     }
 }
@@ -249,25 +251,43 @@ fn bvh2_sah(bvh: &obvhs::bvh2::Bvh2) -> f64 {
     if area(root) > 0.0 { sum / area(root) } else { 0.0 }
 }
 
-pub fn run(args: &BenchArgs) -> Result<ExitCode> {
-    let threads = thread_count(args.threads)?;
+/// Bytes a ray of the benchmark takes: a primary and a random one, with both engines'
+/// closest hits for the agreement check.
+const BYTES_PER_RAY: u64 = 2 * 44 + 16;
+/// Bytes a world triangle takes: accel's BLAS over it and obvhs's two trees and copies.
+const BYTES_PER_TRIANGLE: u64 = 1000;
+
+pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
+    let threads = thread_count(args.threads);
     if args.rays == 0 {
         return Err(Failure::input("--rays must be at least 1"));
     }
-    let (path, data, _) = scene_input::load_data(args.scene.as_deref())?;
-    // The same world-space triangles for every engine: instances flattened.
+    budget.spend("--rays rays", args.rays, BYTES_PER_RAY)?;
+    let (path, data, _) = scene_input::load_data(args.scene.as_deref(), budget)?;
+    budget.spend("the world triangles' BVHs", data.instanced_triangle_count(), BYTES_PER_TRIANGLE)?;
+    // The same world-space triangles for every engine: instances flattened, and only the
+    // triangles accel can trace (obvhs would be handed NaN corners, or ones accel leaves
+    // out, and the comparison would not be of the same work).
     let mut world: Vec<Triangle> = Vec::new();
     for inst in &data.instances {
         let Some(mesh) = data.meshes.get(inst.mesh as usize) else { continue };
         let m = Affine3A::from_mat4(inst.world_from_object);
         let tris =
             triangles_from_indexed(&mesh.vertices, &mesh.indices).map_err(|e| Failure::in_file(&path, e))?;
-        world.extend(tris.iter().map(|t| {
-            Triangle::new(m.transform_point3(t.v0), m.transform_point3(t.v1), m.transform_point3(t.v2))
-        }));
+        world.extend(
+            tris.iter()
+                .map(|t| {
+                    Triangle::new(
+                        m.transform_point3(t.v0),
+                        m.transform_point3(t.v1),
+                        m.transform_point3(t.v2),
+                    )
+                })
+                .filter(Triangle::is_usable),
+        );
     }
     if world.is_empty() {
-        return Err(Failure::in_file(&path, "the scene has no triangles to benchmark"));
+        return Err(Failure::in_file(&path, "the scene has no traceable triangles to benchmark"));
     }
     let o_tris: Vec<obvhs::triangle::Triangle> = world
         .iter()
@@ -404,16 +424,19 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
         if let Some(sweep) = &sweep {
             report["build_presets"] = sweep.to_json();
         }
-        print_json(&report);
+        print_json(&report)?;
         return Ok(ExitCode::SUCCESS);
     }
-    println!(
+    let mut out = String::new();
+    say!(
+        out,
         "scene {} — {} world triangles, {} rays per kind, medians of {r}, {threads} threads for the threaded rows\n",
         path.display(),
         world.len(),
         args.rays
     );
-    println!(
+    say!(
+        out,
         "{:<40} {:>12} {:>12} {:>12} {:>9}",
         "",
         Engine::Accel.name(),
@@ -421,7 +444,8 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
         Engine::ObvhsCwbvh.name(),
         "ratio"
     );
-    println!(
+    say!(
+        out,
         "{:<40} {:>12.2} {:>12.2} {:>12.2} {:>9.2}",
         "build ms (1 thread)",
         builds[0] * 1e3,
@@ -429,7 +453,8 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
         builds[2] * 1e3,
         builds[0] / builds[1]
     );
-    println!(
+    say!(
+        out,
         "{:<40} {:>12.2} {:>12} {:>12} {:>9.2}",
         format!("build ms ({threads} threads)"),
         accel_build_threaded * 1e3,
@@ -437,9 +462,10 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
         "-",
         accel_build / accel_build_threaded
     );
-    println!("{:<40} {:>12.2} {:>12.2} {:>12} {:>9.2}", "SAH cost", sah[0], sah[1], "-", sah[0] / sah[1]);
+    say!(out, "{:<40} {:>12.2} {:>12.2} {:>12} {:>9.2}", "SAH cost", sah[0], sah[1], "-", sah[0] / sah[1]);
     for (label, rates) in &table {
-        println!(
+        say!(
+            out,
             "{:<40} {:>12.2} {:>12.2} {:>12.2} {:>9.2}",
             format!("{label} Mrays/s"),
             rates[0],
@@ -449,7 +475,8 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
         );
     }
     for a in &agreement {
-        println!(
+        say!(
+            out,
             "agreement with obvhs BVH2, {} rays: {}/{}",
             a["rays"].as_str().unwrap_or(""),
             a["agree"],
@@ -457,10 +484,12 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
         );
     }
     if let Some(sweep) = &sweep {
-        sweep.print();
+        sweep.print(&mut out);
     }
-    println!(
+    say!(
+        out,
         "\nratio: accel / obvhs (build: over BVH2; trace: over the faster obvhs engine). obvhs: medium_build."
     );
+    print(&out)?;
     Ok(ExitCode::SUCCESS)
 }

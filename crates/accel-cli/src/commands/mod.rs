@@ -8,6 +8,7 @@ mod stats;
 mod trace;
 mod validate;
 
+use crate::budget::Budget;
 use crate::cli::{Cli, Command};
 use crate::failure::{Failure, Result};
 use accel_core::{BvhStats, Ray, Scene, SceneHit, SceneStats};
@@ -16,22 +17,18 @@ use serde_json::{Value, json};
 use std::process::ExitCode;
 use std::time::Instant;
 
-/// Runs the parsed command line.
+/// Runs the parsed command line within its memory limit.
 pub fn run(cli: Cli) -> Result<ExitCode> {
+    let budget = &mut Budget::new(cli.max_memory);
     match cli.command {
-        Command::Stats(args) => stats::run(&args),
-        Command::Trace(args) => trace::run(&args),
-        Command::Query(args) => query::run(&args),
-        Command::Validate(args) => validate::run(&args),
-        Command::Render(args) => render::run(&args),
-        Command::Animate(args) => animate::run(&args),
-        Command::Bench(args) => bench::run(&args),
+        Command::Stats(args) => stats::run(&args, budget),
+        Command::Trace(args) => trace::run(&args, budget),
+        Command::Query(args) => query::run(&args, budget),
+        Command::Validate(args) => validate::run(&args, budget),
+        Command::Render(args) => render::run(&args, budget),
+        Command::Animate(args) => animate::run(&args, budget),
+        Command::Bench(args) => bench::run(&args, budget),
     }
-}
-
-/// Prints `value` as the one JSON object on stdout.
-pub fn print_json(value: &Value) {
-    println!("{}", serde_json::to_string_pretty(value).unwrap_or_else(|_| "{}".into()));
 }
 
 /// A BVH's structure figures as JSON.
@@ -55,14 +52,15 @@ pub fn bounds_json(b: &accel_core::Aabb3) -> Value {
     if b.is_empty() { Value::Null } else { json!([b.min.x, b.min.y, b.min.z, b.max.x, b.max.y, b.max.z]) }
 }
 
-/// Threads to use: `requested`, or all cores.
-pub fn thread_count(requested: Option<usize>) -> Result<usize> {
-    match requested {
-        Some(0) => Err(Failure::input("--threads must be at least 1")),
-        Some(n) => Ok(n),
-        None => Ok(std::thread::available_parallelism().map_or(1, |n| n.get())),
-    }
+/// Threads to use: `requested` (checked by the flag's parser), or all cores.
+pub fn thread_count(requested: Option<usize>) -> usize {
+    requested.unwrap_or_else(|| {
+        std::thread::available_parallelism().map_or(1, |n| n.get()).min(crate::budget::MAX_THREADS)
+    })
 }
+
+/// Bytes a traced ray takes: the ray, its hit, and its line in a hit file.
+pub const BYTES_PER_RAY: u64 = 160;
 
 /// A rayon pool of `threads` workers (the commands' `--threads`).
 pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool> {

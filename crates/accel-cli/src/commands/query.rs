@@ -1,29 +1,43 @@
 //! `accel query`: point and box queries on a TLAS over entity boxes.
 
-use super::print_json;
+use crate::budget::Budget;
 use crate::cli::QueryArgs;
 use crate::failure::{Failure, Result};
+use crate::output::{OutputFile, print, print_json, say};
 use crate::{scene_input, text_files};
 use accel_core::{Aabb3, EntityTlas, QueryStats};
 use serde_json::json;
 use std::process::ExitCode;
 use std::time::Instant;
 
-pub fn run(args: &QueryArgs) -> Result<ExitCode> {
+/// Bytes an entity takes: its box, its TLAS nodes and slot, its place in the answer buffer.
+const BYTES_PER_ENTITY: u64 = 200;
+
+pub fn run(args: &QueryArgs, budget: &mut Budget) -> Result<ExitCode> {
+    let inputs: Vec<&std::path::Path> = [&args.scene, &args.entities, &args.aabbs, &args.points]
+        .into_iter()
+        .flatten()
+        .map(|p| p.as_path())
+        .collect();
+    // Opened first, so an unwritable output fails before any work.
+    let output = args.out.as_deref().map(|p| OutputFile::create(p, &inputs)).transpose()?;
     let queries: Vec<Aabb3> = match (&args.aabbs, &args.points) {
-        (Some(path), _) => text_files::read_boxes(path)?,
-        (None, Some(path)) => text_files::read_points(path)?.into_iter().map(|p| Aabb3::new(p, p)).collect(),
+        (Some(path), _) => text_files::read_boxes(path, budget)?,
+        (None, Some(path)) => {
+            text_files::read_points(path, budget)?.into_iter().map(|p| Aabb3::new(p, p)).collect()
+        }
         (None, None) => return Err(Failure::input("give --aabbs FILE or --points FILE")),
     };
     let (source, entities) = match &args.entities {
-        Some(path) => (path.display().to_string(), text_files::read_boxes(path)?),
+        Some(path) => (path.display().to_string(), text_files::read_boxes(path, budget)?),
         None => {
-            let loaded = scene_input::load(args.scene.as_deref(), &args.build)?;
+            let loaded = scene_input::load(args.scene.as_deref(), &args.build, budget)?;
             let boxes = loaded.scene.instances().iter().map(|i| i.world_bounds).collect();
             (loaded.path.display().to_string(), boxes)
         }
     };
     let params = args.build.params();
+    budget.spend("the entities", entities.len(), BYTES_PER_ENTITY)?;
     let start = Instant::now();
     let tlas = EntityTlas::build(&entities, &params)?;
     let build_seconds = start.elapsed().as_secs_f64();
@@ -37,12 +51,14 @@ pub fn run(args: &QueryArgs) -> Result<ExitCode> {
         let r = tlas.query_aabb_with_stats(*q, &mut buffer, &mut stats);
         query_seconds += start.elapsed().as_secs_f64();
         debug_assert!(!r.truncated);
+        // Every query may find every entity: the answers are charged as they come.
+        budget.spend("the query results", r.count + 6, 4)?;
         let mut ids = buffer[..r.count].to_vec();
         ids.sort_unstable();
         results.push(ids);
     }
-    if let Some(out) = &args.out {
-        text_files::write_results(out, &results)?;
+    if let Some(output) = output {
+        text_files::write_results(output, &results)?;
     }
     let candidates: usize = results.iter().map(Vec::len).sum();
     let kind = if args.aabbs.is_some() { "aabb" } else { "point" };
@@ -61,21 +77,25 @@ pub fn run(args: &QueryArgs) -> Result<ExitCode> {
             "box_tests": stats.primitive_tests,
             "candidates_per_query": candidates as f64 / n,
             "nodes_per_query": stats.nodes_visited as f64 / n,
-        }));
+        }))?;
         return Ok(ExitCode::SUCCESS);
     }
-    println!("entities     {} from {source}", entities.len());
-    println!(
+    let mut out = String::new();
+    say!(out, "entities     {} from {source}", entities.len());
+    say!(
+        out,
         "queries      {} {kind} queries, {candidates} candidates ({:.2} per query)",
         queries.len(),
         candidates as f64 / n
     );
-    println!("build        {:.3} ms", build_seconds * 1e3);
-    println!(
+    say!(out, "build        {:.3} ms", build_seconds * 1e3);
+    say!(
+        out,
         "queries      {:.3} ms, {:.1} nodes and {:.1} box tests per query",
         query_seconds * 1e3,
         stats.nodes_visited as f64 / n,
         stats.primitive_tests as f64 / n
     );
+    print(&out)?;
     Ok(ExitCode::SUCCESS)
 }

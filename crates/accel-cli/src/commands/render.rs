@@ -1,9 +1,11 @@
 //! `accel render`: ray-traced pictures of a scene, multi-threaded.
 
-use super::{print_json, thread_count};
+use super::thread_count;
+use crate::budget::Budget;
 use crate::camera::Camera;
 use crate::cli::{RenderArgs, RenderMode};
 use crate::failure::{Failure, Result};
+use crate::output::{OutputFile, print, print_json};
 use crate::picture::{Image, heat};
 use crate::scene_input::{self, LoadedScene};
 use accel_core::{SceneHit, SceneStats, Vec3};
@@ -15,7 +17,10 @@ use std::time::Instant;
 /// Height of the heatmap's legend strip, in pixels.
 const LEGEND: u32 = 30;
 
-pub fn run(args: &RenderArgs) -> Result<ExitCode> {
+/// Bytes a pixel takes: its sample (hit and node count), its colour, and the PNG rows.
+const BYTES_PER_PIXEL: u64 = 56;
+
+pub fn run(args: &RenderArgs, budget: &mut Budget) -> Result<ExitCode> {
     let (w, h) = (args.width, args.height);
     if w == 0 || h == 0 || (w as u64) * (h as u64) > 64_000_000 {
         return Err(Failure::input(
@@ -25,8 +30,12 @@ pub fn run(args: &RenderArgs) -> Result<ExitCode> {
     if args.mode == RenderMode::Heatmap && h <= LEGEND + 8 {
         return Err(Failure::input(format!("a heatmap needs --height above {}", LEGEND + 8)));
     }
-    let threads = thread_count(args.threads)?;
-    let loaded = scene_input::load(args.scene.as_deref(), &args.build)?;
+    let threads = thread_count(args.threads);
+    // Opened first: an unwritable output (or the scene itself) fails before the render.
+    let inputs: Vec<&std::path::Path> = args.scene.iter().map(|p| p.as_path()).collect();
+    let output = OutputFile::create(&args.output, &inputs)?;
+    budget.spend("the picture's pixels", w as usize * h as usize, BYTES_PER_PIXEL)?;
+    let loaded = scene_input::load(args.scene.as_deref(), &args.build, budget)?;
     let camera = Camera::framing(&loaded.scene.bounds());
     // The heatmap keeps a strip at the bottom for its legend.
     let image_h = if args.mode == RenderMode::Heatmap { h - LEGEND } else { h };
@@ -84,7 +93,7 @@ pub fn run(args: &RenderArgs) -> Result<ExitCode> {
     if args.mode == RenderMode::Heatmap {
         draw_legend(&mut image, image_h, max_nodes);
     }
-    image.write_png(&args.output)?;
+    image.write_png(output, &args.output)?;
     let mode = format!("{:?}", args.mode).to_lowercase();
     if args.common.json {
         print_json(&json!({
@@ -98,13 +107,13 @@ pub fn run(args: &RenderArgs) -> Result<ExitCode> {
             "render_seconds": seconds,
             "max_nodes_visited": max_nodes,
             "hits": samples.iter().filter(|s| s.0.is_some()).count(),
-        }));
+        }))?;
     } else {
-        println!(
-            "wrote {} ({w}x{h}, {mode}) in {:.1} ms on {threads} threads",
+        print(&format!(
+            "wrote {} ({w}x{h}, {mode}) in {:.1} ms on {threads} threads\n",
             args.output.display(),
             seconds * 1e3
-        );
+        ))?;
     }
     Ok(ExitCode::SUCCESS)
 }

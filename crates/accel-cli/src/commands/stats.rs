@@ -1,14 +1,16 @@
 //! `accel stats`: the structure report.
 
-use super::{bounds_json, bvh_json, print_json};
+use super::{bounds_json, bvh_json};
+use crate::budget::Budget;
 use crate::cli::StatsArgs;
 use crate::failure::Result;
+use crate::output::{print, print_json, say};
 use crate::scene_input;
 use serde_json::json;
 use std::process::ExitCode;
 
-pub fn run(args: &StatsArgs) -> Result<ExitCode> {
-    let loaded = scene_input::load(args.scene.as_deref(), &args.build)?;
+pub fn run(args: &StatsArgs, budget: &mut Budget) -> Result<ExitCode> {
+    let loaded = scene_input::load(args.scene.as_deref(), &args.build, budget)?;
     let scene = &loaded.scene;
     let tlas = scene.tlas().bvh().stats();
     let mut users = vec![0usize; scene.meshes().len()];
@@ -60,11 +62,13 @@ pub fn run(args: &StatsArgs) -> Result<ExitCode> {
                 "mesh": i.mesh,
                 "world_bounds": bounds_json(&i.world_bounds),
             })).collect::<Vec<_>>(),
-        }));
+        }))?;
         return Ok(ExitCode::SUCCESS);
     }
-    println!("scene      {}", loaded.path.display());
-    println!(
+    let mut out = String::new();
+    say!(out, "scene      {}", loaded.path.display());
+    say!(
+        out,
         "           {} meshes, {} instances, {} triangles ({} unique, {} excluded)",
         scene.meshes().len(),
         scene.instances().len(),
@@ -74,9 +78,15 @@ pub fn run(args: &StatsArgs) -> Result<ExitCode> {
     );
     let b = scene.bounds();
     if !b.is_empty() {
-        println!(
+        say!(
+            out,
             "bounds     ({:.3}, {:.3}, {:.3}) .. ({:.3}, {:.3}, {:.3})",
-            b.min.x, b.min.y, b.min.z, b.max.x, b.max.y, b.max.z
+            b.min.x,
+            b.min.y,
+            b.min.z,
+            b.max.x,
+            b.max.y,
+            b.max.z
         );
     }
     let refinement = match (params.reinsertion_passes, params.reinsertion_probe) {
@@ -84,13 +94,15 @@ pub fn run(args: &StatsArgs) -> Result<ExitCode> {
         (0, true) => ", reinsertion probe".to_owned(),
         (passes, _) => format!(", up to {passes} reinsertion rounds"),
     };
-    println!(
+    say!(
+        out,
         "builder    {:?}, leaves ≤ {}{refinement}, {:?}\n",
         params.strategy,
         params.max_leaf_size,
         args.build.intersector()
     );
-    println!(
+    say!(
+        out,
         "{:<6} {:<14} {:>9} {:>7} {:>8} {:>8} {:>6} {:>6} {:>9} {:>11} {:>9}  leaf sizes",
         "level",
         "name",
@@ -104,13 +116,13 @@ pub fn run(args: &StatsArgs) -> Result<ExitCode> {
         "bytes",
         "build ms"
     );
-    let row = |level: &str,
-               name: &str,
-               tris: usize,
-               users: &str,
-               s: &accel_core::BvhStats,
-               bytes: usize,
-               secs: f64| {
+    let mut row = |level: &str,
+                   name: &str,
+                   tris: usize,
+                   users: &str,
+                   s: &accel_core::BvhStats,
+                   bytes: usize,
+                   secs: f64| {
         let hist: Vec<String> = s
             .leaf_size_histogram
             .iter()
@@ -118,7 +130,8 @@ pub fn run(args: &StatsArgs) -> Result<ExitCode> {
             .filter(|(_, c)| **c > 0)
             .map(|(k, c)| format!("{k}:{c}"))
             .collect();
-        println!(
+        say!(
+            out,
             "{level:<6} {:<14} {tris:>9} {users:>7} {:>8} {:>8} {:>6} {:>6.1} {:>9.2} {bytes:>11} {:>9.2}  {}",
             truncate(name, 14),
             s.nodes,
@@ -143,7 +156,8 @@ pub fn run(args: &StatsArgs) -> Result<ExitCode> {
             *secs,
         );
     }
-    println!(
+    say!(
+        out,
         "\ntotal      {} nodes, {} bytes, built in {:.2} ms ({} BLAS builds for {} instances)",
         tlas.nodes + blas_nodes,
         tlas.bytes + blas_bytes,
@@ -151,6 +165,7 @@ pub fn run(args: &StatsArgs) -> Result<ExitCode> {
         scene.blas_builds(),
         scene.instances().len()
     );
+    print(&out)?;
     Ok(ExitCode::SUCCESS)
 }
 

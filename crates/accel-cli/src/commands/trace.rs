@@ -1,32 +1,46 @@
 //! `accel trace`: rays from a file, the camera, or random; hits and traversal work.
 
-use super::{print_json, thread_count, trace_rays};
+use super::{BYTES_PER_RAY, thread_count, trace_rays};
+use crate::budget::Budget;
 use crate::camera::{Camera, random_rays};
 use crate::cli::TraceArgs;
 use crate::failure::{Failure, Result};
+use crate::output::{OutputFile, print, print_json, say};
 use crate::scene_input;
 use crate::text_files::{self, HitLine};
 use serde_json::json;
 use std::process::ExitCode;
 
-pub fn run(args: &TraceArgs) -> Result<ExitCode> {
-    let threads = thread_count(args.threads)?;
-    // Read the ray file before the (slower) scene, so a bad line fails fast.
-    let file_rays = args.rays.as_deref().map(text_files::read_rays).transpose()?;
-    if let Some(paths) = &args.paths {
-        let lines = text_files::read_paths(paths)?;
-        let loaded = scene_input::load(args.scene.as_deref(), &args.build)?;
-        return trace_paths(args, &loaded, &lines, threads);
+pub fn run(args: &TraceArgs, budget: &mut Budget) -> Result<ExitCode> {
+    let threads = thread_count(args.threads);
+    let inputs: Vec<&std::path::Path> =
+        [&args.scene, &args.rays, &args.paths].into_iter().flatten().map(|p| p.as_path()).collect();
+    // Opened first, so an unwritable output fails before any work.
+    let output = args.hits.as_deref().map(|p| OutputFile::create(p, &inputs)).transpose()?;
+    // The rays asked for are charged, and the ray file read, before the (slower) scene,
+    // so a bad request fails fast.
+    match (&args.camera, args.random) {
+        (Some(wh), _) => {
+            if wh[0] == 0 || wh[1] == 0 {
+                return Err(Failure::input("--camera needs a width and height of at least 1"));
+            }
+            budget.spend("--camera rays", wh[0] as usize * wh[1] as usize, BYTES_PER_RAY)?;
+        }
+        (None, Some(n)) => budget.spend("--random rays", n, BYTES_PER_RAY)?,
+        (None, None) => {}
     }
-    let loaded = scene_input::load(args.scene.as_deref(), &args.build)?;
+    let file_rays = args.rays.as_deref().map(|p| text_files::read_rays(p, budget)).transpose()?;
+    if let Some(paths) = &args.paths {
+        let lines = text_files::read_paths(paths, budget)?;
+        let loaded = scene_input::load(args.scene.as_deref(), &args.build, budget)?;
+        return trace_paths(args, &loaded, &lines, threads, output);
+    }
+    let loaded = scene_input::load(args.scene.as_deref(), &args.build, budget)?;
     let scene = &loaded.scene;
     let (rays, source) = match (file_rays, &args.camera, args.random) {
         (Some(rays), _, _) => (rays, args.rays.as_ref().map(|p| p.display().to_string()).unwrap_or_default()),
         (None, Some(wh), _) => {
             let (w, h) = (wh[0], wh[1]);
-            if w == 0 || h == 0 {
-                return Err(Failure::input("--camera needs a width and height of at least 1"));
-            }
             (Camera::framing(&scene.bounds()).rays(w, h), format!("camera {w}x{h}"))
         }
         (None, None, Some(n)) => {
@@ -37,7 +51,7 @@ pub fn run(args: &TraceArgs) -> Result<ExitCode> {
         }
     };
     let traced = trace_rays(scene, &rays, args.any_hit, threads)?;
-    if let Some(out) = &args.hits {
+    if let Some(output) = output {
         let lines: Vec<HitLine> = traced
             .hits
             .iter()
@@ -48,7 +62,7 @@ pub fn run(args: &TraceArgs) -> Result<ExitCode> {
                 None => HitLine::Miss,
             })
             .collect();
-        text_files::write_hits(out, &lines)?;
+        text_files::write_hits(output, &lines)?;
     }
     let n = rays.len().max(1) as f64;
     let hits = traced.hits.iter().filter(|h| h.is_some()).count();
@@ -77,24 +91,28 @@ pub fn run(args: &TraceArgs) -> Result<ExitCode> {
             "leaves_per_ray": s.leaves_visited() as f64 / n,
             "triangle_tests_per_ray": triangle_tests as f64 / n,
             "instance_tests_per_ray": s.tlas.primitive_tests as f64 / n,
-        }));
+        }))?;
         return Ok(ExitCode::SUCCESS);
     }
-    println!("scene          {}", loaded.path.display());
-    println!(
+    let mut out = String::new();
+    say!(out, "scene          {}", loaded.path.display());
+    say!(
+        out,
         "rays           {} ({source}), {}",
         rays.len(),
         if args.any_hit { "any hit" } else { "closest hit" }
     );
-    println!("hits           {hits} ({:.1}%)", hits as f64 / n * 100.0);
-    println!("threads        {threads}");
-    println!(
+    say!(out, "hits           {hits} ({:.1}%)", hits as f64 / n * 100.0);
+    say!(out, "threads        {threads}");
+    say!(
+        out,
         "build          {:.2} ms (load {:.2} ms)",
         loaded.build_seconds() * 1e3,
         loaded.load_seconds * 1e3
     );
-    println!("trace          {:.2} ms, {mrays:.2} Mrays/s", traced.seconds * 1e3);
-    println!(
+    say!(out, "trace          {:.2} ms, {mrays:.2} Mrays/s", traced.seconds * 1e3);
+    say!(
+        out,
         "per ray        {:.1} nodes ({:.1} TLAS + {:.1} BLAS), {:.1} leaves, {:.1} triangle tests, {:.2} instance tests",
         s.nodes_visited() as f64 / n,
         s.tlas.nodes_visited as f64 / n,
@@ -103,6 +121,7 @@ pub fn run(args: &TraceArgs) -> Result<ExitCode> {
         triangle_tests as f64 / n,
         s.tlas.primitive_tests as f64 / n
     );
+    print(&out)?;
     Ok(ExitCode::SUCCESS)
 }
 
@@ -112,6 +131,7 @@ fn trace_paths(
     loaded: &scene_input::LoadedScene,
     paths: &[text_files::PathLine],
     threads: usize,
+    output: Option<OutputFile>,
 ) -> Result<ExitCode> {
     use accel_core::{PathHit, PathStats};
     use rayon::prelude::*;
@@ -150,8 +170,8 @@ fn trace_paths(
         stats.accumulate(s);
     }
     let hits: Vec<Option<PathHit>> = results.iter().map(|r| r.0).collect();
-    if let Some(out) = &args.hits {
-        text_files::write_path_hits(out, &hits)?;
+    if let Some(output) = output {
+        text_files::write_path_hits(output, &hits)?;
     }
     let n = paths.len().max(1) as f64;
     let hit_count = hits.iter().filter(|h| h.is_some()).count();
@@ -176,26 +196,33 @@ fn trace_paths(
             "triangle_tests": stats.blas.primitive_tests,
             "nodes_per_path": nodes as f64 / n,
             "triangle_tests_per_path": stats.blas.primitive_tests as f64 / n,
-        }));
+        }))?;
         return Ok(ExitCode::SUCCESS);
     }
-    println!("scene          {}", loaded.path.display());
-    println!(
+    let mut out = String::new();
+    say!(out, "scene          {}", loaded.path.display());
+    say!(
+        out,
         "paths          {} ({} segments tested), {hit_count} hit ({:.1}%)",
         paths.len(),
         stats.segments,
         hit_count as f64 / n * 100.0
     );
-    println!("threads        {threads}");
-    println!("trace          {:.2} ms", seconds * 1e3);
-    println!(
+    say!(out, "threads        {threads}");
+    say!(out, "trace          {:.2} ms", seconds * 1e3);
+    say!(
+        out,
         "prune audit    envelope kept {} instances, capsule {}, exact hits {}",
-        stats.envelope_candidates, stats.capsule_candidates, stats.exact_hits
+        stats.envelope_candidates,
+        stats.capsule_candidates,
+        stats.exact_hits
     );
-    println!(
+    say!(
+        out,
         "per path       {:.1} nodes, {:.1} triangle tests",
         nodes as f64 / n,
         stats.blas.primitive_tests as f64 / n
     );
+    print(&out)?;
     Ok(ExitCode::SUCCESS)
 }

@@ -14,10 +14,12 @@
 //! Exit 1 when anything disagrees, when a structure fails `validate()`, or when grazing
 //! differences exceed 0.1% of the rays compared.
 
-use super::{print_json, thread_count, trace_rays};
+use super::{BYTES_PER_RAY, thread_count, trace_rays};
+use crate::budget::Budget;
 use crate::camera::random_rays;
 use crate::cli::ValidateArgs;
 use crate::failure::Result;
+use crate::output::{print, print_json, say};
 use crate::scene_input::{self, LoadedScene};
 use accel_core::generate::SplitMix64;
 use accel_core::{
@@ -90,9 +92,11 @@ fn grazing(u: f32, v: f32) -> bool {
     u.min(v).min(1.0 - u - v) <= GRAZING
 }
 
-pub fn run(args: &ValidateArgs) -> Result<ExitCode> {
-    let threads = thread_count(None)?;
-    let loaded = scene_input::load(args.scene.as_deref(), &args.build)?;
+pub fn run(args: &ValidateArgs, budget: &mut Budget) -> Result<ExitCode> {
+    let threads = thread_count(None);
+    // The rays, their hits, and obvhs's copy of the world triangles beside them.
+    budget.spend("--rays rays", args.rays, BYTES_PER_RAY)?;
+    let loaded = scene_input::load(args.scene.as_deref(), &args.build, budget)?;
     let scene = &loaded.scene;
     let intersector = args.build.intersector();
     let meshes: Vec<Vec<Triangle>> = loaded
@@ -106,7 +110,7 @@ pub fn run(args: &ValidateArgs) -> Result<ExitCode> {
         (t.abs() + (ray.origin.abs().max_element() + extent) / ray.direction.length()) / 32_768.0
     };
     let start = Instant::now();
-    let mut checks = vec![structure_check(&loaded, &meshes)];
+    let mut checks = vec![geometry_check(&meshes), structure_check(&loaded, &meshes)];
 
     let rays = random_rays(&scene.bounds(), args.rays, args.seed);
     let traced = trace_rays(scene, &rays, false, threads)?;
@@ -166,21 +170,32 @@ pub fn run(args: &ValidateArgs) -> Result<ExitCode> {
             "pass": pass,
             "seconds": seconds,
             "checks": checks.iter().map(Check::json).collect::<Vec<_>>(),
-        }));
+        }))?;
     } else {
-        println!(
+        let mut out = String::new();
+        say!(
+            out,
             "scene {} — {} rays ({} also brute force), {:.2} s\n",
             loaded.path.display(),
             rays.len(),
             sample,
             seconds
         );
-        println!(
+        say!(
+            out,
             "{:<34} {:>8} {:>8} {:>6} {:>8} {:>10} {:>9}  {:<6} note",
-            "check", "checked", "agree", "tie", "grazing", "degenerate", "disagree", "result"
+            "check",
+            "checked",
+            "agree",
+            "tie",
+            "grazing",
+            "degenerate",
+            "disagree",
+            "result"
         );
         for c in &checks {
-            println!(
+            say!(
+                out,
                 "{:<34} {:>8} {:>8} {:>6} {:>8} {:>10} {:>9}  {:<6} {}",
                 c.name,
                 c.checked,
@@ -193,7 +208,8 @@ pub fn run(args: &ValidateArgs) -> Result<ExitCode> {
                 c.note
             );
         }
-        println!("\n{}", if pass { "all checks agree" } else { "DIFFERENCES FOUND" });
+        say!(out, "\n{}", if pass { "all checks agree" } else { "DIFFERENCES FOUND" });
+        print(&out)?;
     }
     Ok(if pass { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }
@@ -212,6 +228,38 @@ fn compare_hits(got: Option<SceneHit>, want: Option<SceneHit>, tol: f32, ray: &R
         (Some(g), _) if grazing(g.u, g.v) => Outcome::Grazing,
         _ => Outcome::Disagree,
     }
+}
+
+/// Whether every triangle can be traced: the checks below compare accel with brute force
+/// on the triangles both can trace, so geometry neither can (non-finite corners, or
+/// corners beyond ±[`Triangle::MAX_COORDINATE`]) is a failure here, not a silent
+/// agreement. Degenerate triangles (no area) have nothing to hit and pass.
+fn geometry_check(meshes: &[Vec<Triangle>]) -> Check {
+    let mut c = Check::new("geometry traceable");
+    let (mut untraceable, mut degenerate) = (0usize, 0usize);
+    for t in meshes.iter().flatten() {
+        let outcome = if !t.is_in_range() {
+            untraceable += 1;
+            Outcome::Disagree
+        } else if t.is_degenerate() {
+            degenerate += 1;
+            Outcome::Degenerate
+        } else {
+            Outcome::Agree
+        };
+        c.count(outcome);
+    }
+    c.note = if untraceable > 0 {
+        format!(
+            "{untraceable} triangle(s) non-finite or beyond ±{:e}: excluded, never hit",
+            Triangle::MAX_COORDINATE
+        )
+    } else if degenerate > 0 {
+        format!("{degenerate} degenerate (no area) triangle(s) excluded")
+    } else {
+        "every triangle".into()
+    };
+    c
 }
 
 /// `validate()` on the TLAS and every BLAS.

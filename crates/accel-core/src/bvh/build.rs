@@ -172,6 +172,9 @@ pub enum BuildError {
     },
     /// An instance names a mesh that was never added.
     UnknownMesh(u32),
+    /// An [`UpdatePolicy::Auto`](crate::UpdatePolicy::Auto) threshold that is not a
+    /// finite positive number (NaN would never rebuild).
+    InvalidSahGrowth,
     /// A refit or update was given a different number of primitives than the tree holds.
     CountMismatch {
         /// Primitives given.
@@ -205,6 +208,7 @@ impl fmt::Display for BuildError {
                 write!(f, "{given} primitives given, but the tree was built over {built}")
             }
             Self::UnknownMesh(mesh) => write!(f, "instance uses mesh {mesh}, which does not exist"),
+            Self::InvalidSahGrowth => write!(f, "max_sah_growth must be a finite positive number"),
             Self::IndexOutOfRange { triangle, index, vertex_count } => write!(
                 f,
                 "triangle {triangle} uses vertex {index}, but there are only {vertex_count} vertices"
