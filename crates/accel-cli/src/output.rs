@@ -54,6 +54,7 @@ pub fn note(line: &str) {
 
 /// An output file being written: a temporary file beside `path`, renamed to `path` by
 /// [`OutputFile::commit`]; dropped uncommitted, it is removed.
+#[derive(Debug)]
 pub struct OutputFile {
     path: PathBuf,
     temp: PathBuf,

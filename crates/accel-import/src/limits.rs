@@ -55,11 +55,6 @@ impl<'a> Budget<'a> {
         Self { path, limit: limits.max_bytes, used: 0 }
     }
 
-    /// Bytes still free.
-    pub(crate) fn remaining(&self) -> u64 {
-        self.limit.saturating_sub(self.used)
-    }
-
     /// Takes `count × each` bytes for `what` (e.g. "mesh 3 positions"), or fails with an
     /// error that names the file, what needed the memory and the limit.
     pub(crate) fn charge(&mut self, what: &str, count: u64, each: u64) -> Result<(), ImportError> {
@@ -107,14 +102,13 @@ mod tests {
         let path = Path::new("x.obj");
         let mut budget = Budget::new(path, &Limits::default().with_max_bytes(100));
         assert!(budget.charge("a", 10, 6).is_ok());
-        assert_eq!(budget.remaining(), 40);
+        assert!(budget.check("b", 40).is_ok() && budget.check("b", 41).is_err());
         let err = budget.charge("mesh 0 positions", 5, 9).unwrap_err().to_string();
         assert_eq!(err, "x.obj: mesh 0 positions needs 45 B, over the memory limit of 100 B");
         // A failed charge takes nothing; products that overflow fail instead of wrapping.
-        assert_eq!(budget.remaining(), 40);
         assert!(budget.charge("huge", u64::MAX, 3).is_err());
         assert!(budget.charge("rest", 40, 1).is_ok());
-        assert_eq!(budget.remaining(), 0);
+        assert!(budget.check("more", 1).is_err());
     }
 
     #[test]
