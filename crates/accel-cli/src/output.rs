@@ -14,7 +14,7 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU32, Ordering};
 
-/// Appends one line to a report (a `String`) that [`print`] writes at the end:
+/// Appends one line to a report (a `String`) that [`print()`] writes at the end:
 /// `say!(out, "rays {}", n)`.
 macro_rules! say {
     ($out:expr) => {

@@ -423,11 +423,11 @@ fn fuzzed_command_lines_end_cleanly() {
                 || (flag == "--rays" && command == "trace");
             let value = match flag.as_str() {
                 "--hits" | "--out" | "-o" => choose(&mut rng, &outputs),
-                _ if file_flag && rng.next_u64() % 4 != 0 => choose(&mut rng, &inputs),
+                _ if file_flag && !rng.next_u64().is_multiple_of(4) => choose(&mut rng, &inputs),
                 _ => pick(&mut rng, &values),
             };
             args.push(flag);
-            if rng.next_u64() % 8 != 0 {
+            if !rng.next_u64().is_multiple_of(8) {
                 args.push(value);
             }
         }
