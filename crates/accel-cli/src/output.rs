@@ -99,6 +99,23 @@ impl OutputFile {
         Ok(Self { path: path.to_owned(), temp, file: BufWriter::new(file), committed: false })
     }
 
+    /// The final name.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Fails when the final name is one of `files` (by any name): files a command read
+    /// after the output was opened, such as a scene's buffer files.
+    pub fn check_not_among(&self, files: &[PathBuf]) -> Result<()> {
+        match files.iter().find(|f| same_file(&self.path, f)) {
+            Some(f) => Err(Failure::in_file(
+                &self.path,
+                format!("is also an input ({}); write the output elsewhere", f.display()),
+            )),
+            None => Ok(()),
+        }
+    }
+
     /// Where the bytes go until [`Self::commit`].
     pub fn writer(&mut self) -> &mut impl Write {
         &mut self.file
@@ -114,13 +131,6 @@ impl OutputFile {
         std::fs::rename(&self.temp, &self.path).map_err(fail)?;
         self.committed = true;
         Ok(())
-    }
-
-    /// Writes all of `bytes` and commits; on failure the final name is left untouched.
-    pub fn write_all(mut self, bytes: &[u8]) -> Result<()> {
-        let path = self.path.clone();
-        self.writer().write_all(bytes).map_err(|e| Failure::in_file(&path, format!("cannot write: {e}")))?;
-        self.commit()
     }
 }
 

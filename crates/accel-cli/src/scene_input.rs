@@ -34,6 +34,10 @@ impl LoadedScene {
 /// nodes, packets, a copy of the triangle) with room for the build's scratch arrays.
 const BLAS_BYTES_PER_TRIANGLE: u64 = 400;
 
+/// Bytes an instance of a built scene takes: its placement (two transforms, bounds), its
+/// TLAS share, and the per-instance lists commands make (boxes, motions, JSON rows).
+const BYTES_PER_INSTANCE: u64 = 600;
+
 /// Loads `path` (or the demo scene) without building anything, within the budget, and
 /// charges the geometry kept.
 pub fn load_data(path: Option<&Path>, budget: &mut Budget) -> Result<(PathBuf, SceneData, f64)> {
@@ -48,6 +52,7 @@ pub fn load_data(path: Option<&Path>, budget: &mut Budget) -> Result<(PathBuf, S
         crate::output::note(&format!("accel: {}: warning: {w}", path.display()));
     }
     budget.spend("the scene's meshes", 1, data.geometry_bytes())?;
+    budget.spend("the scene's instances", data.instances.len(), BYTES_PER_INSTANCE)?;
     Ok((path, data, start.elapsed().as_secs_f64()))
 }
 

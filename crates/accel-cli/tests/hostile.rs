@@ -190,6 +190,27 @@ fn outputs_never_overwrite_inputs_and_never_appear_half_written() {
     assert_one_line_error(&accel(&["trace", t, "--rays", r, "--hits", r]), "is also an input");
     assert_eq!(std::fs::read(&tri).unwrap(), original);
     assert_eq!(std::fs::read_to_string(&rays).unwrap(), "0 0 1 0 0 -1\n");
+    // Nor a file the scene itself read: a glTF's buffer.
+    for f in ["external_buffer.gltf", "external_buffer.bin"] {
+        std::fs::copy(corpus(f), dir.join(f)).unwrap();
+    }
+    let bin = dir.join("external_buffer.bin");
+    let gltf = dir.join("external_buffer.gltf");
+    let run = accel(&[
+        "render",
+        gltf.to_str().unwrap(),
+        "-o",
+        bin.to_str().unwrap(),
+        "--width",
+        "16",
+        "--height",
+        "16",
+    ]);
+    assert_one_line_error(&run, "is also an input");
+    assert_eq!(std::fs::read(&bin).unwrap(), std::fs::read(corpus("external_buffer.bin")).unwrap());
+    for f in ["external_buffer.gltf", "external_buffer.bin"] {
+        std::fs::remove_file(dir.join(f)).unwrap();
+    }
     #[cfg(target_os = "linux")]
     {
         // A device is no output file (the render once reported "wrote /dev/full").

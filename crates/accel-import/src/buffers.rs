@@ -18,6 +18,8 @@ pub(crate) struct Buffers {
     data: Vec<Vec<u8>>,
     /// For each buffer index, its place in `data`.
     of_buffer: Vec<usize>,
+    /// The files read, canonical.
+    pub(crate) files: Vec<PathBuf>,
 }
 
 impl Buffers {
@@ -39,7 +41,7 @@ pub(crate) fn resolve(
     blob: Option<Vec<u8>>,
     budget: &mut Budget,
 ) -> Result<Buffers, ImportError> {
-    let mut out = Buffers { data: Vec::new(), of_buffer: Vec::new() };
+    let mut out = Buffers { data: Vec::new(), of_buffer: Vec::new(), files: Vec::new() };
     let mut blob = blob.map(|b| (b, None::<usize>));
     // What each distinct file must hold: the longest declared length of its buffers.
     let mut files: Vec<(PathBuf, u64, Vec<usize>)> = Vec::new();
@@ -95,13 +97,13 @@ pub(crate) fn resolve(
         out.of_buffer.push(slot);
     }
     for (file, need, users) in files {
-        input::check_regular(&file, path)?;
         let what = format!("buffer {} ({})", users[0], file.display());
         let bytes = input::read_charged(&file, path, need, budget, &what)?;
         out.data.push(bytes);
         for b in users {
             out.of_buffer[b] = out.data.len() - 1;
         }
+        out.files.push(file);
     }
     for buffer in document.buffers() {
         let held = out.len_of(buffer.index());

@@ -12,6 +12,12 @@ pub(crate) fn load(path: &Path, bytes: &[u8], budget: &mut Budget) -> Result<Sce
     if bytes.starts_with(b"glTF") {
         check_glb_layout(path, bytes)?;
     }
+    // What parsing the JSON allocates, charged before parsing: each object or array (the
+    // base64 text of data URIs holds neither), and the copy of a GLB's binary chunk.
+    let json = glb_json_chunk(bytes).unwrap_or(bytes);
+    let structures = json.iter().filter(|&&b| b == b'{' || b == b'[').count() as u64;
+    budget.charge("the JSON structure", structures, BYTES_PER_JSON_STRUCTURE)?;
+    budget.charge("the GLB binary chunk", (bytes.len() - json.len()) as u64, 1)?;
     let gltf = gltf::Gltf::from_slice_without_validation(bytes)
         .map_err(|e| ImportError::gltf(path, shorten(&e.to_string())))?;
     let blob = gltf.blob;
@@ -22,18 +28,25 @@ pub(crate) fn load(path: &Path, bytes: &[u8], budget: &mut Budget) -> Result<Sce
     let document =
         &gltf::Document::from_json(root).map_err(|e| ImportError::gltf(path, shorten(&e.to_string())))?;
     let buffers = buffers::resolve(path, document, blob, budget)?;
-    let mut data = SceneData::default();
+    let mut data = SceneData { files_read: buffers.files.clone(), ..SceneData::default() };
     let mut skipped = SkippedPrimitives::default();
     for mesh in document.meshes() {
+        budget.charge("the meshes", 1, BYTES_PER_MESH)?;
         data.meshes.push(load_mesh(path, &mesh, &buffers, &mut skipped, budget)?);
     }
     skipped.warn(&mut data.warnings);
     let scene = document.default_scene().or_else(|| document.scenes().next());
     match scene {
-        Some(scene) => walk_scene(path, document, &scene, &mut data)?,
+        Some(scene) => walk_scene(path, document, &scene, &mut data, budget)?,
         None => data.warnings.push("the file has no scene: no instances".into()),
     }
     Ok(data)
+}
+
+/// A GLB's JSON chunk (once [`check_glb_layout`] passed), or `None` for a `.gltf`.
+fn glb_json_chunk(bytes: &[u8]) -> Option<&[u8]> {
+    let len = u32::from_le_bytes(bytes.get(12..16)?.try_into().ok()?) as usize;
+    bytes.get(20..20 + len).filter(|_| bytes.starts_with(b"glTF"))
 }
 
 /// The GLB container's own consistency, checked before the gltf crate reads it (it
@@ -115,42 +128,55 @@ fn shorten(message: &str) -> String {
 
 /// Depth-first over the scene's nodes with an explicit stack (no recursion, so deep
 /// hierarchies cannot overflow the call stack), accumulating transforms; one instance per
-/// node with a mesh, in visit order.
+/// node with a mesh, in visit order. In a valid file every node has at most one parent, so
+/// each node is pushed at most once: a second push (a cycle, a shared child, a root listed
+/// twice) is refused at once, which also bounds the stack by the node count.
 fn walk_scene(
     path: &Path,
     document: &gltf::Document,
     scene: &gltf::Scene,
     data: &mut SceneData,
+    budget: &mut Budget,
 ) -> Result<(), ImportError> {
-    let node_count = document.nodes().len();
-    let mut stack: Vec<(gltf::Node, Mat4)> = scene.nodes().map(|n| (n, Mat4::IDENTITY)).collect();
+    let mut reached = vec![false; document.nodes().len()];
+    let mut reach = |node: &gltf::Node| match reached.get_mut(node.index()) {
+        Some(seen @ false) => {
+            *seen = true;
+            Ok(())
+        }
+        _ => Err(ImportError::gltf(
+            path,
+            format!("node {} is reached twice (a cycle, or a node with two parents)", node.index()),
+        )),
+    };
+    let mut stack: Vec<(gltf::Node, Mat4)> = Vec::new();
+    for root in scene.nodes() {
+        reach(&root)?;
+        stack.push((root, Mat4::IDENTITY));
+    }
     stack.reverse();
-    let mut visits = 0usize;
     // Nodes whose rotation was renormalised: the first one and how many.
     let mut off_unit: Option<(usize, usize)> = None;
     while let Some((node, parent)) = stack.pop() {
-        visits += 1;
-        // In a valid file every node has at most one parent, so a walk visits each node
-        // at most once: more visits mean a cycle (or a shared child).
-        if visits > node_count {
-            return Err(ImportError::gltf(
-                path,
-                "the node hierarchy has a cycle (or a node with two parents)",
-            ));
-        }
         let (local, renormalised) = node_matrix(path, &node)?;
         if renormalised {
             off_unit.get_or_insert((node.index(), 0)).1 += 1;
         }
         let world = parent * local;
         if let Some(mesh) = node.mesh() {
+            budget.charge("the instances", 1, BYTES_PER_INSTANCE)?;
             data.instances.push(InstanceData {
                 mesh: mesh.index() as u32,
                 world_from_object: world,
                 name: node.name().unwrap_or_default().to_owned(),
             });
         }
-        stack.extend(node.children().collect::<Vec<_>>().into_iter().rev().map(|c| (c, world)));
+        let first_child = stack.len();
+        for child in node.children() {
+            reach(&child)?;
+            stack.push((child, world));
+        }
+        stack[first_child..].reverse();
     }
     if let Some((first, count)) = off_unit {
         data.warnings.push(format!(
@@ -159,6 +185,15 @@ fn walk_scene(
     }
     Ok(())
 }
+
+/// What an instance costs while loading and once built: its record here, its placement in
+/// the scene (two transforms, bounds) and its share of the TLAS.
+const BYTES_PER_INSTANCE: u64 = 400;
+/// What a mesh costs beyond its vertices and triangles: its records and its BLAS's root.
+const BYTES_PER_MESH: u64 = 1024;
+/// What one JSON object or array costs once parsed (gltf-json's structs are up to a few
+/// hundred bytes; `{}` is two bytes of text).
+const BYTES_PER_JSON_STRUCTURE: u64 = 512;
 
 /// A node's local transform. A matrix must be finite and affine (last row 0 0 0 1, as
 /// glTF requires: it must decompose into translation, rotation and scale); a rotation
@@ -268,12 +303,14 @@ fn load_mesh(
             continue;
         }
         // What reading allocates, charged before the reader allocates it: the positions
-        // as read and as kept (12 bytes each, twice), the indices as read and as
-        // triangles (4 bytes each, twice; one per vertex when there are none).
+        // as read and as kept, with the kept vector's spare capacity (12 bytes each, three
+        // times), the indices as read (4 bytes each) and the triangles made of them (up to
+        // one of 12 bytes per index for strips and fans; one index per vertex when there
+        // are none).
         let vertices_count = positions.count() as u64;
-        budget.charge(&what("positions"), vertices_count, 24)?;
+        budget.charge(&what("positions"), vertices_count, 36)?;
         let index_count = primitive.indices().map_or(vertices_count, |i| i.count() as u64);
-        budget.charge(&what("indices"), index_count, 8)?;
+        budget.charge(&what("indices"), index_count, 16)?;
         let reader = primitive.reader(|b| buffers.get(b.index()));
         let vertices: Vec<Vec3> = reader
             .read_positions()

@@ -35,9 +35,10 @@ pub(crate) fn read_charged(
     what: &str,
 ) -> Result<Vec<u8>, ImportError> {
     let io = |source: std::io::Error| ImportError::Io { path: file.to_owned(), source };
-    // Ask before opening: opening a FIFO for reading waits for a writer.
+    // Ask before opening: opening a FIFO for reading waits for a writer. And open without
+    // waiting, in case a FIFO took the file's place in between.
     check_regular(file, named)?;
-    let handle = std::fs::File::open(file).map_err(io)?;
+    let handle = open_without_waiting(file).map_err(io)?;
     // And again on what was opened, in case the path changed in between.
     let meta = handle.metadata().map_err(io)?;
     if !meta.is_file() {
@@ -49,6 +50,16 @@ pub(crate) fn read_charged(
     // `take`: a file that grows while it is read is still read only to what was charged.
     handle.take(len).read_to_end(&mut bytes).map_err(io)?;
     Ok(bytes)
+}
+
+/// Opens `file` for reading; on unix with `O_NONBLOCK`, which makes opening a FIFO
+/// return at once instead of waiting for a writer (for a regular file it changes nothing).
+fn open_without_waiting(file: &Path) -> std::io::Result<std::fs::File> {
+    let mut options = std::fs::OpenOptions::new();
+    options.read(true);
+    #[cfg(unix)]
+    std::os::unix::fs::OpenOptionsExt::custom_flags(&mut options, libc::O_NONBLOCK);
+    options.open(file)
 }
 
 /// Fails unless `file` is a regular file (after following symbolic links).

@@ -82,6 +82,9 @@ pub struct SceneData {
     pub instances: Vec<InstanceData>,
     /// Human-readable notes on skipped content (points, lines, unsupported primitives).
     pub warnings: Vec<String>,
+    /// Every file the load read besides the scene file itself (a glTF's buffer files),
+    /// canonical: what a program writing outputs must not overwrite.
+    pub files_read: Vec<std::path::PathBuf>,
 }
 
 impl SceneData {

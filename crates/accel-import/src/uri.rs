@@ -58,6 +58,8 @@ pub(crate) fn resolve<'a>(gltf_path: &Path, uri: &'a str) -> Result<UriTarget<'a
     for part in decoded.split(['/', '\\']) {
         match part {
             "" | "." => {}
+            // A drive or stream name (`C:`, `a:b`): `join` would start a new path from it.
+            _ if part.contains(':') => return Err("a ':' in a path component".into()),
             ".." => {
                 if parts.pop().is_none() {
                     return Err("'..' leads out of the scene's folder".into());
@@ -168,6 +170,8 @@ mod tests {
             "file:///etc/passwd",
             "https://example.com/a.bin",
             "C:/Windows/win.ini",
+            "C%3A/Windows/win.ini",
+            "sub/c:x.bin",
             "data:text/plain,hello",
             "a.bin%00.png",
             "..",

@@ -18,6 +18,10 @@ const EXPECTED: &[(&str, Result<usize, &str>)] = &[
     ("index_past_vertex_count.gltf", Err("uses vertex 5 of 3")),
     ("missing_bin.gltf", Err("not_here.bin")),
     ("cyclic_nodes.gltf", Err("cycle")),
+    // One node listed 20,000 times as a child once filled the walk's stack with 20,000
+    // copies (N nodes × K listings from a small file: gigabytes); refused at the second.
+    ("child_listed_20000_times.gltf", Err("node 1 is reached twice")),
+    ("root_listed_twice.gltf", Err("node 0 is reached twice")),
     ("self_child.gltf", Err("cycle")),
     ("gigantic_count.gltf", Err("4000000000 elements need")),
     ("gigantic_chunk.glb", Err("malformed glTF")),
@@ -61,7 +65,7 @@ const EXPECTED: &[(&str, Result<usize, &str>)] = &[
     // once aborted the process.
     (
         "sparse_without_view_huge.gltf",
-        Err("mesh 0 primitive 0 positions needs 24.0 TiB, over the memory limit"),
+        Err("mesh 0 primitive 0 positions needs 36.0 TiB, over the memory limit"),
     ),
     ("sparse_index_out_of_range.gltf", Err("sparse index 0 is 7, past the accessor's 3 elements")),
     // No silently wrong transforms or containers.
@@ -155,13 +159,26 @@ fn a_non_unit_quaternion_is_normalised_with_a_warning() {
 
 #[test]
 fn a_file_named_by_300_buffers_is_read_once() {
-    let path = corpus("shared_buffer_300.gltf");
-    let file = std::fs::metadata(&path).unwrap().len();
-    // The file, one read of the 44-byte buffer, and the triangle's geometry, with room to
-    // spare — but far less than 300 reads would take (13,200 bytes).
-    let limits = accel_import::Limits::default().with_max_bytes(file + 44 + 1000);
-    let data = accel_import::load_with(&path, &limits).unwrap();
+    // The corpus file loads; a megabyte buffer named 300 times would need 300 MB if each
+    // name were read: within 64 MB it must be read once.
+    assert_eq!(accel_import::load(&corpus("shared_buffer_300.gltf")).unwrap().instanced_triangle_count(), 1);
+    let dir = std::env::temp_dir().join(format!("accel-import-300-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut bin = std::fs::read(corpus("external_buffer.bin")).unwrap();
+    bin.resize(1 << 20, 0);
+    std::fs::write(dir.join("big.bin"), &bin).unwrap();
+    let json = std::fs::read_to_string(corpus("shared_buffer_300.gltf")).unwrap().replace(
+        "\"byteLength\": 44, \"uri\": \"external_buffer.bin\"",
+        &format!("\"byteLength\": {}, \"uri\": \"big.bin\"", 1 << 20),
+    );
+    assert_eq!(json.matches("big.bin").count(), 300);
+    std::fs::write(dir.join("scene.gltf"), json).unwrap();
+    let limits = accel_import::Limits::default().with_max_bytes(64 << 20);
+    let data = accel_import::load_with(&dir.join("scene.gltf"), &limits).unwrap();
     assert_eq!(data.instanced_triangle_count(), 1);
+    // The one file read is reported, for callers that must not overwrite it.
+    assert_eq!(data.files_read, [dir.join("big.bin").canonicalize().unwrap()]);
+    let _ = std::fs::remove_dir_all(dir);
 }
 
 #[test]
@@ -170,15 +187,17 @@ fn every_size_is_checked_against_the_limit_before_it_is_allocated() {
     let file = std::fs::metadata(&path).unwrap().len();
     let limited =
         |bytes| accel_import::load_with(&path, &accel_import::Limits::default().with_max_bytes(bytes));
-    assert!(limited(file + 44 + 1000).is_ok());
     match limited(file - 1) {
         Err(accel_import::ImportError::OverLimit { what, .. }) => assert_eq!(what, "the file"),
         other => panic!("{other:?}"),
     }
-    match limited(file + 10) {
-        Err(accel_import::ImportError::OverLimit { what, .. }) => {
-            assert!(what.starts_with("buffer 0 ("), "{what}")
-        }
-        other => panic!("{other:?}"),
+    // The least limit it loads in: the file, its buffer, and what they parse into.
+    let (mut low, mut high) = (file, 1 << 20);
+    assert!(limited(high).is_ok());
+    while high - low > 1 {
+        let mid = (low + high) / 2;
+        if limited(mid).is_ok() { high = mid } else { low = mid }
     }
+    assert!(high >= file + 44, "the 44-byte buffer is charged");
+    assert!(matches!(limited(high - 1), Err(accel_import::ImportError::OverLimit { .. })));
 }

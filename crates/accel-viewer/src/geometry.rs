@@ -97,7 +97,7 @@ mod tests {
         let data = SceneData {
             meshes: vec![tri(1.0), tri(2.0), tri(3.0)],
             instances: vec![place(1, 5.0), place(0, 1.0), place(1, 7.0), place(9, 0.0)],
-            warnings: vec![],
+            ..SceneData::default()
         };
         let g = MeshGeometry::from_scene(&data);
         assert_eq!(g.draws.len(), 2, "mesh 2 has no instance, mesh 9 does not exist");

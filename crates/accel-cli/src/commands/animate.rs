@@ -76,8 +76,9 @@ fn query_cost(tlas: &EntityTlas, queries: &[Aabb3], out: &mut [u32]) -> f64 {
 
 /// Bytes a moving entity takes: box, velocity, TLAS (twice: the yardstick's fresh build).
 const BYTES_PER_ENTITY: u64 = 400;
-/// Bytes a frame's report takes.
+/// Bytes a frame's report takes, and its row of JSON (a map of six values, then its text).
 const BYTES_PER_FRAME: u64 = 64;
+const BYTES_PER_JSON_FRAME: u64 = 1024;
 /// Bytes a query box takes.
 const BYTES_PER_QUERY: u64 = 24;
 
@@ -85,7 +86,8 @@ pub fn run(args: &AnimateArgs, budget: &mut Budget) -> Result<ExitCode> {
     if args.frames == 0 {
         return Err(Failure::input("--frames must be at least 1"));
     }
-    budget.spend("--frames reports", args.frames, BYTES_PER_FRAME)?;
+    let per_frame = if args.common.json { BYTES_PER_FRAME + BYTES_PER_JSON_FRAME } else { BYTES_PER_FRAME };
+    budget.spend("--frames reports", args.frames, per_frame)?;
     budget.spend("--queries boxes", args.queries, BYTES_PER_QUERY)?;
     if let Some(n) = args.entities {
         budget.spend("--entities boxes", n, BYTES_PER_ENTITY)?;

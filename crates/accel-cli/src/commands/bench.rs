@@ -73,6 +73,8 @@ fn timed<T>(repeats: usize, mut f: impl FnMut() -> T) -> (f64, T) {
     let mut times = Vec::with_capacity(repeats);
     let mut last = None;
     for _ in 0..repeats.max(1) {
+        // The previous result goes first, so two are never held at once.
+        drop(last.take());
         let start = Instant::now();
         last = Some(f());
         times.push(start.elapsed().as_secs_f64());
@@ -251,9 +253,9 @@ fn bvh2_sah(bvh: &obvhs::bvh2::Bvh2) -> f64 {
     if area(root) > 0.0 { sum / area(root) } else { 0.0 }
 }
 
-/// Bytes a ray of the benchmark takes: a primary and a random one, with both engines'
-/// closest hits for the agreement check.
-const BYTES_PER_RAY: u64 = 2 * 44 + 16;
+/// Bytes a ray of the benchmark takes: a primary and a random one (each up to twice while
+/// collected), with both engines' closest hits for the agreement check.
+const BYTES_PER_RAY: u64 = 4 * 44 + 16;
 /// Bytes a world triangle takes: accel's BLAS over it and obvhs's two trees and copies.
 const BYTES_PER_TRIANGLE: u64 = 1000;
 
@@ -329,13 +331,13 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
         cwbvh,
     };
     let bounds = s.accel.bounds();
-    let w = ((args.rays as f64 * 16.0 / 9.0).sqrt().round() as u32).max(1);
-    let h = (args.rays as u32 / w).max(1);
+    let rays = u32::try_from(args.rays).map_err(|_| Failure::input("--rays must be below 2^32"))?;
+    let w = ((rays as f64 * 16.0 / 9.0).sqrt().round() as u32).max(1);
+    let h = (rays / w).max(1);
     let ray_sets = [
         ("primary", Camera::framing(&bounds).rays(w, h)),
         ("random", random_rays(&bounds, args.rays, args.seed)),
     ];
-    let pool = thread_pool(threads)?;
 
     let mut rows: Vec<Value> = Vec::new();
     let mut table: Vec<(String, [f64; 3])> = Vec::new();

@@ -32,6 +32,9 @@ pub fn run(args: &QueryArgs, budget: &mut Budget) -> Result<ExitCode> {
         Some(path) => (path.display().to_string(), text_files::read_boxes(path, budget)?),
         None => {
             let loaded = scene_input::load(args.scene.as_deref(), &args.build, budget)?;
+            if let Some(output) = &output {
+                output.check_not_among(&loaded.data.files_read)?;
+            }
             let boxes = loaded.scene.instances().iter().map(|i| i.world_bounds).collect();
             (loaded.path.display().to_string(), boxes)
         }

@@ -17,8 +17,9 @@ use std::time::Instant;
 /// Height of the heatmap's legend strip, in pixels.
 const LEGEND: u32 = 30;
 
-/// Bytes a pixel takes: its sample (hit and node count), its colour, and the PNG rows.
-const BYTES_PER_PIXEL: u64 = 56;
+/// Bytes a pixel takes: its sample (hit and node count, 32 bytes, twice while the rows are
+/// collected), its colour, and the PNG's bytes and rows.
+const BYTES_PER_PIXEL: u64 = 96;
 
 pub fn run(args: &RenderArgs, budget: &mut Budget) -> Result<ExitCode> {
     let (w, h) = (args.width, args.height);
@@ -36,6 +37,7 @@ pub fn run(args: &RenderArgs, budget: &mut Budget) -> Result<ExitCode> {
     let output = OutputFile::create(&args.output, &inputs)?;
     budget.spend("the picture's pixels", w as usize * h as usize, BYTES_PER_PIXEL)?;
     let loaded = scene_input::load(args.scene.as_deref(), &args.build, budget)?;
+    output.check_not_among(&loaded.data.files_read)?;
     let camera = Camera::framing(&loaded.scene.bounds());
     // The heatmap keeps a strip at the bottom for its legend.
     let image_h = if args.mode == RenderMode::Heatmap { h - LEGEND } else { h };

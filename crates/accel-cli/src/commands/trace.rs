@@ -30,12 +30,21 @@ pub fn run(args: &TraceArgs, budget: &mut Budget) -> Result<ExitCode> {
         (None, None) => {}
     }
     let file_rays = args.rays.as_deref().map(|p| text_files::read_rays(p, budget)).transpose()?;
+    if let Some(rays) = &file_rays {
+        budget.spend("the ray file's hits", rays.len(), BYTES_PER_RAY)?;
+    }
     if let Some(paths) = &args.paths {
         let lines = text_files::read_paths(paths, budget)?;
         let loaded = scene_input::load(args.scene.as_deref(), &args.build, budget)?;
+        if let Some(output) = &output {
+            output.check_not_among(&loaded.data.files_read)?;
+        }
         return trace_paths(args, &loaded, &lines, threads, output);
     }
     let loaded = scene_input::load(args.scene.as_deref(), &args.build, budget)?;
+    if let Some(output) = &output {
+        output.check_not_among(&loaded.data.files_read)?;
+    }
     let scene = &loaded.scene;
     let (rays, source) = match (file_rays, &args.camera, args.random) {
         (Some(rays), _, _) => (rays, args.rays.as_ref().map(|p| p.display().to_string()).unwrap_or_default()),

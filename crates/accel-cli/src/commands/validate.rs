@@ -30,6 +30,8 @@ use serde_json::{Value, json};
 use std::process::ExitCode;
 use std::time::Instant;
 
+/// Bytes a world triangle takes in the obvhs check: the copy, its owner, obvhs's BVH.
+const BYTES_PER_WORLD_TRIANGLE: u64 = 200;
 /// Brute-force triangle tests the ray sample may cost.
 const BRUTE_FORCE_BUDGET: f64 = 1.5e8;
 /// Barycentric distance from an edge that makes a hit "grazing".
@@ -97,6 +99,13 @@ pub fn run(args: &ValidateArgs, budget: &mut Budget) -> Result<ExitCode> {
     // The rays, their hits, and obvhs's copy of the world triangles beside them.
     budget.spend("--rays rays", args.rays, BYTES_PER_RAY)?;
     let loaded = scene_input::load(args.scene.as_deref(), &args.build, budget)?;
+    // The obvhs check flattens every instance's triangles into world space and builds over
+    // them.
+    budget.spend(
+        "the world triangles for obvhs",
+        loaded.scene.instanced_triangle_count(),
+        BYTES_PER_WORLD_TRIANGLE,
+    )?;
     let scene = &loaded.scene;
     let intersector = args.build.intersector();
     let meshes: Vec<Vec<Triangle>> = loaded
@@ -115,7 +124,9 @@ pub fn run(args: &ValidateArgs, budget: &mut Budget) -> Result<ExitCode> {
     let rays = random_rays(&scene.bounds(), args.rays, args.seed);
     let traced = trace_rays(scene, &rays, false, threads)?;
     let tris = scene.instanced_triangle_count().max(1) as f64;
-    let sample = ((BRUTE_FORCE_BUDGET / tris) as usize).clamp(50, rays.len().max(50)).min(rays.len());
+    // At least one ray, so every check runs; a scene too large for the budget gets a
+    // sample smaller than 50 rather than a brute-force pass of hours.
+    let sample = ((BRUTE_FORCE_BUDGET / tris) as usize).clamp(1, rays.len().max(1)).min(rays.len());
     let sample_rays = &rays[..sample];
     let sampled = |name: &str| {
         let mut c = Check::new(name);
