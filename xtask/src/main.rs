@@ -1,7 +1,7 @@
 //! Project automation, run as `cargo xtask <task>`.
 //!
-//! - `ci`: what `.ci/run` runs — formatting check, clippy and rustdoc with warnings denied,
-//!   the whole test suite.
+//! - `ci`: runs `.ci/run`, where the CI steps are defined (formatting check, clippy and
+//!   rustdoc with warnings denied, the whole test suite).
 //! - `assets`: regenerates `assets/demo.glb`, the bundled demo scene (deterministic).
 //! - `bench`: runs the criterion suites and writes `docs/BENCHMARKS.md` from their
 //!   medians (`bench --report`: from the results criterion saved last, without running;
@@ -17,29 +17,19 @@ mod glb;
 use std::path::PathBuf;
 use std::process::{Command, ExitCode};
 
-/// The CI steps, in order: each is a cargo invocation.
-const CI_STEPS: &[&[&str]] = &[
-    &["fmt", "--all", "--", "--check"],
-    &["clippy", "--workspace", "--all-targets", "--", "-D", "warnings"],
-    &["doc", "--workspace", "--no-deps"],
-    &["test", "--workspace"],
-];
-
 fn run_cargo(args: &[&str]) -> Result<(), String> {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     eprintln!("xtask: cargo {}", args.join(" "));
-    let mut command = Command::new(&cargo);
-    command.args(args);
-    if args.first() == Some(&"doc") {
-        // Documentation must be warning-free too, as in .ci/run.
-        command.env("RUSTDOCFLAGS", "-D warnings");
-    }
-    let status = command.status().map_err(|e| format!("cannot run {cargo}: {e}"))?;
+    let status = Command::new(&cargo).args(args).status().map_err(|e| format!("cannot run {cargo}: {e}"))?;
     if status.success() { Ok(()) } else { Err(format!("cargo {} failed ({status})", args.join(" "))) }
 }
 
+/// Runs `.ci/run`: the CI steps live there only, so this cannot drift from what CI runs.
 fn ci() -> Result<(), String> {
-    CI_STEPS.iter().try_for_each(|step| run_cargo(step))
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../.ci/run");
+    eprintln!("xtask: bash {}", script.display());
+    let status = Command::new("bash").arg(&script).status().map_err(|e| format!("cannot run bash: {e}"))?;
+    if status.success() { Ok(()) } else { Err(format!(".ci/run failed ({status})")) }
 }
 
 /// Where the demo scene lives in the repository.

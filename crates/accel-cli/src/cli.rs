@@ -1,4 +1,4 @@
-//! Command-line syntax (the DESIGN.md contract).
+//! Command-line syntax (the contract of docs/CONTRACTS.md).
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
@@ -69,7 +69,7 @@ pub struct BuildOptions {
 pub enum Builder {
     /// Binned surface area heuristic.
     Sah,
-    /// The specification's median split.
+    /// Object-median split: halve at the median centroid of the widest axis.
     Median,
     /// High quality: binned SAH, then reinsertion rounds (cheaper trees, slower builds).
     Quality,

@@ -1,4 +1,4 @@
-//! The text formats of DESIGN.md: ray files, entity/box files, point files (read), hit and
+//! The text formats of docs/CONTRACTS.md: ray files, entity/box files, point files (read), hit and
 //! result files (written). Bad lines are errors that name the file and the line. Files are
 //! read as the scene loader reads them (regular files only, size charged to the memory
 //! limit first) and parsed line by line; a UTF-8 byte-order mark is skipped, and a CR that

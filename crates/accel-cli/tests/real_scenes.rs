@@ -1,4 +1,4 @@
-//! The binary on real scenes from `../shared/scenes` (read in place): hit files agree with
+//! The binary on real scenes from the scenes folder (`accel_testdata::scenes`, read in place): hit files agree with
 //! obvhs, `validate` passes, every malformed file gives a load or a one-line exit 2.
 //! Skips with a message when the folder is absent.
 
@@ -7,7 +7,8 @@
 mod common;
 
 use accel_core::{Affine3A, triangles_from_indexed};
-use common::{accel, assert_one_line_error, scenes_dir, scratch};
+use accel_testdata::scenes;
+use common::{accel, assert_one_line_error, scratch};
 use std::path::Path;
 
 /// Scenes for the ray checks: scans, an architectural interior (gzipped OBJ), instanced
@@ -62,10 +63,7 @@ fn obvhs_hits(scene: &Path, rays: &[accel_core::Ray]) -> Vec<Option<(u32, u32, f
 
 #[test]
 fn hit_files_agree_with_obvhs_on_real_scenes() {
-    let Some(dir) = scenes_dir() else {
-        eprintln!("skipped: ../shared/scenes not found (set ACCEL_SCENES to run)");
-        return;
-    };
+    let Some(dir) = scenes() else { return };
     let tmp = scratch("real-hits");
     for name in RAY_SCENES {
         let scene = dir.join(name);
@@ -126,10 +124,7 @@ fn hit_files_agree_with_obvhs_on_real_scenes() {
 
 #[test]
 fn validate_passes_on_real_scenes() {
-    let Some(dir) = scenes_dir() else {
-        eprintln!("skipped: ../shared/scenes not found (set ACCEL_SCENES to run)");
-        return;
-    };
+    let Some(dir) = scenes() else { return };
     for name in RAY_SCENES {
         let run = accel(&["validate", dir.join(name).to_str().unwrap(), "--rays", "3000", "--json"]);
         assert_eq!(run.code, 0, "{name}: {}\n{}", run.stdout, run.stderr);
@@ -159,10 +154,7 @@ fn world_triangles(scene: &Path) -> Vec<accel_core::Triangle> {
 /// and leaves the bunny, which top-down SAH splits well, exactly as the plain build.
 #[test]
 fn the_reinsertion_probe_mends_the_kitchen_and_leaves_the_bunny() {
-    let Some(dir) = scenes_dir() else {
-        eprintln!("skipped: ../shared/scenes not found (set ACCEL_SCENES to run)");
-        return;
-    };
+    let Some(dir) = scenes() else { return };
     use accel_core::{BuildParams, TriangleBlas};
     for (name, most) in [("obj/kitchen/kitchen.obj.gz", 0.9), ("obj/stanford-bunny.obj", 1.0)] {
         let tris = world_triangles(&dir.join(name));
@@ -180,10 +172,7 @@ fn the_reinsertion_probe_mends_the_kitchen_and_leaves_the_bunny() {
 
 #[test]
 fn stats_on_every_listed_scene_matches_the_independent_count() {
-    let Some(dir) = scenes_dir() else {
-        eprintln!("skipped: ../shared/scenes not found (set ACCEL_SCENES to run)");
-        return;
-    };
+    let Some(dir) = scenes() else { return };
     let table = std::fs::read_to_string(dir.join("scenes.tsv")).unwrap();
     for line in table.lines().filter(|l| !l.starts_with('#') && !l.trim().is_empty()) {
         let cols: Vec<&str> = line.split('\t').collect();
@@ -197,10 +186,7 @@ fn stats_on_every_listed_scene_matches_the_independent_count() {
 
 #[test]
 fn malformed_files_load_or_fail_with_one_line() {
-    let Some(dir) = scenes_dir() else {
-        eprintln!("skipped: ../shared/scenes not found (set ACCEL_SCENES to run)");
-        return;
-    };
+    let Some(dir) = scenes() else { return };
     let mut stack = vec![dir.join("malformed")];
     let mut files = Vec::new();
     while let Some(d) = stack.pop() {

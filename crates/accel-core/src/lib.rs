@@ -5,7 +5,7 @@
 //! might this box touch?".
 //!
 //! - [`Bvh`]: one generic BVH over boxes — 32-byte nodes in one flat array, leaf
-//!   primitive references in a second, built by the specification's [median
+//!   primitive references in a second, built by an object-[median
 //!   split](BuildStrategy::Median) or by [binned SAH](BuildStrategy::BinnedSah).
 //! - [`EntityTlas`]: point-containment and box-overlap queries over entity boxes.
 //! - [`TriangleBlas`]: closest-hit and any-hit ray queries and box queries over a mesh,

@@ -6,7 +6,7 @@ use crate::update::{UpdateAction, UpdatePolicy, UpdateReport};
 use crate::{Aabb3, Capsule};
 use glam::Vec3;
 
-/// A BVH over entity bounding boxes (the specification's FieldTLAS and GeometryTLAS in one
+/// A BVH over entity bounding boxes (field entities and geometry instances alike, in one
 /// type). Entity ids are the boxes' indices in the slice it was built from.
 ///
 /// Every query comes in three forms that allocate nothing: into a slice (returns a
@@ -198,7 +198,7 @@ impl EntityTlas {
 
     /// Ids of entities whose box overlaps the envelope of the segment `a → b` with radius
     /// bound `radius` (`Aabb3::from_segment(a, b).expand(radius)`), into `out`: the
-    /// specification's swept-segment pruning.
+    /// swept-segment pruning.
     #[inline]
     pub fn query_segment_envelope(&self, a: Vec3, b: Vec3, radius: f32, out: &mut [u32]) -> QueryResult {
         self.query_box_into(Capsule::new(a, b, radius).envelope(), out, &mut NoStats)

@@ -4,7 +4,7 @@
 /// How a structure follows its primitives from one frame to the next.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum UpdatePolicy {
-    /// Build a fresh tree every frame (the specification's renderer does this).
+    /// Build a fresh tree every frame (what a renderer that rebuilds per frame does).
     Rebuild,
     /// Refit the existing tree every frame: cheapest, but its quality decays as primitives
     /// move away from where they were at build time.

@@ -1,4 +1,4 @@
-//! Builder behaviour: the median build is exactly the specification's, SAH beats it, depth
+//! Builder behaviour: the median build is exactly the object-median split, SAH beats it, depth
 //! stays bounded on adversarial inputs, statistics add up, bad parameters are refused.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on failure
@@ -7,7 +7,7 @@ use accel_core::generate::{random_boxes, terrain};
 use accel_core::{Aabb3, BuildError, BuildParams, Bvh, BvhNode, MAX_DEPTH, TriangleBlas, Vec3};
 use std::cmp::Ordering;
 
-/// The specification's build written the obvious way: full sort at every node.
+/// The object-median build written the obvious way: full sort at every node.
 fn spec_median(bounds: &[Aabb3]) -> (Vec<(Aabb3, i32, i32)>, Vec<u32>) {
     fn node(bounds: &[Aabb3], ids: &mut [u32], start: usize, out: &mut Vec<(Aabb3, i32, i32)>) -> usize {
         let index = out.len();
@@ -36,7 +36,7 @@ fn spec_median(bounds: &[Aabb3]) -> (Vec<(Aabb3, i32, i32)>, Vec<u32>) {
 }
 
 #[test]
-fn median_build_is_exactly_the_specifications() {
+fn median_build_is_exactly_the_object_median_split() {
     for (n, seed) in [(1, 1), (5, 2), (9, 3), (1000, 4), (4097, 5)] {
         let mut boxes = random_boxes(n, 100.0, 3.0, seed);
         // Duplicates make ties that only the index order breaks.

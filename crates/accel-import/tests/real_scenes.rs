@@ -1,29 +1,14 @@
-//! The loaders against real files from `../shared/scenes` (read in place, never copied):
-//! triangle counts equal the independently counted ones in `scenes.tsv`, and every
-//! malformed file gives a typed error or a load — never a panic.
-//! Skips with a message when the folder is absent.
+//! The loaders against real files from the scenes folder (`accel_testdata::scenes`, read in
+//! place, never copied): triangle counts equal the independently counted ones in
+//! `scenes.tsv`, and every malformed file gives a typed error or a load — never a panic.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on failure
 
-use std::path::{Path, PathBuf};
-
-/// `shared/scenes` beside the repository (or `ACCEL_SCENES`), if present.
-fn scenes_dir() -> Option<PathBuf> {
-    if let Ok(dir) = std::env::var("ACCEL_SCENES") {
-        return Some(PathBuf::from(dir));
-    }
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .ancestors()
-        .map(|a| a.join("shared/scenes"))
-        .find(|d| d.join("scenes.tsv").is_file())
-}
+use accel_testdata::scenes;
 
 #[test]
 fn triangle_counts_match_the_independent_count() {
-    let Some(dir) = scenes_dir() else {
-        eprintln!("skipped: ../shared/scenes not found (set ACCEL_SCENES to run)");
-        return;
-    };
+    let Some(dir) = scenes() else { return };
     let table = std::fs::read_to_string(dir.join("scenes.tsv")).unwrap();
     let mut checked = 0;
     for line in table.lines().filter(|l| !l.starts_with('#') && !l.trim().is_empty()) {
@@ -41,10 +26,7 @@ fn triangle_counts_match_the_independent_count() {
 
 #[test]
 fn malformed_files_never_panic() {
-    let Some(dir) = scenes_dir() else {
-        eprintln!("skipped: ../shared/scenes not found (set ACCEL_SCENES to run)");
-        return;
-    };
+    let Some(dir) = scenes() else { return };
     let mut files = Vec::new();
     let mut stack = vec![dir.join("malformed")];
     while let Some(d) = stack.pop() {

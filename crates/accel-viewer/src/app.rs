@@ -20,7 +20,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 /// Most boxes drawn while the camera moves (see [`ViewerApp::box_ranges`]): about ten
-/// frames a second on this machine's software renderer.
+/// frames a second on a software renderer.
 pub const MOVING_BOX_BUDGET: u32 = 40_000;
 
 /// How the viewer starts: the scene (`None`: the demo), the view and the builder.

@@ -42,12 +42,16 @@ pub struct TreeFigures {
     /// SAH cost (accel's formula, `BvhStats::sah_cost`), weighted by primitive count over
     /// the trees.
     pub sah_cost: f64,
-    /// Bytes of nodes and indices.
+    /// Bytes the structures take: for a TLAS its tree's nodes and indices
+    /// (`BvhStats::bytes`), for a BLAS everything its walks read (`TriangleBlas::bytes`:
+    /// the tree, its wide view, the triangles and their packets) — what `accel stats`
+    /// reports.
     pub bytes: usize,
 }
 
 impl TreeFigures {
-    fn add(&mut self, s: &BvhStats) {
+    /// Adds a tree's figures; `bytes` is what the whole structure takes.
+    fn add(&mut self, s: &BvhStats, bytes: usize) {
         let weight = |f: &Self| f.primitives as f64;
         let before = weight(self);
         self.trees += 1;
@@ -55,7 +59,7 @@ impl TreeFigures {
         self.leaves += s.leaves;
         self.primitives += s.primitives;
         self.max_depth = self.max_depth.max(s.max_depth);
-        self.bytes += s.bytes;
+        self.bytes += bytes;
         let after = weight(self);
         if after > 0.0 {
             self.sah_cost = (self.sah_cost * before + s.sah_cost * s.primitives as f64) / after;
@@ -109,10 +113,11 @@ impl Document {
         let scene = data.build_scene(&params).map_err(fail)?;
         let build_seconds = start.elapsed().as_secs_f64();
         let mut tlas = TreeFigures::default();
-        tlas.add(&scene.tlas().bvh().stats());
+        let tlas_stats = scene.tlas().bvh().stats();
+        tlas.add(&tlas_stats, tlas_stats.bytes);
         let mut blas = TreeFigures::default();
         for mesh in scene.meshes() {
-            blas.add(&mesh.bvh().stats());
+            blas.add(&mesh.bvh().stats(), mesh.bytes());
         }
         Ok(Self { path, data, scene, builder, load_seconds, build_seconds, tlas, blas })
     }

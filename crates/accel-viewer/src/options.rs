@@ -142,7 +142,7 @@ impl fmt::Display for DepthRange {
 /// The builder chosen in the panel.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct BuilderChoice {
-    /// Binned SAH (true) or the specification's median split.
+    /// Binned SAH (true) or the object-median split.
     pub sah: bool,
     /// SAH bins, `BuildParams::MIN_BINS..=MAX_BINS`.
     pub bins: u32,

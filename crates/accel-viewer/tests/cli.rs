@@ -1,6 +1,6 @@
 //! The `accel-viewer` binary headless: `--screenshot` writes the frame and exits 0; a bad
 //! scene exits 2 with one line naming the file. Shared scenes are used where
-//! `../shared/scenes` exists, and skipped with a message where it does not.
+//! the scenes folder exists (`accel_testdata::scenes`).
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on failure
 
@@ -73,11 +73,7 @@ fn bad_scenes_and_arguments_exit_2_with_one_line() {
 
 #[test]
 fn shared_scenes_render_headless() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/scenes");
-    if !root.is_dir() {
-        eprintln!("skipped: {} is absent", root.display());
-        return;
-    }
+    let Some(root) = accel_testdata::scenes() else { return };
     let dir = out_dir("shared");
     for (scene, args) in [
         ("obj/horse.obj", vec!["--mode", "heatmap"]),

@@ -1,8 +1,8 @@
-//! Running the real `accel` binary, and finding `../shared/scenes`.
+//! Running the real `accel` binary.
 
 #![allow(dead_code, clippy::unwrap_used, clippy::expect_used)]
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::Command;
 
 /// What a run of `accel` printed and returned.
@@ -28,17 +28,6 @@ pub fn accel(args: &[&str]) -> Run {
         stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
         stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
     }
-}
-
-/// `shared/scenes` beside the repository (or `ACCEL_SCENES`), if present.
-pub fn scenes_dir() -> Option<PathBuf> {
-    if let Ok(dir) = std::env::var("ACCEL_SCENES") {
-        return Some(PathBuf::from(dir));
-    }
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .ancestors()
-        .map(|a| a.join("shared/scenes"))
-        .find(|d| d.join("scenes.tsv").is_file())
 }
 
 /// A scratch directory for one test.

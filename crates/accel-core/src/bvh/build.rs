@@ -1,4 +1,4 @@
-//! Top-down builders: the specification's median split and binned SAH.
+//! Top-down builders: the object-median split and binned SAH.
 //!
 //! Both work on the primitives' bounding boxes only, so one builder serves every level
 //! (entity boxes, instance boxes, triangles). Primitives whose box is not valid (NaN,
@@ -21,7 +21,7 @@ use std::fmt;
 /// Which top-down builder to run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum BuildStrategy {
-    /// The specification's TLAS build: split the axis of largest centroid extent at the
+    /// The classic TLAS build: split the axis of largest centroid extent at the
     /// median (`len / 2`) of the primitives sorted by centroid, ties broken by primitive
     /// index. Balanced, fast, and SAH-blind.
     Median,
@@ -77,7 +77,7 @@ impl BuildParams {
     /// Most reinsertion rounds accepted.
     pub const MAX_REINSERTION_PASSES: u32 = 16;
 
-    /// The specification's median build with leaves of at most 4.
+    /// The object-median build with leaves of at most 4.
     pub const fn median() -> Self {
         Self {
             strategy: BuildStrategy::Median,
@@ -609,7 +609,7 @@ impl<'s, 'i> Builder<'s, 'i> {
                     None => Cut { mid: start + count / 2, sides: None },
                 }
             }
-            // The specification's median split, and the depth guard's.
+            // The object-median split, and the depth guard's.
             _ => {
                 if count <= max_leaf {
                     return (bounds, None);
@@ -630,7 +630,7 @@ impl<'s, 'i> Builder<'s, 'i> {
         (bounds, centroids)
     }
 
-    /// The specification's split: order by centroid on the widest centroid axis (ties by
+    /// The object-median split: order by centroid on the widest centroid axis (ties by
     /// primitive index) and cut at `len / 2`. A selection gives the same two halves as a
     /// full sort in O(n); halves that become leaves are then sorted so that each leaf's
     /// order is exactly that of the full sort too.

@@ -6,7 +6,7 @@ use std::ops::Range;
 
 /// One BVH node: 32 bytes, two per 64-byte cache line.
 ///
-/// The encoding is the specification's: an inner node has `left` and `right` child
+/// The encoding: an inner node has `left` and `right` child
 /// indices; a leaf has `left = -(leaf_start + 1)` (so `left < 0` marks a leaf) and
 /// `right = count`, naming `count` consecutive entries of the BVH's primitive array from
 /// `leaf_start`. Children are always stored after their parent.

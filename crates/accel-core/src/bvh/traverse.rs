@@ -50,7 +50,7 @@ impl OverlapWalker {
                 return Some(node.leaf_range());
             }
             // The builder's depth bound keeps `len + 2 <= STACK_SIZE`. Right is pushed first
-            // so that the left child is visited first (the specification's order).
+            // so that the left child is visited first.
             self.stack[self.len] = node.right as u32;
             self.stack[self.len + 1] = node.left as u32;
             self.len += 2;

@@ -1,0 +1,43 @@
+//! Picking among instances: which instance, mesh and triangle lies under a cursor ray, and
+//! which instances the cursor's neighbourhood box touches — the questions an editor asks
+//! on every click.
+//!
+//! `cargo run --release -p accel-import --example picking -- [SCENE]`
+
+use accel_core::{Aabb3, Ray, Vec3};
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let data = match std::env::args().nth(1) {
+        Some(path) => accel_import::load(path.as_ref())?,
+        None => accel_import::load_demo()?,
+    };
+    let scene = data.build_scene(&accel_core::BuildParams::sah())?;
+    let bounds = scene.bounds();
+    // A "cursor" ray straight down through the middle of the scene.
+    let above = bounds.centroid() + Vec3::Y * bounds.extent().y;
+    let ray = Ray::new(above, -Vec3::Y);
+    match scene.intersect(&ray) {
+        Some(hit) => {
+            let instance = &scene.instances()[hit.instance as usize];
+            let name = &data.instances[hit.instance as usize].name;
+            println!(
+                "picked instance {} ('{name}'), mesh {}, triangle {}, at distance {:.3}",
+                hit.instance, instance.mesh, hit.triangle, hit.t
+            );
+            // Everything within a small box around the picked point: the TLAS answers
+            // into a caller buffer, without allocating; `truncated` says if it was too small.
+            let point = ray.at(hit.t);
+            let near = Aabb3::new(point, point).expand(0.05 * bounds.extent().max_element());
+            let mut ids = [0u32; 64];
+            let found = scene.tlas().query_aabb(near, &mut ids);
+            println!(
+                "{} instance(s) near it{}: {:?}",
+                found.count,
+                if found.truncated { " (more than the buffer holds)" } else { "" },
+                &ids[..found.count]
+            );
+        }
+        None => println!("nothing under the cursor"),
+    }
+    Ok(())
+}
