@@ -41,10 +41,22 @@ pub fn print(text: &str) -> Result<()> {
 }
 
 /// Writes `value` as the one JSON object `--json` promises.
-pub fn print_json(value: &serde_json::Value) -> Result<()> {
+pub fn print_json(value: &impl serde::Serialize) -> Result<()> {
     let mut text = serde_json::to_string_pretty(value).map_err(|e| Failure::input(format!("JSON: {e}")))?;
     text.push('\n');
     print(&text)
+}
+
+/// A command's report: one value that is both the `--json` object (its serde form) and the
+/// text a person reads.
+pub trait Report: serde::Serialize {
+    /// The report as text.
+    fn text(&self) -> String;
+}
+
+/// Prints `report` as JSON (`json`) or as text.
+pub fn emit(report: &impl Report, json: bool) -> Result<()> {
+    if json { print_json(report) } else { print(&report.text()) }
 }
 
 /// Writes one line to stderr, ignoring failure.

@@ -49,7 +49,7 @@
 
 mod aabb;
 mod blas;
-pub mod bvh;
+mod bvh;
 mod envelope;
 pub mod generate;
 mod packet;
@@ -67,11 +67,12 @@ mod update;
 pub use aabb::Aabb3;
 pub use blas::{Hit, TriangleBlas, segment_ray, triangles_from_indexed, usable_bounds};
 pub use bvh::{
-    BuildError, BuildParams, BuildStrategy, Bvh, BvhNode, BvhStats, MAX_DEPTH, NoStats, NodeKind,
-    NodeRecorder, NodeVisit, QueryStats, RAY_LEAF_GATHER, TraversalStats, ValidationError,
+    BuildError, BuildParams, BuildStrategy, Bvh, BvhNode, BvhStats, MAX_DEPTH, MAX_PRIMITIVES, NoStats,
+    NodeKind, NodeRecorder, NodeVisit, OverlapIter, PrimitiveBoxes, QueryStats, RAY_LEAF_GATHER,
+    TraversalStats, ValidationError,
 };
 pub use envelope::{Capsule, segment_box_distance_squared, segment_triangle_distance_squared};
-pub use glam::{Affine3A, Mat4, Vec3};
+pub use glam::{Affine3A, Mat3, Mat4, Quat, Vec3};
 pub use query::QueryResult;
 pub use ray::Ray;
 pub use scene::{

@@ -4,11 +4,11 @@
 use crate::budget::Budget;
 use crate::cli::{AnimateArgs, Policy};
 use crate::failure::{Failure, Result};
-use crate::output::{print, print_json, say};
+use crate::output::{Report, emit, say};
 use crate::scene_input;
 use accel_core::generate::{SplitMix64, random_boxes};
 use accel_core::{Aabb3, Affine3A, EntityTlas, QueryStats, UpdateAction, UpdatePolicy, UpdateReport, Vec3};
-use serde_json::json;
+use serde::Serialize;
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -141,76 +141,116 @@ pub fn run(args: &AnimateArgs, budget: &mut Budget) -> Result<ExitCode> {
     // The yardstick: a fresh build over the final positions.
     let fresh = EntityTlas::build(&workload.boxes(), &params).map_err(Failure::input)?;
     let fresh_cost = query_cost(&fresh, &queries, &mut out);
-    let rebuilds = frames.iter().filter(|f| f.1.action == UpdateAction::Rebuilt).count();
-    let mean_us = frames.iter().map(|f| f.2).sum::<f64>() / frames.len() as f64 * 1e6;
-    let max_us = frames.iter().map(|f| f.2).fold(0.0, f64::max) * 1e6;
-    let last = frames.last().map_or(0.0, |f| f.3);
-    let policy_name = format!("{:?}", args.policy).to_lowercase();
-    if args.common.json {
-        print_json(&json!({
-            "workload": source,
-            "entities": workload.tlas().len(),
-            "policy": policy_name,
-            "max_sah_growth": args.max_sah_growth,
-            "queries": queries.len(),
-            "frames": frames.iter().map(|(frame, r, s, cost)| json!({
-                "frame": frame,
-                "action": if r.action == UpdateAction::Rebuilt { "rebuild" } else { "refit" },
-                "update_seconds": s,
-                "sah_cost": r.sah_cost,
-                "sah_growth": r.sah_growth,
-                "nodes_per_query": cost,
-            })).collect::<Vec<_>>(),
-            "summary": {
-                "rebuilds": rebuilds,
-                "mean_update_us": mean_us,
-                "max_update_us": max_us,
-                "final_nodes_per_query": last,
-                "fresh_build_nodes_per_query": fresh_cost,
-            },
-        }))?;
-        return Ok(ExitCode::SUCCESS);
-    }
-    let mut out = String::new();
-    say!(out, "workload   {source}");
-    say!(
-        out,
-        "policy     {policy_name}{}\n",
-        if args.policy == Policy::Auto {
-            format!(" (rebuild past SAH growth {})", args.max_sah_growth)
+    let rows: Vec<FrameRow> = frames
+        .iter()
+        .map(|(frame, r, seconds, cost)| FrameRow {
+            frame: *frame,
+            action: if r.action == UpdateAction::Rebuilt { "rebuild" } else { "refit" },
+            update_seconds: *seconds,
+            sah_cost: r.sah_cost,
+            sah_growth: r.sah_growth,
+            nodes_per_query: *cost,
+        })
+        .collect();
+    let summary = Summary {
+        rebuilds: rows.iter().filter(|f| f.action == "rebuild").count(),
+        mean_update_us: rows.iter().map(|f| f.update_seconds).sum::<f64>() / rows.len() as f64 * 1e6,
+        max_update_us: rows.iter().map(|f| f.update_seconds).fold(0.0, f64::max) * 1e6,
+        final_nodes_per_query: rows.last().map_or(0.0, |f| f.nodes_per_query),
+        fresh_build_nodes_per_query: fresh_cost,
+    };
+    let report = AnimateReport {
+        workload: source,
+        entities: workload.tlas().len(),
+        policy: format!("{:?}", args.policy).to_lowercase(),
+        max_sah_growth: args.max_sah_growth,
+        queries: queries.len(),
+        frames: rows,
+        summary,
+    };
+    emit(&report, args.common.json)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Frame by frame, what the policy did and what it cost.
+#[derive(Serialize)]
+struct AnimateReport {
+    workload: String,
+    entities: usize,
+    policy: String,
+    max_sah_growth: f64,
+    queries: usize,
+    frames: Vec<FrameRow>,
+    summary: Summary,
+}
+
+#[derive(Serialize)]
+struct FrameRow {
+    frame: usize,
+    /// `rebuild` or `refit`.
+    action: &'static str,
+    update_seconds: f64,
+    sah_cost: f64,
+    sah_growth: f64,
+    nodes_per_query: f64,
+}
+
+#[derive(Serialize)]
+struct Summary {
+    rebuilds: usize,
+    mean_update_us: f64,
+    max_update_us: f64,
+    final_nodes_per_query: f64,
+    fresh_build_nodes_per_query: f64,
+}
+
+impl Report for AnimateReport {
+    fn text(&self) -> String {
+        let mut out = String::new();
+        say!(out, "workload   {}", self.workload);
+        let threshold = if self.policy == "auto" {
+            format!(" (rebuild past SAH growth {})", self.max_sah_growth)
         } else {
             String::new()
+        };
+        say!(out, "policy     {}{threshold}\n", self.policy);
+        say!(
+            out,
+            "{:>6} {:<8} {:>11} {:>9} {:>8} {:>12}",
+            "frame",
+            "action",
+            "update µs",
+            "SAH cost",
+            "growth",
+            "nodes/query"
+        );
+        let stride = (self.frames.len() / 20).max(1);
+        for (i, f) in self.frames.iter().enumerate() {
+            // Up to ~20 rows, always every rebuild and the last frame.
+            if i % stride == 0 || f.action == "rebuild" || i + 1 == self.frames.len() {
+                say!(
+                    out,
+                    "{:>6} {:<8} {:>11.1} {:>9.2} {:>8.3} {:>12.1}",
+                    f.frame,
+                    f.action,
+                    f.update_seconds * 1e6,
+                    f.sah_cost,
+                    f.sah_growth,
+                    f.nodes_per_query
+                );
+            }
         }
-    );
-    say!(
-        out,
-        "{:>6} {:<8} {:>11} {:>9} {:>8} {:>12}",
-        "frame",
-        "action",
-        "update µs",
-        "SAH cost",
-        "growth",
-        "nodes/query"
-    );
-    let stride = (frames.len() / 20).max(1);
-    for (i, (frame, r, s, cost)) in frames.iter().enumerate() {
-        // Up to ~20 rows, always every rebuild and the last frame.
-        if i % stride == 0 || r.action == UpdateAction::Rebuilt || i + 1 == frames.len() {
-            let action = if r.action == UpdateAction::Rebuilt { "rebuild" } else { "refit" };
-            say!(
-                out,
-                "{frame:>6} {action:<8} {:>11.1} {:>9.2} {:>8.3} {cost:>12.1}",
-                s * 1e6,
-                r.sah_cost,
-                r.sah_growth
-            );
-        }
+        let s = &self.summary;
+        say!(
+            out,
+            "\n{} frames: {} rebuilds, update mean {:.1} µs, max {:.1} µs; query cost now {:.1} nodes/query, a fresh build {:.1}",
+            self.frames.len(),
+            s.rebuilds,
+            s.mean_update_us,
+            s.max_update_us,
+            s.final_nodes_per_query,
+            s.fresh_build_nodes_per_query
+        );
+        out
     }
-    say!(
-        out,
-        "\n{} frames: {rebuilds} rebuilds, update mean {mean_us:.1} µs, max {max_us:.1} µs; query cost now {last:.1} nodes/query, a fresh build {fresh_cost:.1}",
-        frames.len()
-    );
-    print(&out)?;
-    Ok(ExitCode::SUCCESS)
 }

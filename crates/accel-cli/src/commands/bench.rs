@@ -12,11 +12,11 @@ use crate::budget::Budget;
 use crate::camera::{Camera, random_rays};
 use crate::cli::{BenchArgs, BuildOptions, Builder};
 use crate::failure::{Failure, Result};
-use crate::output::{print, print_json, say};
+use crate::output::{Report, emit, say};
 use crate::scene_input;
 use accel_core::{Affine3A, Ray, Triangle, TriangleBlas, triangles_from_indexed};
 use rayon::prelude::*;
-use serde_json::{Value, json};
+use serde::Serialize;
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -157,52 +157,89 @@ impl Sweep {
         self.obvhs.iter().min_by(|a, b| a.sah_cost.total_cmp(&b.sah_cost))
     }
 
-    fn to_json(&self) -> Value {
+    /// The sweep as reported: every preset, and each accel build against them.
+    fn report(&self) -> SweepReport {
         let lowest = self.lowest_cost();
-        let accel: Vec<Value> = self
-            .accel
-            .iter()
-            .map(|a| {
-                let reaching = self.fastest_reaching(a);
-                json!({
-                    "builder": a.name,
-                    "seconds": a.seconds,
-                    "sah_cost": a.sah_cost,
-                    "fastest_obvhs_reaching_cost": reaching.map(|o| o.name),
-                    "ratio_vs_fastest_reaching": reaching.map(|o| a.seconds / o.seconds),
-                    "lowest_cost_obvhs": lowest.map(|o| o.name),
-                    "ratio_vs_lowest_cost_obvhs": lowest.map(|o| a.seconds / o.seconds),
+        SweepReport {
+            obvhs_bvh2: self
+                .obvhs
+                .iter()
+                .map(|o| PresetRow { preset: o.name, seconds: o.seconds, sah_cost: o.sah_cost })
+                .collect(),
+            accel: self
+                .accel
+                .iter()
+                .map(|a| {
+                    let reaching = self.fastest_reaching(a);
+                    AccelBuildRow {
+                        builder: a.name,
+                        seconds: a.seconds,
+                        sah_cost: a.sah_cost,
+                        fastest_obvhs_reaching_cost: reaching.map(|o| o.name),
+                        ratio_vs_fastest_reaching: reaching.map(|o| a.seconds / o.seconds),
+                        lowest_cost_obvhs: lowest.map(|o| o.name),
+                        ratio_vs_lowest_cost_obvhs: lowest.map(|o| a.seconds / o.seconds),
+                    }
                 })
-            })
-            .collect();
-        let obvhs: Vec<Value> = self
-            .obvhs
-            .iter()
-            .map(|o| json!({"preset": o.name, "seconds": o.seconds, "sah_cost": o.sah_cost}))
-            .collect();
-        json!({"obvhs_bvh2": obvhs, "accel": accel})
+                .collect(),
+        }
     }
+}
 
-    fn print(&self, out: &mut String) {
+/// The preset sweep's report (`build_presets`).
+#[derive(Serialize)]
+struct SweepReport {
+    obvhs_bvh2: Vec<PresetRow>,
+    accel: Vec<AccelBuildRow>,
+}
+
+#[derive(Serialize)]
+struct PresetRow {
+    preset: &'static str,
+    seconds: f64,
+    sah_cost: f64,
+}
+
+/// An accel build against the sweep: the fastest obvhs preset at or below its SAH cost
+/// (none when no preset reaches it) and the lowest-cost preset, with time ratios.
+#[derive(Serialize)]
+struct AccelBuildRow {
+    builder: &'static str,
+    seconds: f64,
+    sah_cost: f64,
+    fastest_obvhs_reaching_cost: Option<&'static str>,
+    ratio_vs_fastest_reaching: Option<f64>,
+    lowest_cost_obvhs: Option<&'static str>,
+    ratio_vs_lowest_cost_obvhs: Option<f64>,
+}
+
+impl SweepReport {
+    fn text(&self, out: &mut String) {
         say!(out, "\nbuild presets, 1 thread: ms / SAH cost");
-        for o in &self.obvhs {
-            say!(out, "  obvhs {:<18} {:>10.2} ms {:>10.2}", o.name, o.seconds * 1e3, o.sah_cost);
+        for o in &self.obvhs_bvh2 {
+            say!(out, "  obvhs {:<18} {:>10.2} ms {:>10.2}", o.preset, o.seconds * 1e3, o.sah_cost);
         }
         for a in &self.accel {
-            let against = match (self.fastest_reaching(a), self.lowest_cost()) {
-                (Some(p), _) => format!(
-                    "{:.2}× the time of {}, the fastest preset at or below its cost",
-                    a.seconds / p.seconds,
-                    p.name
-                ),
-                (None, Some(l)) => format!(
-                    "no preset reaches its cost; {:.2}× the time of {}, the lowest-cost preset",
-                    a.seconds / l.seconds,
-                    l.name
-                ),
-                (None, None) => String::new(),
+            let against = match (a.fastest_obvhs_reaching_cost, a.ratio_vs_fastest_reaching) {
+                (Some(p), Some(ratio)) => {
+                    format!("{ratio:.2}× the time of {p}, the fastest preset at or below its cost")
+                }
+                _ => match (a.lowest_cost_obvhs, a.ratio_vs_lowest_cost_obvhs) {
+                    (Some(l), Some(ratio)) => {
+                        format!(
+                            "no preset reaches its cost; {ratio:.2}× the time of {l}, the lowest-cost preset"
+                        )
+                    }
+                    _ => String::new(),
+                },
             };
-            say!(out, "  accel {:<18} {:>10.2} ms {:>10.2}   {against}", a.name, a.seconds * 1e3, a.sah_cost);
+            say!(
+                out,
+                "  accel {:<18} {:>10.2} ms {:>10.2}   {against}",
+                a.builder,
+                a.seconds * 1e3,
+                a.sah_cost
+            );
         }
     }
 }
@@ -339,8 +376,7 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
         ("random", random_rays(&bounds, args.rays, args.seed)),
     ];
 
-    let mut rows: Vec<Value> = Vec::new();
-    let mut table: Vec<(String, [f64; 3])> = Vec::new();
+    let mut trace: Vec<TraceRow> = Vec::new();
     let mut agreement = Vec::new();
     for (kind, rays) in &ray_sets {
         // Agreement first (not timed): accel's closest hits against obvhs BVH2's.
@@ -351,7 +387,7 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
             .zip(&theirs)
             .filter(|(a, b)| a == b || (*a - *b).abs() <= 1e-4 * (1.0 + b.abs()))
             .count();
-        agreement.push(json!({"rays": kind, "agree": agree, "of": rays.len()}));
+        agreement.push(Agreement { rays: kind, agree, of: rays.len() });
         let mut stats = accel_core::QueryStats::default();
         for r in rays.iter() {
             s.accel.intersect_with_stats(r, &mut stats);
@@ -392,106 +428,181 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
             for k in 0..3 {
                 rates[k] = rays.len() as f64 / median(std::mem::take(&mut times[k])) / 1e6;
             }
-            let label = format!(
-                "{kind} {query}-hit{}",
-                if threaded { format!(", {threads} threads") } else { ", 1 thread".into() }
-            );
-            let best_obvhs = rates[1].max(rates[2]);
-            rows.push(json!({
-                "rays": kind, "query": query, "threads": if threaded { threads } else { 1 },
-                "mrays_per_s": {"accel": rates[0], "obvhs_bvh2": rates[1], "obvhs_cwbvh": rates[2]},
-                "ratio_vs_best_obvhs": rates[0] / best_obvhs,
-                "accel_nodes_per_ray": per_ray,
-            }));
-            table.push((label, rates));
+            trace.push(TraceRow {
+                rays: kind,
+                query,
+                threads: if threaded { threads } else { 1 },
+                mrays_per_s: Rates { accel: rates[0], obvhs_bvh2: rates[1], obvhs_cwbvh: rates[2] },
+                ratio_vs_best_obvhs: rates[0] / rates[1].max(rates[2]),
+                accel_nodes_per_ray: per_ray,
+            });
         }
     }
-    let sah = [s.accel.bvh().stats().sah_cost, bvh2_sah(&s.bvh2)];
-    let builds = [accel_build, bvh2_build, cwbvh_build];
-    let sweep = if args.presets { Some(preset_sweep(&world, &o_tris, &args.build, r)?) } else { None };
-    if args.common.json {
-        let mut report = json!({
-            "scene": path.display().to_string(),
-            "triangles": world.len(),
-            "rays": args.rays,
-            "threads": threads,
-            "repeats": r,
-            "obvhs_config": "medium_build, Triangle::intersect, primitives reordered",
-            "build_seconds": {"accel": builds[0], "accel_threaded": accel_build_threaded, "obvhs_bvh2": builds[1], "obvhs_cwbvh": builds[2]},
-            "build_ratio_vs_bvh2": builds[0] / builds[1],
-            "sah_cost": {"accel": sah[0], "obvhs_bvh2": sah[1]},
-            "trace": rows,
-            "agreement_with_obvhs_bvh2": agreement,
-        });
-        if let Some(sweep) = &sweep {
-            report["build_presets"] = sweep.to_json();
-        }
-        print_json(&report)?;
-        return Ok(ExitCode::SUCCESS);
-    }
-    let mut out = String::new();
-    say!(
-        out,
-        "scene {} — {} world triangles, {} rays per kind, medians of {r}, {threads} threads for the threaded rows\n",
-        path.display(),
-        world.len(),
-        args.rays
-    );
-    say!(
-        out,
-        "{:<40} {:>12} {:>12} {:>12} {:>9}",
-        "",
-        Engine::Accel.name(),
-        Engine::ObvhsBvh2.name(),
-        Engine::ObvhsCwbvh.name(),
-        "ratio"
-    );
-    say!(
-        out,
-        "{:<40} {:>12.2} {:>12.2} {:>12.2} {:>9.2}",
-        "build ms (1 thread)",
-        builds[0] * 1e3,
-        builds[1] * 1e3,
-        builds[2] * 1e3,
-        builds[0] / builds[1]
-    );
-    say!(
-        out,
-        "{:<40} {:>12.2} {:>12} {:>12} {:>9.2}",
-        format!("build ms ({threads} threads)"),
-        accel_build_threaded * 1e3,
-        "-",
-        "-",
-        accel_build / accel_build_threaded
-    );
-    say!(out, "{:<40} {:>12.2} {:>12.2} {:>12} {:>9.2}", "SAH cost", sah[0], sah[1], "-", sah[0] / sah[1]);
-    for (label, rates) in &table {
+    let report = BenchReport {
+        scene: path.display().to_string(),
+        triangles: world.len(),
+        rays: args.rays,
+        threads,
+        repeats: r,
+        obvhs_config: "medium_build, Triangle::intersect, primitives reordered",
+        build_seconds: Builds {
+            accel: accel_build,
+            accel_threaded: accel_build_threaded,
+            obvhs_bvh2: bvh2_build,
+            obvhs_cwbvh: cwbvh_build,
+        },
+        build_ratio_vs_bvh2: accel_build / bvh2_build,
+        sah_cost: SahCosts { accel: s.accel.bvh().stats().sah_cost, obvhs_bvh2: bvh2_sah(&s.bvh2) },
+        trace,
+        agreement_with_obvhs_bvh2: agreement,
+        build_presets: if args.presets {
+            Some(preset_sweep(&world, &o_tris, &args.build, r)?.report())
+        } else {
+            None
+        },
+    };
+    emit(&report, args.common.json)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// accel and obvhs side by side: builds, SAH costs, throughput, agreement.
+#[derive(Serialize)]
+struct BenchReport {
+    scene: String,
+    /// World-space triangles every engine gets (the usable ones, instances flattened).
+    triangles: usize,
+    /// Rays per kind asked for (the primary set is the nearest W × H image).
+    rays: usize,
+    threads: usize,
+    repeats: usize,
+    obvhs_config: &'static str,
+    build_seconds: Builds,
+    build_ratio_vs_bvh2: f64,
+    sah_cost: SahCosts,
+    trace: Vec<TraceRow>,
+    agreement_with_obvhs_bvh2: Vec<Agreement>,
+    /// With `--presets` only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    build_presets: Option<SweepReport>,
+}
+
+/// Median build seconds: accel on one thread and on the pool, obvhs's two engines.
+#[derive(Serialize)]
+struct Builds {
+    accel: f64,
+    accel_threaded: f64,
+    obvhs_bvh2: f64,
+    obvhs_cwbvh: f64,
+}
+
+#[derive(Serialize)]
+struct SahCosts {
+    accel: f64,
+    obvhs_bvh2: f64,
+}
+
+/// One ray kind × query × thread count: every engine's Mrays/s.
+#[derive(Serialize)]
+struct TraceRow {
+    /// `primary` or `random`.
+    rays: &'static str,
+    /// `closest` or `any`.
+    query: &'static str,
+    threads: usize,
+    mrays_per_s: Rates,
+    /// accel over the faster obvhs engine.
+    ratio_vs_best_obvhs: f64,
+    accel_nodes_per_ray: f64,
+}
+
+#[derive(Serialize)]
+struct Rates {
+    accel: f64,
+    obvhs_bvh2: f64,
+    obvhs_cwbvh: f64,
+}
+
+/// How many of accel's closest hits match obvhs BVH2's.
+#[derive(Serialize)]
+struct Agreement {
+    rays: &'static str,
+    agree: usize,
+    of: usize,
+}
+
+impl Report for BenchReport {
+    fn text(&self) -> String {
+        let mut out = String::new();
+        say!(
+            out,
+            "scene {} — {} world triangles, {} rays per kind, medians of {}, {} threads for the threaded rows\n",
+            self.scene,
+            self.triangles,
+            self.rays,
+            self.repeats,
+            self.threads
+        );
+        say!(
+            out,
+            "{:<40} {:>12} {:>12} {:>12} {:>9}",
+            "",
+            Engine::Accel.name(),
+            Engine::ObvhsBvh2.name(),
+            Engine::ObvhsCwbvh.name(),
+            "ratio"
+        );
+        let b = &self.build_seconds;
         say!(
             out,
             "{:<40} {:>12.2} {:>12.2} {:>12.2} {:>9.2}",
-            format!("{label} Mrays/s"),
-            rates[0],
-            rates[1],
-            rates[2],
-            rates[0] / rates[1].max(rates[2])
+            "build ms (1 thread)",
+            b.accel * 1e3,
+            b.obvhs_bvh2 * 1e3,
+            b.obvhs_cwbvh * 1e3,
+            self.build_ratio_vs_bvh2
         );
-    }
-    for a in &agreement {
         say!(
             out,
-            "agreement with obvhs BVH2, {} rays: {}/{}",
-            a["rays"].as_str().unwrap_or(""),
-            a["agree"],
-            a["of"]
+            "{:<40} {:>12.2} {:>12} {:>12} {:>9.2}",
+            format!("build ms ({} threads)", self.threads),
+            b.accel_threaded * 1e3,
+            "-",
+            "-",
+            b.accel / b.accel_threaded
         );
+        let sah = &self.sah_cost;
+        say!(
+            out,
+            "{:<40} {:>12.2} {:>12.2} {:>12} {:>9.2}",
+            "SAH cost",
+            sah.accel,
+            sah.obvhs_bvh2,
+            "-",
+            sah.accel / sah.obvhs_bvh2
+        );
+        for t in &self.trace {
+            let threads =
+                if t.threads == 1 { "1 thread".to_owned() } else { format!("{} threads", t.threads) };
+            say!(
+                out,
+                "{:<40} {:>12.2} {:>12.2} {:>12.2} {:>9.2}",
+                format!("{} {}-hit, {threads} Mrays/s", t.rays, t.query),
+                t.mrays_per_s.accel,
+                t.mrays_per_s.obvhs_bvh2,
+                t.mrays_per_s.obvhs_cwbvh,
+                t.ratio_vs_best_obvhs
+            );
+        }
+        for a in &self.agreement_with_obvhs_bvh2 {
+            say!(out, "agreement with obvhs BVH2, {} rays: {}/{}", a.rays, a.agree, a.of);
+        }
+        if let Some(sweep) = &self.build_presets {
+            sweep.text(&mut out);
+        }
+        say!(
+            out,
+            "\nratio: accel / obvhs (build: over BVH2; trace: over the faster obvhs engine). obvhs: medium_build."
+        );
+        out
     }
-    if let Some(sweep) = &sweep {
-        sweep.print(&mut out);
-    }
-    say!(
-        out,
-        "\nratio: accel / obvhs (build: over BVH2; trace: over the faster obvhs engine). obvhs: medium_build."
-    );
-    print(&out)?;
-    Ok(ExitCode::SUCCESS)
 }

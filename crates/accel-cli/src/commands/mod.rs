@@ -13,7 +13,7 @@ use crate::cli::{Cli, Command};
 use crate::failure::{Failure, Result};
 use accel_core::{BvhStats, Ray, Scene, SceneHit, SceneStats};
 use rayon::prelude::*;
-use serde_json::{Value, json};
+use serde::Serialize;
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -31,25 +31,43 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
     }
 }
 
-/// A BVH's structure figures as JSON.
-pub fn bvh_json(s: &BvhStats, build_seconds: f64) -> Value {
-    json!({
-        "nodes": s.nodes,
-        "leaves": s.leaves,
-        "primitives": s.primitives,
-        "excluded": s.excluded,
-        "depth": s.max_depth,
-        "mean_leaf_depth": s.mean_leaf_depth,
-        "sah_cost": s.sah_cost,
-        "leaf_size_histogram": s.leaf_size_histogram,
-        "bytes": s.bytes,
-        "build_seconds": build_seconds,
-    })
+/// A BVH's structure figures, as `stats` reports them for the TLAS and each BLAS.
+#[derive(Serialize)]
+pub struct TreeReport {
+    pub nodes: usize,
+    pub leaves: usize,
+    pub primitives: usize,
+    pub excluded: usize,
+    pub depth: u32,
+    pub mean_leaf_depth: f64,
+    pub sah_cost: f64,
+    pub leaf_size_histogram: Vec<usize>,
+    /// What the structure takes in memory (see `TriangleBlas::bytes` for a BLAS).
+    pub bytes: usize,
+    pub build_seconds: f64,
 }
 
-/// `[minx, miny, minz, maxx, maxy, maxz]`, or null for an empty box.
-pub fn bounds_json(b: &accel_core::Aabb3) -> Value {
-    if b.is_empty() { Value::Null } else { json!([b.min.x, b.min.y, b.min.z, b.max.x, b.max.y, b.max.z]) }
+impl TreeReport {
+    /// The figures of `s`, with `bytes` for the whole structure and its build time.
+    pub fn new(s: &BvhStats, bytes: usize, build_seconds: f64) -> Self {
+        Self {
+            nodes: s.nodes,
+            leaves: s.leaves,
+            primitives: s.primitives,
+            excluded: s.excluded,
+            depth: s.max_depth,
+            mean_leaf_depth: s.mean_leaf_depth,
+            sah_cost: s.sah_cost,
+            leaf_size_histogram: s.leaf_size_histogram.to_vec(),
+            bytes,
+            build_seconds,
+        }
+    }
+}
+
+/// `[minx, miny, minz, maxx, maxy, maxz]`, or `None` (null) for an empty box.
+pub fn bounds_array(b: &accel_core::Aabb3) -> Option<[f32; 6]> {
+    (!b.is_empty()).then_some([b.min.x, b.min.y, b.min.z, b.max.x, b.max.y, b.max.z])
 }
 
 /// Threads to use: `requested` (checked by the flag's parser), or all cores.

@@ -3,10 +3,10 @@
 use crate::budget::Budget;
 use crate::cli::QueryArgs;
 use crate::failure::{Failure, Result};
-use crate::output::{OutputFile, print, print_json, say};
+use crate::output::{OutputFile, Report, emit, say};
 use crate::{scene_input, text_files};
 use accel_core::{Aabb3, EntityTlas, QueryStats};
-use serde_json::json;
+use serde::Serialize;
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -64,41 +64,66 @@ pub fn run(args: &QueryArgs, budget: &mut Budget) -> Result<ExitCode> {
         text_files::write_results(output, &results)?;
     }
     let candidates: usize = results.iter().map(Vec::len).sum();
-    let kind = if args.aabbs.is_some() { "aabb" } else { "point" };
     let n = queries.len().max(1) as f64;
-    if args.common.json {
-        print_json(&json!({
-            "entities_source": source,
-            "entities": entities.len(),
-            "kind": kind,
-            "queries": queries.len(),
-            "candidates": candidates,
-            "build_seconds": build_seconds,
-            "seconds": query_seconds,
-            "nodes_visited": stats.nodes_visited,
-            "leaves_visited": stats.leaves_visited,
-            "box_tests": stats.primitive_tests,
-            "candidates_per_query": candidates as f64 / n,
-            "nodes_per_query": stats.nodes_visited as f64 / n,
-        }))?;
-        return Ok(ExitCode::SUCCESS);
-    }
-    let mut out = String::new();
-    say!(out, "entities     {} from {source}", entities.len());
-    say!(
-        out,
-        "queries      {} {kind} queries, {candidates} candidates ({:.2} per query)",
-        queries.len(),
-        candidates as f64 / n
-    );
-    say!(out, "build        {:.3} ms", build_seconds * 1e3);
-    say!(
-        out,
-        "queries      {:.3} ms, {:.1} nodes and {:.1} box tests per query",
-        query_seconds * 1e3,
-        stats.nodes_visited as f64 / n,
-        stats.primitive_tests as f64 / n
-    );
-    print(&out)?;
+    let report = QueryReport {
+        entities_source: source,
+        entities: entities.len(),
+        kind: if args.aabbs.is_some() { "aabb" } else { "point" },
+        queries: queries.len(),
+        candidates,
+        build_seconds,
+        seconds: query_seconds,
+        nodes_visited: stats.nodes_visited,
+        leaves_visited: stats.leaves_visited,
+        box_tests: stats.primitive_tests,
+        candidates_per_query: candidates as f64 / n,
+        nodes_per_query: stats.nodes_visited as f64 / n,
+    };
+    emit(&report, args.common.json)?;
     Ok(ExitCode::SUCCESS)
+}
+
+/// What the queries found and cost.
+#[derive(Serialize)]
+struct QueryReport {
+    /// The entity file, or the scene whose instances are the entities.
+    entities_source: String,
+    entities: usize,
+    /// `aabb` or `point`.
+    kind: &'static str,
+    queries: usize,
+    candidates: usize,
+    build_seconds: f64,
+    /// Time in the queries alone.
+    seconds: f64,
+    nodes_visited: u64,
+    leaves_visited: u64,
+    box_tests: u64,
+    candidates_per_query: f64,
+    nodes_per_query: f64,
+}
+
+impl Report for QueryReport {
+    fn text(&self) -> String {
+        let mut out = String::new();
+        let n = self.queries.max(1) as f64;
+        say!(out, "entities     {} from {}", self.entities, self.entities_source);
+        say!(
+            out,
+            "queries      {} {} queries, {} candidates ({:.2} per query)",
+            self.queries,
+            self.kind,
+            self.candidates,
+            self.candidates_per_query
+        );
+        say!(out, "build        {:.3} ms", self.build_seconds * 1e3);
+        say!(
+            out,
+            "queries      {:.3} ms, {:.1} nodes and {:.1} box tests per query",
+            self.seconds * 1e3,
+            self.nodes_per_query,
+            self.box_tests as f64 / n
+        );
+        out
+    }
 }

@@ -5,12 +5,12 @@ use crate::budget::Budget;
 use crate::camera::Camera;
 use crate::cli::{RenderArgs, RenderMode};
 use crate::failure::{Failure, Result};
-use crate::output::{OutputFile, print, print_json};
+use crate::output::{OutputFile, Report, emit};
 use crate::picture::{Image, heat};
 use crate::scene_input::{self, LoadedScene};
 use accel_core::{SceneHit, SceneStats, Vec3};
 use rayon::prelude::*;
-use serde_json::json;
+use serde::Serialize;
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -96,28 +96,49 @@ pub fn run(args: &RenderArgs, budget: &mut Budget) -> Result<ExitCode> {
         draw_legend(&mut image, image_h, max_nodes);
     }
     image.write_png(output, &args.output)?;
-    let mode = format!("{:?}", args.mode).to_lowercase();
-    if args.common.json {
-        print_json(&json!({
-            "scene": loaded.path.display().to_string(),
-            "output": args.output.display().to_string(),
-            "mode": mode,
-            "width": w,
-            "height": h,
-            "threads": threads,
-            "build_seconds": loaded.build_seconds(),
-            "render_seconds": seconds,
-            "max_nodes_visited": max_nodes,
-            "hits": samples.iter().filter(|s| s.0.is_some()).count(),
-        }))?;
-    } else {
-        print(&format!(
-            "wrote {} ({w}x{h}, {mode}) in {:.1} ms on {threads} threads\n",
-            args.output.display(),
-            seconds * 1e3
-        ))?;
-    }
+    let report = RenderReport {
+        scene: loaded.path.display().to_string(),
+        output: args.output.display().to_string(),
+        mode: format!("{:?}", args.mode).to_lowercase(),
+        width: w,
+        height: h,
+        threads,
+        build_seconds: loaded.build_seconds(),
+        render_seconds: seconds,
+        max_nodes_visited: max_nodes,
+        hits: samples.iter().filter(|s| s.0.is_some()).count(),
+    };
+    emit(&report, args.common.json)?;
     Ok(ExitCode::SUCCESS)
+}
+
+/// What was rendered, and how long it took.
+#[derive(Serialize)]
+struct RenderReport {
+    scene: String,
+    output: String,
+    mode: String,
+    width: u32,
+    height: u32,
+    threads: usize,
+    build_seconds: f64,
+    render_seconds: f64,
+    max_nodes_visited: u64,
+    hits: usize,
+}
+
+impl Report for RenderReport {
+    fn text(&self) -> String {
+        format!(
+            "wrote {} ({}x{}, {}) in {:.1} ms on {} threads\n",
+            self.output,
+            self.width,
+            self.height,
+            self.mode,
+            self.render_seconds * 1e3,
+            self.threads
+        )
+    }
 }
 
 /// The unit world-space geometric normal at a hit, turned to face the viewer.

@@ -1,172 +1,221 @@
 //! `accel stats`: the structure report.
 
-use super::{bounds_json, bvh_json};
+use super::{TreeReport, bounds_array};
 use crate::budget::Budget;
 use crate::cli::StatsArgs;
 use crate::failure::Result;
-use crate::output::{print, print_json, say};
-use crate::scene_input;
-use serde_json::json;
+use crate::output::{Report, emit, say};
+use crate::scene_input::{self, LoadedScene};
+use serde::Serialize;
 use std::process::ExitCode;
 
 pub fn run(args: &StatsArgs, budget: &mut Budget) -> Result<ExitCode> {
     let loaded = scene_input::load(args.scene.as_deref(), &args.build, budget)?;
-    let scene = &loaded.scene;
-    let tlas = scene.tlas().bvh().stats();
-    let mut users = vec![0usize; scene.meshes().len()];
-    for i in scene.instances() {
-        users[i.mesh as usize] += 1;
-    }
-    let blas: Vec<_> = scene
-        .meshes()
-        .iter()
-        .enumerate()
-        .map(|(id, b)| (id, b, b.bvh().stats(), loaded.blas_seconds.get(id).copied().unwrap_or(0.0)))
-        .collect();
-    let blas_nodes: usize = blas.iter().map(|(_, _, s, _)| s.nodes).sum();
-    let blas_bytes: usize = blas.iter().map(|(_, b, _, _)| b.bytes()).sum();
-    let unique: usize = blas.iter().map(|(_, b, _, _)| b.triangle_count()).sum();
-    let excluded: usize = blas.iter().map(|(_, _, s, _)| s.excluded).sum();
-    let params = args.build.params();
-    if args.common.json {
-        print_json(&json!({
-            "scene": loaded.path.display().to_string(),
-            "builder": format!("{:?}", params.strategy),
-            "max_leaf_size": params.max_leaf_size,
-            "intersector": format!("{:?}", args.build.intersector()),
-            "triangles": scene.instanced_triangle_count(),
-            "unique_triangles": unique,
-            "excluded_triangles": excluded,
-            "meshes": scene.meshes().len(),
-            "instances": scene.instances().len(),
-            "bounds": bounds_json(&scene.bounds()),
-            "load_seconds": loaded.load_seconds,
-            "tlas": bvh_json(&tlas, loaded.tlas_seconds),
-            "blas": blas.iter().map(|(id, b, s, secs)| {
-                let mut v = bvh_json(s, *secs);
-                v["mesh"] = json!(id);
-                v["name"] = json!(loaded.data.meshes.get(*id).map_or("", |m| m.name.as_str()));
-                v["triangles"] = json!(b.triangle_count());
-                v["instances"] = json!(users[*id]);
-                v["bytes"] = json!(b.bytes());
-                v
-            }).collect::<Vec<_>>(),
-            "totals": {
-                "nodes": tlas.nodes + blas_nodes,
-                "bytes": tlas.bytes + blas_bytes,
-                "build_seconds": loaded.build_seconds(),
-                "blas_builds": scene.blas_builds(),
-            },
-            "instances_list": scene.instances().iter().enumerate().map(|(id, i)| json!({
-                "id": id,
-                "mesh": i.mesh,
-                "world_bounds": bounds_json(&i.world_bounds),
-            })).collect::<Vec<_>>(),
-        }))?;
-        return Ok(ExitCode::SUCCESS);
-    }
-    let mut out = String::new();
-    say!(out, "scene      {}", loaded.path.display());
-    say!(
-        out,
-        "           {} meshes, {} instances, {} triangles ({} unique, {} excluded)",
-        scene.meshes().len(),
-        scene.instances().len(),
-        scene.instanced_triangle_count(),
-        unique,
-        excluded
-    );
-    let b = scene.bounds();
-    if !b.is_empty() {
-        say!(
-            out,
-            "bounds     ({:.3}, {:.3}, {:.3}) .. ({:.3}, {:.3}, {:.3})",
-            b.min.x,
-            b.min.y,
-            b.min.z,
-            b.max.x,
-            b.max.y,
-            b.max.z
-        );
-    }
-    let refinement = match (params.reinsertion_passes, params.reinsertion_probe) {
-        (0, false) => String::new(),
-        (0, true) => ", reinsertion probe".to_owned(),
-        (passes, _) => format!(", up to {passes} reinsertion rounds"),
-    };
-    say!(
-        out,
-        "builder    {:?}, leaves ≤ {}{refinement}, {:?}\n",
-        params.strategy,
-        params.max_leaf_size,
-        args.build.intersector()
-    );
-    say!(
-        out,
-        "{:<6} {:<14} {:>9} {:>7} {:>8} {:>8} {:>6} {:>6} {:>9} {:>11} {:>9}  leaf sizes",
-        "level",
-        "name",
-        "triangles",
-        "users",
-        "nodes",
-        "leaves",
-        "depth",
-        "mean",
-        "SAH cost",
-        "bytes",
-        "build ms"
-    );
-    let mut row = |level: &str,
-                   name: &str,
-                   tris: usize,
-                   users: &str,
-                   s: &accel_core::BvhStats,
-                   bytes: usize,
-                   secs: f64| {
-        let hist: Vec<String> = s
-            .leaf_size_histogram
+    emit(&StatsReport::new(&loaded, args), args.common.json)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The scene, the TLAS, every BLAS and the totals.
+#[derive(Serialize)]
+struct StatsReport {
+    scene: String,
+    /// The build strategy, as `BuildStrategy`'s debug form.
+    builder: String,
+    max_leaf_size: u32,
+    intersector: String,
+    /// Triangles in the scene: each instance counts its mesh's.
+    triangles: usize,
+    /// Triangles over all meshes, each once (excluded ones included).
+    unique_triangles: usize,
+    /// Triangles left out of the BLASes (non-finite, out of range, degenerate).
+    excluded_triangles: usize,
+    meshes: usize,
+    instances: usize,
+    bounds: Option<[f32; 6]>,
+    load_seconds: f64,
+    tlas: TreeReport,
+    blas: Vec<BlasReport>,
+    totals: Totals,
+    instances_list: Vec<InstanceRow>,
+    /// For the text form: what refines the tree after the top-down build.
+    #[serde(skip)]
+    refinement: String,
+}
+
+/// One BLAS: its tree's figures and the mesh it is built over.
+#[derive(Serialize)]
+struct BlasReport {
+    #[serde(flatten)]
+    tree: TreeReport,
+    mesh: usize,
+    name: String,
+    triangles: usize,
+    /// Instances that place this mesh.
+    instances: usize,
+}
+
+#[derive(Serialize)]
+struct Totals {
+    nodes: usize,
+    bytes: usize,
+    build_seconds: f64,
+    blas_builds: usize,
+}
+
+#[derive(Serialize)]
+struct InstanceRow {
+    id: usize,
+    mesh: u32,
+    world_bounds: Option<[f32; 6]>,
+}
+
+impl StatsReport {
+    fn new(loaded: &LoadedScene, args: &StatsArgs) -> Self {
+        let scene = &loaded.scene;
+        let params = args.build.params();
+        let mut users = vec![0usize; scene.meshes().len()];
+        for i in scene.instances() {
+            users[i.mesh as usize] += 1;
+        }
+        let tlas_stats = scene.tlas().bvh().stats();
+        let tlas = TreeReport::new(&tlas_stats, tlas_stats.bytes, loaded.tlas_seconds);
+        let blas: Vec<BlasReport> = scene
+            .meshes()
             .iter()
             .enumerate()
-            .filter(|(_, c)| **c > 0)
-            .map(|(k, c)| format!("{k}:{c}"))
+            .map(|(id, b)| BlasReport {
+                tree: TreeReport::new(
+                    &b.bvh().stats(),
+                    b.bytes(),
+                    loaded.blas_seconds.get(id).copied().unwrap_or(0.0),
+                ),
+                mesh: id,
+                name: loaded.data.meshes.get(id).map_or("", |m| m.name.as_str()).to_owned(),
+                triangles: b.triangle_count(),
+                instances: users[id],
+            })
             .collect();
+        let refinement = match (params.reinsertion_passes, params.reinsertion_probe) {
+            (0, false) => String::new(),
+            (0, true) => ", reinsertion probe".to_owned(),
+            (passes, _) => format!(", up to {passes} reinsertion rounds"),
+        };
+        Self {
+            scene: loaded.path.display().to_string(),
+            builder: format!("{:?}", params.strategy),
+            max_leaf_size: params.max_leaf_size,
+            intersector: format!("{:?}", args.build.intersector()),
+            triangles: scene.instanced_triangle_count(),
+            unique_triangles: blas.iter().map(|b| b.triangles).sum(),
+            excluded_triangles: blas.iter().map(|b| b.tree.excluded).sum(),
+            meshes: scene.meshes().len(),
+            instances: scene.instances().len(),
+            bounds: bounds_array(&scene.bounds()),
+            load_seconds: loaded.load_seconds,
+            totals: Totals {
+                nodes: tlas.nodes + blas.iter().map(|b| b.tree.nodes).sum::<usize>(),
+                bytes: tlas.bytes + blas.iter().map(|b| b.tree.bytes).sum::<usize>(),
+                build_seconds: loaded.build_seconds(),
+                blas_builds: scene.blas_builds(),
+            },
+            instances_list: scene
+                .instances()
+                .iter()
+                .enumerate()
+                .map(|(id, i)| InstanceRow { id, mesh: i.mesh, world_bounds: bounds_array(&i.world_bounds) })
+                .collect(),
+            tlas,
+            blas,
+            refinement,
+        }
+    }
+}
+
+impl Report for StatsReport {
+    fn text(&self) -> String {
+        let mut out = String::new();
+        say!(out, "scene      {}", self.scene);
         say!(
             out,
-            "{level:<6} {:<14} {tris:>9} {users:>7} {:>8} {:>8} {:>6} {:>6.1} {:>9.2} {bytes:>11} {:>9.2}  {}",
-            truncate(name, 14),
-            s.nodes,
-            s.leaves,
-            s.max_depth,
-            s.mean_leaf_depth,
-            s.sah_cost,
-            secs * 1e3,
-            hist.join(" ")
+            "           {} meshes, {} instances, {} triangles ({} unique, {} excluded)",
+            self.meshes,
+            self.instances,
+            self.triangles,
+            self.unique_triangles,
+            self.excluded_triangles
         );
-    };
-    row("TLAS", "instances", scene.instances().len(), "-", &tlas, tlas.bytes, loaded.tlas_seconds);
-    for (id, blas, s, secs) in &blas {
-        let name = loaded.data.meshes.get(*id).map_or("", |m| m.name.as_str());
-        row(
-            "BLAS",
-            &format!("{id} {name}"),
-            blas.triangle_count(),
-            &users[*id].to_string(),
-            s,
-            blas.bytes(),
-            *secs,
+        if let Some(b) = self.bounds {
+            say!(
+                out,
+                "bounds     ({:.3}, {:.3}, {:.3}) .. ({:.3}, {:.3}, {:.3})",
+                b[0],
+                b[1],
+                b[2],
+                b[3],
+                b[4],
+                b[5]
+            );
+        }
+        say!(
+            out,
+            "builder    {}, leaves ≤ {}{}, {}\n",
+            self.builder,
+            self.max_leaf_size,
+            self.refinement,
+            self.intersector
         );
+        say!(
+            out,
+            "{:<6} {:<14} {:>9} {:>7} {:>8} {:>8} {:>6} {:>6} {:>9} {:>11} {:>9}  leaf sizes",
+            "level",
+            "name",
+            "triangles",
+            "users",
+            "nodes",
+            "leaves",
+            "depth",
+            "mean",
+            "SAH cost",
+            "bytes",
+            "build ms"
+        );
+        let mut row = |level: &str, name: &str, tris: usize, users: &str, t: &TreeReport| {
+            let hist: Vec<String> = t
+                .leaf_size_histogram
+                .iter()
+                .enumerate()
+                .filter(|(_, c)| **c > 0)
+                .map(|(k, c)| format!("{k}:{c}"))
+                .collect();
+            say!(
+                out,
+                "{level:<6} {:<14} {tris:>9} {users:>7} {:>8} {:>8} {:>6} {:>6.1} {:>9.2} {:>11} {:>9.2}  {}",
+                truncate(name, 14),
+                t.nodes,
+                t.leaves,
+                t.depth,
+                t.mean_leaf_depth,
+                t.sah_cost,
+                t.bytes,
+                t.build_seconds * 1e3,
+                hist.join(" ")
+            );
+        };
+        row("TLAS", "instances", self.instances, "-", &self.tlas);
+        for b in &self.blas {
+            row("BLAS", &format!("{} {}", b.mesh, b.name), b.triangles, &b.instances.to_string(), &b.tree);
+        }
+        say!(
+            out,
+            "\ntotal      {} nodes, {} bytes, built in {:.2} ms ({} BLAS builds for {} instances)",
+            self.totals.nodes,
+            self.totals.bytes,
+            self.totals.build_seconds * 1e3,
+            self.totals.blas_builds,
+            self.instances
+        );
+        out
     }
-    say!(
-        out,
-        "\ntotal      {} nodes, {} bytes, built in {:.2} ms ({} BLAS builds for {} instances)",
-        tlas.nodes + blas_nodes,
-        tlas.bytes + blas_bytes,
-        loaded.build_seconds() * 1e3,
-        scene.blas_builds(),
-        scene.instances().len()
-    );
-    print(&out)?;
-    Ok(ExitCode::SUCCESS)
 }
 
 fn truncate(s: &str, n: usize) -> String {

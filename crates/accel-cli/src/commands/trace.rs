@@ -5,10 +5,10 @@ use crate::budget::Budget;
 use crate::camera::{Camera, random_rays};
 use crate::cli::TraceArgs;
 use crate::failure::{Failure, Result};
-use crate::output::{OutputFile, print, print_json, say};
+use crate::output::{OutputFile, Report, emit, say};
 use crate::scene_input;
 use crate::text_files::{self, HitLine};
-use serde_json::json;
+use serde::Serialize;
 use std::process::ExitCode;
 
 pub fn run(args: &TraceArgs, budget: &mut Budget) -> Result<ExitCode> {
@@ -74,64 +74,93 @@ pub fn run(args: &TraceArgs, budget: &mut Budget) -> Result<ExitCode> {
         text_files::write_hits(output, &lines)?;
     }
     let n = rays.len().max(1) as f64;
-    let hits = traced.hits.iter().filter(|h| h.is_some()).count();
-    let s = &traced.stats;
-    let triangle_tests = s.blas.primitive_tests;
-    let mrays = if traced.seconds > 0.0 { rays.len() as f64 / traced.seconds / 1e6 } else { 0.0 };
-    if args.common.json {
-        print_json(&json!({
-            "scene": loaded.path.display().to_string(),
-            "source": source,
-            "query": if args.any_hit { "any_hit" } else { "closest_hit" },
-            "rays": rays.len(),
-            "hits": hits,
-            "load_seconds": loaded.load_seconds,
-            "build_seconds": loaded.build_seconds(),
-            "trace_seconds": traced.seconds,
-            "mrays_per_s": mrays,
-            "threads": threads,
-            "nodes_visited": s.nodes_visited(),
-            "leaves_visited": s.leaves_visited(),
-            "triangle_tests": triangle_tests,
-            "instance_tests": s.tlas.primitive_tests,
-            "tlas_nodes_visited": s.tlas.nodes_visited,
-            "blas_nodes_visited": s.blas.nodes_visited,
-            "nodes_per_ray": s.nodes_visited() as f64 / n,
-            "leaves_per_ray": s.leaves_visited() as f64 / n,
-            "triangle_tests_per_ray": triangle_tests as f64 / n,
-            "instance_tests_per_ray": s.tlas.primitive_tests as f64 / n,
-        }))?;
-        return Ok(ExitCode::SUCCESS);
-    }
-    let mut out = String::new();
-    say!(out, "scene          {}", loaded.path.display());
-    say!(
-        out,
-        "rays           {} ({source}), {}",
-        rays.len(),
-        if args.any_hit { "any hit" } else { "closest hit" }
-    );
-    say!(out, "hits           {hits} ({:.1}%)", hits as f64 / n * 100.0);
-    say!(out, "threads        {threads}");
-    say!(
-        out,
-        "build          {:.2} ms (load {:.2} ms)",
-        loaded.build_seconds() * 1e3,
-        loaded.load_seconds * 1e3
-    );
-    say!(out, "trace          {:.2} ms, {mrays:.2} Mrays/s", traced.seconds * 1e3);
-    say!(
-        out,
-        "per ray        {:.1} nodes ({:.1} TLAS + {:.1} BLAS), {:.1} leaves, {:.1} triangle tests, {:.2} instance tests",
-        s.nodes_visited() as f64 / n,
-        s.tlas.nodes_visited as f64 / n,
-        s.blas.nodes_visited as f64 / n,
-        s.leaves_visited() as f64 / n,
-        triangle_tests as f64 / n,
-        s.tlas.primitive_tests as f64 / n
-    );
-    print(&out)?;
+    let st = &traced.stats;
+    let report = TraceReport {
+        scene: loaded.path.display().to_string(),
+        source,
+        query: if args.any_hit { "any_hit" } else { "closest_hit" },
+        rays: rays.len(),
+        hits: traced.hits.iter().filter(|h| h.is_some()).count(),
+        load_seconds: loaded.load_seconds,
+        build_seconds: loaded.build_seconds(),
+        trace_seconds: traced.seconds,
+        mrays_per_s: if traced.seconds > 0.0 { rays.len() as f64 / traced.seconds / 1e6 } else { 0.0 },
+        threads,
+        nodes_visited: st.nodes_visited(),
+        leaves_visited: st.leaves_visited(),
+        triangle_tests: st.blas.primitive_tests,
+        instance_tests: st.tlas.primitive_tests,
+        tlas_nodes_visited: st.tlas.nodes_visited,
+        blas_nodes_visited: st.blas.nodes_visited,
+        nodes_per_ray: st.nodes_visited() as f64 / n,
+        leaves_per_ray: st.leaves_visited() as f64 / n,
+        triangle_tests_per_ray: st.blas.primitive_tests as f64 / n,
+        instance_tests_per_ray: st.tlas.primitive_tests as f64 / n,
+    };
+    emit(&report, args.common.json)?;
     Ok(ExitCode::SUCCESS)
+}
+
+/// What tracing a batch of rays found and cost.
+#[derive(Serialize)]
+struct TraceReport {
+    scene: String,
+    /// The ray file, or `camera WxH`, or `random N seed S`.
+    source: String,
+    /// `closest_hit` or `any_hit`.
+    query: &'static str,
+    rays: usize,
+    hits: usize,
+    load_seconds: f64,
+    build_seconds: f64,
+    trace_seconds: f64,
+    mrays_per_s: f64,
+    threads: usize,
+    nodes_visited: u64,
+    leaves_visited: u64,
+    triangle_tests: u64,
+    instance_tests: u64,
+    tlas_nodes_visited: u64,
+    blas_nodes_visited: u64,
+    nodes_per_ray: f64,
+    leaves_per_ray: f64,
+    triangle_tests_per_ray: f64,
+    instance_tests_per_ray: f64,
+}
+
+impl Report for TraceReport {
+    fn text(&self) -> String {
+        let mut out = String::new();
+        say!(out, "scene          {}", self.scene);
+        let kind = if self.query == "any_hit" { "any hit" } else { "closest hit" };
+        say!(out, "rays           {} ({}), {kind}", self.rays, self.source);
+        say!(
+            out,
+            "hits           {} ({:.1}%)",
+            self.hits,
+            self.hits as f64 / self.rays.max(1) as f64 * 100.0
+        );
+        say!(out, "threads        {}", self.threads);
+        say!(
+            out,
+            "build          {:.2} ms (load {:.2} ms)",
+            self.build_seconds * 1e3,
+            self.load_seconds * 1e3
+        );
+        say!(out, "trace          {:.2} ms, {:.2} Mrays/s", self.trace_seconds * 1e3, self.mrays_per_s);
+        let n = self.rays.max(1) as f64;
+        say!(
+            out,
+            "per ray        {:.1} nodes ({:.1} TLAS + {:.1} BLAS), {:.1} leaves, {:.1} triangle tests, {:.2} instance tests",
+            self.nodes_per_ray,
+            self.tlas_nodes_visited as f64 / n,
+            self.blas_nodes_visited as f64 / n,
+            self.leaves_per_ray,
+            self.triangle_tests_per_ray,
+            self.instance_tests_per_ray
+        );
+        out
+    }
 }
 
 /// `trace --paths`: curved rays, each pruned segment by segment, with the prune audit.
@@ -183,55 +212,81 @@ fn trace_paths(
         text_files::write_path_hits(output, &hits)?;
     }
     let n = paths.len().max(1) as f64;
-    let hit_count = hits.iter().filter(|h| h.is_some()).count();
     let nodes = stats.tlas.nodes_visited + stats.blas.nodes_visited;
-    if args.common.json {
-        print_json(&json!({
-            "scene": loaded.path.display().to_string(),
-            "source": args.paths.as_ref().map(|p| p.display().to_string()),
-            "query": "path",
-            "paths": paths.len(),
-            "hits": hit_count,
-            "segments_tested": stats.segments,
-            "envelope_candidates": stats.envelope_candidates,
-            "capsule_candidates": stats.capsule_candidates,
-            "exact_hits": stats.exact_hits,
-            "load_seconds": loaded.load_seconds,
-            "build_seconds": loaded.build_seconds(),
-            "trace_seconds": seconds,
-            "threads": threads,
-            "nodes_visited": nodes,
-            "leaves_visited": stats.tlas.leaves_visited + stats.blas.leaves_visited,
-            "triangle_tests": stats.blas.primitive_tests,
-            "nodes_per_path": nodes as f64 / n,
-            "triangle_tests_per_path": stats.blas.primitive_tests as f64 / n,
-        }))?;
-        return Ok(ExitCode::SUCCESS);
-    }
-    let mut out = String::new();
-    say!(out, "scene          {}", loaded.path.display());
-    say!(
-        out,
-        "paths          {} ({} segments tested), {hit_count} hit ({:.1}%)",
-        paths.len(),
-        stats.segments,
-        hit_count as f64 / n * 100.0
-    );
-    say!(out, "threads        {threads}");
-    say!(out, "trace          {:.2} ms", seconds * 1e3);
-    say!(
-        out,
-        "prune audit    envelope kept {} instances, capsule {}, exact hits {}",
-        stats.envelope_candidates,
-        stats.capsule_candidates,
-        stats.exact_hits
-    );
-    say!(
-        out,
-        "per path       {:.1} nodes, {:.1} triangle tests",
-        nodes as f64 / n,
-        stats.blas.primitive_tests as f64 / n
-    );
-    print(&out)?;
+    let report = PathsReport {
+        scene: loaded.path.display().to_string(),
+        source: args.paths.as_ref().map(|p| p.display().to_string()),
+        query: "path",
+        paths: paths.len(),
+        hits: hits.iter().filter(|h| h.is_some()).count(),
+        segments_tested: stats.segments,
+        envelope_candidates: stats.envelope_candidates,
+        capsule_candidates: stats.capsule_candidates,
+        exact_hits: stats.exact_hits,
+        load_seconds: loaded.load_seconds,
+        build_seconds: loaded.build_seconds(),
+        trace_seconds: seconds,
+        threads,
+        nodes_visited: nodes,
+        leaves_visited: stats.tlas.leaves_visited + stats.blas.leaves_visited,
+        triangle_tests: stats.blas.primitive_tests,
+        nodes_per_path: nodes as f64 / n,
+        triangle_tests_per_path: stats.blas.primitive_tests as f64 / n,
+    };
+    emit(&report, args.common.json)?;
     Ok(ExitCode::SUCCESS)
+}
+
+/// What tracing curved paths found, and what each pruning stage kept.
+#[derive(Serialize)]
+struct PathsReport {
+    scene: String,
+    source: Option<String>,
+    query: &'static str,
+    paths: usize,
+    hits: usize,
+    segments_tested: u64,
+    envelope_candidates: u64,
+    capsule_candidates: u64,
+    exact_hits: u64,
+    load_seconds: f64,
+    build_seconds: f64,
+    trace_seconds: f64,
+    threads: usize,
+    nodes_visited: u64,
+    leaves_visited: u64,
+    triangle_tests: u64,
+    nodes_per_path: f64,
+    triangle_tests_per_path: f64,
+}
+
+impl Report for PathsReport {
+    fn text(&self) -> String {
+        let mut out = String::new();
+        say!(out, "scene          {}", self.scene);
+        say!(
+            out,
+            "paths          {} ({} segments tested), {} hit ({:.1}%)",
+            self.paths,
+            self.segments_tested,
+            self.hits,
+            self.hits as f64 / self.paths.max(1) as f64 * 100.0
+        );
+        say!(out, "threads        {}", self.threads);
+        say!(out, "trace          {:.2} ms", self.trace_seconds * 1e3);
+        say!(
+            out,
+            "prune audit    envelope kept {} instances, capsule {}, exact hits {}",
+            self.envelope_candidates,
+            self.capsule_candidates,
+            self.exact_hits
+        );
+        say!(
+            out,
+            "per path       {:.1} nodes, {:.1} triangle tests",
+            self.nodes_per_path,
+            self.triangle_tests_per_path
+        );
+        out
+    }
 }

@@ -19,14 +19,14 @@ use crate::budget::Budget;
 use crate::camera::random_rays;
 use crate::cli::ValidateArgs;
 use crate::failure::Result;
-use crate::output::{print, print_json, say};
+use crate::output::{Report, emit, say};
 use crate::scene_input::{self, LoadedScene};
 use accel_core::generate::SplitMix64;
 use accel_core::{
     Aabb3, Capsule, Intersector, Ray, SceneHit, Triangle, Vec3, reference, triangles_from_indexed,
     usable_bounds,
 };
-use serde_json::{Value, json};
+use serde::Serialize;
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -71,13 +71,78 @@ impl Check {
     fn passes(&self) -> bool {
         self.disagree == 0 && (self.grazing as f64) <= GRAZING_ALLOWED * self.checked as f64
     }
+}
 
-    fn json(&self) -> Value {
-        json!({
-            "check": self.name, "checked": self.checked, "agree": self.agree, "tie": self.tie,
-            "grazing": self.grazing, "degenerate": self.degenerate, "disagree": self.disagree,
-            "pass": self.passes(), "note": self.note,
-        })
+/// A check's JSON row: its counts, whether it passes, its note.
+impl Serialize for Check {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        let mut row = s.serialize_struct("Check", 9)?;
+        row.serialize_field("check", &self.name)?;
+        row.serialize_field("checked", &self.checked)?;
+        row.serialize_field("agree", &self.agree)?;
+        row.serialize_field("tie", &self.tie)?;
+        row.serialize_field("grazing", &self.grazing)?;
+        row.serialize_field("degenerate", &self.degenerate)?;
+        row.serialize_field("disagree", &self.disagree)?;
+        row.serialize_field("pass", &self.passes())?;
+        row.serialize_field("note", &self.note)?;
+        row.end()
+    }
+}
+
+/// Every check's table row and the verdict.
+#[derive(Serialize)]
+struct ValidateReport {
+    scene: String,
+    rays: usize,
+    /// Rays also traced by brute force (a sample, on large scenes).
+    brute_force_rays: usize,
+    pass: bool,
+    seconds: f64,
+    checks: Vec<Check>,
+}
+
+impl Report for ValidateReport {
+    fn text(&self) -> String {
+        let mut out = String::new();
+        say!(
+            out,
+            "scene {} — {} rays ({} also brute force), {:.2} s\n",
+            self.scene,
+            self.rays,
+            self.brute_force_rays,
+            self.seconds
+        );
+        say!(
+            out,
+            "{:<34} {:>8} {:>8} {:>6} {:>8} {:>10} {:>9}  {:<6} note",
+            "check",
+            "checked",
+            "agree",
+            "tie",
+            "grazing",
+            "degenerate",
+            "disagree",
+            "result"
+        );
+        for c in &self.checks {
+            say!(
+                out,
+                "{:<34} {:>8} {:>8} {:>6} {:>8} {:>10} {:>9}  {:<6} {}",
+                c.name,
+                c.checked,
+                c.agree,
+                c.tie,
+                c.grazing,
+                c.degenerate,
+                c.disagree,
+                if c.passes() { "ok" } else { "FAIL" },
+                c.note
+            );
+        }
+        say!(out, "\n{}", if self.pass { "all checks agree" } else { "DIFFERENCES FOUND" });
+        out
     }
 }
 
@@ -173,55 +238,15 @@ pub fn run(args: &ValidateArgs, budget: &mut Budget) -> Result<ExitCode> {
     let seconds = start.elapsed().as_secs_f64();
 
     let pass = checks.iter().all(Check::passes);
-    if args.common.json {
-        print_json(&json!({
-            "scene": loaded.path.display().to_string(),
-            "rays": rays.len(),
-            "brute_force_rays": sample,
-            "pass": pass,
-            "seconds": seconds,
-            "checks": checks.iter().map(Check::json).collect::<Vec<_>>(),
-        }))?;
-    } else {
-        let mut out = String::new();
-        say!(
-            out,
-            "scene {} — {} rays ({} also brute force), {:.2} s\n",
-            loaded.path.display(),
-            rays.len(),
-            sample,
-            seconds
-        );
-        say!(
-            out,
-            "{:<34} {:>8} {:>8} {:>6} {:>8} {:>10} {:>9}  {:<6} note",
-            "check",
-            "checked",
-            "agree",
-            "tie",
-            "grazing",
-            "degenerate",
-            "disagree",
-            "result"
-        );
-        for c in &checks {
-            say!(
-                out,
-                "{:<34} {:>8} {:>8} {:>6} {:>8} {:>10} {:>9}  {:<6} {}",
-                c.name,
-                c.checked,
-                c.agree,
-                c.tie,
-                c.grazing,
-                c.degenerate,
-                c.disagree,
-                if c.passes() { "ok" } else { "FAIL" },
-                c.note
-            );
-        }
-        say!(out, "\n{}", if pass { "all checks agree" } else { "DIFFERENCES FOUND" });
-        print(&out)?;
-    }
+    let report = ValidateReport {
+        scene: loaded.path.display().to_string(),
+        rays: rays.len(),
+        brute_force_rays: sample,
+        pass,
+        seconds,
+        checks,
+    };
+    emit(&report, args.common.json)?;
     Ok(if pass { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }
 
