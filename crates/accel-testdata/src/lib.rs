@@ -19,8 +19,13 @@ pub fn scenes() -> Option<PathBuf> {
         assert!(dir.join("scenes.tsv").is_file(), "ACCEL_SCENES={} holds no scenes.tsv", dir.display());
         return Some(dir);
     }
-    let found = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .ancestors()
+    // Above the folder the test runs in (cargo runs tests in their package's folder), or
+    // above this crate's folder as it was built.
+    let here = std::env::current_dir().ok();
+    let found = here
+        .iter()
+        .flat_map(|d| d.ancestors())
+        .chain(Path::new(env!("CARGO_MANIFEST_DIR")).ancestors())
         .map(|a| a.join("shared/scenes"))
         .find(|d| d.join("scenes.tsv").is_file());
     if found.is_none() {
