@@ -3,11 +3,10 @@
 //! round, where a batch's new places are found on one state of the tree and the moves
 //! made one by one.
 //!
-//! A rayon map per batch wakes the pool's sleeping threads every time, which costs 35-60 µs
-//! on these virtual machines, against 60-130 µs of searching per batch in a reinsertion
-//! round: BrainStem's full round searched for 6.5 ms on one thread and 5.9 ms on two. Here
-//! the helpers are woken once per series and stay awake between batches, spinning while the
-//! calling thread applies, and leave after [`IDLE`] without a new batch. Whoever searches
+//! A rayon map per batch wakes the pool's sleeping threads every time, which can cost as
+//! much as the searching of a batch in a reinsertion round (tens of microseconds each on
+//! small virtual machines). Here the helpers are woken once per series and stay awake
+//! between batches, spinning while the calling thread applies, and leave after [`IDLE`] without a new batch. Whoever searches
 //! an item, its answer is the same (searches only read the state), so the results never
 //! depend on the thread count.
 

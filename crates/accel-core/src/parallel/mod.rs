@@ -11,9 +11,9 @@ pub(crate) use batches::search_then_apply;
 /// Elements per chunk of [`sum_by_chunks`]: large enough that a chunk outweighs a task.
 const SUM_CHUNK: usize = 4096;
 
-/// Fewest elements a map hands to one task. Waking a sleeping thread costs 35-60 µs on
-/// these virtual machines (two 20 µs tasks after a serial gap take 55 µs), more than a
-/// map over a few thousand elements takes on one: smaller maps stay on the calling thread.
+/// Fewest elements a map hands to one task. Waking a sleeping thread can cost tens of
+/// microseconds (on small virtual machines, more than a map over a few thousand elements
+/// takes on one thread): smaller maps stay on the calling thread.
 #[cfg(feature = "parallel")]
 pub(crate) const MIN_TASK: usize = 4096;
 
