@@ -8,7 +8,7 @@
 #![allow(clippy::expect_used)]
 
 use accel_benches::{SIZES, bench_boxes_of, bench_mesh_of, bench_probes, bench_rays};
-use accel_core::{BuildParams, Capsule, EntityTlas, QueryStats, TriangleBlas, Vec3, reference};
+use accel_core::{BuildParams, Capsule, EntityTlas, QueryStats, Ray, TriangleBlas, Vec3, reference};
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
 use std::time::Duration;
@@ -53,10 +53,10 @@ fn queries(c: &mut Criterion) {
         let mut out = vec![0u32; 4096];
         group.throughput(Throughput::Elements(probes.len() as u64));
         group.bench_function(BenchmarkId::new("tlas_point", size), |b| {
-            b.iter(|| probes.iter().map(|q| tlas.query_point(q.min, &mut out).count).sum::<usize>())
+            b.iter(|| probes.iter().map(|q| tlas.query(q.min, &mut out).count).sum::<usize>())
         });
         group.bench_function(BenchmarkId::new("tlas_aabb", size), |b| {
-            b.iter(|| probes.iter().map(|q| tlas.query_aabb(*q, &mut out).count).sum::<usize>())
+            b.iter(|| probes.iter().map(|q| tlas.query(*q, &mut out).count).sum::<usize>())
         });
         // The brute-force twins over a tenth of the probes (throughput keeps the rows
         // comparable): what the TLAS must beat by 10× at 100k boxes.
@@ -64,40 +64,49 @@ fn queries(c: &mut Criterion) {
         group.throughput(Throughput::Elements(few.len() as u64));
         group.bench_function(BenchmarkId::new("tlas_point_brute_force", size), |b| {
             b.iter(|| {
-                few.iter().map(|q| reference::point_query(black_box(&boxes), q.min).len()).sum::<usize>()
+                few.iter()
+                    .map(|q| reference::EntityTlas::new(black_box(&boxes)).query(q.min).len())
+                    .sum::<usize>()
             })
         });
         group.bench_function(BenchmarkId::new("tlas_aabb_brute_force", size), |b| {
-            b.iter(|| few.iter().map(|q| reference::aabb_query(black_box(&boxes), q).len()).sum::<usize>())
+            b.iter(|| {
+                few.iter()
+                    .map(|q| reference::EntityTlas::new(black_box(&boxes)).query(q).len())
+                    .sum::<usize>()
+            })
         });
         group.throughput(Throughput::Elements(probes.len() as u64));
         group.bench_function(BenchmarkId::new("tlas_capsule", size), |b| {
-            b.iter(|| capsules.iter().map(|q| tlas.query_capsule(q, &mut out).count).sum::<usize>())
+            b.iter(|| capsules.iter().map(|q| tlas.query(q, &mut out).count).sum::<usize>())
         });
         group.bench_function(BenchmarkId::new("blas_aabb", size), |b| {
-            b.iter(|| probes.iter().map(|q| blas.query_aabb(*q, &mut out).count).sum::<usize>())
+            b.iter(|| probes.iter().map(|q| blas.query(*q, &mut out).count).sum::<usize>())
         });
         group.bench_function(BenchmarkId::new("blas_capsule", size), |b| {
-            b.iter(|| capsules.iter().map(|q| blas.query_capsule(q, &mut out).count).sum::<usize>())
+            b.iter(|| capsules.iter().map(|q| blas.query(q, &mut out).count).sum::<usize>())
         });
         group.throughput(Throughput::Elements(rays.len() as u64));
         group.bench_function(BenchmarkId::new("blas_closest_hit", size), |b| {
-            b.iter(|| rays.iter().filter_map(|r| blas.intersect(r)).count())
+            b.iter(|| rays.iter().filter_map(|r| blas.closest_hit(r)).count())
         });
         group.bench_function(BenchmarkId::new("blas_any_hit", size), |b| {
-            b.iter(|| rays.iter().filter(|r| blas.occluded(r)).count())
+            b.iter(|| rays.iter().filter(|r| blas.any_hit(r).is_some()).count())
         });
         group.bench_function(BenchmarkId::new("blas_segment", size), |b| {
             b.iter(|| {
                 rays.iter()
-                    .filter_map(|r| blas.intersect_segment(r.origin, r.origin + r.direction * 15.0))
+                    .filter_map(|r| {
+                        Ray::from_segment(r.origin, r.origin + r.direction() * 15.0)
+                            .and_then(|s| blas.closest_hit(&s))
+                    })
                     .count()
             })
         });
         group.bench_function(BenchmarkId::new("blas_closest_hit_with_stats", size), |b| {
             b.iter(|| {
                 let mut stats = QueryStats::default();
-                let hits = rays.iter().filter_map(|r| blas.intersect_with_stats(r, &mut stats)).count();
+                let hits = rays.iter().filter_map(|r| blas.closest_hit_with_stats(r, &mut stats)).count();
                 (hits, stats.nodes_visited)
             })
         });

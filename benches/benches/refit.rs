@@ -79,7 +79,7 @@ fn query_cost_after_refits(_: &mut Criterion) {
         let mut out = vec![0u32; 4096];
         let mut stats = QueryStats::default();
         for q in &queries {
-            t.query_aabb_with_stats(*q, &mut out, &mut stats);
+            t.query_with_stats(*q, &mut out, &mut stats);
         }
         stats.nodes_visited as f64 / queries.len() as f64
     };

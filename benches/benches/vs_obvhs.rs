@@ -65,7 +65,7 @@ fn traversal(c: &mut Criterion) {
     let rays = bench_rays(20_000);
     let o_rays: Vec<obvhs::ray::Ray> = rays
         .iter()
-        .map(|r| obvhs::ray::Ray::new(r.origin.into(), r.direction.into(), r.t_min, r.t_max))
+        .map(|r| obvhs::ray::Ray::new(r.origin.into(), r.direction().into(), r.t_min, r.t_max))
         .collect();
     let accel = TriangleBlas::from_triangles(&tris, &BuildParams::sah()).expect("valid parameters");
     let bvh2 = obvhs::bvh2::builder::build_bvh2_from_tris(
@@ -86,7 +86,7 @@ fn traversal(c: &mut Criterion) {
         .measurement_time(Duration::from_secs(3))
         .throughput(Throughput::Elements(rays.len() as u64));
     group.bench_function("closest/accel", |b| {
-        b.iter(|| rays.iter().filter_map(|r| accel.intersect(r)).count())
+        b.iter(|| rays.iter().filter_map(|r| accel.closest_hit(r)).count())
     });
     group.bench_function("closest/obvhs_bvh2", |b| {
         b.iter(|| {
@@ -112,7 +112,9 @@ fn traversal(c: &mut Criterion) {
                 .count()
         })
     });
-    group.bench_function("any/accel", |b| b.iter(|| rays.iter().filter(|r| accel.occluded(r)).count()));
+    group.bench_function("any/accel", |b| {
+        b.iter(|| rays.iter().filter(|r| accel.any_hit(r).is_some()).count())
+    });
     group.bench_function("any/obvhs_bvh2", |b| {
         b.iter(|| {
             o_rays
@@ -133,7 +135,7 @@ fn traversal(c: &mut Criterion) {
     {
         let embree = accel_benches::embree::EmbreeScene::new(&tris).expect("Embree builds");
         group.bench_function("closest/embree", |b| {
-            b.iter(|| rays.iter().filter_map(|r| embree.intersect(r)).count())
+            b.iter(|| rays.iter().filter_map(|r| embree.closest_hit(r)).count())
         });
         group.bench_function("any/embree", |b| b.iter(|| rays.iter().filter(|r| embree.occluded(r)).count()));
     }

@@ -157,7 +157,7 @@ impl EmbreeScene {
         RtcRay {
             org: r.origin.to_array(),
             tnear: r.t_min,
-            dir: r.direction.to_array(),
+            dir: r.direction().to_array(),
             time: 0.0,
             tfar: r.t_max,
             mask: u32::MAX,
@@ -167,7 +167,7 @@ impl EmbreeScene {
     }
 
     /// The closest hit's `t` and triangle index, or `None`.
-    pub fn intersect(&self, r: &Ray) -> Option<(f32, u32)> {
+    pub fn closest_hit(&self, r: &Ray) -> Option<(f32, u32)> {
         let mut context = Self::context();
         let mut rayhit = RtcRayHit {
             ray: Self::ray(r),
@@ -220,12 +220,12 @@ mod tests {
         let embree = EmbreeScene::new(&tris).expect("Embree builds the terrain");
         let accel = TriangleBlas::from_triangles(&tris, &BuildParams::sah()).expect("valid parameters");
         for r in &rays {
-            let (ours, theirs) = (accel.intersect(r), embree.intersect(r));
+            let (ours, theirs) = (accel.closest_hit(r), embree.closest_hit(r));
             assert_eq!(ours.is_some(), theirs.is_some(), "{r:?}");
             if let (Some(a), Some((t, _))) = (ours, theirs) {
                 assert!((a.t - t).abs() <= 1e-4 * (1.0 + t.abs()), "{} vs {t}", a.t);
             }
-            assert_eq!(accel.occluded(r), embree.occluded(r), "{r:?}");
+            assert_eq!(accel.any_hit(r).is_some(), embree.occluded(r), "{r:?}");
         }
     }
 }

@@ -147,7 +147,7 @@ mod tests {
         assert!(data.warnings.is_empty(), "{:?}", data.warnings);
         // Every generated triangle is a real one: nothing for the BLAS builder to exclude.
         for mesh in &data.meshes {
-            let tris = accel_core::triangles_from_indexed(&mesh.vertices, &mesh.indices).unwrap();
+            let tris = accel_core::Triangle::from_indexed(&mesh.vertices, &mesh.indices).unwrap();
             assert!(
                 tris.iter().all(accel_core::Triangle::is_usable),
                 "{} has degenerate triangles",

@@ -4,7 +4,7 @@
 use crate::budget::Budget;
 use crate::cli::BuildOptions;
 use crate::failure::{Failure, Result};
-use accel_core::{Affine3A, Scene, SceneBuilder};
+use accel_core::{Scene, SceneBuilder};
 use accel_import::SceneData;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -74,7 +74,7 @@ pub fn load(path: Option<&Path>, options: &BuildOptions, budget: &mut Budget) ->
     bar.finish_and_clear();
     for instance in &data.instances {
         builder
-            .add_instance(instance.mesh, Affine3A::from_mat4(instance.world_from_object))
+            .add_instance(instance.mesh, instance.world_from_object)
             .map_err(|e| Failure::in_file(&path, e))?;
     }
     let start = Instant::now();

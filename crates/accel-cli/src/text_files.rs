@@ -171,7 +171,11 @@ pub fn write_path_hits(mut output: OutputFile, hits: &[Option<accel_core::PathHi
     let w = output.writer();
     for (i, h) in hits.iter().enumerate() {
         let written = match h {
-            Some(h) => writeln!(w, "{i} {} {} {} {} {}", h.segment, h.t, h.distance, h.instance, h.triangle),
+            Some(h) => writeln!(
+                w,
+                "{i} {} {} {} {} {}",
+                h.segment, h.hit.hit.t, h.distance, h.hit.instance, h.hit.hit.triangle
+            ),
             None => writeln!(w, "{i} miss"),
         };
         written.map_err(|e| Failure::in_file(&path, format!("cannot write: {e}")))?;

@@ -271,9 +271,9 @@ fn query_result_files_equal_brute_force() {
                 assert_eq!(fields.next().unwrap(), i.to_string());
                 let ids: Vec<u32> = fields.map(|f| f.parse().unwrap()).collect();
                 let want = if flag == "--aabbs" {
-                    reference::aabb_query(&boxes, &queries[i])
+                    reference::EntityTlas::new(&boxes).query(queries[i])
                 } else {
-                    reference::point_query(&boxes, queries[i].min)
+                    reference::EntityTlas::new(&boxes).query(queries[i].min)
                 };
                 assert_eq!(ids, want, "query {i} ({flag}, {builder})");
                 total += ids.len();

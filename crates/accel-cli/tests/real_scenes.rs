@@ -6,7 +6,7 @@
 
 mod common;
 
-use accel_core::{Affine3A, triangles_from_indexed};
+use accel_core::Triangle;
 use accel_testdata::scenes;
 use common::{accel, assert_one_line_error, scratch};
 use std::path::Path;
@@ -30,9 +30,9 @@ fn obvhs_hits(scene: &Path, rays: &[accel_core::Ray]) -> Vec<Option<(u32, u32, f
     let mut world = Vec::new();
     let mut owner = Vec::new();
     for (id, inst) in data.instances.iter().enumerate() {
-        let m = Affine3A::from_mat4(inst.world_from_object);
-        let mesh = &data.meshes[inst.mesh as usize];
-        for (t, tri) in triangles_from_indexed(&mesh.vertices, &mesh.indices).unwrap().iter().enumerate() {
+        let m = inst.world_from_object;
+        let mesh = &data.meshes[inst.mesh.index()];
+        for (t, tri) in Triangle::from_indexed(&mesh.vertices, &mesh.indices).unwrap().iter().enumerate() {
             world.push(obvhs::triangle::Triangle {
                 v0: m.transform_point3(tri.v0).into(),
                 v1: m.transform_point3(tri.v1).into(),
@@ -49,7 +49,7 @@ fn obvhs_hits(scene: &Path, rays: &[accel_core::Ray]) -> Vec<Option<(u32, u32, f
     rays.iter()
         .map(|r| {
             let mut hit = obvhs::ray::RayHit::none();
-            let ray = obvhs::ray::Ray::new(r.origin.into(), r.direction.into(), r.t_min, r.t_max);
+            let ray = obvhs::ray::Ray::new(r.origin.into(), r.direction().into(), r.t_min, r.t_max);
             bvh.ray_traverse(ray, &mut hit, |ray, id| {
                 world[bvh.primitive_indices[id] as usize].intersect(ray)
             })
@@ -137,9 +137,9 @@ fn world_triangles(scene: &Path) -> Vec<accel_core::Triangle> {
     let data = accel_import::load(scene).unwrap();
     let mut world = Vec::new();
     for inst in &data.instances {
-        let m = Affine3A::from_mat4(inst.world_from_object);
-        let mesh = &data.meshes[inst.mesh as usize];
-        for t in triangles_from_indexed(&mesh.vertices, &mesh.indices).unwrap() {
+        let m = inst.world_from_object;
+        let mesh = &data.meshes[inst.mesh.index()];
+        for t in Triangle::from_indexed(&mesh.vertices, &mesh.indices).unwrap() {
             world.push(accel_core::Triangle::new(
                 m.transform_point3(t.v0),
                 m.transform_point3(t.v1),

@@ -7,7 +7,7 @@
 use accel_core::generate::{SplitMix64, random_boxes};
 use accel_core::{Aabb3, BuildParams, EntityTlas, UpdateAction, UpdatePolicy, Vec3};
 
-fn main() -> Result<(), accel_core::BuildError> {
+fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut boxes = random_boxes(2_000, 100.0, 6.0, 7);
     let mut rng = SplitMix64::new(8);
     let velocity: Vec<Vec3> = boxes.iter().map(|_| rng.unit_vector() * 0.4).collect();
@@ -22,7 +22,7 @@ fn main() -> Result<(), accel_core::BuildError> {
         let report = tlas.update(&boxes, policy)?;
         let mut pairs = 0;
         for (id, b) in boxes.iter().enumerate() {
-            let found = tlas.query_aabb(*b, &mut touching);
+            let found = tlas.query(*b, &mut touching);
             // Each pair once (the other id is larger), and not a box with itself.
             pairs += touching[..found.count].iter().filter(|&&other| other as usize > id).count();
         }

@@ -44,10 +44,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let start = Instant::now();
         let blas = TriangleBlas::from_triangles(&triangles, &params)?;
         let build_ms = start.elapsed().as_secs_f64() * 1e3;
-        blas.bvh().validate(&accel_core::usable_bounds(&triangles))?;
+        blas.validate(&triangles)?;
         let mut stats = QueryStats::default();
         let start = Instant::now();
-        let hits: Vec<_> = rays.iter().map(|r| blas.intersect_with_stats(r, &mut stats)).collect();
+        let hits: Vec<_> = rays.iter().map(|r| blas.closest_hit_with_stats(r, &mut stats)).collect();
         let rate = rays.len() as f64 / start.elapsed().as_secs_f64() / 1e6;
         // Brute force is slow: check every 100th ray.
         let agree = rays
@@ -55,7 +55,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .zip(&hits)
             .step_by(100)
             .filter(|(r, h)| {
-                reference::closest_hit(&triangles, r, blas.intersector()).map(|b| b.t) == h.map(|h| h.t)
+                reference::TriangleBlas::new(&triangles, blas.intersector()).closest_hit(r).map(|b| b.t)
+                    == h.map(|h| h.t)
             })
             .count();
         let s = blas.bvh().stats();
@@ -81,17 +82,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let mut out = vec![0u32; 1024];
         let mut stats = QueryStats::default();
         let start = Instant::now();
-        let found: usize =
-            probes.iter().map(|q| tlas.query_aabb_with_stats(*q, &mut out, &mut stats).count).sum();
+        let found: usize = probes.iter().map(|q| tlas.query_with_stats(*q, &mut out, &mut stats).count).sum();
         let rate = probes.len() as f64 / start.elapsed().as_secs_f64() / 1e6;
         let agree = probes
             .iter()
             .step_by(100)
             .filter(|q| {
-                let r = tlas.query_aabb(**q, &mut out);
+                let r = tlas.query(**q, &mut out);
                 let mut got = out[..r.count].to_vec();
                 got.sort_unstable();
-                got == reference::aabb_query(&boxes, q)
+                got == reference::EntityTlas::new(&boxes).query(q)
             })
             .count();
         let s = tlas.bvh().stats();

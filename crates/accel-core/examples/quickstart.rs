@@ -13,8 +13,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     // What does this ray hit first? The moved quad (instance 1), triangle 1, 2 units away.
     let ray = Ray::new(Vec3::new(3.25, 0.75, 2.0), -Vec3::Z);
-    let hit = scene.intersect(&ray).ok_or("the ray points at the second quad")?;
-    assert_eq!((hit.instance, hit.triangle, hit.t), (1, 1, 2.0));
-    println!("instance {} triangle {} at t = {}", hit.instance, hit.triangle, hit.t);
+    let hit = scene.closest_hit(&ray).ok_or("the ray points at the second quad")?;
+    assert_eq!((hit.instance.0, hit.hit.triangle, hit.hit.t), (1, 1, 2.0));
+    println!("instance {} triangle {} at t = {}", hit.instance, hit.hit.triangle, hit.hit.t);
     Ok(())
 }

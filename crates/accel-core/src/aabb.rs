@@ -39,10 +39,29 @@ impl Aabb3 {
         Self { min, max }
     }
 
-    /// The empty box (same as [`Aabb3::EMPTY`]).
-    #[inline]
-    pub const fn empty() -> Self {
-        Self::EMPTY
+    /// The box around the eight corners of this box carried by `m`: it holds the image
+    /// of every point of this box (each corner is transformed exactly as
+    /// `m.transform_point3` does, so nothing rounds out of it). Empty stays empty.
+    ///
+    /// ```
+    /// use accel_core::{Aabb3, Affine3A, Vec3};
+    /// let unit = Aabb3::new(Vec3::ZERO, Vec3::ONE);
+    /// let turned = unit.transformed(&Affine3A::from_rotation_z(std::f32::consts::FRAC_PI_4));
+    /// assert!((turned.extent().x - 2f32.sqrt()).abs() < 1e-6);
+    /// assert!(Aabb3::EMPTY.transformed(&Affine3A::IDENTITY).is_empty());
+    /// ```
+    pub fn transformed(&self, m: &glam::Affine3A) -> Self {
+        if self.is_empty() {
+            return Self::EMPTY;
+        }
+        (0..8).fold(Self::EMPTY, |acc, k| {
+            let corner = Vec3::new(
+                if k & 1 == 0 { self.min.x } else { self.max.x },
+                if k & 2 == 0 { self.min.y } else { self.max.y },
+                if k & 4 == 0 { self.min.z } else { self.max.z },
+            );
+            acc.grow(m.transform_point3(corner))
+        })
     }
 
     /// The smallest box holding every point; empty for no points.

@@ -3,23 +3,29 @@
 #[cfg(target_arch = "x86_64")]
 use crate::bvh::{Avx, AvxRayTest};
 use crate::bvh::{
-    BuildError, BuildParams, Bvh, LaneTest, NO_SOURCE, NoStats, OverlapIter, PrimitiveBoxes, TraversalStats,
-    WideBvh, WideRayTest,
+    BuildError, BuildParams, Bvh, LaneTest, NO_SOURCE, NoStats, TraversalStats, WideBvh, WideRayTest,
 };
 use crate::packet::{LeafTest, PacketRay, TrianglePacket};
 #[cfg(target_arch = "x86_64")]
 use crate::packet_avx::PacketRay8;
 use crate::parallel;
-use crate::query::{QueryResult, SliceSink};
+use crate::query::{QueryIter, Slots, shape_queries, visit_slots};
 use crate::triangle::{Intersector, Triangle, TriangleHit, WatertightRay};
-use crate::{Aabb3, Capsule, Ray};
+use crate::update::UpdateError;
+use crate::{Aabb3, Ray, Shape};
 use glam::Vec3;
 
 /// What a slot holds once its triangle has become unusable in a refit: NaN corners make
 /// every test reject it (NaN bounds overlap nothing, NaN determinants are refused).
 const NEVER_HIT: Triangle = Triangle::new(Vec3::NAN, Vec3::NAN, Vec3::NAN);
 
-/// The closest hit of a ray on a mesh.
+/// A ray's hit on a mesh: which triangle, where along the ray, where on the triangle.
+///
+/// The one hit of the crate, in layers: [`TriangleHit`] is a hit on one triangle (no id),
+/// `Hit` adds the triangle's id in its mesh (what a [`TriangleBlas`] returns),
+/// [`SceneHit`](crate::SceneHit) adds the instance (what a [`Scene`](crate::Scene)
+/// returns), and [`PathHit`](crate::PathHit) adds where along a path (what
+/// [`Scene::trace_path`](crate::Scene::trace_path) returns).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Hit {
     /// Ray parameter (a distance when the direction has unit length).
@@ -41,13 +47,16 @@ pub struct Hit {
 /// are never hit and never returned.
 ///
 /// ```
-/// use accel_core::{BuildParams, Ray, TriangleBlas, Vec3};
+/// use accel_core::{Aabb3, BuildParams, Ray, TriangleBlas, Vec3};
 /// // A unit square in the z = 0 plane, as two triangles.
 /// let vertices = [Vec3::ZERO, Vec3::X, Vec3::new(1.0, 1.0, 0.0), Vec3::Y];
 /// let blas = TriangleBlas::from_indexed(&vertices, &[[0, 1, 2], [0, 2, 3]], &BuildParams::sah())?;
-/// let hit = blas.intersect(&Ray::new(Vec3::new(0.25, 0.75, 1.0), -Vec3::Z)).unwrap();
+/// let hit = blas.closest_hit(&Ray::new(Vec3::new(0.25, 0.75, 1.0), -Vec3::Z)).unwrap();
 /// assert_eq!((hit.t, hit.triangle), (1.0, 1));
-/// assert!(!blas.occluded(&Ray::new(Vec3::new(2.0, 0.5, 1.0), -Vec3::Z)));
+/// assert!(blas.any_hit(&Ray::new(Vec3::new(2.0, 0.5, 1.0), -Vec3::Z)).is_none());
+/// // Shape queries: the triangles that cross a box (exactly, not by their bounds).
+/// let corner = Aabb3::new(Vec3::new(0.8, 0.0, -1.0), Vec3::new(1.0, 0.1, 1.0));
+/// assert_eq!(blas.iter(corner).collect::<Vec<u32>>(), [0]);
 /// # Ok::<(), accel_core::BuildError>(())
 /// ```
 #[derive(Clone, Debug, PartialEq)]
@@ -65,14 +74,16 @@ pub struct TriangleBlas {
     intersector: Intersector,
 }
 
-impl PrimitiveBoxes for TriangleBlas {
+impl crate::query::iter_sealed::Sealed for TriangleBlas {}
+
+impl Slots for TriangleBlas {
     #[inline]
-    fn bvh(&self) -> &Bvh {
+    fn slot_bvh(&self) -> &Bvh {
         &self.bvh
     }
     #[inline]
-    fn slot_bounds(&self, slot: usize) -> Aabb3 {
-        self.triangles[slot].bounds()
+    fn slot_touches<Q: Shape>(&self, slot: usize, shape: &Q) -> bool {
+        shape.touches_triangle(&self.triangles[slot])
     }
 }
 
@@ -104,7 +115,7 @@ impl TriangleBlas {
         indices: &[[u32; 3]],
         params: &BuildParams,
     ) -> Result<Self, BuildError> {
-        let triangles = triangles_from_indexed(vertices, indices)?;
+        let triangles = Triangle::from_indexed(vertices, indices)?;
         Self::from_triangles(&triangles, params)
     }
 
@@ -112,9 +123,9 @@ impl TriangleBlas {
     /// keeping the tree; no allocation. Triangles excluded at build time stay out; one that
     /// has become unusable (NaN, degenerate) stays in its leaf but is never hit or
     /// returned. Check [`Bvh::sah_growth`] to decide when to rebuild instead.
-    pub fn refit(&mut self, triangles: &[Triangle]) -> Result<(), BuildError> {
+    pub fn refit(&mut self, triangles: &[Triangle]) -> Result<(), UpdateError> {
         if triangles.len() != self.bvh.input_count() {
-            return Err(BuildError::CountMismatch { given: triangles.len(), built: self.bvh.input_count() });
+            return Err(UpdateError::CountMismatch { given: triangles.len(), built: self.bvh.input_count() });
         }
         for (slot, &id) in self.bvh.indices().iter().enumerate() {
             let t = triangles[id as usize];
@@ -126,16 +137,16 @@ impl TriangleBlas {
 
     /// [`Self::refit`] for an indexed mesh whose vertices moved; an index past `vertices`
     /// is an error (and then nothing changes). No allocation.
-    pub fn refit_indexed(&mut self, vertices: &[Vec3], indices: &[[u32; 3]]) -> Result<(), BuildError> {
+    pub fn refit_indexed(&mut self, vertices: &[Vec3], indices: &[[u32; 3]]) -> Result<(), UpdateError> {
         if indices.len() != self.bvh.input_count() {
-            return Err(BuildError::CountMismatch { given: indices.len(), built: self.bvh.input_count() });
+            return Err(UpdateError::CountMismatch { given: indices.len(), built: self.bvh.input_count() });
         }
         if let Some((triangle, &index)) = indices
             .iter()
             .enumerate()
             .find_map(|(t, idx)| idx.iter().find(|&&i| i as usize >= vertices.len()).map(|i| (t, i)))
         {
-            return Err(BuildError::IndexOutOfRange { triangle, index, vertex_count: vertices.len() });
+            return Err(BuildError::IndexOutOfRange { triangle, index, vertex_count: vertices.len() }.into());
         }
         for (slot, &id) in self.bvh.indices().iter().enumerate() {
             let [a, b, c] = indices[id as usize];
@@ -199,42 +210,29 @@ impl TriangleBlas {
             + self.packets.len() * (std::mem::size_of::<TrianglePacket>() + std::mem::size_of::<[u32; 4]>())
     }
 
-    /// The closest hit with `ray.t_min <= t < ray.t_max`, or `None`. An invalid ray (see
-    /// [`Ray::is_valid`]) hits nothing.
+    /// The closest hit with `ray.t_min <= t < ray.t_max`, or `None`; of hits at exactly
+    /// the same `t`, one of them. An invalid ray (see [`Ray::is_valid`]) hits nothing.
     #[inline]
-    pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
-        self.intersect_with_stats(ray, &mut NoStats)
+    pub fn closest_hit(&self, ray: &Ray) -> Option<Hit> {
+        self.closest_hit_with_stats(ray, &mut NoStats)
     }
 
-    /// [`Self::intersect`], counting the traversal into `stats`.
+    /// [`Self::closest_hit`], counting the walk into `stats`.
     #[inline]
-    pub fn intersect_with_stats<S: TraversalStats>(&self, ray: &Ray, stats: &mut S) -> Option<Hit> {
+    pub fn closest_hit_with_stats<S: TraversalStats>(&self, ray: &Ray, stats: &mut S) -> Option<Hit> {
         self.find::<false, S>(ray, stats).map(|found| self.hit_at(found))
     }
 
-    /// True when anything is hit with `ray.t_min <= t < ray.t_max`; stops at the first hit.
+    /// Some hit with `ray.t_min <= t < ray.t_max` — the first the walk finds, not the
+    /// closest — or `None`: the occlusion (shadow-ray) query, which stops at the first hit.
     #[inline]
-    pub fn occluded(&self, ray: &Ray) -> bool {
-        self.occluded_with_stats(ray, &mut NoStats)
+    pub fn any_hit(&self, ray: &Ray) -> Option<Hit> {
+        self.any_hit_with_stats(ray, &mut NoStats)
     }
 
-    /// [`Self::occluded`], counting the traversal into `stats`.
+    /// [`Self::any_hit`], counting the walk into `stats`.
     #[inline]
-    pub fn occluded_with_stats<S: TraversalStats>(&self, ray: &Ray, stats: &mut S) -> bool {
-        // No id lookup: a shadow ray needs only the answer.
-        self.find::<true, S>(ray, stats).is_some()
-    }
-
-    /// The first hit found in `ray.t_min <= t < ray.t_max` — any hit, not the closest —
-    /// at the cost of [`Self::occluded`].
-    #[inline]
-    pub fn first_hit(&self, ray: &Ray) -> Option<Hit> {
-        self.first_hit_with_stats(ray, &mut NoStats)
-    }
-
-    /// [`Self::first_hit`], counting the traversal into `stats`.
-    #[inline]
-    pub fn first_hit_with_stats<S: TraversalStats>(&self, ray: &Ray, stats: &mut S) -> Option<Hit> {
+    pub fn any_hit_with_stats<S: TraversalStats>(&self, ray: &Ray, stats: &mut S) -> Option<Hit> {
         self.find::<true, S>(ray, stats).map(|found| self.hit_at(found))
     }
 
@@ -312,81 +310,37 @@ impl TriangleBlas {
         Hit { t: h.t, u: h.u, v: h.v, triangle }
     }
 
-    /// The closest hit along the segment `a → b`: `t` is the distance from `a`, in
-    /// `[0, |b - a|]` (both ends included). A segment of zero length hits nothing.
-    #[inline]
-    pub fn intersect_segment(&self, a: Vec3, b: Vec3) -> Option<Hit> {
-        segment_ray(a, b).and_then(|r| self.intersect(&r))
+    shape_queries! {
+        id: u32,
+        stats: TraversalStats,
+        no_stats: crate::NoStats,
+        iter: QueryIter<'_, Self, Q>,
+        iter_with_stats: QueryIter<'_, Self, Q, S>,
+        what: "ids of the triangles",
     }
 
-    /// Ids of triangles that come within the capsule's radius of its segment (exact
-    /// segment–triangle distance), into `out`.
-    #[inline]
-    pub fn query_capsule(&self, capsule: &Capsule, out: &mut [u32]) -> QueryResult {
-        self.query_capsule_with_stats(capsule, out, &mut NoStats)
+    /// Checks the BVH's invariants (see [`Bvh::validate`]) against `triangles`, the mesh as
+    /// built or last refitted: every usable triangle in exactly one leaf, every box holding
+    /// what is below it.
+    pub fn validate(&self, triangles: &[Triangle]) -> Result<(), crate::ValidationError> {
+        self.bvh.validate(&usable_bounds(triangles))
     }
 
-    /// [`Self::query_capsule`], counting the traversal into `stats`.
+    /// The triangle in `slot` (leaf order), as the walks test it.
     #[inline]
-    pub fn query_capsule_with_stats<S: TraversalStats>(
-        &self,
-        capsule: &Capsule,
-        out: &mut [u32],
-        stats: &mut S,
-    ) -> QueryResult {
-        let mut sink = SliceSink::new(out);
-        let envelope = capsule.envelope();
-        self.bvh.visit_ids(
-            |b| b.overlaps(&envelope) && capsule.may_overlap_node(b),
-            |slot| capsule.touches_triangle(&self.triangles[slot]),
-            stats,
-            |id| sink.push(id),
-        );
-        sink.finish()
+    pub(crate) fn slot_triangle(&self, slot: usize) -> &Triangle {
+        &self.triangles[slot]
     }
 
-    /// Ids of triangles whose bounds overlap `query`, into `out`.
+    /// The one overlap walk behind the slice and callback forms.
     #[inline]
-    pub fn query_aabb(&self, query: Aabb3, out: &mut [u32]) -> QueryResult {
-        self.query_aabb_with_stats(query, out, &mut NoStats)
-    }
-
-    /// [`Self::query_aabb`], counting the traversal into `stats`.
-    #[inline]
-    pub fn query_aabb_with_stats<S: TraversalStats>(
-        &self,
-        query: Aabb3,
-        out: &mut [u32],
-        stats: &mut S,
-    ) -> QueryResult {
-        let mut sink = SliceSink::new(out);
-        self.visit_aabb(query, stats, |id| sink.push(id));
-        sink.finish()
-    }
-
-    /// Calls `f` with the id of every triangle whose bounds overlap `query`.
-    #[inline]
-    pub fn for_each_aabb(&self, query: Aabb3, mut f: impl FnMut(u32)) {
-        self.visit_aabb(query, &mut NoStats, |id| {
-            f(id);
-            true
-        });
-    }
-
-    /// Iterates the ids of triangles whose bounds overlap `query`.
-    #[inline]
-    pub fn iter_aabb(&self, query: Aabb3) -> OverlapIter<'_, Self> {
-        OverlapIter::new(self, query)
+    fn visit<Q: Shape, S: TraversalStats>(&self, shape: &Q, stats: &mut S, f: impl FnMut(u32) -> bool) {
+        visit_slots(self, shape, stats, f);
     }
 
     #[inline]
-    fn visit_aabb<S: TraversalStats>(&self, query: Aabb3, stats: &mut S, f: impl FnMut(u32) -> bool) {
-        self.bvh.visit_ids(
-            |b| b.overlaps(&query),
-            |slot| self.triangles[slot].bounds().overlaps(&query),
-            stats,
-            f,
-        );
+    fn walk<Q: Shape, S: TraversalStats>(&self, shape: Q, stats: S) -> QueryIter<'_, Self, Q, S> {
+        QueryIter::new(self, shape, stats)
     }
 
     /// The walk with the packet test (Möller–Trumbore, four triangles per step): a packet's
@@ -485,35 +439,10 @@ fn write_packets(packets: &mut [TrianglePacket], wide: &WideBvh, triangles: &[Tr
     packets.iter_mut().zip(wide.packet_slots()).for_each(write);
 }
 
-/// The ray that covers the segment `a → b` exactly: unit direction, `t` from 0 to
-/// `|b - a|` inclusive; `None` for a zero-length or non-finite segment.
-pub fn segment_ray(a: Vec3, b: Vec3) -> Option<Ray> {
-    let length = (b - a).length();
-    (length > 0.0 && length.is_finite()).then(|| Ray::with_range(a, (b - a) / length, 0.0, length.next_up()))
-}
-
 /// Each triangle's bounds, or the empty box for one that is not
 /// [usable](Triangle::is_usable): the boxes a BLAS is built over (and validated against).
-pub fn usable_bounds(triangles: &[Triangle]) -> Vec<Aabb3> {
+pub(crate) fn usable_bounds(triangles: &[Triangle]) -> Vec<Aabb3> {
     parallel::map(triangles, |t| if t.is_usable() { t.bounds() } else { Aabb3::EMPTY })
-}
-
-/// Resolves an indexed mesh into triangles, checking every index.
-pub fn triangles_from_indexed(vertices: &[Vec3], indices: &[[u32; 3]]) -> Result<Vec<Triangle>, BuildError> {
-    indices
-        .iter()
-        .enumerate()
-        .map(|(triangle, idx)| {
-            let corner = |k: usize| {
-                vertices.get(idx[k] as usize).copied().ok_or(BuildError::IndexOutOfRange {
-                    triangle,
-                    index: idx[k],
-                    vertex_count: vertices.len(),
-                })
-            };
-            Ok(Triangle::new(corner(0)?, corner(1)?, corner(2)?))
-        })
-        .collect()
 }
 
 #[cfg(test)]

@@ -7,19 +7,40 @@
 //! - [`Bvh`]: one generic BVH over boxes — 32-byte nodes in one flat array, leaf
 //!   primitive references in a second, built by an object-[median
 //!   split](BuildStrategy::Median) or by [binned SAH](BuildStrategy::BinnedSah).
-//! - [`EntityTlas`]: point-containment and box-overlap queries over entity boxes.
-//! - [`TriangleBlas`]: closest-hit and any-hit ray queries and box queries over a mesh,
-//!   with Möller–Trumbore or a [watertight](Intersector::Watertight) triangle test.
-//! - [`reference`](mod@reference): brute-force twins of every query, and [`Bvh::validate`] for the
-//!   structural invariants.
-//! - [`Scene`]: meshes (one BLAS each, built once) placed by instances under a TLAS, for
-//!   world-space closest-hit and any-hit rays.
+//! - [`EntityTlas`]: entity boxes; [`TriangleBlas`]: one mesh's triangles, with
+//!   Möller–Trumbore or a [watertight](Intersector::Watertight) ray test; [`Scene`]:
+//!   meshes (one BLAS each, built once) placed by instances under a TLAS.
+//! - [`reference`](mod@reference): a brute-force twin of each structure, with the same
+//!   names, and [`Bvh::validate`] for the structural invariants.
 //! - [`TraversalStats`]: opt-in per-query counters (free when off, via [`NoStats`]) and
 //!   [`Bvh::stats`] for structure figures (SAH cost, depth, leaf sizes, bytes).
 //!
-//! No query allocates: results go into caller slices ([`QueryResult`] tells whether the
-//! slice was too small), callbacks or iterators, and traversal stacks are fixed arrays
-//! sized by [`MAX_DEPTH`], which no build can exceed.
+//! ## One query API
+//!
+//! Two kinds of question, asked of every structure the same way:
+//!
+//! - **Rays** ([`Ray`]; a segment is [`Ray::from_segment`]): `closest_hit(&ray)` and
+//!   `any_hit(&ray)` (the first hit found: the occlusion query) return an `Option` of the
+//!   structure's hit — [`Hit`] on a mesh, [`SceneHit`] (instance + [`Hit`]) in a scene.
+//! - **Shapes** ([`Shape`]: a point [`Vec3`], an [`Aabb3`], a [`Capsule`], or one of
+//!   yours): which primitives touch it, in three forms — `query(shape, &mut out)` writes
+//!   ids into your slice and returns a [`QueryResult`] (count, truncated); `for_each(shape,
+//!   f)` calls back; `iter(shape)` iterates, walking as you pull.
+//!
+//! Every method has a `_with_stats` twin taking one more argument, the sink that counts
+//! the walk: a [`TraversalStats`] ([`QueryStats`], [`NodeRecorder`]) for one-level
+//! structures, a [`SceneTraversalStats`] ([`SceneStats`] of two sinks) for a scene.
+//!
+//! | structure | `closest_hit` `any_hit` | `query` `for_each` `iter` | reports | twin |
+//! |---|---|---|---|---|
+//! | [`EntityTlas`] | — | point, box, capsule, any [`Shape`] | entity ids (`u32`) | [`reference::EntityTlas`] |
+//! | [`TriangleBlas`] | [`Hit`] | point, box, capsule, any [`Shape`] (exact triangle tests) | triangle ids (`u32`) | [`reference::TriangleBlas`] |
+//! | [`Scene`] | [`SceneHit`]; curved rays: [`Scene::trace_path`] → [`PathHit`] | point, box, capsule, any [`Shape`] (triangles in world space) | [`SceneTriangle`] | [`reference::Scene`] |
+//!
+//! No query allocates: results go into caller slices, callbacks or iterators, and
+//! traversal stacks are fixed arrays sized by [`MAX_DEPTH`], which no build can exceed.
+//! Build debug binaries with `[profile.dev.package.accel-core] opt-level = 3`: unoptimised,
+//! traversal runs some 50 times slower.
 //!
 //! ```
 //! use accel_core::{reference, BuildParams, Ray, Triangle, TriangleBlas, Vec3};
@@ -40,8 +61,8 @@
 //! assert!(stats.max_depth <= accel_core::MAX_DEPTH);
 //!
 //! let ray = Ray::new(Vec3::new(10.3, 5.0, 7.7), Vec3::new(0.1, -1.0, 0.05));
-//! let hit = blas.intersect(&ray).expect("the ray points down at the terrain");
-//! let brute = reference::closest_hit(&triangles, &ray, blas.intersector()).unwrap();
+//! let hit = blas.closest_hit(&ray).expect("the ray points down at the terrain");
+//! let brute = reference::TriangleBlas::new(&triangles, blas.intersector()).closest_hit(&ray).unwrap();
 //! assert_eq!(hit.triangle, brute.triangle);
 //! assert_eq!(hit.t, brute.t);
 //! # Ok::<(), accel_core::BuildError>(())
@@ -65,20 +86,19 @@ mod triangle;
 mod update;
 
 pub use aabb::Aabb3;
-pub use blas::{Hit, TriangleBlas, segment_ray, triangles_from_indexed, usable_bounds};
+pub use blas::{Hit, TriangleBlas};
 pub use bvh::{
     BuildError, BuildParams, BuildStrategy, Bvh, BvhNode, BvhStats, MAX_DEPTH, MAX_PRIMITIVES, NoStats,
-    NodeKind, NodeRecorder, NodeVisit, OverlapIter, PrimitiveBoxes, QueryStats, RAY_LEAF_GATHER,
-    TraversalStats, ValidationError,
+    NodeKind, NodeRecorder, NodeVisit, QueryStats, TraversalStats, ValidationError,
 };
 pub use envelope::{Capsule, segment_box_distance_squared, segment_triangle_distance_squared};
 pub use glam::{Affine3A, Mat3, Mat4, Quat, Vec3};
-pub use query::QueryResult;
+pub use query::{QueryIter, QueryResult, Shape};
 pub use ray::Ray;
 pub use scene::{
-    Instance, InstanceId, MeshId, PathHit, PathStats, Scene, SceneBuilder, SceneHit, SceneStats,
-    transform_bounds,
+    Instance, InstanceId, MeshId, PathHit, PathStats, Scene, SceneBuilder, SceneHit, SceneQueryIter,
+    SceneStats, SceneTraversalStats, SceneTriangle,
 };
 pub use tlas::EntityTlas;
 pub use triangle::{Intersector, Triangle, TriangleHit, WatertightRay};
-pub use update::{UpdateAction, UpdatePolicy, UpdateReport};
+pub use update::{UpdateAction, UpdateError, UpdatePolicy, UpdateReport};

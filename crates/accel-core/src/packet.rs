@@ -116,7 +116,7 @@ pub(crate) struct PacketRay {
 impl PacketRay {
     #[inline(always)]
     pub(crate) fn new(ray: &Ray) -> Self {
-        let (o, d) = (ray.origin, ray.direction);
+        let (o, d) = (ray.origin, ray.direction());
         Self {
             origin: [Vec4::splat(o.x), Vec4::splat(o.y), Vec4::splat(o.z)],
             direction: [Vec4::splat(d.x), Vec4::splat(d.y), Vec4::splat(d.z)],

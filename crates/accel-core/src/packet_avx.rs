@@ -115,7 +115,7 @@ impl LeafTest for PacketRay8 {
 #[target_feature(enable = "avx")]
 #[inline]
 fn prepare(ray: &Ray) -> PacketRay8 {
-    let (o, d) = (ray.origin, ray.direction);
+    let (o, d) = (ray.origin, ray.direction());
     PacketRay8 {
         origin: [o.x, o.y, o.z].map(|v| _mm256_set1_ps(v)),
         direction: [d.x, d.y, d.z].map(|v| _mm256_set1_ps(v)),

@@ -28,8 +28,9 @@ pub(crate) const EXIT_SCALE: f32 = 1.0 + EXIT_WIDENING;
 ///
 /// The direction is used as given, not normalised, so `t` is measured in multiples of its
 /// length; instancing relies on that (a ray carried into object space keeps its `t`).
-/// The inverse direction is cached for the slab test; a zero component (`0.0` or `-0.0`)
-/// gives an infinite inverse of the matching sign, which the slab test handles exactly.
+/// The direction is fixed at construction, with its inverse cached for the slab test, so
+/// the two can never disagree; a zero component (`0.0` or `-0.0`) gives an infinite
+/// inverse of the matching sign, which the slab test handles exactly.
 ///
 /// ```
 /// use accel_core::{Aabb3, Ray, Vec3};
@@ -41,10 +42,10 @@ pub(crate) const EXIT_SCALE: f32 = 1.0 + EXIT_WIDENING;
 pub struct Ray {
     /// Start point.
     pub origin: Vec3,
-    /// Direction (any non-zero length).
-    pub direction: Vec3,
-    /// Component-wise `1 / direction`, kept in step by the constructors.
-    pub inv_direction: Vec3,
+    /// Direction (any non-zero length); read it with [`Ray::direction`].
+    direction: Vec3,
+    /// Component-wise `1 / direction`, set with it.
+    pub(crate) inv_direction: Vec3,
     /// Smallest accepted `t` (inclusive).
     pub t_min: f32,
     /// Largest accepted `t` (exclusive).
@@ -62,6 +63,29 @@ impl Ray {
     #[inline]
     pub fn with_range(origin: Vec3, direction: Vec3, t_min: f32, t_max: f32) -> Self {
         Self { origin, direction, inv_direction: direction.recip(), t_min, t_max }
+    }
+
+    /// The ray that covers the segment `a → b` exactly: unit direction, `t` from 0 to
+    /// `|b - a|` inclusive, so a hit's `t` is its distance from `a`. `None` for a
+    /// zero-length or non-finite segment.
+    ///
+    /// ```
+    /// use accel_core::{Ray, Vec3};
+    /// let ray = Ray::from_segment(Vec3::ZERO, Vec3::new(0.0, 0.0, 2.0)).unwrap();
+    /// assert_eq!(ray.direction(), Vec3::Z);
+    /// assert!(ray.t_max > 2.0 && ray.t_max.next_down() == 2.0);
+    /// assert!(Ray::from_segment(Vec3::ONE, Vec3::ONE).is_none());
+    /// ```
+    pub fn from_segment(a: Vec3, b: Vec3) -> Option<Ray> {
+        let length = (b - a).length();
+        (length > 0.0 && length.is_finite())
+            .then(|| Ray::with_range(a, (b - a) / length, 0.0, length.next_up()))
+    }
+
+    /// The direction, as given to the constructor.
+    #[inline]
+    pub fn direction(&self) -> Vec3 {
+        self.direction
     }
 
     /// The point at parameter `t`.
@@ -196,7 +220,7 @@ mod tests {
         let flat = Aabb3::new(Vec3::new(0.0, 0.0, 2.0), Vec3::new(1.0, 1.0, 2.0));
         assert_eq!(ray.intersect_aabb(&flat, f32::INFINITY), Some(3.0));
         assert_eq!(ray.intersect_aabb(&Aabb3::EMPTY, f32::INFINITY), None);
-        let ranged = Ray::with_range(ray.origin, ray.direction, 1.5, 10.0);
+        let ranged = Ray::with_range(ray.origin, ray.direction(), 1.5, 10.0);
         assert_eq!(ranged.intersect_aabb(&unit(), f32::INFINITY), Some(1.5));
     }
 

@@ -1,157 +1,190 @@
-//! Brute-force twins of every query: the oracles that tests and `accel validate` compare
-//! the BVH answers with. They share the primitive tests with the BVH queries and apply the
-//! same rules (invalid boxes and triangles are never returned), but test every primitive.
+//! Brute-force twins of every structure: the oracles that tests and `accel validate`
+//! compare the BVH answers with.
+//!
+//! Each twin has the name of the structure it checks and the same query methods, so a
+//! test reads `assert_eq!(sorted(blas.iter(shape)), reference::TriangleBlas::new(&t,
+//! i).query(shape))`. They share the primitive tests with the BVH queries and apply the
+//! same rules (invalid boxes and unusable triangles are never returned), but test every
+//! primitive; shape queries return ids ascending.
+//!
+//! ```
+//! use accel_core::{reference, Aabb3, BuildParams, EntityTlas, Vec3};
+//! let boxes: Vec<Aabb3> =
+//!     (0..50).map(|i| Aabb3::new(Vec3::splat(i as f32), Vec3::splat(i as f32 + 2.0))).collect();
+//! let tlas = EntityTlas::build(&boxes, &BuildParams::sah())?;
+//! let mut ids: Vec<u32> = tlas.iter(Vec3::splat(10.5)).collect();
+//! ids.sort();
+//! assert_eq!(ids, reference::EntityTlas::new(&boxes).query(Vec3::splat(10.5)));
+//! # Ok::<(), accel_core::BuildError>(())
+//! ```
 
-use crate::blas::Hit;
+use crate::scene::{Instance, InstanceId, PathHit, SceneHit, SceneTriangle};
 use crate::triangle::{Intersector, Triangle};
-use crate::{Aabb3, Ray};
+use crate::{Aabb3, Capsule, Hit, Ray, Shape};
 use glam::Vec3;
 
-/// Ids of valid boxes that contain `p`, ascending.
-pub fn point_query(bounds: &[Aabb3], p: Vec3) -> Vec<u32> {
-    ids_where(bounds, |b| b.contains_point(p))
+/// The twin of [`crate::EntityTlas`]: every box tested.
+#[derive(Clone, Copy, Debug)]
+pub struct EntityTlas<'a> {
+    bounds: &'a [Aabb3],
 }
 
-/// Ids of valid boxes that overlap `query`, ascending.
-pub fn aabb_query(bounds: &[Aabb3], query: &Aabb3) -> Vec<u32> {
-    ids_where(bounds, |b| b.overlaps(query))
-}
-
-/// Ids of [usable](Triangle::is_usable) triangles whose bounds overlap `query`, ascending.
-pub fn triangles_overlapping(triangles: &[Triangle], query: &Aabb3) -> Vec<u32> {
-    aabb_query(&crate::blas::usable_bounds(triangles), query)
-}
-
-/// The closest hit over all [usable](Triangle::is_usable) triangles, the lowest id winning exact
-/// ties of `t`.
-pub fn closest_hit(triangles: &[Triangle], ray: &Ray, intersector: Intersector) -> Option<Hit> {
-    if !ray.is_valid() {
-        return None;
+impl<'a> EntityTlas<'a> {
+    /// The twin of a TLAS built over `bounds`.
+    pub fn new(bounds: &'a [Aabb3]) -> Self {
+        Self { bounds }
     }
-    let mut best: Option<Hit> = None;
-    for (id, tri) in triangles.iter().enumerate() {
-        let t_max = best.map_or(ray.t_max, |b| b.t);
-        // Usability is checked only on a hit: the same answer, at a fraction of the cost.
-        if let Some(h) = tri.intersect_with(intersector, ray, t_max)
-            && tri.is_usable()
-        {
-            best = Some(Hit { t: h.t, u: h.u, v: h.v, triangle: id as u32 });
+
+    /// Ids of the valid boxes that touch `shape`, ascending.
+    pub fn query<Q: Shape>(&self, shape: Q) -> Vec<u32> {
+        if !shape.is_valid() {
+            return Vec::new();
         }
+        ids_where(self.bounds, |b| b.is_valid() && shape.touches_box(b))
     }
-    best
 }
 
-/// True when any [usable](Triangle::is_usable) triangle is hit in the ray's range.
-pub fn any_hit(triangles: &[Triangle], ray: &Ray, intersector: Intersector) -> bool {
-    ray.is_valid()
-        && triangles
-            .iter()
-            .any(|tri| tri.intersect_with(intersector, ray, ray.t_max).is_some() && tri.is_usable())
-}
-
-fn ids_where(bounds: &[Aabb3], keep: impl Fn(&Aabb3) -> bool) -> Vec<u32> {
-    bounds.iter().enumerate().filter(|(_, b)| b.is_valid() && keep(b)).map(|(i, _)| i as u32).collect()
-}
-
-/// The closest hit of a world ray over every instance and every usable triangle of its
-/// mesh (`meshes[instance.mesh]`), in instance then triangle order, the ray carried into
-/// object space exactly as [`Scene`](crate::Scene) does. Instances with empty world
-/// bounds (singular transforms) are never hit.
-pub fn scene_closest_hit(
-    meshes: &[Vec<Triangle>],
-    instances: &[crate::Instance],
-    ray: &Ray,
+/// The twin of [`crate::TriangleBlas`]: every triangle tested.
+#[derive(Clone, Copy, Debug)]
+pub struct TriangleBlas<'a> {
+    triangles: &'a [Triangle],
     intersector: Intersector,
-) -> Option<crate::SceneHit> {
-    if !ray.is_valid() {
-        return None;
+}
+
+impl<'a> TriangleBlas<'a> {
+    /// The twin of a BLAS built over `triangles` with `intersector`.
+    pub fn new(triangles: &'a [Triangle], intersector: Intersector) -> Self {
+        Self { triangles, intersector }
     }
-    let mut best: Option<crate::SceneHit> = None;
-    for (id, instance) in instances.iter().enumerate() {
-        if instance.world_bounds.is_empty() {
-            continue;
-        }
-        let mut local = instance.object_ray(ray);
-        local.t_max = best.map_or(ray.t_max, |b| b.t);
-        if let Some(h) = meshes.get(instance.mesh as usize).and_then(|m| closest_hit(m, &local, intersector))
-        {
-            best =
-                Some(crate::SceneHit { t: h.t, u: h.u, v: h.v, instance: id as u32, triangle: h.triangle });
-        }
-    }
-    best
-}
 
-/// True when a world ray hits any usable triangle of any instance in its range.
-pub fn scene_any_hit(
-    meshes: &[Vec<Triangle>],
-    instances: &[crate::Instance],
-    ray: &Ray,
-    intersector: Intersector,
-) -> bool {
-    ray.is_valid()
-        && instances.iter().any(|instance| {
-            !instance.world_bounds.is_empty()
-                && meshes
-                    .get(instance.mesh as usize)
-                    .is_some_and(|m| any_hit(m, &instance.object_ray(ray), intersector))
-        })
-}
-
-/// Ids of valid boxes within the capsule's radius of its segment, ascending.
-pub fn capsule_query(bounds: &[Aabb3], capsule: &crate::Capsule) -> Vec<u32> {
-    ids_where(bounds, |b| capsule.overlaps_aabb(b))
-}
-
-/// Ids of usable triangles within the capsule's radius of its segment, ascending.
-pub fn capsule_triangles(triangles: &[Triangle], capsule: &crate::Capsule) -> Vec<u32> {
-    triangles
-        .iter()
-        .enumerate()
-        .filter(|(_, t)| capsule.touches_triangle(t) && t.is_usable())
-        .map(|(i, _)| i as u32)
-        .collect()
-}
-
-/// The closest hit along the segment `a → b` (`t` = distance from `a`, both ends
-/// included), as [`TriangleBlas::intersect_segment`](crate::TriangleBlas::intersect_segment).
-pub fn segment_closest_hit(
-    triangles: &[Triangle],
-    a: Vec3,
-    b: Vec3,
-    intersector: Intersector,
-) -> Option<Hit> {
-    crate::segment_ray(a, b).and_then(|r| closest_hit(triangles, &r, intersector))
-}
-
-/// The first hit along a polyline path, as [`Scene::trace_path`](crate::Scene::trace_path)
-/// computes it, with every instance and triangle tested on every segment.
-pub fn path_first_hit(
-    meshes: &[Vec<Triangle>],
-    instances: &[crate::Instance],
-    points: &[Vec3],
-    radius: f32,
-    intersector: Intersector,
-) -> Option<crate::PathHit> {
-    let mut travelled = 0.0f32;
-    for (i, pair) in points.windows(2).enumerate() {
-        if !crate::Capsule::new(pair[0], pair[1], radius).is_valid() {
+    /// The closest hit over all [usable](Triangle::is_usable) triangles, the lowest id
+    /// winning exact ties of `t`.
+    pub fn closest_hit(&self, ray: &Ray) -> Option<Hit> {
+        if !ray.is_valid() {
             return None;
         }
-        if let Some(ray) = crate::segment_ray(pair[0], pair[1]) {
-            if let Some(h) = scene_closest_hit(meshes, instances, &ray, intersector) {
-                return Some(crate::PathHit {
-                    segment: i as u32,
-                    t: h.t,
-                    distance: travelled + h.t,
-                    instance: h.instance,
-                    triangle: h.triangle,
-                    u: h.u,
-                    v: h.v,
-                });
+        let mut best: Option<Hit> = None;
+        for (id, tri) in self.triangles.iter().enumerate() {
+            let t_max = best.map_or(ray.t_max, |b| b.t);
+            // Usability is checked only on a hit: the same answer, at a fraction of the cost.
+            if let Some(h) = tri.intersect_with(self.intersector, ray, t_max)
+                && tri.is_usable()
+            {
+                best = Some(Hit { t: h.t, u: h.u, v: h.v, triangle: id as u32 });
             }
-            travelled += (pair[1] - pair[0]).length();
         }
+        best
     }
-    None
+
+    /// The lowest-id usable triangle hit in the ray's range: whether there is any hit is
+    /// what compares with [`crate::TriangleBlas::any_hit`] (which hit, not).
+    pub fn any_hit(&self, ray: &Ray) -> Option<Hit> {
+        if !ray.is_valid() {
+            return None;
+        }
+        self.triangles.iter().enumerate().find_map(|(id, tri)| {
+            let h = tri.intersect_with(self.intersector, ray, ray.t_max)?;
+            tri.is_usable().then_some(Hit { t: h.t, u: h.u, v: h.v, triangle: id as u32 })
+        })
+    }
+
+    /// Ids of the usable triangles that touch `shape`, ascending.
+    pub fn query<Q: Shape>(&self, shape: Q) -> Vec<u32> {
+        if !shape.is_valid() {
+            return Vec::new();
+        }
+        ids_where(self.triangles, |t| t.is_usable() && shape.touches_triangle(t))
+    }
+}
+
+/// The twin of [`crate::Scene`]: every instance and every usable triangle of its mesh
+/// (`meshes[instance.mesh]`) tested, in instance then triangle order, rays carried into
+/// object space exactly as the scene does. Instances with empty world bounds (singular
+/// transforms) are never hit or returned.
+#[derive(Clone, Copy, Debug)]
+pub struct Scene<'a> {
+    meshes: &'a [Vec<Triangle>],
+    instances: &'a [Instance],
+    intersector: Intersector,
+}
+
+impl<'a> Scene<'a> {
+    /// The twin of a scene of `meshes` placed by `instances`, every mesh with `intersector`.
+    pub fn new(meshes: &'a [Vec<Triangle>], instances: &'a [Instance], intersector: Intersector) -> Self {
+        Self { meshes, instances, intersector }
+    }
+
+    /// The placed instances with their ids and mesh twins.
+    fn placed(&self) -> impl Iterator<Item = (InstanceId, &'a Instance, TriangleBlas<'a>)> + '_ {
+        self.instances.iter().enumerate().filter(|(_, i)| !i.world_bounds.is_empty()).filter_map(|(id, i)| {
+            let mesh = self.meshes.get(i.mesh.index())?;
+            Some((InstanceId(id as u32), i, TriangleBlas::new(mesh, self.intersector)))
+        })
+    }
+
+    /// The closest hit of a world ray, the lowest instance winning exact ties of `t`.
+    pub fn closest_hit(&self, ray: &Ray) -> Option<SceneHit> {
+        if !ray.is_valid() {
+            return None;
+        }
+        let mut best: Option<SceneHit> = None;
+        for (id, instance, mesh) in self.placed() {
+            let mut local = instance.object_ray(ray);
+            local.t_max = best.map_or(ray.t_max, |b| b.hit.t);
+            if let Some(hit) = mesh.closest_hit(&local) {
+                best = Some(SceneHit { instance: id, hit });
+            }
+        }
+        best
+    }
+
+    /// The first hit in instance then triangle order: whether there is any hit is what
+    /// compares with [`crate::Scene::any_hit`].
+    pub fn any_hit(&self, ray: &Ray) -> Option<SceneHit> {
+        if !ray.is_valid() {
+            return None;
+        }
+        self.placed().find_map(|(id, instance, mesh)| {
+            mesh.any_hit(&instance.object_ray(ray)).map(|hit| SceneHit { instance: id, hit })
+        })
+    }
+
+    /// The world's usable triangles that touch `shape` (each carried into world space as
+    /// the scene does), ascending by instance then triangle.
+    pub fn query<Q: Shape>(&self, shape: Q) -> Vec<SceneTriangle> {
+        if !shape.is_valid() {
+            return Vec::new();
+        }
+        let mut found = Vec::new();
+        for (id, instance, mesh) in self.placed() {
+            for (t, tri) in mesh.triangles.iter().enumerate() {
+                if tri.is_usable() && shape.touches_triangle(&tri.transformed(&instance.world_from_object)) {
+                    found.push(SceneTriangle { instance: id, triangle: t as u32 });
+                }
+            }
+        }
+        found
+    }
+
+    /// The first hit along a polyline path, as [`crate::Scene::trace_path`] finds it, with
+    /// every instance and triangle tested on every segment.
+    pub fn trace_path(&self, points: &[Vec3], radius: f32) -> Option<PathHit> {
+        let mut travelled = 0.0f32;
+        for (i, pair) in points.windows(2).enumerate() {
+            if !Capsule::new(pair[0], pair[1], radius).is_valid() {
+                return None;
+            }
+            if let Some(ray) = Ray::from_segment(pair[0], pair[1]) {
+                if let Some(hit) = self.closest_hit(&ray) {
+                    return Some(PathHit { segment: i as u32, distance: travelled + hit.hit.t, hit });
+                }
+                travelled += (pair[1] - pair[0]).length();
+            }
+        }
+        None
+    }
+}
+
+fn ids_where<T>(items: &[T], keep: impl Fn(&T) -> bool) -> Vec<u32> {
+    items.iter().enumerate().filter(|(_, x)| keep(x)).map(|(i, _)| i as u32).collect()
 }

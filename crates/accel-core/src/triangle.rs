@@ -55,6 +55,39 @@ impl Triangle {
         Self { v0, v1, v2 }
     }
 
+    /// The triangles of an indexed mesh (triangle `i` has corners
+    /// `vertices[indices[i][k]]`); an index past `vertices` is an error, not a panic.
+    ///
+    /// ```
+    /// use accel_core::{Triangle, Vec3};
+    /// let quad = [Vec3::ZERO, Vec3::X, Vec3::ONE, Vec3::Y];
+    /// assert_eq!(Triangle::from_indexed(&quad, &[[0, 1, 2], [0, 2, 3]])?.len(), 2);
+    /// assert!(Triangle::from_indexed(&quad, &[[0, 1, 4]]).is_err());
+    /// # Ok::<(), accel_core::BuildError>(())
+    /// ```
+    pub fn from_indexed(vertices: &[Vec3], indices: &[[u32; 3]]) -> Result<Vec<Triangle>, crate::BuildError> {
+        indices
+            .iter()
+            .enumerate()
+            .map(|(triangle, idx)| {
+                let corner = |k: usize| {
+                    vertices.get(idx[k] as usize).copied().ok_or(crate::BuildError::IndexOutOfRange {
+                        triangle,
+                        index: idx[k],
+                        vertex_count: vertices.len(),
+                    })
+                };
+                Ok(Triangle::new(corner(0)?, corner(1)?, corner(2)?))
+            })
+            .collect()
+    }
+
+    /// The triangle with each corner carried by `m`.
+    #[inline]
+    pub fn transformed(&self, m: &glam::Affine3A) -> Self {
+        Self::new(m.transform_point3(self.v0), m.transform_point3(self.v1), m.transform_point3(self.v2))
+    }
+
     /// Bounding box of the three corners.
     #[inline]
     pub fn bounds(&self) -> Aabb3 {
@@ -125,7 +158,7 @@ impl Triangle {
     pub fn intersect(&self, ray: &Ray, t_max: f32) -> Option<TriangleHit> {
         let e1 = self.v1 - self.v0;
         let e2 = self.v2 - self.v0;
-        let p = ray.direction.cross(e2);
+        let p = ray.direction().cross(e2);
         let det = e1.dot(p);
         if det == 0.0 || !det.is_finite() {
             return None;
@@ -138,7 +171,7 @@ impl Triangle {
             return None;
         }
         let q = s.cross(e1);
-        let v = ray.direction.dot(q) * inv_det;
+        let v = ray.direction().dot(q) * inv_det;
         if !(v >= 0.0 && u + v <= 1.0) {
             return None;
         }
@@ -279,7 +312,7 @@ impl WatertightRay {
     /// Precomputes the shear frame of `ray`.
     #[inline]
     pub fn new(ray: &Ray) -> Self {
-        let d = ray.direction;
+        let d = ray.direction();
         let abs = d.abs();
         let kz = if abs.x >= abs.y && abs.x >= abs.z {
             0

@@ -1,6 +1,32 @@
 //! Per-frame updates of moving structures: refit, rebuild, or refit until the tree has
 //! decayed too far.
 
+use crate::{BuildError, MeshId};
+
+/// Why a refit or an update was refused; nothing changed.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum UpdateError {
+    /// An [`UpdatePolicy::Auto`] threshold that is not a finite positive number (NaN
+    /// would never rebuild).
+    #[error("max_sah_growth must be a finite positive number")]
+    InvalidSahGrowth,
+    /// A different number of primitives than the tree was built over.
+    #[error("{given} primitives given, but the tree was built over {built}")]
+    CountMismatch {
+        /// Primitives given.
+        given: usize,
+        /// Primitives the tree was built over.
+        built: usize,
+    },
+    /// A scene was asked to refit a mesh it does not have.
+    #[error("mesh {0} does not exist")]
+    UnknownMesh(MeshId),
+    /// The new primitives could not be built over (an index past the vertices).
+    #[error(transparent)]
+    Build(#[from] BuildError),
+}
+
 /// How a structure follows its primitives from one frame to the next.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum UpdatePolicy {
@@ -22,20 +48,20 @@ impl UpdatePolicy {
     /// and positive. Updates check this first and change nothing when it fails.
     ///
     /// ```
-    /// use accel_core::{Aabb3, BuildError, BuildParams, EntityTlas, UpdatePolicy, Vec3};
+    /// use accel_core::{Aabb3, BuildParams, EntityTlas, UpdateError, UpdatePolicy, Vec3};
     /// assert!(UpdatePolicy::Auto { max_sah_growth: 1.3 }.check().is_ok());
     /// assert!(UpdatePolicy::Auto { max_sah_growth: -1.0 }.check().is_err());
     /// // NaN once passed, and the tree was never rebuilt however far it decayed.
     /// let boxes = [Aabb3::new(Vec3::ZERO, Vec3::ONE)];
     /// let mut tlas = EntityTlas::build(&boxes, &BuildParams::sah())?;
     /// let nan = UpdatePolicy::Auto { max_sah_growth: f64::NAN };
-    /// assert_eq!(tlas.update(&boxes, nan), Err(BuildError::InvalidSahGrowth));
-    /// # Ok::<(), BuildError>(())
+    /// assert_eq!(tlas.update(&boxes, nan), Err(UpdateError::InvalidSahGrowth));
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
     /// ```
-    pub fn check(&self) -> Result<(), crate::BuildError> {
+    pub fn check(&self) -> Result<(), UpdateError> {
         match *self {
             UpdatePolicy::Auto { max_sah_growth: g } if !(g.is_finite() && g > 0.0) => {
-                Err(crate::BuildError::InvalidSahGrowth)
+                Err(UpdateError::InvalidSahGrowth)
             }
             _ => Ok(()),
         }

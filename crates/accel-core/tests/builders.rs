@@ -3,8 +3,10 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on failure
 
+mod common;
 use accel_core::generate::{random_boxes, terrain};
 use accel_core::{Aabb3, BuildError, BuildParams, Bvh, BvhNode, MAX_DEPTH, TriangleBlas, Vec3};
+use common::usable_bounds;
 use std::cmp::Ordering;
 
 /// The object-median build written the obvious way: full sort at every node.
@@ -59,7 +61,7 @@ fn sah_costs_less_than_median_on_a_mesh_and_bins_help() {
     let tris = mesh.triangles();
     let cost = |p: BuildParams| {
         let blas = TriangleBlas::from_triangles(&tris, &p).unwrap();
-        blas.bvh().validate(&accel_core::usable_bounds(&tris)).unwrap();
+        blas.validate(&tris).unwrap();
         blas.bvh().stats().sah_cost
     };
     let median = cost(BuildParams::median());
@@ -76,7 +78,7 @@ fn reinsertion_lowers_the_sah_cost_and_keeps_every_primitive() {
     // Clutter of mixed sizes, where top-down splits go wrong most: what reinsertion fixes.
     let mut clutter = random_boxes(3000, 100.0, 0.5, 11);
     clutter.extend(random_boxes(300, 100.0, 20.0, 12));
-    for (name, boxes) in [("terrain", accel_core::usable_bounds(&tris)), ("clutter", clutter)] {
+    for (name, boxes) in [("terrain", usable_bounds(&tris)), ("clutter", clutter)] {
         for base in [BuildParams::sah(), BuildParams::median(), BuildParams::sah().with_max_leaf_size(1)] {
             let plain = Bvh::build(&boxes, &base.with_reinsertion_probe(false)).unwrap();
             let refined = Bvh::build(&boxes, &base.with_reinsertion(4)).unwrap();
@@ -102,7 +104,7 @@ fn reinsertion_lowers_the_sah_cost_and_keeps_every_primitive() {
 
 #[test]
 fn the_reinsertion_probe_leaves_well_split_inputs_nearly_as_built() {
-    let terrain_boxes = accel_core::usable_bounds(&terrain(48, 100.0, 3).triangles());
+    let terrain_boxes = usable_bounds(&terrain(48, 100.0, 3).triangles());
     let mut clutter = random_boxes(3000, 100.0, 0.5, 11);
     clutter.extend(random_boxes(300, 100.0, 20.0, 12));
     for (name, boxes) in [("terrain", terrain_boxes), ("clutter", clutter)] {

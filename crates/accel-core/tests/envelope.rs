@@ -7,8 +7,8 @@ mod common;
 
 use accel_core::generate::{SplitMix64, icosphere, terrain};
 use accel_core::{
-    Aabb3, Affine3A, BuildParams, Capsule, EntityTlas, Intersector, PathStats, SceneBuilder, Triangle,
-    TriangleBlas, Vec3, reference, segment_ray, segment_triangle_distance_squared,
+    Aabb3, Affine3A, BuildParams, Capsule, EntityTlas, Intersector, MeshId, PathStats, Ray, SceneBuilder,
+    Triangle, TriangleBlas, Vec3, reference, segment_triangle_distance_squared,
 };
 use common::{all_params, assert_same_closest, boxes, point, sorted, triangles};
 use proptest::prelude::*;
@@ -37,16 +37,16 @@ proptest! {
             let mut out = vec![0u32; bounds.len()];
             for &((a, b), r) in &segs {
                 let capsule = Capsule::new(a * s, b * s, r * s);
-                let got = tlas.query_capsule(&capsule, &mut out);
+                let got = tlas.query(capsule, &mut out);
                 prop_assert!(!got.truncated);
                 let got = sorted(out[..got.count].to_vec());
-                prop_assert_eq!(&got, &reference::capsule_query(&bounds, &capsule));
-                let env = tlas.query_segment_envelope(capsule.a, capsule.b, capsule.radius, &mut out);
+                prop_assert_eq!(&got, &reference::EntityTlas::new(&bounds).query(capsule));
+                let env = tlas.query(capsule.envelope(), &mut out);
                 let envelope = sorted(out[..env.count].to_vec());
-                prop_assert_eq!(&envelope, &reference::aabb_query(&bounds, &capsule.envelope()));
+                prop_assert_eq!(&envelope, &reference::EntityTlas::new(&bounds).query(capsule.envelope()));
                 prop_assert!(got.iter().all(|id| envelope.contains(id)), "capsule {:?} not inside envelope {:?}", got, envelope);
                 let mut via_callback = Vec::new();
-                tlas.for_each_capsule(&capsule, |id| via_callback.push(id));
+                tlas.for_each(capsule, |id| via_callback.push(id));
                 prop_assert_eq!(sorted(via_callback), got);
             }
         }
@@ -61,23 +61,22 @@ proptest! {
             for &((a, b), r) in &segs {
                 let (a, b) = (a * s, b * s);
                 let capsule = Capsule::new(a, b, r * s);
-                let got = blas.query_capsule(&capsule, &mut out);
+                let got = blas.query(capsule, &mut out);
                 let got = sorted(out[..got.count].to_vec());
-                prop_assert_eq!(&got, &reference::capsule_triangles(&tris, &capsule));
+                prop_assert_eq!(&got, &reference::TriangleBlas::new(&tris, Intersector::default()).query(capsule));
                 // Everything the capsule keeps has its box in the envelope.
                 prop_assert!(got.iter().all(|&i| tris[i as usize].bounds().overlaps(&capsule.envelope())));
-                match segment_ray(a, b) {
+                match Ray::from_segment(a, b) {
                     Some(ray) => {
                         assert_same_closest(&tris, &blas, &ray)?;
-                        prop_assert_eq!(blas.intersect_segment(a, b).map(|h| h.t), blas.intersect(&ray).map(|h| h.t));
                         // A hit on the segment is a triangle the zero-radius capsule touches.
-                        if let Some(h) = blas.intersect_segment(a, b) {
+                        if let Some(h) = blas.closest_hit(&ray) {
                             let zero = Capsule::new(a, b, 0.0);
                             let d = segment_triangle_distance_squared(zero.a, zero.b, &tris[h.triangle as usize]);
                             prop_assert!(d <= 1e-6 * (1.0 + (s as f64) * (s as f64)), "hit triangle is {d} away");
                         }
                     }
-                    None => prop_assert!(blas.intersect_segment(a, b).is_none(), "a zero-length segment hits nothing"),
+                    None => prop_assert!(a == b || !(b - a).length().is_finite(), "only a zero-length or non-finite segment has no ray"),
                 }
             }
         }
@@ -96,7 +95,7 @@ proptest! {
             builder.add_triangles(tris).unwrap();
         }
         for &(mesh, (x, y, z), s) in &placements {
-            builder.add_instance(mesh, Affine3A::from_translation(Vec3::new(x, y, z)) * Affine3A::from_scale(Vec3::splat(s))).unwrap();
+            builder.add_instance(MeshId(mesh), Affine3A::from_translation(Vec3::new(x, y, z)) * Affine3A::from_scale(Vec3::splat(s))).unwrap();
         }
         let scene = builder.build().unwrap();
         let mut total = PathStats::default();
@@ -104,17 +103,18 @@ proptest! {
             let points: Vec<Vec3> = points.iter().map(|p| *p * 4.0).collect();
             let mut stats = PathStats::default();
             let got = scene.trace_path_with_stats(&points, *r, &mut stats);
-            let want = reference::path_first_hit(&library, scene.instances(), &points, *r, intersector);
+            let want = reference::Scene::new(&library, scene.instances(), intersector).trace_path(&points, *r);
             match (got, want) {
                 (None, None) => {}
                 (Some(g), Some(w)) => {
                     prop_assert_eq!(g.segment, w.segment, "{:?} vs {:?}", g, w);
-                    prop_assert!((g.t - w.t).abs() <= 1e-4 * (1.0 + w.t.abs()), "{:?} vs {:?}", g, w);
-                    if (g.instance, g.triangle) == (w.instance, w.triangle) {
+                    let (gt, wt) = (g.hit.hit.t, w.hit.hit.t);
+                    prop_assert!((gt - wt).abs() <= 1e-4 * (1.0 + wt.abs()), "{:?} vs {:?}", g, w);
+                    if (g.hit.instance, g.hit.hit.triangle) == (w.hit.instance, w.hit.hit.triangle) {
                         prop_assert_eq!(g.distance, w.distance);
                     }
                 }
-                (None, Some(w)) => prop_assert!(common::grazing(w.u, w.v), "path missed {:?}", w),
+                (None, Some(w)) => prop_assert!(common::grazing(w.hit.hit.u, w.hit.hit.v), "path missed {:?}", w),
                 (Some(g), None) => prop_assert!(false, "path hit {:?} that brute force misses", g),
             }
             prop_assert!(stats.envelope_candidates >= stats.capsule_candidates);
@@ -153,9 +153,9 @@ fn scene_capsule_keeps_every_instance_whose_triangles_come_close() {
         let b = a + rng.unit_vector() * rng.range(0.0, 15.0);
         let r = rng.range(0.0, 2.0);
         let capsule = Capsule::new(a, b, r);
-        let kept = scene.tlas().query_capsule(&capsule, &mut out);
+        let kept = scene.tlas().query(capsule, &mut out);
         let kept = out[..kept.count].to_vec();
-        let envelope = scene.tlas().query_aabb(capsule.envelope(), &mut out).count;
+        let envelope = scene.tlas().query(capsule.envelope(), &mut out).count;
         let exact: Vec<u32> = (0..60u32)
             .filter(|&i| {
                 mesh.iter().any(|t| {
@@ -199,7 +199,7 @@ fn a_grazing_path_along_a_surface_and_degenerate_paths() {
     // Down through it on the second segment: distance = first segment's length + t.
     let path = [Vec3::new(0.5, 0.5, 3.0), Vec3::new(0.5, 0.5, 1.0), Vec3::new(0.5, 0.5, -1.0)];
     let hit = scene.trace_path(&path, 0.0).unwrap();
-    assert_eq!((hit.segment, hit.t, hit.distance), (1, 1.0, 3.0));
+    assert_eq!((hit.segment, hit.hit.hit.t, hit.distance), (1, 1.0, 3.0));
     // A repeated point is a zero-length segment: skipped, its length 0.
     let with_repeat = [path[0], path[0], path[1], path[2]];
     let hit = scene.trace_path(&with_repeat, 0.0).unwrap();
@@ -209,7 +209,7 @@ fn a_grazing_path_along_a_surface_and_degenerate_paths() {
     assert!(scene.trace_path(&path, -1.0).is_none(), "a negative radius hits nothing");
     // The segment ends exactly on the surface: both ends are included.
     assert_eq!(
-        scene.trace_path(&[Vec3::new(0.5, 0.5, 1.0), Vec3::new(0.5, 0.5, 0.0)], 0.0).map(|h| h.t),
+        scene.trace_path(&[Vec3::new(0.5, 0.5, 1.0), Vec3::new(0.5, 0.5, 0.0)], 0.0).map(|h| h.hit.hit.t),
         Some(1.0)
     );
     let _ = Aabb3::EMPTY;

@@ -73,8 +73,8 @@ fn main() {
     // The build's working set (a triangle copy, boxes, centroids, the index array and a
     // node array reserved for 2n - 1 nodes) stays within three times the finished structure.
     assert!(peak <= 3 * reported, "peak {peak} vs reported {reported}");
-    blas.bvh().validate(&accel_core::usable_bounds(&mesh.triangles())).unwrap();
-    let hit = blas.intersect(&Ray::new(Vec3::new(500.0, 100.0, 500.0), -Vec3::Y));
+    blas.validate(&mesh.triangles()).unwrap();
+    let hit = blas.closest_hit(&Ray::new(Vec3::new(500.0, 100.0, 500.0), -Vec3::Y));
     assert!(hit.is_some(), "a ray straight down must hit the terrain");
     println!("\n1 passed, 0 failed");
 }

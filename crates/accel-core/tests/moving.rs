@@ -7,10 +7,10 @@ mod common;
 
 use accel_core::generate::{SplitMix64, icosphere, random_boxes};
 use accel_core::{
-    Aabb3, Affine3A, BuildParams, EntityTlas, Intersector, Ray, SceneBuilder, Triangle, TriangleBlas,
-    UpdateAction, UpdatePolicy, Vec3, reference, usable_bounds,
+    Aabb3, Affine3A, BuildParams, EntityTlas, InstanceId, Intersector, MeshId, Ray, SceneBuilder, Triangle,
+    TriangleBlas, UpdateAction, UpdatePolicy, Vec3, reference,
 };
-use common::{all_params, assert_same_closest, boxes, point, ray, sorted, triangles};
+use common::{all_params, assert_same_closest, boxes, point, ray, sorted, triangles, usable_bounds};
 use proptest::prelude::*;
 
 /// Moves every box by its own offset; some boxes become NaN (and must then be ignored).
@@ -49,8 +49,8 @@ proptest! {
             prop_assert!(tlas.bounds_ok(&moved));
             for (a, b) in &probes {
                 let q = Aabb3::from_segment(*a, *b);
-                prop_assert_eq!(sorted(tlas.iter_aabb(q).collect()), reference::aabb_query(&moved, &q));
-                prop_assert_eq!(sorted(tlas.iter_point(*a).collect()), reference::point_query(&moved, *a));
+                prop_assert_eq!(sorted(tlas.iter(q).collect()), reference::EntityTlas::new(&moved).query(q));
+                prop_assert_eq!(sorted(tlas.iter(*a).collect()), reference::EntityTlas::new(&moved).query(*a));
             }
         }
     }
@@ -118,13 +118,13 @@ proptest! {
         let library = vec![sphere.clone()];
         for _ in 0..64 {
             let ray = Ray::new(Vec3::new(rng.range(-15.0, 15.0), rng.range(-15.0, 15.0), rng.range(-15.0, 15.0)), rng.unit_vector());
-            let got = scene.intersect(&ray);
-            let want = reference::scene_closest_hit(&library, scene.instances(), &ray, Intersector::MollerTrumbore);
+            let got = scene.closest_hit(&ray);
+            let want = reference::Scene::new(&library, scene.instances(), Intersector::MollerTrumbore).closest_hit(&ray);
             // Random rays on a closed mesh almost never graze. Two instances placed
             // identically (equal seeds) tie exactly: the same t and triangle, either instance.
-            prop_assert_eq!(got.map(|h| (h.t, h.triangle)), want.map(|h| (h.t, h.triangle)));
+            prop_assert_eq!(got.map(|h| (h.hit.t, h.hit.triangle)), want.map(|h| (h.hit.t, h.hit.triangle)));
             if let (Some(g), Some(w)) = (got, want) {
-                prop_assert!(g.instance == w.instance || moved[g.instance as usize] == moved[w.instance as usize]);
+                prop_assert!(g.instance == w.instance || moved[g.instance.index()] == moved[w.instance.index()]);
             }
         }
     }
@@ -188,12 +188,13 @@ fn refit_mesh_moves_instances_with_their_mesh() {
     let grown: Vec<Triangle> =
         sphere.iter().map(|t| Triangle::new(t.v0 * 2.0, t.v1 * 2.0, t.v2 * 2.0)).collect();
     let ray = Ray::new(Vec3::new(10.0, 1.5, 20.0), -Vec3::Z);
-    assert!(scene.intersect(&ray).is_none());
+    assert!(scene.closest_hit(&ray).is_none());
     scene.refit_mesh(mesh, &grown, UpdatePolicy::Refit).unwrap();
-    let hit = scene.intersect(&ray).unwrap();
-    assert_eq!(hit.instance, 0);
-    let want =
-        reference::scene_closest_hit(&[grown], scene.instances(), &ray, Intersector::MollerTrumbore).unwrap();
-    assert_eq!((hit.triangle, hit.t), (want.triangle, want.t));
-    assert!(scene.refit_mesh(7, &sphere, UpdatePolicy::Refit).is_err());
+    let hit = scene.closest_hit(&ray).unwrap();
+    assert_eq!(hit.instance, InstanceId(0));
+    let want = reference::Scene::new(&[grown], scene.instances(), Intersector::MollerTrumbore)
+        .closest_hit(&ray)
+        .unwrap();
+    assert_eq!(hit.hit, want.hit);
+    assert!(scene.refit_mesh(MeshId(7), &sphere, UpdatePolicy::Refit).is_err());
 }

@@ -11,7 +11,10 @@
 #![allow(unsafe_code)]
 
 use accel_core::generate::{SplitMix64, random_boxes, terrain};
-use accel_core::{Aabb3, BuildParams, EntityTlas, Intersector, QueryStats, Ray, TriangleBlas, Vec3};
+use accel_core::{
+    Aabb3, Affine3A, BuildParams, Capsule, EntityTlas, Intersector, QueryStats, Ray, SceneBuilder,
+    SceneStats, SceneTriangle, TriangleBlas, Vec3,
+};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -76,16 +79,26 @@ fn main() {
         let tlas = EntityTlas::build(&boxes, &params).expect("valid parameters");
         let blas = TriangleBlas::from_indexed(&mesh.vertices, &mesh.indices, &params).expect("valid mesh");
         let watertight = blas.clone().with_intersector(Intersector::Watertight);
+        let mut builder = SceneBuilder::new(params);
+        let placed = builder.add_mesh(&mesh.vertices, &mesh.indices).expect("valid mesh");
+        for k in 0..4 {
+            let m =
+                Affine3A::from_rotation_y(0.3 * k as f32) * Affine3A::from_translation(Vec3::splat(k as f32));
+            builder.add_instance(placed, m).expect("the mesh exists");
+        }
+        let scene = builder.build().expect("valid parameters");
+        let mut found = vec![SceneTriangle::default(); 64];
+        let mut scene_stats: SceneStats = SceneStats::default();
         let mut sink = 0u64;
         let mut stats = QueryStats::default();
-        let checks: [(&str, usize); 6] = [
+        let checks: [(&str, usize); 8] = [
             (
                 "tlas slice queries",
                 allocations_in(|| {
                     for q in &probes {
-                        sink += tlas.query_point(q.min, &mut out).count as u64;
-                        sink += tlas.query_aabb(*q, &mut out).count as u64;
-                        sink += tlas.query_aabb_with_stats(*q, &mut out[..2], &mut stats).count as u64;
+                        sink += tlas.query(q.min, &mut out).count as u64;
+                        sink += tlas.query(*q, &mut out).count as u64;
+                        sink += tlas.query_with_stats(*q, &mut out[..2], &mut stats).count as u64;
                     }
                 }),
             ),
@@ -93,10 +106,10 @@ fn main() {
                 "tlas callbacks and iterators",
                 allocations_in(|| {
                     for q in &probes {
-                        tlas.for_each_point(q.max, |id| sink += id as u64);
-                        tlas.for_each_aabb(*q, |id| sink += id as u64);
-                        sink += tlas.iter_aabb(*q).map(u64::from).sum::<u64>();
-                        sink += tlas.iter_point(q.min).count() as u64;
+                        tlas.for_each(q.max, |id| sink += id as u64);
+                        tlas.for_each(*q, |id| sink += id as u64);
+                        sink += tlas.iter(*q).map(u64::from).sum::<u64>();
+                        sink += tlas.iter(q.min).count() as u64;
                     }
                 }),
             ),
@@ -104,8 +117,8 @@ fn main() {
                 "blas closest hit",
                 allocations_in(|| {
                     for r in &rays {
-                        sink += blas.intersect(r).map_or(0, |h| h.triangle as u64);
-                        sink += blas.intersect_with_stats(r, &mut stats).map_or(0, |h| h.triangle as u64);
+                        sink += blas.closest_hit(r).map_or(0, |h| h.triangle as u64);
+                        sink += blas.closest_hit_with_stats(r, &mut stats).map_or(0, |h| h.triangle as u64);
                     }
                 }),
             ),
@@ -113,7 +126,8 @@ fn main() {
                 "blas any hit",
                 allocations_in(|| {
                     for r in &rays {
-                        sink += blas.occluded(r) as u64 + blas.occluded_with_stats(r, &mut stats) as u64;
+                        sink += blas.any_hit(r).is_some() as u64
+                            + blas.any_hit_with_stats(r, &mut stats).is_some() as u64;
                     }
                 }),
             ),
@@ -121,7 +135,8 @@ fn main() {
                 "blas watertight",
                 allocations_in(|| {
                     for r in &rays {
-                        sink += watertight.intersect(r).is_some() as u64 + watertight.occluded(r) as u64;
+                        sink += watertight.closest_hit(r).is_some() as u64
+                            + watertight.any_hit(r).is_some() as u64;
                     }
                 }),
             ),
@@ -129,9 +144,29 @@ fn main() {
                 "blas box queries",
                 allocations_in(|| {
                     for q in &probes {
-                        sink += blas.query_aabb(*q, &mut out).count as u64;
-                        blas.for_each_aabb(*q, |id| sink += id as u64);
-                        sink += blas.iter_aabb(*q).count() as u64;
+                        sink += blas.query(*q, &mut out).count as u64;
+                        blas.for_each(*q, |id| sink += id as u64);
+                        sink += blas.iter(*q).count() as u64;
+                    }
+                }),
+            ),
+            (
+                "scene rays",
+                allocations_in(|| {
+                    for r in &rays {
+                        sink += scene.closest_hit(r).map_or(0, |h| h.hit.triangle as u64);
+                        sink += scene.any_hit_with_stats(r, &mut scene_stats).is_some() as u64;
+                    }
+                }),
+            ),
+            (
+                "scene shape queries",
+                allocations_in(|| {
+                    for q in &probes {
+                        let capsule = Capsule::new(q.min, q.max, 1.0);
+                        sink += scene.query(*q, &mut found).count as u64;
+                        scene.for_each(capsule, |t| sink += t.triangle as u64);
+                        sink += scene.iter_with_stats(q.min, &mut scene_stats).count() as u64;
                     }
                 }),
             ),

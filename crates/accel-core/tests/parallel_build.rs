@@ -36,7 +36,7 @@ fn trees_are_identical_at_any_thread_count() {
         for _ in 0..2000 {
             let ray =
                 Ray::new(Vec3::new(rng.range(0.0, 100.0), 20.0, rng.range(0.0, 100.0)), rng.unit_vector());
-            assert_eq!(blas_one.intersect(&ray), blas_eight.intersect(&ray));
+            assert_eq!(blas_one.closest_hit(&ray), blas_eight.closest_hit(&ray));
         }
     }
 }

@@ -29,23 +29,23 @@ proptest! {
                     points.extend([bx.min, bx.max, bx.centroid()]);
                 }
                 for p in points {
-                    let r = tlas.query_point(p, &mut out);
+                    let r = tlas.query(p, &mut out);
                     prop_assert!(!r.truncated);
-                    let want = reference::point_query(&bounds, p);
+                    let want = reference::EntityTlas::new(&bounds).query(p);
                     prop_assert_eq!(sorted(out[..r.count].to_vec()), want.clone());
-                    prop_assert_eq!(sorted(tlas.iter_point(p).collect()), want.clone());
+                    prop_assert_eq!(sorted(tlas.iter(p).collect()), want.clone());
                     let mut via_callback = Vec::new();
-                    tlas.for_each_point(p, |id| via_callback.push(id));
+                    tlas.for_each(p, |id| via_callback.push(id));
                     prop_assert_eq!(sorted(via_callback), want);
                 }
                 let q = Aabb3::from_segment(a * s, b * s);
-                let r = tlas.query_aabb(q, &mut out);
+                let r = tlas.query(q, &mut out);
                 prop_assert!(!r.truncated);
-                let want = reference::aabb_query(&bounds, &q);
+                let want = reference::EntityTlas::new(&bounds).query(q);
                 prop_assert_eq!(sorted(out[..r.count].to_vec()), want.clone());
-                prop_assert_eq!(sorted(tlas.iter_aabb(q).collect()), want.clone());
+                prop_assert_eq!(sorted(tlas.iter(q).collect()), want.clone());
                 let mut via_callback = Vec::new();
-                tlas.for_each_aabb(q, |id| via_callback.push(id));
+                tlas.for_each(q, |id| via_callback.push(id));
                 prop_assert_eq!(sorted(via_callback), want);
             }
         }
@@ -61,12 +61,12 @@ proptest! {
         for params in all_params() {
             for intersector in [Intersector::MollerTrumbore, Intersector::Watertight] {
                 let blas = TriangleBlas::from_triangles(&tris, &params).unwrap().with_intersector(intersector);
-                blas.bvh().validate(&accel_core::usable_bounds(&tris)).unwrap();
+                blas.validate(&tris).unwrap();
                 for r in &rays {
-                    let r = Ray::with_range(r.origin * s, r.direction, r.t_min * s, r.t_max * s);
+                    let r = Ray::with_range(r.origin * s, r.direction(), r.t_min * s, r.t_max * s);
                     assert_same_closest(&tris, &blas, &r)?;
                     // Rays from inside the mesh's bounds towards each triangle's centroid.
-                    if let Some(t) = tris.get((r.direction.x.abs() * 1000.0) as usize % tris.len().max(1)) {
+                    if let Some(t) = tris.get((r.direction().x.abs() * 1000.0) as usize % tris.len().max(1)) {
                         let inside = Ray::new(blas.bounds().centroid(), t.centroid() - blas.bounds().centroid());
                         if inside.is_valid() {
                             assert_same_closest(&tris, &blas, &inside)?;
@@ -78,11 +78,11 @@ proptest! {
             let mut out = vec![0u32; tris.len()];
             for &(a, b) in &probes {
                 let q = Aabb3::from_segment(a * s, b * s);
-                let r = blas.query_aabb(q, &mut out);
-                let want = reference::triangles_overlapping(&tris, &q);
+                let r = blas.query(q, &mut out);
+                let want = reference::TriangleBlas::new(&tris, Intersector::default()).query(q);
                 prop_assert!(!r.truncated);
                 prop_assert_eq!(sorted(out[..r.count].to_vec()), want.clone());
-                prop_assert_eq!(sorted(blas.iter_aabb(q).collect()), want);
+                prop_assert_eq!(sorted(blas.iter(q).collect()), want);
             }
         }
     }
@@ -91,12 +91,12 @@ proptest! {
     fn too_small_buffers_report_truncation_and_stay_in_bounds(bounds in boxes(), q in (point(), point()), cap in 0usize..8) {
         let s = bounds.first().map_or(1.0, |b| b.max.abs().max_element().max(1e-6));
         let q = Aabb3::from_segment(q.0 * s * 4.0, q.1 * s * 4.0);
-        let want = reference::aabb_query(&bounds, &q);
+        let want = reference::EntityTlas::new(&bounds).query(q);
         for params in all_params() {
             let tlas = EntityTlas::build(&bounds, &params).unwrap();
             // A sentinel-filled array; the query sees only its first `cap` entries.
             let mut backing = vec![u32::MAX; cap + 4];
-            let r = tlas.query_aabb(q, &mut backing[..cap]);
+            let r = tlas.query(q, &mut backing[..cap]);
             prop_assert!(backing[cap..].iter().all(|&x| x == u32::MAX), "wrote past the slice");
             prop_assert_eq!(r.truncated, want.len() > cap);
             prop_assert_eq!(r.count, want.len().min(cap));

@@ -4,12 +4,15 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on failure
 
 use accel_core::{
-    Aabb3, Bvh, EntityTlas, NodeKind, NodeRecorder, QueryStats, RAY_LEAF_GATHER, Ray, SceneBuilder,
-    TriangleBlas, Vec3,
+    Aabb3, Bvh, EntityTlas, NodeKind, NodeRecorder, QueryStats, Ray, SceneBuilder, TriangleBlas, Vec3,
 };
 use glam::Affine3A;
 use proptest::prelude::*;
 use std::collections::HashSet;
+
+/// The wide walk's gather size: a lane over a subtree of at most this many triangles is
+/// one packet leaf (documented on `TraversalStats::entered`; internal to the crate).
+const RAY_LEAF_GATHER: usize = 8;
 
 mod common;
 use common::{all_params, boxes, point, ray, triangles};
@@ -144,9 +147,9 @@ proptest! {
             let blas = TriangleBlas::from_triangles(&tris, &params).unwrap();
             for r in &rays {
                 let mut counted = QueryStats::default();
-                let want = blas.intersect_with_stats(r, &mut counted);
+                let want = blas.closest_hit_with_stats(r, &mut counted);
                 let mut recorder = NodeRecorder::default();
-                let got = blas.intersect_with_stats(r, &mut recorder);
+                let got = blas.closest_hit_with_stats(r, &mut recorder);
                 prop_assert_eq!(got, want);
                 prop_assert_eq!(recorder.stats, counted);
                 if r.is_valid() && !blas.bvh().nodes().is_empty() {
@@ -155,9 +158,9 @@ proptest! {
                 prop_assert!(recorder.visits.iter().all(|v| v.instance.is_none()));
 
                 let mut counted = QueryStats::default();
-                let want = blas.first_hit_with_stats(r, &mut counted);
+                let want = blas.any_hit_with_stats(r, &mut counted);
                 recorder.clear();
-                let got = blas.first_hit_with_stats(r, &mut recorder);
+                let got = blas.any_hit_with_stats(r, &mut recorder);
                 prop_assert_eq!(got, want);
                 prop_assert_eq!(recorder.stats, counted);
                 if r.is_valid() && !blas.bvh().nodes().is_empty() {
@@ -180,8 +183,8 @@ proptest! {
                 let q = Aabb3::from_segment(a * s, b * s);
                 let mut recorder = NodeRecorder::default();
                 let mut counted = QueryStats::default();
-                let want = tlas.query_aabb_with_stats(q, &mut out, &mut counted);
-                let got = tlas.query_aabb_with_stats(q, &mut out, &mut recorder);
+                let want = tlas.query_with_stats(q, &mut out, &mut counted);
+                let got = tlas.query_with_stats(q, &mut out, &mut recorder);
                 prop_assert_eq!(got, want);
                 prop_assert_eq!(recorder.stats, counted);
                 let entered: HashSet<u32> = recorder.visits.iter().map(|v| v.node).collect();
@@ -206,17 +209,18 @@ proptest! {
         }
         let scene = builder.build().unwrap();
         for r in &rays {
-            let (mut tlas, mut blas) = (NodeRecorder::default(), NodeRecorder::default());
-            let got = scene.intersect_observed(r, &mut tlas, &mut blas);
-            prop_assert_eq!(got, scene.intersect(r));
+            let mut recorded = accel_core::SceneStats::<NodeRecorder, NodeRecorder>::default();
+            let got = scene.closest_hit_with_stats(r, &mut recorded);
+            let (tlas, blas) = (recorded.tlas, recorded.blas);
+            prop_assert_eq!(got, scene.closest_hit(r));
             let mut counted = accel_core::SceneStats::default();
-            scene.intersect_with_stats(r, &mut counted);
+            scene.closest_hit_with_stats(r, &mut counted);
             prop_assert_eq!((tlas.stats, blas.stats), (counted.tlas, counted.blas));
             prop_assert!(tlas.visits.iter().all(|v| v.instance.is_none()));
-            prop_assert!(blas.visits.iter().all(|v| v.instance.is_some_and(|i| (i as usize) < offsets.len())));
+            prop_assert!(blas.visits.iter().all(|v| v.instance.is_some_and(|i| i.index() < offsets.len())));
             if let Some(h) = got {
                 let bvh = scene.meshes()[0].bvh();
-                let leaf = leaf_of(bvh, h.triangle).unwrap();
+                let leaf = leaf_of(bvh, h.hit.triangle).unwrap();
                 prop_assert!(blas.visits.iter().any(|v| v.instance == Some(h.instance) && v.node == leaf));
             }
         }

@@ -6,7 +6,10 @@
 mod common;
 
 use accel_core::generate::{icosphere, terrain};
-use accel_core::{Affine3A, BuildParams, Intersector, Ray, SceneBuilder, Triangle, Vec3, reference};
+use accel_core::{
+    Aabb3, Affine3A, BuildParams, Capsule, InstanceId, Intersector, MeshId, QueryStats, Ray, SceneBuilder,
+    SceneStats, SceneTriangle, Triangle, Vec3, reference,
+};
 use common::grazing;
 use glam::Quat;
 use proptest::prelude::*;
@@ -64,7 +67,7 @@ proptest! {
             builder.add_triangles(tris).unwrap();
         }
         for (mesh, m) in &placements {
-            builder.add_instance(*mesh, *m).unwrap();
+            builder.add_instance(MeshId(*mesh), *m).unwrap();
         }
         let scene = builder.build().unwrap();
         prop_assert_eq!(scene.blas_builds(), library.len());
@@ -72,28 +75,78 @@ proptest! {
         scene.tlas().bvh().validate(&bounds).unwrap();
         for ((x, y, z), d, t_max) in rays {
             let ray = Ray::with_range(Vec3::new(x, y, z), d, 0.0, t_max);
-            let got = scene.intersect(&ray);
-            let want = reference::scene_closest_hit(&library, scene.instances(), &ray, intersector);
+            let got = scene.closest_hit(&ray);
+            let want = reference::Scene::new(&library, scene.instances(), intersector).closest_hit(&ray);
             // World-space tolerance: transforms add their rounding to the triangle test's.
             let tol = |t: f32| (t.abs() + 20.0 / d.length()) * (1.0 / 32_768.0);
-            let excusable = |w: &accel_core::SceneHit| grazing(w.u, w.v) || ray.t_max - w.t <= tol(w.t) || w.t - ray.t_min <= tol(w.t);
+            let excusable = |w: &accel_core::SceneHit| { let w = w.hit; grazing(w.u, w.v) || ray.t_max - w.t <= tol(w.t) || w.t - ray.t_min <= tol(w.t) };
             match (got, want) {
                 (None, None) => {}
-                (Some(g), Some(w)) if (g.instance, g.triangle) == (w.instance, w.triangle) => {
-                    prop_assert_eq!((g.t, g.u, g.v), (w.t, w.u, w.v));
+                (Some(g), Some(w)) if (g.instance, g.hit.triangle) == (w.instance, w.hit.triangle) => {
+                    prop_assert_eq!(g.hit, w.hit);
                 }
                 (Some(g), Some(w)) => {
-                    prop_assert!(g.t >= w.t, "scene {:?} nearer than brute {:?}", g, w);
-                    prop_assert!(g.t - w.t <= tol(w.t) || excusable(&w), "scene {:?} vs brute {:?}", g, w);
+                    prop_assert!(g.hit.t >= w.hit.t, "scene {:?} nearer than brute {:?}", g, w);
+                    prop_assert!(g.hit.t - w.hit.t <= tol(w.hit.t) || excusable(&w), "scene {:?} vs brute {:?}", g, w);
                 }
                 (None, Some(w)) => prop_assert!(excusable(&w), "scene missed {:?} for {:?}", w, ray),
                 (Some(g), None) => prop_assert!(false, "scene hit {:?} that brute force misses", g),
             }
-            let any = scene.occluded(&ray);
-            let brute_any = reference::scene_any_hit(&library, scene.instances(), &ray, intersector);
+            let any = scene.any_hit(&ray).is_some();
+            let brute_any = reference::Scene::new(&library, scene.instances(), intersector).any_hit(&ray).is_some();
             if any != brute_any {
                 prop_assert!(!any, "scene any-hit found what brute force does not");
                 prop_assert!(want.is_some_and(|w| excusable(&w)), "scene any-hit missed for {:?}", ray);
+            }
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: common::cases(64), ..ProptestConfig::default() })]
+
+    /// Shape queries on a scene find exactly the world triangles brute force finds (each
+    /// instance's triangles carried into world space and tested there), in every form, with
+    /// mirrored and singular placements among them.
+    #[test]
+    fn scene_shape_queries_equal_brute_force(
+        placements in proptest::collection::vec((0u32..3, transform()), 0..10),
+        probes in proptest::collection::vec(((-8.0f32..8.0, -8.0f32..8.0, -8.0f32..8.0), (0.0f32..4.0, 0.0f32..4.0, 0.0f32..4.0), (-8.0f32..8.0, -8.0f32..8.0, -8.0f32..8.0), 0.0f32..2.0), 1..12),
+    ) {
+        let library = mesh_library();
+        let mut builder = SceneBuilder::new(BuildParams::sah());
+        for tris in &library {
+            builder.add_triangles(tris).unwrap();
+        }
+        for (mesh, m) in &placements {
+            builder.add_instance(MeshId(*mesh), *m).unwrap();
+        }
+        let scene = builder.build().unwrap();
+        let twin = reference::Scene::new(&library, scene.instances(), Intersector::default());
+        let mut out = vec![SceneTriangle::default(); 4096];
+        for ((x, y, z), (w, h, d), (ex, ey, ez), r) in probes {
+            let corner = Vec3::new(x, y, z);
+            let boxed = Aabb3::new(corner, corner + Vec3::new(w, h, d));
+            let capsule = Capsule::new(corner, Vec3::new(ex, ey, ez), r);
+            let sorted = |mut v: Vec<SceneTriangle>| { v.sort(); v };
+            let want = twin.query(boxed);
+            let r = scene.query(boxed, &mut out);
+            prop_assert!(!r.truncated);
+            prop_assert_eq!(sorted(out[..r.count].to_vec()), want.clone());
+            let mut via_callback = Vec::new();
+            scene.for_each(boxed, |t| via_callback.push(t));
+            prop_assert_eq!(sorted(via_callback), want.clone());
+            let mut stats = SceneStats::<QueryStats, QueryStats>::default();
+            let via_iter: Vec<SceneTriangle> = scene.iter_with_stats(boxed, &mut stats).collect();
+            prop_assert_eq!(stats.blas.candidates as usize, via_iter.len());
+            prop_assert_eq!(sorted(via_iter), want);
+            prop_assert_eq!(sorted(scene.iter(&capsule).collect()), twin.query(capsule));
+            prop_assert_eq!(sorted(scene.iter(corner).collect()), twin.query(corner));
+            // A slice too small is filled and says so.
+            let all = twin.query(capsule.envelope());
+            if !all.is_empty() {
+                let r = scene.query(capsule.envelope(), &mut out[..all.len() - 1]);
+                prop_assert_eq!((r.count, r.truncated), (all.len() - 1, true));
             }
         }
     }
@@ -114,8 +167,8 @@ fn a_mesh_is_built_once_however_many_instances_use_it() {
     assert_eq!(scene.instances().len(), 500);
     assert_eq!(scene.instanced_triangle_count(), 167 * 32 + 333 * 320);
     // Instances share the BLAS rather than copying it.
-    assert!(std::sync::Arc::ptr_eq(&scene.meshes()[0], &scene.meshes()[a as usize]));
-    assert!(SceneBuilder::new(BuildParams::sah()).add_instance(0, Affine3A::IDENTITY).is_err());
+    assert!(std::sync::Arc::ptr_eq(&scene.meshes()[0], &scene.meshes()[a.index()]));
+    assert!(SceneBuilder::new(BuildParams::sah()).add_instance(MeshId(0), Affine3A::IDENTITY).is_err());
 }
 
 #[test]
@@ -149,11 +202,11 @@ fn transformed_rays_keep_t_comparable_across_instances() {
         .unwrap();
     let scene = builder.build().unwrap();
     let ray = Ray::new(Vec3::new(0.1, 0.1, 0.0), Vec3::new(0.0, 0.0, -2.0));
-    let hit = scene.intersect(&ray).unwrap();
+    let hit = scene.closest_hit(&ray).unwrap();
     // t is in units of the world direction (length 2): the small quad at z = -6 is hit at t = 3.
-    assert_eq!((hit.instance, hit.t), (1, 3.0));
+    assert_eq!((hit.instance, hit.hit.t), (InstanceId(1), 3.0));
     let past = Ray::new(Vec3::new(1.0, 1.0, 0.0), Vec3::new(0.0, 0.0, -1.0));
-    assert_eq!(scene.intersect(&past).map(|h| (h.instance, h.t)), Some((0, 10.0)));
-    assert!(scene.occluded(&ray));
-    assert!(!scene.occluded(&Ray::with_range(ray.origin, ray.direction, 0.0, 2.9)));
+    assert_eq!(scene.closest_hit(&past).map(|h| (h.instance, h.hit.t)), Some((InstanceId(0), 10.0)));
+    assert!(scene.any_hit(&ray).is_some());
+    assert!(scene.any_hit(&Ray::with_range(ray.origin, ray.direction(), 0.0, 2.9)).is_none());
 }

@@ -35,9 +35,9 @@ fn no_ray_slips_through_a_closed_mesh_far_from_the_origin() {
             for &target in &targets {
                 let ray = Ray::new(o, target - o);
                 rays += 1;
-                assert!(watertight.intersect(&ray).is_some(), "watertight ray slipped through: {ray:?}");
-                assert!(watertight.occluded(&ray), "watertight shadow ray slipped through: {ray:?}");
-                moller_misses += usize::from(moller.intersect(&ray).is_none());
+                assert!(watertight.closest_hit(&ray).is_some(), "watertight ray slipped through: {ray:?}");
+                assert!(watertight.any_hit(&ray).is_some(), "watertight shadow ray slipped through: {ray:?}");
+                moller_misses += usize::from(moller.closest_hit(&ray).is_none());
             }
         }
         eprintln!("{params:?}: {rays} rays, Möller–Trumbore missed {moller_misses}, watertight 0");

@@ -16,25 +16,35 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // A "cursor" ray straight down through the middle of the scene.
     let above = bounds.centroid() + Vec3::Y * bounds.extent().y;
     let ray = Ray::new(above, -Vec3::Y);
-    match scene.intersect(&ray) {
+    match scene.closest_hit(&ray) {
         Some(hit) => {
-            let instance = &scene.instances()[hit.instance as usize];
-            let name = &data.instances[hit.instance as usize].name;
+            let instance = &scene.instances()[hit.instance.index()];
+            let name = &data.instances[hit.instance.index()].name;
             println!(
                 "picked instance {} ('{name}'), mesh {}, triangle {}, at distance {:.3}",
-                hit.instance, instance.mesh, hit.triangle, hit.t
+                hit.instance, instance.mesh, hit.hit.triangle, hit.hit.t
             );
-            // Everything within a small box around the picked point: the TLAS answers
-            // into a caller buffer, without allocating; `truncated` says if it was too small.
-            let point = ray.at(hit.t);
+            // Everything within a small box around the picked point. The TLAS answers with
+            // instances whose boxes overlap it, into a caller buffer, without allocating;
+            // `truncated` says if the buffer was too small.
+            let point = ray.at(hit.hit.t);
             let near = Aabb3::new(point, point).expand(0.05 * bounds.extent().max_element());
             let mut ids = [0u32; 64];
-            let found = scene.tlas().query_aabb(near, &mut ids);
+            let found = scene.tlas().query(near, &mut ids);
             println!(
                 "{} instance(s) near it{}: {:?}",
                 found.count,
                 if found.truncated { " (more than the buffer holds)" } else { "" },
                 &ids[..found.count]
+            );
+            // The scene answers the same box with the world's triangles that really cross
+            // it (exact tests, each instance's triangles carried into world space).
+            let mut triangles = scene.iter(near);
+            let first = triangles.next();
+            println!(
+                "{} triangle(s) cross that box, the first {:?}",
+                first.iter().count() + triangles.count(),
+                first.map(|t| (t.instance.0, t.triangle))
             );
         }
         None => println!("nothing under the cursor"),

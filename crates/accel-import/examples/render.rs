@@ -33,14 +33,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let sy = 1.0 - (y as f32 + 0.5) / height as f32 * 2.0;
             let direction = forward + right * sx * 0.6 + up * sy * 0.6 * height as f32 / width as f32;
             let ray = Ray::new(eye, direction.normalize());
-            let shade = match scene.intersect(&ray) {
+            let shade = match scene.closest_hit(&ray) {
                 None => [235, 240, 250],
                 Some(hit) => {
                     // The hit names the instance and the triangle in its mesh (input order):
                     // the normal comes from the file's own data, carried into world space.
-                    let instance = &scene.instances()[hit.instance as usize];
-                    let mesh = &data.meshes[instance.mesh as usize];
-                    let [a, b, c] = mesh.indices[hit.triangle as usize].map(|i| mesh.vertices[i as usize]);
+                    let instance = &scene.instances()[hit.instance.index()];
+                    let mesh = &data.meshes[instance.mesh.index()];
+                    let [a, b, c] =
+                        mesh.indices[hit.hit.triangle as usize].map(|i| mesh.vertices[i as usize]);
                     let object_normal = (b - a).cross(c - a);
                     // Normals carry into world space by the inverse transpose.
                     let normal =

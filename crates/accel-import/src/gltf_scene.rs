@@ -3,7 +3,7 @@
 use crate::buffers::{self, Buffers};
 use crate::limits::Budget;
 use crate::{ImportError, InstanceData, MeshData, SceneData};
-use accel_core::{Mat4, Vec3};
+use accel_core::{Affine3A, Mat4, MeshId, Vec3};
 use glam::{Quat, Vec4};
 use gltf::mesh::Mode;
 use std::path::Path;
@@ -149,10 +149,10 @@ fn walk_scene(
             format!("node {} is reached twice (a cycle, or a node with two parents)", node.index()),
         )),
     };
-    let mut stack: Vec<(gltf::Node, Mat4)> = Vec::new();
+    let mut stack: Vec<(gltf::Node, Affine3A)> = Vec::new();
     for root in scene.nodes() {
         reach(&root)?;
-        stack.push((root, Mat4::IDENTITY));
+        stack.push((root, Affine3A::IDENTITY));
     }
     stack.reverse();
     // Nodes whose rotation was renormalised: the first one and how many.
@@ -166,7 +166,7 @@ fn walk_scene(
         if let Some(mesh) = node.mesh() {
             budget.charge("the instances", 1, BYTES_PER_INSTANCE)?;
             data.instances.push(InstanceData {
-                mesh: mesh.index() as u32,
+                mesh: MeshId(mesh.index() as u32),
                 world_from_object: world,
                 name: node.name().unwrap_or_default().to_owned(),
             });
@@ -200,7 +200,7 @@ const BYTES_PER_JSON_STRUCTURE: u64 = 512;
 /// quaternion is normalised, with a warning when it was noticeably off unit length (a
 /// non-unit quaternion would otherwise scale the geometry). Returns the matrix, and
 /// whether the rotation had to be renormalised.
-fn node_matrix(path: &Path, node: &gltf::Node) -> Result<(Mat4, bool), ImportError> {
+fn node_matrix(path: &Path, node: &gltf::Node) -> Result<(Affine3A, bool), ImportError> {
     let bad = |why: String| ImportError::gltf(path, format!("node {}: {why}", node.index()));
     match node.transform() {
         gltf::scene::Transform::Matrix { matrix } => {
@@ -215,7 +215,7 @@ fn node_matrix(path: &Path, node: &gltf::Node) -> Result<(Mat4, bool), ImportErr
                     last_row.x, last_row.y, last_row.z, last_row.w
                 )));
             }
-            Ok((m, false))
+            Ok((Affine3A::from_mat4(m), false))
         }
         gltf::scene::Transform::Decomposed { translation, rotation, scale } => {
             let (t, s, q) =
@@ -227,7 +227,7 @@ fn node_matrix(path: &Path, node: &gltf::Node) -> Result<(Mat4, bool), ImportErr
             if length < 1e-6 {
                 return Err(bad("the rotation quaternion is zero".into()));
             }
-            let matrix = Mat4::from_scale_rotation_translation(s, q / length, t);
+            let matrix = Affine3A::from_scale_rotation_translation(s, q / length, t);
             Ok((matrix, (length - 1.0).abs() > 1e-3))
         }
     }

@@ -47,7 +47,7 @@ pub use limits::{Limits, format_bytes};
 
 use limits::Budget;
 
-use accel_core::{Affine3A, BuildError, BuildParams, Intersector, Mat4, Scene, SceneBuilder, Vec3};
+use accel_core::{Affine3A, BuildError, BuildParams, Intersector, MeshId, Scene, SceneBuilder, Vec3};
 use std::path::Path;
 
 /// One mesh: indexed triangles in object space.
@@ -64,10 +64,12 @@ pub struct MeshData {
 /// One placement of a mesh.
 #[derive(Clone, Debug, PartialEq)]
 pub struct InstanceData {
-    /// Index into [`SceneData::meshes`].
-    pub mesh: u32,
-    /// Object to world transform (the product of the node's ancestors' transforms).
-    pub world_from_object: Mat4,
+    /// The mesh it places: an index into [`SceneData::meshes`], and the id the mesh gets
+    /// in the [`Scene`] that [`SceneData::build_scene`] builds.
+    pub mesh: MeshId,
+    /// Object to world transform (the product of the node's ancestors' transforms), the
+    /// type [`SceneBuilder::add_instance`] takes.
+    pub world_from_object: Affine3A,
     /// The node's (or OBJ object's) name.
     pub name: String,
 }
@@ -95,7 +97,7 @@ impl SceneData {
 
     /// Triangles in the scene: each instance counts its mesh's triangles.
     pub fn instanced_triangle_count(&self) -> usize {
-        self.instances.iter().filter_map(|i| self.meshes.get(i.mesh as usize)).map(|m| m.indices.len()).sum()
+        self.instances.iter().filter_map(|i| self.meshes.get(i.mesh.index())).map(|m| m.indices.len()).sum()
     }
 
     /// Builds the scene: one BLAS per mesh (built once), the TLAS over the instances.
@@ -116,7 +118,7 @@ impl SceneData {
             builder.add_mesh(&mesh.vertices, &mesh.indices)?;
         }
         for instance in &self.instances {
-            builder.add_instance(instance.mesh, Affine3A::from_mat4(instance.world_from_object))?;
+            builder.add_instance(instance.mesh, instance.world_from_object)?;
         }
         builder.build()
     }

@@ -8,7 +8,7 @@
 
 use crate::limits::Budget;
 use crate::{ImportError, InstanceData, MeshData, SceneData};
-use accel_core::{Mat4, Vec3};
+use accel_core::{Affine3A, MeshId, Vec3};
 use std::borrow::Cow;
 use std::io::Read;
 use std::path::Path;
@@ -183,8 +183,8 @@ pub(crate) fn load(path: &Path, bytes: Vec<u8>, budget: &mut Budget) -> Result<S
         }
         let id = data.meshes.len() as u32;
         data.instances.push(InstanceData {
-            mesh: id,
-            world_from_object: Mat4::IDENTITY,
+            mesh: MeshId(id),
+            world_from_object: Affine3A::IDENTITY,
             name: model.name.clone(),
         });
         data.meshes.push(MeshData { name: model.name, vertices, indices });

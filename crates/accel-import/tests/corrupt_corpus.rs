@@ -152,7 +152,7 @@ fn a_non_unit_quaternion_is_normalised_with_a_warning() {
     let data = accel_import::load(&corpus("non_unit_quaternion.gltf")).unwrap();
     let m = data.instances[0].world_from_object;
     // [0, 0, 0, 2] is the identity rotation at twice unit length: once, it scaled by 4.
-    assert!(m.abs_diff_eq(accel_core::Mat4::IDENTITY, 1e-6), "{m:?}");
+    assert!(m.abs_diff_eq(accel_core::Affine3A::IDENTITY, 1e-6), "{m:?}");
     assert_eq!(data.warnings.len(), 1);
     assert!(data.warnings[0].contains("normalised 1 rotation quaternion(s)"), "{:?}", data.warnings);
 }

@@ -254,14 +254,14 @@ impl BoxSets {
         let mut placements: Vec<Vec<Affine3A>> = vec![Vec::new(); mesh_infos.len()];
         let mut budget = MAX_BLAS_BOXES;
         for instance in scene.instances() {
-            let Some(infos) = mesh_infos.get(instance.mesh as usize) else { continue };
+            let Some(infos) = mesh_infos.get(instance.mesh.index()) else { continue };
             // Twice: every node, and the leaves again.
             let cost = 2 * infos.len();
             if cost > budget || instance.world_bounds.is_empty() {
                 continue;
             }
             budget -= cost;
-            placements[instance.mesh as usize].push(instance.world_from_object);
+            placements[instance.mesh.index()].push(instance.world_from_object);
             sets.blas_instances_shown += 1;
         }
         let trees: Vec<(&[NodeInfo], &[Affine3A])> =

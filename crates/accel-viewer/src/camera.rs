@@ -20,7 +20,7 @@ const MAX_PITCH: f32 = 1.55;
 /// camera.frame(&Aabb3::new(Vec3::splat(-1.0), Vec3::splat(1.0)));
 /// let ray = camera.ray_through([0.5, 0.5], 1.0);
 /// // The centre of the view looks at the target.
-/// assert!(ray.direction.normalize().dot((camera.target - camera.eye()).normalize()) > 0.999);
+/// assert!(ray.direction().normalize().dot((camera.target - camera.eye()).normalize()) > 0.999);
 /// ```
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct OrbitCamera {
@@ -131,7 +131,7 @@ mod tests {
         let view_projection = camera.view_projection(aspect);
         for fraction in [[0.5, 0.5], [0.1, 0.2], [0.9, 0.7], [0.0, 1.0]] {
             let ray = camera.ray_through(fraction, aspect);
-            let point = ray.origin + ray.direction * camera.distance;
+            let point = ray.origin + ray.direction() * camera.distance;
             let clip = view_projection * point.extend(1.0);
             let ndc = clip.truncate() / clip.w;
             let back = [(ndc.x + 1.0) * 0.5, (1.0 - ndc.y) * 0.5];

@@ -45,8 +45,8 @@ impl MeshGeometry {
         let mut geometry = MeshGeometry::default();
         let mut by_mesh: Vec<Vec<InstanceTransform>> = vec![Vec::new(); data.meshes.len()];
         for instance in &data.instances {
-            if let Some(list) = by_mesh.get_mut(instance.mesh as usize) {
-                let m = instance.world_from_object.transpose();
+            if let Some(list) = by_mesh.get_mut(instance.mesh.index()) {
+                let m = accel_core::Mat4::from(instance.world_from_object).transpose();
                 list.push(InstanceTransform {
                     rows: [m.x_axis.to_array(), m.y_axis.to_array(), m.z_axis.to_array()],
                 });
@@ -79,8 +79,9 @@ impl MeshGeometry {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use accel_core::{Affine3A, MeshId};
     use accel_import::{InstanceData, MeshData};
-    use glam::{Mat4, Vec3};
+    use glam::Vec3;
 
     #[test]
     fn instances_group_by_mesh_and_keep_their_transforms() {
@@ -91,12 +92,17 @@ mod tests {
         };
         let place = |mesh, x: f32| InstanceData {
             mesh,
-            world_from_object: Mat4::from_translation(Vec3::new(x, 0.0, 0.0)),
+            world_from_object: Affine3A::from_translation(Vec3::new(x, 0.0, 0.0)),
             name: String::new(),
         };
         let data = SceneData {
             meshes: vec![tri(1.0), tri(2.0), tri(3.0)],
-            instances: vec![place(1, 5.0), place(0, 1.0), place(1, 7.0), place(9, 0.0)],
+            instances: vec![
+                place(MeshId(1), 5.0),
+                place(MeshId(0), 1.0),
+                place(MeshId(1), 7.0),
+                place(MeshId(9), 0.0),
+            ],
             ..SceneData::default()
         };
         let g = MeshGeometry::from_scene(&data);

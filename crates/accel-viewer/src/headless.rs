@@ -221,8 +221,8 @@ pub fn run(frame: &HeadlessFrame) -> Result<HeadlessReport, HeadlessError> {
             Some(h) => format!(
                 "hit instance {} triangle {} at t = {:.4}; {} TLAS + {} BLAS nodes tested, {} triangle tests",
                 h.hit.instance,
-                h.hit.triangle,
-                h.hit.t,
+                h.hit.hit.triangle,
+                h.hit.hit.t,
                 p.tlas.nodes_visited,
                 p.blas.nodes_visited,
                 p.blas.primitive_tests

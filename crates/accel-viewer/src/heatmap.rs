@@ -41,7 +41,7 @@ impl Heatmap {
                 let fraction = [(x as f32 + 0.5) / width as f32, (y as f32 + 0.5) / height as f32];
                 let ray = camera.ray_through(fraction, aspect);
                 let mut stats = SceneStats::default();
-                scene.intersect_with_stats(&ray, &mut stats);
+                scene.closest_hit_with_stats(&ray, &mut stats);
                 *cell = stats.nodes_visited().min(u32::MAX as u64) as u32;
             }
         });
@@ -96,7 +96,7 @@ mod tests {
         let centre = (15 * 40 + 20) as usize;
         let ray = camera.ray_through([20.5 / 40.0, 15.5 / 30.0], 40.0 / 30.0);
         let mut stats = SceneStats::default();
-        assert!(scene.intersect_with_stats(&ray, &mut stats).is_some());
+        assert!(scene.closest_hit_with_stats(&ray, &mut stats).is_some());
         assert_eq!(map.nodes[centre] as u64, stats.nodes_visited());
         // Corners miss the sphere and cost less than the middle.
         assert!(map.nodes[0] < map.nodes[centre]);

@@ -245,10 +245,10 @@ fn pick_section(app: &mut ViewerApp, ui: &mut Ui) {
             } else {
                 format!("mesh {} ({})", h.mesh, h.mesh_name)
             };
-            ui.label(format!("hit: instance {}, {mesh}, triangle {}", h.hit.instance, h.hit.triangle));
+            ui.label(format!("hit: instance {}, {mesh}, triangle {}", h.hit.instance, h.hit.hit.triangle));
             ui.label(format!(
                 "t = {:.4}, point ({:.3}, {:.3}, {:.3})",
-                h.hit.t, h.point.x, h.point.y, h.point.z
+                h.hit.hit.t, h.point.x, h.point.y, h.point.z
             ));
         }
         None => {

@@ -3,7 +3,7 @@
 
 use crate::boxes::BoxInstance;
 use crate::document::Document;
-use accel_core::{Affine3A, NodeRecorder, QueryStats, Ray, SceneHit};
+use accel_core::{Affine3A, MeshId, NodeRecorder, QueryStats, Ray, SceneHit, SceneStats};
 use glam::Vec3;
 
 /// TLAS nodes the ray entered.
@@ -25,7 +25,7 @@ pub struct PickedHit {
     /// World-space hit point.
     pub point: Vec3,
     /// The instance's mesh.
-    pub mesh: u32,
+    pub mesh: MeshId,
     /// The mesh's name (may be empty).
     pub mesh_name: String,
 }
@@ -54,8 +54,9 @@ pub struct Pick {
 /// Casts `ray` through `doc`'s scene.
 pub fn pick(doc: &Document, ray: Ray) -> Pick {
     let scene = &doc.scene;
-    let (mut tlas, mut blas) = (NodeRecorder::default(), NodeRecorder::default());
-    let hit = scene.intersect_observed(&ray, &mut tlas, &mut blas);
+    let mut recorded = SceneStats::<NodeRecorder, NodeRecorder>::default();
+    let hit = scene.closest_hit_with_stats(&ray, &mut recorded);
+    let SceneStats { tlas, blas } = recorded;
     let mut highlight = Vec::with_capacity(tlas.visits.len() + blas.visits.len() + 8);
 
     let tlas_nodes = scene.tlas().bvh().nodes();
@@ -65,9 +66,9 @@ pub fn pick(doc: &Document, ray: Ray) -> Pick {
         }
     }
     let hit_leaf = hit.and_then(|h| {
-        let instance = scene.instances().get(h.instance as usize)?;
-        let bvh = scene.meshes().get(instance.mesh as usize)?.bvh();
-        let slot = bvh.indices().iter().position(|&id| id == h.triangle)?;
+        let instance = scene.instances().get(h.instance.index())?;
+        let bvh = scene.meshes().get(instance.mesh.index())?.bvh();
+        let slot = bvh.indices().iter().position(|&id| id == h.hit.triangle)?;
         let leaf = bvh.nodes().iter().position(|n| n.is_leaf() && n.leaf_range().contains(&slot))?;
         Some((h.instance, leaf as u32))
     });
@@ -77,8 +78,8 @@ pub fn pick(doc: &Document, ray: Ray) -> Pick {
         if instances_entered.last() != Some(&instance_id) && !instances_entered.contains(&instance_id) {
             instances_entered.push(instance_id);
         }
-        let Some(instance) = scene.instances().get(instance_id as usize) else { continue };
-        let Some(mesh) = scene.meshes().get(instance.mesh as usize) else { continue };
+        let Some(instance) = scene.instance(instance_id) else { continue };
+        let Some(mesh) = scene.meshes().get(instance.mesh.index()) else { continue };
         let Some(node) = mesh.bvh().nodes().get(visit.node as usize) else { continue };
         let colour = if hit_leaf == Some((instance_id, visit.node)) {
             HIT
@@ -92,15 +93,15 @@ pub fn pick(doc: &Document, ray: Ray) -> Pick {
 
     let radius = 0.5 * (scene.bounds().max - scene.bounds().min).length();
     let picked = hit.map(|h| {
-        let point = ray.origin + ray.direction * h.t;
-        let mesh = scene.instances().get(h.instance as usize).map_or(0, |i| i.mesh);
-        let mesh_name = doc.data.meshes.get(mesh as usize).map(|m| m.name.clone()).unwrap_or_default();
+        let point = ray.at(h.hit.t);
+        let mesh = scene.instance(h.instance).map_or(MeshId(0), |i| i.mesh);
+        let mesh_name = doc.data.meshes.get(mesh.index()).map(|m| m.name.clone()).unwrap_or_default();
         PickedHit { hit: h, point, mesh, mesh_name }
     });
     let end = match &picked {
         Some(p) => p.point,
         None => {
-            ray.origin + ray.direction * (ray.origin.distance(scene.bounds().centroid()) + radius).max(1.0)
+            ray.origin + ray.direction() * (ray.origin.distance(scene.bounds().centroid()) + radius).max(1.0)
         }
     };
     highlight.push(BoxInstance::segment(ray.origin, end, RAY));
@@ -129,9 +130,9 @@ pub fn pick(doc: &Document, ray: Ray) -> Pick {
 
 /// The hit triangle's corners in world space, from the loaded mesh.
 fn hit_triangle(doc: &Document, hit: &SceneHit) -> Option<[Vec3; 3]> {
-    let instance = doc.scene.instances().get(hit.instance as usize)?;
-    let mesh = doc.data.meshes.get(instance.mesh as usize)?;
-    let [a, b, c] = *mesh.indices.get(hit.triangle as usize)?;
+    let instance = doc.scene.instances().get(hit.instance.index())?;
+    let mesh = doc.data.meshes.get(instance.mesh.index())?;
+    let [a, b, c] = *mesh.indices.get(hit.hit.triangle as usize)?;
     let corner =
         |i: u32| mesh.vertices.get(i as usize).map(|&v| instance.world_from_object.transform_point3(v));
     Some([corner(a)?, corner(b)?, corner(c)?])
@@ -151,15 +152,16 @@ mod tests {
         let ray = Ray::new(origin, (target - origin).normalize());
         let p = pick(&doc, ray);
         let hit = p.hit.as_ref().expect("a ray down at an instance's centre hits the demo");
-        assert_eq!(Some(hit.hit), doc.scene.intersect(&ray));
+        assert_eq!(Some(hit.hit), doc.scene.closest_hit(&ray));
         assert!(p.tlas_nodes > 0 && p.blas_nodes > 0 && p.instances_entered > 0);
         // Each leaf the walk tests is one binary leaf or a gathered subtree of at most
-        // RAY_LEAF_GATHER triangles (so as many leaves at most), all drawn; one is the hit's.
+        // eight triangles (the wide walk's gather size, so as many leaves at most), all
+        // drawn; one is the hit's.
         let leaves_drawn =
             p.highlight.iter().filter(|h| h.colour_depth == crate::colour::pack(LEAF_TESTED)).count() + 1;
         let walk_leaves = p.blas.leaves_visited as usize;
         assert!(
-            walk_leaves <= leaves_drawn && leaves_drawn <= walk_leaves * accel_core::RAY_LEAF_GATHER,
+            walk_leaves <= leaves_drawn && leaves_drawn <= walk_leaves * 8,
             "{walk_leaves} walk leaves, {leaves_drawn} drawn"
         );
         assert_eq!(p.highlight.len(), p.tlas_nodes + p.blas_nodes + 1 + 3 + 3);

@@ -93,8 +93,8 @@ fn a_click_on_the_mesh_hits_and_a_click_on_empty_space_misses() {
     assert!(pick.blas.primitive_tests > 0 && pick.blas_nodes > 0);
     let doc = h.state().document().expect("open");
     assert_eq!(
-        doc.scene.intersect(&pick.ray).map(|x| (x.instance, x.triangle)),
-        Some((hit.hit.instance, hit.hit.triangle))
+        doc.scene.closest_hit(&pick.ray).map(|x| (x.instance, x.hit.triangle)),
+        Some((hit.hit.instance, hit.hit.hit.triangle))
     );
     h.get_by_label_contains("hit: instance");
 

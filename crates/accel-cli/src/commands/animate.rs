@@ -69,7 +69,7 @@ impl Workload {
 fn query_cost(tlas: &EntityTlas, queries: &[Aabb3], out: &mut [u32]) -> f64 {
     let mut stats = QueryStats::default();
     for q in queries {
-        tlas.query_aabb_with_stats(*q, out, &mut stats);
+        tlas.query_with_stats(*q, out, &mut stats);
     }
     stats.nodes_visited as f64 / queries.len().max(1) as f64
 }

@@ -14,7 +14,7 @@ use crate::cli::{BenchArgs, BuildOptions, Builder};
 use crate::failure::{Failure, Result};
 use crate::output::{Report, emit, say};
 use crate::scene_input;
-use accel_core::{Affine3A, Ray, Triangle, TriangleBlas, triangles_from_indexed};
+use accel_core::{Ray, Triangle, TriangleBlas};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::process::ExitCode;
@@ -83,13 +83,13 @@ fn timed<T>(repeats: usize, mut f: impl FnMut() -> T) -> (f64, T) {
 }
 
 fn obvhs_ray(r: &Ray) -> obvhs::ray::Ray {
-    obvhs::ray::Ray::new(r.origin.into(), r.direction.into(), r.t_min, r.t_max)
+    obvhs::ray::Ray::new(r.origin.into(), r.direction().into(), r.t_min, r.t_max)
 }
 
 /// Closest-hit distance of one ray (infinity for a miss).
 fn closest(s: &Structures, engine: Engine, r: &Ray) -> f32 {
     match engine {
-        Engine::Accel => s.accel.intersect(r).map_or(f32::INFINITY, |h| h.t),
+        Engine::Accel => s.accel.closest_hit(r).map_or(f32::INFINITY, |h| h.t),
         Engine::ObvhsBvh2 => {
             let mut hit = obvhs::ray::RayHit::none();
             s.bvh2.ray_traverse(obvhs_ray(r), &mut hit, |ray, id| s.bvh2_tris[id].intersect(ray));
@@ -106,7 +106,7 @@ fn closest(s: &Structures, engine: Engine, r: &Ray) -> f32 {
 /// Any-hit (shadow) test of one ray.
 fn occluded(s: &Structures, engine: Engine, r: &Ray) -> bool {
     match engine {
-        Engine::Accel => s.accel.occluded(r),
+        Engine::Accel => s.accel.any_hit(r).is_some(),
         Engine::ObvhsBvh2 => {
             !s.bvh2.ray_traverse_miss(obvhs_ray(r), |ray, id| s.bvh2_tris[id].intersect(ray))
         }
@@ -309,10 +309,10 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
     // out, and the comparison would not be of the same work).
     let mut world: Vec<Triangle> = Vec::new();
     for inst in &data.instances {
-        let Some(mesh) = data.meshes.get(inst.mesh as usize) else { continue };
-        let m = Affine3A::from_mat4(inst.world_from_object);
+        let Some(mesh) = data.meshes.get(inst.mesh.index()) else { continue };
+        let m = inst.world_from_object;
         let tris =
-            triangles_from_indexed(&mesh.vertices, &mesh.indices).map_err(|e| Failure::in_file(&path, e))?;
+            Triangle::from_indexed(&mesh.vertices, &mesh.indices).map_err(|e| Failure::in_file(&path, e))?;
         world.extend(
             tris.iter()
                 .map(|t| {
@@ -390,7 +390,7 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
         agreement.push(Agreement { rays: kind, agree, of: rays.len() });
         let mut stats = accel_core::QueryStats::default();
         for r in rays.iter() {
-            s.accel.intersect_with_stats(r, &mut stats);
+            s.accel.closest_hit_with_stats(r, &mut stats);
         }
         let per_ray = stats.nodes_visited as f64 / rays.len() as f64;
         for (query, threaded) in [("closest", false), ("any", false), ("closest", true)] {

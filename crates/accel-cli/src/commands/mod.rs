@@ -109,9 +109,9 @@ pub fn trace_rays(scene: &Scene, rays: &[Ray], any_hit: bool, threads: usize) ->
             .iter()
             .map(|r| {
                 if any_hit {
-                    scene.first_hit_with_stats(r, &mut stats)
+                    scene.any_hit_with_stats(r, &mut stats)
                 } else {
-                    scene.intersect_with_stats(r, &mut stats)
+                    scene.closest_hit_with_stats(r, &mut stats)
                 }
             })
             .collect();

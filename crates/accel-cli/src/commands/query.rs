@@ -51,7 +51,7 @@ pub fn run(args: &QueryArgs, budget: &mut Budget) -> Result<ExitCode> {
     let mut query_seconds = 0.0;
     for q in &queries {
         let start = Instant::now();
-        let r = tlas.query_aabb_with_stats(*q, &mut buffer, &mut stats);
+        let r = tlas.query_with_stats(*q, &mut buffer, &mut stats);
         query_seconds += start.elapsed().as_secs_f64();
         debug_assert!(!r.truncated);
         // Every query may find every entity: the answers are charged as they come.

@@ -54,7 +54,7 @@ pub fn run(args: &RenderArgs, budget: &mut Budget) -> Result<ExitCode> {
                     .map(|x| {
                         let ray = camera.ray(x, y, w, image_h);
                         let mut stats = SceneStats::default();
-                        let hit = loaded.scene.intersect_with_stats(&ray, &mut stats);
+                        let hit = loaded.scene.closest_hit_with_stats(&ray, &mut stats);
                         (hit, stats.nodes_visited())
                     })
                     .collect();
@@ -70,25 +70,25 @@ pub fn run(args: &RenderArgs, budget: &mut Budget) -> Result<ExitCode> {
     let max_nodes = samples.iter().map(|s| s.1).max().unwrap_or(0);
     let (t_near, t_far) = samples
         .iter()
-        .filter_map(|s| s.0.map(|h| h.t))
+        .filter_map(|s| s.0.map(|h| h.hit.t))
         .fold((f32::INFINITY, 0.0f32), |(lo, hi), t| (lo.min(t), hi.max(t)));
     for (i, (hit, nodes)) in samples.iter().enumerate() {
         let (x, y) = ((i as u32 % w) as i64, (i as u32 / w) as i64);
         let ray = camera.ray(x as u32, y as u32, w, image_h);
         let colour = match (args.mode, hit) {
             (RenderMode::Heatmap, _) => heat(*nodes as f32 / max_nodes.max(1) as f32),
-            (_, None) => sky(ray.direction),
+            (_, None) => sky(ray.direction()),
             (RenderMode::Depth, Some(h)) => {
-                let f = if t_far > t_near { (h.t - t_near) / (t_far - t_near) } else { 0.0 };
+                let f = if t_far > t_near { (h.hit.t - t_near) / (t_far - t_near) } else { 0.0 };
                 let g = (255.0 * (1.0 - f).powf(1.5)) as u8;
                 [g, g, g]
             }
             (RenderMode::Normals, Some(h)) => {
-                let n = world_normal(&loaded, h, ray.direction);
+                let n = world_normal(&loaded, h, ray.direction());
                 let c = (n * 0.5 + Vec3::splat(0.5)) * 255.0;
                 [c.x as u8, c.y as u8, c.z as u8]
             }
-            (RenderMode::Shaded, Some(h)) => shade(&loaded, h, ray.direction),
+            (RenderMode::Shaded, Some(h)) => shade(&loaded, h, ray.direction()),
         };
         image.set(x, y, colour);
     }
@@ -143,9 +143,9 @@ impl Report for RenderReport {
 
 /// The unit world-space geometric normal at a hit, turned to face the viewer.
 fn world_normal(loaded: &LoadedScene, hit: &SceneHit, view: Vec3) -> Vec3 {
-    let instance = &loaded.scene.instances()[hit.instance as usize];
-    let mesh = &loaded.data.meshes[instance.mesh as usize];
-    let Some(&[a, b, c]) = mesh.indices.get(hit.triangle as usize) else { return -view };
+    let instance = &loaded.scene.instances()[hit.instance.index()];
+    let mesh = &loaded.data.meshes[instance.mesh.index()];
+    let Some(&[a, b, c]) = mesh.indices.get(hit.hit.triangle as usize) else { return -view };
     let p = |i: u32| mesh.vertices[i as usize];
     let object_normal = (p(b) - p(a)).cross(p(c) - p(a));
     // Normals transform by the inverse transpose.
@@ -158,7 +158,7 @@ fn world_normal(loaded: &LoadedScene, hit: &SceneHit, view: Vec3) -> Vec3 {
 fn shade(loaded: &LoadedScene, hit: &SceneHit, view: Vec3) -> [u8; 3] {
     let n = world_normal(loaded, hit, view);
     let light = Vec3::new(0.45, 0.8, 0.35).normalize();
-    let mesh = loaded.scene.instances()[hit.instance as usize].mesh;
+    let mesh = loaded.scene.instances()[hit.instance.index()].mesh;
     const PALETTE: [[f32; 3]; 6] = [
         [0.55, 0.62, 0.4],
         [0.6, 0.58, 0.55],
@@ -167,7 +167,7 @@ fn shade(loaded: &LoadedScene, hit: &SceneHit, view: Vec3) -> [u8; 3] {
         [0.7, 0.7, 0.75],
         [0.6, 0.5, 0.75],
     ];
-    let base = PALETTE[mesh as usize % PALETTE.len()];
+    let base = PALETTE[mesh.index() % PALETTE.len()];
     let lit = 0.25 + 0.75 * n.dot(light).max(0.0);
     base.map(|c| ((c * lit).sqrt().min(1.0) * 255.0) as u8)
 }

@@ -75,7 +75,7 @@ impl StatsReport {
         let params = args.build.params();
         let mut users = vec![0usize; scene.meshes().len()];
         for i in scene.instances() {
-            users[i.mesh as usize] += 1;
+            users[i.mesh.index()] += 1;
         }
         let tlas_stats = scene.tlas().bvh().stats();
         let tlas = TreeReport::new(&tlas_stats, tlas_stats.bytes, loaded.tlas_seconds);
@@ -122,7 +122,11 @@ impl StatsReport {
                 .instances()
                 .iter()
                 .enumerate()
-                .map(|(id, i)| InstanceRow { id, mesh: i.mesh, world_bounds: bounds_array(&i.world_bounds) })
+                .map(|(id, i)| InstanceRow {
+                    id,
+                    mesh: i.mesh.0,
+                    world_bounds: bounds_array(&i.world_bounds),
+                })
                 .collect(),
             tlas,
             blas,

@@ -65,9 +65,13 @@ pub fn run(args: &TraceArgs, budget: &mut Budget) -> Result<ExitCode> {
             .hits
             .iter()
             .map(|h| match h {
-                Some(h) => {
-                    HitLine::Hit { t: h.t, instance: h.instance, triangle: h.triangle, u: h.u, v: h.v }
-                }
+                Some(h) => HitLine::Hit {
+                    t: h.hit.t,
+                    instance: h.instance.0,
+                    triangle: h.hit.triangle,
+                    u: h.hit.u,
+                    v: h.hit.v,
+                },
                 None => HitLine::Miss,
             })
             .collect();

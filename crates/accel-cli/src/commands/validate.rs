@@ -22,10 +22,7 @@ use crate::failure::Result;
 use crate::output::{Report, emit, say};
 use crate::scene_input::{self, LoadedScene};
 use accel_core::generate::SplitMix64;
-use accel_core::{
-    Aabb3, Capsule, Intersector, Ray, SceneHit, Triangle, Vec3, reference, triangles_from_indexed,
-    usable_bounds,
-};
+use accel_core::{Aabb3, Capsule, Intersector, PathHit, Ray, SceneHit, Triangle, Vec3, reference};
 use serde::Serialize;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -177,11 +174,11 @@ pub fn run(args: &ValidateArgs, budget: &mut Budget) -> Result<ExitCode> {
         .data
         .meshes
         .iter()
-        .map(|m| triangles_from_indexed(&m.vertices, &m.indices))
+        .map(|m| Triangle::from_indexed(&m.vertices, &m.indices))
         .collect::<std::result::Result<_, _>>()?;
     let extent = scene.bounds().min.abs().max(scene.bounds().max.abs()).max_element();
     let tolerance = |ray: &Ray, t: f32| {
-        (t.abs() + (ray.origin.abs().max_element() + extent) / ray.direction.length()) / 32_768.0
+        (t.abs() + (ray.origin.abs().max_element() + extent) / ray.direction().length()) / 32_768.0
     };
     let start = Instant::now();
     let mut checks = vec![geometry_check(&meshes), structure_check(&loaded, &meshes)];
@@ -203,15 +200,15 @@ pub fn run(args: &ValidateArgs, budget: &mut Budget) -> Result<ExitCode> {
 
     let mut closest = sampled("closest hit vs brute force");
     for (ray, got) in sample_rays.iter().zip(&traced.hits) {
-        let want = reference::scene_closest_hit(&meshes, scene.instances(), ray, intersector);
-        closest.count(compare_hits(*got, want, tolerance(ray, want.map_or(0.0, |w| w.t)), ray));
+        let want = reference::Scene::new(&meshes, scene.instances(), intersector).closest_hit(ray);
+        closest.count(compare_hits(*got, want, tolerance(ray, want.map_or(0.0, |w| w.hit.t)), ray));
     }
     checks.push(closest);
 
     let mut any = sampled("any hit vs brute force");
     for ray in sample_rays {
-        let got = scene.occluded(ray);
-        let want = reference::scene_any_hit(&meshes, scene.instances(), ray, intersector);
+        let got = scene.any_hit(ray).is_some();
+        let want = reference::Scene::new(&meshes, scene.instances(), intersector).any_hit(ray).is_some();
         let outcome = if got == want {
             Outcome::Agree
         } else {
@@ -219,7 +216,7 @@ pub fn run(args: &ValidateArgs, budget: &mut Budget) -> Result<ExitCode> {
             let all_grazing = scene.instances().iter().all(|inst| {
                 let local = inst.object_ray(ray);
                 inst.world_bounds.is_empty()
-                    || meshes[inst.mesh as usize].iter().filter(|t| t.is_usable()).all(|t| {
+                    || meshes[inst.mesh.index()].iter().filter(|t| t.is_usable()).all(|t| {
                         t.intersect_with(intersector, &local, local.t_max).is_none_or(|h| grazing(h.u, h.v))
                     })
             });
@@ -235,6 +232,8 @@ pub fn run(args: &ValidateArgs, budget: &mut Budget) -> Result<ExitCode> {
     checks.push(blas_capsule_checks(&loaded, &meshes, args.seed, 500));
     checks.push(path_checks(&loaded, &meshes, args.seed, (sample / 8).max(20), intersector, &tolerance));
     checks.push(obvhs_check(&loaded, &meshes, &rays, &traced.hits, &tolerance));
+    // Last, so that the earlier checks keep their places in the report.
+    checks.push(scene_shape_checks(&loaded, &meshes, args.seed, 200));
     let seconds = start.elapsed().as_secs_f64();
 
     let pass = checks.iter().all(Check::passes);
@@ -252,16 +251,16 @@ pub fn run(args: &ValidateArgs, budget: &mut Budget) -> Result<ExitCode> {
 
 /// The rule for two scene hits, `want` being the reference.
 fn compare_hits(got: Option<SceneHit>, want: Option<SceneHit>, tol: f32, ray: &Ray) -> Outcome {
-    match (got, want) {
+    match (got.map(|g| (g.instance, g.hit)), want.map(|w| (w.instance, w.hit))) {
         (None, None) => Outcome::Agree,
-        (Some(g), Some(w)) if (g.instance, g.triangle) == (w.instance, w.triangle) => {
+        (Some((gi, g)), Some((wi, w))) if (gi, g.triangle) == (wi, w.triangle) => {
             if (g.t, g.u, g.v) == (w.t, w.u, w.v) { Outcome::Agree } else { Outcome::Disagree }
         }
-        (Some(g), Some(w)) if g.t >= w.t && g.t - w.t <= tol => Outcome::Tie,
-        (_, Some(w)) if grazing(w.u, w.v) || ray.t_max - w.t <= tol || w.t - ray.t_min <= tol => {
+        (Some((_, g)), Some((_, w))) if g.t >= w.t && g.t - w.t <= tol => Outcome::Tie,
+        (_, Some((_, w))) if grazing(w.u, w.v) || ray.t_max - w.t <= tol || w.t - ray.t_min <= tol => {
             Outcome::Grazing
         }
-        (Some(g), _) if grazing(g.u, g.v) => Outcome::Grazing,
+        (Some((_, g)), _) if grazing(g.u, g.v) => Outcome::Grazing,
         _ => Outcome::Disagree,
     }
 }
@@ -314,7 +313,7 @@ fn structure_check(loaded: &LoadedScene, meshes: &[Vec<Triangle>]) -> Check {
     let outcome = record(scene.tlas().bvh().validate(&boxes), "TLAS".into());
     c.count(outcome);
     for (id, (blas, tris)) in scene.meshes().iter().zip(meshes).enumerate() {
-        let outcome = record(blas.bvh().validate(&usable_bounds(tris)), format!("BLAS {id}"));
+        let outcome = record(blas.validate(tris), format!("BLAS {id}"));
         c.count(outcome);
     }
     c.note = if failures.is_empty() { "TLAS and every BLAS".into() } else { failures.join("; ") };
@@ -336,11 +335,14 @@ fn tlas_checks(loaded: &LoadedScene, seed: u64, count: usize) -> Check {
         } else {
             Aabb3::new(p, p).expand(rng.range(0.0, 0.1) * b.extent().max_element())
         };
-        let r = scene.tlas().query_aabb(q, &mut out);
+        let r = scene.tlas().query(q, &mut out);
         let mut got = out[..r.count].to_vec();
         got.sort_unstable();
-        let want =
-            if k % 2 == 0 { reference::point_query(&boxes, p) } else { reference::aabb_query(&boxes, &q) };
+        let want = if k % 2 == 0 {
+            reference::EntityTlas::new(&boxes).query(p)
+        } else {
+            reference::EntityTlas::new(&boxes).query(q)
+        };
         c.count(if got == want && !r.truncated { Outcome::Agree } else { Outcome::Disagree });
     }
     c
@@ -360,12 +362,12 @@ fn tlas_capsule_checks(loaded: &LoadedScene, seed: u64, count: usize) -> Check {
         let a = rng.point_in(&b);
         let capsule =
             Capsule::new(a, a + rng.unit_vector() * rng.range(0.0, 0.2 * size), rng.range(0.0, 0.02 * size));
-        let r = scene.tlas().query_capsule(&capsule, &mut out);
+        let r = scene.tlas().query(capsule, &mut out);
         let mut got = out[..r.count].to_vec();
         got.sort_unstable();
-        let envelope = reference::aabb_query(&boxes, &capsule.envelope());
-        let ok =
-            got == reference::capsule_query(&boxes, &capsule) && got.iter().all(|id| envelope.contains(id));
+        let envelope = reference::EntityTlas::new(&boxes).query(capsule.envelope());
+        let ok = got == reference::EntityTlas::new(&boxes).query(capsule)
+            && got.iter().all(|id| envelope.contains(id));
         c.count(if ok { Outcome::Agree } else { Outcome::Disagree });
     }
     c
@@ -388,10 +390,10 @@ fn blas_capsule_checks(loaded: &LoadedScene, meshes: &[Vec<Triangle>], seed: u64
         let capsule =
             Capsule::new(a, a + rng.unit_vector() * rng.range(0.0, 0.3 * size), rng.range(0.0, 0.03 * size));
         out.resize(tris.len(), 0);
-        let r = blas.query_capsule(&capsule, &mut out);
+        let r = blas.query(capsule, &mut out);
         let mut got = out[..r.count].to_vec();
         got.sort_unstable();
-        c.count(if got == reference::capsule_triangles(tris, &capsule) {
+        c.count(if got == reference::TriangleBlas::new(tris, Intersector::default()).query(capsule) {
             Outcome::Agree
         } else {
             Outcome::Disagree
@@ -425,13 +427,16 @@ fn path_checks(
             .collect();
         let radius = 0.02 * size / 16.0;
         let got = scene.trace_path(&points, radius);
-        let want = reference::path_first_hit(meshes, scene.instances(), &points, radius, intersector);
+        let want = reference::Scene::new(meshes, scene.instances(), intersector).trace_path(&points, radius);
         let outcome = match (got, want) {
             (None, None) => Outcome::Agree,
-            (Some(g), Some(w)) if g.segment == w.segment => {
-                let ray = accel_core::segment_ray(points[w.segment as usize], points[w.segment as usize + 1]);
+            (
+                Some(PathHit { segment: gs, hit: SceneHit { instance: gi, hit: g }, .. }),
+                Some(PathHit { segment: ws, hit: SceneHit { instance: wi, hit: w }, .. }),
+            ) if gs == ws => {
+                let ray = Ray::from_segment(points[ws as usize], points[ws as usize + 1]);
                 let tol = ray.map_or(0.0, |r| tolerance(&r, w.t));
-                if (g.instance, g.triangle) == (w.instance, w.triangle) && g.t == w.t {
+                if (gi, g.triangle) == (wi, w.triangle) && g.t == w.t {
                     Outcome::Agree
                 } else if (g.t - w.t).abs() <= tol {
                     Outcome::Tie
@@ -441,8 +446,8 @@ fn path_checks(
                     Outcome::Disagree
                 }
             }
-            (_, Some(w)) if grazing(w.u, w.v) => Outcome::Grazing,
-            (Some(g), _) if grazing(g.u, g.v) => Outcome::Grazing,
+            (_, Some(w)) if grazing(w.hit.hit.u, w.hit.hit.v) => Outcome::Grazing,
+            (Some(g), _) if grazing(g.hit.hit.u, g.hit.hit.v) => Outcome::Grazing,
             _ => Outcome::Disagree,
         };
         c.count(outcome);
@@ -469,15 +474,40 @@ fn blas_box_checks(loaded: &LoadedScene, meshes: &[Vec<Triangle>], seed: u64, co
         let p = rng.point_in(&blas.bounds());
         let q = Aabb3::new(p, p).expand(rng.range(0.0, 0.05) * blas.bounds().extent().max_element());
         out.resize(tris.len(), 0);
-        let r = blas.query_aabb(q, &mut out);
+        let r = blas.query(q, &mut out);
         let mut got = out[..r.count].to_vec();
         got.sort_unstable();
-        c.count(if got == reference::triangles_overlapping(tris, &q) {
+        c.count(if got == reference::TriangleBlas::new(tris, Intersector::default()).query(q) {
             Outcome::Agree
         } else {
             Outcome::Disagree
         });
     }
+    c
+}
+
+/// Scene box and capsule queries (the world's triangles, in world space) against brute
+/// force over every instance's triangles.
+fn scene_shape_checks(loaded: &LoadedScene, meshes: &[Vec<Triangle>], seed: u64, count: usize) -> Check {
+    let scene = &loaded.scene;
+    let mut c = Check::new("scene box + capsule queries");
+    let mut rng = SplitMix64::new(seed ^ 0x5CE7);
+    let b = if scene.bounds().is_valid() { scene.bounds() } else { Aabb3::new(Vec3::ZERO, Vec3::ONE) };
+    let size = b.extent().max_element();
+    let twin = reference::Scene::new(meshes, scene.instances(), Intersector::default());
+    for k in 0..count {
+        let p = rng.point_in(&b);
+        let q = Aabb3::new(p, p).expand(rng.range(0.0, 0.03) * size);
+        let capsule = Capsule::new(p, rng.point_in(&b), rng.range(0.0, 0.01) * size);
+        let (mut got, want) = if k % 2 == 0 {
+            (scene.iter(q).collect::<Vec<_>>(), twin.query(q))
+        } else {
+            (scene.iter(&capsule).collect::<Vec<_>>(), twin.query(capsule))
+        };
+        got.sort_unstable();
+        c.count(if got == want { Outcome::Agree } else { Outcome::Disagree });
+    }
+    c.note = "boxes up to 3% and capsules up to 1% of the scene's size".into();
     c
 }
 
@@ -496,7 +526,7 @@ fn obvhs_check(
         if inst.world_bounds.is_empty() {
             continue;
         }
-        for (t, tri) in meshes[inst.mesh as usize].iter().enumerate() {
+        for (t, tri) in meshes[inst.mesh.index()].iter().enumerate() {
             let m = &inst.world_from_object;
             world.push(obvhs::triangle::Triangle {
                 v0: m.transform_point3(tri.v0).into(),
@@ -518,7 +548,7 @@ fn obvhs_check(
     );
     for (ray, got) in rays.iter().zip(hits) {
         let mut hit = obvhs::ray::RayHit::none();
-        let o_ray = obvhs::ray::Ray::new(ray.origin.into(), ray.direction.into(), ray.t_min, ray.t_max);
+        let o_ray = obvhs::ray::Ray::new(ray.origin.into(), ray.direction().into(), ray.t_min, ray.t_max);
         let found =
             bvh.ray_traverse(o_ray, &mut hit, |r, id| world[bvh.primitive_indices[id] as usize].intersect(r));
         let theirs = found.then(|| {
@@ -529,19 +559,19 @@ fn obvhs_check(
             (None, None) => Outcome::Agree,
             (Some(g), Some(((inst, tri), t, flat))) => {
                 let tol = tolerance(ray, t);
-                if (g.t - t).abs() <= tol {
-                    if (g.instance, g.triangle) == (inst, tri) { Outcome::Agree } else { Outcome::Tie }
+                if (g.hit.t - t).abs() <= tol {
+                    if (g.instance.0, g.hit.triangle) == (inst, tri) { Outcome::Agree } else { Outcome::Tie }
                 } else {
                     classify_other(
                         ray,
                         &world[flat],
-                        &meshes[scene.instances()[inst as usize].mesh as usize][tri as usize],
+                        &meshes[scene.instances()[inst as usize].mesh.index()][tri as usize],
                         Some(*g),
                     )
                 }
             }
             (Some(g), None) => {
-                if grazing(g.u, g.v) {
+                if grazing(g.hit.u, g.hit.v) {
                     Outcome::Grazing
                 } else {
                     Outcome::Disagree
@@ -550,7 +580,7 @@ fn obvhs_check(
             (None, Some(((inst, tri), _, flat))) => classify_other(
                 ray,
                 &world[flat],
-                &meshes[scene.instances()[inst as usize].mesh as usize][tri as usize],
+                &meshes[scene.instances()[inst as usize].mesh.index()][tri as usize],
                 None,
             ),
         };
@@ -575,7 +605,7 @@ fn classify_other(
     let their_grazing = world
         .intersect_with(Intersector::MollerTrumbore, ray, f32::INFINITY)
         .is_none_or(|h| grazing(h.u, h.v));
-    if their_grazing || ours.is_some_and(|g| grazing(g.u, g.v)) {
+    if their_grazing || ours.is_some_and(|g| grazing(g.hit.u, g.hit.v)) {
         Outcome::Grazing
     } else {
         Outcome::Disagree

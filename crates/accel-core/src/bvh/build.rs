@@ -16,7 +16,6 @@ use super::{Bvh, BvhNode, MAX_DEPTH};
 use crate::Aabb3;
 use glam::Vec3A;
 use std::cmp::Ordering;
-use std::fmt;
 
 /// Which top-down builder to run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -151,17 +150,23 @@ impl Default for BuildParams {
 }
 
 /// Why a build was refused.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
 pub enum BuildError {
     /// `max_leaf_size` outside `1..=BuildParams::MAX_LEAF_SIZE`.
+    #[error("leaf size {0} is outside 1..={max}", max = BuildParams::MAX_LEAF_SIZE)]
     InvalidLeafSize(u32),
     /// SAH bin count outside `BuildParams::MIN_BINS..=BuildParams::MAX_BINS`.
+    #[error("SAH bin count {0} is outside {min}..={max}", min = BuildParams::MIN_BINS, max = BuildParams::MAX_BINS)]
     InvalidBinCount(u32),
     /// Reinsertion rounds above `BuildParams::MAX_REINSERTION_PASSES`.
+    #[error("{0} reinsertion passes exceed the {max} accepted", max = BuildParams::MAX_REINSERTION_PASSES)]
     InvalidReinsertionPasses(u32),
     /// More primitives than the 32-bit node encoding can address.
+    #[error("{0} primitives exceed the {MAX_PRIMITIVES} a BVH can address")]
     TooManyPrimitives(usize),
     /// An indexed mesh names a vertex that does not exist.
+    #[error("triangle {triangle} uses vertex {index}, but there are only {vertex_count} vertices")]
     IndexOutOfRange {
         /// The triangle whose index is bad.
         triangle: usize,
@@ -171,53 +176,9 @@ pub enum BuildError {
         vertex_count: usize,
     },
     /// An instance names a mesh that was never added.
-    UnknownMesh(u32),
-    /// An [`UpdatePolicy::Auto`](crate::UpdatePolicy::Auto) threshold that is not a
-    /// finite positive number (NaN would never rebuild).
-    InvalidSahGrowth,
-    /// A refit or update was given a different number of primitives than the tree holds.
-    CountMismatch {
-        /// Primitives given.
-        given: usize,
-        /// Primitives the tree was built over.
-        built: usize,
-    },
+    #[error("instance uses mesh {0}, which does not exist")]
+    UnknownMesh(crate::MeshId),
 }
-
-impl fmt::Display for BuildError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Self::InvalidLeafSize(n) => {
-                write!(f, "leaf size {n} is outside 1..={}", BuildParams::MAX_LEAF_SIZE)
-            }
-            Self::InvalidBinCount(n) => write!(
-                f,
-                "SAH bin count {n} is outside {}..={}",
-                BuildParams::MIN_BINS,
-                BuildParams::MAX_BINS
-            ),
-            Self::InvalidReinsertionPasses(n) => write!(
-                f,
-                "{n} reinsertion passes exceed the {} accepted",
-                BuildParams::MAX_REINSERTION_PASSES
-            ),
-            Self::TooManyPrimitives(n) => {
-                write!(f, "{n} primitives exceed the {} a BVH can address", MAX_PRIMITIVES)
-            }
-            Self::CountMismatch { given, built } => {
-                write!(f, "{given} primitives given, but the tree was built over {built}")
-            }
-            Self::UnknownMesh(mesh) => write!(f, "instance uses mesh {mesh}, which does not exist"),
-            Self::InvalidSahGrowth => write!(f, "max_sah_growth must be a finite positive number"),
-            Self::IndexOutOfRange { triangle, index, vertex_count } => write!(
-                f,
-                "triangle {triangle} uses vertex {index}, but there are only {vertex_count} vertices"
-            ),
-        }
-    }
-}
-
-impl std::error::Error for BuildError {}
 
 /// Most primitives one BVH holds: node indices and leaf starts must fit an `i32`, and a
 /// tree of `n` primitives has fewer than `2n` nodes.

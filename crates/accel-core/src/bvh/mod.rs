@@ -18,13 +18,12 @@ mod wide;
 pub use build::{BuildError, BuildParams, BuildStrategy, MAX_PRIMITIVES};
 pub use node::{BvhNode, NodeKind};
 pub use stats::{BvhStats, NoStats, NodeRecorder, NodeVisit, QueryStats, TraversalStats};
-pub use traverse::{OverlapIter, PrimitiveBoxes};
+
 pub use validate::ValidationError;
 
 #[cfg(target_arch = "x86_64")]
 pub(crate) use lanes_avx::{Avx, AvxRayTest};
 pub(crate) use traverse::OverlapWalker;
-pub use wide::RAY_LEAF_GATHER;
 pub(crate) use wide::{LaneTest, NO_SOURCE, WideBvh, WideRayTest};
 
 use crate::Aabb3;

@@ -1,8 +1,9 @@
 //! Refit: new bounds for the same tree, in one bottom-up sweep; and the measure of how far
 //! a refitted tree has decayed from a fresh build.
 
-use super::{BuildError, Bvh, NodeKind, half_area_f64 as area};
+use super::{Bvh, NodeKind, half_area_f64 as area};
 use crate::Aabb3;
+use crate::UpdateError;
 use crate::parallel;
 
 impl Bvh {
@@ -27,9 +28,9 @@ impl Bvh {
     /// assert_eq!(bvh.bounds().max, Vec3::splat(128.0));
     /// # Ok::<(), Box<dyn std::error::Error>>(())
     /// ```
-    pub fn refit(&mut self, bounds: &[Aabb3]) -> Result<(), BuildError> {
+    pub fn refit(&mut self, bounds: &[Aabb3]) -> Result<(), UpdateError> {
         if bounds.len() != self.input_count() {
-            return Err(BuildError::CountMismatch { given: bounds.len(), built: self.input_count() });
+            return Err(UpdateError::CountMismatch { given: bounds.len(), built: self.input_count() });
         }
         // Taken out (not copied) so the sweep can read it while it writes the nodes.
         let indices = std::mem::take(&mut self.indices);

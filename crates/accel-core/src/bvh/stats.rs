@@ -25,8 +25,7 @@ pub trait TraversalStats {
     /// went into it (an inner node) or on to its primitives (a leaf). Called only when
     /// [`Self::RECORDS_NODES`] is true. The wide ray walk tests the boxes of the nodes it
     /// keeps in lanes, so binary nodes it collapsed away are never entered; a lane that
-    /// holds a whole subtree of at most [`RAY_LEAF_GATHER`](super::RAY_LEAF_GATHER)
-    /// triangles is one leaf of the walk, and entering it enters every node below it
+    /// holds a whole subtree of at most eight triangles is one leaf of the walk, and entering it enters every node below it
     /// (all their triangles are tested together), whatever their boxes.
     #[inline(always)]
     fn entered(&mut self, node: u32) {
@@ -35,8 +34,38 @@ pub trait TraversalStats {
     /// A scene walk is about to walk instance `instance`'s BLAS: the events that follow, up
     /// to the next call, belong to that instance.
     #[inline(always)]
-    fn instance(&mut self, instance: u32) {
+    fn instance(&mut self, instance: crate::InstanceId) {
         let _ = instance;
+    }
+}
+
+/// A borrowed sink counts into the sink it borrows: how a caller keeps the counts of an
+/// iterator it hands its stats to (`tlas.iter_with_stats(shape, &mut stats)`).
+impl<T: TraversalStats + ?Sized> TraversalStats for &mut T {
+    const RECORDS_NODES: bool = T::RECORDS_NODES;
+    #[inline(always)]
+    fn node(&mut self) {
+        (**self).node();
+    }
+    #[inline(always)]
+    fn leaf(&mut self) {
+        (**self).leaf();
+    }
+    #[inline(always)]
+    fn primitive_test(&mut self) {
+        (**self).primitive_test();
+    }
+    #[inline(always)]
+    fn candidate(&mut self) {
+        (**self).candidate();
+    }
+    #[inline(always)]
+    fn entered(&mut self, node: u32) {
+        (**self).entered(node);
+    }
+    #[inline(always)]
+    fn instance(&mut self, instance: crate::InstanceId) {
+        (**self).instance(instance);
     }
 }
 
@@ -53,7 +82,7 @@ pub trait TraversalStats {
 ///     .collect();
 /// let blas = TriangleBlas::from_triangles(&tris, &BuildParams::sah())?;
 /// let mut recorder = NodeRecorder::default();
-/// let hit = blas.intersect_with_stats(&Ray::new(Vec3::new(10.2, 0.2, 1.0), -Vec3::Z), &mut recorder);
+/// let hit = blas.closest_hit_with_stats(&Ray::new(Vec3::new(10.2, 0.2, 1.0), -Vec3::Z), &mut recorder);
 /// assert_eq!(hit.map(|h| h.triangle), Some(10));
 /// assert_eq!(recorder.visits.first().map(|v| v.node), Some(0)); // the walk starts at the root
 /// assert!(recorder.stats.primitive_tests >= 1);
@@ -65,7 +94,7 @@ pub struct NodeRecorder {
     pub stats: QueryStats,
     /// Every node entered, in the order the walk entered it.
     pub visits: Vec<NodeVisit>,
-    current_instance: Option<u32>,
+    current_instance: Option<crate::InstanceId>,
 }
 
 /// One node entered by a recorded walk.
@@ -73,7 +102,7 @@ pub struct NodeRecorder {
 pub struct NodeVisit {
     /// The instance whose BLAS was being walked (`None` outside a scene's BLAS walk: a
     /// TLAS or a lone BVH).
-    pub instance: Option<u32>,
+    pub instance: Option<crate::InstanceId>,
     /// The binary node's index.
     pub node: u32,
 }
@@ -110,7 +139,7 @@ impl TraversalStats for NodeRecorder {
         self.visits.push(NodeVisit { instance: self.current_instance, node });
     }
     #[inline]
-    fn instance(&mut self, instance: u32) {
+    fn instance(&mut self, instance: crate::InstanceId) {
         self.current_instance = Some(instance);
     }
 }
@@ -128,7 +157,7 @@ impl TraversalStats for NoStats {}
 /// let tlas = EntityTlas::build(&[Aabb3::new(Vec3::ZERO, Vec3::ONE)], &BuildParams::median())?;
 /// let mut stats = QueryStats::default();
 /// let mut out = [0u32; 4];
-/// tlas.query_point_with_stats(Vec3::splat(0.5), &mut out, &mut stats);
+/// tlas.query_with_stats(Vec3::splat(0.5), &mut out, &mut stats);
 /// assert_eq!((stats.nodes_visited, stats.leaves_visited, stats.candidates), (1, 1, 1));
 /// # Ok::<(), accel_core::BuildError>(())
 /// ```

@@ -26,6 +26,12 @@ impl OverlapWalker {
         Self { stack, len: 1, leaf: 0..0 }
     }
 
+    /// A walk with nothing left: what an invalid query shape gets.
+    #[inline]
+    pub(crate) fn finished() -> Self {
+        Self { stack: [0u32; STACK_SIZE], len: 0, leaf: 0..0 }
+    }
+
     /// The next leaf (as a slot range) whose bounds and ancestors pass `node_test`.
     #[inline]
     pub(crate) fn next_leaf<S: TraversalStats>(
@@ -99,51 +105,5 @@ impl Bvh {
                 return;
             }
         }
-    }
-}
-
-/// A structure whose BVH slots have boxes and ids: what [`OverlapIter`] walks.
-pub trait PrimitiveBoxes {
-    /// The BVH.
-    fn bvh(&self) -> &Bvh;
-    /// Exact bounds of the primitive in `slot`.
-    fn slot_bounds(&self, slot: usize) -> Aabb3;
-    /// The id reported for the primitive in `slot`.
-    #[inline]
-    fn slot_id(&self, slot: usize) -> u32 {
-        self.bvh().indices[slot]
-    }
-}
-
-/// Iterator over the ids of primitives whose box overlaps a query box (a point query is
-/// the degenerate box `[p, p]`: overlap and containment then coincide). Allocates nothing.
-pub struct OverlapIter<'a, P: PrimitiveBoxes> {
-    structure: &'a P,
-    query: Aabb3,
-    walker: OverlapWalker,
-}
-
-impl<'a, P: PrimitiveBoxes> OverlapIter<'a, P> {
-    /// Starts a walk of `structure` with `query`.
-    #[inline]
-    pub fn new(structure: &'a P, query: Aabb3) -> Self {
-        Self { structure, query, walker: OverlapWalker::new() }
-    }
-}
-
-impl<P: PrimitiveBoxes> Iterator for OverlapIter<'_, P> {
-    type Item = u32;
-
-    #[inline]
-    fn next(&mut self) -> Option<u32> {
-        let query = self.query;
-        let structure = self.structure;
-        let slot = self.walker.next_slot(
-            structure.bvh(),
-            &mut |b: &Aabb3| b.overlaps(&query),
-            &mut |slot| structure.slot_bounds(slot).overlaps(&query),
-            &mut super::NoStats,
-        )?;
-        Some(structure.slot_id(slot))
     }
 }

@@ -6,6 +6,7 @@ use std::fmt;
 
 /// A broken invariant found by [`Bvh::validate`].
 #[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
 pub enum ValidationError {
     /// The tree has no root node.
     NoRoot,

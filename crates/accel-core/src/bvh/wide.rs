@@ -42,7 +42,7 @@ pub(crate) const PACKET_LANES: usize = 4;
 /// triangles four at a time in SIMD lanes (measured against four: bunny random closest
 /// hit 3.3 → 3.6–3.8 Mrays/s). Node-recording walks enter all of such a subtree at once
 /// (see [`TraversalStats::entered`]).
-pub const RAY_LEAF_GATHER: usize = 8;
+pub(crate) const RAY_LEAF_GATHER: usize = 8;
 
 /// Subtrees of at least this many primitives have their large children (a quarter of
 /// that or more) collapsed on rayon's threads (with the `parallel` feature); the result is

@@ -23,8 +23,14 @@ pub fn t_tolerance(tris: &[Triangle], ray: &Ray, t: f32) -> f32 {
     let extent = tris.iter().fold(0.0f32, |m, tri| {
         m.max(tri.bounds().min.abs().max_element()).max(tri.bounds().max.abs().max_element())
     });
-    let magnitude = t.abs() + (ray.origin.abs().max_element() + extent) / ray.direction.length();
+    let magnitude = t.abs() + (ray.origin.abs().max_element() + extent) / ray.direction().length();
     magnitude * (1.0 / 131_072.0)
+}
+
+/// Each triangle's bounds, or the empty box for one that is not usable: the boxes a BLAS
+/// is built over.
+pub fn usable_bounds(triangles: &[Triangle]) -> Vec<Aabb3> {
+    triangles.iter().map(|t| if t.is_usable() { t.bounds() } else { Aabb3::EMPTY }).collect()
 }
 
 /// Proptest cases: `PROPTEST_CASES` from the environment when set (for long local runs),
@@ -44,8 +50,9 @@ pub fn cases(default: u32) -> u32 {
 ///   [`GRAZING`] of an edge in barycentric terms — or within the tolerance of either
 ///   end of the ray's range (`t_min` or `t_max`), where rounding decides either way.
 pub fn assert_same_closest(tris: &[Triangle], blas: &TriangleBlas, ray: &Ray) -> Result<(), TestCaseError> {
-    let got = blas.intersect(ray);
-    let want = reference::closest_hit(tris, ray, blas.intersector());
+    let got = blas.closest_hit(ray);
+    let twin = reference::TriangleBlas::new(tris, blas.intersector());
+    let want = twin.closest_hit(ray);
     let excusable = |w: &accel_core::Hit| {
         let tol = t_tolerance(tris, ray, w.t);
         grazing(w.u, w.v) || ray.t_max - w.t <= tol || w.t - ray.t_min <= tol
@@ -75,8 +82,8 @@ pub fn assert_same_closest(tris: &[Triangle], blas: &TriangleBlas, ray: &Ray) ->
         (None, Some(w)) => prop_assert!(excusable(&w), "bvh missed brute {:?} for {:?}", w, ray),
         (Some(g), None) => prop_assert!(false, "bvh hit {:?} that brute force misses for {:?}", g, ray),
     }
-    let any = blas.occluded(ray);
-    if any != reference::any_hit(tris, ray, blas.intersector()) {
+    let any = blas.any_hit(ray).is_some();
+    if any != twin.any_hit(ray).is_some() {
         prop_assert!(!any, "any-hit found what brute force does not for {:?}", ray);
         // Every brute-force hit must then be excusable.
         for tri in tris.iter().filter(|t| t.is_usable()) {

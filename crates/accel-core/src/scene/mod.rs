@@ -1,0 +1,167 @@
+//! Scenes: triangle meshes (one BLAS each, built once) placed by instances, with a TLAS
+//! over the instances' world bounds, answering world-space queries.
+
+mod builder;
+mod hit;
+mod ids;
+mod path;
+mod ray;
+mod shape;
+mod stats;
+
+pub use builder::SceneBuilder;
+pub use hit::{PathHit, SceneHit, SceneTriangle};
+pub use ids::{Instance, InstanceId, MeshId};
+pub use shape::SceneQueryIter;
+pub(crate) use stats::NoSceneStats;
+pub use stats::{PathStats, SceneStats, SceneTraversalStats};
+
+use crate::bvh::WideBvh;
+use crate::query::shape_queries;
+use crate::triangle::Triangle;
+use crate::update::{UpdateAction, UpdateError, UpdatePolicy, UpdateReport};
+use crate::{Aabb3, EntityTlas, TriangleBlas};
+use glam::Affine3A;
+use std::sync::Arc;
+
+/// Meshes (BLASes) placed by instances under a TLAS: the world a renderer or a physics
+/// step asks about.
+///
+/// Rays: [`Self::closest_hit`] and [`Self::any_hit`] (world rays, carried into each
+/// instance's object space), and [`Self::trace_path`] for curved rays. Shapes: every
+/// [`Shape`](crate::Shape) in the three forms ([`Self::query`], [`Self::for_each`],
+/// [`Self::iter`]), answered with the world's triangles as [`SceneTriangle`]s — exact
+/// tests on each triangle carried into world space. Each has a `_with_stats` twin that
+/// takes a [`SceneTraversalStats`] (the two levels counted apart).
+///
+/// ```
+/// use accel_core::{Aabb3, Affine3A, BuildParams, InstanceId, SceneBuilder, SceneTriangle, Vec3};
+/// let mut builder = SceneBuilder::new(BuildParams::sah());
+/// let quad = builder.add_mesh(
+///     &[Vec3::ZERO, Vec3::X, Vec3::new(1.0, 1.0, 0.0), Vec3::Y],
+///     &[[0, 1, 2], [0, 2, 3]],
+/// )?;
+/// for i in 0..4 {
+///     builder.add_instance(quad, Affine3A::from_translation(Vec3::new(2.0 * i as f32, 0.0, 0.0)))?;
+/// }
+/// let scene = builder.build()?;
+/// // Which triangles of the world does this box touch? Instance 2's lower-right one.
+/// let probe = Aabb3::new(Vec3::new(4.9, 0.0, -0.1), Vec3::new(5.0, 0.05, 0.1));
+/// let found: Vec<SceneTriangle> = scene.iter(probe).collect();
+/// assert_eq!(found, [SceneTriangle { instance: InstanceId(2), triangle: 0 }]);
+/// # Ok::<(), accel_core::BuildError>(())
+/// ```
+#[derive(Clone, Debug)]
+pub struct Scene {
+    meshes: Vec<Arc<TriangleBlas>>,
+    instances: Vec<Instance>,
+    tlas: EntityTlas,
+    /// The 8-wide view of the TLAS that scene rays walk (derived from `tlas`, kept in step
+    /// by every update: refitted with a refit, collapsed again after a rebuild).
+    tlas_wide: WideBvh,
+    blas_builds: usize,
+    /// The instances' world bounds, by instance id: what the TLAS is refitted to.
+    bounds: Vec<Aabb3>,
+}
+
+impl Scene {
+    shape_queries! {
+        id: SceneTriangle,
+        stats: SceneTraversalStats,
+        no_stats: NoSceneStats::default(),
+        iter: SceneQueryIter<'_, Q>,
+        iter_with_stats: SceneQueryIter<'_, Q, S>,
+        what: "triangles of the world",
+    }
+
+    /// Moves the instances (instance `i` now has `world_from_object[i]`) and updates the
+    /// TLAS as `policy` says; the BLASes are untouched. Allocates only when it rebuilds.
+    pub fn update_instances(
+        &mut self,
+        world_from_object: &[Affine3A],
+        policy: UpdatePolicy,
+    ) -> Result<UpdateReport, UpdateError> {
+        policy.check()?;
+        if world_from_object.len() != self.instances.len() {
+            return Err(UpdateError::CountMismatch {
+                given: world_from_object.len(),
+                built: self.instances.len(),
+            });
+        }
+        for (instance, &m) in self.instances.iter_mut().zip(world_from_object) {
+            *instance = Instance::new(instance.mesh, m, self.meshes[instance.mesh.index()].bounds());
+        }
+        self.update_tlas(policy)
+    }
+
+    /// Refits mesh `mesh` to moved triangles (see [`TriangleBlas::refit`]), then updates
+    /// the world bounds of the instances that use it and the TLAS as `policy` says. A BLAS
+    /// still shared with another scene is copied first (copy on write).
+    pub fn refit_mesh(
+        &mut self,
+        mesh: MeshId,
+        triangles: &[Triangle],
+        policy: UpdatePolicy,
+    ) -> Result<UpdateReport, UpdateError> {
+        policy.check()?;
+        let blas = self.meshes.get_mut(mesh.index()).ok_or(UpdateError::UnknownMesh(mesh))?;
+        Arc::make_mut(blas).refit(triangles)?;
+        let object_bounds = blas.bounds();
+        for instance in self.instances.iter_mut().filter(|i| i.mesh == mesh) {
+            *instance = Instance::new(mesh, instance.world_from_object, object_bounds);
+        }
+        self.update_tlas(policy)
+    }
+
+    fn update_tlas(&mut self, policy: UpdatePolicy) -> Result<UpdateReport, UpdateError> {
+        for (b, instance) in self.bounds.iter_mut().zip(&self.instances) {
+            *b = instance.world_bounds;
+        }
+        let report = self.tlas.update(&self.bounds, policy)?;
+        match report.action {
+            UpdateAction::Refitted => self.tlas_wide.refit_from(self.tlas.bvh()),
+            UpdateAction::Rebuilt => self.tlas_wide = WideBvh::from_bvh(self.tlas.bvh()),
+        }
+        Ok(report)
+    }
+
+    /// The meshes' BLASes, indexed by [`MeshId::index`].
+    pub fn meshes(&self) -> &[Arc<TriangleBlas>] {
+        &self.meshes
+    }
+
+    /// The BLAS of mesh `id`, if the scene has it.
+    pub fn mesh(&self, id: MeshId) -> Option<&TriangleBlas> {
+        self.meshes.get(id.index()).map(|m| &**m)
+    }
+
+    /// The instances, indexed by [`InstanceId::index`].
+    pub fn instances(&self) -> &[Instance] {
+        &self.instances
+    }
+
+    /// Instance `id`, if the scene has it.
+    pub fn instance(&self, id: InstanceId) -> Option<&Instance> {
+        self.instances.get(id.index())
+    }
+
+    /// The TLAS over the instances' world bounds (entity ids are instance ids).
+    pub fn tlas(&self) -> &EntityTlas {
+        &self.tlas
+    }
+
+    /// BLAS builds it took to make this scene: one per mesh, never one per instance.
+    pub fn blas_builds(&self) -> usize {
+        self.blas_builds
+    }
+
+    /// World bounds of all instances.
+    pub fn bounds(&self) -> Aabb3 {
+        self.tlas.bvh().bounds()
+    }
+
+    /// Triangles in the world: each instance counts its mesh's triangles.
+    pub fn instanced_triangle_count(&self) -> usize {
+        self.instances.iter().map(|i| self.meshes[i.mesh.index()].triangle_count()).sum()
+    }
+}

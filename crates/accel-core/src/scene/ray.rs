@@ -1,0 +1,127 @@
+//! The two-level ray walk: world rays through the TLAS into each reached instance's BLAS.
+
+use super::{InstanceId, Scene, SceneHit, SceneTraversalStats};
+use crate::Ray;
+#[cfg(target_arch = "x86_64")]
+use crate::bvh::{Avx, AvxRayTest};
+use crate::bvh::{LaneTest, TraversalStats, WideRayTest};
+
+impl Scene {
+    /// The closest hit of a world ray with `ray.t_min <= t < ray.t_max`, or `None`. An
+    /// invalid ray (see [`Ray::is_valid`]) hits nothing.
+    #[inline]
+    pub fn closest_hit(&self, ray: &Ray) -> Option<SceneHit> {
+        self.closest_hit_with_stats(ray, &mut super::NoSceneStats::default())
+    }
+
+    /// [`Self::closest_hit`], counting both levels' walks into `stats` (see
+    /// [`SceneStats`](crate::SceneStats)).
+    #[inline]
+    pub fn closest_hit_with_stats<S: SceneTraversalStats>(
+        &self,
+        ray: &Ray,
+        stats: &mut S,
+    ) -> Option<SceneHit> {
+        let (tlas, blas) = stats.levels();
+        self.walk_instances::<false, _, _>(ray, tlas, blas)
+    }
+
+    /// Some hit of a world ray with `ray.t_min <= t < ray.t_max` — the first the walk
+    /// finds, not the closest — or `None`: the occlusion query, which stops at the first
+    /// hit.
+    #[inline]
+    pub fn any_hit(&self, ray: &Ray) -> Option<SceneHit> {
+        self.any_hit_with_stats(ray, &mut super::NoSceneStats::default())
+    }
+
+    /// [`Self::any_hit`], counting both levels' walks into `stats`.
+    #[inline]
+    pub fn any_hit_with_stats<S: SceneTraversalStats>(&self, ray: &Ray, stats: &mut S) -> Option<SceneHit> {
+        let (tlas, blas) = stats.levels();
+        self.walk_instances::<true, _, _>(ray, tlas, blas)
+    }
+
+    /// The two-level ray walk: TLAS front to back, each instance's box tested exactly, the
+    /// ray carried into the instances it reaches. `ANY` stops at the first hit; otherwise
+    /// every hit shrinks `t_max` and the closest is kept. With AVX (x86-64, detected at run
+    /// time) the TLAS's nodes are tested eight lanes at a time, as the BLAS walks are.
+    #[allow(unsafe_code)]
+    fn walk_instances<const ANY: bool, T: TraversalStats, B: TraversalStats>(
+        &self,
+        ray: &Ray,
+        tlas_stats: &mut T,
+        blas_stats: &mut B,
+    ) -> Option<SceneHit> {
+        if !ray.is_valid() {
+            return None;
+        }
+        #[cfg(target_arch = "x86_64")]
+        if let Some(avx) = Avx::detect() {
+            // SAFETY: `avx` proves that this CPU runs the AVX instructions the walk is
+            // compiled with.
+            return unsafe { self.walk_instances_avx::<ANY, T, B>(avx, ray, tlas_stats, blas_stats) };
+        }
+        self.walk_instances_with::<ANY, T, B, WideRayTest>((), ray, tlas_stats, blas_stats)
+    }
+
+    /// [`Self::walk_instances`] compiled with AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    fn walk_instances_avx<const ANY: bool, T: TraversalStats, B: TraversalStats>(
+        &self,
+        avx: Avx,
+        ray: &Ray,
+        tlas_stats: &mut T,
+        blas_stats: &mut B,
+    ) -> Option<SceneHit> {
+        self.walk_instances_with::<ANY, T, B, AvxRayTest>(avx, ray, tlas_stats, blas_stats)
+    }
+
+    /// The two-level walk with TLAS lane test `L`.
+    #[inline(always)]
+    fn walk_instances_with<const ANY: bool, T: TraversalStats, B: TraversalStats, L: LaneTest>(
+        &self,
+        proof: L::Proof,
+        ray: &Ray,
+        tlas_stats: &mut T,
+        blas_stats: &mut B,
+    ) -> Option<SceneHit> {
+        let mut best: Option<SceneHit> = None;
+        let ids = self.tlas.bvh().indices();
+        self.tlas_wide.traverse_ray::<ANY, T, L>(
+            self.tlas.bvh(),
+            ray,
+            proof,
+            |packets, _, t_max, tlas_stats| {
+                for slot in self.tlas_wide.leaf_slots(packets) {
+                    let id = InstanceId(ids[slot]);
+                    let instance = &self.instances[id.index()];
+                    tlas_stats.primitive_test();
+                    if ray.intersect_aabb(&instance.world_bounds, *t_max).is_none() {
+                        continue;
+                    }
+                    tlas_stats.candidate();
+                    let mut local = instance.object_ray(ray);
+                    local.t_max = *t_max;
+                    let mesh = &self.meshes[instance.mesh.index()];
+                    blas_stats.instance(id);
+                    let hit = if ANY {
+                        mesh.any_hit_with_stats(&local, blas_stats)
+                    } else {
+                        mesh.closest_hit_with_stats(&local, blas_stats)
+                    };
+                    if let Some(hit) = hit {
+                        best = Some(SceneHit { instance: id, hit });
+                        if ANY {
+                            return true;
+                        }
+                        *t_max = hit.t;
+                    }
+                }
+                false
+            },
+            tlas_stats,
+        );
+        best
+    }
+}
