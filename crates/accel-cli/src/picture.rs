@@ -1,4 +1,5 @@
-//! Images: an RGB buffer, PNG output, a colour scale, and a tiny bitmap font for legends.
+//! Images: an RGB buffer, PNG output and a tiny bitmap font for legends (their colour
+//! ramp is `accel_picture::heat`, shared with the viewer).
 
 use crate::failure::{Failure, Result};
 use crate::output::OutputFile;
@@ -66,24 +67,6 @@ impl Image {
     }
 }
 
-/// The heat colour scale: dark blue (0) through cyan, green and yellow to red (1).
-pub fn heat(t: f32) -> [u8; 3] {
-    const STOPS: [[f32; 3]; 6] = [
-        [0.05, 0.03, 0.25],
-        [0.1, 0.3, 0.85],
-        [0.1, 0.8, 0.85],
-        [0.3, 0.85, 0.2],
-        [0.95, 0.85, 0.1],
-        [0.85, 0.1, 0.05],
-    ];
-    let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.0 };
-    let x = t * (STOPS.len() - 1) as f32;
-    let i = (x as usize).min(STOPS.len() - 2);
-    let f = x - i as f32;
-    let mix = |k: usize| ((STOPS[i][k] * (1.0 - f) + STOPS[i + 1][k] * f) * 255.0).round() as u8;
-    [mix(0), mix(1), mix(2)]
-}
-
 /// 5 × 7 glyphs, one row per byte (high bit of 5 on the left); unknown characters blank.
 fn glyph(c: char) -> [u8; 7] {
     match c.to_ascii_uppercase() {
@@ -122,14 +105,6 @@ fn glyph(c: char) -> [u8; 7] {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn heat_scale_ends_and_bad_values() {
-        assert_eq!(heat(0.0), [13, 8, 64]);
-        assert_eq!(heat(1.0), [217, 26, 13]);
-        assert_eq!(heat(f32::NAN), heat(0.0));
-        assert_eq!(heat(7.0), heat(1.0));
-    }
 
     #[test]
     fn text_draws_inside_the_image_only() {

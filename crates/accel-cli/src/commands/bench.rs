@@ -9,12 +9,13 @@
 
 use super::{thread_count, thread_pool};
 use crate::budget::Budget;
-use crate::camera::{Camera, random_rays};
+use crate::camera::random_rays;
 use crate::cli::{BenchArgs, BuildOptions, Builder};
 use crate::failure::{Failure, Result};
 use crate::output::{Report, emit, say};
 use crate::scene_input;
 use accel_core::{Affine3A, Ray, Triangle, TriangleBlas, triangles_from_indexed};
+use accel_picture::PinholeCamera;
 use rayon::prelude::*;
 use serde::Serialize;
 use std::process::ExitCode;
@@ -372,7 +373,7 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
     let w = ((rays as f64 * 16.0 / 9.0).sqrt().round() as u32).max(1);
     let h = (rays / w).max(1);
     let ray_sets = [
-        ("primary", Camera::framing(&bounds).rays(w, h)),
+        ("primary", PinholeCamera::framing(&bounds).rays(w, h)),
         ("random", random_rays(&bounds, args.rays, args.seed)),
     ];
 

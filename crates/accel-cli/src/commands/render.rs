@@ -2,13 +2,13 @@
 
 use super::thread_count;
 use crate::budget::Budget;
-use crate::camera::Camera;
 use crate::cli::{RenderArgs, RenderMode};
 use crate::failure::{Failure, Result};
 use crate::output::{OutputFile, Report, emit};
-use crate::picture::{Image, heat};
+use crate::picture::Image;
 use crate::scene_input::{self, LoadedScene};
 use accel_core::{SceneHit, SceneStats, Vec3};
+use accel_picture::{PinholeCamera, heat};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::process::ExitCode;
@@ -38,7 +38,7 @@ pub fn run(args: &RenderArgs, budget: &mut Budget) -> Result<ExitCode> {
     budget.spend("the picture's pixels", w as usize * h as usize, BYTES_PER_PIXEL)?;
     let loaded = scene_input::load(args.scene.as_deref(), &args.build, budget)?;
     output.check_not_among(&loaded.data.files_read)?;
-    let camera = Camera::framing(&loaded.scene.bounds());
+    let camera = PinholeCamera::framing(&loaded.scene.bounds());
     // The heatmap keeps a strip at the bottom for its legend.
     let image_h = if args.mode == RenderMode::Heatmap { h - LEGEND } else { h };
     let pool = super::thread_pool(threads)?;

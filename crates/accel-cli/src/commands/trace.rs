@@ -2,12 +2,13 @@
 
 use super::{BYTES_PER_RAY, thread_count, trace_rays};
 use crate::budget::Budget;
-use crate::camera::{Camera, random_rays};
+use crate::camera::random_rays;
 use crate::cli::TraceArgs;
 use crate::failure::{Failure, Result};
 use crate::output::{OutputFile, Report, emit, say};
 use crate::scene_input;
 use crate::text_files::{self, HitLine};
+use accel_picture::PinholeCamera;
 use serde::Serialize;
 use std::process::ExitCode;
 
@@ -50,7 +51,7 @@ pub fn run(args: &TraceArgs, budget: &mut Budget) -> Result<ExitCode> {
         (Some(rays), _, _) => (rays, args.rays.as_ref().map(|p| p.display().to_string()).unwrap_or_default()),
         (None, Some(wh), _) => {
             let (w, h) = (wh[0], wh[1]);
-            (Camera::framing(&scene.bounds()).rays(w, h), format!("camera {w}x{h}"))
+            (PinholeCamera::framing(&scene.bounds()).rays(w, h), format!("camera {w}x{h}"))
         }
         (None, None, Some(n)) => {
             (random_rays(&scene.bounds(), n, args.seed), format!("random {n} seed {}", args.seed))
