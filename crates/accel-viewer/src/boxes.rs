@@ -5,6 +5,7 @@
 
 use crate::colour::{self, NEUTRAL};
 use accel_core::{Aabb3, Affine3A, Bvh, NodeKind, Scene};
+use accel_picture::heat;
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
 use std::ops::Range;
@@ -187,15 +188,15 @@ pub fn sah_fraction(value: f64, (low, high): (f64, f64)) -> f32 {
 
 fn coloured(m: &Affine3A, n: &NodeInfo, legend: &LegendRanges) -> BoxInstance {
     let mut b = BoxInstance::oriented(m, &n.bounds, NEUTRAL);
-    b.colour_depth = colour::pack(colour::scale(n.depth as f32 / legend.max_depth.max(1) as f32));
+    b.colour_depth = colour::pack(heat(n.depth as f32 / legend.max_depth.max(1) as f32));
     b.colour_leaf = match n.leaf_size {
         Some(size) if legend.max_leaf_size > 1 => {
-            colour::pack(colour::scale((size as f32 - 1.0) / (legend.max_leaf_size - 1) as f32))
+            colour::pack(heat((size as f32 - 1.0) / (legend.max_leaf_size - 1) as f32))
         }
-        Some(_) => colour::pack(colour::scale(0.0)),
+        Some(_) => colour::pack(heat(0.0)),
         None => colour::pack(NEUTRAL),
     };
-    b.colour_sah = colour::pack(colour::scale(sah_fraction(n.sah, legend.sah)));
+    b.colour_sah = colour::pack(heat(sah_fraction(n.sah, legend.sah)));
     b.depth = n.depth;
     b
 }

@@ -1,17 +1,18 @@
 //! The orbit camera: a target, two angles and a distance. Its projection is the one the
 //! renderer draws with and the one picking and the heatmap cast rays through, so a click
-//! lands where the pixel shows.
+//! lands where the pixel shows. Its framing and its rays are accel-picture's, the ones
+//! `accel render` and `accel trace --camera` use.
 
 use accel_core::{Aabb3, Ray};
+use accel_picture::{Framing, PinholeCamera};
 use glam::{Mat4, Vec2, Vec3};
 
-/// Vertical field of view, radians.
-const FOV_Y: f32 = 0.8;
 /// Pitch stays short of the poles so that "up" stays defined.
 const MAX_PITCH: f32 = 1.55;
 
 /// A camera orbiting `target` at `distance`, `yaw` around +Y and `pitch` above the
-/// horizon (radians), looking at the target.
+/// horizon (radians), looking at the target. Framed, it stands where the shared
+/// [`Framing`] puts the camera, with its field of view.
 ///
 /// ```
 /// use accel_viewer::OrbitCamera;
@@ -34,27 +35,39 @@ pub struct OrbitCamera {
     pub distance: f32,
     /// Size of the framed scene, which sets the clip planes.
     pub scene_radius: f32,
+    /// Vertical field of view, radians: the framing's.
+    pub fov_y: f32,
 }
 
 impl Default for OrbitCamera {
+    /// The framing of an empty scene ([`Framing::of`]'s fallback around the origin).
     fn default() -> Self {
-        Self { target: Vec3::ZERO, yaw: 0.6, pitch: 0.45, distance: 5.0, scene_radius: 1.0 }
+        Self::framing(&Framing::of(&Aabb3::EMPTY))
     }
 }
 
 impl OrbitCamera {
-    /// Moves the target to the centre of `bounds` and backs off until the whole box fits
-    /// in the view, keeping the angles. An empty box frames the unit box.
+    /// The orbit camera standing at `framing`: the angles and distance of its eye around
+    /// its target, with its field of view. (Its up is +Y, as the orbit's.)
+    pub fn framing(framing: &Framing) -> Self {
+        let offset = framing.eye - framing.target;
+        let distance = offset.length();
+        let pitch = if distance > 0.0 { (offset.y / distance).asin() } else { 0.0 };
+        Self {
+            target: framing.target,
+            yaw: offset.x.atan2(offset.z),
+            pitch: pitch.clamp(-MAX_PITCH, MAX_PITCH),
+            distance,
+            scene_radius: framing.radius,
+            fov_y: framing.fov_y,
+        }
+    }
+
+    /// Returns to the default view of `bounds` ([`Framing::of`], the view `accel render`
+    /// draws): target, angles, distance and field of view. Bounds that are empty or not
+    /// finite frame the origin.
     pub fn frame(&mut self, bounds: &Aabb3) {
-        let (center, radius) = if bounds.is_empty() || !bounds.min.is_finite() || !bounds.max.is_finite() {
-            (Vec3::ZERO, 1.0)
-        } else {
-            let r = 0.5 * (bounds.max - bounds.min).length();
-            (bounds.centroid(), if r > 0.0 { r } else { 1.0 })
-        };
-        self.target = center;
-        self.scene_radius = radius;
-        self.distance = radius / (0.5 * FOV_Y).sin() * 1.05;
+        *self = Self::framing(&Framing::of(bounds));
     }
 
     /// The eye position.
@@ -73,10 +86,9 @@ impl OrbitCamera {
     /// Slides the target in the view plane by a drag of `delta` points in a view
     /// `view_height` points tall, so the scene follows the mouse.
     pub fn pan(&mut self, delta: Vec2, view_height: f32) {
-        let forward = (self.target - self.eye()).normalize();
-        let right = forward.cross(Vec3::Y).normalize_or(Vec3::X);
-        let up = right.cross(forward);
-        let per_point = 2.0 * self.distance * (0.5 * FOV_Y).tan() / view_height.max(1.0);
+        let view = self.pinhole();
+        let (right, up) = (view.right(), view.up());
+        let per_point = 2.0 * self.distance * (0.5 * self.fov_y).tan() / view_height.max(1.0);
         self.target += (-delta.x * right + delta.y * up) * per_point;
     }
 
@@ -99,22 +111,22 @@ impl OrbitCamera {
     pub fn view_projection(&self, aspect: f32) -> Mat4 {
         let (near, far) = self.clip_planes();
         // WebGPU's clip space: depth 0..1, Y up.
-        let projection = glam::camera::rh::proj::directx::perspective(FOV_Y, aspect.max(1e-3), near, far);
+        let projection =
+            glam::camera::rh::proj::directx::perspective(self.fov_y, aspect.max(1e-3), near, far);
         projection * glam::camera::rh::view::look_at_mat4(self.eye(), self.target, Vec3::Y)
+    }
+
+    /// The pinhole camera of this view, whose rays are those of [`Self::ray_through`]; its
+    /// [`PinholeCamera::ray`] gives a pixel's ray.
+    pub fn pinhole(&self) -> PinholeCamera {
+        PinholeCamera::look_at(self.eye(), self.target, Vec3::Y, self.fov_y)
     }
 
     /// The primary ray through a point of the view given as fractions `[x, y]` of its width
     /// and height (from the top left), for a view of `aspect` = width / height. Its
     /// direction is unit length, so `t` is a distance.
     pub fn ray_through(&self, fraction: [f32; 2], aspect: f32) -> Ray {
-        let eye = self.eye();
-        let forward = (self.target - eye).normalize();
-        let right = forward.cross(Vec3::Y).normalize_or(Vec3::X);
-        let up = right.cross(forward);
-        let half_h = (0.5 * FOV_Y).tan();
-        let x = (2.0 * fraction[0] - 1.0) * half_h * aspect.max(1e-3);
-        let y = (1.0 - 2.0 * fraction[1]) * half_h;
-        Ray::new(eye, (forward + x * right + y * up).normalize())
+        self.pinhole().ray_through(fraction, aspect.max(1e-3))
     }
 }
 
@@ -144,13 +156,33 @@ mod tests {
     }
 
     #[test]
-    fn framing_fits_the_box_and_survives_empty_boxes() {
-        let mut camera = OrbitCamera::default();
-        camera.frame(&Aabb3::EMPTY);
-        assert!(camera.distance.is_finite() && camera.distance > 0.0);
+    fn framing_stands_where_the_shared_framing_does() {
         let bounds = Aabb3::new(Vec3::splat(-10.0), Vec3::splat(10.0));
+        let mut camera = OrbitCamera::default();
+        camera.orbit(Vec2::new(300.0, 80.0));
+        camera.zoom(500.0);
         camera.frame(&bounds);
+        let framing = Framing::of(&bounds);
+        assert_eq!(
+            (camera.target, camera.fov_y, camera.scene_radius),
+            (framing.target, framing.fov_y, framing.radius)
+        );
+        assert!(
+            (camera.eye() - framing.eye).length() < 1e-5 * camera.distance,
+            "{} vs {}",
+            camera.eye(),
+            framing.eye
+        );
+        // The rays are the command line's (up to the rounding of the eye's angles).
+        let (shared, ours) = (framing.camera(), camera.pinhole());
+        for (x, y) in [(0, 0), (31, 17), (63, 47)] {
+            let (a, b) = (shared.ray(x, y, 64, 48), ours.ray(x, y, 64, 48));
+            assert!((a.direction - b.direction).length() < 1e-5, "pixel ({x}, {y})");
+        }
+        // The box's middle is in the middle of the view, and all of it within the depth range.
         let view_projection = camera.view_projection(1.0);
+        let centre = view_projection * Vec3::ZERO.extend(1.0);
+        assert!((centre.truncate() / centre.w).truncate().length() < 1e-5);
         for corner in 0..8 {
             let p = Vec3::new(
                 if corner & 1 == 0 { -10.0 } else { 10.0 },
@@ -159,8 +191,16 @@ mod tests {
             );
             let clip = view_projection * p.extend(1.0);
             let ndc = clip.truncate() / clip.w;
-            assert!(ndc.x.abs() <= 1.0 && ndc.y.abs() <= 1.0 && (0.0..=1.0).contains(&ndc.z), "{p} -> {ndc}");
+            assert!((0.0..=1.0).contains(&ndc.z), "{p} -> {ndc}");
         }
+    }
+
+    #[test]
+    fn framing_survives_empty_boxes_and_wild_zooms() {
+        let mut camera = OrbitCamera::default();
+        camera.frame(&Aabb3::EMPTY);
+        assert_eq!(camera, OrbitCamera::default());
+        assert!(camera.distance.is_finite() && camera.distance > 0.0);
         camera.zoom(-1e9);
         assert!(camera.distance.is_finite());
         camera.zoom(1e9);

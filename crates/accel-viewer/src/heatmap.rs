@@ -2,8 +2,8 @@
 //! every core, coloured by the nodes it visited at both levels.
 
 use crate::camera::OrbitCamera;
-use crate::colour;
 use accel_core::{Scene, SceneStats};
+use accel_picture::heat;
 use rayon::prelude::*;
 use std::time::Instant;
 
@@ -29,17 +29,17 @@ pub struct Heatmap {
 }
 
 impl Heatmap {
-    /// Traces a `width × height` view of `scene` seen by `camera`.
+    /// Traces a `width × height` view of `scene` seen by `camera`, one ray through the
+    /// centre of each pixel ([`accel_picture::PinholeCamera::ray`], as `accel render`).
     pub fn trace(scene: &Scene, camera: &OrbitCamera, width: u32, height: u32) -> Self {
         let start = Instant::now();
         let (width, height) = (width.max(1), height.max(1));
-        let aspect = width as f32 / height as f32;
+        let view = camera.pinhole();
         let mut nodes = vec![0u32; width as usize * height as usize];
         // One task per row, so rows of sky and rows of geometry balance.
         nodes.par_chunks_mut(width as usize).enumerate().with_max_len(1).for_each(|(y, row)| {
             for (x, cell) in row.iter_mut().enumerate() {
-                let fraction = [(x as f32 + 0.5) / width as f32, (y as f32 + 0.5) / height as f32];
-                let ray = camera.ray_through(fraction, aspect);
+                let ray = view.ray(x as u32, y as u32, width, height);
                 let mut stats = SceneStats::default();
                 scene.intersect_with_stats(&ray, &mut stats);
                 *cell = stats.nodes_visited().min(u32::MAX as u64) as u32;
@@ -62,13 +62,13 @@ impl Heatmap {
         }
     }
 
-    /// The image as RGBA8, on the shared colour scale from 0 to [`Self::scale_top`].
+    /// The image as RGBA8, on the shared colour ramp ([`heat`]) from 0 to [`Self::scale_top`].
     pub fn rgba(&self) -> Vec<u8> {
         let top = self.scale_top as f32;
         self.nodes
             .iter()
             .flat_map(|&n| {
-                let [r, g, b] = colour::scale(n as f32 / top);
+                let [r, g, b] = heat(n as f32 / top);
                 [r, g, b, 255]
             })
             .collect()
@@ -102,7 +102,7 @@ mod tests {
         assert!(map.nodes[0] < map.nodes[centre]);
         assert!(map.max_nodes >= map.nodes[centre] && map.mean_nodes > 0.0);
         assert!(map.scale_top <= map.max_nodes && map.scale_top >= map.nodes[0]);
-        let top_colour = crate::colour::scale(1.0);
+        let top_colour = heat(1.0);
         let hottest = map.nodes.iter().position(|&n| n == map.max_nodes).unwrap();
         assert_eq!(map.rgba()[4 * hottest..4 * hottest + 3], top_colour);
     }

@@ -3,7 +3,6 @@
 
 use crate::app::ViewerApp;
 use crate::boxes::LegendRanges;
-use crate::colour;
 use crate::document::TreeFigures;
 use crate::options::{BoxLayer, ColourBy, DepthRange, ViewMode};
 use crate::picking;
@@ -182,7 +181,7 @@ fn colour_bar(ui: &mut Ui, low: &str, high: &str) {
         ui.allocate_exact_size(egui::vec2(ui.available_width().min(260.0), 12.0), egui::Sense::hover());
     let steps = 48;
     for k in 0..steps {
-        let [r, g, b] = colour::scale(k as f32 / (steps - 1) as f32);
+        let [r, g, b] = accel_picture::heat(k as f32 / (steps - 1) as f32);
         let x0 = rect.left() + rect.width() * k as f32 / steps as f32;
         let x1 = rect.left() + rect.width() * (k + 1) as f32 / steps as f32;
         let cell = egui::Rect::from_min_max(egui::pos2(x0, rect.top()), egui::pos2(x1 + 0.5, rect.bottom()));
