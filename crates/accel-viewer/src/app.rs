@@ -9,6 +9,7 @@ use crate::document::Document;
 use crate::geometry::MeshGeometry;
 use crate::heatmap::Heatmap;
 use crate::options::{BuilderChoice, ColourBy, ViewMode, ViewOptions};
+use crate::panel::{self, Panel, PanelAction};
 use crate::picking::{Pick, pick};
 use crate::render::{
     FrameRequest, FrameUniforms, HighlightUpload, OverlayUpload, SceneRenderer, SceneUpload, ViewCallback,
@@ -57,7 +58,7 @@ pub struct ViewerApp {
     scene_serial: u64,
     error: Option<String>,
     /// The panel's file field.
-    pub(crate) path_field: String,
+    path_field: String,
     /// What the view shows (the panel edits it).
     pub options: ViewOptions,
     /// The builder the panel shows; applied when it differs from the document's.
@@ -208,10 +209,7 @@ impl ViewerApp {
 
     /// The deepest depth of the boxes the layer shows.
     pub fn max_depth(&self) -> u32 {
-        let Some(boxes) = self.boxes() else { return 0 };
-        let tlas = if self.options.layer.shows_tlas() { boxes.tlas.max_depth() } else { 0 };
-        let blas = if self.options.layer.shows_blas() { boxes.blas.max_depth() } else { 0 };
-        tlas.max(blas)
+        self.boxes().map_or(0, |boxes| boxes.max_depth(self.options.layer))
     }
 
     /// The ranges of the box buffer the current options draw. With a `budget`, each
@@ -281,14 +279,48 @@ impl ViewerApp {
         }
         self.last_frame = Some(now);
         self.take_dropped_files(ui.ctx());
-        egui::Panel::left("controls").resizable(true).default_size(300.0).show(ui, |ui| {
-            egui::ScrollArea::vertical().show(ui, |ui| crate::panel::show(self, ui));
-        });
+        let actions = egui::Panel::left("controls")
+            .resizable(true)
+            .default_size(300.0)
+            .show(ui, |ui| egui::ScrollArea::vertical().show(ui, |ui| panel::show(self.panel(), ui)).inner)
+            .inner;
+        if !actions.is_empty() {
+            for action in actions {
+                self.apply(action);
+            }
+            // The panel drew this frame's state before the action: show the outcome at once.
+            ui.ctx().request_repaint();
+        }
         let any_down = ui.input(|i| i.pointer.any_down());
         if !any_down {
             self.apply_builder();
         }
         egui::CentralPanel::no_frame().show(ui, |ui| self.view(ui));
+    }
+
+    /// What the panel shows and edits this frame.
+    fn panel(&mut self) -> Panel<'_> {
+        Panel {
+            document: self.doc.as_ref(),
+            error: self.error.as_deref(),
+            boxes: self.upload.as_ref().map(|u| &u.boxes),
+            heatmap: self.heatmap.as_ref().map(|h| &h.map),
+            pick: self.pick.as_ref(),
+            drawn_boxes: self.drawn_boxes,
+            frame_seconds: self.frame_seconds,
+            show_timings: self.show_timings,
+            path_field: &mut self.path_field,
+            options: &mut self.options,
+            builder: &mut self.builder,
+        }
+    }
+
+    /// Does what the panel asked.
+    fn apply(&mut self, action: PanelAction) {
+        match action {
+            PanelAction::Open(path) => self.open(path.as_deref()),
+            PanelAction::ClearPick => self.clear_pick(),
+        }
     }
 
     /// The central view: camera input, picking, and the paint callback.

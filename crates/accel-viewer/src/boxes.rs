@@ -4,6 +4,7 @@
 //! any segment is one contiguous instanced draw. Built once per build, uploaded once.
 
 use crate::colour::{self, NEUTRAL};
+use crate::options::BoxLayer;
 use accel_core::{Aabb3, Affine3A, Bvh, NodeKind, Scene};
 use accel_picture::heat;
 use bytemuck::{Pod, Zeroable};
@@ -239,6 +240,13 @@ fn push_segment(
 }
 
 impl BoxSets {
+    /// The deepest depth of the boxes `layer` shows (0 when it shows none).
+    pub fn max_depth(&self, layer: BoxLayer) -> u32 {
+        let tlas = if layer.shows_tlas() { self.tlas.max_depth() } else { 0 };
+        let blas = if layer.shows_blas() { self.blas.max_depth() } else { 0 };
+        tlas.max(blas)
+    }
+
     /// Lays out the boxes of `scene`.
     pub fn from_scene(scene: &Scene) -> Self {
         let mut sets = BoxSets::default();

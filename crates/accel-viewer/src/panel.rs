@@ -1,39 +1,80 @@
 //! The side panel: the scene and its file field, the builder, the structure figures, the
 //! box controls with their legend, the heatmap's scale and the picked ray.
+//!
+//! The panel knows nothing of the app: it draws the state it is lent ([`Panel`]), edits
+//! the view options, the builder choice and the file field in place, and hands back what
+//! only the app can do ([`PanelAction`]), which `app.rs` applies after the panel.
 
-use crate::app::ViewerApp;
-use crate::boxes::LegendRanges;
-use crate::document::TreeFigures;
-use crate::options::{BoxLayer, ColourBy, DepthRange, ViewMode};
-use crate::picking;
+use crate::boxes::{BoxSets, LegendRanges};
+use crate::document::{Document, TreeFigures};
+use crate::heatmap::Heatmap;
+use crate::options::{BoxLayer, BuilderChoice, ColourBy, DepthRange, ViewMode, ViewOptions};
+use crate::picking::{self, Pick};
 use accel_core::BuildParams;
 use egui::{Color32, RichText, Ui};
 use std::path::PathBuf;
 
-/// Shows the panel's sections.
-pub(crate) fn show(app: &mut ViewerApp, ui: &mut Ui) {
+/// What the panel shows, and the parts of the state it edits, for one frame.
+pub(crate) struct Panel<'a> {
+    /// The open scene.
+    pub document: Option<&'a Document>,
+    /// The last error.
+    pub error: Option<&'a str>,
+    /// The open scene's boxes.
+    pub boxes: Option<&'a BoxSets>,
+    /// The heatmap on screen.
+    pub heatmap: Option<&'a Heatmap>,
+    /// The picked ray.
+    pub pick: Option<&'a Pick>,
+    /// Boxes drawn in the last frame.
+    pub drawn_boxes: u32,
+    /// Smoothed seconds per frame (0 before the second frame).
+    pub frame_seconds: f64,
+    /// Show build, trace and frame times.
+    pub show_timings: bool,
+    /// The file field.
+    pub path_field: &'a mut String,
+    /// What the view shows.
+    pub options: &'a mut ViewOptions,
+    /// The builder choice (the app applies it when it differs from the document's).
+    pub builder: &'a mut BuilderChoice,
+}
+
+/// What the panel asks the app to do.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) enum PanelAction {
+    /// Open a scene file (`None`: the demo scene).
+    Open(Option<PathBuf>),
+    /// Forget the picked ray.
+    ClearPick,
+}
+
+/// Shows the panel's sections; returns what was asked of the app, in the order asked.
+pub(crate) fn show(mut panel: Panel<'_>, ui: &mut Ui) -> Vec<PanelAction> {
+    let mut actions = Vec::new();
     ui.heading("accel viewer");
-    scene_section(app, ui);
+    scene_section(&mut panel, ui, &mut actions);
     ui.separator();
-    builder_section(app, ui);
+    builder_section(&mut panel, ui);
     ui.separator();
-    figures_section(app, ui);
+    figures_section(&panel, ui);
     ui.separator();
-    boxes_section(app, ui);
+    boxes_section(&mut panel, ui);
     ui.separator();
-    mode_section(app, ui);
+    mode_section(&mut panel, ui);
     ui.separator();
-    pick_section(app, ui);
+    pick_section(&panel, ui, &mut actions);
     ui.separator();
     ui.label(
         RichText::new("drag: orbit · right drag: pan · scroll: zoom · F: frame · click: cast a ray")
             .weak()
             .small(),
     );
+    actions
 }
 
-fn scene_section(app: &mut ViewerApp, ui: &mut Ui) {
-    if let Some(doc) = app.document() {
+fn scene_section(p: &mut Panel<'_>, ui: &mut Ui, actions: &mut Vec<PanelAction>) {
+    if let Some(doc) = p.document {
         ui.label(RichText::new(doc.name()).strong());
         ui.label(format!(
             "{} meshes · {} instances · {} triangles ({} instanced)",
@@ -45,47 +86,47 @@ fn scene_section(app: &mut ViewerApp, ui: &mut Ui) {
     }
     let mut open = None;
     ui.horizontal(|ui| {
-        let field = egui::TextEdit::singleline(&mut app.path_field)
+        let field = egui::TextEdit::singleline(&mut *p.path_field)
             .hint_text("scene file (.obj, .gltf, .glb)")
             .desired_width(180.0);
         let response = ui.add(field);
         let entered = response.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
         if ui.button("Open").clicked() || entered {
-            open = Some(Some(PathBuf::from(app.path_field.trim())));
+            open = Some(Some(PathBuf::from(p.path_field.trim())));
         }
         if ui.button("Demo").clicked() {
             open = Some(None);
         }
     });
     if let Some(path) = open {
-        app.open(path.as_deref());
+        actions.push(PanelAction::Open(path));
     }
-    if let Some(e) = app.error() {
+    if let Some(e) = p.error {
         ui.colored_label(Color32::from_rgb(255, 110, 110), e);
     }
 }
 
-fn builder_section(app: &mut ViewerApp, ui: &mut Ui) {
+fn builder_section(p: &mut Panel<'_>, ui: &mut Ui) {
+    let builder = &mut *p.builder;
     ui.label(RichText::new("Builder (TLAS and BLAS)").strong());
     ui.horizontal(|ui| {
-        ui.radio_value(&mut app.builder.sah, false, "median");
-        ui.radio_value(&mut app.builder.sah, true, "binned SAH");
+        ui.radio_value(&mut builder.sah, false, "median");
+        ui.radio_value(&mut builder.sah, true, "binned SAH");
     });
     ui.add_enabled(
-        app.builder.sah,
-        egui::Slider::new(&mut app.builder.bins, BuildParams::MIN_BINS..=BuildParams::MAX_BINS).text("bins"),
+        builder.sah,
+        egui::Slider::new(&mut builder.bins, BuildParams::MIN_BINS..=BuildParams::MAX_BINS).text("bins"),
     );
     ui.add(
-        egui::Slider::new(&mut app.builder.max_leaf_size, 1..=BuildParams::MAX_LEAF_SIZE)
-            .text("max leaf size"),
+        egui::Slider::new(&mut builder.max_leaf_size, 1..=BuildParams::MAX_LEAF_SIZE).text("max leaf size"),
     );
-    ui.checkbox(&mut app.builder.reinsertion, "reinsertion (cheaper tree, slower build)");
+    ui.checkbox(&mut builder.reinsertion, "reinsertion (cheaper tree, slower build)");
 }
 
-fn figures_section(app: &ViewerApp, ui: &mut Ui) {
-    let Some(doc) = app.document() else { return };
+fn figures_section(p: &Panel<'_>, ui: &mut Ui) {
+    let Some(doc) = p.document else { return };
     ui.label(RichText::new("Structure").strong());
-    if app.show_timings {
+    if p.show_timings {
         ui.label(format!(
             "{} · built in {:.1} ms (loaded in {:.1} ms)",
             doc.builder.describe(),
@@ -116,21 +157,22 @@ fn figures_section(app: &ViewerApp, ui: &mut Ui) {
     });
 }
 
-fn boxes_section(app: &mut ViewerApp, ui: &mut Ui) {
+fn boxes_section(p: &mut Panel<'_>, ui: &mut Ui) {
+    let options = &mut *p.options;
     ui.label(RichText::new("Boxes").strong());
     ui.horizontal(|ui| {
         for layer in BoxLayer::ALL {
-            ui.radio_value(&mut app.options.layer, layer, layer.label());
+            ui.radio_value(&mut options.layer, layer, layer.label());
         }
     });
     ui.horizontal(|ui| {
         ui.label("colour by");
         for by in ColourBy::ALL {
-            ui.radio_value(&mut app.options.colour_by, by, by.label());
+            ui.radio_value(&mut options.colour_by, by, by.label());
         }
     });
-    let deepest = app.max_depth();
-    let DepthRange { mut first, mut last } = app.options.depth;
+    let deepest = p.boxes.map_or(0, |boxes| boxes.max_depth(options.layer));
+    let DepthRange { mut first, mut last } = options.depth;
     first = first.min(deepest);
     last = last.min(deepest);
     let from = ui.add(egui::Slider::new(&mut first, 0..=deepest).text("depth from"));
@@ -143,15 +185,15 @@ fn boxes_section(app: &mut ViewerApp, ui: &mut Ui) {
         if to.changed() && last < first {
             first = last;
         }
-        app.options.depth = DepthRange { first, last: if last == deepest { u32::MAX } else { last } };
+        options.depth = DepthRange { first, last: if last == deepest { u32::MAX } else { last } };
     }
     ui.horizontal(|ui| {
-        ui.checkbox(&mut app.options.leaves_only, "leaves only");
-        ui.checkbox(&mut app.options.xray, "through geometry");
+        ui.checkbox(&mut options.leaves_only, "leaves only");
+        ui.checkbox(&mut options.xray, "through geometry");
     });
-    ui.label(format!("boxes drawn: {}", app.drawn_boxes()));
-    if let Some(boxes) = app.boxes() {
-        if let Some(doc) = app.document()
+    ui.label(format!("boxes drawn: {}", p.drawn_boxes));
+    if let Some(boxes) = p.boxes {
+        if let Some(doc) = p.document
             && boxes.blas_instances_shown < doc.data.instances.len()
         {
             ui.colored_label(
@@ -164,12 +206,12 @@ fn boxes_section(app: &mut ViewerApp, ui: &mut Ui) {
             );
         }
         let layers = [
-            (app.options.layer.shows_tlas(), "TLAS", boxes.tlas_legend),
-            (app.options.layer.shows_blas(), "BLAS", boxes.blas_legend),
+            (options.layer.shows_tlas(), "TLAS", boxes.tlas_legend),
+            (options.layer.shows_blas(), "BLAS", boxes.blas_legend),
         ];
         for (shown, name, legend) in layers {
             if shown {
-                box_legend(ui, name, app.options.colour_by, &legend);
+                box_legend(ui, name, options.colour_by, &legend);
             }
         }
     }
@@ -212,28 +254,28 @@ fn box_legend(ui: &mut Ui, name: &str, by: ColourBy, legend: &LegendRanges) {
     }
 }
 
-fn mode_section(app: &mut ViewerApp, ui: &mut Ui) {
+fn mode_section(p: &mut Panel<'_>, ui: &mut Ui) {
     ui.horizontal(|ui| {
         ui.label(RichText::new("View").strong());
-        ui.radio_value(&mut app.options.mode, ViewMode::Shaded, "shaded");
-        ui.radio_value(&mut app.options.mode, ViewMode::Heatmap, "heatmap");
+        ui.radio_value(&mut p.options.mode, ViewMode::Shaded, "shaded");
+        ui.radio_value(&mut p.options.mode, ViewMode::Heatmap, "heatmap");
     });
-    if let Some(map) = app.heatmap() {
-        let took = if app.show_timings { format!(" in {:.0} ms", map.seconds * 1e3) } else { String::new() };
+    if let Some(map) = p.heatmap {
+        let took = if p.show_timings { format!(" in {:.0} ms", map.seconds * 1e3) } else { String::new() };
         ui.label(format!(
             "nodes visited per pixel (mean {:.1}); {}×{} rays{took}",
             map.mean_nodes, map.width, map.height
         ));
         colour_bar(ui, "0", &format!("{}+ (99.5%; max {})", map.scale_top, map.max_nodes));
     }
-    if app.show_timings && app.frame_seconds() > 0.0 {
-        ui.label(RichText::new(format!("frame {:.1} ms", app.frame_seconds() * 1e3)).weak());
+    if p.show_timings && p.frame_seconds > 0.0 {
+        ui.label(RichText::new(format!("frame {:.1} ms", p.frame_seconds * 1e3)).weak());
     }
 }
 
-fn pick_section(app: &mut ViewerApp, ui: &mut Ui) {
+fn pick_section(panel: &Panel<'_>, ui: &mut Ui, actions: &mut Vec<PanelAction>) {
     ui.label(RichText::new("Picked ray").strong());
-    let Some(p) = app.pick() else {
+    let Some(p) = panel.pick else {
         ui.label(RichText::new("click the scene to cast a ray").weak());
         return;
     };
@@ -276,6 +318,6 @@ fn pick_section(app: &mut ViewerApp, ui: &mut Ui) {
         key(ui, picking::HIT, "hit leaf, triangle");
     });
     if ui.button("Clear ray").clicked() {
-        app.clear_pick();
+        actions.push(PanelAction::ClearPick);
     }
 }
