@@ -126,20 +126,13 @@ impl PinholeCamera {
         self.up
     }
 
-    /// The unit direction from the eye through a point of the picture given as fractions
-    /// `[x, y]` of its width and height from the top left (`[0.5, 0.5]` is the middle),
-    /// for a picture of `aspect` = width / height.
-    pub fn direction_through(&self, fraction: [f32; 2], aspect: f32) -> Vec3 {
+    /// The primary ray through a point of the picture given as fractions `[x, y]` of its
+    /// width and height from the top left (`[0.5, 0.5]` is the middle), for a picture of
+    /// `aspect` = width / height.
+    pub fn ray_through(&self, fraction: [f32; 2], aspect: f32) -> Ray {
         let sx = (fraction[0] * 2.0 - 1.0) * self.tan_half_fov * aspect;
         let sy = (1.0 - fraction[1] * 2.0) * self.tan_half_fov;
-        (self.forward + self.right * sx + self.up * sy).normalize()
-    }
-
-    /// The primary ray through a point of the picture given as fractions `[x, y]` of its
-    /// width and height from the top left, for a picture of `aspect` = width / height: from
-    /// the eye along [`Self::direction_through`].
-    pub fn ray_through(&self, fraction: [f32; 2], aspect: f32) -> Ray {
-        Ray::new(self.eye, self.direction_through(fraction, aspect))
+        Ray::new(self.eye, (self.forward + self.right * sx + self.up * sy).normalize())
     }
 
     /// The primary ray through the centre of pixel (`x`, `y`) of a `w` × `h` picture, row 0
@@ -182,7 +175,7 @@ mod tests {
             let f = Framing::of(&bounds);
             assert_eq!((f.target, f.radius), (Vec3::ZERO, 1.0), "{bounds:?}");
             assert!(f.eye.is_finite());
-            assert!(f.camera().direction_through([0.1, 0.9], 1.5).is_finite());
+            assert!(f.camera().rays(3, 2).iter().all(|r| r.direction.is_finite()));
         }
         // A point scene still gets a camera that looks at it.
         let point = Framing::of(&Aabb3::new(Vec3::ONE, Vec3::ONE));
@@ -195,18 +188,16 @@ mod tests {
             PinholeCamera::look_at(Vec3::new(0.0, 0.0, 5.0), Vec3::ZERO, Vec3::Y, 90f32.to_radians());
         let rays = camera.rays(4, 2);
         assert_eq!(rays.len(), 8);
-        for (i, ray) in rays.iter().enumerate() {
-            let (x, y) = ((i % 4) as f32, (i / 4) as f32);
-            let direction = camera.direction_through([(x + 0.5) / 4.0, (y + 0.5) / 2.0], 2.0);
-            assert_eq!(*ray, Ray::new(camera.eye(), direction), "pixel {i}");
-            assert!((direction.length() - 1.0).abs() < 1e-6);
+        for r in &rays {
+            assert_eq!(r.origin, camera.eye());
+            assert!((r.direction.length() - 1.0).abs() < 1e-6);
         }
         // Row 0 is the top, column 0 the left: pixel (0, 0) looks up and to the left.
-        let corner = camera.direction_through([0.125, 0.25], 2.0);
-        assert!(corner.x < 0.0 && corner.y > 0.0, "{corner}");
+        assert!(rays[0].direction.x < 0.0 && rays[0].direction.y > 0.0);
+        assert!(rays[7].direction.x > 0.0 && rays[7].direction.y < 0.0);
         // A 90° field of view: the top edge of the picture is 45° above the view direction,
         // and a 4 × 2 picture is twice as wide.
-        let edge = camera.direction_through([1.0, 0.0], 2.0);
+        let edge = camera.ray_through([1.0, 0.0], 2.0).direction;
         assert!((edge - Vec3::new(2.0, 1.0, -1.0).normalize()).length() < 1e-6, "{edge}");
         assert_eq!(camera.ray(1, 1, 4, 2), camera.ray_through([1.5 / 4.0, 0.75], 2.0));
     }
@@ -216,7 +207,7 @@ mod tests {
         let up = PinholeCamera::look_at(Vec3::ZERO, Vec3::Y, Vec3::Y, 1.0);
         let same = PinholeCamera::look_at(Vec3::ONE, Vec3::ONE, Vec3::Y, 1.0);
         for camera in [up, same] {
-            assert!(camera.direction_through([0.0, 1.0], 1.0).is_finite());
+            assert!(camera.rays(3, 3).iter().all(|r| r.direction.is_finite()));
         }
     }
 }

@@ -21,8 +21,8 @@
 //! assert_eq!(framing.target, bounds.centroid());
 //! let camera = PinholeCamera::framing(&bounds);
 //! // The middle of the picture looks at the middle of the box.
-//! let middle = camera.direction_through([0.5, 0.5], 4.0 / 3.0);
-//! assert!(middle.dot((framing.target - framing.eye).normalize()) > 0.9999);
+//! let ray = camera.ray_through([0.5, 0.5], 4.0 / 3.0);
+//! assert!(ray.direction.dot((framing.target - framing.eye).normalize()) > 0.9999);
 //! assert_eq!(heat(0.0), [13, 8, 64]);
 //! ```
 

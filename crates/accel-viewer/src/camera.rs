@@ -175,10 +175,9 @@ mod tests {
         );
         // The rays are the command line's (up to the rounding of the eye's angles).
         let (shared, ours) = (framing.camera(), camera.pinhole());
-        for fraction in [[0.0, 0.0], [0.3, 0.6], [1.0, 1.0]] {
-            let (a, b) =
-                (shared.direction_through(fraction, 4.0 / 3.0), ours.direction_through(fraction, 4.0 / 3.0));
-            assert!((a - b).length() < 1e-5, "{fraction:?}: {a} vs {b}");
+        for (x, y) in [(0, 0), (31, 17), (63, 47)] {
+            let (a, b) = (shared.ray(x, y, 64, 48), ours.ray(x, y, 64, 48));
+            assert!((a.direction - b.direction).length() < 1e-5, "pixel ({x}, {y})");
         }
         // The box's middle is in the middle of the view, and all of it within the depth range.
         let view_projection = camera.view_projection(1.0);
