@@ -8,7 +8,7 @@
 #![allow(clippy::expect_used)]
 
 use accel_benches::{SIZES, bench_boxes_of, bench_mesh_of, bench_probes, bench_rays};
-use accel_core::{BuildParams, Capsule, EntityTlas, QueryStats, Ray, TriangleBlas, Vec3, reference};
+use accel_core::{BuildParams, Capsule, EntityTlas, Nearest, QueryStats, Ray, TriangleBlas, Vec3, reference};
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
 use std::time::Duration;
@@ -103,6 +103,24 @@ fn queries(c: &mut Criterion) {
                     .count()
             })
         });
+        // Nearest points: the BLAS against its brute-force twin (a hundredth of the probes,
+        // throughput kept comparable), and the k = 8 nearest entities.
+        group.throughput(Throughput::Elements(probes.len() as u64));
+        group.bench_function(BenchmarkId::new("blas_closest_point", size), |b| {
+            b.iter(|| probes.iter().filter_map(|q| blas.closest_point(q.min, f32::INFINITY)).count())
+        });
+        let fewer = &probes[..probes.len() / 100];
+        group.throughput(Throughput::Elements(fewer.len() as u64));
+        group.bench_function(BenchmarkId::new("blas_closest_point_brute_force", size), |b| {
+            let twin = reference::TriangleBlas::new(&tris, blas.intersector());
+            b.iter(|| fewer.iter().filter_map(|q| twin.closest_point(q.min, f32::INFINITY)).count())
+        });
+        group.throughput(Throughput::Elements(probes.len() as u64));
+        group.bench_function(BenchmarkId::new("tlas_nearest_8", size), |b| {
+            let mut nearest = [Nearest::default(); 8];
+            b.iter(|| probes.iter().map(|q| tlas.nearest(q.min, f32::INFINITY, &mut nearest)).sum::<usize>())
+        });
+        group.throughput(Throughput::Elements(rays.len() as u64));
         group.bench_function(BenchmarkId::new("blas_closest_hit_with_stats", size), |b| {
             b.iter(|| {
                 let mut stats = QueryStats::default();

@@ -125,7 +125,11 @@ pub struct TraceArgs {
 #[derive(Args, Debug)]
 #[command(group(clap::ArgGroup::new("entity_source").args(["scene", "entities"])))]
 #[command(group(clap::ArgGroup::new("query_source").required(true).args(["aabbs", "points"])))]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
 pub struct QueryArgs {
+    /// Another kind of query than boxes and points on the entities.
+    #[command(subcommand)]
+    pub kind: Option<QueryKind>,
     /// A scene whose instances (their world bounds) are the entities (default: the demo
     /// scene, unless --entities is given).
     pub scene: Option<PathBuf>,
@@ -145,6 +149,41 @@ pub struct QueryArgs {
     pub build: BuildOptions,
     #[command(flatten)]
     pub common: Common,
+}
+
+/// Queries that are not box or point overlaps.
+#[derive(Subcommand, Debug)]
+pub enum QueryKind {
+    /// The nearest point of the scene's surface (world space) to each point of a file.
+    Nearest(NearestArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct NearestArgs {
+    /// A .obj, .obj.gz, .gltf or .glb file (default: the bundled demo scene).
+    pub scene: Option<PathBuf>,
+    /// A query file of points (`x y z`).
+    #[arg(long, value_name = "FILE")]
+    pub points: PathBuf,
+    /// Write a result file: `i distance x y z instance triangle` a line, or `i none`.
+    #[arg(long, value_name = "OUT")]
+    pub out: Option<PathBuf>,
+    /// Look no farther than this (world units); points with nothing as near are `none`.
+    #[arg(long, value_name = "D", default_value_t = f32::INFINITY, value_parser = parse_max_distance)]
+    pub max_distance: f32,
+    #[command(flatten)]
+    pub build: BuildOptions,
+    #[command(flatten)]
+    pub common: Common,
+}
+
+/// A distance limit: a number `>= 0` (`inf` for none).
+fn parse_max_distance(text: &str) -> std::result::Result<f32, String> {
+    match text.parse::<f32>() {
+        Ok(d) if d >= 0.0 => Ok(d),
+        Ok(_) => Err("must be a number >= 0 (or inf)".into()),
+        Err(e) => Err(e.to_string()),
+    }
 }
 
 #[derive(Args, Debug)]

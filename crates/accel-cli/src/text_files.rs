@@ -206,6 +206,27 @@ pub fn write_hits(mut output: OutputFile, hits: &[HitLine]) -> Result<()> {
 }
 
 /// Writes a result file: `i id id …`, ids ascending.
+/// Writes a nearest-point file: `i distance x y z instance triangle` a line (world space),
+/// or `i none`.
+pub fn write_nearest(
+    mut output: OutputFile,
+    answers: &[Option<accel_core::SceneClosestPoint>],
+) -> Result<()> {
+    let path = output.path().to_owned();
+    let w = output.writer();
+    for (i, answer) in answers.iter().enumerate() {
+        let written = match answer {
+            Some(a) => {
+                let (c, p) = (a.closest, a.closest.point);
+                writeln!(w, "{i} {} {} {} {} {} {}", c.distance, p.x, p.y, p.z, a.instance, c.triangle)
+            }
+            None => writeln!(w, "{i} none"),
+        };
+        written.map_err(|e| Failure::in_file(&path, format!("cannot write: {e}")))?;
+    }
+    output.commit()
+}
+
 pub fn write_results(mut output: OutputFile, results: &[Vec<u32>]) -> Result<()> {
     let path = output.path().to_owned();
     let w = output.writer();

@@ -209,6 +209,83 @@ fn bad_text_files_name_the_file_and_line() {
 }
 
 #[test]
+fn nearest_point_files_equal_brute_force_in_world_space() {
+    let dir = scratch("nearest");
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let demo = root.join("assets/demo.glb");
+    let data = accel_import::load(&demo).unwrap();
+    let scene = data.build_scene(&accel_core::BuildParams::sah()).unwrap();
+    let meshes: Vec<Vec<accel_core::Triangle>> = data
+        .meshes
+        .iter()
+        .map(|m| accel_core::Triangle::from_indexed(&m.vertices, &m.indices).unwrap())
+        .collect();
+    let twin = reference::Scene::new(&meshes, scene.instances(), accel_core::Intersector::default());
+    let b = scene.bounds();
+    let mut rng = SplitMix64::new(9);
+    let points: Vec<Vec3> =
+        (0..200).map(|_| rng.point_in(&b.expand(b.extent().max_element() * 0.2))).collect();
+    let text: String = points.iter().map(|p| format!("{:?} {:?} {:?}\n", p.x, p.y, p.z)).collect();
+    let (pf, out) = (dir.join("p.txt"), dir.join("near.txt"));
+    std::fs::write(&pf, text).unwrap();
+    for max in ["inf", "2.5"] {
+        let run = accel(&[
+            "query",
+            "nearest",
+            demo.to_str().unwrap(),
+            "--points",
+            pf.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--max-distance",
+            max,
+            "--json",
+        ]);
+        assert_eq!(run.code, 0, "{}", run.stderr);
+        let j = run.json();
+        let limit: f32 = max.parse().unwrap();
+        let (mut found, mut none) = (0, 0);
+        for (i, line) in std::fs::read_to_string(&out).unwrap().lines().enumerate() {
+            let fields: Vec<&str> = line.split(' ').collect();
+            assert_eq!(fields[0], i.to_string());
+            let want = twin.closest_point(points[i], limit);
+            if fields[1] == "none" {
+                assert!(want.is_none(), "point {i}: brute force finds {want:?}");
+                none += 1;
+                continue;
+            }
+            let w = want.unwrap_or_else(|| panic!("point {i}: the file has {line}, brute force nothing"));
+            let distance: f32 = fields[1].parse().unwrap();
+            assert!(
+                (distance - w.closest.distance).abs() <= 1e-5 * w.closest.distance.max(1.0),
+                "point {i}: {line} vs {w:?}"
+            );
+            let (instance, triangle): (u32, u32) = (fields[5].parse().unwrap(), fields[6].parse().unwrap());
+            if (instance, triangle) == (w.instance.0, w.closest.triangle) {
+                let p = Vec3::new(
+                    fields[2].parse().unwrap(),
+                    fields[3].parse().unwrap(),
+                    fields[4].parse().unwrap(),
+                );
+                assert_eq!(p, w.closest.point, "point {i}");
+            }
+            found += 1;
+        }
+        assert_eq!(j["points"], 200);
+        assert_eq!(j["found"], found);
+        assert_eq!(found + none, 200);
+        assert!(found > 0);
+        if max == "inf" {
+            assert_eq!(none, 0);
+        }
+    }
+    // A bad points file is one error line naming it.
+    let bad = dir.join("bad.txt");
+    std::fs::write(&bad, "1 2\n").unwrap();
+    assert_one_line_error(&accel(&["query", "nearest", "--points", bad.to_str().unwrap()]), "bad.txt");
+}
+
+#[test]
 fn query_result_files_equal_brute_force() {
     let dir = scratch("query");
     let mut rng = SplitMix64::new(5);

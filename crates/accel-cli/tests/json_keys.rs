@@ -25,7 +25,7 @@ fn key_paths(v: &Value, prefix: &str, out: &mut BTreeSet<String>) {
     }
 }
 
-/// Each command's arguments (`{tri}`, `{paths}`, `{boxes}`, `{png}` stand for files
+/// Each command's arguments (`{tri}`, `{paths}`, `{boxes}`, `{points}`, `{png}` stand for files
 /// written by the test) and the keys its `--json` report must have.
 const CONTRACT: &[(&[&str], &[&str])] = &[
     (
@@ -142,6 +142,21 @@ const CONTRACT: &[(&[&str], &[&str])] = &[
             "nodes_visited",
             "queries",
             "seconds",
+        ],
+    ),
+    (
+        &["query", "nearest", "{tri}", "--points", "{points}"],
+        &[
+            "build_seconds",
+            "found",
+            "instances_per_query",
+            "max_distance",
+            "mean_distance",
+            "nodes_per_query",
+            "points",
+            "scene",
+            "seconds",
+            "triangle_tests_per_query",
         ],
     ),
     (
@@ -262,6 +277,7 @@ fn every_documented_json_key_is_still_there() {
     let tri = file("tri.obj", "v -1 -1 0\nv 1 -1 0\nv 0 1 0\nf 1 2 3\n");
     let paths = file("one.paths", "0.1 0 0 2 0 0 -2\n");
     let boxes = file("one.boxes", "0 0 0 1 1 1\n");
+    let points = file("one.points", "0 0 1\n");
     let png = dir.join("t.png").to_str().unwrap().to_owned();
     for (args, keys) in CONTRACT {
         let mut real: Vec<&str> = args
@@ -270,6 +286,7 @@ fn every_documented_json_key_is_still_there() {
                 "{tri}" => tri.as_str(),
                 "{paths}" => paths.as_str(),
                 "{boxes}" => boxes.as_str(),
+                "{points}" => points.as_str(),
                 "{png}" => png.as_str(),
                 other => other,
             })

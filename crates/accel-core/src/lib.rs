@@ -17,7 +17,7 @@
 //!
 //! ## One query API
 //!
-//! Two kinds of question, asked of every structure the same way:
+//! Three kinds of question, asked of every structure the same way:
 //!
 //! - **Rays** ([`Ray`]; a segment is [`Ray::from_segment`]): `closest_hit(&ray)` and
 //!   `any_hit(&ray)` (the first hit found: the occlusion query) return an `Option` of the
@@ -26,16 +26,20 @@
 //!   yours): which primitives touch it, in three forms — `query(shape, &mut out)` writes
 //!   ids into your slice and returns a [`QueryResult`] (count, truncated); `for_each(shape,
 //!   f)` calls back; `iter(shape)` iterates, walking as you pull.
+//! - **Nearest**: `closest_point(p, max_distance)` — the point of a surface nearest to
+//!   `p` ([`ClosestPoint`]; [`SceneClosestPoint`] in a scene, exact in world space under
+//!   any affine placement) — and, over entity boxes, `nearest(p, max_distance, &mut out)`,
+//!   the k nearest ([`Nearest`]), k being `out`'s length.
 //!
 //! Every method has a `_with_stats` twin taking one more argument, the sink that counts
 //! the walk: a [`TraversalStats`] ([`QueryStats`], [`NodeRecorder`]) for one-level
 //! structures, a [`SceneTraversalStats`] ([`SceneStats`] of two sinks) for a scene.
 //!
-//! | structure | `closest_hit` `any_hit` | `query` `for_each` `iter` | reports | twin |
-//! |---|---|---|---|---|
-//! | [`EntityTlas`] | — | point, box, capsule, any [`Shape`] | entity ids (`u32`) | [`reference::EntityTlas`] |
-//! | [`TriangleBlas`] | [`Hit`] | point, box, capsule, any [`Shape`] (exact triangle tests) | triangle ids (`u32`) | [`reference::TriangleBlas`] |
-//! | [`Scene`] | [`SceneHit`]; curved rays: [`Scene::trace_path`] → [`PathHit`] | point, box, capsule, any [`Shape`] (triangles in world space) | [`SceneTriangle`] | [`reference::Scene`] |
+//! | structure | `closest_hit` `any_hit` | `query` `for_each` `iter` | nearest | reports | twin |
+//! |---|---|---|---|---|---|
+//! | [`EntityTlas`] | — | point, box, capsule, any [`Shape`] | `nearest` (k boxes) | entity ids (`u32`) | [`reference::EntityTlas`] |
+//! | [`TriangleBlas`] | [`Hit`] | point, box, capsule, any [`Shape`] (exact triangle tests) | `closest_point` | triangle ids (`u32`) | [`reference::TriangleBlas`] |
+//! | [`Scene`] | [`SceneHit`]; curved rays: [`Scene::trace_path`] → [`PathHit`] | point, box, capsule, any [`Shape`] (triangles in world space) | `closest_point` (world space) | [`SceneTriangle`] | [`reference::Scene`] |
 //!
 //! No query allocates: results go into caller slices, callbacks or iterators, and
 //! traversal stacks are fixed arrays sized by [`MAX_DEPTH`], which no build can exceed.
@@ -93,12 +97,12 @@ pub use bvh::{
 };
 pub use envelope::{Capsule, segment_box_distance_squared, segment_triangle_distance_squared};
 pub use glam::{Affine3A, Mat3, Mat4, Quat, Vec3};
-pub use query::{QueryIter, QueryResult, Shape};
+pub use query::{ClosestPoint, Nearest, QueryIter, QueryResult, Shape};
 pub use ray::Ray;
 pub use scene::{
-    Instance, InstanceId, MeshId, PathHit, PathStats, Scene, SceneBuilder, SceneHit, SceneQueryIter,
-    SceneStats, SceneTraversalStats, SceneTriangle,
+    Instance, InstanceId, MeshId, PathHit, PathStats, Scene, SceneBuilder, SceneClosestPoint, SceneHit,
+    SceneQueryIter, SceneStats, SceneTraversalStats, SceneTriangle,
 };
 pub use tlas::EntityTlas;
-pub use triangle::{Intersector, Triangle, TriangleHit, WatertightRay};
+pub use triangle::{Intersector, Triangle, TriangleHit, TrianglePoint, WatertightRay};
 pub use update::{UpdateAction, UpdateError, UpdatePolicy, UpdateReport};

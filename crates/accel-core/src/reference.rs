@@ -18,9 +18,10 @@
 //! # Ok::<(), accel_core::BuildError>(())
 //! ```
 
-use crate::scene::{Instance, InstanceId, PathHit, SceneHit, SceneTriangle};
+use crate::query::{box_distance_squared, search_radius_squared};
+use crate::scene::{Instance, InstanceId, PathHit, SceneClosestPoint, SceneHit, SceneTriangle};
 use crate::triangle::{Intersector, Triangle};
-use crate::{Aabb3, Capsule, Hit, Ray, Shape};
+use crate::{Aabb3, Capsule, ClosestPoint, Hit, Nearest, Ray, Shape, TrianglePoint};
 use glam::Vec3;
 
 /// The twin of [`crate::EntityTlas`]: every box tested.
@@ -41,6 +42,25 @@ impl<'a> EntityTlas<'a> {
             return Vec::new();
         }
         ids_where(self.bounds, |b| b.is_valid() && shape.touches_box(b))
+    }
+
+    /// The `k` valid boxes nearest to `p` within `max_distance`, nearest first, equal
+    /// distances in id order: what [`crate::EntityTlas::nearest`] writes into a slice of
+    /// `k`.
+    pub fn nearest(&self, p: Vec3, max_distance: f32, k: usize) -> Vec<Nearest> {
+        let Some(limit) = search_radius_squared(p, max_distance) else { return Vec::new() };
+        let mut all: Vec<Nearest> = self
+            .bounds
+            .iter()
+            .enumerate()
+            .filter(|(_, b)| b.is_valid())
+            .map(|(id, b)| (id, box_distance_squared(b, p)))
+            .filter(|&(_, d2)| d2 <= limit)
+            .map(|(id, d2)| Nearest { id: id as u32, distance: d2.sqrt() as f32 })
+            .collect();
+        all.sort_by(|a, b| a.distance.total_cmp(&b.distance).then(a.id.cmp(&b.id)));
+        all.truncate(k);
+        all
     }
 }
 
@@ -94,6 +114,44 @@ impl<'a> TriangleBlas<'a> {
             return Vec::new();
         }
         ids_where(self.triangles, |t| t.is_usable() && shape.touches_triangle(t))
+    }
+
+    /// The nearest point of any usable triangle to `p` within `max_distance`, the lowest
+    /// id winning exact ties.
+    pub fn closest_point(&self, p: Vec3, max_distance: f32) -> Option<ClosestPoint> {
+        let limit = search_radius_squared(p, max_distance)?;
+        let usable = self.triangles.iter().copied().enumerate().filter(|(_, t)| t.is_usable());
+        let (id, near) = nearest_of(usable, p, limit)?;
+        Some(closest(id, near))
+    }
+}
+
+/// The nearest of `triangles` (with their ids) to `p` within `limit` (squared), the first
+/// winning exact ties.
+fn nearest_of(
+    triangles: impl Iterator<Item = (usize, Triangle)>,
+    p: Vec3,
+    limit: f64,
+) -> Option<(u32, TrianglePoint)> {
+    let mut best: Option<(u32, TrianglePoint)> = None;
+    for (id, t) in triangles {
+        let near = t.closest_point(p);
+        if near.distance_squared <= limit
+            && best.is_none_or(|(_, b)| near.distance_squared < b.distance_squared)
+        {
+            best = Some((id as u32, near));
+        }
+    }
+    best
+}
+
+fn closest(triangle: u32, near: TrianglePoint) -> ClosestPoint {
+    ClosestPoint {
+        point: near.point,
+        distance: near.distance_squared.sqrt() as f32,
+        triangle,
+        u: near.u,
+        v: near.v,
     }
 }
 
@@ -164,6 +222,30 @@ impl<'a> Scene<'a> {
             }
         }
         found
+    }
+
+    /// The nearest point of the world to `p` within `max_distance`, every instance's usable
+    /// triangles carried into world space, the first (instance, then triangle) winning
+    /// exact ties.
+    pub fn closest_point(&self, p: Vec3, max_distance: f32) -> Option<SceneClosestPoint> {
+        let limit = search_radius_squared(p, max_distance)?;
+        let mut best: Option<(InstanceId, u32, TrianglePoint)> = None;
+        for (id, instance, mesh) in self.placed() {
+            // Usability is the object-space triangle's, as the BLAS decided it.
+            let world = mesh
+                .triangles
+                .iter()
+                .enumerate()
+                .filter(|(_, t)| t.is_usable())
+                .map(|(i, t)| (i, t.transformed(&instance.world_from_object)));
+            let bound = best.map_or(limit, |(_, _, b)| b.distance_squared);
+            if let Some((t, near)) = nearest_of(world, p, bound)
+                && best.is_none_or(|(_, _, b)| near.distance_squared < b.distance_squared)
+            {
+                best = Some((id, t, near));
+            }
+        }
+        best.map(|(instance, t, near)| SceneClosestPoint { instance, closest: closest(t, near) })
     }
 
     /// The first hit along a polyline path, as [`crate::Scene::trace_path`] finds it, with

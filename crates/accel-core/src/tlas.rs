@@ -141,6 +141,12 @@ impl EntityTlas {
         what: "ids of the entities whose boxes",
     }
 
+    /// The box of the entity in `slot` (leaf order).
+    #[inline]
+    pub(crate) fn slot_box(&self, slot: usize) -> &Aabb3 {
+        &self.slot_bounds[slot]
+    }
+
     /// The one overlap walk behind the slice and callback forms.
     #[inline]
     fn visit<Q: Shape, S: TraversalStats>(&self, shape: &Q, stats: &mut S, f: impl FnMut(u32) -> bool) {

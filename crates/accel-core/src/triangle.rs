@@ -232,66 +232,110 @@ impl Triangle {
 
     /// Squared distance from `p` to the nearest point of the triangle, in double precision.
     pub fn distance_squared_to_point(&self, p: Vec3) -> f64 {
-        let (a, b, c, p) = (self.v0.as_dvec3(), self.v1.as_dvec3(), self.v2.as_dvec3(), p.as_dvec3());
-        (closest_point_on_triangle(p, a, b, c) - p).length_squared()
+        self.closest_point(p).distance_squared
+    }
+
+    /// The point of the triangle nearest to `p`, with its barycentrics and squared
+    /// distance, computed in double precision (Ericson's region test; a degenerate
+    /// triangle answers with the nearest point of its edges).
+    ///
+    /// ```
+    /// use accel_core::{Triangle, Vec3};
+    /// let t = Triangle::new(Vec3::ZERO, Vec3::X, Vec3::Y);
+    /// let near = t.closest_point(Vec3::new(0.25, 0.5, 2.0));
+    /// assert_eq!((near.point, near.u, near.v, near.distance_squared), (Vec3::new(0.25, 0.5, 0.0), 0.25, 0.5, 4.0));
+    /// ```
+    pub fn closest_point(&self, p: Vec3) -> TrianglePoint {
+        let (a, b, c, q) = (self.v0.as_dvec3(), self.v1.as_dvec3(), self.v2.as_dvec3(), p.as_dvec3());
+        let (point, u, v) = closest_point_on_triangle(q, a, b, c);
+        TrianglePoint {
+            point: point.as_vec3(),
+            u: u as f32,
+            v: v as f32,
+            distance_squared: (point - q).length_squared(),
+        }
     }
 }
 
-/// Closest point of triangle `abc` to `p` (Ericson, Real-Time Collision Detection, 5.1.5).
-fn closest_point_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> DVec3 {
+/// The point of a triangle nearest to a query point: from [`Triangle::closest_point`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrianglePoint {
+    /// The nearest point, `(1 - u - v)·v0 + u·v1 + v·v2`.
+    pub point: Vec3,
+    /// Barycentric weight of `v1`.
+    pub u: f32,
+    /// Barycentric weight of `v2`.
+    pub v: f32,
+    /// Squared distance from the query point, in double precision.
+    pub distance_squared: f64,
+}
+
+/// Closest point of triangle `abc` to `p` with its barycentric weights of `b` and `c`
+/// (Ericson, Real-Time Collision Detection, 5.1.5).
+fn closest_point_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> (DVec3, f64, f64) {
     let ab = b - a;
     let ac = c - a;
     let ap = p - a;
     let d1 = ab.dot(ap);
     let d2 = ac.dot(ap);
     if d1 <= 0.0 && d2 <= 0.0 {
-        return a;
+        return (a, 0.0, 0.0);
     }
     let bp = p - b;
     let d3 = ab.dot(bp);
     let d4 = ac.dot(bp);
     if d3 >= 0.0 && d4 <= d3 {
-        return b;
+        return (b, 1.0, 0.0);
     }
     let vc = d1 * d4 - d3 * d2;
     if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
-        return a + ab * (d1 / (d1 - d3));
+        let t = d1 / (d1 - d3);
+        return (a + ab * t, t, 0.0);
     }
     let cp = p - c;
     let d5 = ab.dot(cp);
     let d6 = ac.dot(cp);
     if d6 >= 0.0 && d5 <= d6 {
-        return c;
+        return (c, 0.0, 1.0);
     }
     let vb = d5 * d2 - d1 * d6;
     if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
-        return a + ac * (d2 / (d2 - d6));
+        let t = d2 / (d2 - d6);
+        return (a + ac * t, 0.0, t);
     }
     let va = d3 * d6 - d5 * d4;
     if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
-        return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
+        let t = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+        return (b + (c - b) * t, 1.0 - t, t);
     }
     let denom = va + vb + vc;
     if denom == 0.0 {
-        // Degenerate (collinear) triangle: the nearest of its three edges.
-        let candidates =
-            [closest_on_segment(p, a, b), closest_on_segment(p, b, c), closest_on_segment(p, c, a)];
-        return candidates.into_iter().fold(a, |best, q| {
-            if (q - p).length_squared() < (best - p).length_squared() { q } else { best }
+        // Degenerate (collinear) triangle: the nearest of its three edges, each point with
+        // its weights of `b` and `c`.
+        let (s_ab, s_bc, s_ca) =
+            (segment_parameter(p, a, b), segment_parameter(p, b, c), segment_parameter(p, c, a));
+        let candidates = [
+            (a + (b - a) * s_ab, s_ab, 0.0),
+            (b + (c - b) * s_bc, 1.0 - s_bc, s_bc),
+            (c + (a - c) * s_ca, 0.0, 1.0 - s_ca),
+        ];
+        return candidates.into_iter().fold((a, 0.0, 0.0), |best, q| {
+            if (q.0 - p).length_squared() < (best.0 - p).length_squared() { q } else { best }
         });
     }
     let v = vb / denom;
     let w = vc / denom;
-    a + ab * v + ac * w
+    (a + ab * v + ac * w, v, w)
 }
 
-fn closest_on_segment(p: DVec3, a: DVec3, b: DVec3) -> DVec3 {
+/// Where on the segment `a → b` (0 at `a`, 1 at `b`) the point nearest `p` lies.
+fn segment_parameter(p: DVec3, a: DVec3, b: DVec3) -> f64 {
     let ab = b - a;
     let len2 = ab.length_squared();
     if len2 == 0.0 {
-        return a;
+        return 0.0;
     }
-    a + ab * ((p - a).dot(ab) / len2).clamp(0.0, 1.0)
+    ((p - a).dot(ab) / len2).clamp(0.0, 1.0)
 }
 
 /// A ray prepared for [`Triangle::intersect_watertight`]: the axis permutation that makes

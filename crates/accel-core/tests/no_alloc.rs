@@ -12,7 +12,7 @@
 
 use accel_core::generate::{SplitMix64, random_boxes, terrain};
 use accel_core::{
-    Aabb3, Affine3A, BuildParams, Capsule, EntityTlas, Intersector, QueryStats, Ray, SceneBuilder,
+    Aabb3, Affine3A, BuildParams, Capsule, EntityTlas, Intersector, Nearest, QueryStats, Ray, SceneBuilder,
     SceneStats, SceneTriangle, TriangleBlas, Vec3,
 };
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -91,7 +91,8 @@ fn main() {
         let mut scene_stats: SceneStats = SceneStats::default();
         let mut sink = 0u64;
         let mut stats = QueryStats::default();
-        let checks: [(&str, usize); 8] = [
+        let mut nearest = [Nearest::default(); 8];
+        let checks: [(&str, usize); 9] = [
             (
                 "tlas slice queries",
                 allocations_in(|| {
@@ -167,6 +168,19 @@ fn main() {
                         sink += scene.query(*q, &mut found).count as u64;
                         scene.for_each(capsule, |t| sink += t.triangle as u64);
                         sink += scene.iter_with_stats(q.min, &mut scene_stats).count() as u64;
+                    }
+                }),
+            ),
+            (
+                "nearest points and entities",
+                allocations_in(|| {
+                    for q in &probes {
+                        sink += blas.closest_point(q.min, f32::INFINITY).map_or(0, |c| c.triangle as u64);
+                        sink += blas.closest_point_with_stats(q.max, 3.0, &mut stats).is_some() as u64;
+                        sink += scene
+                            .closest_point(q.min, f32::INFINITY)
+                            .map_or(0, |c| c.closest.triangle as u64);
+                        sink += tlas.nearest(q.min, f32::INFINITY, &mut nearest) as u64;
                     }
                 }),
             ),

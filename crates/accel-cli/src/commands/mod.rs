@@ -2,6 +2,7 @@
 
 mod animate;
 mod bench;
+mod nearest;
 mod query;
 mod render;
 mod stats;

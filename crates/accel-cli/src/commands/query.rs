@@ -1,7 +1,7 @@
 //! `accel query`: point and box queries on a TLAS over entity boxes.
 
 use crate::budget::Budget;
-use crate::cli::QueryArgs;
+use crate::cli::{QueryArgs, QueryKind};
 use crate::failure::{Failure, Result};
 use crate::output::{OutputFile, Report, emit, say};
 use crate::{scene_input, text_files};
@@ -14,6 +14,9 @@ use std::time::Instant;
 const BYTES_PER_ENTITY: u64 = 200;
 
 pub fn run(args: &QueryArgs, budget: &mut Budget) -> Result<ExitCode> {
+    if let Some(QueryKind::Nearest(nearest)) = &args.kind {
+        return super::nearest::run(nearest, budget);
+    }
     let inputs: Vec<&std::path::Path> = [&args.scene, &args.entities, &args.aabbs, &args.points]
         .into_iter()
         .flatten()

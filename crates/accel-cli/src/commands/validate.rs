@@ -22,7 +22,7 @@ use crate::failure::Result;
 use crate::output::{Report, emit, say};
 use crate::scene_input::{self, LoadedScene};
 use accel_core::generate::SplitMix64;
-use accel_core::{Aabb3, Capsule, Intersector, PathHit, Ray, SceneHit, Triangle, Vec3, reference};
+use accel_core::{Aabb3, Capsule, Intersector, Nearest, PathHit, Ray, SceneHit, Triangle, Vec3, reference};
 use serde::Serialize;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -234,6 +234,7 @@ pub fn run(args: &ValidateArgs, budget: &mut Budget) -> Result<ExitCode> {
     checks.push(obvhs_check(&loaded, &meshes, &rays, &traced.hits, &tolerance));
     // Last, so that the earlier checks keep their places in the report.
     checks.push(scene_shape_checks(&loaded, &meshes, args.seed, 200));
+    checks.push(nearest_checks(&loaded, &meshes, args.seed, 200));
     let seconds = start.elapsed().as_secs_f64();
 
     let pass = checks.iter().all(Check::passes);
@@ -508,6 +509,43 @@ fn scene_shape_checks(loaded: &LoadedScene, meshes: &[Vec<Triangle>], seed: u64,
         c.count(if got == want { Outcome::Agree } else { Outcome::Disagree });
     }
     c.note = "boxes up to 3% and capsules up to 1% of the scene's size".into();
+    c
+}
+
+/// The scene's nearest surface points (world space) and the TLAS's 8 nearest instances
+/// against brute force.
+fn nearest_checks(loaded: &LoadedScene, meshes: &[Vec<Triangle>], seed: u64, count: usize) -> Check {
+    let scene = &loaded.scene;
+    let mut c = Check::new("nearest points + entities");
+    let mut rng = SplitMix64::new(seed ^ 0x4EA2);
+    let b = if scene.bounds().is_valid() { scene.bounds() } else { Aabb3::new(Vec3::ZERO, Vec3::ONE) };
+    let around = b.expand(0.2 * b.extent().max_element());
+    let twin = reference::Scene::new(meshes, scene.instances(), Intersector::default());
+    let boxes: Vec<Aabb3> = scene.instances().iter().map(|i| i.world_bounds).collect();
+    let mut nearest = [Nearest::default(); 8];
+    for k in 0..count {
+        let p = rng.point_in(&around);
+        let outcome = if k % 2 == 0 {
+            match (scene.closest_point(p, f32::INFINITY), twin.closest_point(p, f32::INFINITY)) {
+                (None, None) => Outcome::Agree,
+                (Some(g), Some(w)) if g.closest.distance == w.closest.distance => Outcome::Agree,
+                // Two walks may round a box distance either side of an exact tie.
+                (Some(g), Some(w))
+                    if (g.closest.distance - w.closest.distance).abs()
+                        <= 4.0 * f32::EPSILON * w.closest.distance =>
+                {
+                    Outcome::Tie
+                }
+                _ => Outcome::Disagree,
+            }
+        } else {
+            let n = scene.tlas().nearest(p, f32::INFINITY, &mut nearest);
+            let want = reference::EntityTlas::new(&boxes).nearest(p, f32::INFINITY, nearest.len());
+            if nearest[..n] == want[..] { Outcome::Agree } else { Outcome::Disagree }
+        };
+        c.count(outcome);
+    }
+    c.note = "points in the scene's bounds grown by 20%; 8 nearest instance boxes".into();
     c
 }
 

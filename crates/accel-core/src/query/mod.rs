@@ -3,10 +3,13 @@
 //! as an iterator — each with a `_with_stats` twin that counts the walk.
 
 mod iter;
+mod nearest;
 mod shape;
 
 pub use iter::QueryIter;
 pub(crate) use iter::{Slots, sealed as iter_sealed, visit_slots};
+pub use nearest::{ClosestPoint, Nearest};
+pub(crate) use nearest::{box_distance_squared, nearest_walk, search_radius_squared};
 pub use shape::Shape;
 
 /// Outcome of a query that writes ids into a caller-provided slice.

@@ -4,6 +4,7 @@
 mod builder;
 mod hit;
 mod ids;
+mod nearest;
 mod path;
 mod ray;
 mod shape;
@@ -12,6 +13,7 @@ mod stats;
 pub use builder::SceneBuilder;
 pub use hit::{PathHit, SceneHit, SceneTriangle};
 pub use ids::{Instance, InstanceId, MeshId};
+pub use nearest::SceneClosestPoint;
 pub use shape::SceneQueryIter;
 pub(crate) use stats::NoSceneStats;
 pub use stats::{PathStats, SceneStats, SceneTraversalStats};
