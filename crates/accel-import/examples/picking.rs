@@ -1,6 +1,6 @@
-//! Picking among instances: which instance, mesh and triangle lies under a cursor ray, and
-//! which instances the cursor's neighbourhood box touches — the questions an editor asks
-//! on every click.
+//! Picking among instances: which instance, mesh and triangle lies under a cursor ray,
+//! which instances and triangles the cursor's neighbourhood box touches, and which surface
+//! point is nearest to the cursor — the questions an editor asks on every click.
 //!
 //! `cargo run --release -p accel-import --example picking -- [SCENE]`
 
@@ -48,6 +48,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             );
         }
         None => println!("nothing under the cursor"),
+    }
+    // Snapping: the surface point nearest to where the cursor ray starts, measured in world
+    // space whatever the instances' transforms.
+    if let Some(near) = scene.closest_point(above, f32::INFINITY) {
+        let p = near.closest.point;
+        println!(
+            "nearest surface point to the cursor: ({:.3}, {:.3}, {:.3}) on instance {} triangle {}, {:.3} away",
+            p.x, p.y, p.z, near.instance, near.closest.triangle, near.closest.distance
+        );
     }
     Ok(())
 }
