@@ -41,6 +41,10 @@
 //! | [`TriangleBlas`] | [`Hit`] | point, box, capsule, any [`Shape`] (exact triangle tests) | `closest_point` | triangle ids (`u32`) | [`reference::TriangleBlas`] |
 //! | [`Scene`] | [`SceneHit`]; curved rays: [`Scene::trace_path`] → [`PathHit`] | point, box, capsule, any [`Shape`] (triangles in world space) | `closest_point` (world space) | [`SceneTriangle`] | [`reference::Scene`] |
 //!
+//! A [`Bvh`] on its own (over boxes you keep, for primitives of your own) offers the walk
+//! the structures are built on: [`Bvh::for_each_leaf`], with your node test and leaf
+//! callback, stats last as everywhere.
+//!
 //! No query allocates: results go into caller slices, callbacks or iterators, and
 //! traversal stacks are fixed arrays sized by [`MAX_DEPTH`], which no build can exceed.
 //! Build debug binaries with `[profile.dev.package.accel-core] opt-level = 3`: unoptimised,
