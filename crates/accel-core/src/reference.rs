@@ -90,7 +90,13 @@ impl<'a> TriangleBlas<'a> {
             if let Some(h) = tri.intersect_with(self.intersector, ray, t_max)
                 && tri.is_usable()
             {
-                best = Some(Hit { t: h.t, u: h.u, v: h.v, triangle: id as u32 });
+                best = Some(Hit {
+                    t: h.t,
+                    u: h.u,
+                    v: h.v,
+                    triangle: id as u32,
+                    normal: tri.normal().normalize_or_zero(),
+                });
             }
         }
         best
@@ -104,7 +110,13 @@ impl<'a> TriangleBlas<'a> {
         }
         self.triangles.iter().enumerate().find_map(|(id, tri)| {
             let h = tri.intersect_with(self.intersector, ray, ray.t_max)?;
-            tri.is_usable().then_some(Hit { t: h.t, u: h.u, v: h.v, triangle: id as u32 })
+            tri.is_usable().then_some(Hit {
+                t: h.t,
+                u: h.u,
+                v: h.v,
+                triangle: id as u32,
+                normal: tri.normal().normalize_or_zero(),
+            })
         })
     }
 
@@ -190,10 +202,10 @@ impl<'a> Scene<'a> {
             let mut local = instance.object_ray(ray);
             local.t_max = best.map_or(ray.t_max, |b| b.hit.t);
             if let Some(hit) = mesh.closest_hit(&local) {
-                best = Some(SceneHit { instance: id, hit });
+                best = Some(SceneHit { instance: id, mesh: instance.mesh, hit });
             }
         }
-        best
+        best.map(|h| h.in_world(self.instances))
     }
 
     /// The first hit in instance then triangle order: whether there is any hit is what
@@ -202,9 +214,15 @@ impl<'a> Scene<'a> {
         if !ray.is_valid() {
             return None;
         }
-        self.placed().find_map(|(id, instance, mesh)| {
-            mesh.any_hit(&instance.object_ray(ray)).map(|hit| SceneHit { instance: id, hit })
-        })
+        self.placed()
+            .find_map(|(id, instance, mesh)| {
+                mesh.any_hit(&instance.object_ray(ray)).map(|hit| SceneHit {
+                    instance: id,
+                    mesh: instance.mesh,
+                    hit,
+                })
+            })
+            .map(|h| h.in_world(self.instances))
     }
 
     /// The world's usable triangles that touch `shape` (each carried into world space as
