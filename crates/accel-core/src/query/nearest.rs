@@ -5,7 +5,6 @@
 use crate::bvh::{Bvh, MAX_DEPTH, NoStats, TraversalStats};
 use crate::{Aabb3, EntityTlas, TriangleBlas};
 use glam::Vec3;
-use std::ops::Range;
 
 /// The point of a mesh nearest to a query point: from
 /// [`TriangleBlas::closest_point`].
@@ -51,15 +50,16 @@ pub(crate) fn box_distance_squared(b: &Aabb3, p: Vec3) -> f64 {
 
 /// The walk behind every nearest query: nodes in order of `node_distance` (squared),
 /// nearer child first, skipping every node whose distance exceeds `*best` (a squared
-/// distance the leaves lower as they find nearer primitives). `leaf` gets each reached
-/// leaf's slots and `best`. Allocates nothing: a fixed stack sized by [`MAX_DEPTH`].
+/// distance the leaves lower as they find nearer primitives). `slot` gets each slot of
+/// each reached leaf, with `best` (its test is counted here). Allocates nothing: a fixed
+/// stack sized by [`MAX_DEPTH`].
 #[inline]
 pub(crate) fn nearest_walk<S: TraversalStats>(
     bvh: &Bvh,
     node_distance: impl Fn(&Aabb3) -> f64,
     best: &mut f64,
     stats: &mut S,
-    mut leaf: impl FnMut(Range<usize>, &mut f64, &mut S),
+    mut slot: impl FnMut(usize, &mut f64, &mut S),
 ) {
     let nodes = bvh.nodes();
     let Some(root) = nodes.first() else { return };
@@ -83,7 +83,10 @@ pub(crate) fn nearest_walk<S: TraversalStats>(
         }
         if node.is_leaf() {
             stats.leaf();
-            leaf(node.leaf_range(), best, stats);
+            for s in node.leaf_range() {
+                stats.primitive_test();
+                slot(s, best, stats);
+            }
             continue;
         }
         let (l, r) = (node.left as u32, node.right as u32);
@@ -150,17 +153,14 @@ impl TriangleBlas {
             |b| box_distance_squared(b, p),
             &mut best,
             stats,
-            |slots, best, stats| {
-                for slot in slots {
-                    stats.primitive_test();
-                    let near = self.slot_triangle(slot).closest_point(p);
-                    if near.distance_squared <= *best
-                        && found.is_none_or(|(_, f)| near.distance_squared < f.distance_squared)
-                    {
-                        stats.candidate();
-                        *best = near.distance_squared;
-                        found = Some((slot, near));
-                    }
+            |slot, best, stats| {
+                let near = self.slot_triangle(slot).closest_point(p);
+                if near.distance_squared <= *best
+                    && found.is_none_or(|(_, f)| near.distance_squared < f.distance_squared)
+                {
+                    stats.candidate();
+                    *best = near.distance_squared;
+                    found = Some((slot, near));
                 }
             },
         );
@@ -216,30 +216,27 @@ impl EntityTlas {
             |b| box_distance_squared(b, p),
             &mut best,
             stats,
-            |slots, best, stats| {
-                for slot in slots {
-                    stats.primitive_test();
-                    let d2 = box_distance_squared(self.slot_box(slot), p);
-                    if d2 > *best {
-                        continue;
-                    }
-                    let id = self.bvh().indices()[slot];
-                    let entry = Nearest { id, distance: d2.sqrt() as f32 };
-                    let key = |n: &Nearest| (n.distance, n.id);
-                    // Insertion into the sorted prefix; a full prefix drops its last.
-                    let at = out[..count].partition_point(|n| key(n) < key(&entry));
-                    if at >= k {
-                        continue;
-                    }
-                    stats.candidate();
-                    let end = count.min(k - 1);
-                    out.copy_within(at..end, at + 1);
-                    out[at] = entry;
-                    count = (count + 1).min(k);
-                    if count == k {
-                        let last = out[k - 1].distance as f64;
-                        *best = best.min(last * last * (1.0 + 1e-6) + f64::MIN_POSITIVE);
-                    }
+            |slot, best, stats| {
+                let d2 = box_distance_squared(self.slot_box(slot), p);
+                if d2 > *best {
+                    return;
+                }
+                let id = self.bvh().indices()[slot];
+                let entry = Nearest { id, distance: d2.sqrt() as f32 };
+                let key = |n: &Nearest| (n.distance, n.id);
+                // Insertion into the sorted prefix; a full prefix drops its last.
+                let at = out[..count].partition_point(|n| key(n) < key(&entry));
+                if at >= k {
+                    return;
+                }
+                stats.candidate();
+                let end = count.min(k - 1);
+                out.copy_within(at..end, at + 1);
+                out[at] = entry;
+                count = (count + 1).min(k);
+                if count == k {
+                    let last = out[k - 1].distance as f64;
+                    *best = best.min(last * last * (1.0 + 1e-6) + f64::MIN_POSITIVE);
                 }
             },
         );

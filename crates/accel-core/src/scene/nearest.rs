@@ -56,38 +56,31 @@ impl Scene {
             |b| box_distance_squared(b, p),
             &mut best,
             tlas_stats,
-            |slots, best, tlas_stats| {
-                for slot in slots {
-                    let id = InstanceId(ids[slot]);
-                    let instance = &self.instances[id.index()];
-                    tlas_stats.primitive_test();
-                    if box_distance_squared(&instance.world_bounds, p) > *best {
-                        continue;
-                    }
-                    tlas_stats.candidate();
-                    let m = &instance.world_from_object;
-                    let mesh = &self.meshes[instance.mesh.index()];
-                    blas_stats.instance(id);
-                    nearest_walk(
-                        mesh.bvh(),
-                        |b| box_distance_squared(&b.transformed(m), p),
-                        best,
-                        blas_stats,
-                        |tri_slots, best, blas_stats| {
-                            for tri_slot in tri_slots {
-                                blas_stats.primitive_test();
-                                let near = mesh.slot_triangle(tri_slot).transformed(m).closest_point(p);
-                                let nearer =
-                                    found.is_none_or(|(_, _, f)| near.distance_squared < f.distance_squared);
-                                if near.distance_squared <= *best && nearer {
-                                    blas_stats.candidate();
-                                    *best = near.distance_squared;
-                                    found = Some((id, mesh.bvh().indices()[tri_slot], near));
-                                }
-                            }
-                        },
-                    );
+            |slot, best, tlas_stats| {
+                let id = InstanceId(ids[slot]);
+                let instance = &self.instances[id.index()];
+                if box_distance_squared(&instance.world_bounds, p) > *best {
+                    return;
                 }
+                tlas_stats.candidate();
+                let m = &instance.world_from_object;
+                let mesh = &self.meshes[instance.mesh.index()];
+                blas_stats.instance(id);
+                nearest_walk(
+                    mesh.bvh(),
+                    |b| box_distance_squared(&b.transformed(m), p),
+                    best,
+                    blas_stats,
+                    |tri_slot, best, blas_stats| {
+                        let near = mesh.slot_triangle(tri_slot).transformed(m).closest_point(p);
+                        let nearer = found.is_none_or(|(_, _, f)| near.distance_squared < f.distance_squared);
+                        if near.distance_squared <= *best && nearer {
+                            blas_stats.candidate();
+                            *best = near.distance_squared;
+                            found = Some((id, mesh.bvh().indices()[tri_slot], near));
+                        }
+                    },
+                );
             },
         );
         found.map(|(instance, triangle, near)| SceneClosestPoint {
