@@ -36,10 +36,6 @@ pub struct Hit {
     pub v: f32,
     /// Index of the triangle in the mesh as given to the build.
     pub triangle: u32,
-    /// The triangle's unit geometric normal, `(v1 - v0) × (v2 - v0)` normalised (its
-    /// winding decides which side it faces; flip it to face the ray if you need to). In a
-    /// [`SceneHit`](crate::SceneHit) it is the world-space triangle's.
-    pub normal: Vec3,
 }
 
 /// A BVH over one mesh's triangles.
@@ -75,9 +71,6 @@ pub struct TriangleBlas {
     /// from a hit to its id.
     packet_ids: Vec<[u32; 4]>,
     triangles: Vec<Triangle>,
-    /// Per input id, the slot of its triangle (`NO_SOURCE` for an excluded one): how
-    /// [`TriangleBlas::triangle`] answers in the user's order.
-    slot_of: Vec<u32>,
     intersector: Intersector,
 }
 
@@ -113,11 +106,7 @@ impl TriangleBlas {
                 })
             },
         );
-        let mut slot_of = vec![NO_SOURCE; bvh.input_count()];
-        for (slot, &id) in bvh.indices().iter().enumerate() {
-            slot_of[id as usize] = slot as u32;
-        }
-        Ok(Self { bvh, wide, packets, packet_ids, triangles, slot_of, intersector: Intersector::default() })
+        Ok(Self { bvh, wide, packets, packet_ids, triangles, intersector: Intersector::default() })
     }
 
     /// Builds over an indexed mesh; an index past `vertices` is an error, not a panic.
@@ -194,13 +183,10 @@ impl TriangleBlas {
         &self.bvh
     }
 
-    /// Triangle `id` (the input order, as hits and queries name it) as the BLAS holds
-    /// it, or `None` for an id past the mesh or a triangle left out of the build. After a
-    /// refit that made it unusable, its corners are NaN (it is never hit).
+    /// Triangles in slot (leaf) order; `bvh().indices()[slot]` is each one's input id.
     #[inline]
-    pub fn triangle(&self, id: u32) -> Option<&Triangle> {
-        let slot = *self.slot_of.get(id as usize)?;
-        self.triangles.get(slot as usize)
+    pub fn triangles(&self) -> &[Triangle] {
+        &self.triangles
     }
 
     /// Triangles the BLAS was built over (excluded ones included).
@@ -221,7 +207,6 @@ impl TriangleBlas {
         self.bvh.bytes()
             + self.wide.bytes()
             + self.triangles.len() * std::mem::size_of::<Triangle>()
-            + self.slot_of.len() * std::mem::size_of::<u32>()
             + self.packets.len() * (std::mem::size_of::<TrianglePacket>() + std::mem::size_of::<[u32; 4]>())
     }
 
@@ -318,12 +303,11 @@ impl TriangleBlas {
     /// The public hit for a walk's result.
     #[inline]
     fn hit_at(&self, (h, at): (TriangleHit, FoundAt)) -> Hit {
-        let slot = match at {
-            FoundAt::Packet(packet, lane) => self.wide.packet_slots()[packet][lane] as usize,
-            FoundAt::Slot(slot) => slot,
+        let triangle = match at {
+            FoundAt::Packet(packet, lane) => self.packet_ids[packet][lane],
+            FoundAt::Slot(slot) => self.bvh.indices()[slot],
         };
-        let triangle = self.bvh.indices()[slot];
-        Hit { t: h.t, u: h.u, v: h.v, triangle, normal: self.triangles[slot].normal().normalize_or_zero() }
+        Hit { t: h.t, u: h.u, v: h.v, triangle }
     }
 
     shape_queries! {

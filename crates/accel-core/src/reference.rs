@@ -90,13 +90,7 @@ impl<'a> TriangleBlas<'a> {
             if let Some(h) = tri.intersect_with(self.intersector, ray, t_max)
                 && tri.is_usable()
             {
-                best = Some(Hit {
-                    t: h.t,
-                    u: h.u,
-                    v: h.v,
-                    triangle: id as u32,
-                    normal: tri.normal().normalize_or_zero(),
-                });
+                best = Some(Hit { t: h.t, u: h.u, v: h.v, triangle: id as u32 });
             }
         }
         best
@@ -110,13 +104,7 @@ impl<'a> TriangleBlas<'a> {
         }
         self.triangles.iter().enumerate().find_map(|(id, tri)| {
             let h = tri.intersect_with(self.intersector, ray, ray.t_max)?;
-            tri.is_usable().then_some(Hit {
-                t: h.t,
-                u: h.u,
-                v: h.v,
-                triangle: id as u32,
-                normal: tri.normal().normalize_or_zero(),
-            })
+            tri.is_usable().then_some(Hit { t: h.t, u: h.u, v: h.v, triangle: id as u32 })
         })
     }
 
@@ -202,10 +190,10 @@ impl<'a> Scene<'a> {
             let mut local = instance.object_ray(ray);
             local.t_max = best.map_or(ray.t_max, |b| b.hit.t);
             if let Some(hit) = mesh.closest_hit(&local) {
-                best = Some(SceneHit { instance: id, mesh: instance.mesh, hit });
+                best = Some(SceneHit { instance: id, hit });
             }
         }
-        best.map(|h| h.in_world(self.instances))
+        best
     }
 
     /// The first hit in instance then triangle order: whether there is any hit is what
@@ -214,15 +202,9 @@ impl<'a> Scene<'a> {
         if !ray.is_valid() {
             return None;
         }
-        self.placed()
-            .find_map(|(id, instance, mesh)| {
-                mesh.any_hit(&instance.object_ray(ray)).map(|hit| SceneHit {
-                    instance: id,
-                    mesh: instance.mesh,
-                    hit,
-                })
-            })
-            .map(|h| h.in_world(self.instances))
+        self.placed().find_map(|(id, instance, mesh)| {
+            mesh.any_hit(&instance.object_ray(ray)).map(|hit| SceneHit { instance: id, hit })
+        })
     }
 
     /// The world's usable triangles that touch `shape` (each carried into world space as

@@ -1,6 +1,6 @@
 //! What scene queries return: hits of rays and paths, and triangles found by shapes.
 
-use super::{Instance, InstanceId, MeshId};
+use super::InstanceId;
 use crate::Hit;
 
 /// A world ray's hit in a scene: the instance, and the [`Hit`] on its mesh (whose `t` is
@@ -9,22 +9,8 @@ use crate::Hit;
 pub struct SceneHit {
     /// The instance hit.
     pub instance: InstanceId,
-    /// The mesh that instance places.
-    pub mesh: MeshId,
-    /// The hit on the instance's mesh: triangle id (input order), `t`, barycentrics, and
-    /// the normal of the triangle as it lies in the world.
+    /// The hit on the instance's mesh: triangle id, `t`, barycentrics.
     pub hit: Hit,
-}
-
-impl SceneHit {
-    /// This hit with its normal (from the BLAS, in object space) carried into the world.
-    #[inline]
-    pub(crate) fn in_world(mut self, instances: &[Instance]) -> Self {
-        if let Some(instance) = instances.get(self.instance.index()) {
-            self.hit.normal = instance.world_normal(self.hit.normal);
-        }
-        self
-    }
 }
 
 /// The first hit along a polyline path: which segment, how far along the path, and the

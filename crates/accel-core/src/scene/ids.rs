@@ -2,7 +2,6 @@
 
 use crate::{Aabb3, Ray};
 use glam::Affine3A;
-use glam::Vec3;
 use std::fmt;
 
 /// A mesh of a [`Scene`](crate::Scene): its index in the order meshes were added.
@@ -71,17 +70,6 @@ impl Instance {
             Aabb3::EMPTY
         };
         Self { mesh, world_from_object, object_from_world, world_bounds }
-    }
-
-    /// The unit world-space normal of a surface whose object-space normal is `normal`: the
-    /// inverse transpose, signed so that it is the normal of the world triangle by its
-    /// winding (a mirror flips the winding).
-    #[inline]
-    pub fn world_normal(&self, normal: Vec3) -> Vec3 {
-        let m = self.object_from_world.matrix3;
-        let n = Vec3::from(m.transpose() * glam::Vec3A::from(normal));
-        let sign = if m.determinant() < 0.0 { -1.0 } else { 1.0 };
-        (n * sign).normalize_or_zero()
     }
 
     /// The world ray `ray` in this instance's object space. The direction is transformed

@@ -111,7 +111,7 @@ impl Scene {
                         mesh.closest_hit_with_stats(&local, blas_stats)
                     };
                     if let Some(hit) = hit {
-                        best = Some(SceneHit { instance: id, mesh: instance.mesh, hit });
+                        best = Some(SceneHit { instance: id, hit });
                         if ANY {
                             return true;
                         }
@@ -122,6 +122,6 @@ impl Scene {
             },
             tlas_stats,
         );
-        best.map(|h| h.in_world(&self.instances))
+        best
     }
 }

@@ -88,7 +88,7 @@ pub fn assert_same_closest(tris: &[Triangle], blas: &TriangleBlas, ray: &Ray) ->
         // Every brute-force hit must then be excusable.
         for tri in tris.iter().filter(|t| t.is_usable()) {
             if let Some(h) = tri.intersect_with(blas.intersector(), ray, ray.t_max) {
-                let w = accel_core::Hit { t: h.t, u: h.u, v: h.v, triangle: 0, normal: Vec3::ZERO };
+                let w = accel_core::Hit { t: h.t, u: h.u, v: h.v, triangle: 0 };
                 prop_assert!(excusable(&w), "any-hit missed {:?} for {:?}", h, ray);
             }
         }
