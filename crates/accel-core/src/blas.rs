@@ -71,6 +71,9 @@ pub struct TriangleBlas {
     /// from a hit to its id.
     packet_ids: Vec<[u32; 4]>,
     triangles: Vec<Triangle>,
+    /// Per input id, the slot of its triangle (`NO_SOURCE` for an excluded one): how
+    /// [`TriangleBlas::triangle`] answers in the user's order.
+    slot_of: Vec<u32>,
     intersector: Intersector,
 }
 
@@ -106,7 +109,11 @@ impl TriangleBlas {
                 })
             },
         );
-        Ok(Self { bvh, wide, packets, packet_ids, triangles, intersector: Intersector::default() })
+        let mut slot_of = vec![NO_SOURCE; bvh.input_count()];
+        for (slot, &id) in bvh.indices().iter().enumerate() {
+            slot_of[id as usize] = slot as u32;
+        }
+        Ok(Self { bvh, wide, packets, packet_ids, triangles, slot_of, intersector: Intersector::default() })
     }
 
     /// Builds over an indexed mesh; an index past `vertices` is an error, not a panic.
@@ -183,10 +190,14 @@ impl TriangleBlas {
         &self.bvh
     }
 
-    /// Triangles in slot (leaf) order; `bvh().indices()[slot]` is each one's input id.
+    /// Triangle `id` (the input order, as hits and queries name it) as the BLAS holds
+    /// it, or `None` for an id past the mesh or a triangle left out of the build. After a
+    /// refit that made it unusable, its corners are NaN (it is never hit). With it a hit's
+    /// geometric normal is `blas.triangle(hit.triangle)?.normal()`.
     #[inline]
-    pub fn triangles(&self) -> &[Triangle] {
-        &self.triangles
+    pub fn triangle(&self, id: u32) -> Option<&Triangle> {
+        let slot = *self.slot_of.get(id as usize)?;
+        self.triangles.get(slot as usize)
     }
 
     /// Triangles the BLAS was built over (excluded ones included).
@@ -207,6 +218,7 @@ impl TriangleBlas {
         self.bvh.bytes()
             + self.wide.bytes()
             + self.triangles.len() * std::mem::size_of::<Triangle>()
+            + self.slot_of.len() * std::mem::size_of::<u32>()
             + self.packets.len() * (std::mem::size_of::<TrianglePacket>() + std::mem::size_of::<[u32; 4]>())
     }
 
