@@ -50,3 +50,51 @@ pub fn bench_probes(count: usize) -> Vec<Aabb3> {
         })
         .collect()
 }
+
+/// A sphere, the custom primitive of the benchmarks: its box and its ray test.
+#[derive(Clone, Copy, Debug)]
+pub struct Sphere {
+    /// Centre.
+    pub centre: Vec3,
+    /// Radius.
+    pub radius: f32,
+}
+
+impl Sphere {
+    /// Its bounding box.
+    pub fn bounds(&self) -> Aabb3 {
+        Aabb3::new(self.centre - self.radius, self.centre + self.radius)
+    }
+
+    /// The first crossing of its surface within the ray's range.
+    #[inline]
+    pub fn intersect(&self, ray: &Ray) -> Option<f32> {
+        let d = ray.direction();
+        let oc = ray.origin - self.centre;
+        let (a, b, c) = (d.dot(d), oc.dot(d), oc.dot(oc) - self.radius * self.radius);
+        let disc = b * b - a * c;
+        if disc.is_nan() || disc < 0.0 {
+            return None;
+        }
+        let root = disc.sqrt();
+        [(-b - root) / a, (-b + root) / a].into_iter().find(|&t| t >= ray.t_min && t < ray.t_max)
+    }
+}
+
+/// `count` spheres of radius 0.2–0.6 spread over `[0, 100]³`.
+pub fn bench_spheres(count: usize) -> Vec<Sphere> {
+    let mut rng = SplitMix64::new(46);
+    (0..count)
+        .map(|_| Sphere {
+            centre: Vec3::new(rng.range(0.0, 100.0), rng.range(0.0, 100.0), rng.range(0.0, 100.0)),
+            radius: rng.range(0.2, 0.6),
+        })
+        .collect()
+}
+
+/// Rays from random points of `[0, 100]³` in random directions, unit length.
+pub fn bench_rays_inside(count: usize) -> Vec<Ray> {
+    let mut rng = SplitMix64::new(47);
+    let cube = Aabb3::new(Vec3::ZERO, Vec3::splat(100.0));
+    (0..count).map(|_| Ray::new(rng.point_in(&cube), rng.unit_vector())).collect()
+}

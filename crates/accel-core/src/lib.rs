@@ -41,9 +41,12 @@
 //! | [`TriangleBlas`] | [`Hit`] | point, box, capsule, any [`Shape`] (exact triangle tests) | `closest_point` | triangle ids (`u32`) | [`reference::TriangleBlas`] |
 //! | [`Scene`] | [`SceneHit`]; curved rays: [`Scene::trace_path`] → [`PathHit`] | point, box, capsule, any [`Shape`] (triangles in world space) | `closest_point` (world space) | [`SceneTriangle`] | [`reference::Scene`] |
 //!
-//! A [`Bvh`] on its own (over boxes you keep, for primitives of your own) offers the walk
-//! the structures are built on: [`Bvh::for_each_leaf`], with your node test and leaf
-//! callback, stats last as everywhere.
+//! A [`Bvh`] on its own (over boxes you keep, for primitives of your own) answers rays
+//! with your primitive test — [`Bvh::closest_hit`] and [`Bvh::any_hit`] walk front to
+//! back and shrink the ray to each hit you report ([`PrimitiveHit`]; twin
+//! [`reference::Bvh`]) — and offers the walk the structures are built on,
+//! [`Bvh::for_each_leaf`], with your node test and leaf callback, stats last as
+//! everywhere.
 //!
 //! No query allocates: results go into caller slices, callbacks or iterators, and
 //! traversal stacks are fixed arrays sized by [`MAX_DEPTH`], which no build can exceed.
@@ -97,7 +100,7 @@ pub use aabb::Aabb3;
 pub use blas::{Hit, TriangleBlas};
 pub use bvh::{
     BuildError, BuildParams, BuildStrategy, Bvh, BvhNode, BvhStats, MAX_DEPTH, MAX_PRIMITIVES, NoStats,
-    NodeKind, NodeRecorder, NodeVisit, QueryStats, TraversalStats, ValidationError,
+    NodeKind, NodeRecorder, NodeVisit, PrimitiveHit, QueryStats, TraversalStats, ValidationError,
 };
 pub use envelope::{Capsule, segment_box_distance_squared, segment_triangle_distance_squared};
 pub use glam::{Affine3A, Mat3, Mat4, Quat, Vec3};

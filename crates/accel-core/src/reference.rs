@@ -21,7 +21,7 @@
 use crate::query::{box_distance_squared, search_radius_squared};
 use crate::scene::{Instance, InstanceId, PathHit, SceneClosestPoint, SceneHit, SceneTriangle};
 use crate::triangle::{Intersector, Triangle};
-use crate::{Aabb3, Capsule, ClosestPoint, Hit, Nearest, Ray, Shape, TrianglePoint};
+use crate::{Aabb3, Capsule, ClosestPoint, Hit, Nearest, PrimitiveHit, Ray, Shape, TrianglePoint};
 use glam::Vec3;
 
 /// The twin of [`crate::EntityTlas`]: every box tested.
@@ -61,6 +61,65 @@ impl<'a> EntityTlas<'a> {
         all.sort_by(|a, b| a.distance.total_cmp(&b.distance).then(a.id.cmp(&b.id)));
         all.truncate(k);
         all
+    }
+}
+
+/// The twin of [`crate::Bvh`]'s ray walk over primitives of your own: every primitive
+/// with a valid box tested, in id order.
+#[derive(Clone, Copy, Debug)]
+pub struct Bvh<'a> {
+    bounds: &'a [Aabb3],
+}
+
+impl<'a> Bvh<'a> {
+    /// The twin of a tree built over `bounds`.
+    pub fn new(bounds: &'a [Aabb3]) -> Self {
+        Self { bounds }
+    }
+
+    /// The closest hit, `test` called on every primitive with a valid box with the ray's
+    /// `t_max` lowered to the closest hit so far (as [`crate::Bvh::closest_hit`] calls it);
+    /// the lowest id wins exact ties of `t`.
+    pub fn closest_hit<H>(
+        &self,
+        ray: &Ray,
+        mut test: impl FnMut(u32, &Ray) -> Option<(f32, H)>,
+    ) -> Option<PrimitiveHit<H>> {
+        if !ray.is_valid() {
+            return None;
+        }
+        let mut reach = *ray;
+        let mut best = None;
+        for id in self.valid_ids() {
+            if let Some((t, data)) = test(id, &reach)
+                && t >= reach.t_min
+                && t < reach.t_max
+            {
+                reach.t_max = t;
+                best = Some(PrimitiveHit { id, t, data });
+            }
+        }
+        best
+    }
+
+    /// The lowest-id hit in the ray's range: whether there is any hit is what compares
+    /// with [`crate::Bvh::any_hit`] (which hit, not).
+    pub fn any_hit<H>(
+        &self,
+        ray: &Ray,
+        mut test: impl FnMut(u32, &Ray) -> Option<(f32, H)>,
+    ) -> Option<PrimitiveHit<H>> {
+        if !ray.is_valid() {
+            return None;
+        }
+        self.valid_ids().find_map(|id| {
+            let (t, data) = test(id, ray)?;
+            (t >= ray.t_min && t < ray.t_max).then_some(PrimitiveHit { id, t, data })
+        })
+    }
+
+    fn valid_ids(&self) -> impl Iterator<Item = u32> + '_ {
+        (0..self.bounds.len()).filter(|&i| self.bounds[i].is_valid()).map(|i| i as u32)
     }
 }
 
@@ -190,7 +249,7 @@ impl<'a> Scene<'a> {
             let mut local = instance.object_ray(ray);
             local.t_max = best.map_or(ray.t_max, |b| b.hit.t);
             if let Some(hit) = mesh.closest_hit(&local) {
-                best = Some(SceneHit { instance: id, hit });
+                best = Some(SceneHit { instance: id, mesh: instance.mesh, hit });
             }
         }
         best
@@ -203,7 +262,11 @@ impl<'a> Scene<'a> {
             return None;
         }
         self.placed().find_map(|(id, instance, mesh)| {
-            mesh.any_hit(&instance.object_ray(ray)).map(|hit| SceneHit { instance: id, hit })
+            mesh.any_hit(&instance.object_ray(ray)).map(|hit| SceneHit {
+                instance: id,
+                mesh: instance.mesh,
+                hit,
+            })
         })
     }
 

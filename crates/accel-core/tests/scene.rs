@@ -92,6 +92,17 @@ proptest! {
                 (None, Some(w)) => prop_assert!(excusable(&w), "scene missed {:?} for {:?}", w, ray),
                 (Some(g), None) => prop_assert!(false, "scene hit {:?} that brute force misses", g),
             }
+            if let Some(g) = got {
+                // The hit names its mesh, and its world triangle is the mesh's input
+                // triangle carried by the instance, with the hit point on it.
+                let instance = scene.instance(g.instance).unwrap();
+                prop_assert_eq!(g.mesh, instance.mesh);
+                let world = scene.triangle(g.scene_triangle()).unwrap();
+                let input = library[g.mesh.index()][g.hit.triangle as usize];
+                prop_assert_eq!(world, input.transformed(&instance.world_from_object));
+                let off = world.distance_squared_to_point(ray.at(g.hit.t)).sqrt() as f32;
+                prop_assert!(off <= tol(g.hit.t) * d.length(), "hit point {} off its triangle", off);
+            }
             let any = scene.any_hit(&ray).is_some();
             let brute_any = reference::Scene::new(&library, scene.instances(), intersector).any_hit(&ray).is_some();
             if any != brute_any {

@@ -432,8 +432,8 @@ fn path_checks(
         let outcome = match (got, want) {
             (None, None) => Outcome::Agree,
             (
-                Some(PathHit { segment: gs, hit: SceneHit { instance: gi, hit: g }, .. }),
-                Some(PathHit { segment: ws, hit: SceneHit { instance: wi, hit: w }, .. }),
+                Some(PathHit { segment: gs, hit: SceneHit { instance: gi, hit: g, .. }, .. }),
+                Some(PathHit { segment: ws, hit: SceneHit { instance: wi, hit: w, .. }, .. }),
             ) if gs == ws => {
                 let ray = Ray::from_segment(points[ws as usize], points[ws as usize + 1]);
                 let tol = ray.map_or(0.0, |r| tolerance(&r, w.t));

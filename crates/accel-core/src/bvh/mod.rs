@@ -7,6 +7,7 @@ mod build;
 #[cfg(target_arch = "x86_64")]
 mod lanes_avx;
 mod node;
+mod ray_walk;
 mod refit;
 mod reinsert;
 mod stack;
@@ -17,6 +18,7 @@ mod wide;
 
 pub use build::{BuildError, BuildParams, BuildStrategy, MAX_PRIMITIVES};
 pub use node::{BvhNode, NodeKind};
+pub use ray_walk::PrimitiveHit;
 pub use stats::{BvhStats, NoStats, NodeRecorder, NodeVisit, QueryStats, TraversalStats};
 
 pub use validate::ValidationError;

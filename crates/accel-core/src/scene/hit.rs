@@ -1,16 +1,31 @@
 //! What scene queries return: hits of rays and paths, and triangles found by shapes.
 
-use super::InstanceId;
+use super::{InstanceId, MeshId};
 use crate::Hit;
 
-/// A world ray's hit in a scene: the instance, and the [`Hit`] on its mesh (whose `t` is
-/// the world ray's parameter too, see [`Instance::object_ray`](crate::Instance::object_ray)).
+/// A world ray's hit in a scene: the instance, its mesh, and the [`Hit`] on that mesh
+/// (whose `t` is the world ray's parameter too, see
+/// [`Instance::object_ray`](crate::Instance::object_ray); whose triangle is the mesh's
+/// input-order id).
+///
+/// The world triangle hit, and so its geometric normal, is one call away:
+/// [`Scene::triangle`](crate::Scene::triangle)`(hit.scene_triangle())`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SceneHit {
     /// The instance hit.
     pub instance: InstanceId,
+    /// The mesh that instance places.
+    pub mesh: MeshId,
     /// The hit on the instance's mesh: triangle id, `t`, barycentrics.
     pub hit: Hit,
+}
+
+impl SceneHit {
+    /// The triangle hit, as shape queries name it: instance and input-order triangle id.
+    #[inline]
+    pub fn scene_triangle(&self) -> SceneTriangle {
+        SceneTriangle { instance: self.instance, triangle: self.hit.triangle }
+    }
 }
 
 /// The first hit along a polyline path: which segment, how far along the path, and the

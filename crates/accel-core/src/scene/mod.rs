@@ -147,6 +147,34 @@ impl Scene {
         self.instances.get(id.index())
     }
 
+    /// A triangle of the world as it lies there: triangle `which.triangle` (input order)
+    /// of the mesh instance `which.instance` places, carried by its transform — what a
+    /// [`SceneHit`] ([`SceneHit::scene_triangle`]) or a shape query names. `None` for an
+    /// instance or triangle the scene does not have (or a triangle the build left out).
+    ///
+    /// Its [`Triangle::normal`] is the hit's geometric normal in the world, by the world
+    /// triangle's winding (a mirroring instance flips it, as it flips the winding).
+    ///
+    /// ```
+    /// use accel_core::{Affine3A, BuildParams, Ray, SceneBuilder, Vec3};
+    /// let mut builder = SceneBuilder::new(BuildParams::sah());
+    /// // One triangle in the z = 0 plane, facing +z, placed twice: as is, and turned to face +x.
+    /// let mesh = builder.add_mesh(&[Vec3::ZERO, Vec3::X, Vec3::Y], &[[0, 1, 2]])?;
+    /// builder.add_instance(mesh, Affine3A::IDENTITY);
+    /// builder.add_instance(mesh, Affine3A::from_translation(Vec3::new(5.0, 0.0, 0.0)) * Affine3A::from_rotation_y(1.5707964));
+    /// let scene = builder.build()?;
+    /// let hit = scene.closest_hit(&Ray::new(Vec3::new(9.0, 0.2, -0.2), -Vec3::X)).unwrap();
+    /// assert_eq!((hit.instance.index(), hit.mesh, hit.hit.triangle), (1, mesh, 0));
+    /// let world = scene.triangle(hit.scene_triangle()).unwrap();
+    /// assert!(world.normal().normalize().abs_diff_eq(Vec3::X, 1e-6));
+    /// # Ok::<(), accel_core::BuildError>(())
+    /// ```
+    pub fn triangle(&self, which: SceneTriangle) -> Option<Triangle> {
+        let instance = self.instances.get(which.instance.index())?;
+        let mesh = self.meshes.get(instance.mesh.index())?;
+        Some(mesh.triangle(which.triangle)?.transformed(&instance.world_from_object))
+    }
+
     /// The TLAS over the instances' world bounds (entity ids are instance ids).
     pub fn tlas(&self) -> &EntityTlas {
         &self.tlas

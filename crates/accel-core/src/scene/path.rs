@@ -65,7 +65,7 @@ impl Scene {
             local.t_max = best.map_or(ray.t_max, |h| h.hit.t);
             if let Some(hit) = self.meshes[instance.mesh.index()].closest_hit_with_stats(&local, blas) {
                 *exact_hits += 1;
-                best = Some(SceneHit { instance: id, hit });
+                best = Some(SceneHit { instance: id, mesh: instance.mesh, hit });
             }
         }
         best

@@ -111,7 +111,7 @@ impl Scene {
                         mesh.closest_hit_with_stats(&local, blas_stats)
                     };
                     if let Some(hit) = hit {
-                        best = Some(SceneHit { instance: id, hit });
+                        best = Some(SceneHit { instance: id, mesh: instance.mesh, hit });
                         if ANY {
                             return true;
                         }
