@@ -169,6 +169,57 @@ impl Aabb3 {
         self.min.cmple(other.max).all() && other.min.cmple(self.max).all()
     }
 
+    /// True when this box and `other` placed by `self_from_other` (a box of another space,
+    /// carried into this one) share a point, touching included: the exact test of a box
+    /// against a parallelepiped, by separating axes (the three axes, the placed box's three
+    /// face normals, and the nine crossings of their edges), in f64. Invalid boxes
+    /// overlap nothing; the transform should be invertible (a flattening one is tested as
+    /// the flat shape it makes, up to the axes above).
+    ///
+    /// ```
+    /// use accel_core::{Aabb3, Affine3A, Vec3};
+    /// let unit = Aabb3::new(Vec3::ZERO, Vec3::ONE);
+    /// // Turned 45° about z and moved so that only its corner could reach the unit box: the
+    /// // boxes' bounds overlap, the boxes do not.
+    /// let m = Affine3A::from_translation(Vec3::new(1.6, 0.5, 0.0)) * Affine3A::from_rotation_z(std::f32::consts::FRAC_PI_4);
+    /// assert!(unit.overlaps(&unit.transformed(&m)));
+    /// assert!(!unit.overlaps_placed(&unit, &m));
+    /// let nearer = Affine3A::from_translation(Vec3::new(1.4, 0.5, 0.0)) * Affine3A::from_rotation_z(std::f32::consts::FRAC_PI_4);
+    /// assert!(unit.overlaps_placed(&unit, &nearer));
+    /// ```
+    pub fn overlaps_placed(&self, other: &Self, self_from_other: &glam::Affine3A) -> bool {
+        use glam::DVec3;
+        if !self.is_valid() || !other.is_valid() {
+            return false;
+        }
+        let m = self_from_other.matrix3;
+        let axes = [m.x_axis, m.y_axis, m.z_axis].map(|a| DVec3::from(glam::Vec3::from(a)));
+        let shift = DVec3::from(glam::Vec3::from(self_from_other.translation));
+        // The extent of a box along `n`, corner by corner (not centre ± half extent, which
+        // loses a small gap beside a huge box), with `w[j]` the length along `n` of the box's
+        // axis `j` and `offset` where its origin projects.
+        let extent = |b: &Self, w: [f64; 3], offset: f64| {
+            let (lo, hi) = (b.min.as_dvec3(), b.max.as_dvec3());
+            (0..3).fold((offset, offset), |(l, h), j| {
+                let (p, q) = (w[j] * lo[j], w[j] * hi[j]);
+                (l + p.min(q), h + p.max(q))
+            })
+        };
+        let apart = |n: DVec3| {
+            let (lo_a, hi_a) = extent(self, [n.x, n.y, n.z], 0.0);
+            let (lo_b, hi_b) = extent(other, axes.map(|a| a.dot(n)), shift.dot(n));
+            hi_a < lo_b || hi_b < lo_a
+        };
+        let world = [DVec3::X, DVec3::Y, DVec3::Z];
+        if world.iter().any(|&n| apart(n)) {
+            return false;
+        }
+        if (0..3).any(|j| apart(axes[(j + 1) % 3].cross(axes[(j + 2) % 3]))) {
+            return false;
+        }
+        !world.iter().any(|&w| axes.iter().any(|&a| apart(w.cross(a))))
+    }
+
     /// Squared distance from `p` to the nearest point of the box; zero inside.
     #[inline]
     pub fn distance_squared_to_point(&self, p: Vec3) -> f32 {

@@ -9,10 +9,13 @@ use crate::packet::{LeafTest, PacketRay, TrianglePacket};
 #[cfg(target_arch = "x86_64")]
 use crate::packet_avx::PacketRay8;
 use crate::parallel;
-use crate::query::{QueryIter, Slots, shape_queries, visit_slots};
+use crate::query::{
+    Placement, QueryIter, QueryResult, SliceSink, Slots, cross_leaf_pairs, shape_queries, slot_pairs,
+    visit_slots,
+};
 use crate::triangle::{Intersector, Triangle, TriangleHit, WatertightRay};
 use crate::update::UpdateError;
-use crate::{Aabb3, Ray, Shape};
+use crate::{Aabb3, Affine3A, Ray, Shape};
 use glam::Vec3;
 
 /// What a slot holds once its triangle has become unusable in a refit: NaN corners make
@@ -329,6 +332,110 @@ impl TriangleBlas {
         iter: QueryIter<'_, Self, Q>,
         iter_with_stats: QueryIter<'_, Self, Q, S>,
         what: "ids of the triangles",
+    }
+
+    /// Calls `f(a, b)` for every triangle `a` of this mesh and `b` of `other` that
+    /// intersect ([`Triangle::intersects_triangle`]: exactly, touching included), `other`
+    /// being placed in this mesh's space by `self_from_other` (the identity when both are
+    /// in one space): the narrow phase of a collision, or a check that two meshes do not
+    /// overlap. Ids are input order; the order of the pairs is the walk's, the same on
+    /// every call. Both trees are walked together, so parts apart are never opened.
+    /// Allocates nothing.
+    ///
+    /// ```
+    /// use accel_core::{Affine3A, BuildParams, TriangleBlas, Vec3};
+    /// use accel_core::generate::icosphere;
+    /// let sphere = icosphere(2);
+    /// let a = TriangleBlas::from_indexed(&sphere.vertices, &sphere.indices, &BuildParams::sah())?;
+    /// // A second sphere 1.5 radii away cuts the first in a circle; 2.5 away, it misses it.
+    /// let mut crossing = Vec::new();
+    /// a.for_each_intersecting_pair(&a, &Affine3A::from_translation(Vec3::X * 1.5), |i, j| crossing.push((i, j)));
+    /// assert!(crossing.len() > 10);
+    /// let mut apart = 0;
+    /// a.for_each_intersecting_pair(&a, &Affine3A::from_translation(Vec3::X * 2.5), |_, _| apart += 1);
+    /// assert_eq!(apart, 0);
+    /// # Ok::<(), accel_core::BuildError>(())
+    /// ```
+    #[inline]
+    pub fn for_each_intersecting_pair(
+        &self,
+        other: &TriangleBlas,
+        self_from_other: &Affine3A,
+        f: impl FnMut(u32, u32),
+    ) {
+        self.for_each_intersecting_pair_with_stats(other, self_from_other, f, &mut NoStats);
+    }
+
+    /// [`Self::for_each_intersecting_pair`], counting the walk into `stats`: node pairs
+    /// tested as nodes, leaf pairs as leaves, triangle pairs tested and found as primitive
+    /// tests and candidates.
+    #[inline]
+    pub fn for_each_intersecting_pair_with_stats<S: TraversalStats>(
+        &self,
+        other: &TriangleBlas,
+        self_from_other: &Affine3A,
+        mut f: impl FnMut(u32, u32),
+        stats: &mut S,
+    ) {
+        self.visit_intersecting_pairs(other, self_from_other, stats, |a, b| {
+            f(a, b);
+            false
+        });
+    }
+
+    /// The pairs of [`Self::for_each_intersecting_pair`] written to the front of `out`;
+    /// the [`QueryResult`] says how many, and whether `out` was too small for them all
+    /// (the walk stops when it is full).
+    #[inline]
+    pub fn intersecting_pairs(
+        &self,
+        other: &TriangleBlas,
+        self_from_other: &Affine3A,
+        out: &mut [(u32, u32)],
+    ) -> QueryResult {
+        self.intersecting_pairs_with_stats(other, self_from_other, out, &mut NoStats)
+    }
+
+    /// [`Self::intersecting_pairs`], counting the walk into `stats`.
+    #[inline]
+    pub fn intersecting_pairs_with_stats<S: TraversalStats>(
+        &self,
+        other: &TriangleBlas,
+        self_from_other: &Affine3A,
+        out: &mut [(u32, u32)],
+        stats: &mut S,
+    ) -> QueryResult {
+        let mut sink = SliceSink::new(out);
+        self.visit_intersecting_pairs(other, self_from_other, stats, |a, b| !sink.push((a, b)));
+        sink.finish()
+    }
+
+    /// The walk behind both forms: `found(a, b)` returns `true` to stop.
+    fn visit_intersecting_pairs<S: TraversalStats>(
+        &self,
+        other: &TriangleBlas,
+        self_from_other: &Affine3A,
+        stats: &mut S,
+        mut found: impl FnMut(u32, u32) -> bool,
+    ) {
+        let placement = Placement::of(self_from_other);
+        let (ids_a, ids_b) = (self.bvh.indices(), other.bvh.indices());
+        cross_leaf_pairs(&self.bvh, &other.bvh, placement, stats, |a, b, stats| {
+            slot_pairs(
+                a,
+                b,
+                false,
+                stats,
+                |i, j| {
+                    let placed = match placement {
+                        Placement::Same => other.triangles[j],
+                        Placement::Affine(m) => other.triangles[j].transformed(&m),
+                    };
+                    self.triangles[i].intersects_triangle(&placed)
+                },
+                |i, j| found(ids_a[i], ids_b[j]),
+            )
+        });
     }
 
     /// Checks the BVH's invariants (see [`Bvh::validate`]) against `triangles`, the mesh as

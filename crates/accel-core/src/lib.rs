@@ -31,6 +31,12 @@
 //!   any affine placement) — and, over entity boxes, `nearest(p, max_distance, &mut out)`,
 //!   the k nearest ([`Nearest`]), k being `out`'s length.
 //!
+//! - **Pairs**: `for_each_pair` — the entities whose boxes overlap, each pair once (a
+//!   broadphase) — and `for_each_pair_between` a second TLAS placed by a transform;
+//!   [`TriangleBlas::for_each_intersecting_pair`] — the triangles of two meshes that
+//!   intersect (exactly); in a scene, [`Scene::for_each_instance_pair`] and
+//!   [`Scene::for_each_intersecting_pair`] (world triangles of different instances).
+//!
 //! Every method has a `_with_stats` twin taking one more argument, the sink that counts
 //! the walk: a [`TraversalStats`] ([`QueryStats`], [`NodeRecorder`]) for one-level
 //! structures, a [`SceneTraversalStats`] ([`SceneStats`] of two sinks) for a scene.
@@ -94,6 +100,7 @@ pub mod reference;
 mod scene;
 mod tlas;
 mod triangle;
+mod triangle_pair;
 mod update;
 
 pub use aabb::Aabb3;

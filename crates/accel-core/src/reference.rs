@@ -22,7 +22,7 @@ use crate::query::{box_distance_squared, search_radius_squared};
 use crate::scene::{Instance, InstanceId, PathHit, SceneClosestPoint, SceneHit, SceneTriangle};
 use crate::triangle::{Intersector, Triangle};
 use crate::{Aabb3, Capsule, ClosestPoint, Hit, Nearest, PrimitiveHit, Ray, Shape, TrianglePoint};
-use glam::Vec3;
+use glam::{Affine3A, Vec3};
 
 /// The twin of [`crate::EntityTlas`]: every box tested.
 #[derive(Clone, Copy, Debug)]
@@ -42,6 +42,40 @@ impl<'a> EntityTlas<'a> {
             return Vec::new();
         }
         ids_where(self.bounds, |b| b.is_valid() && shape.touches_box(b))
+    }
+
+    /// Every pair `(a, b)`, `a < b`, of valid boxes that overlap, ascending: what
+    /// [`crate::EntityTlas::for_each_pair`] finds.
+    pub fn pairs(&self) -> Vec<(u32, u32)> {
+        let mut out = Vec::new();
+        for (a, ba) in self.bounds.iter().enumerate().filter(|(_, b)| b.is_valid()) {
+            for (b, bb) in self.bounds.iter().enumerate().skip(a + 1).filter(|(_, b)| b.is_valid()) {
+                if ba.overlaps(bb) {
+                    out.push((a as u32, b as u32));
+                }
+            }
+        }
+        out
+    }
+
+    /// Every pair `(a, b)` of a valid box `a` of this twin and `b` of `other` placed by
+    /// `self_from_other` that overlap, ascending: what
+    /// [`crate::EntityTlas::for_each_pair_between`] finds.
+    pub fn pairs_between(&self, other: &EntityTlas<'_>, self_from_other: &Affine3A) -> Vec<(u32, u32)> {
+        let mut out = Vec::new();
+        for (a, ba) in self.bounds.iter().enumerate().filter(|(_, b)| b.is_valid()) {
+            for (b, bb) in other.bounds.iter().enumerate().filter(|(_, b)| b.is_valid()) {
+                let overlap = if *self_from_other == Affine3A::IDENTITY {
+                    ba.overlaps(bb)
+                } else {
+                    ba.overlaps_placed(bb, self_from_other)
+                };
+                if overlap {
+                    out.push((a as u32, b as u32));
+                }
+            }
+        }
+        out
     }
 
     /// The `k` valid boxes nearest to `p` within `max_distance`, nearest first, equal
@@ -175,6 +209,30 @@ impl<'a> TriangleBlas<'a> {
         ids_where(self.triangles, |t| t.is_usable() && shape.touches_triangle(t))
     }
 
+    /// Every pair `(a, b)` of a triangle of this twin and one of `other` placed by
+    /// `self_from_other` that intersect, ascending: what
+    /// [`crate::TriangleBlas::for_each_intersecting_pair`] finds.
+    pub fn intersecting_pairs(
+        &self,
+        other: &TriangleBlas<'_>,
+        self_from_other: &Affine3A,
+    ) -> Vec<(u32, u32)> {
+        let placed: Vec<Triangle> = if *self_from_other == Affine3A::IDENTITY {
+            other.triangles.to_vec()
+        } else {
+            other.triangles.iter().map(|t| t.transformed(self_from_other)).collect()
+        };
+        let mut out = Vec::new();
+        for (a, ta) in self.triangles.iter().enumerate() {
+            for (b, tb) in placed.iter().enumerate() {
+                if ta.intersects_triangle(tb) {
+                    out.push((a as u32, b as u32));
+                }
+            }
+        }
+        out
+    }
+
     /// The nearest point of any usable triangle to `p` within `max_distance`, the lowest
     /// id winning exact ties.
     pub fn closest_point(&self, p: Vec3, max_distance: f32) -> Option<ClosestPoint> {
@@ -237,6 +295,51 @@ impl<'a> Scene<'a> {
             let mesh = self.meshes.get(i.mesh.index())?;
             Some((InstanceId(id as u32), i, TriangleBlas::new(mesh, self.intersector)))
         })
+    }
+
+    /// Every pair `(a, b)`, `a < b`, of placed instances whose world bounds overlap,
+    /// ascending: what [`crate::Scene::for_each_instance_pair`] finds.
+    pub fn instance_pairs(&self) -> Vec<(InstanceId, InstanceId)> {
+        let bounds: Vec<Aabb3> = self.instances.iter().map(|i| i.world_bounds).collect();
+        EntityTlas::new(&bounds).pairs().into_iter().map(|(a, b)| (InstanceId(a), InstanceId(b))).collect()
+    }
+
+    /// Every pair of world triangles of different instances that intersect, the lower
+    /// instance first, ascending: what [`crate::Scene::for_each_intersecting_pair`] finds
+    /// (every instance pair tested, not only those whose bounds overlap).
+    pub fn intersecting_pairs(&self) -> Vec<(SceneTriangle, SceneTriangle)> {
+        self.intersecting_pairs_between(self, true)
+    }
+
+    /// Every pair of world triangles, `a` of this twin's scene and `b` of `other`'s, that
+    /// intersect, ascending: what [`crate::Scene::for_each_intersecting_pair_between`]
+    /// finds.
+    pub fn intersecting_pairs_between_scenes(
+        &self,
+        other: &Scene<'_>,
+    ) -> Vec<(SceneTriangle, SceneTriangle)> {
+        self.intersecting_pairs_between(other, false)
+    }
+
+    fn intersecting_pairs_between(
+        &self,
+        other: &Scene<'_>,
+        same: bool,
+    ) -> Vec<(SceneTriangle, SceneTriangle)> {
+        let mut out = Vec::new();
+        for (a, ia, ma) in self.placed() {
+            for (b, ib, mb) in other.placed() {
+                if same && b <= a {
+                    continue;
+                }
+                for (ta, tb) in ma.intersecting_pairs(&mb, &crate::scene::relative_placement(ia, ib)) {
+                    let first = SceneTriangle { instance: a, triangle: ta };
+                    out.push((first, SceneTriangle { instance: b, triangle: tb }));
+                }
+            }
+        }
+        out.sort_unstable();
+        out
     }
 
     /// The closest hit of a world ray, the lowest instance winning exact ties of `t`.

@@ -1,9 +1,12 @@
 //! The entity TLAS: a BVH over entity boxes answering shape queries.
 
 use crate::bvh::{BuildError, BuildParams, Bvh, TraversalStats};
-use crate::query::{QueryIter, Slots, shape_queries, visit_slots};
+use crate::query::{
+    Placement, QueryIter, QueryResult, SliceSink, Slots, cross_leaf_pairs, self_leaf_pairs, shape_queries,
+    slot_pairs, visit_slots,
+};
 use crate::update::{UpdateAction, UpdateError, UpdatePolicy, UpdateReport};
-use crate::{Aabb3, Shape};
+use crate::{Aabb3, Affine3A, NoStats, Shape};
 
 /// A BVH over entity bounding boxes (field entities and geometry instances alike, in one
 /// type). Entity ids are the boxes' indices in the slice it was built from.
@@ -139,6 +142,168 @@ impl EntityTlas {
         iter: QueryIter<'_, Self, Q>,
         iter_with_stats: QueryIter<'_, Self, Q, S>,
         what: "ids of the entities whose boxes",
+    }
+
+    /// Calls `f(a, b)` for every pair of entities whose boxes overlap (touching counts),
+    /// `a < b`, each pair once and no entity with itself: the broadphase of a physics step.
+    /// The tree is walked against itself, so subtrees apart are never opened; the order is
+    /// the walk's, the same on every call. Allocates nothing.
+    ///
+    /// ```
+    /// use accel_core::{Aabb3, BuildParams, EntityTlas, Vec3};
+    /// let boxes: Vec<Aabb3> = (0..10).map(|i| Aabb3::new(Vec3::splat(i as f32), Vec3::splat(i as f32 + 1.5))).collect();
+    /// let tlas = EntityTlas::build(&boxes, &BuildParams::sah())?;
+    /// let mut pairs = Vec::new();
+    /// tlas.for_each_pair(|a, b| pairs.push((a, b)));
+    /// pairs.sort();
+    /// // Each box reaches its neighbour's corner, no further.
+    /// assert_eq!(pairs, (0..9).map(|i| (i, i + 1)).collect::<Vec<_>>());
+    /// # Ok::<(), accel_core::BuildError>(())
+    /// ```
+    #[inline]
+    pub fn for_each_pair(&self, f: impl FnMut(u32, u32)) {
+        self.for_each_pair_with_stats(f, &mut NoStats);
+    }
+
+    /// [`Self::for_each_pair`], counting the walk into `stats`: node pairs tested as
+    /// nodes, leaf pairs as leaves, entity pairs tested and found as primitive tests and
+    /// candidates.
+    #[inline]
+    pub fn for_each_pair_with_stats<S: TraversalStats>(&self, mut f: impl FnMut(u32, u32), stats: &mut S) {
+        self.visit_pairs(stats, |a, b| {
+            f(a, b);
+            false
+        });
+    }
+
+    /// The pairs of [`Self::for_each_pair`] written to the front of `out`; the
+    /// [`QueryResult`] says how many, and whether `out` was too small for them all (the
+    /// walk stops when it is full).
+    #[inline]
+    pub fn pairs(&self, out: &mut [(u32, u32)]) -> QueryResult {
+        self.pairs_with_stats(out, &mut NoStats)
+    }
+
+    /// [`Self::pairs`], counting the walk into `stats`.
+    #[inline]
+    pub fn pairs_with_stats<S: TraversalStats>(&self, out: &mut [(u32, u32)], stats: &mut S) -> QueryResult {
+        let mut sink = SliceSink::new(out);
+        self.visit_pairs(stats, |a, b| !sink.push((a, b)));
+        sink.finish()
+    }
+
+    /// Calls `f(a, b)` for every entity `a` of this TLAS and `b` of `other` whose boxes
+    /// overlap, `other` being placed in this TLAS's space by `self_from_other` (the
+    /// identity when both are in one space). Under a rotation the test is exact — box
+    /// against turned box ([`Aabb3::overlaps_placed`]) — not of the turned box's bounds.
+    /// The order is the walk's, the same on every call. Allocates nothing.
+    ///
+    /// ```
+    /// use accel_core::{Aabb3, Affine3A, BuildParams, EntityTlas, Vec3};
+    /// let unit = Aabb3::new(Vec3::ZERO, Vec3::ONE);
+    /// let row: Vec<Aabb3> = (0..4).map(|i| Aabb3::new(unit.min + Vec3::X * 2.0 * i as f32, unit.max + Vec3::X * 2.0 * i as f32)).collect();
+    /// let a = EntityTlas::build(&row, &BuildParams::sah())?;
+    /// let b = EntityTlas::build(&[unit], &BuildParams::sah())?;
+    /// // b's box moved to x = 4.5..5.5: it overlaps a's boxes 2 (4..5), not 3 (6..7).
+    /// let mut found = Vec::new();
+    /// a.for_each_pair_between(&b, &Affine3A::from_translation(Vec3::new(4.5, 0.0, 0.0)), |i, j| found.push((i, j)));
+    /// assert_eq!(found, [(2, 0)]);
+    /// # Ok::<(), accel_core::BuildError>(())
+    /// ```
+    #[inline]
+    pub fn for_each_pair_between(
+        &self,
+        other: &EntityTlas,
+        self_from_other: &Affine3A,
+        f: impl FnMut(u32, u32),
+    ) {
+        self.for_each_pair_between_with_stats(other, self_from_other, f, &mut NoStats);
+    }
+
+    /// [`Self::for_each_pair_between`], counting the walk into `stats`.
+    #[inline]
+    pub fn for_each_pair_between_with_stats<S: TraversalStats>(
+        &self,
+        other: &EntityTlas,
+        self_from_other: &Affine3A,
+        mut f: impl FnMut(u32, u32),
+        stats: &mut S,
+    ) {
+        self.visit_pairs_between(other, self_from_other, stats, |a, b| {
+            f(a, b);
+            false
+        });
+    }
+
+    /// The pairs of [`Self::for_each_pair_between`] written to the front of `out`, with a
+    /// [`QueryResult`] as [`Self::pairs`] has.
+    #[inline]
+    pub fn pairs_between(
+        &self,
+        other: &EntityTlas,
+        self_from_other: &Affine3A,
+        out: &mut [(u32, u32)],
+    ) -> QueryResult {
+        self.pairs_between_with_stats(other, self_from_other, out, &mut NoStats)
+    }
+
+    /// [`Self::pairs_between`], counting the walk into `stats`.
+    #[inline]
+    pub fn pairs_between_with_stats<S: TraversalStats>(
+        &self,
+        other: &EntityTlas,
+        self_from_other: &Affine3A,
+        out: &mut [(u32, u32)],
+        stats: &mut S,
+    ) -> QueryResult {
+        let mut sink = SliceSink::new(out);
+        self.visit_pairs_between(other, self_from_other, stats, |a, b| !sink.push((a, b)));
+        sink.finish()
+    }
+
+    /// The self-pair walk behind both forms: `found(a, b)`, `a < b`, returns `true` to stop.
+    fn visit_pairs<S: TraversalStats>(&self, stats: &mut S, mut found: impl FnMut(u32, u32) -> bool) {
+        let ids = self.bvh.indices();
+        self_leaf_pairs(&self.bvh, stats, |a, b, stats| {
+            // Two leaves of one tree have one slot range only when they are one leaf.
+            let same_leaf = a == b;
+            slot_pairs(
+                a,
+                b,
+                same_leaf,
+                stats,
+                |i, j| self.slot_bounds[i].overlaps(&self.slot_bounds[j]),
+                |i, j| {
+                    let (x, y) = (ids[i], ids[j]);
+                    found(x.min(y), x.max(y))
+                },
+            )
+        });
+    }
+
+    /// The walk over two TLASes behind both forms of the pairs between them.
+    fn visit_pairs_between<S: TraversalStats>(
+        &self,
+        other: &EntityTlas,
+        self_from_other: &Affine3A,
+        stats: &mut S,
+        mut found: impl FnMut(u32, u32) -> bool,
+    ) {
+        let placement = Placement::of(self_from_other);
+        let (ids_a, ids_b) = (self.bvh.indices(), other.bvh.indices());
+        cross_leaf_pairs(&self.bvh, &other.bvh, placement, stats, |a, b, stats| {
+            slot_pairs(
+                a,
+                b,
+                false,
+                stats,
+                |i, j| match placement {
+                    Placement::Same => self.slot_bounds[i].overlaps(&other.slot_bounds[j]),
+                    Placement::Affine(m) => self.slot_bounds[i].overlaps_placed(&other.slot_bounds[j], &m),
+                },
+                |i, j| found(ids_a[i], ids_b[j]),
+            )
+        });
     }
 
     /// The box of the entity in `slot` (leaf order).

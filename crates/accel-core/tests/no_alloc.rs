@@ -92,7 +92,12 @@ fn main() {
         let mut sink = 0u64;
         let mut stats = QueryStats::default();
         let mut nearest = [Nearest::default(); 8];
-        let checks: [(&str, usize); 9] = [
+        let sphere_boxes: Vec<Aabb3> =
+            probes.iter().map(|q| Aabb3::new(q.min, q.min + Vec3::splat(0.5))).collect();
+        let spheres = accel_core::Bvh::build(&sphere_boxes, &params).expect("valid parameters");
+        let mut pairs = vec![(0u32, 0u32); 16];
+        let moved = Affine3A::from_rotation_z(0.4) * Affine3A::from_translation(Vec3::splat(0.5));
+        let checks: [(&str, usize); 11] = [
             (
                 "tlas slice queries",
                 allocations_in(|| {
@@ -181,6 +186,29 @@ fn main() {
                             .closest_point(q.min, f32::INFINITY)
                             .map_or(0, |c| c.closest.triangle as u64);
                         sink += tlas.nearest(q.min, f32::INFINITY, &mut nearest) as u64;
+                    }
+                }),
+            ),
+            (
+                "pairs",
+                allocations_in(|| {
+                    tlas.for_each_pair(|a, b| sink += (a ^ b) as u64);
+                    sink += tlas.pairs(&mut pairs).count as u64;
+                    tlas.for_each_pair_between(&tlas, &moved, |a, _| sink += a as u64);
+                    blas.for_each_intersecting_pair(&blas, &moved, |a, _| sink += a as u64);
+                    scene.for_each_instance_pair(|a, _| sink += a.0 as u64);
+                    scene.for_each_intersecting_pair(|a, _| sink += a.triangle as u64);
+                }),
+            ),
+            (
+                "custom primitive rays",
+                allocations_in(|| {
+                    for r in &rays {
+                        let test = |id: u32, ray: &Ray| {
+                            ray.intersect_aabb(&sphere_boxes[id as usize], ray.t_max).map(|t| (t, id))
+                        };
+                        sink += spheres.closest_hit(r, test).map_or(0, |h| h.data as u64);
+                        sink += spheres.any_hit_with_stats(r, test, &mut stats).is_some() as u64;
                     }
                 }),
             ),
