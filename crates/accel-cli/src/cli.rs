@@ -156,6 +156,33 @@ pub struct QueryArgs {
 pub enum QueryKind {
     /// The nearest point of the scene's surface (world space) to each point of a file.
     Nearest(NearestArgs),
+    /// The pairs of entities whose boxes overlap: a scene's instances (world bounds) or an
+    /// entity file's boxes, or instances across two scenes.
+    Pairs(PairsArgs),
+}
+
+#[derive(Args, Debug)]
+#[command(group(clap::ArgGroup::new("pair_source").args(["scene", "entities"])))]
+pub struct PairsArgs {
+    /// A .obj, .obj.gz, .gltf or .glb file whose instances are the entities (default: the
+    /// bundled demo scene, unless --entities is given).
+    pub scene: Option<PathBuf>,
+    /// An entity file: `minx miny minz maxx maxy maxz` a line; ids are line order.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["between", "exact"])]
+    pub entities: Option<PathBuf>,
+    /// A second scene: pairs of an instance of the first (a) and one of this (b).
+    #[arg(long, value_name = "SCENE_B")]
+    pub between: Option<PathBuf>,
+    /// Only instance pairs whose triangles intersect (exactly), not only their bounds.
+    #[arg(long)]
+    pub exact: bool,
+    /// Write a pair file: `a b` a line, sorted (`a < b` within one scene or file).
+    #[arg(long, value_name = "OUT")]
+    pub out: Option<PathBuf>,
+    #[command(flatten)]
+    pub build: BuildOptions,
+    #[command(flatten)]
+    pub common: Common,
 }
 
 #[derive(Args, Debug)]

@@ -227,6 +227,16 @@ pub fn write_nearest(
     output.commit()
 }
 
+/// A pair file: `a b` a line, in the order given (the caller sorts).
+pub fn write_pairs(mut output: OutputFile, pairs: &[(u32, u32)]) -> Result<()> {
+    let path = output.path().to_owned();
+    let w = output.writer();
+    for (a, b) in pairs {
+        writeln!(w, "{a} {b}").map_err(|e| Failure::in_file(&path, format!("cannot write: {e}")))?;
+    }
+    output.commit()
+}
+
 pub fn write_results(mut output: OutputFile, results: &[Vec<u32>]) -> Result<()> {
     let path = output.path().to_owned();
     let w = output.writer();

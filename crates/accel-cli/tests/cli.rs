@@ -670,3 +670,120 @@ fn bench_reports_both_sides_and_their_ratios() {
     assert!(quality["sah_cost"].as_f64().unwrap() <= sah["sah_cost"].as_f64().unwrap());
     assert_eq!(accel(&["bench", "--rays", "0"]).code, 2);
 }
+
+#[test]
+fn pair_files_equal_brute_force() {
+    let dir = scratch("pairs");
+    let out = dir.join("pairs.txt");
+    let read_pairs = |path: &std::path::Path| -> Vec<(u32, u32)> {
+        std::fs::read_to_string(path)
+            .unwrap()
+            .lines()
+            .map(|l| {
+                let (a, b) = l.split_once(' ').unwrap();
+                (a.parse().unwrap(), b.parse().unwrap())
+            })
+            .collect()
+    };
+    // An entity file: every overlapping pair of lines, a < b, sorted.
+    let mut rng = SplitMix64::new(4);
+    let world = Aabb3::new(Vec3::ZERO, Vec3::splat(20.0));
+    let boxes: Vec<Aabb3> = (0..400)
+        .map(|_| {
+            let p = rng.point_in(&world);
+            Aabb3::new(p, p + Vec3::new(rng.range(0.0, 2.0), rng.range(0.0, 2.0), rng.range(0.0, 2.0)))
+        })
+        .collect();
+    let text: String = boxes
+        .iter()
+        .map(|b| {
+            format!("{:?} {:?} {:?} {:?} {:?} {:?}\n", b.min.x, b.min.y, b.min.z, b.max.x, b.max.y, b.max.z)
+        })
+        .collect();
+    let entities = dir.join("entities.txt");
+    std::fs::write(&entities, text).unwrap();
+    let run = accel(&[
+        "query",
+        "pairs",
+        "--entities",
+        entities.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let want = reference::EntityTlas::new(&boxes).pairs();
+    assert!(want.len() > 20, "{} pairs: too few to mean anything", want.len());
+    assert_eq!(read_pairs(&out), want);
+    assert_eq!(run.json()["pairs"], want.len());
+    // The demo scene's instances, by their world bounds; across two copies of it; and
+    // with --exact, the instance pairs whose triangles intersect.
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let demo = root.join("assets/demo.glb");
+    let data = accel_import::load(&demo).unwrap();
+    let scene = data.build_scene(&accel_core::BuildParams::sah()).unwrap();
+    let bounds: Vec<Aabb3> = scene.instances().iter().map(|i| i.world_bounds).collect();
+    let demo_s = demo.to_str().unwrap();
+    let run = accel(&["query", "pairs", demo_s, "--out", out.to_str().unwrap()]);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    assert_eq!(read_pairs(&out), reference::EntityTlas::new(&bounds).pairs());
+    let run = accel(&["query", "pairs", demo_s, "--between", demo_s, "--out", out.to_str().unwrap()]);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let twin = reference::EntityTlas::new(&bounds);
+    let across = twin.pairs_between(&twin, &accel_core::Affine3A::IDENTITY);
+    assert!(across.len() >= bounds.len(), "every instance overlaps its own copy");
+    assert_eq!(read_pairs(&out), across);
+    // --exact on a small OBJ (each object a mesh and an instance): balls 0 and 1 cut each
+    // other, ball 2 is alone, the plane runs through ball 0.
+    let ball = accel_core::generate::icosphere(2);
+    let mut obj = String::new();
+    let mut base = 1;
+    for (k, x) in [0.0f32, 1.5, 5.0].into_iter().enumerate() {
+        writeln!(obj, "o ball{k}").unwrap();
+        for v in &ball.vertices {
+            writeln!(obj, "v {:?} {:?} {:?}", v.x + x, v.y, v.z).unwrap();
+        }
+        for f in &ball.indices {
+            writeln!(obj, "f {} {} {}", f[0] + base, f[1] + base, f[2] + base).unwrap();
+        }
+        base += ball.vertices.len() as u32;
+    }
+    writeln!(obj, "o plane\nv -1 0.2 -1\nv 0.9 0.2 -1\nv -1 0.2 1").unwrap();
+    writeln!(obj, "f {} {} {}", base, base + 1, base + 2).unwrap();
+    let balls = dir.join("balls.obj");
+    std::fs::write(&balls, obj).unwrap();
+    let run = accel(&[
+        "query",
+        "pairs",
+        balls.to_str().unwrap(),
+        "--exact",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let data = accel_import::load(&balls).unwrap();
+    let scene = data.build_scene(&accel_core::BuildParams::sah()).unwrap();
+    let meshes: Vec<Vec<accel_core::Triangle>> = data
+        .meshes
+        .iter()
+        .map(|m| accel_core::Triangle::from_indexed(&m.vertices, &m.indices).unwrap())
+        .collect();
+    let exact = reference::Scene::new(&meshes, scene.instances(), accel_core::Intersector::default())
+        .intersecting_pairs();
+    let mut instances: Vec<(u32, u32)> = exact.iter().map(|(a, b)| (a.instance.0, b.instance.0)).collect();
+    instances.sort_unstable();
+    instances.dedup();
+    assert_eq!(instances, [(0, 1), (0, 3)]);
+    assert_eq!(read_pairs(&out), instances);
+    assert_eq!(run.json()["triangle_pairs"], exact.len());
+    // Without --exact, the plane's bounds reach ball 1 too.
+    let run = accel(&["query", "pairs", balls.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    assert_eq!(read_pairs(&out), [(0, 1), (0, 3), (1, 3)]);
+    // A bad entity file is one error line naming it; --exact needs triangles.
+    let bad = dir.join("bad.txt");
+    std::fs::write(&bad, "1 2 3 0 0 0\n").unwrap();
+    assert_one_line_error(&accel(&["query", "pairs", "--entities", bad.to_str().unwrap()]), "bad.txt");
+    assert_eq!(accel(&["query", "pairs", "--entities", entities.to_str().unwrap(), "--exact"]).code, 2);
+}

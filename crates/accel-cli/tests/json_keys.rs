@@ -145,6 +145,21 @@ const CONTRACT: &[(&[&str], &[&str])] = &[
         ],
     ),
     (
+        &["query", "pairs", "{tri}"],
+        &[
+            "between",
+            "between_entities",
+            "entities",
+            "entities_source",
+            "exact",
+            "node_pairs_visited",
+            "pair_tests",
+            "pairs",
+            "seconds",
+            "triangle_pairs",
+        ],
+    ),
+    (
         &["query", "nearest", "{tri}", "--points", "{points}"],
         &[
             "build_seconds",

@@ -3,6 +3,7 @@
 mod animate;
 mod bench;
 mod nearest;
+mod pairs;
 mod query;
 mod render;
 mod stats;

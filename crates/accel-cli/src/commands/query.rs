@@ -14,8 +14,10 @@ use std::time::Instant;
 const BYTES_PER_ENTITY: u64 = 200;
 
 pub fn run(args: &QueryArgs, budget: &mut Budget) -> Result<ExitCode> {
-    if let Some(QueryKind::Nearest(nearest)) = &args.kind {
-        return super::nearest::run(nearest, budget);
+    match &args.kind {
+        Some(QueryKind::Nearest(nearest)) => return super::nearest::run(nearest, budget),
+        Some(QueryKind::Pairs(pairs)) => return super::pairs::run(pairs, budget),
+        None => {}
     }
     let inputs: Vec<&std::path::Path> = [&args.scene, &args.entities, &args.aabbs, &args.points]
         .into_iter()
