@@ -79,6 +79,7 @@
 mod aabb;
 mod blas;
 mod bvh;
+mod dynamic;
 mod envelope;
 pub mod generate;
 mod packet;
@@ -99,6 +100,7 @@ pub use bvh::{
     BuildError, BuildParams, BuildStrategy, Bvh, BvhNode, BvhStats, MAX_DEPTH, MAX_PRIMITIVES, NoStats,
     NodeKind, NodeRecorder, NodeVisit, QueryStats, TraversalStats, ValidationError,
 };
+pub use dynamic::{DynamicError, DynamicQueryIter, DynamicTlas, EntityHandle, Rotations};
 pub use envelope::{Capsule, segment_box_distance_squared, segment_triangle_distance_squared};
 pub use glam::{Affine3A, Mat3, Mat4, Quat, Vec3};
 pub use query::{ClosestPoint, Nearest, QueryIter, QueryResult, Shape};

@@ -270,3 +270,86 @@ impl<'a> Scene<'a> {
 fn ids_where<T>(items: &[T], keep: impl Fn(&T) -> bool) -> Vec<u32> {
     items.iter().enumerate().filter(|(_, x)| keep(x)).map(|(i, _)| i as u32).collect()
 }
+
+/// The twin of [`crate::DynamicTlas`]: a handle table, every live valid box tested.
+///
+/// Handles follow the same documented rule as the tree's — a new slot at the end, or the
+/// most recently freed slot with its generation raised (a slot whose generation would
+/// wrap is retired) — so after the same operations both give out the same handles, and a
+/// test compares answers directly.
+#[derive(Clone, Debug, Default)]
+pub struct DynamicTlas {
+    /// Per slot: generation, and the box while the entity is alive.
+    slots: Vec<(u32, Option<Aabb3>)>,
+    free: Vec<u32>,
+}
+
+impl DynamicTlas {
+    /// An empty twin.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Adds an entity; its handle.
+    pub fn insert(&mut self, bounds: Aabb3) -> crate::EntityHandle {
+        if let Some(slot) = self.free.pop() {
+            let entry = &mut self.slots[slot as usize];
+            entry.1 = Some(bounds);
+            return crate::EntityHandle::from_parts(slot, entry.0);
+        }
+        self.slots.push((0, Some(bounds)));
+        crate::EntityHandle::from_parts(self.slots.len() as u32 - 1, 0)
+    }
+
+    /// The live entry `handle` names.
+    fn entry(&mut self, handle: crate::EntityHandle) -> Option<&mut (u32, Option<Aabb3>)> {
+        self.slots
+            .get_mut(handle.slot() as usize)
+            .filter(|(generation, b)| *generation == handle.generation() && b.is_some())
+    }
+
+    /// Takes the entity out; its box, or `None` for a dead handle.
+    pub fn remove(&mut self, handle: crate::EntityHandle) -> Option<Aabb3> {
+        let entry = self.entry(handle)?;
+        let bounds = entry.1.take();
+        if let Some(next) = entry.0.checked_add(1) {
+            entry.0 = next;
+            self.free.push(handle.slot());
+        }
+        bounds
+    }
+
+    /// Moves the entity; false for a dead handle.
+    pub fn set_bounds(&mut self, handle: crate::EntityHandle, bounds: Aabb3) -> bool {
+        self.entry(handle).map(|e| e.1 = Some(bounds)).is_some()
+    }
+
+    /// The entity's box, or `None` for a dead handle.
+    pub fn bounds(&self, handle: crate::EntityHandle) -> Option<Aabb3> {
+        self.slots.get(handle.slot() as usize).filter(|(g, _)| *g == handle.generation()).and_then(|e| e.1)
+    }
+
+    /// Live entities.
+    pub fn len(&self) -> usize {
+        self.slots.iter().filter(|e| e.1.is_some()).count()
+    }
+
+    /// True when no entity is alive.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Handles of the live entities whose valid boxes touch `shape`, ascending.
+    pub fn query<Q: Shape>(&self, shape: Q) -> Vec<crate::EntityHandle> {
+        if !shape.is_valid() {
+            return Vec::new();
+        }
+        self.slots
+            .iter()
+            .enumerate()
+            .filter_map(|(slot, &(g, b))| b.map(|b| (crate::EntityHandle::from_parts(slot as u32, g), b)))
+            .filter(|(_, b)| b.is_valid() && shape.touches_box(b))
+            .map(|(h, _)| h)
+            .collect()
+    }
+}
