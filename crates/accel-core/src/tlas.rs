@@ -66,6 +66,12 @@ impl EntityTlas {
     /// Follows moved entities (entity `i` now has box `bounds[i]`) as `policy` says; the
     /// per-frame entry point of a moving scene. Allocates only when it rebuilds.
     ///
+    /// Entities may come and go: when `bounds` has a different length than the TLAS was
+    /// built over, every policy builds a fresh tree over `bounds` and reports
+    /// [`UpdateAction::Resized`] (a refit can only follow the entities it has). Where
+    /// entities appear and disappear every frame, a [`DynamicTlas`](crate::DynamicTlas)
+    /// inserts and removes them without a rebuild.
+    ///
     /// ```
     /// use accel_core::{Aabb3, BuildParams, EntityTlas, UpdateAction, UpdatePolicy, Vec3};
     /// let boxes: Vec<Aabb3> = (0..100).map(|i| Aabb3::new(Vec3::splat(i as f32), Vec3::splat(i as f32 + 1.0))).collect();
@@ -77,10 +83,25 @@ impl EntityTlas {
     /// assert_eq!(report.sah_growth, 1.0);
     /// // Entity 27 now sits where entity 99 was (27 · 37 = 999).
     /// assert_eq!(tlas.iter(Vec3::splat(99.5)).collect::<Vec<_>>(), [27]);
+    /// // Ten entities leave: even a refit policy follows, by building afresh.
+    /// let report = tlas.update(&moved[..90], UpdatePolicy::Refit)?;
+    /// assert_eq!(report.action, UpdateAction::Resized);
+    /// assert_eq!(tlas.len(), 90);
     /// # Ok::<(), Box<dyn std::error::Error>>(())
     /// ```
     pub fn update(&mut self, bounds: &[Aabb3], policy: UpdatePolicy) -> Result<UpdateReport, UpdateError> {
         policy.check()?;
+        if bounds.len() != self.len() {
+            // Entities came or went: a refit keeps the tree's entities, so every policy
+            // builds afresh over the new ones (ids are indices, so they are renumbered
+            // anyway). For entities that come and go every frame, see `DynamicTlas`.
+            *self = Self::build(bounds, &self.bvh.params().clone())?;
+            return Ok(UpdateReport {
+                action: UpdateAction::Resized,
+                sah_cost: self.bvh.sah_cost(),
+                sah_growth: self.bvh.sah_growth(),
+            });
+        }
         let rebuild = match policy {
             UpdatePolicy::Rebuild => true,
             UpdatePolicy::Refit => false,

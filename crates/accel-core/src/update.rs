@@ -11,7 +11,8 @@ pub enum UpdateError {
     /// would never rebuild).
     #[error("max_sah_growth must be a finite positive number")]
     InvalidSahGrowth,
-    /// A different number of primitives than the tree was built over.
+    /// A different number of primitives than the tree was built over (a mesh refit, or a
+    /// scene's instances: an entity TLAS follows a changed count by rebuilding).
     #[error("{given} primitives given, but the tree was built over {built}")]
     CountMismatch {
         /// Primitives given.
@@ -28,6 +29,23 @@ pub enum UpdateError {
 }
 
 /// How a structure follows its primitives from one frame to the next.
+///
+/// Which policy fits which motion (figures from `accel animate --entities 10000
+/// --frames 60`, 10⁴ boxes in a 100³ world; see `docs/PERFORMANCE.md` for the commands
+/// and the full table):
+///
+/// - **Small jitter** (each entity moves a fraction of its size per frame): [`Refit`]
+///   (Self::Refit). A refit costs a fraction of a rebuild and the tree decays slowly;
+///   MEASURED_REFIT.
+/// - **Large motion** (entities cross the world, swap places): [`Auto`](Self::Auto) —
+///   refits while the SAH cost stays within its bound, rebuilds when it does not —
+///   or [`Rebuild`](Self::Rebuild) when nearly every frame would rebuild anyway;
+///   MEASURED_AUTO.
+/// - **Entities appearing and disappearing continuously**: none of these — a
+///   [`DynamicTlas`](crate::DynamicTlas) inserts, removes and moves (with a fat margin)
+///   one entity at a time, with stable handles; MEASURED_DYNAMIC. An
+///   [`EntityTlas::update`](crate::EntityTlas::update) given a different number of boxes
+///   rebuilds under every policy ([`UpdateAction::Resized`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum UpdatePolicy {
     /// Build a fresh tree every frame (what a renderer that rebuilds per frame does).
@@ -73,6 +91,9 @@ impl UpdatePolicy {
 pub enum UpdateAction {
     /// A fresh tree was built.
     Rebuilt,
+    /// The number of entities changed, so a fresh tree was built over the new ones,
+    /// whatever the policy (a refit follows only the entities a tree has).
+    Resized,
     /// The tree was refitted.
     Refitted,
 }

@@ -196,6 +196,30 @@ proptest! {
     }
 }
 
+/// Every policy follows entities that come and go, by building afresh, and says so.
+#[test]
+fn every_update_policy_follows_added_and_removed_entities() {
+    use accel_core::{UpdateAction, UpdatePolicy};
+    let boxes = random_boxes(500, 100.0, 2.0, 5);
+    for policy in [UpdatePolicy::Rebuild, UpdatePolicy::Refit, UpdatePolicy::Auto { max_sah_growth: 1.3 }] {
+        let mut tlas = EntityTlas::build(&boxes[..300], &BuildParams::sah()).unwrap();
+        for n in [500, 120, 0, 1, 300] {
+            let report = tlas.update(&boxes[..n], policy).unwrap();
+            assert_eq!(report.action, UpdateAction::Resized, "{policy:?} to {n}");
+            assert_eq!(report.sah_growth, 1.0);
+            assert_eq!(tlas.len(), n);
+            tlas.bvh().validate(&boxes[..n]).unwrap();
+            let q = Aabb3::new(Vec3::splat(20.0), Vec3::splat(60.0));
+            let mut got: Vec<u32> = tlas.iter(q).collect();
+            got.sort();
+            assert_eq!(got, reference::EntityTlas::new(&boxes[..n]).query(q));
+        }
+        // The same count again: the policy's own action.
+        let report = tlas.update(&boxes[..300], policy).unwrap();
+        assert_ne!(report.action, UpdateAction::Resized);
+    }
+}
+
 #[test]
 fn invalid_margins_are_refused() {
     for m in [-1.0, f32::NAN, f32::INFINITY] {

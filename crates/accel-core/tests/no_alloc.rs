@@ -12,8 +12,8 @@
 
 use accel_core::generate::{SplitMix64, random_boxes, terrain};
 use accel_core::{
-    Aabb3, Affine3A, BuildParams, Capsule, EntityTlas, Intersector, Nearest, QueryStats, Ray, SceneBuilder,
-    SceneStats, SceneTriangle, TriangleBlas, Vec3,
+    Aabb3, Affine3A, BuildParams, Capsule, DynamicTlas, EntityHandle, EntityTlas, Intersector, Nearest,
+    QueryStats, Ray, SceneBuilder, SceneStats, SceneTriangle, TriangleBlas, Vec3,
 };
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -195,6 +195,58 @@ fn main() {
                 println!("test no_alloc::{name} ({:?}) ... FAILED: {count} allocations", params.strategy);
             }
         }
+    }
+    // The incremental tree, after churn (removes, moves, re-inserts), in every form.
+    let mut dynamic = DynamicTlas::with_margin(0.5).expect("a valid margin");
+    let mut handles: Vec<EntityHandle> = boxes.iter().map(|&b| dynamic.insert(b).expect("room")).collect();
+    for (i, b) in boxes.iter().enumerate().take(5_000) {
+        if i % 2 == 0 {
+            dynamic.remove(handles[i]).expect("live");
+            handles[i] =
+                dynamic.insert(Aabb3::new(b.min + Vec3::splat(7.0), b.max + Vec3::splat(7.0))).expect("room");
+        } else {
+            dynamic.set_bounds(handles[i], Aabb3::new(b.min + Vec3::X, b.max + Vec3::X)).expect("live");
+        }
+    }
+    let mut hout = vec![handles[0]; 64];
+    let mut sink = 0usize;
+    let mut stats = QueryStats::default();
+    let count = allocations_in(|| {
+        for q in &probes {
+            let capsule = Capsule::new(q.min, q.max, 1.0);
+            sink += dynamic.query(*q, &mut hout).count;
+            sink += dynamic.query_with_stats(q.min, &mut hout, &mut stats).count;
+            dynamic.for_each(capsule, |h| sink += h.slot() as usize & 1);
+            dynamic.for_each_with_stats(*q, |_| sink += 1, &mut stats);
+            sink += dynamic.iter(*q).count();
+            sink += dynamic.iter_with_stats(capsule, &mut stats).count();
+        }
+    });
+    assert!(sink > 0, "the dynamic queries found nothing: the test would prove nothing");
+    if count == 0 {
+        passed += 1;
+        println!("test no_alloc::dynamic tlas shape queries ... ok");
+    } else {
+        failures += 1;
+        println!("test no_alloc::dynamic tlas shape queries ... FAILED: {count} allocations");
+    }
+    // Steady churn reuses freed nodes and slots: once the pools have grown, a remove and
+    // an insert of another entity allocate nothing either.
+    let count = allocations_in(|| {
+        for (i, b) in boxes.iter().enumerate().take(2_000) {
+            dynamic.remove(handles[i]).expect("live");
+            handles[i] = dynamic.insert(*b).expect("room");
+            dynamic
+                .set_bounds(handles[i], Aabb3::new(b.min + Vec3::Y * 3.0, b.max + Vec3::Y * 3.0))
+                .expect("live");
+        }
+    });
+    if count == 0 {
+        passed += 1;
+        println!("test no_alloc::dynamic tlas steady churn ... ok");
+    } else {
+        failures += 1;
+        println!("test no_alloc::dynamic tlas steady churn ... FAILED: {count} allocations");
     }
     println!("\n{passed} passed, {failures} failed");
     if failures > 0 {

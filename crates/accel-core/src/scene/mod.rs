@@ -78,6 +78,11 @@ impl Scene {
 
     /// Moves the instances (instance `i` now has `world_from_object[i]`) and updates the
     /// TLAS as `policy` says; the BLASes are untouched. Allocates only when it rebuilds.
+    ///
+    /// The count must stay the same ([`UpdateError::CountMismatch`] otherwise): a
+    /// transform alone cannot say which mesh a new instance places. Scenes whose instances
+    /// come and go are built again with a [`SceneBuilder`](crate::SceneBuilder), which
+    /// shares the BLASes.
     pub fn update_instances(
         &mut self,
         world_from_object: &[Affine3A],
@@ -122,7 +127,9 @@ impl Scene {
         let report = self.tlas.update(&self.bounds, policy)?;
         match report.action {
             UpdateAction::Refitted => self.tlas_wide.refit_from(self.tlas.bvh()),
-            UpdateAction::Rebuilt => self.tlas_wide = WideBvh::from_bvh(self.tlas.bvh()),
+            UpdateAction::Rebuilt | UpdateAction::Resized => {
+                self.tlas_wide = WideBvh::from_bvh(self.tlas.bvh())
+            }
         }
         Ok(report)
     }
