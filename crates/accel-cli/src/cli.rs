@@ -247,6 +247,9 @@ pub enum Policy {
     Refit,
     /// Refit, and rebuild once the SAH cost has grown past --max-sah-growth.
     Auto,
+    /// An incremental DynamicTlas: each entity moved on its own (a fat --margin spares
+    /// small moves), churned ones removed and inserted (needs --entities).
+    Dynamic,
 }
 
 #[derive(Args, Debug)]
@@ -268,6 +271,15 @@ pub struct AnimateArgs {
     /// Box queries per frame that measure query cost.
     #[arg(long, value_name = "N", default_value_t = 1000)]
     pub queries: usize,
+    /// --policy dynamic: stored boxes are grown by M, so moves within M leave the tree
+    /// alone (a finite number, at least 0).
+    #[arg(long, value_name = "M", default_value_t = 0.5, value_parser = margin)]
+    pub margin: f32,
+    /// Share of the entities (0 to 1) that disappear each frame and reappear somewhere
+    /// else (needs --entities): removed and inserted under --policy dynamic, the same
+    /// indices given new boxes under the others.
+    #[arg(long, value_name = "F", default_value_t = 0.0, value_parser = churn)]
+    pub churn: f64,
     /// Seed for the motion, the entities and the queries.
     #[arg(long, value_name = "S", default_value_t = 1)]
     pub seed: u64,
@@ -318,6 +330,20 @@ fn thread_count(text: &str) -> Result<usize, String> {
 }
 
 /// `--max-sah-growth`: a finite number above 0 (NaN would never rebuild).
+fn margin(text: &str) -> Result<f32, String> {
+    match text.parse::<f32>() {
+        Ok(m) if m.is_finite() && m >= 0.0 => Ok(m),
+        _ => Err(format!("'{text}' is not a finite number at least 0")),
+    }
+}
+
+fn churn(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(f) if (0.0..=1.0).contains(&f) => Ok(f),
+        _ => Err(format!("'{text}' is not a number from 0 to 1")),
+    }
+}
+
 fn sah_growth(text: &str) -> Result<f64, String> {
     match text.parse::<f64>() {
         Ok(g) if g.is_finite() && g > 0.0 => Ok(g),
