@@ -670,3 +670,66 @@ fn bench_reports_both_sides_and_their_ratios() {
     assert!(quality["sah_cost"].as_f64().unwrap() <= sah["sah_cost"].as_f64().unwrap());
     assert_eq!(accel(&["bench", "--rays", "0"]).code, 2);
 }
+
+#[test]
+fn animate_dynamic_follows_churning_entities() {
+    let run = accel(&[
+        "animate",
+        "--entities",
+        "3000",
+        "--frames",
+        "10",
+        "--policy",
+        "dynamic",
+        "--churn",
+        "0.05",
+        "--margin",
+        "0.25",
+        "--json",
+    ]);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let j = run.json();
+    assert_eq!(j["policy"], "dynamic");
+    assert_eq!(j["entities"], 3000, "churn removes and adds as many");
+    assert_eq!(j["margin"], 0.25);
+    let frames = j["frames"].as_array().unwrap();
+    assert_eq!(frames.len(), 10);
+    for f in frames {
+        assert_eq!(f["action"], "dynamic");
+        // The incremental tree stays near a fresh SAH build however much churns.
+        let g = f["sah_growth"].as_f64().unwrap();
+        assert!((0.8..2.0).contains(&g), "growth {g}");
+        assert!(f["nodes_per_query"].as_f64().unwrap() > 0.0);
+    }
+    let s = &j["summary"];
+    assert_eq!(s["rebuilds"], 0);
+    assert!(s["final_sah_cost"].as_f64().unwrap() > 0.0);
+    assert!(s["fresh_build_sah_cost"].as_f64().unwrap() > 0.0);
+    // The same churn under an entity TLAS: every policy follows (churn keeps the count).
+    for policy in ["refit", "auto", "rebuild"] {
+        let run = accel(&[
+            "animate",
+            "--entities",
+            "2000",
+            "--frames",
+            "4",
+            "--policy",
+            policy,
+            "--churn",
+            "0.1",
+            "--json",
+        ]);
+        assert_eq!(run.code, 0, "{policy}: {}", run.stderr);
+        assert_eq!(run.json()["frames"].as_array().unwrap().len(), 4);
+    }
+    // Out-of-range values and a scene workload are refused as usage or input errors.
+    for bad in [
+        &["animate", "--entities", "10", "--churn", "1.5"][..],
+        &["animate", "--entities", "10", "--policy", "dynamic", "--margin", "-1"],
+        &["animate", "--entities", "10", "--margin", "nan"],
+        &["animate", "--policy", "dynamic", "--frames", "1"],
+        &["animate", "--churn", "0.5", "--frames", "1"],
+    ] {
+        assert_eq!(accel(bad).code, 2, "{bad:?}");
+    }
+}

@@ -7,7 +7,8 @@
 //! - [`Bvh`]: one generic BVH over boxes — 32-byte nodes in one flat array, leaf
 //!   primitive references in a second, built by an object-[median
 //!   split](BuildStrategy::Median) or by [binned SAH](BuildStrategy::BinnedSah).
-//! - [`EntityTlas`]: entity boxes; [`TriangleBlas`]: one mesh's triangles, with
+//! - [`EntityTlas`]: entity boxes; [`DynamicTlas`]: entity boxes that come, go and move
+//!   one at a time, with stable [`EntityHandle`]s and no rebuild; [`TriangleBlas`]: one mesh's triangles, with
 //!   Möller–Trumbore or a [watertight](Intersector::Watertight) ray test; [`Scene`]:
 //!   meshes (one BLAS each, built once) placed by instances under a TLAS.
 //! - [`reference`](mod@reference): a brute-force twin of each structure, with the same
@@ -38,6 +39,7 @@
 //! | structure | `closest_hit` `any_hit` | `query` `for_each` `iter` | nearest | reports | twin |
 //! |---|---|---|---|---|---|
 //! | [`EntityTlas`] | — | point, box, capsule, any [`Shape`] | `nearest` (k boxes) | entity ids (`u32`) | [`reference::EntityTlas`] |
+//! | [`DynamicTlas`] (insert, remove, move one entity at a time) | — | point, box, capsule, any [`Shape`] | — | [`EntityHandle`]s (stable) | [`reference::DynamicTlas`] |
 //! | [`TriangleBlas`] | [`Hit`] | point, box, capsule, any [`Shape`] (exact triangle tests) | `closest_point` | triangle ids (`u32`) | [`reference::TriangleBlas`] |
 //! | [`Scene`] | [`SceneHit`]; curved rays: [`Scene::trace_path`] → [`PathHit`] | point, box, capsule, any [`Shape`] (triangles in world space) | `closest_point` (world space) | [`SceneTriangle`] | [`reference::Scene`] |
 //!

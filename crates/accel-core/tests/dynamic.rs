@@ -373,4 +373,37 @@ fn dynamic_figures() {
             );
         }
     }
+    // Per-operation times on a churned tree of ~10^4 (Rotations::Sah).
+    for margin in [0.0, 0.5] {
+        let (mut tlas, _) = churn(Rotations::Sah, margin, 100_000, 7);
+        let mut live: Vec<EntityHandle> = tlas.entities().map(|(h, _)| h).collect();
+        let mut rng = SplitMix64::new(11);
+        let n = 20_000;
+        let fresh = |rng: &mut SplitMix64| {
+            let p = Vec3::new(rng.range(0.0, 98.0), rng.range(0.0, 98.0), rng.range(0.0, 98.0));
+            Aabb3::new(p, p + Vec3::splat(rng.range(0.1, 2.0)))
+        };
+        let picks: Vec<usize> = (0..n).map(|_| (rng.next_u64() % live.len() as u64) as usize).collect();
+        let t = std::time::Instant::now();
+        for &i in &picks {
+            tlas.remove(live[i]).ok();
+            live[i] = tlas.insert(fresh(&mut rng)).unwrap();
+        }
+        let remove_insert = t.elapsed().as_secs_f64() / n as f64 * 1e6;
+        let t = std::time::Instant::now();
+        for &i in &picks {
+            let b = tlas.bounds(live[i]).unwrap();
+            let d = rng.unit_vector() * 0.25;
+            tlas.set_bounds(live[i], Aabb3::new(b.min + d, b.max + d)).unwrap();
+        }
+        let short = t.elapsed().as_secs_f64() / n as f64 * 1e6;
+        let t = std::time::Instant::now();
+        for &i in &picks {
+            tlas.set_bounds(live[i], fresh(&mut rng)).unwrap();
+        }
+        let anywhere = t.elapsed().as_secs_f64() / n as f64 * 1e6;
+        println!(
+            "margin {margin}: remove+insert {remove_insert:.2} µs, move by 0.25 {short:.2} µs, move anywhere {anywhere:.2} µs (random numbers included)"
+        );
+    }
 }

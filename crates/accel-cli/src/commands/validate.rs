@@ -22,7 +22,10 @@ use crate::failure::Result;
 use crate::output::{Report, emit, say};
 use crate::scene_input::{self, LoadedScene};
 use accel_core::generate::SplitMix64;
-use accel_core::{Aabb3, Capsule, Intersector, Nearest, PathHit, Ray, SceneHit, Triangle, Vec3, reference};
+use accel_core::{
+    Aabb3, Capsule, DynamicTlas, EntityHandle, Intersector, Nearest, PathHit, Ray, SceneHit, Triangle, Vec3,
+    reference,
+};
 use serde::Serialize;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -235,6 +238,7 @@ pub fn run(args: &ValidateArgs, budget: &mut Budget) -> Result<ExitCode> {
     // Last, so that the earlier checks keep their places in the report.
     checks.push(scene_shape_checks(&loaded, &meshes, args.seed, 200));
     checks.push(nearest_checks(&loaded, &meshes, args.seed, 200));
+    checks.push(dynamic_checks(&loaded, args.seed, 2000));
     let seconds = start.elapsed().as_secs_f64();
 
     let pass = checks.iter().all(Check::passes);
@@ -648,4 +652,105 @@ fn classify_other(
     } else {
         Outcome::Disagree
     }
+}
+
+/// The incremental tree against its twin: starting from the instances' world boxes,
+/// `count` random inserts, removes and moves (some to invalid boxes, some of dead
+/// handles), each followed by a box or capsule query compared with brute force; the
+/// tree's invariants are checked every 64 operations and at the end.
+fn dynamic_checks(loaded: &LoadedScene, seed: u64, count: usize) -> Check {
+    let scene = &loaded.scene;
+    let mut c = Check::new("dynamic TLAS vs brute force");
+    let b = if scene.bounds().is_valid() { scene.bounds() } else { Aabb3::new(Vec3::ZERO, Vec3::ONE) };
+    let size = b.extent().max_element();
+    // A scene of infinite size gets no margin rather than an invalid one.
+    let mut tlas = DynamicTlas::with_margin(0.01 * size).unwrap_or_default();
+    let mut twin = reference::DynamicTlas::new();
+    let mut live: Vec<EntityHandle> = Vec::new();
+    let mut dead: Vec<EntityHandle> = Vec::new();
+    let mut broken = None;
+    let mut failed = |c: &mut Check, why: String| {
+        c.count(Outcome::Disagree);
+        broken.get_or_insert(why);
+    };
+    let random_box = |rng: &mut SplitMix64| {
+        let p = rng.point_in(&b);
+        match rng.next_u64() % 16 {
+            0 => Aabb3::new(Vec3::splat(f32::NAN), p),
+            1 => Aabb3::new(p, p),
+            _ => Aabb3::new(p, p).expand(rng.range(0.0, 0.03) * size),
+        }
+    };
+    for w in scene.instances().iter().map(|i| i.world_bounds) {
+        match tlas.insert(w) {
+            Ok(h) if h == twin.insert(w) => live.push(h),
+            _ => failed(&mut c, "an insert gave another handle than the twin".into()),
+        }
+    }
+    let mut rng = SplitMix64::new(seed ^ 0xD1_7A);
+    for k in 0..count {
+        let pick = (rng.next_u64() % live.len().max(1) as u64) as usize;
+        let agreed = match rng.next_u64() % 8 {
+            0..=2 => {
+                let nb = random_box(&mut rng);
+                let h = tlas.insert(nb).ok();
+                let same = h == Some(twin.insert(nb));
+                live.extend(h);
+                same
+            }
+            3 | 4 if !live.is_empty() => {
+                let h = live.swap_remove(pick);
+                dead.push(h);
+                let bits = |b: Option<Aabb3>| {
+                    b.map(|b| (b.min.to_array().map(f32::to_bits), b.max.to_array().map(f32::to_bits)))
+                };
+                bits(tlas.remove(h).ok()) == bits(twin.remove(h))
+            }
+            5 if !dead.is_empty() => {
+                let h = dead[pick % dead.len()];
+                tlas.remove(h).is_err() && twin.remove(h).is_none()
+            }
+            _ if !live.is_empty() => {
+                let h = live[pick];
+                let nb = if rng.next_u64() % 2 == 0 {
+                    random_box(&mut rng)
+                } else {
+                    let old = tlas.bounds(h).unwrap_or(Aabb3::EMPTY);
+                    let d = rng.unit_vector() * rng.range(0.0, 0.02 * size);
+                    Aabb3::new(old.min + d, old.max + d)
+                };
+                tlas.set_bounds(h, nb).is_ok() && twin.set_bounds(h, nb)
+            }
+            _ => true,
+        };
+        if !agreed {
+            failed(&mut c, format!("operation {k} answered unlike the twin"));
+            continue;
+        }
+        let a = rng.point_in(&b);
+        let want = if k % 2 == 0 {
+            let q = Aabb3::new(a, a).expand(rng.range(0.0, 0.1) * size);
+            let mut got: Vec<EntityHandle> = tlas.iter(q).collect();
+            got.sort_unstable();
+            got == twin.query(q)
+        } else {
+            let capsule = Capsule::new(a, a + rng.unit_vector() * 0.1 * size, rng.range(0.0, 0.02) * size);
+            let mut got = Vec::new();
+            tlas.for_each(capsule, |h| got.push(h));
+            got.sort_unstable();
+            got == twin.query(capsule)
+        };
+        if !want {
+            failed(&mut c, format!("query after operation {k} differs from brute force"));
+        } else {
+            c.count(Outcome::Agree);
+        }
+        if k % 64 == 63 || k + 1 == count {
+            if let Err(e) = tlas.validate() {
+                failed(&mut c, format!("after operation {k}: {e}"));
+            }
+        }
+    }
+    c.note = broken.unwrap_or_else(|| format!("{} live, depth {}", tlas.len(), tlas.depth()));
+    c
 }
