@@ -34,16 +34,23 @@ pub enum UpdateError {
 /// --frames 60`, 10⁴ boxes in a 100³ world; see `docs/PERFORMANCE.md` for the commands
 /// and the full table):
 ///
-/// - **Small jitter** (each entity moves a fraction of its size per frame): [`Refit`]
-///   (Self::Refit). A refit costs a fraction of a rebuild and the tree decays slowly;
-///   MEASURED_REFIT.
+/// - **Small jitter** (each entity moves a fraction of its size per frame):
+///   [`Refit`](Self::Refit). A refit costs a fraction of a rebuild, but the tree
+///   decays as entities wander from where it was built: at 10⁴ entities drifting up to 0.5
+///   a frame, a refit takes ~0.4 ms against ~7 ms for a rebuild, and after 60 frames of
+///   that drift queries visit 10× the nodes (484 against 47) — so jitter, not drift.
 /// - **Large motion** (entities cross the world, swap places): [`Auto`](Self::Auto) —
 ///   refits while the SAH cost stays within its bound, rebuilds when it does not —
 ///   or [`Rebuild`](Self::Rebuild) when nearly every frame would rebuild anyway;
-///   MEASURED_AUTO.
+///   `Auto { max_sah_growth: 1.3 }` rebuilt 6 frames of 60, ~1.7 ms a frame, 54 nodes a
+///   query; with 1% of the entities teleporting every frame it rebuilds every frame.
 /// - **Entities appearing and disappearing continuously**: none of these — a
 ///   [`DynamicTlas`](crate::DynamicTlas) inserts, removes and moves (with a fat margin)
-///   one entity at a time, with stable handles; MEASURED_DYNAMIC. An
+///   one entity at a time, with stable handles; `accel animate --policy dynamic` keeps
+///   its SAH cost within ~1.4× a fresh build (62 nodes a query against 47) with no rebuild whatever the churn, at ~3.7 µs per
+///   entity that leaves its fat box and ~0.2 µs per one that stays inside — so it pays
+///   when a few entities change per frame, not when all of them move (10⁴ moving
+///   entities: ~14 ms a frame). An
 ///   [`EntityTlas::update`](crate::EntityTlas::update) given a different number of boxes
 ///   rebuilds under every policy ([`UpdateAction::Resized`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
