@@ -305,7 +305,7 @@ fn churn(rotations: Rotations, margin: f32, ops: usize, seed: u64) -> (DynamicTl
             _ if !live.is_empty() => {
                 let h = live[pick];
                 let b = tlas.bounds(h).unwrap();
-                let moved = if rng.next_u64() % 10 == 0 {
+                let moved = if rng.next_u64().is_multiple_of(10) {
                     fresh_box(&mut rng)
                 } else {
                     let d = rng.unit_vector() * rng.range(0.0, 1.0);

@@ -712,7 +712,7 @@ fn dynamic_checks(loaded: &LoadedScene, seed: u64, count: usize) -> Check {
             }
             _ if !live.is_empty() => {
                 let h = live[pick];
-                let nb = if rng.next_u64() % 2 == 0 {
+                let nb = if rng.next_u64().is_multiple_of(2) {
                     random_box(&mut rng)
                 } else {
                     let old = tlas.bounds(h).unwrap_or(Aabb3::EMPTY);
@@ -745,10 +745,10 @@ fn dynamic_checks(loaded: &LoadedScene, seed: u64, count: usize) -> Check {
         } else {
             c.count(Outcome::Agree);
         }
-        if k % 64 == 63 || k + 1 == count {
-            if let Err(e) = tlas.validate() {
-                failed(&mut c, format!("after operation {k}: {e}"));
-            }
+        if (k % 64 == 63 || k + 1 == count)
+            && let Err(e) = tlas.validate()
+        {
+            failed(&mut c, format!("after operation {k}: {e}"));
         }
     }
     c.note = broken.unwrap_or_else(|| format!("{} live, depth {}", tlas.len(), tlas.depth()));
