@@ -90,6 +90,10 @@ fn queries(c: &mut Criterion) {
         group.bench_function(BenchmarkId::new("blas_closest_hit", size), |b| {
             b.iter(|| rays.iter().filter_map(|r| blas.closest_hit(r)).count())
         });
+        group.bench_function(BenchmarkId::new("blas_closest_hit_batch", size), |b| {
+            let mut hits = vec![None; rays.len()];
+            b.iter(|| blas.closest_hit_batch(&rays, &mut hits))
+        });
         group.bench_function(BenchmarkId::new("blas_any_hit", size), |b| {
             b.iter(|| rays.iter().filter(|r| blas.any_hit(r).is_some()).count())
         });

@@ -32,6 +32,9 @@
 //!   any affine placement) — and, over entity boxes, `nearest(p, max_distance, &mut out)`,
 //!   the k nearest ([`Nearest`]), k being `out`'s length.
 //!
+//! - **Batches**: `closest_hit_batch(&rays, &mut hits)` and `any_hit_batch` on
+//!   [`TriangleBlas`] and [`Scene`] — all cores with the `parallel` feature, each answer
+//!   its single query's.
 //! - **Pairs**: `for_each_pair` — the entities whose boxes overlap, each pair once (a
 //!   broadphase) — and `for_each_pair_between` a second TLAS placed by a transform;
 //!   [`TriangleBlas::for_each_intersecting_pair`] — the triangles of two meshes that

@@ -23,8 +23,8 @@ use crate::output::{Report, emit, say};
 use crate::scene_input::{self, LoadedScene};
 use accel_core::generate::SplitMix64;
 use accel_core::{
-    Aabb3, Capsule, DynamicTlas, EntityHandle, Intersector, Nearest, PathHit, Ray, SceneHit, Triangle, Vec3,
-    reference,
+    Aabb3, Affine3A, BuildParams, Bvh, Capsule, DynamicTlas, EntityHandle, Intersector, Nearest, PathHit,
+    Ray, SceneHit, Triangle, TriangleBlas, Vec3, reference,
 };
 use serde::Serialize;
 use std::process::ExitCode;
@@ -239,6 +239,8 @@ pub fn run(args: &ValidateArgs, budget: &mut Budget) -> Result<ExitCode> {
     checks.push(scene_shape_checks(&loaded, &meshes, args.seed, 200));
     checks.push(nearest_checks(&loaded, &meshes, args.seed, 200));
     checks.push(dynamic_checks(&loaded, args.seed, 2000));
+    checks.push(pair_checks(&loaded, &meshes));
+    checks.push(custom_primitive_checks(&loaded, &meshes, args.seed, 2000));
     let seconds = start.elapsed().as_secs_f64();
 
     let pass = checks.iter().all(Check::passes);
@@ -752,5 +754,90 @@ fn dynamic_checks(loaded: &LoadedScene, seed: u64, count: usize) -> Check {
         }
     }
     c.note = broken.unwrap_or_else(|| format!("{} live, depth {}", tlas.len(), tlas.depth()));
+    c
+}
+
+/// Where a pair walk reports its pairs.
+type PairSink<'a> = &'a mut dyn FnMut(u32, u32);
+
+/// Overlapping pairs against brute force: the instances' world boxes against themselves
+/// and against a turned, moved copy of themselves (exact box against turned box), and the
+/// intersecting triangles of a mesh (up to 3000 of its triangles) with a turned, moved
+/// copy of itself. Each comparison is one count.
+fn pair_checks(loaded: &LoadedScene, meshes: &[Vec<Triangle>]) -> Check {
+    let scene = &loaded.scene;
+    let mut c = Check::new("pairs vs brute force");
+    let boxes: Vec<Aabb3> = scene.instances().iter().map(|i| i.world_bounds).collect();
+    let twin = reference::EntityTlas::new(&boxes);
+    let sorted_pairs = |f: &dyn Fn(PairSink<'_>)| {
+        let mut v = Vec::new();
+        f(&mut |a, b| v.push((a, b)));
+        v.sort_unstable();
+        v
+    };
+    let own = sorted_pairs(&|f| scene.tlas().for_each_pair(f));
+    c.count(if own == twin.pairs() { Outcome::Agree } else { Outcome::Disagree });
+    let b = if scene.bounds().is_valid() { scene.bounds() } else { Aabb3::new(Vec3::ZERO, Vec3::ONE) };
+    let turned = Affine3A::from_translation(b.extent() * 0.1) * Affine3A::from_rotation_y(0.3);
+    let across = sorted_pairs(&|f| scene.tlas().for_each_pair_between(scene.tlas(), &turned, f));
+    c.count(if across == twin.pairs_between(&twin, &turned) { Outcome::Agree } else { Outcome::Disagree });
+    let mut triangle_pairs = 0;
+    if let Some(mesh) = meshes.iter().max_by_key(|m| m.len()) {
+        let part = &mesh[..mesh.len().min(3000)];
+        let extent = Aabb3::from_points(&part.iter().flat_map(|t| [t.v0, t.v1, t.v2]).collect::<Vec<_>>());
+        let (size, centre) =
+            if extent.is_valid() { (extent.extent(), extent.centroid()) } else { (Vec3::ONE, Vec3::ZERO) };
+        // Turned about its own centre and moved a little, so the copy cuts the original.
+        let placed = Affine3A::from_translation(centre + size * 0.05)
+            * Affine3A::from_rotation_x(0.2)
+            * Affine3A::from_translation(-centre);
+        if let Ok(blas) = TriangleBlas::from_triangles(part, &BuildParams::sah()) {
+            let got = sorted_pairs(&|f| blas.for_each_intersecting_pair(&blas, &placed, f));
+            let part_twin = reference::TriangleBlas::new(part, blas.intersector());
+            let want = part_twin.intersecting_pairs(&part_twin, &placed);
+            triangle_pairs = want.len();
+            c.count(if got == want { Outcome::Agree } else { Outcome::Disagree });
+        }
+    }
+    c.note = format!(
+        "{} instance pairs, {} across a turned copy, {triangle_pairs} triangle pairs of a mesh and its turned copy",
+        own.len(),
+        across.len()
+    );
+    c
+}
+
+/// The ray walk over primitives of the caller's own, fed the largest mesh's triangles as
+/// custom primitives (their boxes, the triangle test in the callback): closest and any
+/// hits against brute force over the same triangles.
+fn custom_primitive_checks(loaded: &LoadedScene, meshes: &[Vec<Triangle>], seed: u64, count: usize) -> Check {
+    let mut c = Check::new("custom primitive rays vs brute force");
+    let Some(mesh) = meshes.iter().max_by_key(|m| m.len()) else { return c };
+    let part = &mesh[..mesh.len().min(20_000)];
+    let bounds: Vec<Aabb3> =
+        part.iter().map(|t| if t.is_usable() { t.bounds() } else { Aabb3::EMPTY }).collect();
+    let Ok(bvh) = Bvh::build(&bounds, loaded.scene.tlas().bvh().params()) else { return c };
+    let twin = reference::TriangleBlas::new(part, Intersector::default());
+    let test = |id: u32, ray: &Ray| {
+        let t = &part[id as usize];
+        t.intersect(ray, ray.t_max).filter(|_| t.is_usable()).map(|h| (h.t, (h.u, h.v)))
+    };
+    let b = Aabb3::from_points(&part.iter().flat_map(|t| [t.v0, t.v1, t.v2]).collect::<Vec<_>>());
+    let b = if b.is_valid() { b } else { Aabb3::new(Vec3::ZERO, Vec3::ONE) };
+    let rays = random_rays(&b, count, seed ^ 0xC057);
+    for ray in &rays {
+        let (got, want) = (bvh.closest_hit(ray, test), twin.closest_hit(ray));
+        let closest = match (got, want) {
+            (None, None) => Outcome::Agree,
+            (Some(g), Some(w)) if g.t == w.t => Outcome::Agree,
+            (Some(g), Some(w)) if grazing(w.u, w.v) || grazing(g.data.0, g.data.1) => Outcome::Grazing,
+            (None, Some(w)) if grazing(w.u, w.v) => Outcome::Grazing,
+            _ => Outcome::Disagree,
+        };
+        c.count(closest);
+        let any = bvh.any_hit(ray, test).is_some() == want.is_some();
+        c.count(if any { Outcome::Agree } else { Outcome::Disagree });
+    }
+    c.note = format!("{} triangles as custom primitives; closest and any hit per ray", part.len());
     c
 }

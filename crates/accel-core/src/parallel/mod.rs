@@ -51,6 +51,33 @@ pub(crate) fn map_tasks<T: Sync, U: Send>(items: &[T], f: impl Fn(&T) -> U + Syn
     items.iter().map(f).collect()
 }
 
+/// Rays a task of [`fill`] takes: a ray costs about a microsecond, so a task of this many
+/// outweighs waking a thread.
+#[cfg(feature = "parallel")]
+const FILL_TASK: usize = 256;
+
+/// `out[i] = f(&items[i])` for the first `min(items.len(), out.len())` elements, returning
+/// how many (on rayon's threads in tasks of [`FILL_TASK`]; each element on its own, so the
+/// result is the same at any thread count). Allocates nothing.
+pub(crate) fn fill<T: Sync, U: Send>(items: &[T], out: &mut [U], f: impl Fn(&T) -> U + Sync + Send) -> usize {
+    let n = items.len().min(out.len());
+    let (items, out) = (&items[..n], &mut out[..n]);
+    #[cfg(feature = "parallel")]
+    {
+        use rayon::prelude::*;
+        out.par_chunks_mut(FILL_TASK).zip(items.par_chunks(FILL_TASK)).for_each(|(out, items)| {
+            for (o, item) in out.iter_mut().zip(items) {
+                *o = f(item);
+            }
+        });
+    }
+    #[cfg(not(feature = "parallel"))]
+    for (o, item) in out.iter_mut().zip(items) {
+        *o = f(item);
+    }
+    n
+}
+
 /// `f` of every element of `items`, its two parts in two vectors, in one pass.
 pub(crate) fn map_unzip<T: Sync, A: Send, B: Send>(
     items: &[T],

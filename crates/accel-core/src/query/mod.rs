@@ -2,6 +2,7 @@
 //! that allocate nothing — into a slice (with a [`QueryResult`]), through a callback, and
 //! as an iterator — each with a `_with_stats` twin that counts the walk.
 
+mod batch;
 mod iter;
 mod nearest;
 mod pairs;
