@@ -3,7 +3,7 @@
 //! descend the two trees together on a fixed stack of node pairs, so a pair of subtrees
 //! whose boxes are apart is never opened, and neither allocates.
 
-use crate::bvh::{Bvh, MAX_DEPTH, TraversalStats};
+use crate::bvh::{Bvh, BvhNode, MAX_DEPTH, TraversalStats};
 use crate::{Aabb3, Affine3A};
 use std::ops::Range;
 
@@ -96,26 +96,16 @@ pub(crate) fn self_leaf_pairs<S: TraversalStats>(
         if !na.bounds().overlaps(&nb.bounds()) {
             continue;
         }
-        match (na.is_leaf(), nb.is_leaf()) {
-            (true, true) => {
-                stats.leaf();
-                if leaves(na.leaf_range(), nb.leaf_range(), stats) {
-                    return;
-                }
+        if na.is_leaf() && nb.is_leaf() {
+            stats.leaf();
+            if leaves(na.leaf_range(), nb.leaf_range(), stats) {
+                return;
             }
-            // Open the inner one, or the larger of two inner ones: the pair's overlap
-            // shrinks fastest so.
-            (a_leaf, b_leaf) => {
-                let open_a = b_leaf || (!a_leaf && na.bounds().half_area() >= nb.bounds().half_area());
-                let (pairs0, pairs1) = if open_a {
-                    ((na.left as u32, b), (na.right as u32, b))
-                } else {
-                    ((a, nb.left as u32), (a, nb.right as u32))
-                };
-                stack[len] = pairs1;
-                stack[len + 1] = pairs0;
-                len += 2;
-            }
+        } else {
+            let (first, second) = open((a, na), (b, nb), nb.bounds().half_area());
+            stack[len] = second;
+            stack[len + 1] = first;
+            len += 2;
         }
     }
 }
@@ -141,25 +131,30 @@ pub(crate) fn cross_leaf_pairs<S: TraversalStats>(
         if !na.bounds().overlaps(&placed) {
             continue;
         }
-        match (na.is_leaf(), nb.is_leaf()) {
-            (true, true) => {
-                stats.leaf();
-                if leaves(na.leaf_range(), nb.leaf_range(), stats) {
-                    return;
-                }
+        if na.is_leaf() && nb.is_leaf() {
+            stats.leaf();
+            if leaves(na.leaf_range(), nb.leaf_range(), stats) {
+                return;
             }
-            (a_leaf, b_leaf) => {
-                let open_a = b_leaf || (!a_leaf && na.bounds().half_area() >= placed.half_area());
-                let (pairs0, pairs1) = if open_a {
-                    ((na.left as u32, b), (na.right as u32, b))
-                } else {
-                    ((a, nb.left as u32), (a, nb.right as u32))
-                };
-                stack[len] = pairs1;
-                stack[len + 1] = pairs0;
-                len += 2;
-            }
+        } else {
+            let (first, second) = open((a, na), (b, nb), placed.half_area());
+            stack[len] = second;
+            stack[len + 1] = first;
+            len += 2;
         }
+    }
+}
+
+/// The two pairs a pair of nodes (not both leaves) opens into: the inner one's children
+/// with the other node, or of two inner ones the larger's (the pair's overlap shrinks
+/// fastest so); `b_area` is the second node's area as the first's space sees it.
+#[inline]
+fn open((a, na): (u32, &BvhNode), (b, nb): (u32, &BvhNode), b_area: f32) -> ((u32, u32), (u32, u32)) {
+    let open_a = nb.is_leaf() || (!na.is_leaf() && na.bounds().half_area() >= b_area);
+    if open_a {
+        ((na.left as u32, b), (na.right as u32, b))
+    } else {
+        ((a, nb.left as u32), (a, nb.right as u32))
     }
 }
 
