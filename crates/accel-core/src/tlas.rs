@@ -94,10 +94,11 @@ impl EntityTlas {
     /// ```
     pub fn update(&mut self, bounds: &[Aabb3], policy: UpdatePolicy) -> Result<UpdateReport, UpdateError> {
         policy.check()?;
-        if bounds.len() != self.len() {
-            // Entities came or went: a refit keeps the tree's entities, so every policy
-            // builds afresh over the new ones (ids are indices, so they are renumbered
-            // anyway). For entities that come and go every frame, see `DynamicTlas`.
+        if bounds.len() != self.len() || self.gains_excluded(bounds) {
+            // Entities came or went — or one left out of the build for an invalid box has a
+            // valid one now, which a refit cannot take in: a refit keeps the tree's
+            // entities, so every policy builds afresh. For entities that come and go every
+            // frame, see `DynamicTlas`.
             *self = Self::build(bounds, &self.bvh.params().clone())?;
             return Ok(UpdateReport {
                 action: UpdateAction::Resized,
@@ -123,6 +124,17 @@ impl EntityTlas {
             sah_cost: self.bvh.sah_cost(),
             sah_growth: self.bvh.sah_growth(),
         })
+    }
+
+    /// Whether an entity the build left out (its box was invalid) has a valid box in
+    /// `bounds`: more valid boxes than valid ones in the tree. One pass, no allocation.
+    fn gains_excluded(&self, bounds: &[Aabb3]) -> bool {
+        if self.bvh.excluded() == 0 {
+            return false;
+        }
+        let valid = bounds.iter().filter(|b| b.is_valid()).count();
+        let in_tree = self.bvh.indices().iter().filter(|&&id| bounds[id as usize].is_valid()).count();
+        valid > in_tree
     }
 
     /// Refits to moved entities (entity `i` now has box `bounds[i]`), keeping the tree's

@@ -20,7 +20,7 @@ pub enum UpdateError {
         /// Primitives the tree was built over.
         built: usize,
     },
-    /// A scene was asked to refit a mesh it does not have.
+    /// A scene was asked to refit or place a mesh it does not have.
     #[error("mesh {0} does not exist")]
     UnknownMesh(MeshId),
     /// The new primitives could not be built over (an index past the vertices).
@@ -52,7 +52,8 @@ pub enum UpdateError {
 ///   when a few entities change per frame, not when all of them move (10⁴ moving
 ///   entities: ~14 ms a frame). An
 ///   [`EntityTlas::update`](crate::EntityTlas::update) given a different number of boxes
-///   rebuilds under every policy ([`UpdateAction::Resized`]).
+///   rebuilds under every policy ([`UpdateAction::Resized`]), as it does when an entity
+///   left out for an invalid box (a NaN, a singular placement) gets a valid one.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum UpdatePolicy {
     /// Build a fresh tree every frame (what a renderer that rebuilds per frame does).
@@ -98,8 +99,9 @@ impl UpdatePolicy {
 pub enum UpdateAction {
     /// A fresh tree was built.
     Rebuilt,
-    /// The number of entities changed, so a fresh tree was built over the new ones,
-    /// whatever the policy (a refit follows only the entities a tree has).
+    /// The entities changed — their number, or one the build left out for an invalid box
+    /// has a valid one now — so a fresh tree was built over them, whatever the policy (a
+    /// refit follows only the entities a tree has).
     Resized,
     /// The tree was refitted.
     Refitted,

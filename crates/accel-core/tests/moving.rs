@@ -198,3 +198,27 @@ fn refit_mesh_moves_instances_with_their_mesh() {
     assert_eq!(hit.hit, want.hit);
     assert!(scene.refit_mesh(MeshId(7), &sphere, UpdatePolicy::Refit).is_err());
 }
+
+/// An entity left out of the build for an invalid box is found once its box is valid,
+/// under every policy: the update builds afresh instead of refitting a tree without it.
+#[test]
+fn an_entity_that_becomes_valid_is_found_under_every_policy() {
+    use accel_core::{Aabb3, BuildParams, EntityTlas, UpdateAction, UpdatePolicy, Vec3};
+    let mut boxes: Vec<Aabb3> =
+        (0..20).map(|i| Aabb3::new(Vec3::splat(i as f32), Vec3::splat(i as f32 + 0.5))).collect();
+    boxes[7] = Aabb3::new(Vec3::NAN, Vec3::ONE);
+    for policy in [UpdatePolicy::Refit, UpdatePolicy::Auto { max_sah_growth: 1.3 }, UpdatePolicy::Rebuild] {
+        let mut tlas = EntityTlas::build(&boxes, &BuildParams::sah()).unwrap();
+        assert!(tlas.iter(Vec3::splat(7.25)).next().is_none());
+        let mut moved = boxes.clone();
+        moved[7] = Aabb3::new(Vec3::splat(7.0), Vec3::splat(7.5));
+        let report = tlas.update(&moved, policy).unwrap();
+        assert_eq!(tlas.iter(Vec3::splat(7.25)).collect::<Vec<_>>(), [7], "{policy:?}");
+        tlas.bvh().validate(&moved).unwrap();
+        if policy != UpdatePolicy::Rebuild {
+            assert_eq!(report.action, UpdateAction::Resized, "{policy:?}");
+        }
+        // Nothing left out any more: the next refit is a refit.
+        assert_eq!(tlas.update(&moved, UpdatePolicy::Refit).unwrap().action, UpdateAction::Refitted);
+    }
+}

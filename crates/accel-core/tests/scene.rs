@@ -221,3 +221,43 @@ fn transformed_rays_keep_t_comparable_across_instances() {
     assert!(scene.any_hit(&ray).is_some());
     assert!(scene.any_hit(&Ray::with_range(ray.origin, ray.direction(), 0.0, 2.9)).is_none());
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: common::cases(48), ..ProptestConfig::default() })]
+
+    /// Instances that come and go: after each `set_instances` (any count, any policy) the
+    /// scene answers rays as its twin over the new instances does, the TLAS holds exactly
+    /// them, and a placement of a mesh the scene lacks changes nothing.
+    #[test]
+    fn instances_that_come_and_go_answer_as_the_twin(
+        steps in proptest::collection::vec((proptest::collection::vec((0u32..3, transform()), 0..10), 0u8..3), 1..5),
+        rays in proptest::collection::vec(((-8.0f32..8.0, -8.0f32..8.0, -8.0f32..8.0), direction()), 1..24),
+    ) {
+        let library = mesh_library();
+        let mut builder = SceneBuilder::new(BuildParams::sah());
+        for tris in &library {
+            builder.add_triangles(tris).unwrap();
+        }
+        let mut scene = builder.build().unwrap();
+        for (placements, p) in steps {
+            let placements: Vec<(MeshId, Affine3A)> = placements.into_iter().map(|(m, t)| (MeshId(m), t)).collect();
+            let policy = [accel_core::UpdatePolicy::Refit, accel_core::UpdatePolicy::Rebuild, accel_core::UpdatePolicy::Auto { max_sah_growth: 1.3 }][p as usize];
+            let before = scene.instances().len();
+            let report = scene.set_instances(&placements, policy).unwrap();
+            prop_assert_eq!(scene.instances().len(), placements.len());
+            if before != placements.len() {
+                prop_assert_eq!(report.action, accel_core::UpdateAction::Resized);
+            }
+            let bounds: Vec<_> = scene.instances().iter().map(|i| i.world_bounds).collect();
+            scene.tlas().bvh().validate(&bounds).unwrap();
+            let twin = reference::Scene::new(&library, scene.instances(), Intersector::default());
+            for ((x, y, z), d) in &rays {
+                let ray = Ray::new(Vec3::new(*x, *y, *z), *d);
+                let (got, want) = (scene.closest_hit(&ray), twin.closest_hit(&ray));
+                prop_assert_eq!(got.map(|h| h.hit.t), want.map(|h| h.hit.t), "{:?}", ray);
+            }
+        }
+        let unknown = scene.set_instances(&[(MeshId(7), Affine3A::IDENTITY)], accel_core::UpdatePolicy::Refit);
+        prop_assert_eq!(unknown, Err(accel_core::UpdateError::UnknownMesh(MeshId(7))));
+    }
+}

@@ -82,9 +82,8 @@ impl Scene {
     /// TLAS as `policy` says; the BLASes are untouched. Allocates only when it rebuilds.
     ///
     /// The count must stay the same ([`UpdateError::CountMismatch`] otherwise): a
-    /// transform alone cannot say which mesh a new instance places. Scenes whose instances
-    /// come and go are built again with a [`SceneBuilder`](crate::SceneBuilder), which
-    /// shares the BLASes.
+    /// transform alone cannot say which mesh a new instance places. Instances that come
+    /// and go: [`Self::set_instances`].
     pub fn update_instances(
         &mut self,
         world_from_object: &[Affine3A],
@@ -100,6 +99,44 @@ impl Scene {
         for (instance, &m) in self.instances.iter_mut().zip(world_from_object) {
             *instance = Instance::new(instance.mesh, m, self.meshes[instance.mesh.index()].bounds());
         }
+        self.update_tlas(policy)
+    }
+
+    /// Replaces the instances with `placements` (instance `i` places mesh
+    /// `placements[i].0` with `placements[i].1`), as many as they are: instances that come
+    /// and go, or change mesh. The TLAS follows as `policy` says when the count is the
+    /// same, and is built again when it changes (the report says
+    /// [`UpdateAction::Resized`]); the BLASes are untouched and shared. Refused, changing
+    /// nothing, when a placement names a mesh the scene does not have.
+    ///
+    /// ```
+    /// use accel_core::{Affine3A, BuildParams, Ray, SceneBuilder, UpdateAction, UpdatePolicy, Vec3};
+    /// let mut builder = SceneBuilder::new(BuildParams::sah());
+    /// let quad = builder.add_mesh(&[Vec3::ZERO, Vec3::X, Vec3::new(1.0, 1.0, 0.0), Vec3::Y], &[[0, 1, 2], [0, 2, 3]])?;
+    /// builder.add_instance(quad, Affine3A::IDENTITY)?;
+    /// let mut scene = builder.build()?;
+    /// // A second quad appears two units along x.
+    /// let placements = [(quad, Affine3A::IDENTITY), (quad, Affine3A::from_translation(Vec3::X * 2.0))];
+    /// let report = scene.set_instances(&placements, UpdatePolicy::Refit)?;
+    /// assert_eq!(report.action, UpdateAction::Resized);
+    /// let hit = scene.closest_hit(&Ray::new(Vec3::new(2.5, 0.5, 1.0), -Vec3::Z)).unwrap();
+    /// assert_eq!(hit.instance.index(), 1);
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    pub fn set_instances(
+        &mut self,
+        placements: &[(MeshId, Affine3A)],
+        policy: UpdatePolicy,
+    ) -> Result<UpdateReport, UpdateError> {
+        policy.check()?;
+        if let Some(&(mesh, _)) = placements.iter().find(|(mesh, _)| mesh.index() >= self.meshes.len()) {
+            return Err(UpdateError::UnknownMesh(mesh));
+        }
+        self.instances = placements
+            .iter()
+            .map(|&(mesh, m)| Instance::new(mesh, m, self.meshes[mesh.index()].bounds()))
+            .collect();
+        self.bounds.resize(self.instances.len(), Aabb3::EMPTY);
         self.update_tlas(policy)
     }
 
