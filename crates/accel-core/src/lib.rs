@@ -18,7 +18,7 @@
 //!
 //! ## One query API
 //!
-//! Three kinds of question, asked of every structure the same way:
+//! Five kinds of question, asked of every structure the same way:
 //!
 //! - **Rays** ([`Ray`]; a segment is [`Ray::from_segment`]): `closest_hit(&ray)` and
 //!   `any_hit(&ray)` (the first hit found: the occlusion query) return an `Option` of the
@@ -31,7 +31,6 @@
 //!   `p` ([`ClosestPoint`]; [`SceneClosestPoint`] in a scene, exact in world space under
 //!   any affine placement) — and, over entity boxes, `nearest(p, max_distance, &mut out)`,
 //!   the k nearest ([`Nearest`]), k being `out`'s length.
-//!
 //! - **Batches**: `closest_hit_batch(&rays, &mut hits)` and `any_hit_batch` on
 //!   [`TriangleBlas`] and [`Scene`] — all cores with the `parallel` feature, each answer
 //!   its single query's.
@@ -41,8 +40,8 @@
 //!   intersect (exactly); in a scene, [`Scene::for_each_instance_pair`] and
 //!   [`Scene::for_each_intersecting_pair`] (world triangles of different instances).
 //!
-//! Every method has a `_with_stats` twin taking one more argument, the sink that counts
-//! the walk: a [`TraversalStats`] ([`QueryStats`], [`NodeRecorder`]) for one-level
+//! Every method but the batches has a `_with_stats` twin taking one more argument, the
+//! sink that counts the walk: a [`TraversalStats`] ([`QueryStats`], [`NodeRecorder`]) for one-level
 //! structures, a [`SceneTraversalStats`] ([`SceneStats`] of two sinks) for a scene.
 //!
 //! | structure | `closest_hit` `any_hit` | `query` `for_each` `iter` | nearest | reports | twin |
@@ -51,6 +50,7 @@
 //! | [`DynamicTlas`] (insert, remove, move one entity at a time) | — | point, box, capsule, any [`Shape`] | — | [`EntityHandle`]s (stable) | [`reference::DynamicTlas`] |
 //! | [`TriangleBlas`] | [`Hit`] | point, box, capsule, any [`Shape`] (exact triangle tests) | `closest_point` | triangle ids (`u32`) | [`reference::TriangleBlas`] |
 //! | [`Scene`] | [`SceneHit`]; curved rays: [`Scene::trace_path`] → [`PathHit`] | point, box, capsule, any [`Shape`] (triangles in world space) | `closest_point` (world space) | [`SceneTriangle`] | [`reference::Scene`] |
+//! | [`Bvh`] (boxes of primitives you keep) | [`PrimitiveHit`], by your primitive test | your node test: [`Bvh::for_each_leaf`] | — | primitive ids (`u32`) | [`reference::Bvh`] |
 //!
 //! A [`Bvh`] on its own (over boxes you keep, for primitives of your own) answers rays
 //! with your primitive test — [`Bvh::closest_hit`] and [`Bvh::any_hit`] walk front to

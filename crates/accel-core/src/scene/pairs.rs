@@ -8,8 +8,8 @@ use crate::{Affine3A, TraversalStats};
 
 impl Scene {
     /// Calls `f(a, b)` for every pair of instances whose world bounds overlap, `a < b`,
-    /// each pair once: the TLAS walked against itself ([`EntityTlas::for_each_pair`]
-    /// (crate::EntityTlas::for_each_pair)). Allocates nothing.
+    /// each pair once: the TLAS walked against itself
+    /// ([`EntityTlas::for_each_pair`](crate::EntityTlas::for_each_pair)). Allocates nothing.
     #[inline]
     pub fn for_each_instance_pair(&self, f: impl FnMut(InstanceId, InstanceId)) {
         self.for_each_instance_pair_with_stats(f, &mut NoStats);
@@ -49,8 +49,9 @@ impl Scene {
     }
 
     /// Calls `f(a, b)` for every pair of world triangles of different instances that
-    /// intersect (exactly, touching included: [`Triangle::intersects_triangle`]
-    /// (crate::Triangle::intersects_triangle)), `a.instance < b.instance`: where the
+    /// intersect (exactly, touching included:
+    /// [`Triangle::intersects_triangle`](crate::Triangle::intersects_triangle)),
+    /// `a.instance < b.instance`: where the
     /// objects of a world collide or interpenetrate. The instance pairs come from the TLAS
     /// walked against itself; each pair's meshes are then walked together, the second
     /// carried into the first's object space (intersection does not depend on the space,
