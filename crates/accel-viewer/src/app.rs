@@ -18,11 +18,17 @@ use egui::{PointerButton, Rect, Sense};
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 /// Most boxes drawn while the camera moves (see [`ViewerApp::box_ranges`]): about ten
 /// frames a second on a software renderer.
 pub const MOVING_BOX_BUDGET: u32 = 40_000;
+
+/// Seconds the camera must stay still after the last drag, pan or wheel step before the
+/// view counts as stopped: every box is drawn again and the heatmap traced. Long enough
+/// that the frames of one drag or one wheel turn (a few tens of milliseconds apart) are
+/// not each drawn in full, short enough to feel immediate.
+pub const SETTLE_SECONDS: f64 = 0.15;
 
 /// How the viewer starts: the scene (`None`: the demo), the view and the builder.
 #[derive(Clone, Debug, Default)]
@@ -75,6 +81,10 @@ pub struct ViewerApp {
     /// The view's rectangle in points at the last frame.
     view_rect: Rect,
     drawn_boxes: u32,
+    /// Whether the last frame laid the heatmap over the view.
+    heatmap_drawn: bool,
+    /// egui's clock (seconds) when the user last moved the camera, until it settles.
+    moved_at: Option<f64>,
     frame_seconds: f64,
     last_frame: Option<Instant>,
 }
@@ -102,6 +112,8 @@ impl ViewerApp {
             view_size: [1, 1],
             view_rect: Rect::NOTHING,
             drawn_boxes: 0,
+            heatmap_drawn: false,
+            moved_at: None,
             frame_seconds: 0.0,
             last_frame: None,
         };
@@ -169,6 +181,12 @@ impl ViewerApp {
     /// The heatmap on screen: nodes per pixel and its scale.
     pub fn heatmap(&self) -> Option<&Heatmap> {
         self.heatmap.as_ref().map(|h| &h.map)
+    }
+
+    /// Whether the last frame laid the heatmap over the view (the heatmap mode is on and
+    /// the heatmap is the current view's).
+    pub fn heatmap_drawn(&self) -> bool {
+        self.heatmap_drawn
     }
 
     /// Boxes drawn in the last frame (one instanced draw per range).
@@ -242,21 +260,41 @@ impl ViewerApp {
         ranges
     }
 
-    /// Traces the heatmap again if the heatmap mode is on and the view changed since.
-    fn refresh_heatmap(&mut self, interacting: bool) {
+    /// Traces the heatmap again if the heatmap mode is on and the view changed since,
+    /// unless the camera is `moving`: a trace per frame of a drag would stall it, so the
+    /// trace waits until the camera stops. Returns the overlay to draw: only a heatmap
+    /// traced for this very view, since one of another view is a ghost over the geometry.
+    fn refresh_heatmap(&mut self, moving: bool) -> Option<Arc<OverlayUpload>> {
         if self.options.mode != ViewMode::Heatmap {
             self.heatmap = None;
-            return;
+            return None;
         }
-        let Some(doc) = &self.doc else { return };
+        let doc = self.doc.as_ref()?;
         let key = HeatKey { camera: self.camera, size: self.view_size, scene: self.scene_serial };
         let stale = self.heatmap.as_ref().is_none_or(|h| h.key != key);
-        // While the mouse moves the camera, keep the old picture: one trace when it stops.
-        if stale && !(interacting && self.heatmap.is_some()) {
+        if stale && !moving {
             let map = Heatmap::trace(&doc.scene, &self.camera, key.size[0], key.size[1]);
             let upload = OverlayUpload::new(map.width, map.height, map.rgba());
             self.heatmap = Some(ShownHeatmap { map, upload, key });
         }
+        // The panel keeps showing the last heatmap's figures while the camera moves (its
+        // layout does not jump); the view shows it only while it is the view's.
+        self.heatmap.as_ref().filter(|h| h.key == key).map(|h| h.upload.clone())
+    }
+
+    /// Whether the camera is moving: it was dragged, panned or zoomed less than
+    /// [`SETTLE_SECONDS`] ago (egui's clock `now`). While it is, a repaint is asked for
+    /// when it will have settled, so the frame after the last movement is drawn in full
+    /// even if no input follows (a wheel turn ends with no event after it).
+    fn camera_moving(&mut self, ctx: &egui::Context, now: f64) -> bool {
+        let Some(moved_at) = self.moved_at else { return false };
+        let still_for = now - moved_at;
+        if still_for >= SETTLE_SECONDS {
+            self.moved_at = None;
+            return false;
+        }
+        ctx.request_repaint_after(Duration::from_secs_f64(SETTLE_SECONDS - still_for));
+        true
     }
 
     /// Opens files dropped on the window (the first one).
@@ -332,24 +370,29 @@ impl ViewerApp {
         self.view_size =
             [(rect.width() * ppp).round().max(1.0) as u32, (rect.height() * ppp).round().max(1.0) as u32];
 
-        let mut interacting = false;
+        // Moving is what the user does to the camera (drag, pan, wheel), and only while it
+        // changes it: a button held still is not moving. A jump (F, a reset, a new scene)
+        // is not moving either: it is drawn in full at once.
+        let before = self.camera;
         if response.dragged_by(PointerButton::Primary) {
             let d = response.drag_delta();
             self.camera.orbit(glam::Vec2::new(d.x, d.y));
-            interacting = true;
         }
         if response.dragged_by(PointerButton::Secondary) || response.dragged_by(PointerButton::Middle) {
             let d = response.drag_delta();
             self.camera.pan(glam::Vec2::new(d.x, d.y), rect.height());
-            interacting = true;
         }
         if response.hovered() {
             let scroll = ui.input(|i| i.smooth_scroll_delta.y);
             if scroll != 0.0 {
                 self.camera.zoom(scroll);
-                interacting = true;
             }
         }
+        let now = ui.input(|i| i.time);
+        if self.camera != before {
+            self.moved_at = Some(now);
+        }
+        let moving = self.camera_moving(ui.ctx(), now);
         if ui.input(|i| i.key_pressed(egui::Key::F))
             && !ui.ctx().egui_wants_keyboard_input()
             && let Some(doc) = &self.doc
@@ -363,9 +406,10 @@ impl ViewerApp {
                 [(pos.x - rect.min.x) / rect.width().max(1.0), (pos.y - rect.min.y) / rect.height().max(1.0)];
             self.pick_at(f);
         }
-        self.refresh_heatmap(interacting);
+        let overlay = self.refresh_heatmap(moving);
+        self.heatmap_drawn = overlay.is_some();
 
-        let box_ranges = self.box_ranges(interacting.then_some(MOVING_BOX_BUDGET));
+        let box_ranges = self.box_ranges(moving.then_some(MOVING_BOX_BUDGET));
         self.drawn_boxes = box_ranges.iter().map(|r| r.len() as u32).sum();
         let aspect = self.view_size[0] as f32 / self.view_size[1] as f32;
         let colouring = match self.options.colour_by {
@@ -385,7 +429,7 @@ impl ViewerApp {
             box_ranges,
             xray: self.options.xray,
             highlight: self.highlight.clone(),
-            overlay: self.heatmap.as_ref().map(|h| h.upload.clone()),
+            overlay,
         };
         ui.painter().add(egui_wgpu::Callback::new_paint_callback(rect, ViewCallback { frame }));
         if self.doc.is_none() {

@@ -120,7 +120,9 @@ fn dragging_orbits_with_fewer_boxes_and_scrolling_zooms() {
     h.drag_at(start);
     h.run();
     h.hover_at(start + egui::vec2(60.0, 0.0));
-    h.run();
+    // One frame: each harness step is a quarter second, past `SETTLE_SECONDS`, so the
+    // frame after it sees a camera that has stopped.
+    h.step();
     assert!(h.state().camera.yaw != yaw, "a drag turns the camera");
     let moving = h.state().drawn_boxes();
     assert!(moving <= accel_viewer::app::MOVING_BOX_BUDGET && moving > 0, "{moving} boxes while moving");
@@ -269,4 +271,92 @@ fn snapshots_of_the_demo() {
     h.get_by_role_and_label(Role::RadioButton, "heatmap").click_accesskit();
     h.run();
     h.snapshot_options("demo_heatmap", &snapshot_options());
+}
+
+/// Runs frames as the window would: until the app stops asking for them, including the
+/// repaints it asks for later (a timer), which eframe honours and `Harness::run` does not
+/// wait for. Each step advances egui's clock by the harness's step (a quarter second).
+fn settle(h: &mut Harness<'_, ViewerApp>) {
+    h.run();
+    for _ in 0..20 {
+        let delay = h
+            .output()
+            .viewport_output
+            .get(&egui::ViewportId::ROOT)
+            .map_or(std::time::Duration::MAX, |v| v.repaint_delay);
+        // Nothing asked for within a few seconds: what is on screen stays until input.
+        if delay > std::time::Duration::from_secs(5) {
+            return;
+        }
+        h.step();
+    }
+    panic!("the app keeps asking for frames");
+}
+
+fn wheel(h: &mut Harness<'_, ViewerApp>, at: egui::Pos2, amount: f32) {
+    h.hover_at(at);
+    h.event(egui::Event::MouseWheel {
+        unit: egui::MouseWheelUnit::Point,
+        delta: egui::vec2(0.0, amount),
+        modifiers: egui::Modifiers::NONE,
+        phase: egui::TouchPhase::Move,
+        source: egui::MouseWheelSource::Wheel,
+    });
+}
+
+/// Issue 20: after a wheel zoom the view stayed at the moving budget until the mouse moved.
+#[test]
+fn every_box_is_drawn_again_once_a_zoom_stops() {
+    let mut h = demo();
+    let all = h.state().drawn_boxes();
+    assert!(all > accel_viewer::app::MOVING_BOX_BUDGET, "the demo has more boxes than the budget: {all}");
+    let distance = h.state().camera.distance;
+    let centre = h.state().view_rect().center();
+    wheel(&mut h, centre, 120.0);
+    h.step();
+    assert!(h.state().camera.distance < distance, "the wheel zooms");
+    assert!(h.state().drawn_boxes() <= accel_viewer::app::MOVING_BOX_BUDGET, "fewer boxes while zooming");
+    settle(&mut h);
+    assert_eq!(h.state().drawn_boxes(), all, "every box again once the zoom stops, with no mouse move");
+
+    // A drag held still (the button still down) is not a moving camera either.
+    h.hover_at(centre);
+    h.drag_at(centre);
+    h.run();
+    h.hover_at(centre + egui::vec2(40.0, 10.0));
+    h.step();
+    assert!(h.state().drawn_boxes() <= accel_viewer::app::MOVING_BOX_BUDGET);
+    settle(&mut h);
+    assert_eq!(h.state().drawn_boxes(), all, "every box once the mouse stops, button still down");
+    h.drop_at(centre + egui::vec2(40.0, 10.0));
+    settle(&mut h);
+    assert_eq!(h.state().drawn_boxes(), all);
+}
+
+/// Issue 20: the heatmap traced for the old view stayed over the orbiting geometry.
+#[test]
+fn the_heatmap_hides_while_the_camera_moves_and_is_traced_again_when_it_stops() {
+    let mut h = demo();
+    h.get_by_role_and_label(Role::RadioButton, "heatmap").click_accesskit();
+    settle(&mut h);
+    assert!(h.state().heatmap_drawn(), "the heatmap is laid over the view");
+    let first = h.state().heatmap().expect("traced").clone();
+
+    let start = h.state().view_rect().center();
+    h.hover_at(start);
+    h.drag_at(start);
+    h.run();
+    h.hover_at(start + egui::vec2(80.0, 0.0));
+    h.step();
+    assert!(!h.state().heatmap_drawn(), "no heatmap of the old view over the moving one");
+    wheel(&mut h, start, -60.0);
+    h.step();
+    assert!(!h.state().heatmap_drawn(), "nor while zooming");
+
+    settle(&mut h);
+    assert!(h.state().heatmap_drawn(), "traced again once the camera stops");
+    assert_ne!(h.state().heatmap().expect("traced").nodes, first.nodes, "for the new view");
+    h.drop_at(start + egui::vec2(80.0, 0.0));
+    settle(&mut h);
+    assert!(h.state().heatmap_drawn());
 }
