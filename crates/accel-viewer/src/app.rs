@@ -15,6 +15,7 @@ use crate::render::{
     FrameRequest, FrameUniforms, HighlightUpload, OverlayUpload, SceneRenderer, SceneUpload, ViewCallback,
 };
 use egui::{PointerButton, Rect, Sense};
+use std::collections::VecDeque;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -29,6 +30,9 @@ pub const MOVING_BOX_BUDGET: u32 = 40_000;
 /// that the frames of one drag or one wheel turn (a few tens of milliseconds apart) are
 /// not each drawn in full, short enough to feel immediate.
 pub const SETTLE_SECONDS: f64 = 0.15;
+
+/// Frames whose median is the panel's frame time ([`ViewerApp::frame_seconds`]).
+pub const FRAMES_TIMED: usize = 15;
 
 /// How the viewer starts: the scene (`None`: the demo), the view and the builder.
 #[derive(Clone, Debug, Default)]
@@ -85,8 +89,10 @@ pub struct ViewerApp {
     heatmap_drawn: bool,
     /// egui's clock (seconds) when the user last moved the camera, until it settles.
     moved_at: Option<f64>,
-    frame_seconds: f64,
-    last_frame: Option<Instant>,
+    /// Seconds the last frames took to build and draw, oldest first.
+    frame_work: VecDeque<f64>,
+    /// The integration's measure of the previous frame's work, to be counted next.
+    reported_frame: Option<f64>,
 }
 
 impl ViewerApp {
@@ -114,8 +120,8 @@ impl ViewerApp {
             drawn_boxes: 0,
             heatmap_drawn: false,
             moved_at: None,
-            frame_seconds: 0.0,
-            last_frame: None,
+            frame_work: VecDeque::with_capacity(FRAMES_TIMED),
+            reported_frame: None,
         };
         app.open(startup.scene.as_deref());
         app
@@ -308,14 +314,26 @@ impl ViewerApp {
 
     /// Shows one frame: the panel, then the view.
     pub fn ui(&mut self, ui: &mut egui::Ui) {
-        let now = Instant::now();
-        if let Some(last) = self.last_frame {
-            // Smoothed, so the figure can be read while the view moves.
-            let dt = now.duration_since(last).as_secs_f64();
-            self.frame_seconds =
-                if self.frame_seconds == 0.0 { dt } else { 0.9 * self.frame_seconds + 0.1 * dt };
+        // The work of a frame, not the time between frames: a repaint after the user has
+        // read the panel for two seconds took no longer to draw than one in a drag.
+        let start = Instant::now();
+        self.frame(ui);
+        let seconds = self.reported_frame.take().unwrap_or_else(|| start.elapsed().as_secs_f64());
+        if self.frame_work.len() == FRAMES_TIMED {
+            self.frame_work.pop_front();
         }
-        self.last_frame = Some(now);
+        self.frame_work.push_back(seconds);
+    }
+
+    /// Takes the integration's measure of the previous frame's work in seconds, counted in
+    /// place of the time spent in [`Self::ui`]: eframe's includes drawing and presenting
+    /// the frame (all but the wait for vsync), which happen after `ui` returns.
+    pub fn report_frame_work(&mut self, seconds: f64) {
+        self.reported_frame = Some(seconds);
+    }
+
+    /// The panel, then the view.
+    fn frame(&mut self, ui: &mut egui::Ui) {
         self.take_dropped_files(ui.ctx());
         let actions = egui::Panel::left("controls")
             .resizable(true)
@@ -345,7 +363,7 @@ impl ViewerApp {
             heatmap: self.heatmap.as_ref().map(|h| &h.map),
             pick: self.pick.as_ref(),
             drawn_boxes: self.drawn_boxes,
-            frame_seconds: self.frame_seconds,
+            frame_seconds: self.frame_seconds(),
             show_timings: self.show_timings,
             path_field: &mut self.path_field,
             options: &mut self.options,
@@ -444,14 +462,24 @@ impl ViewerApp {
         }
     }
 
-    /// Seconds between the last two frames, smoothed (0 before the second frame).
+    /// Seconds a frame takes to build and draw: the median of the last [`FRAMES_TIMED`]
+    /// frames (0 before the first), so that it reads steadily while the view moves and a
+    /// one-off slow frame (a rebuild, a heatmap trace) does not stand for the rest. Each
+    /// frame's figure is the integration's when it reports one
+    /// ([`Self::report_frame_work`]), else the time spent in [`Self::ui`]; the idle time
+    /// between frames is not counted.
     pub fn frame_seconds(&self) -> f64 {
-        self.frame_seconds
+        let mut sorted: Vec<f64> = self.frame_work.iter().copied().collect();
+        sorted.sort_by(f64::total_cmp);
+        sorted.get(sorted.len() / 2).copied().unwrap_or(0.0)
     }
 }
 
 impl eframe::App for ViewerApp {
-    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+    fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
+        if let Some(seconds) = frame.info().cpu_usage {
+            self.report_frame_work(f64::from(seconds));
+        }
         ViewerApp::ui(self, ui);
     }
 }

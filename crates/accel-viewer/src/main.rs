@@ -150,7 +150,10 @@ struct TimedWindow {
 }
 
 impl eframe::App for TimedWindow {
-    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+    fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
+        if let Some(seconds) = frame.info().cpu_usage {
+            self.app.report_frame_work(f64::from(seconds));
+        }
         self.app.ui(ui);
         let now = std::time::Instant::now();
         if let Some(last) = self.last.replace(now) {

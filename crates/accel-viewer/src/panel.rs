@@ -28,7 +28,7 @@ pub(crate) struct Panel<'a> {
     pub pick: Option<&'a Pick>,
     /// Boxes drawn in the last frame.
     pub drawn_boxes: u32,
-    /// Smoothed seconds per frame (0 before the second frame).
+    /// Smoothed seconds a frame takes to build and draw (0 before the first frame).
     pub frame_seconds: f64,
     /// Show build, trace and frame times.
     pub show_timings: bool,
@@ -269,7 +269,7 @@ fn mode_section(p: &mut Panel<'_>, ui: &mut Ui) {
         colour_bar(ui, "0", &format!("{}+ (99.5%; max {})", map.scale_top, map.max_nodes));
     }
     if p.show_timings && p.frame_seconds > 0.0 {
-        ui.label(RichText::new(format!("frame {:.1} ms", p.frame_seconds * 1e3)).weak());
+        ui.label(RichText::new(format!("frame: {:.1} ms to build and draw", p.frame_seconds * 1e3)).weak());
     }
 }
 

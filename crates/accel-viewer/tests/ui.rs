@@ -360,3 +360,29 @@ fn the_heatmap_hides_while_the_camera_moves_and_is_traced_again_when_it_stops() 
     settle(&mut h);
     assert!(h.state().heatmap_drawn());
 }
+
+/// Issue 20: the frame time counted the idle time between repaints.
+#[test]
+fn the_frame_time_is_the_work_of_a_frame_not_the_wait_between_frames() {
+    let mut h = demo();
+    h.state_mut().show_timings = true;
+    let mut slowest = 0.0f64;
+    let mut step = |h: &mut Harness<'_, ViewerApp>| {
+        let start = std::time::Instant::now();
+        h.step();
+        slowest = slowest.max(start.elapsed().as_secs_f64());
+    };
+    // Every frame the figure can stand for is one timed here.
+    for _ in 0..accel_viewer::app::FRAMES_TIMED {
+        step(&mut h);
+    }
+    for _ in 0..3 {
+        // The user reads the panel; nothing repaints.
+        std::thread::sleep(std::time::Duration::from_secs(1));
+        step(&mut h);
+    }
+    let shown = h.state().frame_seconds();
+    assert!(shown > 0.0, "a figure is shown");
+    assert!(shown <= slowest, "{:.1} ms shown, the slowest frame took {:.1} ms", shown * 1e3, slowest * 1e3);
+    h.get_by_label_contains("ms to build and draw");
+}
