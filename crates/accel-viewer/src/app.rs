@@ -140,6 +140,8 @@ impl ViewerApp {
         }
     }
 
+    /// Shows `doc` in place of the open scene, with no picked ray and no heatmap: both were
+    /// of the old trees.
     fn set_document(&mut self, doc: Document) {
         let geometry = MeshGeometry::from_scene(&doc.data);
         let boxes = BoxSets::from_scene(&doc.scene);
@@ -151,7 +153,9 @@ impl ViewerApp {
         self.heatmap = None;
     }
 
-    /// Rebuilds the open scene with `self.builder` if it differs from the one used.
+    /// Rebuilds the open scene with `self.builder` if it differs from the one used. The
+    /// picked ray stays and is traced through the new trees, so that two builders can be
+    /// compared on the same ray.
     pub fn apply_builder(&mut self) {
         let Some(doc) = &self.doc else { return };
         if doc.builder == self.builder {
@@ -159,7 +163,11 @@ impl ViewerApp {
         }
         match doc.rebuild(self.builder) {
             Ok(doc) => {
+                let ray = self.pick.as_ref().map(|p| p.ray);
                 self.set_document(doc);
+                if let Some(ray) = ray {
+                    self.cast(ray);
+                }
                 self.error = None;
             }
             Err(e) => {
@@ -218,9 +226,15 @@ impl ViewerApp {
     /// Casts the primary ray through the view point at `fraction` (of width and height,
     /// from the top left) and highlights what it visited.
     pub fn pick_at(&mut self, fraction: [f32; 2]) {
-        let Some(doc) = &self.doc else { return };
         let aspect = self.view_size[0] as f32 / self.view_size[1].max(1) as f32;
-        let p = pick(doc, self.camera.ray_through(fraction, aspect));
+        let ray = self.camera.ray_through(fraction, aspect);
+        self.cast(ray);
+    }
+
+    /// Casts `ray` through the open scene and highlights what it visited.
+    fn cast(&mut self, ray: accel_core::Ray) {
+        let Some(doc) = &self.doc else { return };
+        let p = pick(doc, ray);
         self.highlight = Some(HighlightUpload::new(p.highlight.clone()));
         self.pick = Some(p);
     }

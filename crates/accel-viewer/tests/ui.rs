@@ -386,3 +386,31 @@ fn the_frame_time_is_the_work_of_a_frame_not_the_wait_between_frames() {
     assert!(shown <= slowest, "{:.1} ms shown, the slowest frame took {:.1} ms", shown * 1e3, slowest * 1e3);
     h.get_by_label_contains("ms to build and draw");
 }
+
+/// Issue 20: a rebuild cleared the picked ray, so two builders could not be compared on it.
+#[test]
+fn the_picked_ray_survives_a_rebuild_and_is_traced_through_the_new_tree() {
+    let mut h = demo();
+    let centre = h.state().view_rect().center();
+    click_at(&mut h, centre);
+    let before = h.state().pick().expect("a click casts a ray").clone();
+    h.get_by_role_and_label(Role::RadioButton, "median").click();
+    h.run();
+    assert!(!h.state().document().expect("open").builder.sah, "rebuilt with the median builder");
+    let after = h.state().pick().expect("the ray stays").clone();
+    assert_eq!(after.ray, before.ray, "the same ray");
+    let fresh = accel_viewer::picking::pick(h.state().document().expect("open"), before.ray);
+    assert_eq!(after, fresh, "traced through the new tree");
+    assert_ne!(
+        (after.blas.nodes_visited, after.blas_nodes),
+        (before.blas.nodes_visited, before.blas_nodes),
+        "another tree, other counters"
+    );
+    assert_eq!(after.hit.map(|x| x.hit), before.hit.map(|x| x.hit), "the same hit");
+    h.get_by_label_contains("hit: instance");
+
+    // A new scene is another scene: its ray is gone.
+    h.get_by_label("Demo").click();
+    h.run();
+    assert!(h.state().pick().is_none());
+}
