@@ -132,8 +132,9 @@ impl ViewerApp {
     pub fn open(&mut self, path: Option<&Path>) {
         match Document::open(path, self.builder) {
             Ok(doc) => {
-                self.camera.frame(&doc.scene.bounds());
+                // Each scene opens at its own default view, never the last scene's angles.
                 self.set_document(doc);
+                self.reset_view();
                 self.error = None;
             }
             Err(e) => self.error = Some(e.to_string()),
@@ -237,6 +238,16 @@ impl ViewerApp {
         let p = pick(doc, ray);
         self.highlight = Some(HighlightUpload::new(p.highlight.clone()));
         self.pick = Some(p);
+    }
+
+    /// Returns the camera to the open scene's default view (the one it opened with, and
+    /// `accel render`'s).
+    pub fn reset_view(&mut self) {
+        if let Some(doc) = &self.doc {
+            self.camera.frame(&doc.scene.bounds());
+            // A jump, not a movement: drawn in full at once.
+            self.moved_at = None;
+        }
     }
 
     /// Forgets the picked ray.
@@ -390,6 +401,7 @@ impl ViewerApp {
         match action {
             PanelAction::Open(path) => self.open(path.as_deref()),
             PanelAction::ClearPick => self.clear_pick(),
+            PanelAction::ResetView => self.reset_view(),
         }
     }
 
@@ -402,6 +414,13 @@ impl ViewerApp {
         self.view_size =
             [(rect.width() * ppp).round().max(1.0) as u32, (rect.height() * ppp).round().max(1.0) as u32];
 
+        // F (frame), Home and R all return to the default view; not while a text field
+        // takes the keys.
+        let reset =
+            ui.input(|i| [egui::Key::F, egui::Key::Home, egui::Key::R].iter().any(|&k| i.key_pressed(k)));
+        if reset && !ui.ctx().egui_wants_keyboard_input() {
+            self.reset_view();
+        }
         // Moving is what the user does to the camera (drag, pan, wheel), and only while it
         // changes it: a button held still is not moving. A jump (F, a reset, a new scene)
         // is not moving either: it is drawn in full at once.
@@ -425,12 +444,6 @@ impl ViewerApp {
             self.moved_at = Some(now);
         }
         let moving = self.camera_moving(ui.ctx(), now);
-        if ui.input(|i| i.key_pressed(egui::Key::F))
-            && !ui.ctx().egui_wants_keyboard_input()
-            && let Some(doc) = &self.doc
-        {
-            self.camera.frame(&doc.scene.bounds());
-        }
         if response.clicked()
             && let Some(pos) = response.interact_pointer_pos()
         {

@@ -47,6 +47,8 @@ pub(crate) enum PanelAction {
     Open(Option<PathBuf>),
     /// Forget the picked ray.
     ClearPick,
+    /// Return the camera to the scene's default view.
+    ResetView,
 }
 
 /// Shows the panel's sections; returns what was asked of the app, in the order asked.
@@ -61,14 +63,16 @@ pub(crate) fn show(mut panel: Panel<'_>, ui: &mut Ui) -> Vec<PanelAction> {
     ui.separator();
     boxes_section(&mut panel, ui);
     ui.separator();
-    mode_section(&mut panel, ui);
+    mode_section(&mut panel, ui, &mut actions);
     ui.separator();
     pick_section(&panel, ui, &mut actions);
     ui.separator();
     ui.label(
-        RichText::new("drag: orbit · right drag: pan · scroll: zoom · F: frame · click: cast a ray")
-            .weak()
-            .small(),
+        RichText::new(
+            "drag: orbit · right drag: pan · scroll: zoom · F, Home or R: reset the view · click: cast a ray",
+        )
+        .weak()
+        .small(),
     );
     actions
 }
@@ -254,11 +258,15 @@ fn box_legend(ui: &mut Ui, name: &str, by: ColourBy, legend: &LegendRanges) {
     }
 }
 
-fn mode_section(p: &mut Panel<'_>, ui: &mut Ui) {
+fn mode_section(p: &mut Panel<'_>, ui: &mut Ui, actions: &mut Vec<PanelAction>) {
     ui.horizontal(|ui| {
         ui.label(RichText::new("View").strong());
         ui.radio_value(&mut p.options.mode, ViewMode::Shaded, "shaded");
         ui.radio_value(&mut p.options.mode, ViewMode::Heatmap, "heatmap");
+        // Here, not with the key help at the panel's foot, which a tall panel scrolls away.
+        if ui.button("Reset view").on_hover_text("the scene's default view (F, Home or R)").clicked() {
+            actions.push(PanelAction::ResetView);
+        }
     });
     if let Some(map) = p.heatmap {
         let took = if p.show_timings { format!(" in {:.0} ms", map.seconds * 1e3) } else { String::new() };

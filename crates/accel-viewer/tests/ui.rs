@@ -414,3 +414,66 @@ fn the_picked_ray_survives_a_rebuild_and_is_traced_through_the_new_tree() {
     h.run();
     assert!(h.state().pick().is_none());
 }
+
+fn write_temp(name: &str, files: &[(&str, &str)]) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("accel-viewer-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    for (file, text) in files {
+        std::fs::write(dir.join(file), text).expect("write");
+    }
+    dir
+}
+
+fn open_in_panel(h: &mut Harness<'_, ViewerApp>, path: &std::path::Path) {
+    let field = h.get_by_role(Role::TextInput);
+    field.focus();
+    field.type_text(&path.display().to_string());
+    h.run();
+    h.get_by_label("Open").click();
+    h.run();
+}
+
+/// Issue 20: an opened scene kept the camera's direction, and nothing reset the view.
+#[test]
+fn an_opened_scene_gets_its_default_view_and_the_view_can_be_reset() {
+    let dir = write_temp("reset", &[("quad.obj", "v 0 0 0\nv 4 0 0\nv 4 1 0\nv 0 1 0\nf 1 2 3 4\n")]);
+    let mut h = demo();
+    let default_view = |h: &Harness<'_, ViewerApp>| {
+        let mut camera = accel_viewer::OrbitCamera::default();
+        camera.frame(&h.state().document().expect("open").scene.bounds());
+        camera
+    };
+    assert_eq!(h.state().camera, default_view(&h));
+    let turn = |h: &mut Harness<'_, ViewerApp>| {
+        let start = h.state().view_rect().center();
+        h.hover_at(start);
+        h.drag_at(start);
+        h.run();
+        h.hover_at(start + egui::vec2(150.0, 40.0));
+        h.run();
+        h.drop_at(start + egui::vec2(150.0, 40.0));
+        settle(h);
+        wheel(h, start, 200.0);
+        settle(h);
+    };
+    turn(&mut h);
+    assert_ne!(h.state().camera, default_view(&h));
+    open_in_panel(&mut h, &dir.join("quad.obj"));
+    assert_eq!(h.state().document().expect("open").name(), "quad.obj");
+    assert_eq!(h.state().camera, default_view(&h), "the quad from its own default view");
+
+    turn(&mut h);
+    h.get_by_label("Reset view").click();
+    h.run();
+    assert_eq!(h.state().camera, default_view(&h), "the button resets the view");
+    for key in [egui::Key::Home, egui::Key::R] {
+        turn(&mut h);
+        // Click the view first, as a user would, so that the file field lets go of the keys.
+        let corner = h.state().view_rect().left_top() + egui::vec2(3.0, 3.0);
+        click_at(&mut h, corner);
+        h.key_press(key);
+        h.run();
+        assert_eq!(h.state().camera, default_view(&h), "{key:?} resets the view");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
