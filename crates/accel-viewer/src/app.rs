@@ -5,7 +5,7 @@
 
 use crate::boxes::BoxSets;
 use crate::camera::OrbitCamera;
-use crate::document::Document;
+use crate::document::{Document, OpenError};
 use crate::geometry::MeshGeometry;
 use crate::heatmap::Heatmap;
 use crate::options::{BuilderChoice, ColourBy, ViewMode, ViewOptions};
@@ -67,6 +67,8 @@ pub struct ViewerApp {
     /// Counts builds, so a heatmap knows which one it shows.
     scene_serial: u64,
     error: Option<String>,
+    /// The last warning (a file with nothing to show).
+    warning: Option<String>,
     /// The panel's file field.
     path_field: String,
     /// What the view shows (the panel edits it).
@@ -107,6 +109,7 @@ impl ViewerApp {
             upload: None,
             scene_serial: 0,
             error: None,
+            warning: None,
             path_field: startup.scene.as_ref().map(|p| p.display().to_string()).unwrap_or_default(),
             options: startup.options,
             builder: startup.builder,
@@ -128,9 +131,16 @@ impl ViewerApp {
     }
 
     /// Opens `path` (`None`: the demo scene) with the current builder. On failure the
-    /// scene shown stays and the error is kept for the panel.
+    /// scene shown stays and the error is kept for the panel; a file without triangles
+    /// is a warning, and the scene shown stays too.
     pub fn open(&mut self, path: Option<&Path>) {
-        match Document::open(path, self.builder) {
+        let opened = Document::open(path, self.builder);
+        self.warning = None;
+        match opened {
+            Err(e @ OpenError::NoTriangles { .. }) => {
+                self.warning = Some(e.to_string());
+                self.error = None;
+            }
             Ok(doc) => {
                 // Each scene opens at its own default view, never the last scene's angles.
                 self.set_document(doc);
@@ -186,6 +196,11 @@ impl ViewerApp {
     /// The last error (a scene that failed to open or build).
     pub fn error(&self) -> Option<&str> {
         self.error.as_deref()
+    }
+
+    /// The last warning (a file without triangles, which left the open scene open).
+    pub fn warning(&self) -> Option<&str> {
+        self.warning.as_deref()
     }
 
     /// The last picked ray.
@@ -384,6 +399,7 @@ impl ViewerApp {
         Panel {
             document: self.doc.as_ref(),
             error: self.error.as_deref(),
+            warning: self.warning.as_deref(),
             boxes: self.upload.as_ref().map(|u| &u.boxes),
             heatmap: self.heatmap.as_ref().map(|h| &h.map),
             pick: self.pick.as_ref(),
@@ -478,7 +494,11 @@ impl ViewerApp {
         };
         ui.painter().add(egui_wgpu::Callback::new_paint_callback(rect, ViewCallback { frame }));
         if self.doc.is_none() {
-            let text = self.error.as_deref().unwrap_or("no scene: drop a file here or open one in the panel");
+            let text = self
+                .error
+                .as_deref()
+                .or(self.warning.as_deref())
+                .unwrap_or("no scene: drop a file here or open one in the panel");
             ui.painter().text(
                 rect.center(),
                 egui::Align2::CENTER_CENTER,

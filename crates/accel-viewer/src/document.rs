@@ -15,6 +15,15 @@ pub enum OpenError {
     /// The file could not be read or parsed (the message names the file).
     #[error(transparent)]
     Import(#[from] ImportError),
+    /// The file holds no triangles (it is empty, or holds only points or lines): there is
+    /// nothing to show, which the viewer reports as a warning, keeping the open scene.
+    #[error("{}: no triangles to show{}", path.display(), notes_suffix(notes))]
+    NoTriangles {
+        /// The file.
+        path: PathBuf,
+        /// The importer's notes on what it skipped (points, lines).
+        notes: Vec<String>,
+    },
     /// The structures could not be built.
     #[error("{}: {source}", path.display())]
     Build {
@@ -23,6 +32,10 @@ pub enum OpenError {
         /// Why.
         source: BuildError,
     },
+}
+
+fn notes_suffix(notes: &[String]) -> String {
+    if notes.is_empty() { String::new() } else { format!(" ({})", notes.join("; ")) }
 }
 
 /// The figures of one tree, or of many trees summed (nodes, leaves, bytes), with the
@@ -96,6 +109,10 @@ impl Document {
             None => (PathBuf::from(DEMO_NAME), accel_import::load_demo()?),
         };
         let load_seconds = start.elapsed().as_secs_f64();
+        // An empty scene would replace the open one with nothing to look at.
+        if data.instanced_triangle_count() == 0 {
+            return Err(OpenError::NoTriangles { path, notes: data.warnings });
+        }
         Self::build(path, data, load_seconds, builder)
     }
 

@@ -20,6 +20,8 @@ pub(crate) struct Panel<'a> {
     pub document: Option<&'a Document>,
     /// The last error.
     pub error: Option<&'a str>,
+    /// The last warning.
+    pub warning: Option<&'a str>,
     /// The open scene's boxes.
     pub boxes: Option<&'a BoxSets>,
     /// The heatmap on screen.
@@ -107,6 +109,9 @@ fn scene_section(p: &mut Panel<'_>, ui: &mut Ui, actions: &mut Vec<PanelAction>)
     }
     if let Some(e) = p.error {
         ui.colored_label(Color32::from_rgb(255, 110, 110), e);
+    }
+    if let Some(w) = p.warning {
+        ui.colored_label(Color32::YELLOW, w);
     }
 }
 

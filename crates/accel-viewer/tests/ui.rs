@@ -425,9 +425,13 @@ fn write_temp(name: &str, files: &[(&str, &str)]) -> std::path::PathBuf {
 }
 
 fn open_in_panel(h: &mut Harness<'_, ViewerApp>, path: &std::path::Path) {
-    let field = h.get_by_role(Role::TextInput);
-    field.focus();
-    field.type_text(&path.display().to_string());
+    h.get_by_role(Role::TextInput).focus();
+    h.run();
+    // Replace what the field holds (the last file typed), as a user selecting it all would.
+    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::A);
+    h.key_press(egui::Key::Backspace);
+    h.run();
+    h.get_by_role(Role::TextInput).type_text(&path.display().to_string());
     h.run();
     h.get_by_label("Open").click();
     h.run();
@@ -475,5 +479,38 @@ fn an_opened_scene_gets_its_default_view_and_the_view_can_be_reset() {
         h.run();
         assert_eq!(h.state().camera, default_view(&h), "{key:?} resets the view");
     }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Issue 20: a file without triangles silently replaced the scene with an empty one.
+#[test]
+fn a_file_without_triangles_is_a_warning_and_the_scene_stays() {
+    let dir = write_temp(
+        "empty",
+        &[
+            ("empty.obj", ""),
+            ("points.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\np 1 2 3\n"),
+            ("lines.obj", "v 0 0 0\nv 1 0 0\nl 1 2\n"),
+        ],
+    );
+    let mut h = demo();
+    for file in ["empty.obj", "points.obj", "lines.obj"] {
+        open_in_panel(&mut h, &dir.join(file));
+        assert!(h.state().document().is_some_and(|d| d.name() == "demo.glb"), "{file}: the demo stays open");
+        let warning = h.state().warning().unwrap_or_else(|| panic!("{file}: a warning")).to_owned();
+        assert!(warning.contains(file) && warning.contains("no triangles"), "{warning}");
+        assert!(h.state().error().is_none(), "{file}: a warning, not an error");
+        h.get_by_label_contains(&format!("{file}: no triangles"));
+        h.get_by_label_contains("meshes ·");
+    }
+    // A good file clears the warning.
+    h.get_by_label("Demo").click();
+    h.run();
+    assert!(h.state().warning().is_none());
+
+    // At start-up there is no scene to keep: an empty viewer that says why.
+    let h = harness(Startup { scene: Some(dir.join("points.obj")), ..Startup::default() });
+    assert!(h.state().document().is_none());
+    assert!(h.state().warning().is_some_and(|w| w.contains("points.obj")));
     let _ = std::fs::remove_dir_all(&dir);
 }
