@@ -471,7 +471,13 @@ impl ViewerApp {
         self.heatmap_drawn = overlay.is_some();
 
         let box_ranges = self.box_ranges(moving.then_some(MOVING_BOX_BUDGET));
-        self.drawn_boxes = box_ranges.iter().map(|r| r.len() as u32).sum();
+        let drawn_boxes = box_ranges.iter().map(|r| r.len() as u32).sum();
+        if drawn_boxes != self.drawn_boxes {
+            // The panel, drawn before the view, showed the last frame's count: one more
+            // frame, or it would stay wrong until the next input (as after a zoom stops).
+            ui.ctx().request_repaint();
+        }
+        self.drawn_boxes = drawn_boxes;
         let aspect = self.view_size[0] as f32 / self.view_size[1] as f32;
         let colouring = match self.options.colour_by {
             ColourBy::Depth => 0,

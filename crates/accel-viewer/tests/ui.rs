@@ -277,8 +277,8 @@ fn snapshots_of_the_demo() {
 /// repaints it asks for later (a timer), which eframe honours and `Harness::run` does not
 /// wait for. Each step advances egui's clock by the harness's step (a quarter second).
 fn settle(h: &mut Harness<'_, ViewerApp>) {
-    h.run();
     for _ in 0..20 {
+        h.step();
         let delay = h
             .output()
             .viewport_output
@@ -288,7 +288,6 @@ fn settle(h: &mut Harness<'_, ViewerApp>) {
         if delay > std::time::Duration::from_secs(5) {
             return;
         }
-        h.step();
     }
     panic!("the app keeps asking for frames");
 }
@@ -318,6 +317,8 @@ fn every_box_is_drawn_again_once_a_zoom_stops() {
     assert!(h.state().drawn_boxes() <= accel_viewer::app::MOVING_BOX_BUDGET, "fewer boxes while zooming");
     settle(&mut h);
     assert_eq!(h.state().drawn_boxes(), all, "every box again once the zoom stops, with no mouse move");
+    // And the panel says so (it is drawn before the view counts its boxes).
+    h.get_by_label(&format!("boxes drawn: {all}"));
 
     // A drag held still (the button still down) is not a moving camera either.
     h.hover_at(centre);
