@@ -83,10 +83,10 @@ fn scene_section(p: &mut Panel<'_>, ui: &mut Ui, actions: &mut Vec<PanelAction>)
     if let Some(doc) = p.document {
         ui.label(RichText::new(doc.name()).strong());
         ui.label(format!(
-            "{} meshes · {} instances · {} triangles ({} instanced)",
-            doc.data.meshes.len(),
-            doc.data.instances.len(),
-            doc.data.mesh_triangle_count(),
+            "{} · {} · {} ({} instanced)",
+            counted(doc.data.meshes.len(), "mesh", "meshes"),
+            counted(doc.data.instances.len(), "instance", "instances"),
+            counted(doc.data.mesh_triangle_count(), "triangle", "triangles"),
             doc.data.instanced_triangle_count()
         ));
     }
@@ -113,6 +113,11 @@ fn scene_section(p: &mut Panel<'_>, ui: &mut Ui, actions: &mut Vec<PanelAction>)
     if let Some(w) = p.warning {
         ui.colored_label(Color32::YELLOW, w);
     }
+}
+
+/// `n` and the noun in its number: "1 mesh", "2 meshes".
+fn counted(n: usize, one: &str, many: &str) -> String {
+    format!("{n} {}", if n == 1 { one } else { many })
 }
 
 fn builder_section(p: &mut Panel<'_>, ui: &mut Ui) {

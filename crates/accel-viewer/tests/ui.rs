@@ -228,6 +228,7 @@ fn a_file_dropped_on_the_window_opens() {
     assert_eq!(doc.data.instanced_triangle_count(), 2);
     assert!(h.state().error().is_none());
     h.get_by_label("quad.obj");
+    h.get_by_label("1 mesh · 1 instance · 2 triangles (2 instanced)");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
