@@ -5,7 +5,7 @@
 
 use crate::boxes::BoxSets;
 use crate::camera::OrbitCamera;
-use crate::document::Document;
+use crate::document::{Document, OpenError};
 use crate::geometry::MeshGeometry;
 use crate::heatmap::Heatmap;
 use crate::options::{BuilderChoice, ColourBy, ViewMode, ViewOptions};
@@ -15,14 +15,24 @@ use crate::render::{
     FrameRequest, FrameUniforms, HighlightUpload, OverlayUpload, SceneRenderer, SceneUpload, ViewCallback,
 };
 use egui::{PointerButton, Rect, Sense};
+use std::collections::VecDeque;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 /// Most boxes drawn while the camera moves (see [`ViewerApp::box_ranges`]): about ten
 /// frames a second on a software renderer.
 pub const MOVING_BOX_BUDGET: u32 = 40_000;
+
+/// Seconds the camera must stay still after the last drag, pan or wheel step before the
+/// view counts as stopped: every box is drawn again and the heatmap traced. Long enough
+/// that the frames of one drag or one wheel turn (a few tens of milliseconds apart) are
+/// not each drawn in full, short enough to feel immediate.
+pub const SETTLE_SECONDS: f64 = 0.15;
+
+/// Frames whose median is the panel's frame time ([`ViewerApp::frame_seconds`]).
+pub const FRAMES_TIMED: usize = 15;
 
 /// How the viewer starts: the scene (`None`: the demo), the view and the builder.
 #[derive(Clone, Debug, Default)]
@@ -57,6 +67,8 @@ pub struct ViewerApp {
     /// Counts builds, so a heatmap knows which one it shows.
     scene_serial: u64,
     error: Option<String>,
+    /// The last warning (a file with nothing to show).
+    warning: Option<String>,
     /// The panel's file field.
     path_field: String,
     /// What the view shows (the panel edits it).
@@ -75,8 +87,14 @@ pub struct ViewerApp {
     /// The view's rectangle in points at the last frame.
     view_rect: Rect,
     drawn_boxes: u32,
-    frame_seconds: f64,
-    last_frame: Option<Instant>,
+    /// Whether the last frame laid the heatmap over the view.
+    heatmap_drawn: bool,
+    /// egui's clock (seconds) when the user last moved the camera, until it settles.
+    moved_at: Option<f64>,
+    /// Seconds the last frames took to build and draw, oldest first.
+    frame_work: VecDeque<f64>,
+    /// The integration's measure of the previous frame's work, to be counted next.
+    reported_frame: Option<f64>,
 }
 
 impl ViewerApp {
@@ -91,6 +109,7 @@ impl ViewerApp {
             upload: None,
             scene_serial: 0,
             error: None,
+            warning: None,
             path_field: startup.scene.as_ref().map(|p| p.display().to_string()).unwrap_or_default(),
             options: startup.options,
             builder: startup.builder,
@@ -102,26 +121,38 @@ impl ViewerApp {
             view_size: [1, 1],
             view_rect: Rect::NOTHING,
             drawn_boxes: 0,
-            frame_seconds: 0.0,
-            last_frame: None,
+            heatmap_drawn: false,
+            moved_at: None,
+            frame_work: VecDeque::with_capacity(FRAMES_TIMED),
+            reported_frame: None,
         };
         app.open(startup.scene.as_deref());
         app
     }
 
     /// Opens `path` (`None`: the demo scene) with the current builder. On failure the
-    /// scene shown stays and the error is kept for the panel.
+    /// scene shown stays and the error is kept for the panel; a file without triangles
+    /// is a warning, and the scene shown stays too.
     pub fn open(&mut self, path: Option<&Path>) {
-        match Document::open(path, self.builder) {
+        let opened = Document::open(path, self.builder);
+        self.warning = None;
+        match opened {
+            Err(e @ OpenError::NoTriangles { .. }) => {
+                self.warning = Some(e.to_string());
+                self.error = None;
+            }
             Ok(doc) => {
-                self.camera.frame(&doc.scene.bounds());
+                // Each scene opens at its own default view, never the last scene's angles.
                 self.set_document(doc);
+                self.reset_view();
                 self.error = None;
             }
             Err(e) => self.error = Some(e.to_string()),
         }
     }
 
+    /// Shows `doc` in place of the open scene, with no picked ray and no heatmap: both were
+    /// of the old trees.
     fn set_document(&mut self, doc: Document) {
         let geometry = MeshGeometry::from_scene(&doc.data);
         let boxes = BoxSets::from_scene(&doc.scene);
@@ -133,7 +164,9 @@ impl ViewerApp {
         self.heatmap = None;
     }
 
-    /// Rebuilds the open scene with `self.builder` if it differs from the one used.
+    /// Rebuilds the open scene with `self.builder` if it differs from the one used. The
+    /// picked ray stays and is traced through the new trees, so that two builders can be
+    /// compared on the same ray.
     pub fn apply_builder(&mut self) {
         let Some(doc) = &self.doc else { return };
         if doc.builder == self.builder {
@@ -141,7 +174,11 @@ impl ViewerApp {
         }
         match doc.rebuild(self.builder) {
             Ok(doc) => {
+                let ray = self.pick.as_ref().map(|p| p.ray);
                 self.set_document(doc);
+                if let Some(ray) = ray {
+                    self.cast(ray);
+                }
                 self.error = None;
             }
             Err(e) => {
@@ -161,6 +198,11 @@ impl ViewerApp {
         self.error.as_deref()
     }
 
+    /// The last warning (a file without triangles, which left the open scene open).
+    pub fn warning(&self) -> Option<&str> {
+        self.warning.as_deref()
+    }
+
     /// The last picked ray.
     pub fn pick(&self) -> Option<&Pick> {
         self.pick.as_ref()
@@ -169,6 +211,12 @@ impl ViewerApp {
     /// The heatmap on screen: nodes per pixel and its scale.
     pub fn heatmap(&self) -> Option<&Heatmap> {
         self.heatmap.as_ref().map(|h| &h.map)
+    }
+
+    /// Whether the last frame laid the heatmap over the view (the heatmap mode is on and
+    /// the heatmap is the current view's).
+    pub fn heatmap_drawn(&self) -> bool {
+        self.heatmap_drawn
     }
 
     /// Boxes drawn in the last frame (one instanced draw per range).
@@ -194,11 +242,27 @@ impl ViewerApp {
     /// Casts the primary ray through the view point at `fraction` (of width and height,
     /// from the top left) and highlights what it visited.
     pub fn pick_at(&mut self, fraction: [f32; 2]) {
-        let Some(doc) = &self.doc else { return };
         let aspect = self.view_size[0] as f32 / self.view_size[1].max(1) as f32;
-        let p = pick(doc, self.camera.ray_through(fraction, aspect));
+        let ray = self.camera.ray_through(fraction, aspect);
+        self.cast(ray);
+    }
+
+    /// Casts `ray` through the open scene and highlights what it visited.
+    fn cast(&mut self, ray: accel_core::Ray) {
+        let Some(doc) = &self.doc else { return };
+        let p = pick(doc, ray);
         self.highlight = Some(HighlightUpload::new(p.highlight.clone()));
         self.pick = Some(p);
+    }
+
+    /// Returns the camera to the open scene's default view (the one it opened with, and
+    /// `accel render`'s).
+    pub fn reset_view(&mut self) {
+        if let Some(doc) = &self.doc {
+            self.camera.frame(&doc.scene.bounds());
+            // A jump, not a movement: drawn in full at once.
+            self.moved_at = None;
+        }
     }
 
     /// Forgets the picked ray.
@@ -242,21 +306,41 @@ impl ViewerApp {
         ranges
     }
 
-    /// Traces the heatmap again if the heatmap mode is on and the view changed since.
-    fn refresh_heatmap(&mut self, interacting: bool) {
+    /// Traces the heatmap again if the heatmap mode is on and the view changed since,
+    /// unless the camera is `moving`: a trace per frame of a drag would stall it, so the
+    /// trace waits until the camera stops. Returns the overlay to draw: only a heatmap
+    /// traced for this very view, since one of another view is a ghost over the geometry.
+    fn refresh_heatmap(&mut self, moving: bool) -> Option<Arc<OverlayUpload>> {
         if self.options.mode != ViewMode::Heatmap {
             self.heatmap = None;
-            return;
+            return None;
         }
-        let Some(doc) = &self.doc else { return };
+        let doc = self.doc.as_ref()?;
         let key = HeatKey { camera: self.camera, size: self.view_size, scene: self.scene_serial };
         let stale = self.heatmap.as_ref().is_none_or(|h| h.key != key);
-        // While the mouse moves the camera, keep the old picture: one trace when it stops.
-        if stale && !(interacting && self.heatmap.is_some()) {
+        if stale && !moving {
             let map = Heatmap::trace(&doc.scene, &self.camera, key.size[0], key.size[1]);
             let upload = OverlayUpload::new(map.width, map.height, map.rgba());
             self.heatmap = Some(ShownHeatmap { map, upload, key });
         }
+        // The panel keeps showing the last heatmap's figures while the camera moves (its
+        // layout does not jump); the view shows it only while it is the view's.
+        self.heatmap.as_ref().filter(|h| h.key == key).map(|h| h.upload.clone())
+    }
+
+    /// Whether the camera is moving: it was dragged, panned or zoomed less than
+    /// [`SETTLE_SECONDS`] ago (egui's clock `now`). While it is, a repaint is asked for
+    /// when it will have settled, so the frame after the last movement is drawn in full
+    /// even if no input follows (a wheel turn ends with no event after it).
+    fn camera_moving(&mut self, ctx: &egui::Context, now: f64) -> bool {
+        let Some(moved_at) = self.moved_at else { return false };
+        let still_for = now - moved_at;
+        if still_for >= SETTLE_SECONDS {
+            self.moved_at = None;
+            return false;
+        }
+        ctx.request_repaint_after(Duration::from_secs_f64(SETTLE_SECONDS - still_for));
+        true
     }
 
     /// Opens files dropped on the window (the first one).
@@ -270,14 +354,26 @@ impl ViewerApp {
 
     /// Shows one frame: the panel, then the view.
     pub fn ui(&mut self, ui: &mut egui::Ui) {
-        let now = Instant::now();
-        if let Some(last) = self.last_frame {
-            // Smoothed, so the figure can be read while the view moves.
-            let dt = now.duration_since(last).as_secs_f64();
-            self.frame_seconds =
-                if self.frame_seconds == 0.0 { dt } else { 0.9 * self.frame_seconds + 0.1 * dt };
+        // The work of a frame, not the time between frames: a repaint after the user has
+        // read the panel for two seconds took no longer to draw than one in a drag.
+        let start = Instant::now();
+        self.frame(ui);
+        let seconds = self.reported_frame.take().unwrap_or_else(|| start.elapsed().as_secs_f64());
+        if self.frame_work.len() == FRAMES_TIMED {
+            self.frame_work.pop_front();
         }
-        self.last_frame = Some(now);
+        self.frame_work.push_back(seconds);
+    }
+
+    /// Takes the integration's measure of the previous frame's work in seconds, counted in
+    /// place of the time spent in [`Self::ui`]: eframe's includes drawing and presenting
+    /// the frame (all but the wait for vsync), which happen after `ui` returns.
+    pub fn report_frame_work(&mut self, seconds: f64) {
+        self.reported_frame = Some(seconds);
+    }
+
+    /// The panel, then the view.
+    fn frame(&mut self, ui: &mut egui::Ui) {
         self.take_dropped_files(ui.ctx());
         let actions = egui::Panel::left("controls")
             .resizable(true)
@@ -303,11 +399,12 @@ impl ViewerApp {
         Panel {
             document: self.doc.as_ref(),
             error: self.error.as_deref(),
+            warning: self.warning.as_deref(),
             boxes: self.upload.as_ref().map(|u| &u.boxes),
             heatmap: self.heatmap.as_ref().map(|h| &h.map),
             pick: self.pick.as_ref(),
             drawn_boxes: self.drawn_boxes,
-            frame_seconds: self.frame_seconds,
+            frame_seconds: self.frame_seconds(),
             show_timings: self.show_timings,
             path_field: &mut self.path_field,
             options: &mut self.options,
@@ -320,6 +417,7 @@ impl ViewerApp {
         match action {
             PanelAction::Open(path) => self.open(path.as_deref()),
             PanelAction::ClearPick => self.clear_pick(),
+            PanelAction::ResetView => self.reset_view(),
         }
     }
 
@@ -332,30 +430,36 @@ impl ViewerApp {
         self.view_size =
             [(rect.width() * ppp).round().max(1.0) as u32, (rect.height() * ppp).round().max(1.0) as u32];
 
-        let mut interacting = false;
+        // F (frame), Home and R all return to the default view; not while a text field
+        // takes the keys.
+        let reset =
+            ui.input(|i| [egui::Key::F, egui::Key::Home, egui::Key::R].iter().any(|&k| i.key_pressed(k)));
+        if reset && !ui.ctx().egui_wants_keyboard_input() {
+            self.reset_view();
+        }
+        // Moving is what the user does to the camera (drag, pan, wheel), and only while it
+        // changes it: a button held still is not moving. A jump (F, a reset, a new scene)
+        // is not moving either: it is drawn in full at once.
+        let before = self.camera;
         if response.dragged_by(PointerButton::Primary) {
             let d = response.drag_delta();
             self.camera.orbit(glam::Vec2::new(d.x, d.y));
-            interacting = true;
         }
         if response.dragged_by(PointerButton::Secondary) || response.dragged_by(PointerButton::Middle) {
             let d = response.drag_delta();
             self.camera.pan(glam::Vec2::new(d.x, d.y), rect.height());
-            interacting = true;
         }
         if response.hovered() {
             let scroll = ui.input(|i| i.smooth_scroll_delta.y);
             if scroll != 0.0 {
                 self.camera.zoom(scroll);
-                interacting = true;
             }
         }
-        if ui.input(|i| i.key_pressed(egui::Key::F))
-            && !ui.ctx().egui_wants_keyboard_input()
-            && let Some(doc) = &self.doc
-        {
-            self.camera.frame(&doc.scene.bounds());
+        let now = ui.input(|i| i.time);
+        if self.camera != before {
+            self.moved_at = Some(now);
         }
+        let moving = self.camera_moving(ui.ctx(), now);
         if response.clicked()
             && let Some(pos) = response.interact_pointer_pos()
         {
@@ -363,10 +467,17 @@ impl ViewerApp {
                 [(pos.x - rect.min.x) / rect.width().max(1.0), (pos.y - rect.min.y) / rect.height().max(1.0)];
             self.pick_at(f);
         }
-        self.refresh_heatmap(interacting);
+        let overlay = self.refresh_heatmap(moving);
+        self.heatmap_drawn = overlay.is_some();
 
-        let box_ranges = self.box_ranges(interacting.then_some(MOVING_BOX_BUDGET));
-        self.drawn_boxes = box_ranges.iter().map(|r| r.len() as u32).sum();
+        let box_ranges = self.box_ranges(moving.then_some(MOVING_BOX_BUDGET));
+        let drawn_boxes = box_ranges.iter().map(|r| r.len() as u32).sum();
+        if drawn_boxes != self.drawn_boxes {
+            // The panel, drawn before the view, showed the last frame's count: one more
+            // frame, or it would stay wrong until the next input (as after a zoom stops).
+            ui.ctx().request_repaint();
+        }
+        self.drawn_boxes = drawn_boxes;
         let aspect = self.view_size[0] as f32 / self.view_size[1] as f32;
         let colouring = match self.options.colour_by {
             ColourBy::Depth => 0,
@@ -385,11 +496,15 @@ impl ViewerApp {
             box_ranges,
             xray: self.options.xray,
             highlight: self.highlight.clone(),
-            overlay: self.heatmap.as_ref().map(|h| h.upload.clone()),
+            overlay,
         };
         ui.painter().add(egui_wgpu::Callback::new_paint_callback(rect, ViewCallback { frame }));
         if self.doc.is_none() {
-            let text = self.error.as_deref().unwrap_or("no scene: drop a file here or open one in the panel");
+            let text = self
+                .error
+                .as_deref()
+                .or(self.warning.as_deref())
+                .unwrap_or("no scene: drop a file here or open one in the panel");
             ui.painter().text(
                 rect.center(),
                 egui::Align2::CENTER_CENTER,
@@ -400,14 +515,24 @@ impl ViewerApp {
         }
     }
 
-    /// Seconds between the last two frames, smoothed (0 before the second frame).
+    /// Seconds a frame takes to build and draw: the median of the last [`FRAMES_TIMED`]
+    /// frames (0 before the first), so that it reads steadily while the view moves and a
+    /// one-off slow frame (a rebuild, a heatmap trace) does not stand for the rest. Each
+    /// frame's figure is the integration's when it reports one
+    /// ([`Self::report_frame_work`]), else the time spent in [`Self::ui`]; the idle time
+    /// between frames is not counted.
     pub fn frame_seconds(&self) -> f64 {
-        self.frame_seconds
+        let mut sorted: Vec<f64> = self.frame_work.iter().copied().collect();
+        sorted.sort_by(f64::total_cmp);
+        sorted.get(sorted.len() / 2).copied().unwrap_or(0.0)
     }
 }
 
 impl eframe::App for ViewerApp {
-    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+    fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
+        if let Some(seconds) = frame.info().cpu_usage {
+            self.report_frame_work(f64::from(seconds));
+        }
         ViewerApp::ui(self, ui);
     }
 }

@@ -20,6 +20,8 @@ pub(crate) struct Panel<'a> {
     pub document: Option<&'a Document>,
     /// The last error.
     pub error: Option<&'a str>,
+    /// The last warning.
+    pub warning: Option<&'a str>,
     /// The open scene's boxes.
     pub boxes: Option<&'a BoxSets>,
     /// The heatmap on screen.
@@ -28,7 +30,7 @@ pub(crate) struct Panel<'a> {
     pub pick: Option<&'a Pick>,
     /// Boxes drawn in the last frame.
     pub drawn_boxes: u32,
-    /// Smoothed seconds per frame (0 before the second frame).
+    /// Smoothed seconds a frame takes to build and draw (0 before the first frame).
     pub frame_seconds: f64,
     /// Show build, trace and frame times.
     pub show_timings: bool,
@@ -47,6 +49,8 @@ pub(crate) enum PanelAction {
     Open(Option<PathBuf>),
     /// Forget the picked ray.
     ClearPick,
+    /// Return the camera to the scene's default view.
+    ResetView,
 }
 
 /// Shows the panel's sections; returns what was asked of the app, in the order asked.
@@ -61,14 +65,16 @@ pub(crate) fn show(mut panel: Panel<'_>, ui: &mut Ui) -> Vec<PanelAction> {
     ui.separator();
     boxes_section(&mut panel, ui);
     ui.separator();
-    mode_section(&mut panel, ui);
+    mode_section(&mut panel, ui, &mut actions);
     ui.separator();
     pick_section(&panel, ui, &mut actions);
     ui.separator();
     ui.label(
-        RichText::new("drag: orbit · right drag: pan · scroll: zoom · F: frame · click: cast a ray")
-            .weak()
-            .small(),
+        RichText::new(
+            "drag: orbit · right drag: pan · scroll: zoom · F, Home or R: reset the view · click: cast a ray",
+        )
+        .weak()
+        .small(),
     );
     actions
 }
@@ -77,10 +83,10 @@ fn scene_section(p: &mut Panel<'_>, ui: &mut Ui, actions: &mut Vec<PanelAction>)
     if let Some(doc) = p.document {
         ui.label(RichText::new(doc.name()).strong());
         ui.label(format!(
-            "{} meshes · {} instances · {} triangles ({} instanced)",
-            doc.data.meshes.len(),
-            doc.data.instances.len(),
-            doc.data.mesh_triangle_count(),
+            "{} · {} · {} ({} instanced)",
+            counted(doc.data.meshes.len(), "mesh", "meshes"),
+            counted(doc.data.instances.len(), "instance", "instances"),
+            counted(doc.data.mesh_triangle_count(), "triangle", "triangles"),
             doc.data.instanced_triangle_count()
         ));
     }
@@ -104,6 +110,14 @@ fn scene_section(p: &mut Panel<'_>, ui: &mut Ui, actions: &mut Vec<PanelAction>)
     if let Some(e) = p.error {
         ui.colored_label(Color32::from_rgb(255, 110, 110), e);
     }
+    if let Some(w) = p.warning {
+        ui.colored_label(Color32::YELLOW, w);
+    }
+}
+
+/// `n` and the noun in its number: "1 mesh", "2 meshes".
+fn counted(n: usize, one: &str, many: &str) -> String {
+    format!("{n} {}", if n == 1 { one } else { many })
 }
 
 fn builder_section(p: &mut Panel<'_>, ui: &mut Ui) {
@@ -254,11 +268,15 @@ fn box_legend(ui: &mut Ui, name: &str, by: ColourBy, legend: &LegendRanges) {
     }
 }
 
-fn mode_section(p: &mut Panel<'_>, ui: &mut Ui) {
+fn mode_section(p: &mut Panel<'_>, ui: &mut Ui, actions: &mut Vec<PanelAction>) {
     ui.horizontal(|ui| {
         ui.label(RichText::new("View").strong());
         ui.radio_value(&mut p.options.mode, ViewMode::Shaded, "shaded");
         ui.radio_value(&mut p.options.mode, ViewMode::Heatmap, "heatmap");
+        // Here, not with the key help at the panel's foot, which a tall panel scrolls away.
+        if ui.button("Reset view").on_hover_text("the scene's default view (F, Home or R)").clicked() {
+            actions.push(PanelAction::ResetView);
+        }
     });
     if let Some(map) = p.heatmap {
         let took = if p.show_timings { format!(" in {:.0} ms", map.seconds * 1e3) } else { String::new() };
@@ -269,7 +287,7 @@ fn mode_section(p: &mut Panel<'_>, ui: &mut Ui) {
         colour_bar(ui, "0", &format!("{}+ (99.5%; max {})", map.scale_top, map.max_nodes));
     }
     if p.show_timings && p.frame_seconds > 0.0 {
-        ui.label(RichText::new(format!("frame {:.1} ms", p.frame_seconds * 1e3)).weak());
+        ui.label(RichText::new(format!("frame: {:.1} ms to build and draw", p.frame_seconds * 1e3)).weak());
     }
 }
 

@@ -120,7 +120,9 @@ fn dragging_orbits_with_fewer_boxes_and_scrolling_zooms() {
     h.drag_at(start);
     h.run();
     h.hover_at(start + egui::vec2(60.0, 0.0));
-    h.run();
+    // One frame: each harness step is a quarter second, past `SETTLE_SECONDS`, so the
+    // frame after it sees a camera that has stopped.
+    h.step();
     assert!(h.state().camera.yaw != yaw, "a drag turns the camera");
     let moving = h.state().drawn_boxes();
     assert!(moving <= accel_viewer::app::MOVING_BOX_BUDGET && moving > 0, "{moving} boxes while moving");
@@ -226,6 +228,7 @@ fn a_file_dropped_on_the_window_opens() {
     assert_eq!(doc.data.instanced_triangle_count(), 2);
     assert!(h.state().error().is_none());
     h.get_by_label("quad.obj");
+    h.get_by_label("1 mesh · 1 instance · 2 triangles (2 instanced)");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -269,4 +272,247 @@ fn snapshots_of_the_demo() {
     h.get_by_role_and_label(Role::RadioButton, "heatmap").click_accesskit();
     h.run();
     h.snapshot_options("demo_heatmap", &snapshot_options());
+}
+
+/// Runs frames as the window would: until the app stops asking for them, including the
+/// repaints it asks for later (a timer), which eframe honours and `Harness::run` does not
+/// wait for. Each step advances egui's clock by the harness's step (a quarter second).
+fn settle(h: &mut Harness<'_, ViewerApp>) {
+    for _ in 0..20 {
+        h.step();
+        let delay = h
+            .output()
+            .viewport_output
+            .get(&egui::ViewportId::ROOT)
+            .map_or(std::time::Duration::MAX, |v| v.repaint_delay);
+        // Nothing asked for within a few seconds: what is on screen stays until input.
+        if delay > std::time::Duration::from_secs(5) {
+            return;
+        }
+    }
+    panic!("the app keeps asking for frames");
+}
+
+fn wheel(h: &mut Harness<'_, ViewerApp>, at: egui::Pos2, amount: f32) {
+    h.hover_at(at);
+    h.event(egui::Event::MouseWheel {
+        unit: egui::MouseWheelUnit::Point,
+        delta: egui::vec2(0.0, amount),
+        modifiers: egui::Modifiers::NONE,
+        phase: egui::TouchPhase::Move,
+        source: egui::MouseWheelSource::Wheel,
+    });
+}
+
+/// Issue 20: after a wheel zoom the view stayed at the moving budget until the mouse moved.
+#[test]
+fn every_box_is_drawn_again_once_a_zoom_stops() {
+    let mut h = demo();
+    let all = h.state().drawn_boxes();
+    assert!(all > accel_viewer::app::MOVING_BOX_BUDGET, "the demo has more boxes than the budget: {all}");
+    let distance = h.state().camera.distance;
+    let centre = h.state().view_rect().center();
+    wheel(&mut h, centre, 120.0);
+    h.step();
+    assert!(h.state().camera.distance < distance, "the wheel zooms");
+    assert!(h.state().drawn_boxes() <= accel_viewer::app::MOVING_BOX_BUDGET, "fewer boxes while zooming");
+    settle(&mut h);
+    assert_eq!(h.state().drawn_boxes(), all, "every box again once the zoom stops, with no mouse move");
+    // And the panel says so (it is drawn before the view counts its boxes).
+    h.get_by_label(&format!("boxes drawn: {all}"));
+
+    // A drag held still (the button still down) is not a moving camera either.
+    h.hover_at(centre);
+    h.drag_at(centre);
+    h.run();
+    h.hover_at(centre + egui::vec2(40.0, 10.0));
+    h.step();
+    assert!(h.state().drawn_boxes() <= accel_viewer::app::MOVING_BOX_BUDGET);
+    settle(&mut h);
+    assert_eq!(h.state().drawn_boxes(), all, "every box once the mouse stops, button still down");
+    h.drop_at(centre + egui::vec2(40.0, 10.0));
+    settle(&mut h);
+    assert_eq!(h.state().drawn_boxes(), all);
+}
+
+/// Issue 20: the heatmap traced for the old view stayed over the orbiting geometry.
+#[test]
+fn the_heatmap_hides_while_the_camera_moves_and_is_traced_again_when_it_stops() {
+    let mut h = demo();
+    h.get_by_role_and_label(Role::RadioButton, "heatmap").click_accesskit();
+    settle(&mut h);
+    assert!(h.state().heatmap_drawn(), "the heatmap is laid over the view");
+    let first = h.state().heatmap().expect("traced").clone();
+
+    let start = h.state().view_rect().center();
+    h.hover_at(start);
+    h.drag_at(start);
+    h.run();
+    h.hover_at(start + egui::vec2(80.0, 0.0));
+    h.step();
+    assert!(!h.state().heatmap_drawn(), "no heatmap of the old view over the moving one");
+    wheel(&mut h, start, -60.0);
+    h.step();
+    assert!(!h.state().heatmap_drawn(), "nor while zooming");
+
+    settle(&mut h);
+    assert!(h.state().heatmap_drawn(), "traced again once the camera stops");
+    assert_ne!(h.state().heatmap().expect("traced").nodes, first.nodes, "for the new view");
+    h.drop_at(start + egui::vec2(80.0, 0.0));
+    settle(&mut h);
+    assert!(h.state().heatmap_drawn());
+}
+
+/// Issue 20: the frame time counted the idle time between repaints.
+#[test]
+fn the_frame_time_is_the_work_of_a_frame_not_the_wait_between_frames() {
+    let mut h = demo();
+    h.state_mut().show_timings = true;
+    let mut slowest = 0.0f64;
+    let mut step = |h: &mut Harness<'_, ViewerApp>| {
+        let start = std::time::Instant::now();
+        h.step();
+        slowest = slowest.max(start.elapsed().as_secs_f64());
+    };
+    // Every frame the figure can stand for is one timed here.
+    for _ in 0..accel_viewer::app::FRAMES_TIMED {
+        step(&mut h);
+    }
+    for _ in 0..3 {
+        // The user reads the panel; nothing repaints.
+        std::thread::sleep(std::time::Duration::from_secs(1));
+        step(&mut h);
+    }
+    let shown = h.state().frame_seconds();
+    assert!(shown > 0.0, "a figure is shown");
+    assert!(shown <= slowest, "{:.1} ms shown, the slowest frame took {:.1} ms", shown * 1e3, slowest * 1e3);
+    h.get_by_label_contains("ms to build and draw");
+}
+
+/// Issue 20: a rebuild cleared the picked ray, so two builders could not be compared on it.
+#[test]
+fn the_picked_ray_survives_a_rebuild_and_is_traced_through_the_new_tree() {
+    let mut h = demo();
+    let centre = h.state().view_rect().center();
+    click_at(&mut h, centre);
+    let before = h.state().pick().expect("a click casts a ray").clone();
+    h.get_by_role_and_label(Role::RadioButton, "median").click();
+    h.run();
+    assert!(!h.state().document().expect("open").builder.sah, "rebuilt with the median builder");
+    let after = h.state().pick().expect("the ray stays").clone();
+    assert_eq!(after.ray, before.ray, "the same ray");
+    let fresh = accel_viewer::picking::pick(h.state().document().expect("open"), before.ray);
+    assert_eq!(after, fresh, "traced through the new tree");
+    assert_ne!(
+        (after.blas.nodes_visited, after.blas_nodes),
+        (before.blas.nodes_visited, before.blas_nodes),
+        "another tree, other counters"
+    );
+    assert_eq!(after.hit.map(|x| x.hit), before.hit.map(|x| x.hit), "the same hit");
+    h.get_by_label_contains("hit: instance");
+
+    // A new scene is another scene: its ray is gone.
+    h.get_by_label("Demo").click();
+    h.run();
+    assert!(h.state().pick().is_none());
+}
+
+fn write_temp(name: &str, files: &[(&str, &str)]) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("accel-viewer-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    for (file, text) in files {
+        std::fs::write(dir.join(file), text).expect("write");
+    }
+    dir
+}
+
+fn open_in_panel(h: &mut Harness<'_, ViewerApp>, path: &std::path::Path) {
+    h.get_by_role(Role::TextInput).focus();
+    h.run();
+    // Replace what the field holds (the last file typed), as a user selecting it all would.
+    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::A);
+    h.key_press(egui::Key::Backspace);
+    h.run();
+    h.get_by_role(Role::TextInput).type_text(&path.display().to_string());
+    h.run();
+    h.get_by_label("Open").click();
+    h.run();
+}
+
+/// Issue 20: an opened scene kept the camera's direction, and nothing reset the view.
+#[test]
+fn an_opened_scene_gets_its_default_view_and_the_view_can_be_reset() {
+    let dir = write_temp("reset", &[("quad.obj", "v 0 0 0\nv 4 0 0\nv 4 1 0\nv 0 1 0\nf 1 2 3 4\n")]);
+    let mut h = demo();
+    let default_view = |h: &Harness<'_, ViewerApp>| {
+        let mut camera = accel_viewer::OrbitCamera::default();
+        camera.frame(&h.state().document().expect("open").scene.bounds());
+        camera
+    };
+    assert_eq!(h.state().camera, default_view(&h));
+    let turn = |h: &mut Harness<'_, ViewerApp>| {
+        let start = h.state().view_rect().center();
+        h.hover_at(start);
+        h.drag_at(start);
+        h.run();
+        h.hover_at(start + egui::vec2(150.0, 40.0));
+        h.run();
+        h.drop_at(start + egui::vec2(150.0, 40.0));
+        settle(h);
+        wheel(h, start, 200.0);
+        settle(h);
+    };
+    turn(&mut h);
+    assert_ne!(h.state().camera, default_view(&h));
+    open_in_panel(&mut h, &dir.join("quad.obj"));
+    assert_eq!(h.state().document().expect("open").name(), "quad.obj");
+    assert_eq!(h.state().camera, default_view(&h), "the quad from its own default view");
+
+    turn(&mut h);
+    h.get_by_label("Reset view").click();
+    h.run();
+    assert_eq!(h.state().camera, default_view(&h), "the button resets the view");
+    for key in [egui::Key::Home, egui::Key::R] {
+        turn(&mut h);
+        // Click the view first, as a user would, so that the file field lets go of the keys.
+        let corner = h.state().view_rect().left_top() + egui::vec2(3.0, 3.0);
+        click_at(&mut h, corner);
+        h.key_press(key);
+        h.run();
+        assert_eq!(h.state().camera, default_view(&h), "{key:?} resets the view");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Issue 20: a file without triangles silently replaced the scene with an empty one.
+#[test]
+fn a_file_without_triangles_is_a_warning_and_the_scene_stays() {
+    let dir = write_temp(
+        "empty",
+        &[
+            ("empty.obj", ""),
+            ("points.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\np 1 2 3\n"),
+            ("lines.obj", "v 0 0 0\nv 1 0 0\nl 1 2\n"),
+        ],
+    );
+    let mut h = demo();
+    for file in ["empty.obj", "points.obj", "lines.obj"] {
+        open_in_panel(&mut h, &dir.join(file));
+        assert!(h.state().document().is_some_and(|d| d.name() == "demo.glb"), "{file}: the demo stays open");
+        let warning = h.state().warning().unwrap_or_else(|| panic!("{file}: a warning")).to_owned();
+        assert!(warning.contains(file) && warning.contains("no triangles"), "{warning}");
+        assert!(h.state().error().is_none(), "{file}: a warning, not an error");
+        h.get_by_label_contains(&format!("{file}: no triangles"));
+        h.get_by_label_contains("meshes ·");
+    }
+    // A good file clears the warning.
+    h.get_by_label("Demo").click();
+    h.run();
+    assert!(h.state().warning().is_none());
+
+    // At start-up there is no scene to keep: an empty viewer that says why.
+    let h = harness(Startup { scene: Some(dir.join("points.obj")), ..Startup::default() });
+    assert!(h.state().document().is_none());
+    assert!(h.state().warning().is_some_and(|w| w.contains("points.obj")));
+    let _ = std::fs::remove_dir_all(&dir);
 }
