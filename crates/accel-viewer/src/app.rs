@@ -378,7 +378,17 @@ impl ViewerApp {
         let actions = egui::Panel::left("controls")
             .resizable(true)
             .default_size(300.0)
-            .show(ui, |ui| egui::ScrollArea::vertical().show(ui, |ui| panel::show(self.panel(), ui)).inner)
+            .show(ui, |ui| {
+                // The picked ray's readout is pinned to the panel's foot, outside the scroll
+                // area: the sections above it are taller than a 1280×800 window, and a
+                // readout scrolled out of sight is one the user never sees change.
+                let mut actions = egui::Panel::bottom("picked ray")
+                    .show(ui, |ui| panel::show_pick(self.pick.as_ref(), ui))
+                    .inner;
+                actions
+                    .extend(egui::ScrollArea::vertical().show(ui, |ui| panel::show(self.panel(), ui)).inner);
+                actions
+            })
             .inner;
         if !actions.is_empty() {
             for action in actions {
@@ -402,7 +412,6 @@ impl ViewerApp {
             warning: self.warning.as_deref(),
             boxes: self.upload.as_ref().map(|u| &u.boxes),
             heatmap: self.heatmap.as_ref().map(|h| &h.map),
-            pick: self.pick.as_ref(),
             drawn_boxes: self.drawn_boxes,
             frame_seconds: self.frame_seconds(),
             show_timings: self.show_timings,

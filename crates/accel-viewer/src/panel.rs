@@ -1,5 +1,6 @@
 //! The side panel: the scene and its file field, the builder, the structure figures, the
-//! box controls with their legend, the heatmap's scale and the picked ray.
+//! box controls with their legend, the heatmap's scale; and, pinned below them, the picked
+//! ray.
 //!
 //! The panel knows nothing of the app: it draws the state it is lent ([`Panel`]), edits
 //! the view options, the builder choice and the file field in place, and hands back what
@@ -26,8 +27,6 @@ pub(crate) struct Panel<'a> {
     pub boxes: Option<&'a BoxSets>,
     /// The heatmap on screen.
     pub heatmap: Option<&'a Heatmap>,
-    /// The picked ray.
-    pub pick: Option<&'a Pick>,
     /// Boxes drawn in the last frame.
     pub drawn_boxes: u32,
     /// Smoothed seconds a frame takes to build and draw (0 before the first frame).
@@ -66,8 +65,6 @@ pub(crate) fn show(mut panel: Panel<'_>, ui: &mut Ui) -> Vec<PanelAction> {
     boxes_section(&mut panel, ui);
     ui.separator();
     mode_section(&mut panel, ui, &mut actions);
-    ui.separator();
-    pick_section(&panel, ui, &mut actions);
     ui.separator();
     ui.label(
         RichText::new(
@@ -291,9 +288,17 @@ fn mode_section(p: &mut Panel<'_>, ui: &mut Ui, actions: &mut Vec<PanelAction>) 
     }
 }
 
-fn pick_section(panel: &Panel<'_>, ui: &mut Ui, actions: &mut Vec<PanelAction>) {
+/// Shows the picked ray's readout (the app pins it to the panel's foot, where it is never
+/// scrolled away); returns what was asked of the app.
+pub(crate) fn show_pick(pick: Option<&Pick>, ui: &mut Ui) -> Vec<PanelAction> {
+    let mut actions = Vec::new();
+    pick_section(pick, ui, &mut actions);
+    actions
+}
+
+fn pick_section(pick: Option<&Pick>, ui: &mut Ui, actions: &mut Vec<PanelAction>) {
     ui.label(RichText::new("Picked ray").strong());
-    let Some(p) = panel.pick else {
+    let Some(p) = pick else {
         ui.label(RichText::new("click the scene to cast a ray").weak());
         return;
     };

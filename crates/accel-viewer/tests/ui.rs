@@ -14,7 +14,11 @@ use egui_kittest::{Harness, SnapshotOptions};
 const SIZE: [f32; 2] = [1000.0, 840.0];
 
 fn harness(startup: Startup) -> Harness<'static, ViewerApp> {
-    let mut harness = Harness::builder().with_size(SIZE).wgpu().build_eframe(move |cc| {
+    harness_sized(startup, SIZE)
+}
+
+fn harness_sized(startup: Startup, size: [f32; 2]) -> Harness<'static, ViewerApp> {
+    let mut harness = Harness::builder().with_size(size).wgpu().build_eframe(move |cc| {
         let state = cc.wgpu_render_state.as_ref().expect("kittest's wgpu renderer gives a render state");
         let mut app = ViewerApp::new(state, startup);
         app.show_timings = false;
@@ -515,4 +519,19 @@ fn a_file_without_triangles_is_a_warning_and_the_scene_stays() {
     assert!(h.state().document().is_none());
     assert!(h.state().warning().is_some_and(|w| w.contains("points.obj")));
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Issue 20: at 1280×800 the pick counters were cut off at the bottom of the panel.
+#[test]
+fn the_pick_readout_is_on_screen_in_a_1280_by_800_window() {
+    let size = [1280.0, 800.0];
+    let mut h = harness_sized(Startup::default(), size);
+    let centre = h.state().view_rect().center();
+    click_at(&mut h, centre);
+    assert!(h.state().pick().is_some_and(|p| p.hit.is_some()), "the centre of the demo is terrain");
+    let screen = egui::Rect::from_min_size(egui::Pos2::ZERO, egui::vec2(size[0], size[1]));
+    for label in ["hit: instance", "instance tests", "triangle tests", "Clear ray"] {
+        let rect = h.get_by_label_contains(label).rect();
+        assert!(screen.contains_rect(rect), "{label:?} at {rect:?}, off the {screen:?} window");
+    }
 }
