@@ -12,7 +12,8 @@ use crate::options::{BuilderChoice, ColourBy, ViewMode, ViewOptions};
 use crate::panel::{self, Panel, PanelAction};
 use crate::picking::{Pick, pick};
 use crate::render::{
-    FrameRequest, FrameUniforms, HighlightUpload, OverlayUpload, SceneRenderer, SceneUpload, ViewCallback,
+    BoxDraw, BoxStyle, FrameRequest, FrameUniforms, HighlightUpload, OverlayUpload, SceneRenderer,
+    SceneUpload, ViewCallback,
 };
 use egui::{PointerButton, Rect, Sense};
 use std::collections::VecDeque;
@@ -30,6 +31,11 @@ pub const MOVING_BOX_BUDGET: u32 = 40_000;
 /// that the frames of one drag or one wheel turn (a few tens of milliseconds apart) are
 /// not each drawn in full, short enough to feel immediate.
 pub const SETTLE_SECONDS: f64 = 0.15;
+
+/// What the tree's boxes are multiplied by while a ray is picked: dark enough that the
+/// boxes the ray entered (drawn in full over them) stand out, light enough that the tree
+/// around them still reads.
+pub const PICK_DIM: f32 = 0.3;
 
 /// Frames whose median is the panel's frame time ([`ViewerApp::frame_seconds`]).
 pub const FRAMES_TIMED: usize = 15;
@@ -487,6 +493,8 @@ impl ViewerApp {
             ui.ctx().request_repaint();
         }
         self.drawn_boxes = drawn_boxes;
+        let style = BoxStyle::dimmed(if self.pick.is_some() { PICK_DIM } else { 1.0 });
+        let box_draws = box_ranges.into_iter().map(|range| BoxDraw { range, style }).collect();
         let aspect = self.view_size[0] as f32 / self.view_size[1] as f32;
         let colouring = match self.options.colour_by {
             ColourBy::Depth => 0,
@@ -502,7 +510,7 @@ impl ViewerApp {
                 0.85,
             ),
             scene: self.upload.clone(),
-            box_ranges,
+            box_draws,
             xray: self.options.xray,
             highlight: self.highlight.clone(),
             overlay,

@@ -521,6 +521,22 @@ fn a_file_without_triangles_is_a_warning_and_the_scene_stays() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The view's pixels (RGBA8, rows from the top) as the last frame drew them.
+fn view_pixels(h: &mut Harness<'_, ViewerApp>) -> Vec<[u8; 4]> {
+    let view = h.state().view_rect();
+    let image = h.render().expect("kittest renders with wgpu");
+    let ppp = h.ctx.pixels_per_point();
+    let (x0, y0) = ((view.min.x * ppp).round() as u32, (view.min.y * ppp).round() as u32);
+    let (x1, y1) = ((view.max.x * ppp).round() as u32, (view.max.y * ppp).round() as u32);
+    let mut out = Vec::new();
+    for y in y0..y1.min(image.height()) {
+        for x in x0..x1.min(image.width()) {
+            out.push(image.get_pixel(x, y).0);
+        }
+    }
+    out
+}
+
 /// Issue 20: at 1280×800 the pick counters were cut off at the bottom of the panel.
 #[test]
 fn the_pick_readout_is_on_screen_in_a_1280_by_800_window() {
@@ -534,4 +550,34 @@ fn the_pick_readout_is_on_screen_in_a_1280_by_800_window() {
         let rect = h.get_by_label_contains(label).rect();
         assert!(screen.contains_rect(rect), "{label:?} at {rect:?}, off the {screen:?} window");
     }
+}
+
+/// Issue 20: the picked ray's yellow "BLAS entered" boxes vanished among the depth colours.
+#[test]
+fn a_picked_ray_dims_the_other_boxes() {
+    // Box colours are saturated; the shaded terrain and the background are grey.
+    let saturated = |pixels: &[[u8; 4]]| {
+        pixels
+            .iter()
+            .filter(|p| {
+                let (hi, lo) = (p[0].max(p[1]).max(p[2]), p[0].min(p[1]).min(p[2]));
+                hi - lo > 90
+            })
+            .count()
+    };
+    let mut h = demo();
+    let before = saturated(&view_pixels(&mut h));
+    let centre = h.state().view_rect().center();
+    click_at(&mut h, centre);
+    assert!(h.state().pick().is_some_and(|p| p.blas_nodes > 0));
+    let pixels = view_pixels(&mut h);
+    let after = saturated(&pixels);
+    assert!(before > 20_000, "the demo's boxes colour the view: {before} pixels");
+    assert!(after * 3 < before, "{before} saturated pixels before the pick, {after} after");
+    let [r, g, b] = accel_viewer::picking::BLAS_VISITED;
+    let yellow = pixels
+        .iter()
+        .filter(|p| p[0].abs_diff(r) < 8 && p[1].abs_diff(g) < 8 && p[2].abs_diff(b) < 8)
+        .count();
+    assert!(yellow > 50, "the entered BLAS boxes are drawn in full: {yellow} pixels");
 }

@@ -108,6 +108,41 @@ impl FrameUniforms {
     }
 }
 
+/// How one draw of boxes is coloured, as the shader reads it.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct BoxStyle {
+    /// x, y: unused here; z: the factor the colours are multiplied by; w: unused.
+    params: [f32; 4],
+}
+
+impl BoxStyle {
+    /// The boxes' own colours times `dim` (1: as they are). A picked ray dims the tree's
+    /// boxes so that the few it entered, drawn in full, stand out among thousands.
+    pub fn dimmed(dim: f32) -> Self {
+        Self { params: [0.0, 0.0, dim, 0.0] }
+    }
+}
+
+impl Default for BoxStyle {
+    fn default() -> Self {
+        Self::dimmed(1.0)
+    }
+}
+
+/// A range of the scene's boxes drawn in one style.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BoxDraw {
+    /// Boxes of `scene.boxes.boxes`.
+    pub range: Range<u32>,
+    /// Their colouring.
+    pub style: BoxStyle,
+}
+
+/// Most box draws a frame makes ([`FrameRequest::box_draws`]; one per hierarchy): each
+/// has its own style buffer, since a buffer written twice in a frame holds only the last.
+pub const MAX_BOX_DRAWS: usize = 2;
+
 /// Everything one frame of the view needs: sizes, constants, which uploads and which box
 /// ranges. Cheap to build every frame: the big data sits behind `Arc`s.
 #[derive(Clone, Debug)]
@@ -118,8 +153,9 @@ pub struct FrameRequest {
     pub uniforms: FrameUniforms,
     /// The scene's meshes and boxes.
     pub scene: Option<Arc<SceneUpload>>,
-    /// Ranges of `scene.boxes.boxes` to draw.
-    pub box_ranges: Vec<Range<u32>>,
+    /// Ranges of `scene.boxes.boxes` to draw and their styles (at most
+    /// [`MAX_BOX_DRAWS`]; more are not drawn).
+    pub box_draws: Vec<BoxDraw>,
     /// Boxes drawn through the geometry (true) or depth-tested against it.
     pub xray: bool,
     /// Highlight boxes (always drawn through the geometry).
@@ -166,7 +202,10 @@ pub struct SceneRenderer {
     blit_pipeline: wgpu::RenderPipeline,
     frame_buffer: wgpu::Buffer,
     cube_edges: wgpu::Buffer,
+    /// The frame's constants with the plain box style (meshes, overlay, highlight, blit).
     frame_bind_group: wgpu::BindGroup,
+    /// One style buffer per box draw, each bound with the frame's constants.
+    box_styles: Vec<(wgpu::Buffer, wgpu::BindGroup)>,
     picture_layout: wgpu::BindGroupLayout,
     sampler: wgpu::Sampler,
     scene: Option<SceneBuffers>,
@@ -207,16 +246,28 @@ impl SceneRenderer {
         });
         let frame_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("frame"),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Uniform,
-                    has_dynamic_offset: false,
-                    min_binding_size: None,
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
                 },
-                count: None,
-            }],
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: wgpu::ShaderStages::VERTEX,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                },
+            ],
         });
         let picture_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("picture"),
@@ -361,11 +412,33 @@ impl SceneRenderer {
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let frame_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("frame"),
-            layout: &frame_layout,
-            entries: &[wgpu::BindGroupEntry { binding: 0, resource: frame_buffer.as_entire_binding() }],
-        });
+        let style_bind_group = |label: &str, style: &wgpu::Buffer| {
+            device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some(label),
+                layout: &frame_layout,
+                entries: &[
+                    wgpu::BindGroupEntry { binding: 0, resource: frame_buffer.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 1, resource: style.as_entire_binding() },
+                ],
+            })
+        };
+        let style_buffer = |label: &str, style: BoxStyle| {
+            buffer_with(
+                device,
+                label,
+                bytemuck::bytes_of(&style),
+                wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            )
+        };
+        let plain_style = style_buffer("plain box style", BoxStyle::default());
+        let frame_bind_group = style_bind_group("frame", &plain_style);
+        let box_styles = (0..MAX_BOX_DRAWS)
+            .map(|_| {
+                let buffer = style_buffer("box style", BoxStyle::default());
+                let group = style_bind_group("box style", &buffer);
+                (buffer, group)
+            })
+            .collect();
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("picture"),
             mag_filter: wgpu::FilterMode::Nearest,
@@ -383,6 +456,7 @@ impl SceneRenderer {
             frame_buffer,
             cube_edges,
             frame_bind_group,
+            box_styles,
             picture_layout,
             sampler,
             scene: None,
@@ -580,11 +654,14 @@ impl SceneRenderer {
             }
             pass.set_pipeline(if frame.xray { &self.box_pipeline_xray } else { &self.box_pipeline_depth });
             pass.set_index_buffer(self.cube_edges.slice(..), wgpu::IndexFormat::Uint16);
-            for range in &frame.box_ranges {
+            for (draw, (style, group)) in frame.box_draws.iter().zip(&self.box_styles) {
+                let range = &draw.range;
                 let end = range.end.min(scene.box_count);
                 if range.start >= end {
                     continue;
                 }
+                queue.write_buffer(style, 0, bytemuck::bytes_of(&draw.style));
+                pass.set_bind_group(0, group, &[]);
                 pass.set_vertex_buffer(
                     0,
                     scene.boxes.slice(range.start as u64 * BOX_BYTES..end as u64 * BOX_BYTES),
@@ -593,6 +670,8 @@ impl SceneRenderer {
             }
         }
         if let Some(h) = self.highlight.as_ref().filter(|h| h.count > 0) {
+            // In its own colours, undimmed: the plain style.
+            pass.set_bind_group(0, &self.frame_bind_group, &[]);
             pass.set_pipeline(&self.box_pipeline_xray);
             pass.set_index_buffer(self.cube_edges.slice(..), wgpu::IndexFormat::Uint16);
             pass.set_vertex_buffer(0, h.buffer.slice(..h.count as u64 * BOX_BYTES));

@@ -11,6 +11,14 @@ struct Frame {
 
 @group(0) @binding(0) var<uniform> frame: Frame;
 
+// How one draw of boxes is coloured (`BoxStyle`): z is the factor the colours are
+// multiplied by.
+struct BoxStyle {
+    params: vec4<f32>,
+};
+
+@group(0) @binding(1) var<uniform> style: BoxStyle;
+
 // --- meshes -------------------------------------------------------------------------
 
 struct MeshOut {
@@ -83,7 +91,8 @@ fn box_vs(
     }
     var out: BoxOut;
     out.clip = frame.view_projection * vec4<f32>(world, 1.0);
-    out.colour = unpack4x8unorm(packed);
+    let colour = unpack4x8unorm(packed);
+    out.colour = vec4<f32>(colour.rgb * style.params.z, colour.a);
     return out;
 }
 
