@@ -3,10 +3,9 @@
 //! into four segments — TLAS, TLAS leaves, BLAS, BLAS leaves — so that any depth range of
 //! any segment is one contiguous instanced draw. Built once per build, uploaded once.
 
-use crate::colour::{self, NEUTRAL};
+use crate::colour::{self, BLAS_RAMP, NEUTRAL, Ramp, TLAS_RAMP};
 use crate::options::BoxLayer;
 use accel_core::{Aabb3, Affine3A, Bvh, NodeKind, Scene};
-use accel_picture::heat;
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
 use std::ops::Range;
@@ -23,7 +22,8 @@ pub const MAX_BLAS_BOXES: usize = 4_000_000;
 pub struct BoxInstance {
     /// Centre, world space.
     pub center: [f32; 3],
-    /// Colour by depth (packed, see [`colour::pack`]).
+    /// Colour by depth over the tree's every depth (packed, see [`colour::pack`]); the
+    /// shader colours by depth itself, stretching the ramp to the depths shown.
     pub colour_depth: u32,
     /// Half axis X.
     pub axis_x: [f32; 3],
@@ -35,7 +35,7 @@ pub struct BoxInstance {
     pub colour_sah: u32,
     /// Half axis Z.
     pub axis_z: [f32; 3],
-    /// The node's depth (for tests and tools; the shader ignores it).
+    /// The node's depth (the shader colours by it).
     pub depth: u32,
 }
 
@@ -187,27 +187,28 @@ pub fn sah_fraction(value: f64, (low, high): (f64, f64)) -> f32 {
     ((value.ln() - low.ln()) / (high.ln() - low.ln())) as f32
 }
 
-fn coloured(m: &Affine3A, n: &NodeInfo, legend: &LegendRanges) -> BoxInstance {
+fn coloured(m: &Affine3A, n: &NodeInfo, legend: &LegendRanges, ramp: Ramp) -> BoxInstance {
     let mut b = BoxInstance::oriented(m, &n.bounds, NEUTRAL);
-    b.colour_depth = colour::pack(heat(n.depth as f32 / legend.max_depth.max(1) as f32));
+    b.colour_depth = colour::pack(ramp.at(n.depth as f32 / legend.max_depth.max(1) as f32));
     b.colour_leaf = match n.leaf_size {
         Some(size) if legend.max_leaf_size > 1 => {
-            colour::pack(heat((size as f32 - 1.0) / (legend.max_leaf_size - 1) as f32))
+            colour::pack(ramp.at((size as f32 - 1.0) / (legend.max_leaf_size - 1) as f32))
         }
-        Some(_) => colour::pack(heat(0.0)),
+        Some(_) => colour::pack(ramp.at(0.0)),
         None => colour::pack(NEUTRAL),
     };
-    b.colour_sah = colour::pack(heat(sah_fraction(n.sah, legend.sah)));
+    b.colour_sah = colour::pack(ramp.at(sah_fraction(n.sah, legend.sah)));
     b.depth = n.depth;
     b
 }
 
 /// Appends the boxes of `trees` (each a node list and the transforms placing it) as a
-/// segment sorted by depth, keeping only nodes that pass `keep`.
+/// segment sorted by depth, coloured on `ramp`, keeping only nodes that pass `keep`.
 fn push_segment(
     out: &mut Vec<BoxInstance>,
     trees: &[(&[NodeInfo], &[Affine3A])],
     legend: &LegendRanges,
+    ramp: Ramp,
     keep: impl Fn(&NodeInfo) -> bool,
 ) -> Segment {
     let start = out.len() as u32;
@@ -231,7 +232,7 @@ fn push_segment(
         for m in placements.iter() {
             for n in infos.iter().filter(|n| keep(n)) {
                 let at = start as usize + cursor[n.depth as usize] as usize;
-                out[at] = coloured(m, n, legend);
+                out[at] = coloured(m, n, legend, ramp);
                 cursor[n.depth as usize] += 1;
             }
         }
@@ -254,9 +255,10 @@ impl BoxSets {
         sets.tlas_legend = legend_of(tlas_infos.iter());
         let identity = [Affine3A::IDENTITY];
         let tlas_tree = [(tlas_infos.as_slice(), identity.as_slice())];
-        sets.tlas = push_segment(&mut sets.boxes, &tlas_tree, &sets.tlas_legend, |_| true);
-        sets.tlas_leaves =
-            push_segment(&mut sets.boxes, &tlas_tree, &sets.tlas_legend, |n| n.leaf_size.is_some());
+        sets.tlas = push_segment(&mut sets.boxes, &tlas_tree, &sets.tlas_legend, TLAS_RAMP, |_| true);
+        sets.tlas_leaves = push_segment(&mut sets.boxes, &tlas_tree, &sets.tlas_legend, TLAS_RAMP, |n| {
+            n.leaf_size.is_some()
+        });
 
         let mesh_infos: Vec<Vec<NodeInfo>> = scene.meshes().iter().map(|m| node_infos(m.bvh())).collect();
         sets.blas_legend = legend_of(mesh_infos.iter().flatten());
@@ -275,9 +277,9 @@ impl BoxSets {
         }
         let trees: Vec<(&[NodeInfo], &[Affine3A])> =
             mesh_infos.iter().zip(&placements).map(|(i, p)| (i.as_slice(), p.as_slice())).collect();
-        sets.blas = push_segment(&mut sets.boxes, &trees, &sets.blas_legend, |_| true);
+        sets.blas = push_segment(&mut sets.boxes, &trees, &sets.blas_legend, BLAS_RAMP, |_| true);
         sets.blas_leaves =
-            push_segment(&mut sets.boxes, &trees, &sets.blas_legend, |n| n.leaf_size.is_some());
+            push_segment(&mut sets.boxes, &trees, &sets.blas_legend, BLAS_RAMP, |n| n.leaf_size.is_some());
         sets
     }
 }

@@ -7,6 +7,7 @@
 //! only the app can do ([`PanelAction`]), which `app.rs` applies after the panel.
 
 use crate::boxes::{BoxSets, LegendRanges};
+use crate::colour::{BLAS_RAMP, Ramp, TLAS_RAMP};
 use crate::document::{Document, TreeFigures};
 use crate::heatmap::Heatmap;
 use crate::options::{BoxLayer, BuilderChoice, ColourBy, DepthRange, ViewMode, ViewOptions};
@@ -217,24 +218,24 @@ fn boxes_section(p: &mut Panel<'_>, ui: &mut Ui) {
             );
         }
         let layers = [
-            (options.layer.shows_tlas(), "TLAS", boxes.tlas_legend),
-            (options.layer.shows_blas(), "BLAS", boxes.blas_legend),
+            (options.layer.shows_tlas(), "TLAS", TLAS_RAMP, boxes.tlas_legend),
+            (options.layer.shows_blas(), "BLAS", BLAS_RAMP, boxes.blas_legend),
         ];
-        for (shown, name, legend) in layers {
+        for (shown, name, ramp, legend) in layers {
             if shown {
-                box_legend(ui, name, options.colour_by, &legend);
+                box_legend(ui, name, ramp, options.colour_by, &legend);
             }
         }
     }
 }
 
-/// The colour bar with its two ends.
-fn colour_bar(ui: &mut Ui, low: &str, high: &str) {
+/// The colour bar of `ramp` with its two ends.
+fn colour_bar(ui: &mut Ui, ramp: Ramp, low: &str, high: &str) {
     let (rect, _) =
         ui.allocate_exact_size(egui::vec2(ui.available_width().min(260.0), 12.0), egui::Sense::hover());
     let steps = 48;
     for k in 0..steps {
-        let [r, g, b] = accel_picture::heat(k as f32 / (steps - 1) as f32);
+        let [r, g, b] = ramp.at(k as f32 / (steps - 1) as f32);
         let x0 = rect.left() + rect.width() * k as f32 / steps as f32;
         let x1 = rect.left() + rect.width() * (k + 1) as f32 / steps as f32;
         let cell = egui::Rect::from_min_max(egui::pos2(x0, rect.top()), egui::pos2(x1 + 0.5, rect.bottom()));
@@ -248,19 +249,19 @@ fn colour_bar(ui: &mut Ui, low: &str, high: &str) {
     });
 }
 
-fn box_legend(ui: &mut Ui, name: &str, by: ColourBy, legend: &LegendRanges) {
+fn box_legend(ui: &mut Ui, name: &str, ramp: Ramp, by: ColourBy, legend: &LegendRanges) {
     match by {
         ColourBy::Depth => {
             ui.label(format!("{name} depth"));
-            colour_bar(ui, "0 (root)", &legend.max_depth.to_string());
+            colour_bar(ui, ramp, "0 (root)", &legend.max_depth.to_string());
         }
         ColourBy::LeafSize => {
             ui.label(format!("{name} leaf size (inner nodes grey)"));
-            colour_bar(ui, "1", &legend.max_leaf_size.max(1).to_string());
+            colour_bar(ui, ramp, "1", &legend.max_leaf_size.max(1).to_string());
         }
         ColourBy::Sah => {
             ui.label(format!("{name} SAH contribution (log)"));
-            colour_bar(ui, &format!("{:.1e}", legend.sah.0), &format!("{:.2}", legend.sah.1));
+            colour_bar(ui, ramp, &format!("{:.1e}", legend.sah.0), &format!("{:.2}", legend.sah.1));
         }
     }
 }
@@ -281,7 +282,7 @@ fn mode_section(p: &mut Panel<'_>, ui: &mut Ui, actions: &mut Vec<PanelAction>) 
             "nodes visited per pixel (mean {:.1}); {}×{} rays{took}",
             map.mean_nodes, map.width, map.height
         ));
-        colour_bar(ui, "0", &format!("{}+ (99.5%; max {})", map.scale_top, map.max_nodes));
+        colour_bar(ui, Ramp::Heat, "0", &format!("{}+ (99.5%; max {})", map.scale_top, map.max_nodes));
     }
     if p.show_timings && p.frame_seconds > 0.0 {
         ui.label(RichText::new(format!("frame: {:.1} ms to build and draw", p.frame_seconds * 1e3)).weak());

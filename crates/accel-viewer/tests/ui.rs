@@ -581,3 +581,32 @@ fn a_picked_ray_dims_the_other_boxes() {
         .count();
     assert!(yellow > 50, "the entered BLAS boxes are drawn in full: {yellow} pixels");
 }
+
+/// Issue 20: in "both" mode the TLAS and the BLAS shared one colour ramp.
+#[test]
+fn tlas_and_blas_boxes_have_their_own_ramps() {
+    let mut h = demo();
+    h.get_by_role_and_label(Role::RadioButton, "both").click();
+    h.run();
+    let boxes = h.state().boxes().expect("open").clone();
+    let colours = |segment: &accel_viewer::boxes::Segment,
+                   pick: fn(&accel_viewer::boxes::BoxInstance) -> u32| {
+        let r = segment.range(0, u32::MAX);
+        let mut c: Vec<u32> = boxes.boxes[r.start as usize..r.end as usize].iter().map(pick).collect();
+        c.sort_unstable();
+        c.dedup();
+        c.retain(|&c| c != accel_viewer::colour::pack(accel_viewer::colour::NEUTRAL));
+        c
+    };
+    let by: [fn(&accel_viewer::boxes::BoxInstance) -> u32; 3] =
+        [|b| b.colour_depth, |b| b.colour_leaf, |b| b.colour_sah];
+    for (k, pick) in by.into_iter().enumerate() {
+        let tlas = colours(&boxes.tlas, pick);
+        let blas = colours(&boxes.blas, pick);
+        assert!(!tlas.is_empty() && !blas.is_empty());
+        let shared: Vec<_> = tlas.iter().filter(|c| blas.binary_search(c).is_ok()).collect();
+        assert!(shared.is_empty(), "colouring {k}: TLAS and BLAS share {} colours", shared.len());
+    }
+    h.get_by_label("TLAS depth");
+    h.get_by_label("BLAS depth");
+}
