@@ -5,6 +5,7 @@
 
 use crate::boxes::BoxSets;
 use crate::camera::OrbitCamera;
+use crate::colour::{BLAS_RAMP, TLAS_RAMP};
 use crate::document::{Document, OpenError};
 use crate::geometry::MeshGeometry;
 use crate::heatmap::Heatmap;
@@ -287,14 +288,21 @@ impl ViewerApp {
     /// it (always keeping the first depth): the view stays fluid while the camera moves,
     /// and the cut is a shorter contiguous range, not per-frame work.
     pub fn box_ranges(&self, budget: Option<u32>) -> Vec<Range<u32>> {
+        self.box_draws(budget, 1.0).into_iter().map(|d| d.range).collect()
+    }
+
+    /// [`Self::box_ranges`] with each layer's style: its ramp over the depths chosen (cut to
+    /// the layer's deepest box, never to the moving budget, so that colours stay put while
+    /// the camera moves), times `dim`.
+    fn box_draws(&self, budget: Option<u32>, dim: f32) -> Vec<BoxDraw> {
         let Some(boxes) = self.boxes() else { return Vec::new() };
         let o = &self.options;
-        let mut ranges = Vec::with_capacity(2);
+        let mut draws = Vec::with_capacity(2);
         let layers = [
-            (o.layer.shows_tlas(), &boxes.tlas, &boxes.tlas_leaves),
-            (o.layer.shows_blas(), &boxes.blas, &boxes.blas_leaves),
+            (o.layer.shows_tlas(), TLAS_RAMP, &boxes.tlas, &boxes.tlas_leaves),
+            (o.layer.shows_blas(), BLAS_RAMP, &boxes.blas, &boxes.blas_leaves),
         ];
-        for (shown, all, leaves) in layers {
+        for (shown, ramp, all, leaves) in layers {
             if shown {
                 let segment = if o.leaves_only { leaves } else { all };
                 let mut last = o.depth.last.min(segment.max_depth());
@@ -305,11 +313,12 @@ impl ViewerApp {
                 }
                 let r = segment.range(o.depth.first, last);
                 if !r.is_empty() {
-                    ranges.push(r);
+                    let style = BoxStyle::depth_ramp(ramp, o.depth.clamped(segment.max_depth()), dim);
+                    draws.push(BoxDraw { range: r, style });
                 }
             }
         }
-        ranges
+        draws
     }
 
     /// Traces the heatmap again if the heatmap mode is on and the view changed since,
@@ -485,16 +494,15 @@ impl ViewerApp {
         let overlay = self.refresh_heatmap(moving);
         self.heatmap_drawn = overlay.is_some();
 
-        let box_ranges = self.box_ranges(moving.then_some(MOVING_BOX_BUDGET));
-        let drawn_boxes = box_ranges.iter().map(|r| r.len() as u32).sum();
+        let dim = if self.pick.is_some() { PICK_DIM } else { 1.0 };
+        let box_draws = self.box_draws(moving.then_some(MOVING_BOX_BUDGET), dim);
+        let drawn_boxes = box_draws.iter().map(|d| d.range.len() as u32).sum();
         if drawn_boxes != self.drawn_boxes {
             // The panel, drawn before the view, showed the last frame's count: one more
             // frame, or it would stay wrong until the next input (as after a zoom stops).
             ui.ctx().request_repaint();
         }
         self.drawn_boxes = drawn_boxes;
-        let style = BoxStyle::dimmed(if self.pick.is_some() { PICK_DIM } else { 1.0 });
-        let box_draws = box_ranges.into_iter().map(|range| BoxDraw { range, style }).collect();
         let aspect = self.view_size[0] as f32 / self.view_size[1] as f32;
         let colouring = match self.options.colour_by {
             ColourBy::Depth => 0,

@@ -92,6 +92,19 @@ pub struct DepthRange {
 impl DepthRange {
     /// Every depth.
     pub const ALL: DepthRange = DepthRange { first: 0, last: u32::MAX };
+
+    /// The depths of a tree `deepest` deep this range shows, as the colour ramp spans them:
+    /// the end cut to `deepest`, the start to the end.
+    ///
+    /// ```
+    /// use accel_viewer::DepthRange;
+    /// assert_eq!(DepthRange { first: 3, last: u32::MAX }.clamped(5), 3..=5);
+    /// assert_eq!(DepthRange { first: 7, last: 9 }.clamped(5), 5..=5);
+    /// ```
+    pub fn clamped(self, deepest: u32) -> std::ops::RangeInclusive<u32> {
+        let last = self.last.min(deepest);
+        self.first.min(last)..=last
+    }
 }
 
 impl Default for DepthRange {

@@ -218,12 +218,27 @@ fn boxes_section(p: &mut Panel<'_>, ui: &mut Ui) {
             );
         }
         let layers = [
-            (options.layer.shows_tlas(), "TLAS", TLAS_RAMP, boxes.tlas_legend),
-            (options.layer.shows_blas(), "BLAS", BLAS_RAMP, boxes.blas_legend),
+            (
+                options.layer.shows_tlas(),
+                "TLAS",
+                TLAS_RAMP,
+                boxes.tlas_legend,
+                [&boxes.tlas, &boxes.tlas_leaves],
+            ),
+            (
+                options.layer.shows_blas(),
+                "BLAS",
+                BLAS_RAMP,
+                boxes.blas_legend,
+                [&boxes.blas, &boxes.blas_leaves],
+            ),
         ];
-        for (shown, name, ramp, legend) in layers {
+        for (shown, name, ramp, legend, [all, leaves]) in layers {
             if shown {
-                box_legend(ui, name, ramp, options.colour_by, &legend);
+                // The depths the ramp spans, as the view stretches it (app.rs, `box_draws`).
+                let segment = if options.leaves_only { leaves } else { all };
+                let depths = options.depth.clamped(segment.max_depth());
+                box_legend(ui, name, ramp, options.colour_by, &legend, depths);
             }
         }
     }
@@ -249,11 +264,20 @@ fn colour_bar(ui: &mut Ui, ramp: Ramp, low: &str, high: &str) {
     });
 }
 
-fn box_legend(ui: &mut Ui, name: &str, ramp: Ramp, by: ColourBy, legend: &LegendRanges) {
+fn box_legend(
+    ui: &mut Ui,
+    name: &str,
+    ramp: Ramp,
+    by: ColourBy,
+    legend: &LegendRanges,
+    depths: std::ops::RangeInclusive<u32>,
+) {
     match by {
         ColourBy::Depth => {
             ui.label(format!("{name} depth"));
-            colour_bar(ui, ramp, "0 (root)", &legend.max_depth.to_string());
+            let (first, last) = depths.into_inner();
+            let low = if first == 0 { "0 (root)".to_owned() } else { first.to_string() };
+            colour_bar(ui, ramp, &low, &last.to_string());
         }
         ColourBy::LeafSize => {
             ui.label(format!("{name} leaf size (inner nodes grey)"));

@@ -610,3 +610,20 @@ fn tlas_and_blas_boxes_have_their_own_ramps() {
     h.get_by_label("TLAS depth");
     h.get_by_label("BLAS depth");
 }
+
+/// Issue 20: the ramp was not stretched to the chosen depths (3..5 all one colour).
+#[test]
+fn the_depth_ramp_spans_the_chosen_depths() {
+    let mut h = demo();
+    h.get_by_role_and_label(Role::Slider, "depth from").set_value_accesskit(3.0);
+    h.get_by_role_and_label(Role::Slider, "depth to").set_value_accesskit(5.0);
+    h.run();
+    let pixels = view_pixels(&mut h);
+    let near = |p: &[u8; 4], c: [u8; 3]| (0..3).all(|k| p[k].abs_diff(c[k]) < 12);
+    let low = pixels.iter().filter(|p| near(p, accel_picture::heat(0.0))).count();
+    let high = pixels.iter().filter(|p| near(p, accel_picture::heat(1.0))).count();
+    assert!(
+        low > 200 && high > 200,
+        "depth 3 in the ramp's first colour ({low} px), 5 in its last ({high} px)"
+    );
+}

@@ -9,10 +9,11 @@ mod callback;
 pub use callback::ViewCallback;
 
 use crate::boxes::{BoxInstance, BoxSets};
+use crate::colour::Ramp;
 use crate::geometry::{InstanceTransform, MeshGeometry};
 use bytemuck::{Pod, Zeroable};
 use glam::{Mat4, Vec3};
-use std::ops::Range;
+use std::ops::{Range, RangeInclusive};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use wgpu::util::DeviceExt;
@@ -112,15 +113,27 @@ impl FrameUniforms {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
 pub struct BoxStyle {
-    /// x, y: unused here; z: the factor the colours are multiplied by; w: unused.
+    /// x, y: the depths at the ramp's ends; z: the factor the colours are multiplied by;
+    /// w: 1 to colour by depth on `stops` (when the frame colours by depth), 0 to keep
+    /// the boxes' own colours.
     params: [f32; 4],
+    /// The ramp's six stops (RGB, 0..1; w unused).
+    stops: [[f32; 4]; 6],
 }
 
 impl BoxStyle {
     /// The boxes' own colours times `dim` (1: as they are). A picked ray dims the tree's
     /// boxes so that the few it entered, drawn in full, stand out among thousands.
     pub fn dimmed(dim: f32) -> Self {
-        Self { params: [0.0, 0.0, dim, 0.0] }
+        Self { params: [0.0, 0.0, dim, 0.0], stops: [[0.0; 4]; 6] }
+    }
+
+    /// Colours by depth on `ramp` stretched over `depths` (its first depth the ramp's
+    /// first colour, its last the last), so that any range shown uses the whole ramp;
+    /// other colourings keep the boxes' own colours. Times `dim`, as [`Self::dimmed`].
+    pub fn depth_ramp(ramp: Ramp, depths: RangeInclusive<u32>, dim: f32) -> Self {
+        let stops = ramp.stops().map(|[r, g, b]| [r, g, b, 255].map(|c| f32::from(c) / 255.0));
+        Self { params: [*depths.start() as f32, *depths.end() as f32, dim, 1.0], stops }
     }
 }
 
@@ -229,8 +242,9 @@ fn buffer_with(device: &wgpu::Device, label: &str, bytes: &[u8], usage: wgpu::Bu
 /// The cube's 12 edges as a line list over its 8 corners (bit 0 x, bit 1 y, bit 2 z).
 const CUBE_EDGES: [u16; 24] = [0, 1, 2, 3, 4, 5, 6, 7, 0, 2, 1, 3, 4, 6, 5, 7, 0, 4, 1, 5, 2, 6, 3, 7];
 
-const BOX_ATTRIBUTES: [wgpu::VertexAttribute; 7] = wgpu::vertex_attr_array![
-    0 => Float32x3, 1 => Uint32, 2 => Float32x3, 3 => Uint32, 4 => Float32x3, 5 => Uint32, 6 => Float32x3
+const BOX_ATTRIBUTES: [wgpu::VertexAttribute; 8] = wgpu::vertex_attr_array![
+    0 => Float32x3, 1 => Uint32, 2 => Float32x3, 3 => Uint32, 4 => Float32x3, 5 => Uint32, 6 => Float32x3,
+    7 => Uint32
 ];
 const INSTANCE_ATTRIBUTES: [wgpu::VertexAttribute; 3] =
     wgpu::vertex_attr_array![1 => Float32x4, 2 => Float32x4, 3 => Float32x4];

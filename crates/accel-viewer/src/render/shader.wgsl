@@ -11,10 +11,12 @@ struct Frame {
 
 @group(0) @binding(0) var<uniform> frame: Frame;
 
-// How one draw of boxes is coloured (`BoxStyle`): z is the factor the colours are
-// multiplied by.
+// How one draw of boxes is coloured (`BoxStyle`): params x, y are the depths at the
+// ramp's ends, z the factor the colours are multiplied by, w 1 to colour by depth on the
+// stops (when the frame colours by depth).
 struct BoxStyle {
     params: vec4<f32>,
+    stops: array<vec4<f32>, 6>,
 };
 
 @group(0) @binding(1) var<uniform> style: BoxStyle;
@@ -64,6 +66,14 @@ struct BoxOut {
     @location(0) colour: vec4<f32>,
 };
 
+// The style's ramp at t (clamped), mixed between its six stops as `Ramp::at` does.
+fn ramp(t: f32) -> vec3<f32> {
+    let x = clamp(t, 0.0, 1.0) * 5.0;
+    let i = min(u32(x), 4u);
+    let f = x - f32(i);
+    return mix(style.stops[i].rgb, style.stops[i + 1u].rgb, f);
+}
+
 // Corner `i` (0..8) of the cube [-1, 1]^3: bit 0 is x, bit 1 y, bit 2 z. The 12 edges
 // come from an index buffer, so each box runs this shader 8 times, not 24.
 fn cube_corner(i: u32) -> vec3<f32> {
@@ -80,6 +90,7 @@ fn box_vs(
     @location(4) axis_y: vec3<f32>,
     @location(5) colour_sah: u32,
     @location(6) axis_z: vec3<f32>,
+    @location(7) depth: u32,
 ) -> BoxOut {
     let c = cube_corner(corner);
     let world = center + c.x * axis_x + c.y * axis_y + c.z * axis_z;
@@ -91,7 +102,12 @@ fn box_vs(
     }
     var out: BoxOut;
     out.clip = frame.view_projection * vec4<f32>(world, 1.0);
-    let colour = unpack4x8unorm(packed);
+    var colour = unpack4x8unorm(packed);
+    if (frame.mode.x < 0.5 && style.params.w > 0.5) {
+        // Stretched over the depths shown: depth 3..5 is the whole ramp, not a third.
+        let span = max(style.params.y - style.params.x, 1.0);
+        colour = vec4<f32>(ramp((f32(depth) - style.params.x) / span), 1.0);
+    }
     out.colour = vec4<f32>(colour.rgb * style.params.z, colour.a);
     return out;
 }
