@@ -5,6 +5,7 @@
 
 use crate::boxes::BoxSets;
 use crate::camera::OrbitCamera;
+use crate::colour::{BLAS_RAMP, TLAS_RAMP};
 use crate::document::{Document, OpenError};
 use crate::geometry::MeshGeometry;
 use crate::heatmap::Heatmap;
@@ -12,7 +13,8 @@ use crate::options::{BuilderChoice, ColourBy, ViewMode, ViewOptions};
 use crate::panel::{self, Panel, PanelAction};
 use crate::picking::{Pick, pick};
 use crate::render::{
-    FrameRequest, FrameUniforms, HighlightUpload, OverlayUpload, SceneRenderer, SceneUpload, ViewCallback,
+    BoxDraw, BoxStyle, FrameRequest, FrameUniforms, HighlightUpload, OverlayUpload, SceneRenderer,
+    SceneUpload, ViewCallback,
 };
 use egui::{PointerButton, Rect, Sense};
 use std::collections::VecDeque;
@@ -30,6 +32,11 @@ pub const MOVING_BOX_BUDGET: u32 = 40_000;
 /// that the frames of one drag or one wheel turn (a few tens of milliseconds apart) are
 /// not each drawn in full, short enough to feel immediate.
 pub const SETTLE_SECONDS: f64 = 0.15;
+
+/// What the tree's boxes are multiplied by while a ray is picked: dark enough that the
+/// boxes the ray entered (drawn in full over them) stand out, light enough that the tree
+/// around them still reads.
+pub const PICK_DIM: f32 = 0.3;
 
 /// Frames whose median is the panel's frame time ([`ViewerApp::frame_seconds`]).
 pub const FRAMES_TIMED: usize = 15;
@@ -281,14 +288,21 @@ impl ViewerApp {
     /// it (always keeping the first depth): the view stays fluid while the camera moves,
     /// and the cut is a shorter contiguous range, not per-frame work.
     pub fn box_ranges(&self, budget: Option<u32>) -> Vec<Range<u32>> {
+        self.box_draws(budget, 1.0).into_iter().map(|d| d.range).collect()
+    }
+
+    /// [`Self::box_ranges`] with each layer's style: its ramp over the depths chosen (cut to
+    /// the layer's deepest box, never to the moving budget, so that colours stay put while
+    /// the camera moves), times `dim`.
+    fn box_draws(&self, budget: Option<u32>, dim: f32) -> Vec<BoxDraw> {
         let Some(boxes) = self.boxes() else { return Vec::new() };
         let o = &self.options;
-        let mut ranges = Vec::with_capacity(2);
+        let mut draws = Vec::with_capacity(2);
         let layers = [
-            (o.layer.shows_tlas(), &boxes.tlas, &boxes.tlas_leaves),
-            (o.layer.shows_blas(), &boxes.blas, &boxes.blas_leaves),
+            (o.layer.shows_tlas(), TLAS_RAMP, &boxes.tlas, &boxes.tlas_leaves),
+            (o.layer.shows_blas(), BLAS_RAMP, &boxes.blas, &boxes.blas_leaves),
         ];
-        for (shown, all, leaves) in layers {
+        for (shown, ramp, all, leaves) in layers {
             if shown {
                 let segment = if o.leaves_only { leaves } else { all };
                 let mut last = o.depth.last.min(segment.max_depth());
@@ -299,11 +313,12 @@ impl ViewerApp {
                 }
                 let r = segment.range(o.depth.first, last);
                 if !r.is_empty() {
-                    ranges.push(r);
+                    let style = BoxStyle::depth_ramp(ramp, o.depth.clamped(segment.max_depth()), dim);
+                    draws.push(BoxDraw { range: r, style });
                 }
             }
         }
-        ranges
+        draws
     }
 
     /// Traces the heatmap again if the heatmap mode is on and the view changed since,
@@ -378,7 +393,17 @@ impl ViewerApp {
         let actions = egui::Panel::left("controls")
             .resizable(true)
             .default_size(300.0)
-            .show(ui, |ui| egui::ScrollArea::vertical().show(ui, |ui| panel::show(self.panel(), ui)).inner)
+            .show(ui, |ui| {
+                // The picked ray's readout is pinned to the panel's foot, outside the scroll
+                // area: the sections above it are taller than a 1280×800 window, and a
+                // readout scrolled out of sight is one the user never sees change.
+                let mut actions = egui::Panel::bottom("picked ray")
+                    .show(ui, |ui| panel::show_pick(self.pick.as_ref(), ui))
+                    .inner;
+                actions
+                    .extend(egui::ScrollArea::vertical().show(ui, |ui| panel::show(self.panel(), ui)).inner);
+                actions
+            })
             .inner;
         if !actions.is_empty() {
             for action in actions {
@@ -402,7 +427,6 @@ impl ViewerApp {
             warning: self.warning.as_deref(),
             boxes: self.upload.as_ref().map(|u| &u.boxes),
             heatmap: self.heatmap.as_ref().map(|h| &h.map),
-            pick: self.pick.as_ref(),
             drawn_boxes: self.drawn_boxes,
             frame_seconds: self.frame_seconds(),
             show_timings: self.show_timings,
@@ -470,8 +494,9 @@ impl ViewerApp {
         let overlay = self.refresh_heatmap(moving);
         self.heatmap_drawn = overlay.is_some();
 
-        let box_ranges = self.box_ranges(moving.then_some(MOVING_BOX_BUDGET));
-        let drawn_boxes = box_ranges.iter().map(|r| r.len() as u32).sum();
+        let dim = if self.pick.is_some() { PICK_DIM } else { 1.0 };
+        let box_draws = self.box_draws(moving.then_some(MOVING_BOX_BUDGET), dim);
+        let drawn_boxes = box_draws.iter().map(|d| d.range.len() as u32).sum();
         if drawn_boxes != self.drawn_boxes {
             // The panel, drawn before the view, showed the last frame's count: one more
             // frame, or it would stay wrong until the next input (as after a zoom stops).
@@ -493,7 +518,7 @@ impl ViewerApp {
                 0.85,
             ),
             scene: self.upload.clone(),
-            box_ranges,
+            box_draws,
             xray: self.options.xray,
             highlight: self.highlight.clone(),
             overlay,

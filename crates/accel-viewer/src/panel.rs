@@ -1,11 +1,13 @@
 //! The side panel: the scene and its file field, the builder, the structure figures, the
-//! box controls with their legend, the heatmap's scale and the picked ray.
+//! box controls with their legend, the heatmap's scale; and, pinned below them, the picked
+//! ray.
 //!
 //! The panel knows nothing of the app: it draws the state it is lent ([`Panel`]), edits
 //! the view options, the builder choice and the file field in place, and hands back what
 //! only the app can do ([`PanelAction`]), which `app.rs` applies after the panel.
 
 use crate::boxes::{BoxSets, LegendRanges};
+use crate::colour::{BLAS_RAMP, Ramp, TLAS_RAMP};
 use crate::document::{Document, TreeFigures};
 use crate::heatmap::Heatmap;
 use crate::options::{BoxLayer, BuilderChoice, ColourBy, DepthRange, ViewMode, ViewOptions};
@@ -26,8 +28,6 @@ pub(crate) struct Panel<'a> {
     pub boxes: Option<&'a BoxSets>,
     /// The heatmap on screen.
     pub heatmap: Option<&'a Heatmap>,
-    /// The picked ray.
-    pub pick: Option<&'a Pick>,
     /// Boxes drawn in the last frame.
     pub drawn_boxes: u32,
     /// Smoothed seconds a frame takes to build and draw (0 before the first frame).
@@ -66,8 +66,6 @@ pub(crate) fn show(mut panel: Panel<'_>, ui: &mut Ui) -> Vec<PanelAction> {
     boxes_section(&mut panel, ui);
     ui.separator();
     mode_section(&mut panel, ui, &mut actions);
-    ui.separator();
-    pick_section(&panel, ui, &mut actions);
     ui.separator();
     ui.label(
         RichText::new(
@@ -220,24 +218,39 @@ fn boxes_section(p: &mut Panel<'_>, ui: &mut Ui) {
             );
         }
         let layers = [
-            (options.layer.shows_tlas(), "TLAS", boxes.tlas_legend),
-            (options.layer.shows_blas(), "BLAS", boxes.blas_legend),
+            (
+                options.layer.shows_tlas(),
+                "TLAS",
+                TLAS_RAMP,
+                boxes.tlas_legend,
+                [&boxes.tlas, &boxes.tlas_leaves],
+            ),
+            (
+                options.layer.shows_blas(),
+                "BLAS",
+                BLAS_RAMP,
+                boxes.blas_legend,
+                [&boxes.blas, &boxes.blas_leaves],
+            ),
         ];
-        for (shown, name, legend) in layers {
+        for (shown, name, ramp, legend, [all, leaves]) in layers {
             if shown {
-                box_legend(ui, name, options.colour_by, &legend);
+                // The depths the ramp spans, as the view stretches it (app.rs, `box_draws`).
+                let segment = if options.leaves_only { leaves } else { all };
+                let depths = options.depth.clamped(segment.max_depth());
+                box_legend(ui, name, ramp, options.colour_by, &legend, depths);
             }
         }
     }
 }
 
-/// The colour bar with its two ends.
-fn colour_bar(ui: &mut Ui, low: &str, high: &str) {
+/// The colour bar of `ramp` with its two ends.
+fn colour_bar(ui: &mut Ui, ramp: Ramp, low: &str, high: &str) {
     let (rect, _) =
         ui.allocate_exact_size(egui::vec2(ui.available_width().min(260.0), 12.0), egui::Sense::hover());
     let steps = 48;
     for k in 0..steps {
-        let [r, g, b] = accel_picture::heat(k as f32 / (steps - 1) as f32);
+        let [r, g, b] = ramp.at(k as f32 / (steps - 1) as f32);
         let x0 = rect.left() + rect.width() * k as f32 / steps as f32;
         let x1 = rect.left() + rect.width() * (k + 1) as f32 / steps as f32;
         let cell = egui::Rect::from_min_max(egui::pos2(x0, rect.top()), egui::pos2(x1 + 0.5, rect.bottom()));
@@ -251,19 +264,28 @@ fn colour_bar(ui: &mut Ui, low: &str, high: &str) {
     });
 }
 
-fn box_legend(ui: &mut Ui, name: &str, by: ColourBy, legend: &LegendRanges) {
+fn box_legend(
+    ui: &mut Ui,
+    name: &str,
+    ramp: Ramp,
+    by: ColourBy,
+    legend: &LegendRanges,
+    depths: std::ops::RangeInclusive<u32>,
+) {
     match by {
         ColourBy::Depth => {
             ui.label(format!("{name} depth"));
-            colour_bar(ui, "0 (root)", &legend.max_depth.to_string());
+            let (first, last) = depths.into_inner();
+            let low = if first == 0 { "0 (root)".to_owned() } else { first.to_string() };
+            colour_bar(ui, ramp, &low, &last.to_string());
         }
         ColourBy::LeafSize => {
             ui.label(format!("{name} leaf size (inner nodes grey)"));
-            colour_bar(ui, "1", &legend.max_leaf_size.max(1).to_string());
+            colour_bar(ui, ramp, "1", &legend.max_leaf_size.max(1).to_string());
         }
         ColourBy::Sah => {
             ui.label(format!("{name} SAH contribution (log)"));
-            colour_bar(ui, &format!("{:.1e}", legend.sah.0), &format!("{:.2}", legend.sah.1));
+            colour_bar(ui, ramp, &format!("{:.1e}", legend.sah.0), &format!("{:.2}", legend.sah.1));
         }
     }
 }
@@ -284,16 +306,24 @@ fn mode_section(p: &mut Panel<'_>, ui: &mut Ui, actions: &mut Vec<PanelAction>) 
             "nodes visited per pixel (mean {:.1}); {}×{} rays{took}",
             map.mean_nodes, map.width, map.height
         ));
-        colour_bar(ui, "0", &format!("{}+ (99.5%; max {})", map.scale_top, map.max_nodes));
+        colour_bar(ui, Ramp::Heat, "0", &format!("{}+ (99.5%; max {})", map.scale_top, map.max_nodes));
     }
     if p.show_timings && p.frame_seconds > 0.0 {
         ui.label(RichText::new(format!("frame: {:.1} ms to build and draw", p.frame_seconds * 1e3)).weak());
     }
 }
 
-fn pick_section(panel: &Panel<'_>, ui: &mut Ui, actions: &mut Vec<PanelAction>) {
+/// Shows the picked ray's readout (the app pins it to the panel's foot, where it is never
+/// scrolled away); returns what was asked of the app.
+pub(crate) fn show_pick(pick: Option<&Pick>, ui: &mut Ui) -> Vec<PanelAction> {
+    let mut actions = Vec::new();
+    pick_section(pick, ui, &mut actions);
+    actions
+}
+
+fn pick_section(pick: Option<&Pick>, ui: &mut Ui, actions: &mut Vec<PanelAction>) {
     ui.label(RichText::new("Picked ray").strong());
-    let Some(p) = panel.pick else {
+    let Some(p) = pick else {
         ui.label(RichText::new("click the scene to cast a ray").weak());
         return;
     };

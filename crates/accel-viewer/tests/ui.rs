@@ -14,7 +14,11 @@ use egui_kittest::{Harness, SnapshotOptions};
 const SIZE: [f32; 2] = [1000.0, 840.0];
 
 fn harness(startup: Startup) -> Harness<'static, ViewerApp> {
-    let mut harness = Harness::builder().with_size(SIZE).wgpu().build_eframe(move |cc| {
+    harness_sized(startup, SIZE)
+}
+
+fn harness_sized(startup: Startup, size: [f32; 2]) -> Harness<'static, ViewerApp> {
+    let mut harness = Harness::builder().with_size(size).wgpu().build_eframe(move |cc| {
         let state = cc.wgpu_render_state.as_ref().expect("kittest's wgpu renderer gives a render state");
         let mut app = ViewerApp::new(state, startup);
         app.show_timings = false;
@@ -515,4 +519,111 @@ fn a_file_without_triangles_is_a_warning_and_the_scene_stays() {
     assert!(h.state().document().is_none());
     assert!(h.state().warning().is_some_and(|w| w.contains("points.obj")));
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The view's pixels (RGBA8, rows from the top) as the last frame drew them.
+fn view_pixels(h: &mut Harness<'_, ViewerApp>) -> Vec<[u8; 4]> {
+    let view = h.state().view_rect();
+    let image = h.render().expect("kittest renders with wgpu");
+    let ppp = h.ctx.pixels_per_point();
+    let (x0, y0) = ((view.min.x * ppp).round() as u32, (view.min.y * ppp).round() as u32);
+    let (x1, y1) = ((view.max.x * ppp).round() as u32, (view.max.y * ppp).round() as u32);
+    let mut out = Vec::new();
+    for y in y0..y1.min(image.height()) {
+        for x in x0..x1.min(image.width()) {
+            out.push(image.get_pixel(x, y).0);
+        }
+    }
+    out
+}
+
+/// Issue 20: at 1280×800 the pick counters were cut off at the bottom of the panel.
+#[test]
+fn the_pick_readout_is_on_screen_in_a_1280_by_800_window() {
+    let size = [1280.0, 800.0];
+    let mut h = harness_sized(Startup::default(), size);
+    let centre = h.state().view_rect().center();
+    click_at(&mut h, centre);
+    assert!(h.state().pick().is_some_and(|p| p.hit.is_some()), "the centre of the demo is terrain");
+    let screen = egui::Rect::from_min_size(egui::Pos2::ZERO, egui::vec2(size[0], size[1]));
+    for label in ["hit: instance", "instance tests", "triangle tests", "Clear ray"] {
+        let rect = h.get_by_label_contains(label).rect();
+        assert!(screen.contains_rect(rect), "{label:?} at {rect:?}, off the {screen:?} window");
+    }
+}
+
+/// Issue 20: the picked ray's yellow "BLAS entered" boxes vanished among the depth colours.
+#[test]
+fn a_picked_ray_dims_the_other_boxes() {
+    // Box colours are saturated; the shaded terrain and the background are grey.
+    let saturated = |pixels: &[[u8; 4]]| {
+        pixels
+            .iter()
+            .filter(|p| {
+                let (hi, lo) = (p[0].max(p[1]).max(p[2]), p[0].min(p[1]).min(p[2]));
+                hi - lo > 90
+            })
+            .count()
+    };
+    let mut h = demo();
+    let before = saturated(&view_pixels(&mut h));
+    let centre = h.state().view_rect().center();
+    click_at(&mut h, centre);
+    assert!(h.state().pick().is_some_and(|p| p.blas_nodes > 0));
+    let pixels = view_pixels(&mut h);
+    let after = saturated(&pixels);
+    assert!(before > 20_000, "the demo's boxes colour the view: {before} pixels");
+    assert!(after * 3 < before, "{before} saturated pixels before the pick, {after} after");
+    let [r, g, b] = accel_viewer::picking::BLAS_VISITED;
+    let yellow = pixels
+        .iter()
+        .filter(|p| p[0].abs_diff(r) < 8 && p[1].abs_diff(g) < 8 && p[2].abs_diff(b) < 8)
+        .count();
+    assert!(yellow > 50, "the entered BLAS boxes are drawn in full: {yellow} pixels");
+}
+
+/// Issue 20: in "both" mode the TLAS and the BLAS shared one colour ramp.
+#[test]
+fn tlas_and_blas_boxes_have_their_own_ramps() {
+    let mut h = demo();
+    h.get_by_role_and_label(Role::RadioButton, "both").click();
+    h.run();
+    let boxes = h.state().boxes().expect("open").clone();
+    let colours = |segment: &accel_viewer::boxes::Segment,
+                   pick: fn(&accel_viewer::boxes::BoxInstance) -> u32| {
+        let r = segment.range(0, u32::MAX);
+        let mut c: Vec<u32> = boxes.boxes[r.start as usize..r.end as usize].iter().map(pick).collect();
+        c.sort_unstable();
+        c.dedup();
+        c.retain(|&c| c != accel_viewer::colour::pack(accel_viewer::colour::NEUTRAL));
+        c
+    };
+    let by: [fn(&accel_viewer::boxes::BoxInstance) -> u32; 3] =
+        [|b| b.colour_depth, |b| b.colour_leaf, |b| b.colour_sah];
+    for (k, pick) in by.into_iter().enumerate() {
+        let tlas = colours(&boxes.tlas, pick);
+        let blas = colours(&boxes.blas, pick);
+        assert!(!tlas.is_empty() && !blas.is_empty());
+        let shared: Vec<_> = tlas.iter().filter(|c| blas.binary_search(c).is_ok()).collect();
+        assert!(shared.is_empty(), "colouring {k}: TLAS and BLAS share {} colours", shared.len());
+    }
+    h.get_by_label("TLAS depth");
+    h.get_by_label("BLAS depth");
+}
+
+/// Issue 20: the ramp was not stretched to the chosen depths (3..5 all one colour).
+#[test]
+fn the_depth_ramp_spans_the_chosen_depths() {
+    let mut h = demo();
+    h.get_by_role_and_label(Role::Slider, "depth from").set_value_accesskit(3.0);
+    h.get_by_role_and_label(Role::Slider, "depth to").set_value_accesskit(5.0);
+    h.run();
+    let pixels = view_pixels(&mut h);
+    let near = |p: &[u8; 4], c: [u8; 3]| (0..3).all(|k| p[k].abs_diff(c[k]) < 12);
+    let low = pixels.iter().filter(|p| near(p, accel_picture::heat(0.0))).count();
+    let high = pixels.iter().filter(|p| near(p, accel_picture::heat(1.0))).count();
+    assert!(
+        low > 200 && high > 200,
+        "depth 3 in the ramp's first colour ({low} px), 5 in its last ({high} px)"
+    );
 }
