@@ -776,7 +776,7 @@ fn pair_files_equal_brute_force() {
     instances.dedup();
     assert_eq!(instances, [(0, 1), (0, 3)]);
     assert_eq!(read_pairs(&out), instances);
-    assert_eq!(run.json()["triangle_pairs"], exact.len());
+    assert_eq!(run.json()["pairs"], 2);
     // Without --exact, the plane's bounds reach ball 1 too.
     let run = accel(&["query", "pairs", balls.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert_eq!(run.code, 0, "{}", run.stderr);

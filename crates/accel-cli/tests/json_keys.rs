@@ -156,7 +156,6 @@ const CONTRACT: &[(&[&str], &[&str])] = &[
             "pair_tests",
             "pairs",
             "seconds",
-            "triangle_pairs",
         ],
     ),
     (

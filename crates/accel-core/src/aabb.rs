@@ -172,8 +172,8 @@ impl Aabb3 {
     /// True when this box and `other` placed by `self_from_other` (a box of another space,
     /// carried into this one) share a point, touching included: the exact test of a box
     /// against a parallelepiped, by separating axes (the three axes, the placed box's three
-    /// face normals, and the nine crossings of their edges), in f64. Invalid boxes
-    /// overlap nothing; the transform should be invertible (a flattening one is tested as
+    /// face normals, and the nine crossings of their edges), in f64. Invalid boxes, and a
+    /// transform that is not finite, overlap nothing; the transform should be invertible (a flattening one is tested as
     /// the flat shape it makes, up to the axes above).
     ///
     /// ```
@@ -189,7 +189,8 @@ impl Aabb3 {
     /// ```
     pub fn overlaps_placed(&self, other: &Self, self_from_other: &glam::Affine3A) -> bool {
         use glam::DVec3;
-        if !self.is_valid() || !other.is_valid() {
+        // A NaN in the transform would make every projection NaN and no axis separate.
+        if !self.is_valid() || !other.is_valid() || !self_from_other.is_finite() {
             return false;
         }
         let m = self_from_other.matrix3;

@@ -426,12 +426,9 @@ impl TriangleBlas {
                 b,
                 false,
                 stats,
-                |i, j| {
-                    let placed = match placement {
-                        Placement::Same => other.triangles[j],
-                        Placement::Affine(m) => other.triangles[j].transformed(&m),
-                    };
-                    self.triangles[i].intersects_triangle(&placed)
+                |i, j| match placement {
+                    Placement::Same => self.triangles[i].intersects_triangle(&other.triangles[j]),
+                    Placement::Affine(m) => self.triangles[i].intersects_placed(&other.triangles[j], &m),
                 },
                 |i, j| found(ids_a[i], ids_b[j]),
             )

@@ -217,15 +217,10 @@ impl<'a> TriangleBlas<'a> {
         other: &TriangleBlas<'_>,
         self_from_other: &Affine3A,
     ) -> Vec<(u32, u32)> {
-        let placed: Vec<Triangle> = if *self_from_other == Affine3A::IDENTITY {
-            other.triangles.to_vec()
-        } else {
-            other.triangles.iter().map(|t| t.transformed(self_from_other)).collect()
-        };
         let mut out = Vec::new();
         for (a, ta) in self.triangles.iter().enumerate() {
-            for (b, tb) in placed.iter().enumerate() {
-                if ta.intersects_triangle(tb) {
+            for (b, tb) in other.triangles.iter().enumerate() {
+                if ta.intersects_placed(tb, self_from_other) {
                     out.push((a as u32, b as u32));
                 }
             }
@@ -274,7 +269,7 @@ fn closest(triangle: u32, near: TrianglePoint) -> ClosestPoint {
 
 /// The twin of [`crate::Scene`]: every instance and every usable triangle of its mesh
 /// (`meshes[instance.mesh]`) tested, in instance then triangle order, rays carried into
-/// object space exactly as the scene does. Instances with empty world bounds (singular
+/// object space exactly as the scene does. Instances without valid world bounds (singular
 /// transforms) are never hit or returned.
 #[derive(Clone, Copy, Debug)]
 pub struct Scene<'a> {
@@ -291,7 +286,7 @@ impl<'a> Scene<'a> {
 
     /// The placed instances with their ids and mesh twins.
     fn placed(&self) -> impl Iterator<Item = (InstanceId, &'a Instance, TriangleBlas<'a>)> + '_ {
-        self.instances.iter().enumerate().filter(|(_, i)| !i.world_bounds.is_empty()).filter_map(|(id, i)| {
+        self.instances.iter().enumerate().filter(|(_, i)| i.world_bounds.is_valid()).filter_map(|(id, i)| {
             let mesh = self.meshes.get(i.mesh.index())?;
             Some((InstanceId(id as u32), i, TriangleBlas::new(mesh, self.intersector)))
         })
@@ -306,7 +301,7 @@ impl<'a> Scene<'a> {
 
     /// Every pair of world triangles of different instances that intersect, the lower
     /// instance first, ascending: what [`crate::Scene::for_each_intersecting_pair`] finds
-    /// (every instance pair tested, not only those whose bounds overlap).
+    /// (every pair of triangles of two instances whose world bounds overlap tested).
     pub fn intersecting_pairs(&self) -> Vec<(SceneTriangle, SceneTriangle)> {
         self.intersecting_pairs_between(self, true)
     }
@@ -329,10 +324,11 @@ impl<'a> Scene<'a> {
         let mut out = Vec::new();
         for (a, ia, ma) in self.placed() {
             for (b, ib, mb) in other.placed() {
-                if same && b <= a {
+                // The scene pairs the meshes of instances whose world bounds overlap.
+                if (same && b <= a) || !ia.world_bounds.overlaps(&ib.world_bounds) {
                     continue;
                 }
-                for (ta, tb) in ma.intersecting_pairs(&mb, &crate::scene::relative_placement(ia, ib)) {
+                for (ta, tb) in ma.intersecting_pairs(&mb, &ia.object_from_instance(ib)) {
                     let first = SceneTriangle { instance: a, triangle: ta };
                     out.push((first, SceneTriangle { instance: b, triangle: tb }));
                 }

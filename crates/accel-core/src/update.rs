@@ -96,6 +96,7 @@ impl UpdatePolicy {
 
 /// What an update did.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum UpdateAction {
     /// A fresh tree was built.
     Rebuilt,

@@ -260,3 +260,34 @@ fn self_pairs_prune_the_pair_space() {
         stats.nodes_visited, stats.primitive_tests
     );
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: common::cases(64), ..ProptestConfig::default() })]
+
+    /// Boxes far from their own origin, brought next to the first tree's boxes by a
+    /// rotation and a translation that cancels their offset: the placed node boxes' padding
+    /// must cover the rounding of the cancelled sum, or the walk drops pairs the exact test
+    /// keeps.
+    #[test]
+    fn pairs_between_survive_a_cancelling_translation(
+        a in boxes(),
+        offsets in proptest::collection::vec((-1.0f32..1.0, -1.0f32..1.0, -1.0f32..1.0, 0.0f32..0.5), 1..60),
+        angle in 0.0f32..6.3,
+        far in prop_oneof![Just(1e3f32), Just(1e5), Just(3e6)],
+    ) {
+        let home = Vec3::splat(far);
+        let b: Vec<Aabb3> = offsets
+            .iter()
+            .map(|&(x, y, z, s)| {
+                let p = home + Vec3::new(x, y, z);
+                Aabb3::new(p, p + Vec3::splat(s))
+            })
+            .collect();
+        let turn = Quat::from_axis_angle(Vec3::new(0.3, 1.0, -0.2).normalize(), angle);
+        let m = Affine3A::from_rotation_translation(turn, -(turn * home));
+        let (ta, tb) = (EntityTlas::build(&a, &BuildParams::sah()).unwrap(), EntityTlas::build(&b, &BuildParams::sah()).unwrap());
+        let mut got = Vec::new();
+        ta.for_each_pair_between(&tb, &m, |i, j| got.push((i, j)));
+        same_pairs(got, &reference::EntityTlas::new(&a).pairs_between(&reference::EntityTlas::new(&b), &m))?;
+    }
+}

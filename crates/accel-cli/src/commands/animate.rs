@@ -263,8 +263,9 @@ pub fn run(args: &AnimateArgs, budget: &mut Budget) -> Result<ExitCode> {
             frame: *frame,
             action: match r.action {
                 _ if dynamic => "dynamic",
-                UpdateAction::Rebuilt | UpdateAction::Resized => "rebuild",
                 UpdateAction::Refitted => "refit",
+                // Rebuilt, Resized: a fresh tree either way.
+                _ => "rebuild",
             },
             update_seconds: *seconds,
             sah_cost: r.sah_cost,

@@ -7,7 +7,7 @@ use crate::cli::PairsArgs;
 use crate::failure::Result;
 use crate::output::{OutputFile, Report, emit, say};
 use crate::{scene_input, text_files};
-use accel_core::{EntityTlas, QueryStats, Scene, SceneStats};
+use accel_core::{EntityTlas, InstanceId, QueryStats, Scene};
 use serde::Serialize;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -48,38 +48,29 @@ pub fn run(args: &PairsArgs, budget: &mut Budget) -> Result<ExitCode> {
         output.check_not_among(&files_read)?;
     }
     let start = Instant::now();
-    let mut tlas_stats = QueryStats::default();
-    let mut scene_stats: SceneStats = SceneStats::default();
-    // Counted first, so that the answer is charged to the budget before it is held.
-    let walk = |f: &mut dyn FnMut(u32, u32), tlas_stats: &mut QueryStats, scene_stats: &mut SceneStats| match (
-        &first, &second, args.exact,
-    ) {
-        (Entities::Boxes(tlas), _, _) => tlas.for_each_pair_with_stats(f, tlas_stats),
-        (Entities::Scene(scene), None, false) => {
-            scene.for_each_instance_pair_with_stats(|a, b| f(a.0, b.0), tlas_stats)
+    // The pairs by bounds (the TLAS walk), counted first so that the answer is charged to
+    // the budget before it is held.
+    let walk = |f: &mut dyn FnMut(u32, u32), stats: &mut QueryStats| match (&first, &second) {
+        (Entities::Boxes(tlas), _) => tlas.for_each_pair_with_stats(f, stats),
+        (Entities::Scene(scene), None) => scene.for_each_instance_pair_with_stats(|a, b| f(a.0, b.0), stats),
+        (Entities::Scene(scene), Some((_, other))) => {
+            scene.for_each_instance_pair_between_with_stats(other, |a, b| f(a.0, b.0), stats)
         }
-        (Entities::Scene(scene), Some((_, other)), false) => {
-            scene.for_each_instance_pair_between_with_stats(other, |a, b| f(a.0, b.0), tlas_stats)
-        }
-        (Entities::Scene(scene), None, true) => {
-            scene.for_each_intersecting_pair_with_stats(|a, b| f(a.instance.0, b.instance.0), scene_stats)
-        }
-        (Entities::Scene(scene), Some((_, other)), true) => scene
-            .for_each_intersecting_pair_between_with_stats(
-                other,
-                |a, b| f(a.instance.0, b.instance.0),
-                scene_stats,
-            ),
     };
+    let mut tlas_stats = QueryStats::default();
     let mut found = 0usize;
-    walk(&mut |_, _| found += 1, &mut tlas_stats, &mut scene_stats);
+    walk(&mut |_, _| found += 1, &mut tlas_stats);
     budget.spend("the pairs", found, BYTES_PER_PAIR)?;
     let mut pairs: Vec<(u32, u32)> = Vec::with_capacity(found);
-    let (mut tlas_again, mut scene_again) = (QueryStats::default(), SceneStats::default());
-    walk(&mut |a, b| pairs.push((a, b)), &mut tlas_again, &mut scene_again);
+    walk(&mut |a, b| pairs.push((a, b)), &mut QueryStats::default());
+    // With --exact, an instance pair stays when one pair of its triangles intersects: the
+    // walk of its two meshes stops at the first.
+    let mut blas_stats = QueryStats::default();
+    if let (true, Entities::Scene(scene)) = (args.exact, &first) {
+        let other = second.as_ref().map_or(&**scene, |(_, other)| other);
+        pairs.retain(|&(a, b)| triangles_meet(scene, a, other, b, &mut blas_stats));
+    }
     pairs.sort_unstable();
-    // With --exact every intersecting triangle pair names its instances: one line each.
-    pairs.dedup();
     let seconds = start.elapsed().as_secs_f64();
     let entities = match &first {
         Entities::Boxes(tlas) => tlas.len(),
@@ -88,11 +79,8 @@ pub fn run(args: &PairsArgs, budget: &mut Budget) -> Result<ExitCode> {
     if let Some(output) = output {
         text_files::write_pairs(output, &pairs)?;
     }
-    let (nodes, tests) = if args.exact {
-        (scene_stats.nodes_visited(), scene_stats.tlas.primitive_tests + scene_stats.blas.primitive_tests)
-    } else {
-        (tlas_stats.nodes_visited, tlas_stats.primitive_tests)
-    };
+    let nodes = tlas_stats.nodes_visited + blas_stats.nodes_visited;
+    let tests = tlas_stats.primitive_tests + blas_stats.primitive_tests;
     let report = PairsReport {
         entities_source: source,
         entities,
@@ -103,10 +91,20 @@ pub fn run(args: &PairsArgs, budget: &mut Budget) -> Result<ExitCode> {
         seconds,
         node_pairs_visited: nodes,
         pair_tests: tests,
-        triangle_pairs: args.exact.then_some(found),
     };
     emit(&report, args.common.json)?;
     Ok(ExitCode::SUCCESS)
+}
+
+/// Whether a triangle of instance `a` of `first` and one of instance `b` of `second`
+/// intersect (stopping at the first such pair).
+fn triangles_meet(first: &Scene, a: u32, second: &Scene, b: u32, stats: &mut QueryStats) -> bool {
+    let (Some(ia), Some(ib)) = (first.instance(InstanceId(a)), second.instance(InstanceId(b))) else {
+        return false;
+    };
+    let (Some(ma), Some(mb)) = (first.mesh(ia.mesh), second.mesh(ib.mesh)) else { return false };
+    let mut one = [(0, 0)];
+    ma.intersecting_pairs_with_stats(mb, &ia.object_from_instance(ib), &mut one, stats).count > 0
 }
 
 /// What the pairs are found among.
@@ -131,8 +129,6 @@ struct PairsReport {
     node_pairs_visited: u64,
     /// Box pairs (and with --exact, triangle pairs) tested exactly.
     pair_tests: u64,
-    /// With --exact: intersecting triangle pairs behind the instance pairs.
-    triangle_pairs: Option<usize>,
 }
 
 impl Report for PairsReport {
@@ -144,9 +140,6 @@ impl Report for PairsReport {
         }
         let what = if self.exact { "instance pairs whose triangles intersect" } else { "overlapping pairs" };
         say!(out, "pairs        {} {what}", self.pairs);
-        if let Some(t) = self.triangle_pairs {
-            say!(out, "triangles    {t} intersecting triangle pairs");
-        }
         say!(
             out,
             "walk         {:.3} ms, {} node pairs, {} pair tests",

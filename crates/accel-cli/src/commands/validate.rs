@@ -23,8 +23,8 @@ use crate::output::{Report, emit, say};
 use crate::scene_input::{self, LoadedScene};
 use accel_core::generate::SplitMix64;
 use accel_core::{
-    Aabb3, Affine3A, BuildParams, Bvh, Capsule, DynamicTlas, EntityHandle, Intersector, Nearest, PathHit,
-    Ray, SceneHit, Triangle, TriangleBlas, Vec3, reference,
+    Aabb3, Affine3A, BuildParams, Bvh, Capsule, DynamicTlas, EntityHandle, EntityTlas, Intersector, Nearest,
+    PathHit, Ray, SceneHit, Triangle, TriangleBlas, Vec3, reference,
 };
 use serde::Serialize;
 use std::process::ExitCode;
@@ -757,6 +757,9 @@ fn dynamic_checks(loaded: &LoadedScene, seed: u64, count: usize) -> Check {
     c
 }
 
+/// Instances the pair check compares with brute force, whose cost grows with their square.
+const MAX_PAIR_INSTANCES: usize = 2000;
+
 /// Where a pair walk reports its pairs.
 type PairSink<'a> = &'a mut dyn FnMut(u32, u32);
 
@@ -767,7 +770,10 @@ type PairSink<'a> = &'a mut dyn FnMut(u32, u32);
 fn pair_checks(loaded: &LoadedScene, meshes: &[Vec<Triangle>]) -> Check {
     let scene = &loaded.scene;
     let mut c = Check::new("pairs vs brute force");
-    let boxes: Vec<Aabb3> = scene.instances().iter().map(|i| i.world_bounds).collect();
+    // Brute force tests every pair: at most the first 2000 instances, in a TLAS of their own.
+    let boxes: Vec<Aabb3> =
+        scene.instances().iter().take(MAX_PAIR_INSTANCES).map(|i| i.world_bounds).collect();
+    let Ok(tlas) = EntityTlas::build(&boxes, scene.tlas().bvh().params()) else { return c };
     let twin = reference::EntityTlas::new(&boxes);
     let sorted_pairs = |f: &dyn Fn(PairSink<'_>)| {
         let mut v = Vec::new();
@@ -775,11 +781,11 @@ fn pair_checks(loaded: &LoadedScene, meshes: &[Vec<Triangle>]) -> Check {
         v.sort_unstable();
         v
     };
-    let own = sorted_pairs(&|f| scene.tlas().for_each_pair(f));
+    let own = sorted_pairs(&|f| tlas.for_each_pair(f));
     c.count(if own == twin.pairs() { Outcome::Agree } else { Outcome::Disagree });
     let b = if scene.bounds().is_valid() { scene.bounds() } else { Aabb3::new(Vec3::ZERO, Vec3::ONE) };
     let turned = Affine3A::from_translation(b.extent() * 0.1) * Affine3A::from_rotation_y(0.3);
-    let across = sorted_pairs(&|f| scene.tlas().for_each_pair_between(scene.tlas(), &turned, f));
+    let across = sorted_pairs(&|f| tlas.for_each_pair_between(&tlas, &turned, f));
     c.count(if across == twin.pairs_between(&twin, &turned) { Outcome::Agree } else { Outcome::Disagree });
     let mut triangle_pairs = 0;
     if let Some(mesh) = meshes.iter().max_by_key(|m| m.len()) {
@@ -800,9 +806,10 @@ fn pair_checks(loaded: &LoadedScene, meshes: &[Vec<Triangle>]) -> Check {
         }
     }
     c.note = format!(
-        "{} instance pairs, {} across a turned copy, {triangle_pairs} triangle pairs of a mesh and its turned copy",
+        "{} instance pairs, {} across a turned copy ({} instances), {triangle_pairs} triangle pairs of a mesh and its turned copy",
         own.len(),
-        across.len()
+        across.len(),
+        boxes.len()
     );
     c
 }

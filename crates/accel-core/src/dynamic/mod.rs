@@ -24,7 +24,8 @@ use std::collections::BinaryHeap;
 /// A handle is a slot and a generation. A removed entity's slot is reused by a later
 /// insert (the most recently freed slot first), with its generation raised, so the old handle stays dead: every method given
 /// it answers [`DynamicError::UnknownHandle`] (or `None`) instead of reaching the new
-/// entity. A slot whose generation would wrap is retired instead of reused.
+/// entity. A slot whose generation would wrap is retired instead of reused. Handles are
+/// only meaningful to the tree that gave them out.
 #[derive(Copy, Clone, Eq, PartialEq, Hash, Debug, PartialOrd, Ord)]
 pub struct EntityHandle {
     slot: u32,
@@ -57,8 +58,9 @@ impl EntityHandle {
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 #[non_exhaustive]
 pub enum DynamicError {
-    /// The handle was removed, belongs to an older occupant of its slot, or was never
-    /// given out by this tree.
+    /// The handle was removed, belongs to an older occupant of its slot, or names a slot
+    /// this tree never gave out. (A handle carries no tree identity: one from another
+    /// tree whose slot and generation match names this tree's entity there.)
     #[error("entity {0:?} is not in the tree")]
     UnknownHandle(EntityHandle),
     /// A fat margin that is not a finite number ≥ 0.

@@ -8,9 +8,10 @@ use crate::{Aabb3, Affine3A};
 use std::ops::Range;
 
 /// Pending node pairs of a self walk. A step on a node with itself pushes three pairs
-/// (left with left, right with right, left with right) and goes on with one, a step on
-/// two nodes pushes two and goes on with one; a path from the root takes at most
-/// `MAX_DEPTH` self steps and `2 · MAX_DEPTH` two-node steps.
+/// (left with left, right with right, left with right) and goes on with one (two left
+/// behind), a step on two nodes pushes two and goes on with one (one left behind); along
+/// any path from the root the pending entries add up to about `2 · MAX_DEPTH + 1`. The
+/// size below leaves room to spare.
 const SELF_STACK: usize = 4 * MAX_DEPTH as usize + 8;
 
 /// Pending node pairs of a walk over two trees: one per step, `2 · MAX_DEPTH` steps.
@@ -47,18 +48,23 @@ impl Placement {
 }
 
 /// The box of `b` under `m` by centre and half extent (the tight box of the transformed
-/// box), widened by a relative 2⁻¹⁶ of its size and position to cover rounding. Empty
-/// and invalid boxes stay empty.
+/// box), widened by a relative 2⁻¹⁶ of every term that went into it — the size, and the
+/// centre and translation before they were added (their sum may cancel to near zero while
+/// its rounding does not) — to cover rounding. Empty and invalid boxes stay empty.
 #[inline]
 fn placed_box(b: &Aabb3, m: &Affine3A) -> Aabb3 {
     if !b.is_valid() {
         return Aabb3::EMPTY;
     }
-    let centre = m.transform_point3(b.centroid());
-    let half = b.extent() * 0.5;
+    // Halves first: `min + max` overflows for boxes near f32's limit.
+    let local = b.min * 0.5 + b.max * 0.5;
+    let half = b.max * 0.5 - b.min * 0.5;
+    let centre = m.transform_point3(local);
     let (c0, c1, c2) = (m.matrix3.x_axis.abs(), m.matrix3.y_axis.abs(), m.matrix3.z_axis.abs());
     let reach = glam::Vec3::from(c0 * half.x + c1 * half.y + c2 * half.z);
-    let pad = (reach + centre.abs()) * (1.0 / 65_536.0);
+    let terms = glam::Vec3::from(c0 * local.x.abs() + c1 * local.y.abs() + c2 * local.z.abs())
+        + glam::Vec3::from(m.translation.abs());
+    let pad = (reach + terms) * (1.0 / 65_536.0);
     Aabb3::new(centre - reach - pad, centre + reach + pad)
 }
 

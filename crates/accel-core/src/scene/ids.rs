@@ -72,6 +72,25 @@ impl Instance {
         Self { mesh, world_from_object, object_from_world, world_bounds }
     }
 
+    /// The transform from `other`'s object space to this instance's: how `other`'s mesh
+    /// lies against this one's (what the scene's triangle pairs test in).
+    ///
+    /// ```
+    /// use accel_core::{Affine3A, BuildParams, SceneBuilder, Vec3};
+    /// let mut builder = SceneBuilder::new(BuildParams::sah());
+    /// let tri = builder.add_mesh(&[Vec3::ZERO, Vec3::X, Vec3::Y], &[[0, 1, 2]])?;
+    /// builder.add_instance(tri, Affine3A::from_translation(Vec3::X))?;
+    /// builder.add_instance(tri, Affine3A::from_translation(Vec3::new(3.0, 0.0, 0.0)))?;
+    /// let scene = builder.build()?;
+    /// let [a, b] = scene.instances() else { unreachable!() };
+    /// assert_eq!(a.object_from_instance(b).transform_point3(Vec3::ZERO), Vec3::new(2.0, 0.0, 0.0));
+    /// # Ok::<(), accel_core::BuildError>(())
+    /// ```
+    #[inline]
+    pub fn object_from_instance(&self, other: &Instance) -> Affine3A {
+        self.object_from_world * other.world_from_object
+    }
+
     /// The world ray `ray` in this instance's object space. The direction is transformed
     /// but not renormalised, so `t` means the same point in both spaces and hits of
     /// different instances compare directly.

@@ -15,7 +15,6 @@ pub use builder::SceneBuilder;
 pub use hit::{PathHit, SceneHit, SceneTriangle};
 pub use ids::{Instance, InstanceId, MeshId};
 pub use nearest::SceneClosestPoint;
-pub(crate) use pairs::relative_placement;
 pub use shape::SceneQueryIter;
 pub(crate) use stats::NoSceneStats;
 pub use stats::{PathStats, SceneStats, SceneTraversalStats};
@@ -132,12 +131,18 @@ impl Scene {
         if let Some(&(mesh, _)) = placements.iter().find(|(mesh, _)| mesh.index() >= self.meshes.len()) {
             return Err(UpdateError::UnknownMesh(mesh));
         }
-        self.instances = placements
+        let placed = placements
             .iter()
             .map(|&(mesh, m)| Instance::new(mesh, m, self.meshes[mesh.index()].bounds()))
             .collect();
+        let (instances, bounds) = (std::mem::replace(&mut self.instances, placed), self.bounds.clone());
         self.bounds.resize(self.instances.len(), Aabb3::EMPTY);
-        self.update_tlas(policy)
+        let report = self.update_tlas(policy);
+        if report.is_err() {
+            // The TLAS is as it was (a failed build changes nothing): so are the instances.
+            (self.instances, self.bounds) = (instances, bounds);
+        }
+        report
     }
 
     /// Refits mesh `mesh` to moved triangles (see [`TriangleBlas::refit`]), then updates

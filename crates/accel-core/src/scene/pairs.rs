@@ -2,7 +2,7 @@
 //! triangles of different instances that intersect (the narrow phase), within one scene
 //! or between two.
 
-use super::{Instance, InstanceId, Scene, SceneTraversalStats, SceneTriangle};
+use super::{InstanceId, Scene, SceneTraversalStats, SceneTriangle};
 use crate::bvh::NoStats;
 use crate::{Affine3A, TraversalStats};
 
@@ -125,13 +125,6 @@ impl Scene {
     }
 }
 
-/// The space of instance `a`'s object from instance `b`'s: how `b`'s mesh is placed
-/// against `a`'s. The one formula the scene and its brute-force twin share.
-#[inline]
-pub(crate) fn relative_placement(a: &Instance, b: &Instance) -> Affine3A {
-    a.object_from_world * b.world_from_object
-}
-
 /// The intersecting triangles of instance `a` of `first` and instance `b` of `second`.
 fn intersecting_triangles<S: TraversalStats>(
     first: &Scene,
@@ -145,7 +138,7 @@ fn intersecting_triangles<S: TraversalStats>(
     let (Some(ma), Some(mb)) = (first.mesh(ia.mesh), second.mesh(ib.mesh)) else { return };
     ma.for_each_intersecting_pair_with_stats(
         mb,
-        &relative_placement(ia, ib),
+        &ia.object_from_instance(ib),
         |ta, tb| f(SceneTriangle { instance: a, triangle: ta }, SceneTriangle { instance: b, triangle: tb }),
         stats,
     );
