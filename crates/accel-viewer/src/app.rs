@@ -57,6 +57,8 @@ struct ShownHeatmap {
     map: Heatmap,
     upload: Arc<OverlayUpload>,
     key: HeatKey,
+    /// The node count `upload`'s top colour stands for.
+    top: u32,
 }
 
 /// What a heatmap depends on: when it changes, the heatmap is traced again.
@@ -220,6 +222,12 @@ impl ViewerApp {
         self.heatmap.as_ref().map(|h| &h.map)
     }
 
+    /// The node count the heatmap's top colour stands for, as last drawn: its own scale,
+    /// or the fixed one ([`crate::HeatScale`]).
+    pub fn heatmap_scale(&self) -> Option<u32> {
+        self.heatmap.as_ref().map(|h| h.top)
+    }
+
     /// Whether the last frame laid the heatmap over the view (the heatmap mode is on and
     /// the heatmap is the current view's).
     pub fn heatmap_drawn(&self) -> bool {
@@ -333,10 +341,19 @@ impl ViewerApp {
         let doc = self.doc.as_ref()?;
         let key = HeatKey { camera: self.camera, size: self.view_size, scene: self.scene_serial };
         let stale = self.heatmap.as_ref().is_none_or(|h| h.key != key);
+        let scale = self.options.heat_scale;
         if stale && !moving {
             let map = Heatmap::trace(&doc.scene, &self.camera, key.size[0], key.size[1]);
-            let upload = OverlayUpload::new(map.width, map.height, map.rgba());
-            self.heatmap = Some(ShownHeatmap { map, upload, key });
+            let top = scale.top(map.scale_top);
+            let upload = OverlayUpload::new(map.width, map.height, map.rgba(top));
+            self.heatmap = Some(ShownHeatmap { map, upload, key, top });
+        } else if let Some(shown) = &mut self.heatmap {
+            // Another scale only colours the same counts again: no trace.
+            let top = scale.top(shown.map.scale_top);
+            if top != shown.top {
+                shown.upload = OverlayUpload::new(shown.map.width, shown.map.height, shown.map.rgba(top));
+                shown.top = top;
+            }
         }
         // The panel keeps showing the last heatmap's figures while the camera moves (its
         // layout does not jump); the view shows it only while it is the view's.
@@ -426,7 +443,7 @@ impl ViewerApp {
             error: self.error.as_deref(),
             warning: self.warning.as_deref(),
             boxes: self.upload.as_ref().map(|u| &u.boxes),
-            heatmap: self.heatmap.as_ref().map(|h| &h.map),
+            heatmap: self.heatmap.as_ref().map(|h| (&h.map, h.top)),
             drawn_boxes: self.drawn_boxes,
             frame_seconds: self.frame_seconds(),
             show_timings: self.show_timings,

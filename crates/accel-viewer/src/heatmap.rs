@@ -62,9 +62,11 @@ impl Heatmap {
         }
     }
 
-    /// The image as RGBA8, on the shared colour ramp ([`heat`]) from 0 to [`Self::scale_top`].
-    pub fn rgba(&self) -> Vec<u8> {
-        let top = self.scale_top as f32;
+    /// The image as RGBA8, on the shared colour ramp ([`heat`]) from 0 to `top` nodes
+    /// (its own scale is [`Self::scale_top`]; a fixed one compares traces); pixels above
+    /// `top` show the top colour.
+    pub fn rgba(&self, top: u32) -> Vec<u8> {
+        let top = top.max(1) as f32;
         self.nodes
             .iter()
             .flat_map(|&n| {
@@ -92,7 +94,7 @@ mod tests {
         camera.frame(&scene.bounds());
         let map = Heatmap::trace(&scene, &camera, 40, 30);
         assert_eq!(map.nodes.len(), 1200);
-        assert_eq!(map.rgba().len(), 4800);
+        assert_eq!(map.rgba(map.scale_top).len(), 4800);
         let centre = (15 * 40 + 20) as usize;
         let ray = camera.ray_through([20.5 / 40.0, 15.5 / 30.0], 40.0 / 30.0);
         let mut stats = SceneStats::default();
@@ -104,6 +106,8 @@ mod tests {
         assert!(map.scale_top <= map.max_nodes && map.scale_top >= map.nodes[0]);
         let top_colour = heat(1.0);
         let hottest = map.nodes.iter().position(|&n| n == map.max_nodes).unwrap();
-        assert_eq!(map.rgba()[4 * hottest..4 * hottest + 3], top_colour);
+        assert_eq!(map.rgba(map.scale_top)[4 * hottest..4 * hottest + 3], top_colour);
+        // On a scale of one node every pixel (each ray tests the root at least) is the top.
+        assert!(map.rgba(1).chunks(4).all(|p| p[..3] == top_colour));
     }
 }

@@ -29,4 +29,4 @@ pub mod render;
 
 pub use app::{Startup, ViewerApp};
 pub use camera::OrbitCamera;
-pub use options::{BoxLayer, BuilderChoice, ColourBy, DepthRange, ViewMode, ViewOptions};
+pub use options::{BoxLayer, BuilderChoice, ColourBy, DepthRange, HeatScale, ViewMode, ViewOptions};

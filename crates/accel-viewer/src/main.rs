@@ -127,6 +127,7 @@ fn startup(args: &Args) -> Startup {
             Mode::Shaded => ViewMode::Shaded,
             Mode::Heatmap => ViewMode::Heatmap,
         },
+        ..ViewOptions::default()
     };
     let sah = !matches!(args.builder, Builder::Median);
     let default_leaf =

@@ -80,6 +80,43 @@ pub enum ViewMode {
     Heatmap,
 }
 
+/// The heatmap's colour scale: what node count its top colour stands for.
+///
+/// By default each trace has its own scale (its 99.5th percentile), which reads best for
+/// one view but changes with every build; a fixed scale keeps one count for every trace,
+/// so that two builders' heatmaps of the same view can be compared colour for colour.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct HeatScale {
+    /// Whether [`Self::max_nodes`] is the scale (true) or each trace its own.
+    pub fixed: bool,
+    /// The node count of the top colour while the scale is fixed. Options survive a
+    /// rebuild, so this count does too.
+    pub max_nodes: u32,
+}
+
+impl HeatScale {
+    /// The largest fixed count the panel offers: far more nodes than any ray of a real
+    /// scene visits.
+    pub const MAX_NODES: u32 = 10_000;
+
+    /// The node count of the top colour for a heatmap whose own scale is `own`.
+    ///
+    /// ```
+    /// use accel_viewer::HeatScale;
+    /// assert_eq!(HeatScale { fixed: false, max_nodes: 40 }.top(75), 75);
+    /// assert_eq!(HeatScale { fixed: true, max_nodes: 40 }.top(75), 40);
+    /// ```
+    pub fn top(self, own: u32) -> u32 {
+        if self.fixed { self.max_nodes.clamp(1, Self::MAX_NODES) } else { own.max(1) }
+    }
+}
+
+impl Default for HeatScale {
+    fn default() -> Self {
+        Self { fixed: false, max_nodes: 100 }
+    }
+}
+
 /// An inclusive range of tree depths, `0` being the root.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct DepthRange {
@@ -218,6 +255,8 @@ pub struct ViewOptions {
     pub xray: bool,
     /// Shaded or heatmap.
     pub mode: ViewMode,
+    /// The heatmap's colour scale.
+    pub heat_scale: HeatScale,
 }
 
 impl Default for ViewOptions {
@@ -229,6 +268,7 @@ impl Default for ViewOptions {
             leaves_only: false,
             xray: true,
             mode: ViewMode::default(),
+            heat_scale: HeatScale::default(),
         }
     }
 }

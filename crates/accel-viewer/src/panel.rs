@@ -10,7 +10,7 @@ use crate::boxes::{BoxSets, LegendRanges};
 use crate::colour::{BLAS_RAMP, Ramp, TLAS_RAMP};
 use crate::document::{Document, TreeFigures};
 use crate::heatmap::Heatmap;
-use crate::options::{BoxLayer, BuilderChoice, ColourBy, DepthRange, ViewMode, ViewOptions};
+use crate::options::{BoxLayer, BuilderChoice, ColourBy, DepthRange, HeatScale, ViewMode, ViewOptions};
 use crate::picking::{self, Pick};
 use accel_core::BuildParams;
 use egui::{Color32, RichText, Ui};
@@ -26,8 +26,8 @@ pub(crate) struct Panel<'a> {
     pub warning: Option<&'a str>,
     /// The open scene's boxes.
     pub boxes: Option<&'a BoxSets>,
-    /// The heatmap on screen.
-    pub heatmap: Option<&'a Heatmap>,
+    /// The heatmap on screen, with the node count its top colour stands for.
+    pub heatmap: Option<(&'a Heatmap, u32)>,
     /// Boxes drawn in the last frame.
     pub drawn_boxes: u32,
     /// Smoothed seconds a frame takes to build and draw (0 before the first frame).
@@ -300,13 +300,30 @@ fn mode_section(p: &mut Panel<'_>, ui: &mut Ui, actions: &mut Vec<PanelAction>) 
             actions.push(PanelAction::ResetView);
         }
     });
-    if let Some(map) = p.heatmap {
+    if let Some((map, top)) = p.heatmap {
         let took = if p.show_timings { format!(" in {:.0} ms", map.seconds * 1e3) } else { String::new() };
         ui.label(format!(
             "nodes visited per pixel (mean {:.1}); {}×{} rays{took}",
             map.mean_nodes, map.width, map.height
         ));
-        colour_bar(ui, Ramp::Heat, "0", &format!("{}+ (99.5%; max {})", map.scale_top, map.max_nodes));
+        // The legend says which scale it is: a fixed one compares builds, the view's own
+        // does not.
+        let which = if p.options.heat_scale.fixed { "fixed scale" } else { "99.5% of this view" };
+        colour_bar(ui, Ramp::Heat, "0", &format!("{top}+ ({which}; max {})", map.max_nodes));
+        let scale = &mut p.options.heat_scale;
+        ui.horizontal(|ui| {
+            let ticked = ui.checkbox(&mut scale.fixed, "fixed scale");
+            if ticked.changed() && scale.fixed {
+                // Fixing the scale keeps the colours on screen; the slider then moves it.
+                scale.max_nodes = top;
+            }
+            ui.add_enabled(
+                scale.fixed,
+                egui::Slider::new(&mut scale.max_nodes, 1..=HeatScale::MAX_NODES)
+                    .logarithmic(true)
+                    .text("max nodes"),
+            );
+        });
     }
     if p.show_timings && p.frame_seconds > 0.0 {
         ui.label(RichText::new(format!("frame: {:.1} ms to build and draw", p.frame_seconds * 1e3)).weak());

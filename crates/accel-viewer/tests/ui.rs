@@ -627,3 +627,34 @@ fn the_depth_ramp_spans_the_chosen_depths() {
         "depth 3 in the ramp's first colour ({low} px), 5 in its last ({high} px)"
     );
 }
+
+/// Issue 20: the heatmap's scale was each trace's own, so two builders could not be
+/// compared on it.
+#[test]
+fn a_fixed_heatmap_scale_stays_across_rebuilds() {
+    let mut h = demo();
+    h.get_by_role_and_label(Role::RadioButton, "heatmap").click_accesskit();
+    settle(&mut h);
+    let own = h.state().heatmap().expect("traced").scale_top;
+    assert_eq!(h.state().heatmap_scale(), Some(own), "by default the scale is the view's own");
+    h.get_by_label_contains("99.5% of this view");
+
+    h.get_by_role_and_label(Role::CheckBox, "fixed scale").click_accesskit();
+    h.run();
+    assert_eq!(h.state().heatmap_scale(), Some(own), "ticking it keeps the scale on screen");
+    h.get_by_role_and_label(Role::Slider, "max nodes").set_value_accesskit(40.0);
+    h.run();
+    assert_eq!(h.state().heatmap_scale(), Some(40));
+    h.get_by_label_contains("40+ (fixed scale");
+
+    h.get_by_role_and_label(Role::RadioButton, "median").click();
+    settle(&mut h);
+    assert!(!h.state().document().expect("open").builder.sah, "rebuilt");
+    let median = h.state().heatmap().expect("traced for the new tree").scale_top;
+    assert_eq!(h.state().heatmap_scale(), Some(40), "the fixed scale stays across the rebuild");
+    h.get_by_label_contains("40+ (fixed scale");
+
+    h.get_by_role_and_label(Role::CheckBox, "fixed scale").click_accesskit();
+    h.run();
+    assert_eq!(h.state().heatmap_scale(), Some(median), "unticked: the view's own scale again");
+}
