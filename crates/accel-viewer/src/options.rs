@@ -42,6 +42,16 @@ impl BoxLayer {
             BoxLayer::Both => "both",
         }
     }
+
+    /// The panel's tooltip: what the choice draws.
+    pub fn hint(self) -> &'static str {
+        match self {
+            BoxLayer::None => "no boxes: the shaded scene only",
+            BoxLayer::Tlas => "the TLAS's boxes, over the instances, in world space",
+            BoxLayer::Blas => "every instance's BLAS boxes, moved into world space",
+            BoxLayer::Both => "the TLAS's boxes and every BLAS's, each with its own colour ramp",
+        }
+    }
 }
 
 /// What colours the boxes.
@@ -66,6 +76,15 @@ impl ColourBy {
             ColourBy::Depth => "depth",
             ColourBy::LeafSize => "leaf size",
             ColourBy::Sah => "SAH contribution",
+        }
+    }
+
+    /// The panel's tooltip: what the colour says.
+    pub fn hint(self) -> &'static str {
+        match self {
+            ColourBy::Depth => "each box coloured by its depth in its tree, over the depths shown",
+            ColourBy::LeafSize => "each leaf coloured by its primitive count; inner nodes grey",
+            ColourBy::Sah => "each box coloured by its share of its tree's SAH cost, on a log scale",
         }
     }
 }

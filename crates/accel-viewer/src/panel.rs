@@ -73,32 +73,39 @@ pub(crate) fn show(mut panel: Panel<'_>, ui: &mut Ui) -> Vec<PanelAction> {
         )
         .weak()
         .small(),
-    );
+    )
+    .on_hover_text("what the mouse and the keys do in the view");
     actions
 }
 
 fn scene_section(p: &mut Panel<'_>, ui: &mut Ui, actions: &mut Vec<PanelAction>) {
     if let Some(doc) = p.document {
-        ui.label(RichText::new(doc.name()).strong());
+        ui.label(RichText::new(doc.name()).strong()).on_hover_text(doc.path.display().to_string());
         ui.label(format!(
             "{} · {} · {} ({} instanced)",
             counted(doc.data.meshes.len(), "mesh", "meshes"),
             counted(doc.data.instances.len(), "instance", "instances"),
             counted(doc.data.mesh_triangle_count(), "triangle", "triangles"),
             doc.data.instanced_triangle_count()
-        ));
+        ))
+        .on_hover_text(
+            "meshes in the file, instances of them in the scene, triangles over the meshes and over \
+             every instance",
+        );
     }
     let mut open = None;
     ui.horizontal(|ui| {
         let field = egui::TextEdit::singleline(&mut *p.path_field)
             .hint_text("scene file (.obj, .gltf, .glb)")
             .desired_width(180.0);
-        let response = ui.add(field);
+        let response = ui
+            .add(field)
+            .on_hover_text("a scene file to open: Enter or Open opens it (or drop a file on the window)");
         let entered = response.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
-        if ui.button("Open").clicked() || entered {
+        if ui.button("Open").on_hover_text("open the file named in the field").clicked() || entered {
             open = Some(Some(PathBuf::from(p.path_field.trim())));
         }
-        if ui.button("Demo").clicked() {
+        if ui.button("Demo").on_hover_text("open the bundled demo scene").clicked() {
             open = Some(None);
         }
     });
@@ -106,10 +113,12 @@ fn scene_section(p: &mut Panel<'_>, ui: &mut Ui, actions: &mut Vec<PanelAction>)
         actions.push(PanelAction::Open(path));
     }
     if let Some(e) = p.error {
-        ui.colored_label(Color32::from_rgb(255, 110, 110), e);
+        ui.colored_label(Color32::from_rgb(255, 110, 110), e)
+            .on_hover_text("the last file or build that failed; the scene shown stayed open");
     }
     if let Some(w) = p.warning {
-        ui.colored_label(Color32::YELLOW, w);
+        ui.colored_label(Color32::YELLOW, w)
+            .on_hover_text("the last file had nothing to show; the scene shown stayed open");
     }
 }
 
@@ -120,75 +129,107 @@ fn counted(n: usize, one: &str, many: &str) -> String {
 
 fn builder_section(p: &mut Panel<'_>, ui: &mut Ui) {
     let builder = &mut *p.builder;
-    ui.label(RichText::new("Builder (TLAS and BLAS)").strong());
+    ui.label(RichText::new("Builder (TLAS and BLAS)").strong())
+        .on_hover_text("how the trees are built; a change rebuilds the scene");
     ui.horizontal(|ui| {
-        ui.radio_value(&mut builder.sah, false, "median");
-        ui.radio_value(&mut builder.sah, true, "binned SAH");
+        ui.radio_value(&mut builder.sah, false, "median").on_hover_text(
+            "split each node at the median of its primitives along its longest axis: a fast build",
+        );
+        ui.radio_value(&mut builder.sah, true, "binned SAH").on_hover_text(
+            "split each node where the surface area heuristic, over binned centres, is lowest: cheaper trees",
+        );
     });
     ui.add_enabled(
         builder.sah,
         egui::Slider::new(&mut builder.bins, BuildParams::MIN_BINS..=BuildParams::MAX_BINS).text("bins"),
-    );
+    )
+    .on_hover_text("SAH candidate splits per axis: more bins, better splits, a slower build");
     ui.add(
         egui::Slider::new(&mut builder.max_leaf_size, 1..=BuildParams::MAX_LEAF_SIZE).text("max leaf size"),
-    );
-    ui.checkbox(&mut builder.reinsertion, "reinsertion (cheaper tree, slower build)");
+    )
+    .on_hover_text("the most primitives a leaf holds");
+    ui.checkbox(&mut builder.reinsertion, "reinsertion (cheaper tree, slower build)")
+        .on_hover_text("after the build, move subtrees to where they lower the SAH cost");
 }
 
 fn figures_section(p: &Panel<'_>, ui: &mut Ui) {
     let Some(doc) = p.document else { return };
-    ui.label(RichText::new("Structure").strong());
-    if p.show_timings {
-        ui.label(format!(
+    ui.label(RichText::new("Structure").strong()).on_hover_text("the figures of the trees shown");
+    let built = if p.show_timings {
+        format!(
             "{} · built in {:.1} ms (loaded in {:.1} ms)",
             doc.builder.describe(),
             doc.build_seconds * 1e3,
             doc.load_seconds * 1e3
-        ));
+        )
     } else {
-        ui.label(doc.builder.describe());
-    }
+        doc.builder.describe()
+    };
+    ui.label(built).on_hover_text("the builder that built the trees shown");
     egui::Grid::new("figures").striped(true).show(ui, |ui| {
         ui.label("");
-        ui.label("TLAS");
-        ui.label("BLAS (all meshes)");
+        ui.label("TLAS").on_hover_text("the top-level tree, over the instances");
+        ui.label("BLAS (all meshes)").on_hover_text("the bottom-level trees, one per mesh, summed");
         ui.end_row();
-        let row = |ui: &mut Ui, name: &str, f: &dyn Fn(&TreeFigures) -> String| {
-            ui.label(name);
-            ui.label(f(&doc.tlas));
-            ui.label(f(&doc.blas));
+        // The row's tooltip goes on its name and on both figures: whichever is hovered.
+        let row = |ui: &mut Ui, name: &str, hint: &str, f: &dyn Fn(&TreeFigures) -> String| {
+            ui.label(name).on_hover_text(hint);
+            ui.label(f(&doc.tlas)).on_hover_text(hint);
+            ui.label(f(&doc.blas)).on_hover_text(hint);
             ui.end_row();
         };
-        row(ui, "trees", &|t| t.trees.to_string());
-        row(ui, "nodes", &|t| t.nodes.to_string());
-        row(ui, "leaves", &|t| t.leaves.to_string());
-        row(ui, "primitives", &|t| t.primitives.to_string());
-        row(ui, "depth", &|t| t.max_depth.to_string());
-        row(ui, "SAH cost", &|t| format!("{:.2}", t.sah_cost));
-        row(ui, "bytes", &|t| format!("{:.1} KiB", t.bytes as f64 / 1024.0));
+        row(ui, "trees", "TLAS: the one tree over the instances; BLAS: one tree per mesh", &|t| {
+            t.trees.to_string()
+        });
+        row(ui, "nodes", "nodes in the trees, inner nodes and leaves", &|t| t.nodes.to_string());
+        row(ui, "leaves", "leaf nodes, which hold the primitives", &|t| t.leaves.to_string());
+        row(
+            ui,
+            "primitives",
+            "TLAS: instances in the tree; BLAS: triangles in the trees (unusable ones are left out)",
+            &|t| t.primitives.to_string(),
+        );
+        row(ui, "depth", "the deepest leaf, the root being depth 0", &|t| t.max_depth.to_string());
+        row(
+            ui,
+            "SAH cost",
+            "the surface area heuristic's cost of a ray through the tree (lower is cheaper); BLAS: \
+             weighted by triangles",
+            &|t| format!("{:.2}", t.sah_cost),
+        );
+        row(
+            ui,
+            "bytes",
+            "memory the structures take (BLAS: the tree, its wide view and the triangles its walks read)",
+            &|t| format!("{:.1} KiB", t.bytes as f64 / 1024.0),
+        );
     });
 }
 
 fn boxes_section(p: &mut Panel<'_>, ui: &mut Ui) {
     let options = &mut *p.options;
-    ui.label(RichText::new("Boxes").strong());
+    ui.label(RichText::new("Boxes").strong()).on_hover_text("the tree's bounding boxes drawn over the scene");
     ui.horizontal(|ui| {
         for layer in BoxLayer::ALL {
-            ui.radio_value(&mut options.layer, layer, layer.label());
+            ui.radio_value(&mut options.layer, layer, layer.label()).on_hover_text(layer.hint());
         }
     });
     ui.horizontal(|ui| {
-        ui.label("colour by");
+        ui.label("colour by").on_hover_text("what the boxes' colours say");
         for by in ColourBy::ALL {
-            ui.radio_value(&mut options.colour_by, by, by.label());
+            ui.radio_value(&mut options.colour_by, by, by.label()).on_hover_text(by.hint());
         }
     });
     let deepest = p.boxes.map_or(0, |boxes| boxes.max_depth(options.layer));
     let DepthRange { mut first, mut last } = options.depth;
     first = first.min(deepest);
     last = last.min(deepest);
-    let from = ui.add(egui::Slider::new(&mut first, 0..=deepest).text("depth from"));
-    let to = ui.add(egui::Slider::new(&mut last, 0..=deepest).text("depth to"));
+    let from = ui
+        .add(egui::Slider::new(&mut first, 0..=deepest).text("depth from"))
+        .on_hover_text("the shallowest depth drawn (0: the root)");
+    let to = ui
+        .add(egui::Slider::new(&mut last, 0..=deepest).text("depth to"))
+        .on_hover_text("the deepest depth drawn (the right end: every depth, whatever the tree)");
     if from.changed() || to.changed() {
         // Moving one end past the other drags the other along.
         if from.changed() && first > last {
@@ -200,10 +241,14 @@ fn boxes_section(p: &mut Panel<'_>, ui: &mut Ui) {
         options.depth = DepthRange { first, last: if last == deepest { u32::MAX } else { last } };
     }
     ui.horizontal(|ui| {
-        ui.checkbox(&mut options.leaves_only, "leaves only");
-        ui.checkbox(&mut options.xray, "through geometry");
+        ui.checkbox(&mut options.leaves_only, "leaves only")
+            .on_hover_text("draw only the leaves' boxes, not the inner nodes'");
+        ui.checkbox(&mut options.xray, "through geometry").on_hover_text(
+            "draw the boxes over the triangles (off: the triangles hide the boxes behind them)",
+        );
     });
-    ui.label(format!("boxes drawn: {}", p.drawn_boxes));
+    ui.label(format!("boxes drawn: {}", p.drawn_boxes))
+        .on_hover_text("boxes the last frame drew (fewer, the shallow ones, while the camera moves)");
     if let Some(boxes) = p.boxes {
         if let Some(doc) = p.document
             && boxes.blas_instances_shown < doc.data.instances.len()
@@ -215,6 +260,9 @@ fn boxes_section(p: &mut Panel<'_>, ui: &mut Ui) {
                     boxes.blas_instances_shown,
                     doc.data.instances.len()
                 ),
+            )
+            .on_hover_text(
+                "so many boxes would stall the view: the other instances' BLAS boxes are left out",
             );
         }
         let layers = [
@@ -246,8 +294,9 @@ fn boxes_section(p: &mut Panel<'_>, ui: &mut Ui) {
 
 /// The colour bar of `ramp` with its two ends.
 fn colour_bar(ui: &mut Ui, ramp: Ramp, low: &str, high: &str) {
-    let (rect, _) =
+    let (rect, response) =
         ui.allocate_exact_size(egui::vec2(ui.available_width().min(260.0), 12.0), egui::Sense::hover());
+    response.on_hover_text(format!("the colour ramp, from {low} at the left to {high} at the right"));
     let steps = 48;
     for k in 0..steps {
         let [r, g, b] = ramp.at(k as f32 / (steps - 1) as f32);
@@ -274,17 +323,20 @@ fn box_legend(
 ) {
     match by {
         ColourBy::Depth => {
-            ui.label(format!("{name} depth"));
+            ui.label(format!("{name} depth")).on_hover_text("the colours of the depths drawn");
             let (first, last) = depths.into_inner();
             let low = if first == 0 { "0 (root)".to_owned() } else { first.to_string() };
             colour_bar(ui, ramp, &low, &last.to_string());
         }
         ColourBy::LeafSize => {
-            ui.label(format!("{name} leaf size (inner nodes grey)"));
+            ui.label(format!("{name} leaf size (inner nodes grey)"))
+                .on_hover_text("the colours of the leaves' primitive counts, up to the largest leaf");
             colour_bar(ui, ramp, "1", &legend.max_leaf_size.max(1).to_string());
         }
         ColourBy::Sah => {
-            ui.label(format!("{name} SAH contribution (log)"));
+            ui.label(format!("{name} SAH contribution (log)")).on_hover_text(
+                "the colours of the boxes' shares of the tree's SAH cost, smallest to largest",
+            );
             colour_bar(ui, ramp, &format!("{:.1e}", legend.sah.0), &format!("{:.2}", legend.sah.1));
         }
     }
@@ -292,9 +344,11 @@ fn box_legend(
 
 fn mode_section(p: &mut Panel<'_>, ui: &mut Ui, actions: &mut Vec<PanelAction>) {
     ui.horizontal(|ui| {
-        ui.label(RichText::new("View").strong());
-        ui.radio_value(&mut p.options.mode, ViewMode::Shaded, "shaded");
-        ui.radio_value(&mut p.options.mode, ViewMode::Heatmap, "heatmap");
+        ui.label(RichText::new("View").strong()).on_hover_text("how the scene itself is drawn");
+        ui.radio_value(&mut p.options.mode, ViewMode::Shaded, "shaded")
+            .on_hover_text("the shaded triangles, with the boxes chosen over them");
+        ui.radio_value(&mut p.options.mode, ViewMode::Heatmap, "heatmap")
+            .on_hover_text("each pixel coloured by the nodes its primary ray visited (TLAS and BLAS)");
         // Here, not with the key help at the panel's foot, which a tall panel scrolls away.
         if ui.button("Reset view").on_hover_text("the scene's default view (F, Home or R)").clicked() {
             actions.push(PanelAction::ResetView);
@@ -305,14 +359,18 @@ fn mode_section(p: &mut Panel<'_>, ui: &mut Ui, actions: &mut Vec<PanelAction>) 
         ui.label(format!(
             "nodes visited per pixel (mean {:.1}); {}×{} rays{took}",
             map.mean_nodes, map.width, map.height
-        ));
+        ))
+        .on_hover_text("one ray per pixel, traced again when the camera stops or the scene is rebuilt");
         // The legend says which scale it is: a fixed one compares builds, the view's own
         // does not.
         let which = if p.options.heat_scale.fixed { "fixed scale" } else { "99.5% of this view" };
         colour_bar(ui, Ramp::Heat, "0", &format!("{top}+ ({which}; max {})", map.max_nodes));
         let scale = &mut p.options.heat_scale;
         ui.horizontal(|ui| {
-            let ticked = ui.checkbox(&mut scale.fixed, "fixed scale");
+            let ticked = ui.checkbox(&mut scale.fixed, "fixed scale").on_hover_text(
+                "keep one scale across views and rebuilds, so that builders can be compared (off: each \
+                 trace's own 99.5th percentile)",
+            );
             if ticked.changed() && scale.fixed {
                 // Fixing the scale keeps the colours on screen; the slider then moves it.
                 scale.max_nodes = top;
@@ -322,11 +380,13 @@ fn mode_section(p: &mut Panel<'_>, ui: &mut Ui, actions: &mut Vec<PanelAction>) 
                 egui::Slider::new(&mut scale.max_nodes, 1..=HeatScale::MAX_NODES)
                     .logarithmic(true)
                     .text("max nodes"),
-            );
+            )
+            .on_hover_text("the node count of the top colour while the scale is fixed");
         });
     }
     if p.show_timings && p.frame_seconds > 0.0 {
-        ui.label(RichText::new(format!("frame: {:.1} ms to build and draw", p.frame_seconds * 1e3)).weak());
+        ui.label(RichText::new(format!("frame: {:.1} ms to build and draw", p.frame_seconds * 1e3)).weak())
+            .on_hover_text("the median work of the last frames, not the idle time between them");
     }
 }
 
@@ -339,9 +399,11 @@ pub(crate) fn show_pick(pick: Option<&Pick>, ui: &mut Ui) -> Vec<PanelAction> {
 }
 
 fn pick_section(pick: Option<&Pick>, ui: &mut Ui, actions: &mut Vec<PanelAction>) {
-    ui.label(RichText::new("Picked ray").strong());
+    ui.label(RichText::new("Picked ray").strong())
+        .on_hover_text("the ray cast by the last click in the view, and what it visited");
     let Some(p) = pick else {
-        ui.label(RichText::new("click the scene to cast a ray").weak());
+        ui.label(RichText::new("click the scene to cast a ray").weak())
+            .on_hover_text("a click in the view casts a ray through that point");
         return;
     };
     match &p.hit {
@@ -351,20 +413,25 @@ fn pick_section(pick: Option<&Pick>, ui: &mut Ui, actions: &mut Vec<PanelAction>
             } else {
                 format!("mesh {} ({})", h.mesh, h.mesh_name)
             };
-            ui.label(format!("hit: instance {}, {mesh}, triangle {}", h.hit.instance, h.hit.hit.triangle));
+            ui.label(format!("hit: instance {}, {mesh}, triangle {}", h.hit.instance, h.hit.hit.triangle))
+                .on_hover_text("the closest triangle the ray hit");
             ui.label(format!(
                 "t = {:.4}, point ({:.3}, {:.3}, {:.3})",
                 h.hit.hit.t, h.point.x, h.point.y, h.point.z
-            ));
+            ))
+            .on_hover_text("the distance along the ray, and the hit point in world space");
         }
         None => {
-            ui.label("no hit");
+            ui.label("no hit").on_hover_text("the ray left the scene without hitting a triangle");
         }
     }
     ui.label(format!(
         "TLAS: {} nodes tested, {} entered, {} leaves, {} instance tests",
         p.tlas.nodes_visited, p.tlas_nodes, p.tlas.leaves_visited, p.tlas.primitive_tests
-    ));
+    ))
+    .on_hover_text(
+        "TLAS nodes whose box the ray was tested against, those it entered, and its instance tests",
+    );
     ui.label(format!(
         "BLAS ({} instances): {} nodes tested, {} entered, {} leaves, {} triangle tests",
         p.instances_entered,
@@ -372,17 +439,23 @@ fn pick_section(pick: Option<&Pick>, ui: &mut Ui, actions: &mut Vec<PanelAction>
         p.blas_nodes,
         p.blas.leaves_visited,
         p.blas.primitive_tests
-    ));
+    ))
+    .on_hover_text("the same over every BLAS the ray entered, with its triangle tests");
     ui.horizontal_wrapped(|ui| {
         let key = |ui: &mut Ui, rgb: [u8; 3], text: &str| {
-            ui.colored_label(Color32::from_rgb(rgb[0], rgb[1], rgb[2]), RichText::new(text).small());
+            ui.colored_label(Color32::from_rgb(rgb[0], rgb[1], rgb[2]), RichText::new(text).small())
+                .on_hover_text("the colour of the ray's boxes in the view");
         };
         key(ui, picking::TLAS_VISITED, "TLAS entered");
         key(ui, picking::BLAS_VISITED, "BLAS entered");
         key(ui, picking::LEAF_TESTED, "leaf tested");
         key(ui, picking::HIT, "hit leaf, triangle");
     });
-    if ui.button("Clear ray").clicked() {
+    if ui
+        .button("Clear ray")
+        .on_hover_text("forget the picked ray: the tree's boxes light up again")
+        .clicked()
+    {
         actions.push(PanelAction::ClearPick);
     }
 }

@@ -8,7 +8,7 @@
 
 use accel_viewer::{BoxLayer, Startup, ViewMode, ViewerApp};
 use egui::accesskit::Role;
-use egui_kittest::kittest::Queryable;
+use egui_kittest::kittest::{NodeT, Queryable};
 use egui_kittest::{Harness, SnapshotOptions};
 
 const SIZE: [f32; 2] = [1000.0, 840.0];
@@ -657,4 +657,63 @@ fn a_fixed_heatmap_scale_stays_across_rebuilds() {
     h.get_by_role_and_label(Role::CheckBox, "fixed scale").click_accesskit();
     h.run();
     assert_eq!(h.state().heatmap_scale(), Some(median), "unticked: the view's own scale again");
+}
+
+/// Issue 20: nothing in the panel said what it was.
+#[test]
+fn every_control_and_figure_in_the_panel_has_a_tooltip() {
+    let mut h = demo();
+    h.get_by_role_and_label(Role::RadioButton, "heatmap").click_accesskit();
+    settle(&mut h);
+    let centre = h.state().view_rect().center();
+    click_at(&mut h, centre);
+    assert!(h.state().pick().is_some());
+    let interactive = [
+        Role::Button,
+        Role::CheckBox,
+        Role::RadioButton,
+        Role::Slider,
+        Role::SpinButton,
+        Role::TextInput,
+        Role::ComboBox,
+        Role::Switch,
+    ];
+    let undescribed = |h: &Harness<'_, ViewerApp>| {
+        let described =
+            |n: &egui_kittest::kittest::AccessKitNode<'_>| n.description().is_some_and(|d| !d.is_empty());
+        // A slider's number field is the other half of the slider (egui labels both with the
+        // slider's text, and its tooltip shows over either): the slider's tooltip covers it.
+        let described_sliders: Vec<Option<String>> = h
+            .query_all_by(move |n| n.role() == Role::Slider && described(n))
+            .map(|n| n.accesskit_node().label())
+            .collect();
+        h.query_all_by(move |n| interactive.contains(&n.role()) && !described(n))
+            .map(|n| (n.accesskit_node().role(), n.accesskit_node().label()))
+            .filter(|(role, label)| !(*role == Role::SpinButton && described_sliders.contains(label)))
+            .map(|(role, label)| format!("{role:?} {label:?}"))
+            .collect::<Vec<_>>()
+    };
+    let controls = h.query_all_by(move |n| interactive.contains(&n.role())).count();
+    assert!(controls > 20, "the panel's controls: {controls}");
+    assert_eq!(undescribed(&h), Vec::<String>::new(), "controls without a tooltip");
+    // The median builder disables the bins slider: still described.
+    h.get_by_role_and_label(Role::RadioButton, "median").click();
+    h.run();
+    assert_eq!(undescribed(&h), Vec::<String>::new(), "controls without a tooltip (median)");
+
+    // The figures: each row of the structure table, and the legends.
+    for figure in ["trees", "nodes", "leaves", "primitives", "depth", "SAH cost", "bytes", "BLAS depth"] {
+        let nodes: Vec<_> = h.query_all_by_label(figure).collect();
+        assert!(!nodes.is_empty(), "{figure:?} shown");
+        for node in nodes {
+            let described = node.accesskit_node().description().is_some_and(|d| !d.is_empty());
+            assert!(described, "{figure:?}: no tooltip");
+        }
+    }
+    let drawn = h.get_by_label_contains("boxes drawn");
+    assert!(drawn.accesskit_node().description().is_some_and(|d| !d.is_empty()), "boxes drawn: no tooltip");
+    // And a tooltip shows when hovered.
+    h.get_by_label("leaves only").hover();
+    h.run();
+    h.get_by_label_contains("only the leaves");
 }
