@@ -50,6 +50,11 @@ pub struct TreeFigures {
     pub leaves: usize,
     /// Primitives in the trees.
     pub primitives: usize,
+    /// Primitives the builds were given but left out as unusable (`Bvh::excluded`): for a
+    /// BLAS, triangles that are degenerate (no area), have a NaN or infinite corner, or lie
+    /// beyond the coordinate range; for the TLAS, instances whose box is not valid. With
+    /// [`Self::primitives`] they make the count the file gave.
+    pub excluded: usize,
     /// Deepest leaf (root = 0).
     pub max_depth: u32,
     /// SAH cost (accel's formula, `BvhStats::sah_cost`), weighted by primitive count over
@@ -71,6 +76,7 @@ impl TreeFigures {
         self.nodes += s.nodes;
         self.leaves += s.leaves;
         self.primitives += s.primitives;
+        self.excluded += s.excluded;
         self.max_depth = self.max_depth.max(s.max_depth);
         self.bytes += bytes;
         let after = weight(self);

@@ -166,6 +166,7 @@ fn figures_section(p: &Panel<'_>, ui: &mut Ui) {
         doc.builder.describe()
     };
     ui.label(built).on_hover_text("the builder that built the trees shown");
+    excluded_note(doc, ui);
     egui::Grid::new("figures").striped(true).show(ui, |ui| {
         ui.label("");
         ui.label("TLAS").on_hover_text("the top-level tree, over the instances");
@@ -204,6 +205,29 @@ fn figures_section(p: &Panel<'_>, ui: &mut Ui) {
             &|t| format!("{:.1} KiB", t.bytes as f64 / 1024.0),
         );
     });
+}
+
+/// Says why the trees hold fewer primitives than the scene has triangles (or instances),
+/// where they do: without it the figures look like a miscount.
+fn excluded_note(doc: &Document, ui: &mut Ui) {
+    let notes = [
+        (
+            doc.blas.excluded,
+            "triangle",
+            "triangles",
+            "of the BLASes: degenerate (no area), NaN or out of range",
+        ),
+        (doc.tlas.excluded, "instance", "instances", "of the TLAS: their boxes are not valid"),
+    ];
+    for (n, one, many, why) in notes {
+        if n > 0 {
+            ui.colored_label(Color32::YELLOW, format!("{} left out {why}", counted(n, one, many)))
+                .on_hover_text(
+                    "primitives a tree cannot use are left out of its build and never hit; the \
+                     primitives row counts the rest",
+                );
+        }
+    }
 }
 
 fn boxes_section(p: &mut Panel<'_>, ui: &mut Ui) {

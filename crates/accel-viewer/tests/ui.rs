@@ -717,3 +717,24 @@ fn every_control_and_figure_in_the_panel_has_a_tooltip() {
     h.run();
     h.get_by_label_contains("only the leaves");
 }
+
+/// Issue 20: the panel counted fewer BLAS primitives than the scene had triangles, and did
+/// not say why.
+#[test]
+fn triangles_left_out_of_the_blas_are_counted_and_explained() {
+    // A good triangle, one with three points on a line, one with a NaN corner.
+    let dir = write_temp(
+        "excluded",
+        &[("bad.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 2 0 0\nv nan 0 1\nf 1 2 3\nf 1 2 4\nf 1 3 5\n")],
+    );
+    let mut h = demo();
+    assert_eq!(h.state().document().expect("open").blas.excluded, 0);
+    assert!(h.query_by_label_contains("left out").is_none(), "nothing to explain for the demo");
+    open_in_panel(&mut h, &dir.join("bad.obj"));
+    let doc = h.state().document().expect("bad.obj opens: one usable triangle");
+    assert_eq!(doc.name(), "bad.obj");
+    assert_eq!(doc.data.mesh_triangle_count(), 3);
+    assert_eq!((doc.blas.primitives, doc.blas.excluded), (1, 2));
+    h.get_by_label_contains("2 triangles left out");
+    let _ = std::fs::remove_dir_all(&dir);
+}
