@@ -38,6 +38,12 @@ pub const SETTLE_SECONDS: f64 = 0.15;
 /// around them still reads.
 pub const PICK_DIM: f32 = 0.3;
 
+/// The side panel's width (points) when the window has room for it: its rows fit unwrapped.
+pub const PANEL_WIDTH: f32 = 330.0;
+
+/// The narrowest the side panel can be dragged: its rows wrap down to it.
+pub const PANEL_MIN_WIDTH: f32 = 140.0;
+
 /// Frames whose median is the panel's frame time ([`ViewerApp::frame_seconds`]).
 pub const FRAMES_TIMED: usize = 15;
 
@@ -104,6 +110,8 @@ pub struct ViewerApp {
     frame_work: VecDeque<f64>,
     /// The integration's measure of the previous frame's work, to be counted next.
     reported_frame: Option<f64>,
+    /// Whether the side panel is shown (false: hidden to a strip with a button).
+    panel_open: bool,
 }
 
 impl ViewerApp {
@@ -134,6 +142,7 @@ impl ViewerApp {
             moved_at: None,
             frame_work: VecDeque::with_capacity(FRAMES_TIMED),
             reported_frame: None,
+            panel_open: true,
         };
         app.open(startup.scene.as_deref());
         app
@@ -407,21 +416,34 @@ impl ViewerApp {
     /// The panel, then the view.
     fn frame(&mut self, ui: &mut egui::Ui) {
         self.take_dropped_files(ui.ctx());
-        let actions = egui::Panel::left("controls")
+        // At most half the window at first (a 420-point window is not four fifths panel); the
+        // user drags its edge to resize it, or hides it.
+        let window = ui.available_width();
+        let expanded = egui::Panel::left("controls")
             .resizable(true)
-            .default_size(300.0)
-            .show(ui, |ui| {
-                // The picked ray's readout is pinned to the panel's foot, outside the scroll
-                // area: the sections above it are taller than a 1280×800 window, and a
-                // readout scrolled out of sight is one the user never sees change.
-                let mut actions = egui::Panel::bottom("picked ray")
-                    .show(ui, |ui| panel::show_pick(self.pick.as_ref(), ui))
-                    .inner;
-                actions
-                    .extend(egui::ScrollArea::vertical().show(ui, |ui| panel::show(self.panel(), ui)).inner);
-                actions
-            })
-            .inner;
+            .default_size(PANEL_WIDTH.min(0.5 * window))
+            .min_size(PANEL_MIN_WIDTH);
+        let collapsed = egui::Panel::left("controls hidden").resizable(false).exact_size(28.0);
+        let mut open = self.panel_open;
+        let actions = egui::Panel::show_switched(ui, &mut open, collapsed, expanded, |ui, expanded| {
+            if !expanded {
+                let show = ui.button("»").on_hover_text("show the panel").clicked();
+                return if show { vec![PanelAction::TogglePanel] } else { Vec::new() };
+            }
+            // The picked ray's readout is pinned to the panel's foot, outside the scroll
+            // area: the sections above it are taller than a 1280×800 window, and a readout
+            // scrolled out of sight is one the user never sees change.
+            let mut actions = egui::Panel::bottom("picked ray")
+                .show(ui, |ui| panel::show_pick(self.pick.as_ref(), ui))
+                .inner;
+            // Both ways: rows that cannot wrap (a slider with its text, the figures' table)
+            // scroll sideways in a narrow panel rather than hold it wide.
+            actions.extend(egui::ScrollArea::both().show(ui, |ui| panel::show(self.panel(), ui)).inner);
+            actions
+        })
+        .inner;
+        // A double click on the edge flips it too.
+        self.panel_open = open;
         if !actions.is_empty() {
             for action in actions {
                 self.apply(action);
@@ -459,6 +481,7 @@ impl ViewerApp {
             PanelAction::Open(path) => self.open(path.as_deref()),
             PanelAction::ClearPick => self.clear_pick(),
             PanelAction::ResetView => self.reset_view(),
+            PanelAction::TogglePanel => self.panel_open = !self.panel_open,
         }
     }
 

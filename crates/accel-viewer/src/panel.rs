@@ -51,12 +51,21 @@ pub(crate) enum PanelAction {
     ClearPick,
     /// Return the camera to the scene's default view.
     ResetView,
+    /// Hide the side panel, or show it again.
+    TogglePanel,
 }
 
 /// Shows the panel's sections; returns what was asked of the app, in the order asked.
 pub(crate) fn show(mut panel: Panel<'_>, ui: &mut Ui) -> Vec<PanelAction> {
     let mut actions = Vec::new();
-    ui.heading("accel viewer");
+    ui.horizontal(|ui| {
+        ui.heading("accel viewer");
+        ui.with_layout(egui::Layout::right_to_left(egui::Align::Center), |ui| {
+            if ui.button("«").on_hover_text("hide the panel (drag its edge to resize it)").clicked() {
+                actions.push(PanelAction::TogglePanel);
+            }
+        });
+    });
     scene_section(&mut panel, ui, &mut actions);
     ui.separator();
     builder_section(&mut panel, ui);
@@ -78,26 +87,61 @@ pub(crate) fn show(mut panel: Panel<'_>, ui: &mut Ui) -> Vec<PanelAction> {
     actions
 }
 
+/// Shows `add` in a band `rows` text rows high whatever it holds, cut to the band: the
+/// controls below stay put as a summary or a message comes, goes or changes length (the
+/// tooltips hold the whole text).
+fn fixed_rows(ui: &mut Ui, rows: usize, add: impl FnOnce(&mut Ui)) {
+    let row = ui.text_style_height(&egui::TextStyle::Body);
+    let height = rows as f32 * row + (rows.saturating_sub(1)) as f32 * ui.spacing().item_spacing.y;
+    let (rect, _) = ui.allocate_exact_size(egui::vec2(ui.available_width(), height), egui::Sense::hover());
+    let mut band =
+        ui.new_child(egui::UiBuilder::new().max_rect(rect).layout(egui::Layout::top_down(egui::Align::Min)));
+    band.set_clip_rect(rect.intersect(ui.clip_rect()));
+    add(&mut band);
+}
+
 fn scene_section(p: &mut Panel<'_>, ui: &mut Ui, actions: &mut Vec<PanelAction>) {
+    fixed_rows(ui, 2, |ui| summary(p, ui));
+    open_row(p, ui, actions);
+    fixed_rows(ui, 2, |ui| {
+        // At most one at a time: an open that fails clears the warning, and one that warns
+        // clears the error.
+        if let Some(e) = p.error {
+            ui.add(egui::Label::new(RichText::new(e).color(Color32::from_rgb(255, 110, 110))).wrap())
+                .on_hover_text(format!("{e}\n\nThe scene shown stayed open."));
+        } else if let Some(w) = p.warning {
+            ui.add(egui::Label::new(RichText::new(w).color(Color32::YELLOW)).wrap())
+                .on_hover_text(format!("{w}\n\nThe file had nothing to show; the scene shown stayed open."));
+        }
+    });
+}
+
+/// The open scene's name and counts, one row each.
+fn summary(p: &Panel<'_>, ui: &mut Ui) {
     if let Some(doc) = p.document {
-        ui.label(RichText::new(doc.name()).strong()).on_hover_text(doc.path.display().to_string());
-        ui.label(format!(
+        ui.add(egui::Label::new(RichText::new(doc.name()).strong()).truncate())
+            .on_hover_text(doc.path.display().to_string());
+        let counts = format!(
             "{} · {} · {} ({} instanced)",
             counted(doc.data.meshes.len(), "mesh", "meshes"),
             counted(doc.data.instances.len(), "instance", "instances"),
             counted(doc.data.mesh_triangle_count(), "triangle", "triangles"),
             doc.data.instanced_triangle_count()
-        ))
-        .on_hover_text(
+        );
+        ui.add(egui::Label::new(counts).truncate()).on_hover_text(
             "meshes in the file, instances of them in the scene, triangles over the meshes and over \
              every instance",
         );
     }
+}
+
+/// The file field with its Open and Demo buttons.
+fn open_row(p: &mut Panel<'_>, ui: &mut Ui, actions: &mut Vec<PanelAction>) {
     let mut open = None;
-    ui.horizontal(|ui| {
+    ui.horizontal_wrapped(|ui| {
         let field = egui::TextEdit::singleline(&mut *p.path_field)
             .hint_text("scene file (.obj, .gltf, .glb)")
-            .desired_width(180.0);
+            .desired_width(ui.available_width().min(180.0));
         let response = ui
             .add(field)
             .on_hover_text("a scene file to open: Enter or Open opens it (or drop a file on the window)");
@@ -112,14 +156,6 @@ fn scene_section(p: &mut Panel<'_>, ui: &mut Ui, actions: &mut Vec<PanelAction>)
     if let Some(path) = open {
         actions.push(PanelAction::Open(path));
     }
-    if let Some(e) = p.error {
-        ui.colored_label(Color32::from_rgb(255, 110, 110), e)
-            .on_hover_text("the last file or build that failed; the scene shown stayed open");
-    }
-    if let Some(w) = p.warning {
-        ui.colored_label(Color32::YELLOW, w)
-            .on_hover_text("the last file had nothing to show; the scene shown stayed open");
-    }
 }
 
 /// `n` and the noun in its number: "1 mesh", "2 meshes".
@@ -131,7 +167,7 @@ fn builder_section(p: &mut Panel<'_>, ui: &mut Ui) {
     let builder = &mut *p.builder;
     ui.label(RichText::new("Builder (TLAS and BLAS)").strong())
         .on_hover_text("how the trees are built; a change rebuilds the scene");
-    ui.horizontal(|ui| {
+    ui.horizontal_wrapped(|ui| {
         ui.radio_value(&mut builder.sah, false, "median").on_hover_text(
             "split each node at the median of its primitives along its longest axis: a fast build",
         );
@@ -233,12 +269,12 @@ fn excluded_note(doc: &Document, ui: &mut Ui) {
 fn boxes_section(p: &mut Panel<'_>, ui: &mut Ui) {
     let options = &mut *p.options;
     ui.label(RichText::new("Boxes").strong()).on_hover_text("the tree's bounding boxes drawn over the scene");
-    ui.horizontal(|ui| {
+    ui.horizontal_wrapped(|ui| {
         for layer in BoxLayer::ALL {
             ui.radio_value(&mut options.layer, layer, layer.label()).on_hover_text(layer.hint());
         }
     });
-    ui.horizontal(|ui| {
+    ui.horizontal_wrapped(|ui| {
         ui.label("colour by").on_hover_text("what the boxes' colours say");
         for by in ColourBy::ALL {
             ui.radio_value(&mut options.colour_by, by, by.label()).on_hover_text(by.hint());
@@ -264,7 +300,7 @@ fn boxes_section(p: &mut Panel<'_>, ui: &mut Ui) {
         }
         options.depth = DepthRange { first, last: if last == deepest { u32::MAX } else { last } };
     }
-    ui.horizontal(|ui| {
+    ui.horizontal_wrapped(|ui| {
         ui.checkbox(&mut options.leaves_only, "leaves only")
             .on_hover_text("draw only the leaves' boxes, not the inner nodes'");
         ui.checkbox(&mut options.xray, "through geometry").on_hover_text(
@@ -367,7 +403,7 @@ fn box_legend(
 }
 
 fn mode_section(p: &mut Panel<'_>, ui: &mut Ui, actions: &mut Vec<PanelAction>) {
-    ui.horizontal(|ui| {
+    ui.horizontal_wrapped(|ui| {
         ui.label(RichText::new("View").strong()).on_hover_text("how the scene itself is drawn");
         ui.radio_value(&mut p.options.mode, ViewMode::Shaded, "shaded")
             .on_hover_text("the shaded triangles, with the boxes chosen over them");

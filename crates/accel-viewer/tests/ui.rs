@@ -738,3 +738,57 @@ fn triangles_left_out_of_the_blas_are_counted_and_explained() {
     h.get_by_label_contains("2 triangles left out");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Issue 20: the side panel took 80% of a 420×300 window and could not be narrowed or
+/// hidden, and the controls jumped as the error line came and went.
+#[test]
+fn the_panel_can_be_narrowed_and_hidden_and_its_controls_stay_put() {
+    let size = [420.0, 300.0];
+    let mut h = harness_sized(Startup::default(), size);
+    let view = h.state().view_rect();
+    assert!(view.width() >= 0.4 * size[0], "the view gets room by default: {view:?}");
+
+    // Drag the panel's edge to the left.
+    let edge = egui::pos2(view.min.x - 1.0, 150.0);
+    h.hover_at(edge);
+    h.run();
+    h.drag_at(edge);
+    h.run();
+    h.hover_at(edge - egui::vec2(60.0, 0.0));
+    h.run();
+    h.drop_at(edge - egui::vec2(60.0, 0.0));
+    h.run();
+    let narrowed = h.state().view_rect();
+    assert!(narrowed.min.x < view.min.x - 40.0, "narrowed from {view:?} to {narrowed:?}");
+
+    // Hide it, and bring it back.
+    h.get_by_role_and_label(Role::Button, "«").click();
+    h.run();
+    let hidden = h.state().view_rect();
+    assert!(hidden.width() > 0.9 * size[0], "the view takes the window: {hidden:?}");
+    assert!(h.query_by_label("median").is_none(), "the controls are hidden");
+    h.get_by_role_and_label(Role::Button, "»").click();
+    h.run();
+    h.get_by_role_and_label(Role::RadioButton, "median");
+    let _ = h.state().view_rect();
+
+    // The controls stay put as the scene summary, an error and a warning come and go.
+    let dir = write_temp(
+        "steady",
+        &[("quad.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n"), ("empty.obj", "")],
+    );
+    let mut h = demo();
+    let at = |h: &Harness<'_, ViewerApp>| h.get_by_role_and_label(Role::RadioButton, "median").rect();
+    let before = at(&h);
+    let long = dir.join("a/very/long/path/to/a/scene/that/does/not/exist/anywhere/at/all/missing.obj");
+    open_in_panel(&mut h, &long);
+    assert!(h.state().error().is_some());
+    assert_eq!(at(&h), before, "an error line");
+    open_in_panel(&mut h, &dir.join("empty.obj"));
+    assert!(h.state().warning().is_some());
+    assert_eq!(at(&h), before, "a warning line");
+    open_in_panel(&mut h, &dir.join("quad.obj"));
+    assert!(h.state().error().is_none() && h.state().warning().is_none());
+    assert_eq!(at(&h), before, "another scene's summary");
+    let _ = std::fs::remove_dir_all(&dir);
+}
