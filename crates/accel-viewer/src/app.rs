@@ -112,6 +112,8 @@ pub struct ViewerApp {
     reported_frame: Option<f64>,
     /// Whether the side panel is shown (false: hidden to a strip with a button).
     panel_open: bool,
+    /// The window title last asked of the integration.
+    title: Option<String>,
 }
 
 impl ViewerApp {
@@ -143,6 +145,7 @@ impl ViewerApp {
             frame_work: VecDeque::with_capacity(FRAMES_TIMED),
             reported_frame: None,
             panel_open: true,
+            title: None,
         };
         app.open(startup.scene.as_deref());
         app
@@ -209,6 +212,12 @@ impl ViewerApp {
     /// The open scene.
     pub fn document(&self) -> Option<&Document> {
         self.doc.as_ref()
+    }
+
+    /// The window title the app last asked for (`ViewportCommand::Title`): the open
+    /// scene's name, `None` before the first frame.
+    pub fn title(&self) -> Option<&str> {
+        self.title.as_deref()
     }
 
     /// The last error (a scene that failed to open or build).
@@ -456,6 +465,21 @@ impl ViewerApp {
             self.apply_builder();
         }
         egui::CentralPanel::no_frame().show(ui, |ui| self.view(ui));
+        self.update_title(ui.ctx());
+    }
+
+    /// The window's title: the open scene's name, so that two viewers side by side (two
+    /// builders, two scenes) can be told apart. Asked only when it changes: the
+    /// integration sets the title on every command it gets.
+    fn update_title(&mut self, ctx: &egui::Context) {
+        let title = match &self.doc {
+            Some(doc) => format!("{} — accel viewer", doc.name()),
+            None => "accel viewer".to_owned(),
+        };
+        if self.title.as_deref() != Some(title.as_str()) {
+            ctx.send_viewport_cmd(egui::ViewportCommand::Title(title.clone()));
+            self.title = Some(title);
+        }
     }
 
     /// What the panel shows and edits this frame.

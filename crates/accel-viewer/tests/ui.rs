@@ -792,3 +792,32 @@ fn the_panel_can_be_narrowed_and_hidden_and_its_controls_stay_put() {
     assert_eq!(at(&h), before, "another scene's summary");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The window title the last frame asked for, if it asked.
+fn title_asked(h: &Harness<'_, ViewerApp>) -> Option<String> {
+    h.output().viewport_output.get(&egui::ViewportId::ROOT).and_then(|v| {
+        v.commands.iter().rev().find_map(|c| match c {
+            egui::ViewportCommand::Title(t) => Some(t.clone()),
+            _ => None,
+        })
+    })
+}
+
+/// Issue 20: the window's title did not name the scene.
+#[test]
+fn the_window_title_names_the_scene() {
+    let mut h = Harness::builder().with_size(SIZE).wgpu().build_eframe(|cc| {
+        let state = cc.wgpu_render_state.as_ref().expect("kittest's wgpu renderer gives a render state");
+        ViewerApp::new(state, Startup::default())
+    });
+    // The harness ran its first frames as it was built: the command has gone by.
+    assert_eq!(h.state().title(), Some("demo.glb — accel viewer"));
+    h.step();
+    assert_eq!(title_asked(&h), None, "asked once, not every frame");
+
+    let dir = write_temp("title", &[("quad.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n")]);
+    h.state_mut().open(Some(&dir.join("quad.obj")));
+    h.step();
+    assert_eq!(title_asked(&h).as_deref(), Some("quad.obj — accel viewer"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
