@@ -38,6 +38,12 @@ pub const SETTLE_SECONDS: f64 = 0.15;
 /// around them still reads.
 pub const PICK_DIM: f32 = 0.3;
 
+/// The side panel's width (points) when the window has room for it: its rows fit unwrapped.
+pub const PANEL_WIDTH: f32 = 330.0;
+
+/// The narrowest the side panel can be dragged: its rows wrap down to it.
+pub const PANEL_MIN_WIDTH: f32 = 140.0;
+
 /// Frames whose median is the panel's frame time ([`ViewerApp::frame_seconds`]).
 pub const FRAMES_TIMED: usize = 15;
 
@@ -57,6 +63,8 @@ struct ShownHeatmap {
     map: Heatmap,
     upload: Arc<OverlayUpload>,
     key: HeatKey,
+    /// The node count `upload`'s top colour stands for.
+    top: u32,
 }
 
 /// What a heatmap depends on: when it changes, the heatmap is traced again.
@@ -102,6 +110,10 @@ pub struct ViewerApp {
     frame_work: VecDeque<f64>,
     /// The integration's measure of the previous frame's work, to be counted next.
     reported_frame: Option<f64>,
+    /// Whether the side panel is shown (false: hidden to a strip with a button).
+    panel_open: bool,
+    /// The window title last asked of the integration.
+    title: Option<String>,
 }
 
 impl ViewerApp {
@@ -132,6 +144,8 @@ impl ViewerApp {
             moved_at: None,
             frame_work: VecDeque::with_capacity(FRAMES_TIMED),
             reported_frame: None,
+            panel_open: true,
+            title: None,
         };
         app.open(startup.scene.as_deref());
         app
@@ -200,6 +214,12 @@ impl ViewerApp {
         self.doc.as_ref()
     }
 
+    /// The window title the app last asked for (`ViewportCommand::Title`): the open
+    /// scene's name, `None` before the first frame.
+    pub fn title(&self) -> Option<&str> {
+        self.title.as_deref()
+    }
+
     /// The last error (a scene that failed to open or build).
     pub fn error(&self) -> Option<&str> {
         self.error.as_deref()
@@ -218,6 +238,12 @@ impl ViewerApp {
     /// The heatmap on screen: nodes per pixel and its scale.
     pub fn heatmap(&self) -> Option<&Heatmap> {
         self.heatmap.as_ref().map(|h| &h.map)
+    }
+
+    /// The node count the heatmap's top colour stands for, as last drawn: its own scale,
+    /// or the fixed one ([`crate::HeatScale`]).
+    pub fn heatmap_scale(&self) -> Option<u32> {
+        self.heatmap.as_ref().map(|h| h.top)
     }
 
     /// Whether the last frame laid the heatmap over the view (the heatmap mode is on and
@@ -333,10 +359,19 @@ impl ViewerApp {
         let doc = self.doc.as_ref()?;
         let key = HeatKey { camera: self.camera, size: self.view_size, scene: self.scene_serial };
         let stale = self.heatmap.as_ref().is_none_or(|h| h.key != key);
+        let scale = self.options.heat_scale;
         if stale && !moving {
             let map = Heatmap::trace(&doc.scene, &self.camera, key.size[0], key.size[1]);
-            let upload = OverlayUpload::new(map.width, map.height, map.rgba());
-            self.heatmap = Some(ShownHeatmap { map, upload, key });
+            let top = scale.top(map.scale_top);
+            let upload = OverlayUpload::new(map.width, map.height, map.rgba(top));
+            self.heatmap = Some(ShownHeatmap { map, upload, key, top });
+        } else if let Some(shown) = &mut self.heatmap {
+            // Another scale only colours the same counts again: no trace.
+            let top = scale.top(shown.map.scale_top);
+            if top != shown.top {
+                shown.upload = OverlayUpload::new(shown.map.width, shown.map.height, shown.map.rgba(top));
+                shown.top = top;
+            }
         }
         // The panel keeps showing the last heatmap's figures while the camera moves (its
         // layout does not jump); the view shows it only while it is the view's.
@@ -390,21 +425,34 @@ impl ViewerApp {
     /// The panel, then the view.
     fn frame(&mut self, ui: &mut egui::Ui) {
         self.take_dropped_files(ui.ctx());
-        let actions = egui::Panel::left("controls")
+        // At most half the window at first (a 420-point window is not four fifths panel); the
+        // user drags its edge to resize it, or hides it.
+        let window = ui.available_width();
+        let expanded = egui::Panel::left("controls")
             .resizable(true)
-            .default_size(300.0)
-            .show(ui, |ui| {
-                // The picked ray's readout is pinned to the panel's foot, outside the scroll
-                // area: the sections above it are taller than a 1280×800 window, and a
-                // readout scrolled out of sight is one the user never sees change.
-                let mut actions = egui::Panel::bottom("picked ray")
-                    .show(ui, |ui| panel::show_pick(self.pick.as_ref(), ui))
-                    .inner;
-                actions
-                    .extend(egui::ScrollArea::vertical().show(ui, |ui| panel::show(self.panel(), ui)).inner);
-                actions
-            })
-            .inner;
+            .default_size(PANEL_WIDTH.min(0.5 * window))
+            .min_size(PANEL_MIN_WIDTH);
+        let collapsed = egui::Panel::left("controls hidden").resizable(false).exact_size(28.0);
+        let mut open = self.panel_open;
+        let actions = egui::Panel::show_switched(ui, &mut open, collapsed, expanded, |ui, expanded| {
+            if !expanded {
+                let show = ui.button("»").on_hover_text("show the panel").clicked();
+                return if show { vec![PanelAction::TogglePanel] } else { Vec::new() };
+            }
+            // The picked ray's readout is pinned to the panel's foot, outside the scroll
+            // area: the sections above it are taller than a 1280×800 window, and a readout
+            // scrolled out of sight is one the user never sees change.
+            let mut actions = egui::Panel::bottom("picked ray")
+                .show(ui, |ui| panel::show_pick(self.pick.as_ref(), ui))
+                .inner;
+            // Both ways: rows that cannot wrap (a slider with its text, the figures' table)
+            // scroll sideways in a narrow panel rather than hold it wide.
+            actions.extend(egui::ScrollArea::both().show(ui, |ui| panel::show(self.panel(), ui)).inner);
+            actions
+        })
+        .inner;
+        // A double click on the edge flips it too.
+        self.panel_open = open;
         if !actions.is_empty() {
             for action in actions {
                 self.apply(action);
@@ -417,6 +465,21 @@ impl ViewerApp {
             self.apply_builder();
         }
         egui::CentralPanel::no_frame().show(ui, |ui| self.view(ui));
+        self.update_title(ui.ctx());
+    }
+
+    /// The window's title: the open scene's name, so that two viewers side by side (two
+    /// builders, two scenes) can be told apart. Asked only when it changes: the
+    /// integration sets the title on every command it gets.
+    fn update_title(&mut self, ctx: &egui::Context) {
+        let title = match &self.doc {
+            Some(doc) => format!("{} — accel viewer", doc.name()),
+            None => "accel viewer".to_owned(),
+        };
+        if self.title.as_deref() != Some(title.as_str()) {
+            ctx.send_viewport_cmd(egui::ViewportCommand::Title(title.clone()));
+            self.title = Some(title);
+        }
     }
 
     /// What the panel shows and edits this frame.
@@ -426,7 +489,7 @@ impl ViewerApp {
             error: self.error.as_deref(),
             warning: self.warning.as_deref(),
             boxes: self.upload.as_ref().map(|u| &u.boxes),
-            heatmap: self.heatmap.as_ref().map(|h| &h.map),
+            heatmap: self.heatmap.as_ref().map(|h| (&h.map, h.top)),
             drawn_boxes: self.drawn_boxes,
             frame_seconds: self.frame_seconds(),
             show_timings: self.show_timings,
@@ -442,6 +505,7 @@ impl ViewerApp {
             PanelAction::Open(path) => self.open(path.as_deref()),
             PanelAction::ClearPick => self.clear_pick(),
             PanelAction::ResetView => self.reset_view(),
+            PanelAction::TogglePanel => self.panel_open = !self.panel_open,
         }
     }
 

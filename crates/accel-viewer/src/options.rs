@@ -42,6 +42,16 @@ impl BoxLayer {
             BoxLayer::Both => "both",
         }
     }
+
+    /// The panel's tooltip: what the choice draws.
+    pub fn hint(self) -> &'static str {
+        match self {
+            BoxLayer::None => "no boxes: the shaded scene only",
+            BoxLayer::Tlas => "the TLAS's boxes, over the instances, in world space",
+            BoxLayer::Blas => "every instance's BLAS boxes, moved into world space",
+            BoxLayer::Both => "the TLAS's boxes and every BLAS's, each with its own colour ramp",
+        }
+    }
 }
 
 /// What colours the boxes.
@@ -68,6 +78,15 @@ impl ColourBy {
             ColourBy::Sah => "SAH contribution",
         }
     }
+
+    /// The panel's tooltip: what the colour says.
+    pub fn hint(self) -> &'static str {
+        match self {
+            ColourBy::Depth => "each box coloured by its depth in its tree, over the depths shown",
+            ColourBy::LeafSize => "each leaf coloured by its primitive count; inner nodes grey",
+            ColourBy::Sah => "each box coloured by its share of its tree's SAH cost, on a log scale",
+        }
+    }
 }
 
 /// How the scene itself is drawn.
@@ -78,6 +97,43 @@ pub enum ViewMode {
     Shaded,
     /// The traversal-cost image of the view (nodes visited per pixel) over the scene.
     Heatmap,
+}
+
+/// The heatmap's colour scale: what node count its top colour stands for.
+///
+/// By default each trace has its own scale (its 99.5th percentile), which reads best for
+/// one view but changes with every build; a fixed scale keeps one count for every trace,
+/// so that two builders' heatmaps of the same view can be compared colour for colour.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct HeatScale {
+    /// Whether [`Self::max_nodes`] is the scale (true) or each trace its own.
+    pub fixed: bool,
+    /// The node count of the top colour while the scale is fixed. Options survive a
+    /// rebuild, so this count does too.
+    pub max_nodes: u32,
+}
+
+impl HeatScale {
+    /// The largest fixed count the panel offers: far more nodes than any ray of a real
+    /// scene visits.
+    pub const MAX_NODES: u32 = 10_000;
+
+    /// The node count of the top colour for a heatmap whose own scale is `own`.
+    ///
+    /// ```
+    /// use accel_viewer::HeatScale;
+    /// assert_eq!(HeatScale { fixed: false, max_nodes: 40 }.top(75), 75);
+    /// assert_eq!(HeatScale { fixed: true, max_nodes: 40 }.top(75), 40);
+    /// ```
+    pub fn top(self, own: u32) -> u32 {
+        if self.fixed { self.max_nodes.clamp(1, Self::MAX_NODES) } else { own.max(1) }
+    }
+}
+
+impl Default for HeatScale {
+    fn default() -> Self {
+        Self { fixed: false, max_nodes: 100 }
+    }
 }
 
 /// An inclusive range of tree depths, `0` being the root.
@@ -218,6 +274,8 @@ pub struct ViewOptions {
     pub xray: bool,
     /// Shaded or heatmap.
     pub mode: ViewMode,
+    /// The heatmap's colour scale.
+    pub heat_scale: HeatScale,
 }
 
 impl Default for ViewOptions {
@@ -229,6 +287,7 @@ impl Default for ViewOptions {
             leaves_only: false,
             xray: true,
             mode: ViewMode::default(),
+            heat_scale: HeatScale::default(),
         }
     }
 }

@@ -8,7 +8,7 @@
 
 use accel_viewer::{BoxLayer, Startup, ViewMode, ViewerApp};
 use egui::accesskit::Role;
-use egui_kittest::kittest::Queryable;
+use egui_kittest::kittest::{NodeT, Queryable};
 use egui_kittest::{Harness, SnapshotOptions};
 
 const SIZE: [f32; 2] = [1000.0, 840.0];
@@ -626,4 +626,198 @@ fn the_depth_ramp_spans_the_chosen_depths() {
         low > 200 && high > 200,
         "depth 3 in the ramp's first colour ({low} px), 5 in its last ({high} px)"
     );
+}
+
+/// Issue 20: the heatmap's scale was each trace's own, so two builders could not be
+/// compared on it.
+#[test]
+fn a_fixed_heatmap_scale_stays_across_rebuilds() {
+    let mut h = demo();
+    h.get_by_role_and_label(Role::RadioButton, "heatmap").click_accesskit();
+    settle(&mut h);
+    let own = h.state().heatmap().expect("traced").scale_top;
+    assert_eq!(h.state().heatmap_scale(), Some(own), "by default the scale is the view's own");
+    h.get_by_label_contains("99.5% of this view");
+
+    h.get_by_role_and_label(Role::CheckBox, "fixed scale").click_accesskit();
+    h.run();
+    assert_eq!(h.state().heatmap_scale(), Some(own), "ticking it keeps the scale on screen");
+    h.get_by_role_and_label(Role::Slider, "max nodes").set_value_accesskit(40.0);
+    h.run();
+    assert_eq!(h.state().heatmap_scale(), Some(40));
+    h.get_by_label_contains("40+ (fixed scale");
+
+    h.get_by_role_and_label(Role::RadioButton, "median").click();
+    settle(&mut h);
+    assert!(!h.state().document().expect("open").builder.sah, "rebuilt");
+    let median = h.state().heatmap().expect("traced for the new tree").scale_top;
+    assert_eq!(h.state().heatmap_scale(), Some(40), "the fixed scale stays across the rebuild");
+    h.get_by_label_contains("40+ (fixed scale");
+
+    h.get_by_role_and_label(Role::CheckBox, "fixed scale").click_accesskit();
+    h.run();
+    assert_eq!(h.state().heatmap_scale(), Some(median), "unticked: the view's own scale again");
+}
+
+/// Issue 20: nothing in the panel said what it was.
+#[test]
+fn every_control_and_figure_in_the_panel_has_a_tooltip() {
+    let mut h = demo();
+    h.get_by_role_and_label(Role::RadioButton, "heatmap").click_accesskit();
+    settle(&mut h);
+    let centre = h.state().view_rect().center();
+    click_at(&mut h, centre);
+    assert!(h.state().pick().is_some());
+    let interactive = [
+        Role::Button,
+        Role::CheckBox,
+        Role::RadioButton,
+        Role::Slider,
+        Role::SpinButton,
+        Role::TextInput,
+        Role::ComboBox,
+        Role::Switch,
+    ];
+    let undescribed = |h: &Harness<'_, ViewerApp>| {
+        let described =
+            |n: &egui_kittest::kittest::AccessKitNode<'_>| n.description().is_some_and(|d| !d.is_empty());
+        // A slider's number field is the other half of the slider (egui labels both with the
+        // slider's text, and its tooltip shows over either): the slider's tooltip covers it.
+        let described_sliders: Vec<Option<String>> = h
+            .query_all_by(move |n| n.role() == Role::Slider && described(n))
+            .map(|n| n.accesskit_node().label())
+            .collect();
+        h.query_all_by(move |n| interactive.contains(&n.role()) && !described(n))
+            .map(|n| (n.accesskit_node().role(), n.accesskit_node().label()))
+            .filter(|(role, label)| !(*role == Role::SpinButton && described_sliders.contains(label)))
+            .map(|(role, label)| format!("{role:?} {label:?}"))
+            .collect::<Vec<_>>()
+    };
+    let controls = h.query_all_by(move |n| interactive.contains(&n.role())).count();
+    assert!(controls > 20, "the panel's controls: {controls}");
+    assert_eq!(undescribed(&h), Vec::<String>::new(), "controls without a tooltip");
+    // The median builder disables the bins slider: still described.
+    h.get_by_role_and_label(Role::RadioButton, "median").click();
+    h.run();
+    assert_eq!(undescribed(&h), Vec::<String>::new(), "controls without a tooltip (median)");
+
+    // The figures: each row of the structure table, and the legends.
+    for figure in ["trees", "nodes", "leaves", "primitives", "depth", "SAH cost", "bytes", "BLAS depth"] {
+        let nodes: Vec<_> = h.query_all_by_label(figure).collect();
+        assert!(!nodes.is_empty(), "{figure:?} shown");
+        for node in nodes {
+            let described = node.accesskit_node().description().is_some_and(|d| !d.is_empty());
+            assert!(described, "{figure:?}: no tooltip");
+        }
+    }
+    let drawn = h.get_by_label_contains("boxes drawn");
+    assert!(drawn.accesskit_node().description().is_some_and(|d| !d.is_empty()), "boxes drawn: no tooltip");
+    // And a tooltip shows when hovered.
+    h.get_by_label("leaves only").hover();
+    h.run();
+    h.get_by_label_contains("only the leaves");
+}
+
+/// Issue 20: the panel counted fewer BLAS primitives than the scene had triangles, and did
+/// not say why.
+#[test]
+fn triangles_left_out_of_the_blas_are_counted_and_explained() {
+    // A good triangle, one with three points on a line, one with a NaN corner.
+    let dir = write_temp(
+        "excluded",
+        &[("bad.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 2 0 0\nv nan 0 1\nf 1 2 3\nf 1 2 4\nf 1 3 5\n")],
+    );
+    let mut h = demo();
+    assert_eq!(h.state().document().expect("open").blas.excluded, 0);
+    assert!(h.query_by_label_contains("left out").is_none(), "nothing to explain for the demo");
+    open_in_panel(&mut h, &dir.join("bad.obj"));
+    let doc = h.state().document().expect("bad.obj opens: one usable triangle");
+    assert_eq!(doc.name(), "bad.obj");
+    assert_eq!(doc.data.mesh_triangle_count(), 3);
+    assert_eq!((doc.blas.primitives, doc.blas.excluded), (1, 2));
+    h.get_by_label_contains("2 triangles left out");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Issue 20: the side panel took 80% of a 420×300 window and could not be narrowed or
+/// hidden, and the controls jumped as the error line came and went.
+#[test]
+fn the_panel_can_be_narrowed_and_hidden_and_its_controls_stay_put() {
+    let size = [420.0, 300.0];
+    let mut h = harness_sized(Startup::default(), size);
+    let view = h.state().view_rect();
+    assert!(view.width() >= 0.4 * size[0], "the view gets room by default: {view:?}");
+
+    // Drag the panel's edge to the left.
+    let edge = egui::pos2(view.min.x - 1.0, 150.0);
+    h.hover_at(edge);
+    h.run();
+    h.drag_at(edge);
+    h.run();
+    h.hover_at(edge - egui::vec2(60.0, 0.0));
+    h.run();
+    h.drop_at(edge - egui::vec2(60.0, 0.0));
+    h.run();
+    let narrowed = h.state().view_rect();
+    assert!(narrowed.min.x < view.min.x - 40.0, "narrowed from {view:?} to {narrowed:?}");
+
+    // Hide it, and bring it back.
+    h.get_by_role_and_label(Role::Button, "«").click();
+    h.run();
+    let hidden = h.state().view_rect();
+    assert!(hidden.width() > 0.9 * size[0], "the view takes the window: {hidden:?}");
+    assert!(h.query_by_label("median").is_none(), "the controls are hidden");
+    h.get_by_role_and_label(Role::Button, "»").click();
+    h.run();
+    h.get_by_role_and_label(Role::RadioButton, "median");
+    let _ = h.state().view_rect();
+
+    // The controls stay put as the scene summary, an error and a warning come and go.
+    let dir = write_temp(
+        "steady",
+        &[("quad.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n"), ("empty.obj", "")],
+    );
+    let mut h = demo();
+    let at = |h: &Harness<'_, ViewerApp>| h.get_by_role_and_label(Role::RadioButton, "median").rect();
+    let before = at(&h);
+    let long = dir.join("a/very/long/path/to/a/scene/that/does/not/exist/anywhere/at/all/missing.obj");
+    open_in_panel(&mut h, &long);
+    assert!(h.state().error().is_some());
+    assert_eq!(at(&h), before, "an error line");
+    open_in_panel(&mut h, &dir.join("empty.obj"));
+    assert!(h.state().warning().is_some());
+    assert_eq!(at(&h), before, "a warning line");
+    open_in_panel(&mut h, &dir.join("quad.obj"));
+    assert!(h.state().error().is_none() && h.state().warning().is_none());
+    assert_eq!(at(&h), before, "another scene's summary");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The window title the last frame asked for, if it asked.
+fn title_asked(h: &Harness<'_, ViewerApp>) -> Option<String> {
+    h.output().viewport_output.get(&egui::ViewportId::ROOT).and_then(|v| {
+        v.commands.iter().rev().find_map(|c| match c {
+            egui::ViewportCommand::Title(t) => Some(t.clone()),
+            _ => None,
+        })
+    })
+}
+
+/// Issue 20: the window's title did not name the scene.
+#[test]
+fn the_window_title_names_the_scene() {
+    let mut h = Harness::builder().with_size(SIZE).wgpu().build_eframe(|cc| {
+        let state = cc.wgpu_render_state.as_ref().expect("kittest's wgpu renderer gives a render state");
+        ViewerApp::new(state, Startup::default())
+    });
+    // The harness ran its first frames as it was built: the command has gone by.
+    assert_eq!(h.state().title(), Some("demo.glb — accel viewer"));
+    h.step();
+    assert_eq!(title_asked(&h), None, "asked once, not every frame");
+
+    let dir = write_temp("title", &[("quad.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n")]);
+    h.state_mut().open(Some(&dir.join("quad.obj")));
+    h.step();
+    assert_eq!(title_asked(&h).as_deref(), Some("quad.obj — accel viewer"));
+    let _ = std::fs::remove_dir_all(&dir);
 }
