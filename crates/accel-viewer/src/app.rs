@@ -13,8 +13,8 @@ use crate::options::{BuilderChoice, ColourBy, ViewMode, ViewOptions};
 use crate::panel::{self, Panel, PanelAction};
 use crate::picking::{Pick, pick};
 use crate::render::{
-    BoxDraw, BoxStyle, FrameRequest, FrameUniforms, HighlightUpload, OverlayUpload, SceneRenderer,
-    SceneUpload, ViewCallback,
+    BoxDraw, BoxStyle, FrameRequest, FrameUniforms, HighlightUpload, OverlayUpload, RenderStats,
+    SceneRenderer, SceneUpload, ViewCallback,
 };
 use egui::{PointerButton, Rect, Sense};
 use std::collections::VecDeque;
@@ -114,6 +114,8 @@ pub struct ViewerApp {
     panel_open: bool,
     /// The window title last asked of the integration.
     title: Option<String>,
+    /// The renderer's counters (it lives in egui-wgpu's callback resources).
+    render_stats: Arc<RenderStats>,
 }
 
 impl ViewerApp {
@@ -122,6 +124,7 @@ impl ViewerApp {
     /// empty with the error shown in the panel.
     pub fn new(render_state: &egui_wgpu::RenderState, startup: Startup) -> Self {
         let renderer = SceneRenderer::new(&render_state.device, render_state.target_format);
+        let render_stats = renderer.stats();
         render_state.renderer.write().callback_resources.insert(renderer);
         let mut app = Self {
             doc: None,
@@ -146,6 +149,7 @@ impl ViewerApp {
             reported_frame: None,
             panel_open: true,
             title: None,
+            render_stats,
         };
         app.open(startup.scene.as_deref());
         app
@@ -260,6 +264,11 @@ impl ViewerApp {
     /// Triangles the view draws per frame.
     pub fn drawn_triangles(&self) -> u64 {
         self.upload.as_ref().map_or(0, |u| u.geometry.drawn_triangles())
+    }
+
+    /// What the renderer has done: how often it drew the view and uploaded the boxes.
+    pub fn render_stats(&self) -> &RenderStats {
+        &self.render_stats
     }
 
     /// The box sets of the open scene.

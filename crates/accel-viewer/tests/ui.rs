@@ -821,3 +821,37 @@ fn the_window_title_names_the_scene() {
     assert_eq!(title_asked(&h).as_deref(), Some("quad.obj — accel viewer"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Issue 20: a pick showed 1.5–2.2 s after the click with the demo's 285k boxes drawn:
+/// every frame drew them all again, also the hover and press frames before the click
+/// (about 0.65 s each on lavapipe), so the click's frame waited behind them. Frames that
+/// leave the view as it was now draw nothing; the click's frame draws the pick, and never
+/// uploads the boxes again.
+#[test]
+fn only_a_frame_that_changes_the_view_draws_it_again() {
+    let mut h = demo();
+    h.render().expect("kittest renders with wgpu");
+    let stats = |h: &Harness<'_, ViewerApp>| {
+        let s = h.state().render_stats();
+        (s.view_renders(), s.box_uploads())
+    };
+    let frame = |h: &mut Harness<'_, ViewerApp>| {
+        h.step();
+        h.render().expect("kittest renders with wgpu");
+    };
+    let (renders, uploads) = stats(&h);
+    assert!(renders > 0 && uploads == 1, "{renders} renders, {uploads} uploads");
+    assert!(h.state().drawn_boxes() > 200_000, "every box is drawn: {}", h.state().drawn_boxes());
+    let centre = h.state().view_rect().center();
+    for i in 0..3 {
+        h.hover_at(centre + egui::vec2(i as f32, 0.0));
+        frame(&mut h);
+    }
+    h.drag_at(centre);
+    frame(&mut h);
+    assert_eq!(stats(&h), (renders, uploads), "hovering and pressing leave the view as it was");
+    h.drop_at(centre);
+    frame(&mut h);
+    assert!(h.state().pick().is_some(), "the release is a click: it picks");
+    assert_eq!(stats(&h), (renders + 1, uploads), "the click's own frame draws the pick, once");
+}

@@ -2,7 +2,9 @@
 //! meshes, line boxes, highlight, heatmap overlay), then copies that picture into whatever
 //! pass shows it — egui's, in the window and in headless frames alike. Scene buffers are
 //! uploaded once per build (the frame only says which ranges to draw), the highlight once
-//! per pick, the heatmap once per trace.
+//! per pick, the heatmap once per trace. The picture itself is drawn again only when what
+//! it shows changes: egui runs a frame for every hover, press and panel tooltip, and with
+//! every box of a big scene drawn one picture takes a software renderer most of a second.
 
 mod callback;
 
@@ -29,6 +31,27 @@ static NEXT_GENERATION: AtomicU64 = AtomicU64::new(1);
 /// A fresh id for an upload, so the renderer can tell a new one from the one it holds.
 fn next_generation() -> u64 {
     NEXT_GENERATION.fetch_add(1, Ordering::Relaxed)
+}
+
+/// What the renderer has done since it was made, counted so that tests can tell a frame
+/// that drew the view again (or uploaded the boxes again) from one that showed the last
+/// picture. Shared with the app through [`SceneRenderer::stats`].
+#[derive(Debug, Default)]
+pub struct RenderStats {
+    view_renders: AtomicU64,
+    box_uploads: AtomicU64,
+}
+
+impl RenderStats {
+    /// Times the view's picture was drawn (one render pass over meshes and boxes).
+    pub fn view_renders(&self) -> u64 {
+        self.view_renders.load(Ordering::Relaxed)
+    }
+
+    /// Times the scene's box buffer (every box of both levels) was uploaded.
+    pub fn box_uploads(&self) -> u64 {
+        self.box_uploads.load(Ordering::Relaxed)
+    }
 }
 
 /// What a build gives the GPU: the meshes and every box, uploaded once.
@@ -177,6 +200,33 @@ pub struct FrameRequest {
     pub overlay: Option<Arc<OverlayUpload>>,
 }
 
+/// Everything the view's picture depends on, so that a frame asking for the same picture
+/// as the last one drawn copies the retained one instead of drawing it again.
+#[derive(Clone, Debug, PartialEq)]
+struct PictureKey {
+    size: [u32; 2],
+    uniforms: FrameUniforms,
+    scene: Option<u64>,
+    box_draws: Vec<BoxDraw>,
+    xray: bool,
+    highlight: Option<u64>,
+    overlay: Option<u64>,
+}
+
+impl PictureKey {
+    fn of(frame: &FrameRequest) -> Self {
+        Self {
+            size: frame.size,
+            uniforms: frame.uniforms,
+            scene: frame.scene.as_ref().map(|s| s.generation),
+            box_draws: frame.box_draws.clone(),
+            xray: frame.xray,
+            highlight: frame.highlight.as_ref().map(|h| h.generation),
+            overlay: frame.overlay.as_ref().map(|o| o.generation),
+        }
+    }
+}
+
 struct SceneBuffers {
     generation: u64,
     positions: wgpu::Buffer,
@@ -225,6 +275,9 @@ pub struct SceneRenderer {
     highlight: Option<HighlightBuffer>,
     overlay: Option<OverlayTexture>,
     target: Option<Target>,
+    /// What the picture in `target` shows; `None` before the first or after a resize.
+    drawn: Option<PictureKey>,
+    stats: Arc<RenderStats>,
 }
 
 fn buffer_with(device: &wgpu::Device, label: &str, bytes: &[u8], usage: wgpu::BufferUsages) -> wgpu::Buffer {
@@ -477,7 +530,15 @@ impl SceneRenderer {
             highlight: None,
             overlay: None,
             target: None,
+            drawn: None,
+            stats: Arc::default(),
         }
+    }
+
+    /// The renderer's counters, shared: they keep counting after the renderer moves into
+    /// egui-wgpu's callback resources.
+    pub fn stats(&self) -> Arc<RenderStats> {
+        self.stats.clone()
     }
 
     fn picture_bind_group(&self, device: &wgpu::Device, view: &wgpu::TextureView) -> wgpu::BindGroup {
@@ -497,6 +558,7 @@ impl SceneRenderer {
         }
         let g = &upload.geometry;
         let vertex = wgpu::BufferUsages::VERTEX;
+        self.stats.box_uploads.fetch_add(1, Ordering::Relaxed);
         self.scene = Some(SceneBuffers {
             generation: upload.generation,
             positions: buffer_with(device, "positions", bytemuck::cast_slice(&g.positions), vertex),
@@ -597,10 +659,32 @@ impl SceneRenderer {
             .create_view(&wgpu::TextureViewDescriptor::default());
         let bind_group = self.picture_bind_group(device, &colour);
         self.target = Some(Target { size, colour, depth, bind_group });
+        // A new texture holds no picture yet.
+        self.drawn = None;
+    }
+
+    /// Uploads what changed and records the view's render pass into `encoder`, unless the
+    /// picture drawn last is the one `frame` asks for: then [`Self::paint`] shows that one
+    /// again. Only what the picture shows counts, so a hover or a press in the view (a
+    /// frame each) costs a copy, and the frame after a click starts at once and draws the
+    /// pick, rather than queueing behind full redraws of an unchanged view.
+    pub fn prepare(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        encoder: &mut wgpu::CommandEncoder,
+        frame: &FrameRequest,
+    ) {
+        let key = PictureKey::of(frame);
+        if self.target.is_some() && self.drawn.as_ref() == Some(&key) {
+            return;
+        }
+        self.render(device, queue, encoder, frame);
+        self.drawn = self.target.is_some().then_some(key);
     }
 
     /// Uploads what changed and records the view's render pass into `encoder`.
-    pub fn prepare(
+    fn render(
         &mut self,
         device: &wgpu::Device,
         queue: &wgpu::Queue,
@@ -617,6 +701,7 @@ impl SceneRenderer {
         self.sync_target(device, frame.size);
         queue.write_buffer(&self.frame_buffer, 0, bytemuck::bytes_of(&frame.uniforms));
         let Some(target) = &self.target else { return };
+        self.stats.view_renders.fetch_add(1, Ordering::Relaxed);
         let [r, g, b] = BACKGROUND;
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("view"),
