@@ -563,6 +563,9 @@ impl ViewerApp {
             let f =
                 [(pos.x - rect.min.x) / rect.width().max(1.0), (pos.y - rect.min.y) / rect.height().max(1.0)];
             self.pick_at(f);
+            // This frame's view shows the pick; the panel, drawn before it, shows the last
+            // one. One more frame for the readout: it draws no boxes, the view unchanged.
+            ui.ctx().request_repaint();
         }
         let overlay = self.refresh_heatmap(moving);
         self.heatmap_drawn = overlay.is_some();

@@ -854,4 +854,6 @@ fn only_a_frame_that_changes_the_view_draws_it_again() {
     frame(&mut h);
     assert!(h.state().pick().is_some(), "the release is a click: it picks");
     assert_eq!(stats(&h), (renders + 1, uploads), "the click's own frame draws the pick, once");
+    frame(&mut h);
+    assert_eq!(stats(&h), (renders + 1, uploads), "the panel's follow-up frame draws no boxes");
 }
