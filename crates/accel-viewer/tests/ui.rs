@@ -822,6 +822,35 @@ fn the_window_title_names_the_scene() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// Issue 20: times the frames between a click on the view and the frame that shows its
+/// pick, with every box drawn (the demo's default). A measure, not a check (times vary by
+/// machine): `cargo test -p accel-viewer --test ui -- --ignored --nocapture pick_latency`.
+#[test]
+#[ignore]
+fn pick_latency() {
+    use std::time::Instant;
+    let mut h = demo();
+    println!("boxes drawn: {}", h.state().drawn_boxes());
+    let centre = h.state().view_rect().center();
+    let timed = |h: &mut Harness<'_, ViewerApp>, what: &str| {
+        let t = Instant::now();
+        h.step();
+        h.render().expect("kittest renders with wgpu");
+        println!("{what}: {:.1} ms", t.elapsed().as_secs_f64() * 1e3);
+    };
+    for i in 0..3 {
+        h.hover_at(centre + egui::vec2(i as f32, 0.0));
+        timed(&mut h, "hover frame");
+    }
+    h.drag_at(centre + egui::vec2(2.0, 0.0));
+    timed(&mut h, "press frame");
+    h.drop_at(centre + egui::vec2(2.0, 0.0));
+    timed(&mut h, "release (pick) frame");
+    assert!(h.state().pick().is_some());
+    timed(&mut h, "next frame");
+    timed(&mut h, "next frame");
+}
+
 /// Issue 20: a pick showed 1.5–2.2 s after the click with the demo's 285k boxes drawn:
 /// every frame drew them all again, also the hover and press frames before the click
 /// (about 0.65 s each on lavapipe), so the click's frame waited behind them. Frames that
