@@ -485,20 +485,25 @@ fn pick_section(pick: Option<&Pick>, ui: &mut Ui, actions: &mut Vec<PanelAction>
             ui.label("no hit").on_hover_text("the ray left the scene without hitting a triangle");
         }
     }
+    // Counts of one are common here (a scene of one instance): "1 leaf", not "1 leaves".
+    let n = |x: u64| x as usize;
     ui.label(format!(
-        "TLAS: {} nodes tested, {} entered, {} leaves, {} instance tests",
-        p.tlas.nodes_visited, p.tlas_nodes, p.tlas.leaves_visited, p.tlas.primitive_tests
+        "TLAS: {} tested, {} entered, {}, {}",
+        counted(n(p.tlas.nodes_visited), "node", "nodes"),
+        p.tlas_nodes,
+        counted(n(p.tlas.leaves_visited), "leaf", "leaves"),
+        counted(n(p.tlas.primitive_tests), "instance test", "instance tests")
     ))
     .on_hover_text(
         "TLAS nodes whose box the ray was tested against, those it entered, and its instance tests",
     );
     ui.label(format!(
-        "BLAS ({} instances): {} nodes tested, {} entered, {} leaves, {} triangle tests",
-        p.instances_entered,
-        p.blas.nodes_visited,
+        "BLAS ({}): {} tested, {} entered, {}, {}",
+        counted(p.instances_entered, "instance", "instances"),
+        counted(n(p.blas.nodes_visited), "node", "nodes"),
         p.blas_nodes,
-        p.blas.leaves_visited,
-        p.blas.primitive_tests
+        counted(n(p.blas.leaves_visited), "leaf", "leaves"),
+        counted(n(p.blas.primitive_tests), "triangle test", "triangle tests")
     ))
     .on_hover_text("the same over every BLAS the ray entered, with its triangle tests");
     ui.horizontal_wrapped(|ui| {

@@ -546,7 +546,7 @@ fn the_pick_readout_is_on_screen_in_a_1280_by_800_window() {
     click_at(&mut h, centre);
     assert!(h.state().pick().is_some_and(|p| p.hit.is_some()), "the centre of the demo is terrain");
     let screen = egui::Rect::from_min_size(egui::Pos2::ZERO, egui::vec2(size[0], size[1]));
-    for label in ["hit: instance", "instance tests", "triangle tests", "Clear ray"] {
+    for label in ["hit: instance", "instance test", "triangle test", "Clear ray"] {
         let rect = h.get_by_label_contains(label).rect();
         assert!(screen.contains_rect(rect), "{label:?} at {rect:?}, off the {screen:?} window");
     }
@@ -736,6 +736,26 @@ fn triangles_left_out_of_the_blas_are_counted_and_explained() {
     assert_eq!(doc.data.mesh_triangle_count(), 3);
     assert_eq!((doc.blas.primitives, doc.blas.excluded), (1, 2));
     h.get_by_label_contains("2 triangles left out");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The pick readout counts in words that agree with their numbers: a scene of one
+/// triangle gives "1 leaf" and "1 instance", not "1 leaves" and "1 instances".
+#[test]
+fn the_pick_readout_says_one_leaf_not_one_leaves() {
+    let dir = write_temp("one_triangle", &[("one.obj", "v -50 -50 0\nv 50 -50 0\nv 0 50 0\nf 1 2 3\n")]);
+    let mut h = demo();
+    open_in_panel(&mut h, &dir.join("one.obj"));
+    assert_eq!(h.state().document().expect("one.obj opens").name(), "one.obj");
+    let centre = h.state().view_rect().center();
+    click_at(&mut h, centre);
+    assert!(h.state().pick().is_some_and(|p| p.hit.is_some()), "the view centres the triangle");
+    assert_eq!(h.get_all_by_label_contains("1 leaf,").count(), 2, "one leaf in each tree");
+    h.get_by_label_contains("BLAS (1 instance)");
+    h.get_by_label_contains("1 triangle test");
+    assert!(
+        h.query_by_label_contains("1 leaves").is_none() && h.query_by_label_contains("1 instances").is_none()
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
