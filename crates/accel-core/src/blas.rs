@@ -421,15 +421,23 @@ impl TriangleBlas {
         let placement = Placement::of(self_from_other);
         let (ids_a, ids_b) = (self.bvh.indices(), other.bvh.indices());
         cross_leaf_pairs(&self.bvh, &other.bvh, placement, stats, |a, b, stats| {
+            // The second leaf's triangles carried into this mesh's space once, not once per
+            // pair. Both meshes hold only triangles usable in their own space (or, after a
+            // refit, NaN ones), so the test needs no usability check of its own.
+            let mut placed = [NEVER_HIT; BuildParams::MAX_LEAF_SIZE as usize];
+            for (p, j) in placed.iter_mut().zip(b.clone()) {
+                *p = match placement {
+                    Placement::Same => other.triangles[j],
+                    Placement::Affine(m) => other.triangles[j].transformed(&m),
+                };
+            }
+            let first = b.start;
             slot_pairs(
                 a,
                 b,
                 false,
                 stats,
-                |i, j| match placement {
-                    Placement::Same => self.triangles[i].intersects_triangle(&other.triangles[j]),
-                    Placement::Affine(m) => self.triangles[i].intersects_placed(&other.triangles[j], &m),
-                },
+                |i, j| self.triangles[i].meets(&placed[j - first]),
                 |i, j| found(ids_a[i], ids_b[j]),
             )
         });

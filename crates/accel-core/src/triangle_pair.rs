@@ -44,9 +44,16 @@ impl Triangle {
         if *self_from_other == Affine3A::IDENTITY {
             return meet(self, other);
         }
-        let placed = other.transformed(self_from_other);
-        // Finite, and not flattened to nothing by the placement (a singular transform).
-        placed.bounds().is_valid() && normal_f64(&placed) != DVec3::ZERO && meet(self, &placed)
+        self.meets(&other.transformed(self_from_other))
+    }
+
+    /// The test of two triangles already in one space whose usability was judged where
+    /// they came from: both finite and of non-zero area (a singular placement flattens a
+    /// triangle to nothing), then the separating axes.
+    #[inline]
+    pub(crate) fn meets(&self, placed: &Triangle) -> bool {
+        let solid = |t: &Triangle| t.bounds().is_valid() && normal_f64(t) != DVec3::ZERO;
+        solid(self) && solid(placed) && meet(self, placed)
     }
 }
 
