@@ -3,12 +3,14 @@
 #[cfg(target_arch = "x86_64")]
 use crate::bvh::{Avx, AvxRayTest};
 use crate::bvh::{
-    BuildError, BuildParams, Bvh, LaneTest, NO_SOURCE, NoStats, TraversalStats, WideBvh, WideRayTest,
+    BuildError, BuildParams, Bvh, Frustum, LaneTest, NO_SOURCE, NoStats, PacketRays, TraversalStats, WideBvh,
+    WideRayTest,
 };
 use crate::packet::{LeafTest, PacketRay, TrianglePacket};
 #[cfg(target_arch = "x86_64")]
 use crate::packet_avx::PacketRay8;
 use crate::parallel;
+use crate::query::{PACKET_RAYS, coherent};
 use crate::query::{
     Placement, QueryIter, QueryResult, SliceSink, Slots, cross_leaf_pairs, shape_queries, slot_pairs,
     visit_slots,
@@ -17,6 +19,7 @@ use crate::triangle::{Intersector, Triangle, TriangleHit, WatertightRay};
 use crate::update::UpdateError;
 use crate::{Aabb3, Affine3A, Ray, Shape};
 use glam::Vec3;
+use glam::Vec4;
 
 /// What a slot holds once its triangle has become unusable in a refit: NaN corners make
 /// every test reject it (NaN bounds overlap nothing, NaN determinants are refused).
@@ -532,6 +535,107 @@ impl TriangleBlas {
             stats,
         );
         found
+    }
+}
+
+impl TriangleBlas {
+    /// `hits[i] = self.closest_hit(&rays[i])` (or with `ANY`, `any_hit`) for a group of
+    /// up to [`PACKET_RAYS`] rays of a batch, walked as one packet where they are
+    /// coherent.
+    #[allow(unsafe_code)]
+    pub(crate) fn packet<const ANY: bool>(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
+        hits.fill(None);
+        let mut t_max = [f32::INFINITY; PACKET_RAYS];
+        #[cfg(target_arch = "x86_64")]
+        if let Some(avx) = Avx::detect() {
+            // SAFETY: `avx` proves that this CPU runs AVX.
+            return unsafe { self.packet_avx::<ANY>(avx, rays, &mut t_max, hits) };
+        }
+        self.packet_hits::<ANY, WideRayTest, PacketRay>((), rays, &mut t_max, hits);
+    }
+
+    /// [`Self::packet_hits`] compiled with AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    fn packet_avx<const ANY: bool>(
+        &self,
+        avx: Avx,
+        rays: &[Ray],
+        t_max: &mut [f32],
+        hits: &mut [Option<Hit>],
+    ) {
+        self.packet_hits::<ANY, AvxRayTest, PacketRay8>(avx, rays, t_max, hits);
+    }
+}
+
+impl TriangleBlas {
+    /// The hits of up to [`PACKET_RAYS`] rays below their reaches: for each ray `i` with
+    /// a hit at `t < t_max[i]` (closest, or with `ANY` the first found), `hits[i]` becomes
+    /// it and `t_max[i]` its `t`; the others are left as they are. Coherent rays
+    /// ([`coherent`]) are walked as one packet, others one by one; the hits are the
+    /// single walk's. Invalid rays hit nothing.
+    #[inline(always)]
+    pub(crate) fn packet_hits<const ANY: bool, L: LaneTest, P: LeafTest<Proof = L::Proof>>(
+        &self,
+        proof: L::Proof,
+        rays: &[Ray],
+        t_max: &mut [f32],
+        hits: &mut [Option<Hit>],
+    ) {
+        let n = rays.len().min(t_max.len()).min(hits.len()).min(PACKET_RAYS);
+        let rays = &rays[..n];
+        let frustum = match self.intersector {
+            Intersector::MollerTrumbore if coherent(rays, &self.bounds()) => Frustum::new(rays),
+            _ => None,
+        };
+        let Some(frustum) = frustum else {
+            for ((ray, t), hit) in rays.iter().zip(t_max.iter_mut()).zip(hits.iter_mut()) {
+                let mut ray = *ray;
+                ray.t_max = ray.t_max.min(*t);
+                if let Some(found) = self.find_with::<ANY, NoStats, L, P>(proof, &ray, &mut NoStats) {
+                    let found = self.hit_at(found);
+                    *t = found.t;
+                    *hit = Some(found);
+                }
+            }
+            return;
+        };
+        let packet_rays = PacketRays::<{ PACKET_RAYS / 4 }>::new(rays);
+        let prepared: [P; PACKET_RAYS] = std::array::from_fn(|i| P::new(&rays[i.min(n - 1)], proof));
+        let mut reach = [Vec4::NEG_INFINITY; PACKET_RAYS / 4];
+        for (i, (r, t)) in rays.iter().zip(t_max.iter()).enumerate() {
+            reach[i / 4][i % 4] = r.t_max.min(*t);
+        }
+        let mut found: [Option<(TriangleHit, FoundAt)>; PACKET_RAYS] = [None; PACKET_RAYS];
+        self.wide.traverse_packet(&frustum, &packet_rays, &mut reach, |step, reach| {
+            let mut bits = step.rays;
+            while bits != 0 {
+                let r = bits.trailing_zeros() as usize % PACKET_RAYS;
+                bits &= bits - 1;
+                let t = &mut reach[r / 4][r % 4];
+                for (entry, packets, _) in step.leaves_of(r) {
+                    if entry > *t {
+                        break;
+                    }
+                    let first = packets.start;
+                    let Some(leaf) = self.packets.get(packets) else { continue };
+                    if let Some((hit, at, lane)) = prepared[r].leaf::<ANY, NoStats>(leaf, t, &mut NoStats) {
+                        found[r] = Some((hit, FoundAt::Packet(first + at, lane)));
+                        if ANY {
+                            *t = f32::NEG_INFINITY;
+                            break;
+                        }
+                    }
+                }
+            }
+        });
+        for ((f, t), hit) in found.into_iter().zip(t_max.iter_mut()).zip(hits.iter_mut()) {
+            if let Some(f) = f {
+                let found = self.hit_at(f);
+                *t = found.t;
+                *hit = Some(found);
+            }
+        }
     }
 }
 

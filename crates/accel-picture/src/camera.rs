@@ -146,11 +146,63 @@ impl PinholeCamera {
     pub fn rays(&self, w: u32, h: u32) -> Vec<Ray> {
         (0..h).flat_map(|y| (0..w).map(move |x| (x, y))).map(|(x, y)| self.ray(x, y, w, h)).collect()
     }
+
+    /// Every primary ray of a `w` × `h` picture in [`tile_order`]: the order in which a
+    /// batch (`Scene::closest_hit_batch`) walks them as coherent packets. Ray `i` is
+    /// pixel `tile_order(w, h).nth(i)`.
+    ///
+    /// ```
+    /// use accel_core::{Aabb3, Vec3};
+    /// use accel_picture::{PinholeCamera, tile_order};
+    /// let camera = PinholeCamera::framing(&Aabb3::new(Vec3::ZERO, Vec3::ONE));
+    /// let rays = camera.rays_in_tiles(10, 6);
+    /// for (ray, (x, y)) in rays.iter().zip(tile_order(10, 6)) {
+    ///     assert_eq!(*ray, camera.ray(x, y, 10, 6));
+    /// }
+    /// ```
+    pub fn rays_in_tiles(&self, w: u32, h: u32) -> Vec<Ray> {
+        tile_order(w, h).map(|(x, y)| self.ray(x, y, w, h)).collect()
+    }
+}
+
+/// Side of a tile of [`tile_order`], in pixels: 4 × 4 pixels make one packet of the ray
+/// batches.
+pub const TILE: u32 = 4;
+
+/// The pixels `(x, y)` of a `w` × `h` picture tile by tile: tiles of [`TILE`] × [`TILE`]
+/// pixels left to right, then top to bottom, and the pixels of a tile row by row (tiles
+/// at the right and bottom edges are cut short). Every pixel once.
+///
+/// ```
+/// let order: Vec<(u32, u32)> = accel_picture::tile_order(6, 2).collect();
+/// assert_eq!(&order[..5], &[(0, 0), (1, 0), (2, 0), (3, 0), (0, 1)]);
+/// assert_eq!(&order[8..], &[(4, 0), (5, 0), (4, 1), (5, 1)]);
+/// ```
+pub fn tile_order(w: u32, h: u32) -> impl Iterator<Item = (u32, u32)> {
+    (0..h.div_ceil(TILE)).flat_map(move |ty| {
+        (0..w.div_ceil(TILE)).flat_map(move |tx| {
+            let ys = ty * TILE..(ty * TILE + TILE).min(h);
+            ys.flat_map(move |y| (tx * TILE..(tx * TILE + TILE).min(w)).map(move |x| (x, y)))
+        })
+    })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Every pixel exactly once, for pictures whose sides are and are not multiples of a
+    /// tile.
+    #[test]
+    fn the_tile_order_covers_every_pixel_once() {
+        for (w, h) in [(1, 1), (4, 4), (5, 3), (17, 9), (3, 21)] {
+            let mut seen = vec![0u32; (w * h) as usize];
+            for (x, y) in tile_order(w, h) {
+                seen[(y * w + x) as usize] += 1;
+            }
+            assert!(seen.iter().all(|&n| n == 1), "{w}x{h}: {seen:?}");
+        }
+    }
 
     #[test]
     fn the_framing_keeps_its_numbers() {

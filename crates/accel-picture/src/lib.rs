@@ -29,5 +29,5 @@
 mod camera;
 mod colour;
 
-pub use camera::{Framing, PinholeCamera};
+pub use camera::{Framing, PinholeCamera, TILE, tile_order};
 pub use colour::heat;

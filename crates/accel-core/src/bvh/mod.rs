@@ -4,6 +4,7 @@
 //! and add their primitives' exact tests.
 
 mod build;
+mod coherent;
 #[cfg(target_arch = "x86_64")]
 mod lanes_avx;
 mod node;
@@ -23,6 +24,7 @@ pub use stats::{BvhStats, NoStats, NodeRecorder, NodeVisit, QueryStats, Traversa
 
 pub use validate::ValidationError;
 
+pub(crate) use coherent::{Frustum, PacketRays};
 #[cfg(target_arch = "x86_64")]
 pub(crate) use lanes_avx::{Avx, AvxRayTest};
 pub(crate) use traverse::OverlapWalker;

@@ -26,11 +26,11 @@ use std::ops::Range;
 pub(crate) const WIDTH: usize = 8;
 
 /// Groups of four lanes per node.
-const GROUPS: usize = WIDTH / 4;
+pub(super) const GROUPS: usize = WIDTH / 4;
 
 /// Stack entries a wide walk can need: every step pops one entry and pushes at most
 /// `WIDTH - 1`.
-const STACK_SIZE: usize = (WIDTH - 1) * MAX_DEPTH as usize + 8;
+pub(super) const STACK_SIZE: usize = (WIDTH - 1) * MAX_DEPTH as usize + 8;
 
 /// No binary node behind this lane; no primitive slot in this packet lane.
 pub(crate) const NO_SOURCE: u32 = u32::MAX;
@@ -63,12 +63,12 @@ pub(crate) struct WideNode {
     pub(super) planes: [[[Vec4; GROUPS]; 2]; 3],
     /// Per lane, the spec's encoding: `>= 0` a child `WideNode`, `< 0` a leaf whose packets
     /// start at `-child - 1`.
-    child: [i32; WIDTH],
+    pub(super) child: [i32; WIDTH],
     /// Per lane, a leaf's primitive count (its packets: the count over four, rounded up);
     /// leaves hold at most `BuildParams::MAX_LEAF_SIZE`.
-    count: [u16; WIDTH],
+    pub(super) count: [u16; WIDTH],
     /// Bit `k` set: lane `k` is a leaf (the sign bits of `child`, kept ready).
-    leaf_lanes: u32,
+    pub(super) leaf_lanes: u32,
 }
 
 impl WideNode {
@@ -104,7 +104,7 @@ impl WideNode {
 /// The wide nodes; node 0 is the root.
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct WideBvh {
-    nodes: Vec<WideNode>,
+    pub(super) nodes: Vec<WideNode>,
     /// Per node and lane, the binary node it mirrors (for refits), or `NO_SOURCE`; kept
     /// apart so traversal loads only what it tests.
     sources: Vec<[u32; WIDTH]>,
@@ -416,7 +416,7 @@ impl WideBvh {
 /// Writes the lanes set in `mask` into `order` by entry distance, nearest first, and
 /// returns how many there are.
 #[inline(always)]
-fn lanes_in_order(mask: u32, t_near: &[f32; WIDTH], order: &mut [usize; WIDTH]) -> usize {
+pub(super) fn lanes_in_order(mask: u32, t_near: &[f32; WIDTH], order: &mut [usize; WIDTH]) -> usize {
     let mask = mask & ((1 << WIDTH) - 1);
     if mask == 0 {
         return 0;
@@ -559,7 +559,7 @@ pub(super) mod tests {
         random_case_with_boxes(rng).0
     }
 
-    fn random_case_with_boxes(
+    pub(in crate::bvh) fn random_case_with_boxes(
         rng: &mut crate::generate::SplitMix64,
     ) -> ((Ray, WideNode, f32), [crate::Aabb3; WIDTH]) {
         use crate::Aabb3;

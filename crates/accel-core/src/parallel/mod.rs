@@ -51,30 +51,36 @@ pub(crate) fn map_tasks<T: Sync, U: Send>(items: &[T], f: impl Fn(&T) -> U + Syn
     items.iter().map(f).collect()
 }
 
-/// Rays a task of [`fill`] takes: a ray costs about a microsecond, so a task of this many
-/// outweighs waking a thread.
-#[cfg(feature = "parallel")]
+/// Elements a task of [`fill_chunks`] takes: a ray costs about a microsecond, so a task of
+/// this many outweighs waking a thread.
 const FILL_TASK: usize = 256;
 
-/// `out[i] = f(&items[i])` for the first `min(items.len(), out.len())` elements, returning
-/// how many (on rayon's threads in tasks of [`FILL_TASK`]; each element on its own, so the
-/// result is the same at any thread count). Allocates nothing.
-pub(crate) fn fill<T: Sync, U: Send>(items: &[T], out: &mut [U], f: impl Fn(&T) -> U + Sync + Send) -> usize {
+/// `f(items_chunk, out_chunk)` over the first `min(items.len(), out.len())` elements in
+/// consecutive chunks of `chunk` (the last may be shorter), returning how many elements;
+/// on rayon's threads in tasks of [`FILL_TASK`] elements. `chunk` divides `FILL_TASK` (or
+/// is rounded down to a divisor) so the chunks are the same at any thread count, and so is
+/// the result when `f` depends only on its chunk. Allocates nothing.
+pub(crate) fn fill_chunks<T: Sync, U: Send>(
+    items: &[T],
+    out: &mut [U],
+    chunk: usize,
+    f: impl Fn(&[T], &mut [U]) + Sync + Send,
+) -> usize {
     let n = items.len().min(out.len());
     let (items, out) = (&items[..n], &mut out[..n]);
+    let chunk = (1..=chunk.clamp(1, FILL_TASK)).rev().find(|c| FILL_TASK.is_multiple_of(*c)).unwrap_or(1);
+    let task = |(out, items): (&mut [U], &[T])| {
+        for (out, items) in out.chunks_mut(chunk).zip(items.chunks(chunk)) {
+            f(items, out);
+        }
+    };
     #[cfg(feature = "parallel")]
     {
         use rayon::prelude::*;
-        out.par_chunks_mut(FILL_TASK).zip(items.par_chunks(FILL_TASK)).for_each(|(out, items)| {
-            for (o, item) in out.iter_mut().zip(items) {
-                *o = f(item);
-            }
-        });
+        out.par_chunks_mut(FILL_TASK).zip(items.par_chunks(FILL_TASK)).for_each(task);
     }
     #[cfg(not(feature = "parallel"))]
-    for (o, item) in out.iter_mut().zip(items) {
-        *o = f(item);
-    }
+    out.chunks_mut(FILL_TASK).zip(items.chunks(FILL_TASK)).for_each(task);
     n
 }
 

@@ -1,7 +1,53 @@
 //! Batches of rays: many rays answered in one call, on all cores with the `parallel`
-//! feature, each ray's answer exactly its single query's (so the same at any thread count).
+//! feature, each ray's answer its single query's (so the same at any thread count).
+//!
+//! A batch is taken [`PACKET_RAYS`] rays at a time, in order. A group that is
+//! [`coherent`] — the rays leave from about one place in about one direction, as a
+//! camera's tile of pixels does — is walked as one packet: the inner nodes are tested once
+//! for the group, only the nodes with leaves ray by ray (see the wide tree's packet walk).
+//! Other groups are walked ray by ray. Callers that want the packet speed pass camera rays
+//! tile by tile (4 × 4 pixels), not row by row.
 
-use crate::{Hit, Ray, Scene, SceneHit, TriangleBlas, parallel};
+use crate::{Aabb3, Hit, Ray, Scene, SceneHit, TriangleBlas, parallel};
+
+/// Rays walked together as one packet: a 4 × 4 tile of camera rays. Measured against 8,
+/// 32 (8 × 4) and 64 (8 × 8) on primary rays of four real scenes: 16 is fastest on each
+/// (see docs/PERFORMANCE.md).
+pub(crate) const PACKET_RAYS: usize = 16;
+
+/// How far apart (the sine of the angle) the directions of a coherent packet may be from
+/// its first ray's: 1/32, about 1.8°, where the packet walk measured about as fast as the
+/// single walk (a 4 × 4 tile of a 160 × 90 picture with a 50° field of view).
+const MAX_SPREAD_SINE: f32 = 1.0 / 32.0;
+
+/// How far apart the origins of a coherent packet may be, as a fraction of the diagonal of
+/// the tree's bounds.
+const MAX_ORIGIN_SPREAD: f32 = 1.0 / 64.0;
+
+/// Whether `rays` are worth walking as one packet: all valid, their directions within
+/// [`MAX_SPREAD_SINE`] of the first ray's (and on its side), their origins within
+/// [`MAX_ORIGIN_SPREAD`] of the diagonal of `bounds`. The packet walk also needs the
+/// directions' signs to agree on each axis, which it checks itself.
+pub(crate) fn coherent(rays: &[Ray], bounds: &Aabb3) -> bool {
+    let Some(first) = rays.first() else { return false };
+    let d0 = first.direction();
+    let (mut low, mut high) = (first.origin, first.origin);
+    let spread = MAX_SPREAD_SINE * MAX_SPREAD_SINE;
+    for r in rays {
+        let d = r.direction();
+        // |d × d0|² ≤ s² |d|² |d0|²: no square root, no normalising.
+        if !r.is_valid()
+            || d.dot(d0) <= 0.0
+            || d.cross(d0).length_squared() > spread * d.length_squared() * d0.length_squared()
+        {
+            return false;
+        }
+        low = low.min(r.origin);
+        high = high.max(r.origin);
+    }
+    let diagonal = if bounds.is_valid() { bounds.extent().length() } else { 0.0 };
+    (high - low).length() <= MAX_ORIGIN_SPREAD * diagonal
+}
 
 impl TriangleBlas {
     /// `hits[i] = self.closest_hit(&rays[i])` for every ray, in parallel with the
@@ -19,13 +65,13 @@ impl TriangleBlas {
     /// # Ok::<(), accel_core::BuildError>(())
     /// ```
     pub fn closest_hit_batch(&self, rays: &[Ray], hits: &mut [Option<Hit>]) -> usize {
-        parallel::fill(rays, hits, |r| self.closest_hit(r))
+        parallel::fill_chunks(rays, hits, PACKET_RAYS, |rays, hits| self.packet::<false>(rays, hits))
     }
 
     /// `hits[i] = self.any_hit(&rays[i])` for every ray (the occlusion query in bulk), as
     /// [`Self::closest_hit_batch`] does.
     pub fn any_hit_batch(&self, rays: &[Ray], hits: &mut [Option<Hit>]) -> usize {
-        parallel::fill(rays, hits, |r| self.any_hit(r))
+        parallel::fill_chunks(rays, hits, PACKET_RAYS, |rays, hits| self.packet::<true>(rays, hits))
     }
 }
 
@@ -48,12 +94,49 @@ impl Scene {
     /// # Ok::<(), accel_core::BuildError>(())
     /// ```
     pub fn closest_hit_batch(&self, rays: &[Ray], hits: &mut [Option<SceneHit>]) -> usize {
-        parallel::fill(rays, hits, |r| self.closest_hit(r))
+        parallel::fill_chunks(rays, hits, PACKET_RAYS, |rays, hits| self.packet::<false>(rays, hits))
     }
 
     /// `hits[i] = self.any_hit(&rays[i])` for every world ray, as
     /// [`Self::closest_hit_batch`] does.
     pub fn any_hit_batch(&self, rays: &[Ray], hits: &mut [Option<SceneHit>]) -> usize {
-        parallel::fill(rays, hits, |r| self.any_hit(r))
+        parallel::fill_chunks(rays, hits, PACKET_RAYS, |rays, hits| self.packet::<true>(rays, hits))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Vec3;
+
+    fn tile(eye: Vec3, forward: Vec3, pixel: f32) -> Vec<Ray> {
+        let right = forward.cross(Vec3::Y).normalize();
+        let up = right.cross(forward);
+        (0..16)
+            .map(|i| {
+                Ray::new(eye, forward + right * (pixel * (i % 4) as f32) + up * (pixel * (i / 4) as f32))
+            })
+            .collect()
+    }
+
+    /// A camera's 4 × 4 tile is coherent while its pixels are small; rays spread wide, from
+    /// scattered origins, or invalid are not.
+    #[test]
+    fn camera_tiles_are_coherent_and_scattered_rays_are_not() {
+        let bounds = Aabb3::new(Vec3::splat(-10.0), Vec3::splat(10.0));
+        let forward = Vec3::new(0.3, -0.2, -1.0).normalize();
+        assert!(coherent(&tile(Vec3::new(0.0, 5.0, 30.0), forward, 0.001), &bounds));
+        assert!(coherent(&tile(Vec3::new(0.0, 5.0, 30.0), forward, 0.005), &bounds));
+        assert!(!coherent(&tile(Vec3::new(0.0, 5.0, 30.0), forward, 0.02), &bounds));
+        let mut scattered = tile(Vec3::new(0.0, 5.0, 30.0), forward, 0.001);
+        scattered[7].origin += Vec3::new(0.0, 1.0, 0.0);
+        assert!(!coherent(&scattered, &bounds));
+        let mut backwards = tile(Vec3::ZERO, forward, 0.001);
+        backwards[3] = Ray::new(Vec3::ZERO, -forward);
+        assert!(!coherent(&backwards, &bounds));
+        let mut invalid = tile(Vec3::ZERO, forward, 0.001);
+        invalid[0].t_max = -1.0;
+        assert!(!coherent(&invalid, &bounds));
+        assert!(!coherent(&[], &bounds));
     }
 }

@@ -5,6 +5,7 @@ mod builder;
 mod hit;
 mod ids;
 mod nearest;
+mod packet;
 mod pairs;
 mod path;
 mod ray;

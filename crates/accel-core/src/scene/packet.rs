@@ -1,0 +1,109 @@
+//! The two-level walk of a coherent packet of world rays: the TLAS walked once for the
+//! packet (see the wide tree's packet walk), and each instance it reaches entered by the
+//! packet's rays that hit its world box, carried into object space together and walked
+//! through its BLAS as one packet again.
+
+use super::{InstanceId, Scene, SceneHit};
+use crate::Hit;
+use crate::Ray;
+#[cfg(target_arch = "x86_64")]
+use crate::bvh::{Avx, AvxRayTest};
+use crate::bvh::{Frustum, LaneTest, PacketRays, WideRayTest};
+use crate::packet::{LeafTest, PacketRay};
+#[cfg(target_arch = "x86_64")]
+use crate::packet_avx::PacketRay8;
+use crate::query::{PACKET_RAYS, coherent};
+use glam::Vec4;
+
+impl Scene {
+    /// `hits[i] = self.closest_hit(&rays[i])` (or with `ANY`, `any_hit`) for a group of
+    /// up to [`PACKET_RAYS`] rays of a batch, walked as one packet where they are
+    /// coherent.
+    #[allow(unsafe_code)]
+    pub(crate) fn packet<const ANY: bool>(&self, rays: &[Ray], hits: &mut [Option<SceneHit>]) {
+        let n = rays.len().min(hits.len()).min(PACKET_RAYS);
+        let (rays, hits) = (&rays[..n], &mut hits[..n]);
+        hits.fill(None);
+        let frustum = if coherent(rays, &self.bounds()) { Frustum::new(rays) } else { None };
+        let Some(frustum) = frustum else {
+            for (r, h) in rays.iter().zip(hits) {
+                *h = if ANY { self.any_hit(r) } else { self.closest_hit(r) };
+            }
+            return;
+        };
+        #[cfg(target_arch = "x86_64")]
+        if let Some(avx) = Avx::detect() {
+            // SAFETY: `avx` proves that this CPU runs AVX.
+            return unsafe { self.packet_avx::<ANY>(avx, &frustum, rays, hits) };
+        }
+        self.packet_with::<ANY, WideRayTest, PacketRay>((), &frustum, rays, hits);
+    }
+
+    /// [`Self::packet_with`] compiled with AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    fn packet_avx<const ANY: bool>(
+        &self,
+        avx: Avx,
+        frustum: &Frustum,
+        rays: &[Ray],
+        hits: &mut [Option<SceneHit>],
+    ) {
+        self.packet_with::<ANY, AvxRayTest, PacketRay8>(avx, frustum, rays, hits);
+    }
+
+    /// The packet walk with BLAS lane test `L` and leaf test `P`.
+    #[inline(always)]
+    fn packet_with<const ANY: bool, L: LaneTest, P: LeafTest<Proof = L::Proof>>(
+        &self,
+        proof: L::Proof,
+        frustum: &Frustum,
+        rays: &[Ray],
+        hits: &mut [Option<SceneHit>],
+    ) {
+        let packet_rays = PacketRays::<{ PACKET_RAYS / 4 }>::new(rays);
+        let mut reach = [Vec4::NEG_INFINITY; PACKET_RAYS / 4];
+        for (i, r) in rays.iter().enumerate() {
+            reach[i / 4][i % 4] = r.t_max;
+        }
+        let ids = self.tlas.bvh().indices();
+        self.tlas_wide.traverse_packet(frustum, &packet_rays, &mut reach, |step, reach| {
+            for (lane_rays, packets, _) in step.by_lane() {
+                for slot in self.tlas_wide.leaf_slots(packets) {
+                    let id = InstanceId(ids[slot]);
+                    let instance = &self.instances[id.index()];
+                    // The rays that reach the instance's world box, in object space.
+                    let mut local = [Ray::new(glam::Vec3::ZERO, glam::Vec3::X); PACKET_RAYS];
+                    let mut which = [0usize; PACKET_RAYS];
+                    let mut t_max = [0f32; PACKET_RAYS];
+                    let mut k = 0;
+                    let mut bits = lane_rays;
+                    while bits != 0 {
+                        let r = bits.trailing_zeros() as usize % PACKET_RAYS;
+                        bits &= bits - 1;
+                        let t = reach[r / 4][r % 4];
+                        if rays[r].intersect_aabb(&instance.world_bounds, t).is_none() {
+                            continue;
+                        }
+                        local[k] = instance.object_ray(&rays[r]);
+                        which[k] = r;
+                        t_max[k] = t;
+                        k += 1;
+                    }
+                    if k == 0 {
+                        continue;
+                    }
+                    let mesh = &self.meshes[instance.mesh.index()];
+                    let mut found: [Option<Hit>; PACKET_RAYS] = [None; PACKET_RAYS];
+                    mesh.packet_hits::<ANY, L, P>(proof, &local[..k], &mut t_max[..k], &mut found[..k]);
+                    for ((&r, hit), t) in which[..k].iter().zip(found).zip(t_max) {
+                        if let Some(hit) = hit {
+                            hits[r] = Some(SceneHit { instance: id, mesh: instance.mesh, hit });
+                            reach[r / 4][r % 4] = if ANY { f32::NEG_INFINITY } else { t };
+                        }
+                    }
+                }
+            }
+        });
+    }
+}
