@@ -148,6 +148,46 @@ fn trace_json_and_hit_files_are_consistent_across_threads() {
     assert_eq!(cam["rays"], 64 * 36);
 }
 
+/// Camera rays are traced tile by tile (as packets) but reported pixel by pixel, row by
+/// row: line `y·W + x` is the closest hit of pixel (x, y), on a picture whose sides are
+/// not multiples of a tile.
+#[test]
+fn camera_hits_are_reported_pixel_by_pixel() {
+    let dir = scratch("camera-order");
+    let out = dir.join("hits.txt");
+    let (w, h) = (37u32, 22u32);
+    let run = accel(&["trace", "--camera", "37", "22", "--hits", out.to_str().unwrap(), "--json"]);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let scene = accel_import::load_demo().unwrap().build_scene(&accel_core::BuildParams::sah()).unwrap();
+    let camera = accel_picture::PinholeCamera::framing(&scene.bounds());
+    let text = std::fs::read_to_string(&out).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), (w * h) as usize);
+    let mut hits = 0;
+    for y in 0..h {
+        for x in 0..w {
+            let i = (y * w + x) as usize;
+            let f: Vec<&str> = lines[i].split(' ').collect();
+            assert_eq!(f[0], i.to_string());
+            match scene.closest_hit(&camera.ray(x, y, w, h)) {
+                None => assert_eq!(f[1], "miss", "pixel ({x}, {y})"),
+                Some(hit) => {
+                    let t: f32 = f[1].parse().unwrap();
+                    assert!(
+                        (t - hit.hit.t).abs() <= 1e-5 * hit.hit.t,
+                        "pixel ({x}, {y}): {t} vs {}",
+                        hit.hit.t
+                    );
+                    assert_eq!(f[2], hit.instance.0.to_string(), "pixel ({x}, {y})");
+                    assert_eq!(f[3], hit.hit.triangle.to_string(), "pixel ({x}, {y})");
+                    hits += 1;
+                }
+            }
+        }
+    }
+    assert!(hits > 100, "{hits} hits: the camera should see the scene");
+}
+
 #[test]
 fn ray_files_are_read_as_documented() {
     let dir = scratch("rayfile");

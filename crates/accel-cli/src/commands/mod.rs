@@ -94,52 +94,54 @@ pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool> {
 pub struct Traced {
     /// Per ray, in input order: the closest hit (or, for any-hit, the first hit found).
     pub hits: Vec<Option<SceneHit>>,
+    /// The traversal work, counted by a second, untimed walk of every ray.
     pub stats: SceneStats,
-    /// Wall time of the tracing alone (no thread-pool start-up, no loading or building).
+    /// Wall time of the tracing alone (no thread-pool start-up, no loading or building,
+    /// no counting).
     pub seconds: f64,
 }
 
-/// Rays per parallel task: large enough to amortise scheduling, small enough to balance.
+/// Rays per parallel task of the counting walk: large enough to amortise scheduling,
+/// small enough to balance.
 const CHUNK: usize = 1024;
 
-/// Traces `rays` on `threads` threads; one thread runs on the calling thread only.
+/// Traces `rays` on `threads` threads: timed
+/// through the scene's batch queries, as a user's program calls them (coherent groups of
+/// rays walked as packets, see `Scene::closest_hit_batch`), then walked again one by one
+/// to count the traversal work.
 pub fn trace_rays(scene: &Scene, rays: &[Ray], any_hit: bool, threads: usize) -> Result<Traced> {
     let bar = crate::progress::bar(rays.len() as u64, "tracing");
-    let trace_chunk = |chunk: &[Ray]| {
-        let mut stats = SceneStats::default();
-        let hits: Vec<Option<SceneHit>> = chunk
-            .iter()
-            .map(|r| {
-                if any_hit {
-                    scene.any_hit_with_stats(r, &mut stats)
-                } else {
-                    scene.closest_hit_with_stats(r, &mut stats)
-                }
-            })
-            .collect();
-        bar.inc(chunk.len() as u64);
-        (hits, stats)
+    let mut hits = vec![None; rays.len()];
+    let pool = thread_pool(threads)?;
+    let batch = |hits: &mut [Option<SceneHit>]| {
+        if any_hit { scene.any_hit_batch(rays, hits) } else { scene.closest_hit_batch(rays, hits) }
     };
-    let (parts, seconds) = if threads == 1 {
+    // On the pool even for one thread: the batch queries spread over the pool they run in.
+    let seconds = pool.install(|| {
         let start = Instant::now();
-        let parts: Vec<_> = rays.chunks(CHUNK).map(trace_chunk).collect();
-        (parts, start.elapsed().as_secs_f64())
-    } else {
-        let pool = thread_pool(threads)?;
-        pool.install(|| {
-            let start = Instant::now();
-            // One task per chunk, so that cheap and expensive parts of a ray file
-            // balance (see `bench`).
-            let parts: Vec<_> = rays.par_chunks(CHUNK).with_max_len(1).map(trace_chunk).collect();
-            (parts, start.elapsed().as_secs_f64())
-        })
+        batch(&mut hits);
+        start.elapsed().as_secs_f64()
+    });
+    let count_chunk = |chunk: &[Ray]| {
+        let mut stats = SceneStats::default();
+        for r in chunk {
+            if any_hit {
+                scene.any_hit_with_stats(r, &mut stats);
+            } else {
+                scene.closest_hit_with_stats(r, &mut stats);
+            }
+        }
+        bar.inc(chunk.len() as u64);
+        stats
     };
+    // One task per chunk, so that cheap and expensive parts of a ray file balance (see
+    // `bench`).
+    let parts: Vec<SceneStats> =
+        pool.install(|| rays.par_chunks(CHUNK).with_max_len(1).map(count_chunk).collect());
     bar.finish_and_clear();
     let mut stats = SceneStats::default();
-    let mut hits = Vec::with_capacity(rays.len());
-    for (h, s) in parts {
-        hits.extend(h);
-        stats.accumulate(&s);
+    for s in &parts {
+        stats.accumulate(s);
     }
     Ok(Traced { hits, stats, seconds })
 }

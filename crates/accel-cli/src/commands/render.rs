@@ -8,7 +8,7 @@ use crate::output::{OutputFile, Report, emit};
 use crate::picture::Image;
 use crate::scene_input::{self, LoadedScene};
 use accel_core::{SceneHit, SceneStats, Vec3};
-use accel_picture::{PinholeCamera, heat};
+use accel_picture::{PinholeCamera, heat, tile_order};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::process::ExitCode;
@@ -17,9 +17,10 @@ use std::time::Instant;
 /// Height of the heatmap's legend strip, in pixels.
 const LEGEND: u32 = 30;
 
-/// Bytes a pixel takes: its sample (hit and node count, 32 bytes, twice while the rows are
-/// collected), its colour, and the PNG's bytes and rows.
-const BYTES_PER_PIXEL: u64 = 96;
+/// Bytes a pixel takes: its ray (44 bytes) and hit (32) for the batch, its sample (hit and
+/// node count, 40 bytes, twice while the rows are collected), its colour, and the PNG's
+/// bytes and rows.
+const BYTES_PER_PIXEL: u64 = 176;
 
 pub fn run(args: &RenderArgs, budget: &mut Budget) -> Result<ExitCode> {
     let (w, h) = (args.width, args.height);
@@ -44,25 +45,40 @@ pub fn run(args: &RenderArgs, budget: &mut Budget) -> Result<ExitCode> {
     let pool = super::thread_pool(threads)?;
     let bar = crate::progress::bar(image_h as u64, "rendering");
     let start = Instant::now();
-    let samples: Vec<(Option<SceneHit>, u64)> = pool.install(|| {
-        (0..image_h)
-            .into_par_iter()
-            // One task per row: rows of sky and rows of dense geometry balance.
-            .with_max_len(1)
-            .flat_map_iter(|y| {
-                let row: Vec<_> = (0..w)
-                    .map(|x| {
-                        let ray = camera.ray(x, y, w, image_h);
-                        let mut stats = SceneStats::default();
-                        let hit = loaded.scene.closest_hit_with_stats(&ray, &mut stats);
-                        (hit, stats.nodes_visited())
-                    })
-                    .collect();
-                bar.inc(1);
-                row
-            })
-            .collect()
-    });
+    let samples: Vec<(Option<SceneHit>, u64)> = if args.mode == RenderMode::Heatmap {
+        // The heatmap counts every pixel's walk: one ray at a time, a row per task (rows of
+        // sky and rows of dense geometry balance).
+        pool.install(|| {
+            (0..image_h)
+                .into_par_iter()
+                .with_max_len(1)
+                .flat_map_iter(|y| {
+                    let row: Vec<_> = (0..w)
+                        .map(|x| {
+                            let ray = camera.ray(x, y, w, image_h);
+                            let mut stats = SceneStats::default();
+                            let hit = loaded.scene.closest_hit_with_stats(&ray, &mut stats);
+                            (hit, stats.nodes_visited())
+                        })
+                        .collect();
+                    bar.inc(1);
+                    row
+                })
+                .collect()
+        })
+    } else {
+        // Pictures without counts take the batch query, tile by tile: 4 × 4 pixels walked
+        // as one packet.
+        let rays = camera.rays_in_tiles(w, image_h);
+        let mut hits = vec![None; rays.len()];
+        pool.install(|| loaded.scene.closest_hit_batch(&rays, &mut hits));
+        let mut samples = vec![(None, 0); rays.len()];
+        for (hit, (x, y)) in hits.into_iter().zip(tile_order(w, image_h)) {
+            samples[y as usize * w as usize + x as usize] = (hit, 0);
+        }
+        bar.inc(image_h as u64);
+        samples
+    };
     let seconds = start.elapsed().as_secs_f64();
     bar.finish_and_clear();
 

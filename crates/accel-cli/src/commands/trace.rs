@@ -8,7 +8,7 @@ use crate::failure::{Failure, Result};
 use crate::output::{OutputFile, Report, emit, say};
 use crate::scene_input;
 use crate::text_files::{self, HitLine};
-use accel_picture::PinholeCamera;
+use accel_picture::{PinholeCamera, tile_order};
 use serde::Serialize;
 use std::process::ExitCode;
 
@@ -51,7 +51,9 @@ pub fn run(args: &TraceArgs, budget: &mut Budget) -> Result<ExitCode> {
         (Some(rays), _, _) => (rays, args.rays.as_ref().map(|p| p.display().to_string()).unwrap_or_default()),
         (None, Some(wh), _) => {
             let (w, h) = (wh[0], wh[1]);
-            (PinholeCamera::framing(&scene.bounds()).rays(w, h), format!("camera {w}x{h}"))
+            // Traced tile by tile (the order the batch walks as packets), reported pixel by
+            // pixel, row by row.
+            (PinholeCamera::framing(&scene.bounds()).rays_in_tiles(w, h), format!("camera {w}x{h}"))
         }
         (None, None, Some(n)) => {
             (random_rays(&scene.bounds(), n, args.seed), format!("random {n} seed {}", args.seed))
@@ -60,7 +62,14 @@ pub fn run(args: &TraceArgs, budget: &mut Budget) -> Result<ExitCode> {
             return Err(Failure::input("give --rays FILE, --camera W H, --random N or --paths FILE"));
         }
     };
-    let traced = trace_rays(scene, &rays, args.any_hit, threads)?;
+    let mut traced = trace_rays(scene, &rays, args.any_hit, threads)?;
+    if let Some(wh) = args.camera.as_ref().filter(|_| args.rays.is_none()) {
+        let mut by_pixel = vec![None; traced.hits.len()];
+        for (hit, (x, y)) in traced.hits.iter().zip(tile_order(wh[0], wh[1])) {
+            by_pixel[(y as usize) * wh[0] as usize + x as usize] = *hit;
+        }
+        traced.hits = by_pixel;
+    }
     if let Some(output) = output {
         let lines: Vec<HitLine> = traced
             .hits

@@ -241,6 +241,7 @@ pub fn run(args: &ValidateArgs, budget: &mut Budget) -> Result<ExitCode> {
     checks.push(dynamic_checks(&loaded, args.seed, 2000));
     checks.push(pair_checks(&loaded, &meshes));
     checks.push(custom_primitive_checks(&loaded, &meshes, args.seed, 2000));
+    checks.push(packet_checks(&loaded, &meshes, intersector, &tolerance));
     let seconds = start.elapsed().as_secs_f64();
 
     let pass = checks.iter().all(Check::passes);
@@ -846,5 +847,39 @@ fn custom_primitive_checks(loaded: &LoadedScene, meshes: &[Vec<Triangle>], seed:
         c.count(if any { Outcome::Agree } else { Outcome::Disagree });
     }
     c.note = format!("{} triangles as custom primitives; closest and any hit per ray", part.len());
+    c
+}
+
+/// The default camera's primary rays of a 128 × 72 picture in tiles, through the scene's
+/// batch queries (coherent tiles walked as packets): each closest hit against brute force
+/// and each answer against the single query's, which it must equal exactly.
+fn packet_checks(
+    loaded: &LoadedScene,
+    meshes: &[Vec<Triangle>],
+    intersector: Intersector,
+    tolerance: &dyn Fn(&Ray, f32) -> f32,
+) -> Check {
+    let mut c = Check::new("camera packets vs brute force");
+    let scene = &loaded.scene;
+    let rays = accel_picture::PinholeCamera::framing(&scene.bounds()).rays_in_tiles(128, 72);
+    // Whole tiles of 16 rays, as many as the brute-force budget allows.
+    let tris = scene.instanced_triangle_count().max(1) as f64;
+    let sample = (((BRUTE_FORCE_BUDGET / tris) as usize / 16).max(1) * 16).min(rays.len());
+    let rays = &rays[..sample];
+    let (mut closest, mut any) = (vec![None; rays.len()], vec![None; rays.len()]);
+    scene.closest_hit_batch(rays, &mut closest);
+    scene.any_hit_batch(rays, &mut any);
+    let twin = reference::Scene::new(meshes, scene.instances(), intersector);
+    for ((ray, got), got_any) in rays.iter().zip(&closest).zip(&any) {
+        let want = twin.closest_hit(ray);
+        let same_as_single =
+            *got == scene.closest_hit(ray) && got_any.is_some() == scene.any_hit(ray).is_some();
+        c.count(if same_as_single {
+            compare_hits(*got, want, tolerance(ray, want.map_or(0.0, |w| w.hit.t)), ray)
+        } else {
+            Outcome::Disagree
+        });
+    }
+    c.note = format!("{sample} primary rays of a 128x72 picture in 4x4 tiles; closest and any hit");
     c
 }
