@@ -52,8 +52,12 @@ pub(crate) fn coherent(rays: &[Ray], bounds: &Aabb3) -> bool {
 impl TriangleBlas {
     /// `hits[i] = self.closest_hit(&rays[i])` for every ray, in parallel with the
     /// `parallel` feature; returns how many rays were answered: `min(rays.len(),
-    /// hits.len())` (give equal lengths). Every answer is its single query's, bit for bit,
-    /// whatever the thread count. Allocates nothing (rayon's pool aside).
+    /// hits.len())` (give equal lengths). Groups of 16 coherent rays — a camera's 4 × 4
+    /// tile of pixels, so hand camera rays over tile by tile — are walked as one packet
+    /// (see the [module](self) docs). Every answer is its single query's hit, bit for bit
+    /// (where two triangles are hit at exactly the same `t`, either may be the one, as
+    /// for the single query), and the same at any thread count. Allocates nothing
+    /// (rayon's pool aside).
     ///
     /// ```
     /// use accel_core::{BuildParams, Ray, Triangle, TriangleBlas, Vec3};
@@ -69,7 +73,8 @@ impl TriangleBlas {
     }
 
     /// `hits[i] = self.any_hit(&rays[i])` for every ray (the occlusion query in bulk), as
-    /// [`Self::closest_hit_batch`] does.
+    /// [`Self::closest_hit_batch`] does: a ray has a hit exactly when its single query
+    /// has one, but a packet may meet another of its occluders first.
     pub fn any_hit_batch(&self, rays: &[Ray], hits: &mut [Option<Hit>]) -> usize {
         parallel::fill_chunks(rays, hits, PACKET_RAYS, |rays, hits| self.packet::<true>(rays, hits))
     }
@@ -78,7 +83,9 @@ impl TriangleBlas {
 impl Scene {
     /// `hits[i] = self.closest_hit(&rays[i])` for every world ray, in parallel with the
     /// `parallel` feature; returns how many rays were answered: `min(rays.len(),
-    /// hits.len())`. Every answer is its single query's, whatever the thread count.
+    /// hits.len())`. Coherent groups of 16 (a camera's 4 × 4 tiles) walk the TLAS and each
+    /// instance's BLAS as packets, as [`TriangleBlas::closest_hit_batch`] says; every
+    /// answer is its single query's, whatever the thread count.
     ///
     /// ```
     /// use accel_core::{Affine3A, BuildParams, Ray, SceneBuilder, Vec3};
@@ -98,7 +105,8 @@ impl Scene {
     }
 
     /// `hits[i] = self.any_hit(&rays[i])` for every world ray, as
-    /// [`Self::closest_hit_batch`] does.
+    /// [`Self::closest_hit_batch`] does: a ray has a hit exactly when its single query has
+    /// one, but a packet may meet another of its occluders first.
     pub fn any_hit_batch(&self, rays: &[Ray], hits: &mut [Option<SceneHit>]) -> usize {
         parallel::fill_chunks(rays, hits, PACKET_RAYS, |rays, hits| self.packet::<true>(rays, hits))
     }
