@@ -10,7 +10,7 @@ use crate::packet::{LeafTest, PacketRay, TrianglePacket};
 #[cfg(target_arch = "x86_64")]
 use crate::packet_avx::PacketRay8;
 use crate::parallel;
-use crate::query::{PACKET_RAYS, coherent};
+use crate::query::{MIN_PACKET_RAYS, PACKET_RAYS, coherent};
 use crate::query::{
     Placement, QueryIter, QueryResult, SliceSink, Slots, cross_leaf_pairs, shape_queries, slot_pairs,
     visit_slots,
@@ -545,6 +545,12 @@ impl TriangleBlas {
     #[allow(unsafe_code)]
     pub(crate) fn packet<const ANY: bool>(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
         hits.fill(None);
+        if !coherent(rays, &self.bounds()) {
+            for (ray, hit) in rays.iter().zip(hits) {
+                *hit = if ANY { self.any_hit(ray) } else { self.closest_hit(ray) };
+            }
+            return;
+        }
         let mut t_max = [f32::INFINITY; PACKET_RAYS];
         #[cfg(target_arch = "x86_64")]
         if let Some(avx) = Avx::detect() {
@@ -571,9 +577,11 @@ impl TriangleBlas {
 impl TriangleBlas {
     /// The hits of up to [`PACKET_RAYS`] rays below their reaches: for each ray `i` with
     /// a hit at `t < t_max[i]` (closest, or with `ANY` the first found), `hits[i]` becomes
-    /// it and `t_max[i]` its `t`; the others are left as they are. Coherent rays
-    /// ([`coherent`]) are walked as one packet, others one by one; the hits are the
-    /// single walk's. Invalid rays hit nothing.
+    /// it and `t_max[i]` its `t`; the others are left as they are. The caller has found
+    /// the rays [`coherent`] (or they are a coherent packet's rays carried into object
+    /// space): they are walked as one packet when there are at least
+    /// [`MIN_PACKET_RAYS`] of them and they share their directions' signs, else one by
+    /// one; the hits are the single walk's. Invalid rays hit nothing.
     #[inline(always)]
     pub(crate) fn packet_hits<const ANY: bool, L: LaneTest, P: LeafTest<Proof = L::Proof>>(
         &self,
@@ -585,7 +593,7 @@ impl TriangleBlas {
         let n = rays.len().min(t_max.len()).min(hits.len()).min(PACKET_RAYS);
         let rays = &rays[..n];
         let frustum = match self.intersector {
-            Intersector::MollerTrumbore if coherent(rays, &self.bounds()) => Frustum::new(rays),
+            Intersector::MollerTrumbore if n >= MIN_PACKET_RAYS => Frustum::new(rays),
             _ => None,
         };
         let Some(frustum) = frustum else {
@@ -601,7 +609,9 @@ impl TriangleBlas {
             return;
         };
         let packet_rays = PacketRays::<{ PACKET_RAYS / 4 }>::new(rays);
-        let prepared: [P; PACKET_RAYS] = std::array::from_fn(|i| P::new(&rays[i.min(n - 1)], proof));
+        // Each ray's leaf test is prepared when it first reaches a leaf: many rays of a
+        // packet carried into an instance reach none.
+        let mut prepared: [Option<P>; PACKET_RAYS] = std::array::from_fn(|_| None);
         let mut reach = [Vec4::NEG_INFINITY; PACKET_RAYS / 4];
         for (i, (r, t)) in rays.iter().zip(t_max.iter()).enumerate() {
             reach[i / 4][i % 4] = r.t_max.min(*t);
@@ -619,7 +629,8 @@ impl TriangleBlas {
                     }
                     let first = packets.start;
                     let Some(leaf) = self.packets.get(packets) else { continue };
-                    if let Some((hit, at, lane)) = prepared[r].leaf::<ANY, NoStats>(leaf, t, &mut NoStats) {
+                    let test = prepared[r].get_or_insert_with(|| P::new(&rays[r.min(n - 1)], proof));
+                    if let Some((hit, at, lane)) = test.leaf::<ANY, NoStats>(leaf, t, &mut NoStats) {
                         found[r] = Some((hit, FoundAt::Packet(first + at, lane)));
                         if ANY {
                             *t = f32::NEG_INFINITY;

@@ -70,6 +70,12 @@ impl Frustum {
         })
     }
 
+    /// Per axis, the side (0: min, 1: max) of the plane the rays meet first.
+    #[inline(always)]
+    pub(crate) fn near_side(&self) -> &[usize; 3] {
+        &self.near_side
+    }
+
     /// Lower bounds of the lanes' entry distances over the packet's rays, and the lanes
     /// that some ray may hit within `t_max` (the packet's largest): a lane left out is
     /// missed by every ray's lane test. Rounding is monotone, so the bound computed in
@@ -128,6 +134,16 @@ impl<const G: usize> PacketRays<G> {
         }
     }
 
+    /// The rays (as a bitmask) that hit `b` within their `t_max`, each by the test
+    /// [`Ray::intersect_aabb`] makes, bit for bit.
+    #[inline(always)]
+    pub(crate) fn box_hits(&self, near_side: &[usize; 3], b: &crate::Aabb3, t_max: &[Vec4; G]) -> u32 {
+        let sides = [b.min, b.max];
+        let near_planes = [0, 1, 2].map(|a| Vec4::splat(sides[near_side[a] & 1][a]));
+        let far_planes = [0, 1, 2].map(|a| Vec4::splat(sides[(near_side[a] ^ 1) & 1][a]));
+        self.hits_of(&near_planes, &far_planes, t_max).1
+    }
+
     /// Every ray's entry distance into lane `lane` of `n` and the bitmask of the rays that
     /// hit it within their `t_max`.
     #[inline(always)]
@@ -142,6 +158,17 @@ impl<const G: usize> PacketRays<G> {
         let plane = |axis: usize, side: usize| Vec4::splat(n.planes[axis][side & 1][group][k]);
         let near_planes = [plane(0, near_side[0]), plane(1, near_side[1]), plane(2, near_side[2])];
         let far_planes = [plane(0, near_side[0] ^ 1), plane(1, near_side[1] ^ 1), plane(2, near_side[2] ^ 1)];
+        self.hits_of(&near_planes, &far_planes, t_max)
+    }
+
+    /// The slab test of every ray against one box given by its near and far planes.
+    #[inline(always)]
+    fn hits_of(
+        &self,
+        near_planes: &[Vec4; 3],
+        far_planes: &[Vec4; 3],
+        t_max: &[Vec4; G],
+    ) -> ([Vec4; G], u32) {
         let mut entries = [Vec4::ZERO; G];
         let mut hits = 0u32;
         for g in 0..G {
@@ -170,8 +197,8 @@ pub(crate) struct LeafStep<'a> {
     near: [[f32; WIDTH]; MAX_PACKET],
 }
 
-/// The most rays a packet holds (its ray masks are `u32`s).
-pub(crate) const MAX_PACKET: usize = 32;
+/// The most rays a packet holds: the batches' sixteen (a [`LeafStep`] keeps per-ray lanes for this many).
+pub(crate) const MAX_PACKET: usize = 16;
 
 impl LeafStep<'_> {
     /// Ray `r`'s leaves nearest first, as `(entry distance, packets, primitive count)`.

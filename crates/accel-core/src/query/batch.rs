@@ -15,6 +15,10 @@ use crate::{Aabb3, Hit, Ray, Scene, SceneHit, TriangleBlas, parallel};
 /// (see docs/PERFORMANCE.md).
 pub(crate) const PACKET_RAYS: usize = 16;
 
+/// Fewer rays than this (of a packet carried into an instance) are walked one by one: the
+/// packet's set-up costs more than it saves.
+pub(crate) const MIN_PACKET_RAYS: usize = 4;
+
 /// How far apart (the sine of the angle) the directions of a coherent packet may be from
 /// its first ray's: 1/32, about 1.8°, where the packet walk measured about as fast as the
 /// single walk (a 4 × 4 tile of a 160 × 90 picture with a 50° field of view).

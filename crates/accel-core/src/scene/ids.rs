@@ -94,8 +94,13 @@ impl Instance {
     /// The world ray `ray` in this instance's object space. The direction is transformed
     /// but not renormalised, so `t` means the same point in both spaces and hits of
     /// different instances compare directly.
+    /// An instance placed with the identity transform gets `ray` itself: no matrix
+    /// multiply, and signed zeros of the direction kept as they are.
     #[inline]
     pub fn object_ray(&self, ray: &Ray) -> Ray {
+        if self.object_from_world == Affine3A::IDENTITY {
+            return *ray;
+        }
         Ray::with_range(
             self.object_from_world.transform_point3(ray.origin),
             self.object_from_world.transform_vector3(ray.direction()),

@@ -77,17 +77,14 @@ impl Scene {
                     let mut which = [0usize; PACKET_RAYS];
                     let mut t_max = [0f32; PACKET_RAYS];
                     let mut k = 0;
-                    let mut bits = lane_rays;
+                    let mut bits =
+                        lane_rays & packet_rays.box_hits(frustum.near_side(), &instance.world_bounds, reach);
                     while bits != 0 {
                         let r = bits.trailing_zeros() as usize % PACKET_RAYS;
                         bits &= bits - 1;
-                        let t = reach[r / 4][r % 4];
-                        if rays[r].intersect_aabb(&instance.world_bounds, t).is_none() {
-                            continue;
-                        }
                         local[k] = instance.object_ray(&rays[r]);
                         which[k] = r;
-                        t_max[k] = t;
+                        t_max[k] = reach[r / 4][r % 4];
                         k += 1;
                     }
                     if k == 0 {
