@@ -7,7 +7,9 @@
 //! frustum could not rule out) with the same arithmetic, and finds the same nearest `t`.
 
 use super::stack::FixedStack;
-use super::wide::{GROUPS, PACKET_LANES, STACK_SIZE, WIDTH, WideBvh, WideNode, lanes_in_order};
+use super::wide::{
+    GROUPS, PACKET_LANES, WIDTH, WalkStack, WideBvh, WideNode, enter_nearest, lanes_in_order, pop_within,
+};
 use crate::Ray;
 use crate::ray::EXIT_SCALE;
 use glam::Vec4;
@@ -265,7 +267,7 @@ impl WideBvh {
         let reach =
             |t_max: &[Vec4; G]| t_max.iter().map(|t| t.max_element()).fold(f32::NEG_INFINITY, f32::max);
         let mut packet_reach = reach(t_max);
-        let mut stack: FixedStack<(i32, f32), STACK_SIZE> = FixedStack::new();
+        let mut stack: WalkStack = FixedStack::new();
         let mut current = 0usize;
         loop {
             let node = &self.nodes[current];
@@ -293,30 +295,18 @@ impl WideBvh {
                 }
             }
             let inner = hits & !node.leaf_lanes;
-            let mut next: Option<(i32, f32)> = None;
             if inner != 0 {
                 let mut order = [0usize; WIDTH];
                 let k = lanes_in_order(inner, &t_near, &mut order);
-                for &lane in order[..k].iter().rev() {
-                    let t = t_near[lane];
-                    if t <= packet_reach
-                        && let Some(later) = next.replace((node.child[lane], t))
-                    {
-                        stack.push(later);
-                    }
+                if let Some(child) =
+                    enter_nearest(node, &order[..k], &t_near, |t| t <= packet_reach, &mut stack)
+                {
+                    current = child;
+                    continue;
                 }
             }
-            if let Some((child, _)) = next {
-                current = child as usize;
-                continue;
-            }
-            loop {
-                let Some((child, t_entry)) = stack.pop() else { return };
-                if t_entry <= packet_reach {
-                    current = child as usize;
-                    break;
-                }
-            }
+            let Some(child) = pop_within(&mut stack, |t| t <= packet_reach) else { return };
+            current = child;
         }
     }
 }

@@ -30,7 +30,7 @@ pub(super) const GROUPS: usize = WIDTH / 4;
 
 /// Stack entries a wide walk can need: every step pops one entry and pushes at most
 /// `WIDTH - 1`.
-pub(super) const STACK_SIZE: usize = (WIDTH - 1) * MAX_DEPTH as usize + 8;
+const STACK_SIZE: usize = (WIDTH - 1) * MAX_DEPTH as usize + 8;
 
 /// No binary node behind this lane; no primitive slot in this packet lane.
 pub(crate) const NO_SOURCE: u32 = u32::MAX;
@@ -335,7 +335,7 @@ impl WideBvh {
         // Whether entry distance `t` is still within reach (always, when `t_max` stays).
         let within = |t: f32, t_max: f32| FIRST_HIT || t <= t_max;
         // (inner child, entry distance): leaves never wait on the stack.
-        let mut stack: FixedStack<(i32, f32), STACK_SIZE> = FixedStack::new();
+        let mut stack: WalkStack = FixedStack::new();
         let mut current = 0usize;
         loop {
             if S::RECORDS_NODES && self.origins[current] != NO_SOURCE {
@@ -386,29 +386,53 @@ impl WideBvh {
                         current = node.child[near] as usize;
                         continue;
                     }
-                } else {
-                    let mut next: Option<(i32, f32)> = None;
-                    for &lane in order[..k].iter().rev() {
-                        let t = t_near[lane];
-                        if within(t, t_max)
-                            && let Some(later) = next.replace((node.child[lane], t))
-                        {
-                            stack.push(later);
-                        }
-                    }
-                    if let Some((child, _)) = next {
-                        current = child as usize;
-                        continue;
-                    }
+                } else if let Some(child) =
+                    enter_nearest(node, &order[..k], &t_near, |t| within(t, t_max), &mut stack)
+                {
+                    current = child;
+                    continue;
                 }
             }
-            loop {
-                let Some((child, t_entry)) = stack.pop() else { return };
-                if within(t_entry, t_max) {
-                    current = child as usize;
-                    break;
-                }
-            }
+            let Some(child) = pop_within(&mut stack, |t| within(t, t_max)) else { return };
+            current = child;
+        }
+    }
+}
+
+/// The walk's stack: inner children waiting with their entry distances.
+pub(super) type WalkStack = FixedStack<(i32, f32), STACK_SIZE>;
+
+/// Of a node's inner lanes in `order` (nearest first), those whose entry `within`
+/// accepts: the nearest is returned to be entered next, the others wait on `stack`,
+/// farthest first (so the nearer ones come off it first).
+#[inline(always)]
+pub(super) fn enter_nearest(
+    node: &WideNode,
+    order: &[usize],
+    t_near: &[f32; WIDTH],
+    within: impl Fn(f32) -> bool,
+    stack: &mut WalkStack,
+) -> Option<usize> {
+    let mut next: Option<(i32, f32)> = None;
+    for &lane in order.iter().rev() {
+        let t = t_near[lane % WIDTH];
+        if within(t)
+            && let Some(later) = next.replace((node.child[lane % WIDTH], t))
+        {
+            stack.push(later);
+        }
+    }
+    next.map(|(child, _)| child as usize)
+}
+
+/// The next waiting child whose entry `within` still accepts (the others are dropped),
+/// or `None` when the stack runs out.
+#[inline(always)]
+pub(super) fn pop_within(stack: &mut WalkStack, within: impl Fn(f32) -> bool) -> Option<usize> {
+    loop {
+        let (child, t_entry) = stack.pop()?;
+        if within(t_entry) {
+            return Some(child as usize);
         }
     }
 }
