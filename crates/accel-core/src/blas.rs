@@ -6,7 +6,7 @@ use crate::bvh::{
     BuildError, BuildParams, Bvh, Frustum, LaneTest, NO_SOURCE, NoStats, PacketRays, TraversalStats, WideBvh,
     WideRayTest,
 };
-use crate::packet::{LeafTest, PacketRay, TrianglePacket};
+use crate::packet::{LeafTest, PacketRay, TrianglePacket, WatertightPacketRay};
 #[cfg(target_arch = "x86_64")]
 use crate::packet_avx::PacketRay8;
 use crate::parallel;
@@ -15,7 +15,7 @@ use crate::query::{
     Placement, QueryIter, QueryResult, SliceSink, Slots, cross_leaf_pairs, shape_queries, slot_pairs,
     visit_slots,
 };
-use crate::triangle::{Intersector, Triangle, TriangleHit, WatertightRay};
+use crate::triangle::{Intersector, Triangle, TriangleHit};
 use crate::update::UpdateError;
 use crate::{Aabb3, Affine3A, Ray, Shape};
 use glam::Vec3;
@@ -310,10 +310,7 @@ impl TriangleBlas {
         match self.intersector {
             Intersector::MollerTrumbore => self.find_in_packets::<ANY, S, L, P>(proof, ray, stats),
             Intersector::Watertight => {
-                let prepared = WatertightRay::new(ray);
-                self.find_in_slots::<ANY, S, L>(proof, ray, stats, |tri, t_max| {
-                    tri.intersect_watertight(&prepared, t_max)
-                })
+                self.find_in_packets::<ANY, S, L, WatertightPacketRay<L::Proof>>(proof, ray, stats)
             }
         }
     }
@@ -321,11 +318,7 @@ impl TriangleBlas {
     /// The public hit for a walk's result.
     #[inline]
     fn hit_at(&self, (h, at): (TriangleHit, FoundAt)) -> Hit {
-        let triangle = match at {
-            FoundAt::Packet(packet, lane) => self.packet_ids[packet][lane],
-            FoundAt::Slot(slot) => self.bvh.indices()[slot],
-        };
-        Hit { t: h.t, u: h.u, v: h.v, triangle }
+        Hit { t: h.t, u: h.u, v: h.v, triangle: self.packet_ids[at.packet][at.lane] }
     }
 
     shape_queries! {
@@ -493,44 +486,11 @@ impl TriangleBlas {
                 let Some(leaf) = self.packets.get(packets) else { return false };
                 match prepared.leaf::<ANY, S>(leaf, t_max, stats) {
                     Some((hit, at, lane)) => {
-                        found = Some((hit, FoundAt::Packet(first + at, lane)));
+                        found = Some((hit, FoundAt { packet: first + at, lane }));
                         ANY
                     }
                     None => false,
                 }
-            },
-            stats,
-        );
-        found
-    }
-
-    /// The walk with a scalar triangle test, lane by lane through the packets' slots.
-    #[inline(always)]
-    fn find_in_slots<const ANY: bool, S: TraversalStats, L: LaneTest>(
-        &self,
-        proof: L::Proof,
-        ray: &Ray,
-        stats: &mut S,
-        test: impl Fn(&Triangle, f32) -> Option<TriangleHit>,
-    ) -> Option<(TriangleHit, FoundAt)> {
-        let mut found = None;
-        self.wide.traverse_ray::<ANY, S, L>(
-            &self.bvh,
-            ray,
-            proof,
-            |packets, _, t_max, stats| {
-                for slot in self.wide.leaf_slots(packets) {
-                    stats.primitive_test();
-                    if let Some(hit) = test(&self.triangles[slot], *t_max) {
-                        stats.candidate();
-                        found = Some((hit, FoundAt::Slot(slot)));
-                        if ANY {
-                            return true;
-                        }
-                        *t_max = hit.t;
-                    }
-                }
-                false
             },
             stats,
         );
@@ -592,10 +552,7 @@ impl TriangleBlas {
     ) {
         let n = rays.len().min(t_max.len()).min(hits.len()).min(PACKET_RAYS);
         let rays = &rays[..n];
-        let frustum = match self.intersector {
-            Intersector::MollerTrumbore if n >= MIN_PACKET_RAYS => Frustum::new(rays),
-            _ => None,
-        };
+        let frustum = if n >= MIN_PACKET_RAYS { Frustum::new(rays) } else { None };
         let Some(frustum) = frustum else {
             for ((ray, t), hit) in rays.iter().zip(t_max.iter_mut()).zip(hits.iter_mut()) {
                 let mut ray = *ray;
@@ -608,6 +565,25 @@ impl TriangleBlas {
             }
             return;
         };
+        match self.intersector {
+            Intersector::MollerTrumbore => self.walk_packet::<ANY, P>(proof, &frustum, rays, t_max, hits),
+            Intersector::Watertight => {
+                self.walk_packet::<ANY, WatertightPacketRay<L::Proof>>(proof, &frustum, rays, t_max, hits)
+            }
+        }
+    }
+
+    /// [`Self::packet_hits`] for rays that make `frustum`, with leaf test `P`.
+    #[inline(always)]
+    fn walk_packet<const ANY: bool, P: LeafTest>(
+        &self,
+        proof: P::Proof,
+        frustum: &Frustum,
+        rays: &[Ray],
+        t_max: &mut [f32],
+        hits: &mut [Option<Hit>],
+    ) {
+        let n = rays.len();
         let packet_rays = PacketRays::<{ PACKET_RAYS / 4 }>::new(rays);
         // Each ray's leaf test is prepared when it first reaches a leaf: many rays of a
         // packet carried into an instance reach none.
@@ -617,7 +593,7 @@ impl TriangleBlas {
             reach[i / 4][i % 4] = r.t_max.min(*t);
         }
         let mut found: [Option<(TriangleHit, FoundAt)>; PACKET_RAYS] = [None; PACKET_RAYS];
-        self.wide.traverse_packet(&frustum, &packet_rays, &mut reach, |step, reach| {
+        self.wide.traverse_packet(frustum, &packet_rays, &mut reach, |step, reach| {
             let mut bits = step.rays;
             while bits != 0 {
                 let r = bits.trailing_zeros() as usize % PACKET_RAYS;
@@ -631,7 +607,7 @@ impl TriangleBlas {
                     let Some(leaf) = self.packets.get(packets) else { continue };
                     let test = prepared[r].get_or_insert_with(|| P::new(&rays[r.min(n - 1)], proof));
                     if let Some((hit, at, lane)) = test.leaf::<ANY, NoStats>(leaf, t, &mut NoStats) {
-                        found[r] = Some((hit, FoundAt::Packet(first + at, lane)));
+                        found[r] = Some((hit, FoundAt { packet: first + at, lane }));
                         if ANY {
                             *t = f32::NEG_INFINITY;
                             break;
@@ -650,13 +626,11 @@ impl TriangleBlas {
     }
 }
 
-/// Where a ray walk found its hit.
+/// Where a ray walk found its hit: a lane of a packet.
 #[derive(Clone, Copy)]
-enum FoundAt {
-    /// A lane of a packet.
-    Packet(usize, usize),
-    /// A slot of the triangle array (scalar tests).
-    Slot(usize),
+struct FoundAt {
+    packet: usize,
+    lane: usize,
 }
 
 /// The packet of the triangles in `slots` (padding lanes never hit).

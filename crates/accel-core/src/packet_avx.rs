@@ -132,10 +132,11 @@ fn test_pair(r: &PacketRay8, a: &TrianglePacket, b: &TrianglePacket, t_max: f32)
         _mm256_set_m128(bytemuck::cast::<_, __m128>(hi), bytemuck::cast::<_, __m128>(lo))
     };
     let [dx, dy, dz] = r.direction;
-    let [e1x, e1y, e1z] = [0, 1, 2].map(|k| join(a.e1[k], b.e1[k]));
-    let [e2x, e2y, e2z] = [0, 1, 2].map(|k| join(a.e2[k], b.e2[k]));
-    let [v0x, v0y, v0z] = [0, 1, 2].map(|k| join(a.v0[k], b.v0[k]));
     let (add, sub, mul) = (_mm256_add_ps, _mm256_sub_ps, _mm256_mul_ps);
+    let [v0x, v0y, v0z] = [0, 1, 2].map(|k| join(a.v0[k], b.v0[k]));
+    // The edges as the scalar test computes them: `v1 - v0`, `v2 - v0`.
+    let [e1x, e1y, e1z] = [0, 1, 2].map(|k| sub(join(a.v1[k], b.v1[k]), join(a.v0[k], b.v0[k])));
+    let [e2x, e2y, e2z] = [0, 1, 2].map(|k| sub(join(a.v2[k], b.v2[k]), join(a.v0[k], b.v0[k])));
     let px = sub(mul(dy, e2z), mul(e2y, dz));
     let py = sub(mul(dz, e2x), mul(e2z, dx));
     let pz = sub(mul(dx, e2y), mul(e2x, dy));
