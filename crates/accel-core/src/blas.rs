@@ -6,7 +6,7 @@ use crate::bvh::{
     BuildError, BuildParams, Bvh, Frustum, LaneTest, NO_SOURCE, NoStats, PacketRays, TraversalStats, WideBvh,
     WideRayTest,
 };
-use crate::packet::{LeafTest, PacketRay, TrianglePacket, WatertightPacketRay};
+use crate::packet::{LeafTest, PacketRay, TrianglePacket};
 #[cfg(target_arch = "x86_64")]
 use crate::packet_avx::PacketRay8;
 use crate::parallel;
@@ -309,9 +309,7 @@ impl TriangleBlas {
     ) -> Option<(TriangleHit, FoundAt)> {
         match self.intersector {
             Intersector::MollerTrumbore => self.find_in_packets::<ANY, S, L, P>(proof, ray, stats),
-            Intersector::Watertight => {
-                self.find_in_packets::<ANY, S, L, WatertightPacketRay<L::Proof>>(proof, ray, stats)
-            }
+            Intersector::Watertight => self.find_in_packets::<ANY, S, L, P::Watertight>(proof, ray, stats),
         }
     }
 
@@ -568,7 +566,7 @@ impl TriangleBlas {
         match self.intersector {
             Intersector::MollerTrumbore => self.walk_packet::<ANY, P>(proof, &frustum, rays, t_max, hits),
             Intersector::Watertight => {
-                self.walk_packet::<ANY, WatertightPacketRay<L::Proof>>(proof, &frustum, rays, t_max, hits)
+                self.walk_packet::<ANY, P::Watertight>(proof, &frustum, rays, t_max, hits)
             }
         }
     }

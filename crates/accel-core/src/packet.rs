@@ -33,6 +33,9 @@ pub(crate) struct TrianglePacket {
 pub(crate) trait LeafTest {
     /// What making one needs: `()`, or a proof that the CPU has the instructions it uses.
     type Proof: Copy;
+    /// The watertight test on the same instructions (itself, for a watertight test): what
+    /// a walk with this Möller–Trumbore test takes for a watertight BLAS.
+    type Watertight: LeafTest<Proof = Self::Proof>;
     /// Prepares `ray`.
     fn new(ray: &Ray, proof: Self::Proof) -> Self;
     /// Tests a leaf's packets as testing them one by one in order does: for a closest hit
@@ -49,6 +52,7 @@ pub(crate) trait LeafTest {
 
 impl LeafTest for PacketRay {
     type Proof = ();
+    type Watertight = WatertightPacketRay;
 
     #[inline(always)]
     fn new(ray: &Ray, _: ()) -> Self {
@@ -98,12 +102,13 @@ pub(crate) struct WatertightPacketRay<P = ()> {
     axes: [usize; 3],
     shear: [Vec4; 3],
     t_min: Vec4,
-    prepared: WatertightRay,
+    pub(crate) prepared: WatertightRay,
     proof: std::marker::PhantomData<P>,
 }
 
 impl<P: Copy> LeafTest for WatertightPacketRay<P> {
     type Proof = P;
+    type Watertight = Self;
 
     #[inline(always)]
     fn new(ray: &Ray, _: P) -> Self {

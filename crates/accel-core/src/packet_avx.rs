@@ -11,12 +11,12 @@
 
 use crate::Ray;
 use crate::bvh::{Avx, TraversalStats};
-use crate::packet::{LeafTest, PacketRay, TrianglePacket};
-use crate::triangle::TriangleHit;
+use crate::packet::{LeafTest, PacketRay, TrianglePacket, WatertightPacketRay};
+use crate::triangle::{Triangle, TriangleHit, WatertightRay};
 use std::arch::x86_64::{
-    __m128, __m256, _CMP_GE_OQ, _CMP_LE_OQ, _CMP_LT_OQ, _CMP_NEQ_UQ, _mm256_add_ps, _mm256_and_ps,
-    _mm256_andnot_ps, _mm256_cmp_ps, _mm256_div_ps, _mm256_movemask_ps, _mm256_mul_ps, _mm256_set_m128,
-    _mm256_set1_ps, _mm256_sub_ps,
+    __m128, __m256, _CMP_EQ_OQ, _CMP_GE_OQ, _CMP_GT_OQ, _CMP_LE_OQ, _CMP_LT_OQ, _CMP_NEQ_UQ, _mm256_add_ps,
+    _mm256_and_ps, _mm256_andnot_ps, _mm256_cmp_ps, _mm256_div_ps, _mm256_movemask_ps, _mm256_mul_ps,
+    _mm256_or_ps, _mm256_set_m128, _mm256_set1_ps, _mm256_sub_ps,
 };
 
 /// A ray splatted across eight lanes, and across four for a leaf's last odd packet.
@@ -61,6 +61,7 @@ impl PairHits {
 
 impl LeafTest for PacketRay8 {
     type Proof = Avx;
+    type Watertight = WatertightPacketRay8;
 
     #[inline(always)]
     fn new(ray: &Ray, _avx: Avx) -> Self {
@@ -75,41 +76,178 @@ impl LeafTest for PacketRay8 {
         t_max: &mut f32,
         stats: &mut S,
     ) -> Option<(TriangleHit, usize, usize)> {
-        let mut found = None;
-        let mut pairs = packets.chunks_exact(2);
-        for (pair, two) in pairs.by_ref().enumerate() {
-            let [a, b] = [&two[0], &two[1]];
-            // SAFETY: a `PacketRay8` is made only by `new`, from an `Avx` proof.
-            let hits = unsafe { test_pair(self, a, b, *t_max) };
-            // The first packet, as if alone; then the second below what the first found
-            // (every lane hit is below the `t_max` the pair was tested with).
-            for half in 0..2 {
-                let mask = hits.mask & (0xf << (4 * half));
-                let lane = if ANY {
-                    (mask != 0).then(|| mask.trailing_zeros() as usize)
-                } else {
-                    hits.nearest_below(mask, *t_max)
-                };
-                if let Some(lane) = lane {
-                    stats.candidate();
-                    let hit = hits.lane(lane);
-                    let at = 2 * pair + half;
-                    if ANY {
-                        return Some((hit, at, lane % 4));
-                    }
-                    *t_max = hit.t;
-                    found = Some((hit, at, lane % 4));
-                }
-            }
-        }
-        if let [last] = pairs.remainder() {
-            let at = packets.len() - 1;
-            if let Some((hit, _, lane)) = self.four.leaf::<ANY, S>(std::slice::from_ref(last), t_max, stats) {
-                return Some((hit, at, lane));
-            }
-        }
-        found
+        // SAFETY: a `PacketRay8` is made only by `new`, from an `Avx` proof.
+        let pair =
+            |a: &TrianglePacket, b: &TrianglePacket, t_max: f32| unsafe { test_pair(self, a, b, t_max) };
+        leaf_by_pairs::<ANY, S, _>(packets, t_max, stats, pair, &self.four)
     }
+}
+
+/// A ray prepared for the watertight test of two packets at once (eight triangles): its
+/// shear frame across eight lanes, and across four for a leaf's last odd packet.
+pub(crate) struct WatertightPacketRay8 {
+    origin: [__m256; 3],
+    axes: [usize; 3],
+    shear: [__m256; 3],
+    t_min: __m256,
+    four: WatertightPacketRay<Avx>,
+}
+
+impl LeafTest for WatertightPacketRay8 {
+    type Proof = Avx;
+    type Watertight = Self;
+
+    #[inline(always)]
+    fn new(ray: &Ray, avx: Avx) -> Self {
+        // SAFETY: an `Avx` exists only where `is_x86_feature_detected!("avx")` said yes.
+        unsafe { prepare_watertight(ray, avx) }
+    }
+
+    #[inline(always)]
+    fn leaf<const ANY: bool, S: TraversalStats>(
+        &self,
+        packets: &[TrianglePacket],
+        t_max: &mut f32,
+        stats: &mut S,
+    ) -> Option<(TriangleHit, usize, usize)> {
+        // SAFETY: a `WatertightPacketRay8` is made only by `new`, from an `Avx` proof.
+        let pair = |a: &TrianglePacket, b: &TrianglePacket, t_max: f32| unsafe {
+            test_pair_watertight(self, a, b, t_max)
+        };
+        leaf_by_pairs::<ANY, S, _>(packets, t_max, stats, pair, &self.four)
+    }
+}
+
+/// A leaf's packets two at a time by `pair`, the last odd one by `four`, read as testing
+/// them one after the other reads them (the second packet's lanes count only below the
+/// first packet's nearest hit), so the walk finds the same hit and counts the same
+/// candidates.
+#[inline(always)]
+fn leaf_by_pairs<const ANY: bool, S: TraversalStats, F: LeafTest>(
+    packets: &[TrianglePacket],
+    t_max: &mut f32,
+    stats: &mut S,
+    pair: impl Fn(&TrianglePacket, &TrianglePacket, f32) -> PairHits,
+    four: &F,
+) -> Option<(TriangleHit, usize, usize)> {
+    let mut found = None;
+    let mut pairs = packets.chunks_exact(2);
+    for (at_pair, two) in pairs.by_ref().enumerate() {
+        let hits = pair(&two[0], &two[1], *t_max);
+        // The first packet, as if alone; then the second below what the first found
+        // (every lane hit is below the `t_max` the pair was tested with).
+        for half in 0..2 {
+            let mask = hits.mask & (0xf << (4 * half));
+            let lane = if ANY {
+                (mask != 0).then(|| mask.trailing_zeros() as usize)
+            } else {
+                hits.nearest_below(mask, *t_max)
+            };
+            if let Some(lane) = lane {
+                stats.candidate();
+                let hit = hits.lane(lane);
+                let at = 2 * at_pair + half;
+                if ANY {
+                    return Some((hit, at, lane % 4));
+                }
+                *t_max = hit.t;
+                found = Some((hit, at, lane % 4));
+            }
+        }
+    }
+    if let [last] = pairs.remainder() {
+        let at = packets.len() - 1;
+        if let Some((hit, _, lane)) = four.leaf::<ANY, S>(std::slice::from_ref(last), t_max, stats) {
+            return Some((hit, at, lane));
+        }
+    }
+    found
+}
+
+#[target_feature(enable = "avx")]
+#[inline]
+fn prepare_watertight(ray: &Ray, avx: Avx) -> WatertightPacketRay8 {
+    let w = WatertightRay::new(ray);
+    let (o, s) = (w.origin, w.shear);
+    WatertightPacketRay8 {
+        origin: [o.x, o.y, o.z].map(|v| _mm256_set1_ps(v)),
+        axes: w.axes,
+        shear: [s.x, s.y, s.z].map(|v| _mm256_set1_ps(v)),
+        t_min: _mm256_set1_ps(w.t_min),
+        four: WatertightPacketRay::new(ray, avx),
+    }
+}
+
+/// The scalar watertight test's arithmetic on packets `a` (lanes 0-3) and `b` (lanes
+/// 4-7); lanes whose edge function is exactly zero are decided by the scalar test (in
+/// double precision), as the four-lane test decides them.
+#[target_feature(enable = "avx")]
+#[inline]
+fn test_pair_watertight(
+    r: &WatertightPacketRay8,
+    a: &TrianglePacket,
+    b: &TrianglePacket,
+    t_max: f32,
+) -> PairHits {
+    let join = |lo: glam::Vec4, hi: glam::Vec4| {
+        _mm256_set_m128(bytemuck::cast::<_, __m128>(hi), bytemuck::cast::<_, __m128>(lo))
+    };
+    let (add, sub, mul) = (_mm256_add_ps, _mm256_sub_ps, _mm256_mul_ps);
+    let [kx, ky, kz] = r.axes.map(|k| k % 3);
+    let rel =
+        |pa: &[glam::Vec4; 3], pb: &[glam::Vec4; 3]| [0, 1, 2].map(|k| sub(join(pa[k], pb[k]), r.origin[k]));
+    let (va, vb, vc) = (rel(&a.v0, &b.v0), rel(&a.v1, &b.v1), rel(&a.v2, &b.v2));
+    let [sx, sy, sz] = r.shear;
+    let ax = sub(va[kx], mul(sx, va[kz]));
+    let ay = sub(va[ky], mul(sy, va[kz]));
+    let bx = sub(vb[kx], mul(sx, vb[kz]));
+    let by = sub(vb[ky], mul(sy, vb[kz]));
+    let cx = sub(vc[kx], mul(sx, vc[kz]));
+    let cy = sub(vc[ky], mul(sy, vc[kz]));
+    let eu = sub(mul(cx, by), mul(cy, bx));
+    let ev = sub(mul(ax, cy), mul(ay, cx));
+    let ew = sub(mul(bx, ay), mul(by, ax));
+    let zero = _mm256_set1_ps(0.0);
+    let (or, and) = (_mm256_or_ps, _mm256_and_ps);
+    let eq = |x: __m256| _mm256_cmp_ps::<_CMP_EQ_OQ>(x, zero);
+    let lt = |x: __m256| _mm256_cmp_ps::<_CMP_LT_OQ>(x, zero);
+    let gt = |x: __m256| _mm256_cmp_ps::<_CMP_GT_OQ>(x, zero);
+    let exact_zero = _mm256_movemask_ps(or(or(eq(eu), eq(ev)), eq(ew))) as u32;
+    let negative = or(or(lt(eu), lt(ev)), lt(ew));
+    let positive = or(or(gt(eu), gt(ev)), gt(ew));
+    let det = add(add(eu, ev), ew);
+    let abs_det = _mm256_andnot_ps(_mm256_set1_ps(-0.0), det);
+    let usable = and(
+        _mm256_cmp_ps::<_CMP_NEQ_UQ>(det, zero),
+        _mm256_cmp_ps::<_CMP_LT_OQ>(abs_det, _mm256_set1_ps(f32::INFINITY)),
+    );
+    let inv_det = _mm256_div_ps(_mm256_set1_ps(1.0), det);
+    let t =
+        mul(add(add(mul(eu, mul(sz, va[kz])), mul(ev, mul(sz, vb[kz]))), mul(ew, mul(sz, vc[kz]))), inv_det);
+    let in_range =
+        and(_mm256_cmp_ps::<_CMP_GE_OQ>(t, r.t_min), _mm256_cmp_ps::<_CMP_LT_OQ>(t, _mm256_set1_ps(t_max)));
+    let mask = _mm256_movemask_ps(_mm256_andnot_ps(and(negative, positive), and(usable, in_range))) as u32;
+    let mut hits = PairHits {
+        mask,
+        t: bytemuck::cast(t),
+        u: bytemuck::cast(mul(ev, inv_det)),
+        v: bytemuck::cast(mul(ew, inv_det)),
+    };
+    // Rare: an edge through the ray, or a rounding artefact.
+    let mut redo = exact_zero;
+    while redo != 0 {
+        let lane = redo.trailing_zeros() as usize % 8;
+        redo &= redo - 1;
+        let (p, k) = if lane < 4 { (a, lane) } else { (b, lane - 4) };
+        let corner = |v: &[glam::Vec4; 3]| glam::Vec3::new(v[0][k], v[1][k], v[2][k]);
+        let tri = Triangle::new(corner(&p.v0), corner(&p.v1), corner(&p.v2));
+        hits.mask &= !(1 << lane);
+        if let Some(h) = tri.intersect_watertight(&r.four.prepared, t_max) {
+            hits.mask |= 1 << lane;
+            (hits.t[lane], hits.u[lane], hits.v[lane]) = (h.t, h.u, h.v);
+        }
+    }
+    hits
 }
 
 #[target_feature(enable = "avx")]
@@ -228,6 +366,62 @@ mod tests {
             let any_got = eight.leaf::<true, _>(&packets, &mut b, &mut NoStats);
             assert_eq!(bits(any_got), bits(any_want), "{ray:?}");
             hits += want.is_some() as usize;
+        }
+        assert!(hits > 5_000, "{hits} hits: too few to mean anything");
+    }
+
+    /// The watertight pairs against the four-lane watertight test, as above, with corners
+    /// on a coarse grid half the time (edge functions of exactly zero).
+    #[test]
+    fn watertight_pairs_answer_like_packets_one_by_one() {
+        let Some(avx) = Avx::detect() else {
+            eprintln!("skipped: this CPU has no AVX");
+            return;
+        };
+        let mut rng = crate::generate::SplitMix64::new(23);
+        let mut hits = 0;
+        for i in 0..20_000 {
+            let grid = i % 2 == 0;
+            let mut v = || {
+                let p = Vec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0));
+                if grid { (p * 4.0).round() * 0.25 } else { p }
+            };
+            let count = 1 + i % 5;
+            let tris: Vec<Triangle> = (0..4 * count).map(|_| Triangle::new(v(), v(), v())).collect();
+            let packets: Vec<TrianglePacket> = (0..count)
+                .map(|p| {
+                    let lane = |k: usize| (k != 3 || p % 2 == 0).then(|| &tris[4 * p + k]);
+                    TrianglePacket::new([lane(0), lane(1), lane(2), lane(3)])
+                })
+                .collect();
+            let target = &tris[i % tris.len()];
+            let aim =
+                if grid { target.v0.lerp(target.v1, 0.5) } else { (target.v0 + target.v1 + target.v2) / 3.0 };
+            let origin = v() * 3.0;
+            let ray = Ray::with_range(origin, aim - origin, 0.0, 2.0);
+            let four = <WatertightPacketRay<Avx> as LeafTest>::new(&ray, avx);
+            let eight = WatertightPacketRay8::new(&ray, avx);
+            let bits = |h: Option<(TriangleHit, usize, usize)>| {
+                h.map(|(h, at, lane)| (h.t.to_bits(), h.u.to_bits(), h.v.to_bits(), at, lane))
+            };
+            for any in [false, true] {
+                let (mut a, mut b) = (2.0f32, 2.0f32);
+                let (mut sa, mut sb) = (QueryStats::default(), QueryStats::default());
+                let (want, got) = if any {
+                    (
+                        four.leaf::<true, _>(&packets, &mut a, &mut sa),
+                        eight.leaf::<true, _>(&packets, &mut b, &mut sb),
+                    )
+                } else {
+                    (
+                        four.leaf::<false, _>(&packets, &mut a, &mut sa),
+                        eight.leaf::<false, _>(&packets, &mut b, &mut sb),
+                    )
+                };
+                assert_eq!(bits(got), bits(want), "{ray:?}");
+                assert_eq!((a.to_bits(), sa), (b.to_bits(), sb));
+                hits += want.is_some() as usize;
+            }
         }
         assert!(hits > 5_000, "{hits} hits: too few to mean anything");
     }
