@@ -57,12 +57,17 @@ pub fn load_data(path: Option<&Path>, budget: &mut Budget) -> Result<(PathBuf, S
 }
 
 /// Loads and builds: one BLAS per mesh (timed one by one), then the TLAS.
+/// The scene builder the build flags ask for.
+fn scene_builder(options: &BuildOptions) -> Result<SceneBuilder> {
+    let params = options.params();
+    params.check().map_err(Failure::input)?;
+    Ok(SceneBuilder::new(params).with_intersector(options.intersector()))
+}
+
 pub fn load(path: Option<&Path>, options: &BuildOptions, budget: &mut Budget) -> Result<LoadedScene> {
     let (path, data, load_seconds) = load_data(path, budget)?;
     budget.spend("the scene's BVHs", data.mesh_triangle_count(), BLAS_BYTES_PER_TRIANGLE)?;
-    let params = options.params();
-    params.check().map_err(Failure::input)?;
-    let mut builder = SceneBuilder::new(params).with_intersector(options.intersector());
+    let mut builder = scene_builder(options)?;
     let bar = crate::progress::bar(data.meshes.len() as u64, "building");
     let mut blas_seconds = Vec::with_capacity(data.meshes.len());
     for mesh in &data.meshes {

@@ -662,11 +662,13 @@ fn bench_reports_both_sides_and_their_ratios() {
     let rows = j["trace"].as_array().unwrap();
     assert_eq!(rows.len(), 6, "primary and random × closest, any, closest threaded");
     for r in rows {
-        for side in ["accel", "obvhs_bvh2", "obvhs_cwbvh"] {
+        for side in ["accel", "accel_scene", "accel_scene_batch", "obvhs_bvh2", "obvhs_cwbvh"] {
             assert!(r["mrays_per_s"][side].as_f64().unwrap() > 0.0, "{r}");
         }
         assert!(r["ratio_vs_best_obvhs"].as_f64().unwrap() > 0.0);
+        assert!(r["scene_batch_ratio_vs_best_obvhs"].as_f64().unwrap() > 0.0);
     }
+    assert!(j["build_seconds"]["accel_scene"].as_f64().unwrap() > 0.0);
     for a in j["agreement_with_obvhs_bvh2"].as_array().unwrap() {
         let (agree, of) = (a["agree"].as_u64().unwrap(), a["of"].as_u64().unwrap());
         assert!(agree as f64 >= 0.999 * of as f64, "{a}");

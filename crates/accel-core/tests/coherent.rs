@@ -45,10 +45,10 @@ fn single_and_batch_agree(blas: &TriangleBlas, rays: &[Ray]) -> Result<(), TestC
 }
 
 /// A camera on a sphere around the scene looking towards a point near its centre, with
-/// pixels of 0.03° to 0.3° (a 4 × 4 tile spans at most 1.3°, so its rays are coherent and
+/// pixels of 0.03° to 0.23° (a 4 × 4 tile spans at most 1°, so its rays are coherent and
 /// walked as a packet) or, a quarter of the time, pixels up to 6° (walked ray by ray).
 fn camera() -> impl Strategy<Value = (Vec3, Vec3, f32, u32, u32)> {
-    let pixel = prop_oneof![3 => 0.0005f32..0.005, 1 => 0.005f32..0.1];
+    let pixel = prop_oneof![3 => 0.0005f32..0.004, 1 => 0.004f32..0.1];
     (common::direction(), 0.5f32..6.0, common::point(), pixel, 1u32..40, 1u32..32).prop_map(
         |(d, r, target, pixel, w, h)| {
             (target * 0.2 - d.normalize() * r, target * 0.2, pixel * h as f32, w, h)

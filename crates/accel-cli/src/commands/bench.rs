@@ -1,7 +1,11 @@
 //! `accel bench`: accel and obvhs side by side, in one process, on the same world-space
 //! triangles and the same rays: build time, SAH cost (one formula for both), closest-hit
 //! and any-hit throughput for primary and random rays, single- and multi-threaded, with
-//! medians over repetitions and the ratios accel / obvhs.
+//! medians over repetitions and the ratios accel / obvhs. accel is timed three ways: the
+//! world's triangles merged into one BLAS (what obvhs gets), the scene as loaded from its
+//! file (`Scene::closest_hit`, one ray at a time), and the scene's batch query
+//! (`Scene::closest_hit_batch`, coherent groups walked as packets). Primary rays are
+//! handed over in 4 × 4 tiles, to every engine alike.
 //!
 //! obvhs runs in its documented configuration: `BvhBuildParams::medium_build()` for BVH2 and
 //! CWBVH, its `Triangle::intersect`, triangles reordered by `primitive_indices` so the
@@ -14,36 +18,39 @@ use crate::cli::{BenchArgs, BuildOptions, Builder};
 use crate::failure::{Failure, Result};
 use crate::output::{Report, emit, say};
 use crate::scene_input;
-use accel_core::{Ray, Triangle, TriangleBlas};
+use accel_core::{Ray, Scene, Triangle, TriangleBlas};
 use accel_picture::PinholeCamera;
 use rayon::prelude::*;
 use serde::Serialize;
 use std::process::ExitCode;
 use std::time::Instant;
 
-/// The engines compared.
+/// The engines compared ray by ray (the scene's batch query is timed beside them).
 #[derive(Clone, Copy, PartialEq, Eq)]
 enum Engine {
     Accel,
+    Scene,
     ObvhsBvh2,
     ObvhsCwbvh,
 }
 
 impl Engine {
-    const ALL: [Engine; 3] = [Engine::Accel, Engine::ObvhsBvh2, Engine::ObvhsCwbvh];
+    const ALL: [Engine; 4] = [Engine::Accel, Engine::Scene, Engine::ObvhsBvh2, Engine::ObvhsCwbvh];
 
     fn name(self) -> &'static str {
         match self {
             Engine::Accel => "accel",
+            Engine::Scene => "accel Scene",
             Engine::ObvhsBvh2 => "obvhs BVH2",
             Engine::ObvhsCwbvh => "obvhs CWBVH",
         }
     }
 }
 
-/// The three structures over one triangle list.
+/// The structures: three over one world triangle list, and the scene as loaded.
 struct Structures {
     accel: TriangleBlas,
+    scene: Scene,
     bvh2: obvhs::bvh2::Bvh2,
     cwbvh: obvhs::cwbvh::CwBvh,
     /// World triangles in BVH2 / CWBVH slot order, for direct indexing in callbacks.
@@ -91,6 +98,7 @@ fn obvhs_ray(r: &Ray) -> obvhs::ray::Ray {
 fn closest(s: &Structures, engine: Engine, r: &Ray) -> f32 {
     match engine {
         Engine::Accel => s.accel.closest_hit(r).map_or(f32::INFINITY, |h| h.t),
+        Engine::Scene => s.scene.closest_hit(r).map_or(f32::INFINITY, |h| h.hit.t),
         Engine::ObvhsBvh2 => {
             let mut hit = obvhs::ray::RayHit::none();
             s.bvh2.ray_traverse(obvhs_ray(r), &mut hit, |ray, id| s.bvh2_tris[id].intersect(ray));
@@ -108,6 +116,7 @@ fn closest(s: &Structures, engine: Engine, r: &Ray) -> f32 {
 fn occluded(s: &Structures, engine: Engine, r: &Ray) -> bool {
     match engine {
         Engine::Accel => s.accel.any_hit(r).is_some(),
+        Engine::Scene => s.scene.any_hit(r).is_some(),
         Engine::ObvhsBvh2 => {
             !s.bvh2.ray_traverse_miss(obvhs_ray(r), |ray, id| s.bvh2_tris[id].intersect(ray))
         }
@@ -303,7 +312,11 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
         return Err(Failure::input("--rays must be at least 1"));
     }
     budget.spend("--rays rays", args.rays, BYTES_PER_RAY)?;
-    let (path, data, _) = scene_input::load_data(args.scene.as_deref(), budget)?;
+    // The scene as `trace` loads it (its build timed once, as the user's run does), and
+    // its data for the merged triangles.
+    let loaded = scene_input::load(args.scene.as_deref(), &args.build, budget)?;
+    let scene_build = loaded.build_seconds();
+    let scene_input::LoadedScene { path, data, scene, .. } = loaded;
     budget.spend("the world triangles' BVHs", data.instanced_triangle_count(), BYTES_PER_TRIANGLE)?;
     // The same world-space triangles for every engine: instances flattened, and only the
     // triangles accel can trace (obvhs would be handed NaN corners, or ones accel leaves
@@ -362,6 +375,7 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
     });
     bar.finish_and_clear();
     let s = Structures {
+        scene,
         bvh2_tris: bvh2.primitive_indices.iter().map(|&i| o_tris[i as usize]).collect(),
         cwbvh_tris: cwbvh.primitive_indices.iter().map(|&i| o_tris[i as usize]).collect(),
         accel,
@@ -373,7 +387,8 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
     let w = ((rays as f64 * 16.0 / 9.0).sqrt().round() as u32).max(1);
     let h = (rays / w).max(1);
     let ray_sets = [
-        ("primary", PinholeCamera::framing(&bounds).rays(w, h)),
+        // In 4 × 4 tiles, the order in which the batch query walks them as packets.
+        ("primary", PinholeCamera::framing(&bounds).rays_in_tiles(w, h)),
         ("random", random_rays(&bounds, args.rays, args.seed)),
     ];
 
@@ -394,10 +409,11 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
             s.accel.closest_hit_with_stats(r, &mut stats);
         }
         let per_ray = stats.nodes_visited as f64 / rays.len() as f64;
+        let mut batch_hits = vec![None; rays.len()];
         for (query, threaded) in [("closest", false), ("any", false), ("closest", true)] {
-            let mut rates = [0.0f64; 3];
             // Interleaved: each repetition runs every engine once, so drift hits all alike.
-            let mut times: [Vec<f64>; 3] = Default::default();
+            // The last series is the scene's batch query.
+            let mut times: [Vec<f64>; 5] = Default::default();
             for _ in 0..r.max(1) {
                 for (k, engine) in Engine::ALL.into_iter().enumerate() {
                     let run_one = || -> usize {
@@ -425,16 +441,33 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
                     times[k].push(start.elapsed().as_secs_f64());
                     std::hint::black_box(hits);
                 }
+                // The batch spreads over the pool it runs in: one thread, or `threads`.
+                let batch = || {
+                    if query == "closest" {
+                        s.scene.closest_hit_batch(rays, &mut batch_hits)
+                    } else {
+                        s.scene.any_hit_batch(rays, &mut batch_hits)
+                    }
+                };
+                let start = Instant::now();
+                std::hint::black_box(if threaded { pool.install(batch) } else { single.install(batch) });
+                times[4].push(start.elapsed().as_secs_f64());
             }
-            for k in 0..3 {
-                rates[k] = rays.len() as f64 / median(std::mem::take(&mut times[k])) / 1e6;
-            }
+            let rates = times.map(|t| rays.len() as f64 / median(t) / 1e6);
+            let best_obvhs = rates[2].max(rates[3]);
             trace.push(TraceRow {
                 rays: kind,
                 query,
                 threads: if threaded { threads } else { 1 },
-                mrays_per_s: Rates { accel: rates[0], obvhs_bvh2: rates[1], obvhs_cwbvh: rates[2] },
-                ratio_vs_best_obvhs: rates[0] / rates[1].max(rates[2]),
+                mrays_per_s: Rates {
+                    accel: rates[0],
+                    accel_scene: rates[1],
+                    accel_scene_batch: rates[4],
+                    obvhs_bvh2: rates[2],
+                    obvhs_cwbvh: rates[3],
+                },
+                ratio_vs_best_obvhs: rates[0] / best_obvhs,
+                scene_batch_ratio_vs_best_obvhs: rates[4] / best_obvhs,
                 accel_nodes_per_ray: per_ray,
             });
         }
@@ -449,6 +482,7 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
         build_seconds: Builds {
             accel: accel_build,
             accel_threaded: accel_build_threaded,
+            accel_scene: scene_build,
             obvhs_bvh2: bvh2_build,
             obvhs_cwbvh: cwbvh_build,
         },
@@ -492,6 +526,8 @@ struct BenchReport {
 struct Builds {
     accel: f64,
     accel_threaded: f64,
+    /// The scene as `trace` builds it from the file (one run, on every core).
+    accel_scene: f64,
     obvhs_bvh2: f64,
     obvhs_cwbvh: f64,
 }
@@ -511,14 +547,20 @@ struct TraceRow {
     query: &'static str,
     threads: usize,
     mrays_per_s: Rates,
-    /// accel over the faster obvhs engine.
+    /// accel (merged BLAS) over the faster obvhs engine.
     ratio_vs_best_obvhs: f64,
+    /// The scene's batch query over the faster obvhs engine.
+    scene_batch_ratio_vs_best_obvhs: f64,
     accel_nodes_per_ray: f64,
 }
 
+/// Mrays/s: accel's merged BLAS, its scene ray by ray and by the batch query, obvhs's two
+/// engines.
 #[derive(Serialize)]
 struct Rates {
     accel: f64,
+    accel_scene: f64,
+    accel_scene_batch: f64,
     obvhs_bvh2: f64,
     obvhs_cwbvh: f64,
 }
@@ -545,9 +587,11 @@ impl Report for BenchReport {
         );
         say!(
             out,
-            "{:<40} {:>12} {:>12} {:>12} {:>9}",
+            "{:<40} {:>12} {:>12} {:>12} {:>12} {:>12} {:>9}",
             "",
             Engine::Accel.name(),
+            Engine::Scene.name(),
+            "Scene batch",
             Engine::ObvhsBvh2.name(),
             Engine::ObvhsCwbvh.name(),
             "ratio"
@@ -555,18 +599,22 @@ impl Report for BenchReport {
         let b = &self.build_seconds;
         say!(
             out,
-            "{:<40} {:>12.2} {:>12.2} {:>12.2} {:>9.2}",
+            "{:<40} {:>12.2} {:>12} {:>12} {:>12.2} {:>12.2} {:>9.2}",
             "build ms (1 thread)",
             b.accel * 1e3,
+            "-",
+            "-",
             b.obvhs_bvh2 * 1e3,
             b.obvhs_cwbvh * 1e3,
             self.build_ratio_vs_bvh2
         );
         say!(
             out,
-            "{:<40} {:>12.2} {:>12} {:>12} {:>9.2}",
-            format!("build ms ({} threads)", self.threads),
+            "{:<40} {:>12.2} {:>12.2} {:>12} {:>12} {:>12} {:>9.2}",
+            format!("build ms ({} threads; Scene: all cores)", self.threads),
             b.accel_threaded * 1e3,
+            b.accel_scene * 1e3,
+            "-",
             "-",
             "-",
             b.accel / b.accel_threaded
@@ -574,9 +622,11 @@ impl Report for BenchReport {
         let sah = &self.sah_cost;
         say!(
             out,
-            "{:<40} {:>12.2} {:>12.2} {:>12} {:>9.2}",
+            "{:<40} {:>12.2} {:>12} {:>12} {:>12.2} {:>12} {:>9.2}",
             "SAH cost",
             sah.accel,
+            "-",
+            "-",
             sah.obvhs_bvh2,
             "-",
             sah.accel / sah.obvhs_bvh2
@@ -584,13 +634,16 @@ impl Report for BenchReport {
         for t in &self.trace {
             let threads =
                 if t.threads == 1 { "1 thread".to_owned() } else { format!("{} threads", t.threads) };
+            let m = &t.mrays_per_s;
             say!(
                 out,
-                "{:<40} {:>12.2} {:>12.2} {:>12.2} {:>9.2}",
+                "{:<40} {:>12.2} {:>12.2} {:>12.2} {:>12.2} {:>12.2} {:>9.2}",
                 format!("{} {}-hit, {threads} Mrays/s", t.rays, t.query),
-                t.mrays_per_s.accel,
-                t.mrays_per_s.obvhs_bvh2,
-                t.mrays_per_s.obvhs_cwbvh,
+                m.accel,
+                m.accel_scene,
+                m.accel_scene_batch,
+                m.obvhs_bvh2,
+                m.obvhs_cwbvh,
                 t.ratio_vs_best_obvhs
             );
         }
@@ -602,7 +655,7 @@ impl Report for BenchReport {
         }
         say!(
             out,
-            "\nratio: accel / obvhs (build: over BVH2; trace: over the faster obvhs engine). obvhs: medium_build."
+            "\nratio: accel (merged BLAS) / obvhs (build: over BVH2; trace: over the faster obvhs engine). accel Scene: the file as loaded, ray by ray; Scene batch: its batch query (primary rays in 4x4 tiles walk as packets). obvhs: medium_build."
         );
         out
     }

@@ -20,9 +20,10 @@ pub(crate) const PACKET_RAYS: usize = 16;
 pub(crate) const MIN_PACKET_RAYS: usize = 4;
 
 /// How far apart (the sine of the angle) the directions of a coherent packet may be from
-/// its first ray's: 1/32, about 1.8°, where the packet walk measured about as fast as the
-/// single walk (a 4 × 4 tile of a 160 × 90 picture with a 50° field of view).
-const MAX_SPREAD_SINE: f32 = 1.0 / 32.0;
+/// its first ray's: 1/48, about 1.2°. 4 × 4 tiles of a 320 × 180 picture with a 50° field
+/// of view (1.17° corner to corner) walked as packets measured 1.17–1.22× the single walk;
+/// of a 188 × 106 one (2.0°), 0.75–0.9×.
+const MAX_SPREAD_SINE: f32 = 1.0 / 48.0;
 
 /// How far apart the origins of a coherent packet may be, as a fraction of the diagonal of
 /// the tree's bounds.
@@ -37,7 +38,9 @@ pub(crate) fn coherent(rays: &[Ray], bounds: &Aabb3) -> bool {
     let d0 = first.direction();
     let (mut low, mut high) = (first.origin, first.origin);
     let spread = MAX_SPREAD_SINE * MAX_SPREAD_SINE;
-    for r in rays {
+    // Last ray first: in a camera tile it is the corner opposite the first ray, so a tile
+    // too wide is ruled out at once.
+    for r in rays.iter().rev() {
         let d = r.direction();
         // |d × d0|² ≤ s² |d|² |d0|²: no square root, no normalising.
         if !r.is_valid()
@@ -138,7 +141,8 @@ mod tests {
         let bounds = Aabb3::new(Vec3::splat(-10.0), Vec3::splat(10.0));
         let forward = Vec3::new(0.3, -0.2, -1.0).normalize();
         assert!(coherent(&tile(Vec3::new(0.0, 5.0, 30.0), forward, 0.001), &bounds));
-        assert!(coherent(&tile(Vec3::new(0.0, 5.0, 30.0), forward, 0.005), &bounds));
+        assert!(coherent(&tile(Vec3::new(0.0, 5.0, 30.0), forward, 0.004), &bounds));
+        assert!(!coherent(&tile(Vec3::new(0.0, 5.0, 30.0), forward, 0.006), &bounds));
         assert!(!coherent(&tile(Vec3::new(0.0, 5.0, 30.0), forward, 0.02), &bounds));
         let mut scattered = tile(Vec3::new(0.0, 5.0, 30.0), forward, 0.001);
         scattered[7].origin += Vec3::new(0.0, 1.0, 0.0);
