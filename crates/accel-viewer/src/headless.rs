@@ -3,7 +3,8 @@
 //! window's, panel included, made by the same renderer.
 
 use crate::app::{Startup, ViewerApp};
-use std::path::Path;
+use crate::files;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Why a headless frame failed.
@@ -255,14 +256,33 @@ pub fn run(frame: &HeadlessFrame) -> Result<HeadlessReport, HeadlessError> {
     })
 }
 
-/// Writes RGBA8 rows as a PNG.
+/// Writes RGBA8 rows as a PNG at `path`, whole or not at all (a temporary file in the same
+/// folder, renamed over `path` once complete): a failure never leaves a truncated picture
+/// under the name asked for.
 pub fn write_png(path: &Path, rgba: &[u8], size: [u32; 2]) -> Result<(), HeadlessError> {
-    let fail = |message: String| HeadlessError::Write { path: path.to_owned(), message };
-    let file = std::fs::File::create(path).map_err(|e| fail(e.to_string()))?;
-    let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), size[0], size[1]);
+    let png =
+        encode_png(rgba, size).map_err(|message| HeadlessError::Write { path: path.to_owned(), message })?;
+    files::replace(path, &png).map_err(|(path, message)| HeadlessError::Write { path, message })
+}
+
+/// Writes RGBA8 rows as a new PNG in `dir`, `{stem}-{n}.png` with the first `n` from 1 not
+/// taken, and returns its path: whole or not at all like [`write_png`], and never over a
+/// file that is there, even one another program made meanwhile.
+pub fn write_new_png(dir: &Path, stem: &str, rgba: &[u8], size: [u32; 2]) -> Result<PathBuf, HeadlessError> {
+    let png =
+        encode_png(rgba, size).map_err(|message| HeadlessError::Write { path: dir.to_owned(), message })?;
+    files::create_numbered(dir, stem, "png", &png)
+        .map_err(|(path, message)| HeadlessError::Write { path, message })
+}
+
+/// RGBA8 rows, `size[0]` pixels wide, as the bytes of a PNG file.
+fn encode_png(rgba: &[u8], size: [u32; 2]) -> Result<Vec<u8>, String> {
+    let mut png = Vec::new();
+    let mut encoder = png::Encoder::new(&mut png, size[0], size[1]);
     encoder.set_color(png::ColorType::Rgba);
     encoder.set_depth(png::BitDepth::Eight);
-    let mut writer = encoder.write_header().map_err(|e| fail(e.to_string()))?;
-    writer.write_image_data(rgba).map_err(|e| fail(e.to_string()))?;
-    writer.finish().map_err(|e| fail(e.to_string()))
+    let mut writer = encoder.write_header().map_err(|e| e.to_string())?;
+    writer.write_image_data(rgba).map_err(|e| e.to_string())?;
+    writer.finish().map_err(|e| e.to_string())?;
+    Ok(png)
 }

@@ -19,6 +19,7 @@ pub mod boxes;
 pub mod camera;
 pub mod colour;
 pub mod document;
+mod files;
 pub mod geometry;
 pub mod headless;
 pub mod heatmap;
