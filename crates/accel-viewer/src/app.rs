@@ -12,10 +12,12 @@ use crate::heatmap::Heatmap;
 use crate::options::{BuilderChoice, ColourBy, ViewMode, ViewOptions};
 use crate::panel::{self, Panel, PanelAction};
 use crate::picking::{Pick, pick};
+use crate::recent::RecentFiles;
 use crate::render::{
     BoxDraw, BoxStyle, FrameRequest, FrameUniforms, HighlightUpload, OverlayUpload, RenderStats,
     SceneRenderer, SceneUpload, ViewCallback,
 };
+use crate::screenshot::Screenshots;
 use egui::{PointerButton, Rect, Sense};
 use std::collections::VecDeque;
 use std::ops::Range;
@@ -56,6 +58,11 @@ pub struct Startup {
     pub options: ViewOptions,
     /// How the structures are built.
     pub builder: BuilderChoice,
+    /// The folder where the viewer keeps what it remembers between runs (the recent
+    /// files); `None` keeps nothing on disk.
+    pub state_dir: Option<PathBuf>,
+    /// The folder the screenshot button writes to; `None`: the current directory.
+    pub screenshot_dir: Option<PathBuf>,
 }
 
 /// The heatmap on screen and what it was traced for.
@@ -116,6 +123,16 @@ pub struct ViewerApp {
     title: Option<String>,
     /// The renderer's counters (it lives in egui-wgpu's callback resources).
     render_stats: Arc<RenderStats>,
+    /// Whether the help window is shown.
+    help_open: bool,
+    /// The scene files opened last.
+    recent: RecentFiles,
+    /// Screenshots asked for and not yet written.
+    screenshots: Screenshots,
+    /// The last screenshot written.
+    screenshot: Option<PathBuf>,
+    /// The last notice (where a screenshot went): shown where errors are, until the next.
+    notice: Option<String>,
 }
 
 impl ViewerApp {
@@ -150,6 +167,11 @@ impl ViewerApp {
             panel_open: true,
             title: None,
             render_stats,
+            help_open: false,
+            recent: RecentFiles::load(startup.state_dir.as_deref()),
+            screenshots: Screenshots::new(startup.screenshot_dir),
+            screenshot: None,
+            notice: None,
         };
         app.open(startup.scene.as_deref());
         app
@@ -157,10 +179,18 @@ impl ViewerApp {
 
     /// Opens `path` (`None`: the demo scene) with the current builder. On failure the
     /// scene shown stays and the error is kept for the panel; a file without triangles
-    /// is a warning, and the scene shown stays too.
+    /// is a warning, and the scene shown stays too. A file that opens goes first in the
+    /// recent files; one that does not is dropped from them.
     pub fn open(&mut self, path: Option<&Path>) {
         let opened = Document::open(path, self.builder);
         self.warning = None;
+        self.notice = None;
+        if let Some(path) = path {
+            match &opened {
+                Ok(_) => self.recent.record(path),
+                Err(_) => self.recent.remove(path),
+            }
+        }
         match opened {
             Err(e @ OpenError::NoTriangles { .. }) => {
                 self.warning = Some(e.to_string());
@@ -232,6 +262,22 @@ impl ViewerApp {
     /// The last warning (a file without triangles, which left the open scene open).
     pub fn warning(&self) -> Option<&str> {
         self.warning.as_deref()
+    }
+
+    /// Whether the help window is shown (F1, '?' or the panel's button open it).
+    pub fn help_open(&self) -> bool {
+        self.help_open
+    }
+
+    /// Where the last screenshot was written; `None` before the first, or after one that
+    /// failed (its error is [`Self::error`]).
+    pub fn screenshot(&self) -> Option<&Path> {
+        self.screenshot.as_deref()
+    }
+
+    /// The scene files opened last, newest first (at most [`crate::recent::MAX_RECENT`]).
+    pub fn recent(&self) -> &[PathBuf] {
+        self.recent.paths()
     }
 
     /// The last picked ray.
@@ -434,6 +480,8 @@ impl ViewerApp {
     /// The panel, then the view.
     fn frame(&mut self, ui: &mut egui::Ui) {
         self.take_dropped_files(ui.ctx());
+        self.window_keys(ui.ctx());
+        self.write_screenshots(ui.ctx());
         // At most half the window at first (a 420-point window is not four fifths panel); the
         // user drags its edge to resize it, or hides it.
         let window = ui.available_width();
@@ -474,7 +522,41 @@ impl ViewerApp {
             self.apply_builder();
         }
         egui::CentralPanel::no_frame().show(ui, |ui| self.view(ui));
+        // Over the view and the panel.
+        crate::help::show(ui.ctx(), &mut self.help_open);
         self.update_title(ui.ctx());
+    }
+
+    /// The help's keys, which act wherever the pointer is.
+    fn window_keys(&mut self, ctx: &egui::Context) {
+        let keys = crate::help::keys(ctx);
+        if keys.toggle {
+            self.help_open = !self.help_open;
+        } else if keys.close {
+            self.help_open = false;
+        }
+    }
+
+    /// Asks for the screenshots the panel asked for, writes those the integration has
+    /// handed over, and says where they went (or why not) where the panel shows errors.
+    fn write_screenshots(&mut self, ctx: &egui::Context) {
+        let scene = self.doc.as_ref().map(|d| d.name());
+        let Some(written) = self.screenshots.pump(ctx, scene.as_deref()) else {
+            return;
+        };
+        self.warning = None;
+        match written {
+            Ok(path) => {
+                self.notice = Some(format!("screenshot: {}", path.display()));
+                self.screenshot = Some(path);
+                self.error = None;
+            }
+            Err(e) => {
+                self.notice = None;
+                self.screenshot = None;
+                self.error = Some(e);
+            }
+        }
     }
 
     /// The window's title: the open scene's name, so that two viewers side by side (two
@@ -497,6 +579,8 @@ impl ViewerApp {
             document: self.doc.as_ref(),
             error: self.error.as_deref(),
             warning: self.warning.as_deref(),
+            notice: self.notice.as_deref(),
+            recent: &self.recent,
             boxes: self.upload.as_ref().map(|u| &u.boxes),
             heatmap: self.heatmap.as_ref().map(|h| (&h.map, h.top)),
             drawn_boxes: self.drawn_boxes,
@@ -511,7 +595,15 @@ impl ViewerApp {
     /// Does what the panel asked.
     fn apply(&mut self, action: PanelAction) {
         match action {
-            PanelAction::Open(path) => self.open(path.as_deref()),
+            PanelAction::Open(path) => {
+                if let Some(path) = &path {
+                    // A file from the Recent menu: the field names what is open.
+                    self.path_field = path.display().to_string();
+                }
+                self.open(path.as_deref());
+            }
+            PanelAction::ToggleHelp => self.help_open = !self.help_open,
+            PanelAction::Screenshot => self.screenshots.ask(),
             PanelAction::ClearPick => self.clear_pick(),
             PanelAction::ResetView => self.reset_view(),
             PanelAction::TogglePanel => self.panel_open = !self.panel_open,

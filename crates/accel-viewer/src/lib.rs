@@ -12,7 +12,8 @@
 //!   depth, so a depth range is one contiguous draw);
 //! - [`render`] — the wgpu renderer and the egui paint callback;
 //! - [`camera`], [`picking`], [`heatmap`] — the view's rays;
-//! - [`app`], `panel` — the state, its actions and the UI.
+//! - [`app`], `panel`, `help` — the state, its actions and the UI;
+//! - [`recent`], `screenshot` — the recent files kept between runs, the screenshot button.
 
 pub mod app;
 pub mod boxes;
@@ -23,10 +24,13 @@ mod files;
 pub mod geometry;
 pub mod headless;
 pub mod heatmap;
+mod help;
 pub mod options;
 mod panel;
 pub mod picking;
+pub mod recent;
 pub mod render;
+mod screenshot;
 
 pub use app::{Startup, ViewerApp};
 pub use camera::OrbitCamera;

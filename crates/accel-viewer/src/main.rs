@@ -93,6 +93,14 @@ struct Args {
     /// window: draw this many frames back to back, print their times and close.
     #[arg(long, default_value_t = 0)]
     time_frames: usize,
+    /// In the window: the folder the Screenshot button writes to (default: the current
+    /// directory).
+    #[arg(long, value_name = "DIR")]
+    screenshot_dir: Option<PathBuf>,
+    /// In the window: the folder where the viewer keeps its recent files between runs
+    /// (default: accel-viewer in the user's config folder).
+    #[arg(long, value_name = "DIR", env = "ACCEL_VIEWER_STATE")]
+    state_dir: Option<PathBuf>,
 }
 
 fn parse_pair(s: &str) -> Result<[f32; 2], String> {
@@ -138,7 +146,15 @@ fn startup(args: &Args) -> Startup {
         max_leaf_size: args.max_leaf_size.unwrap_or(default_leaf),
         reinsertion: matches!(args.builder, Builder::Quality),
     };
-    Startup { scene: args.scene.clone(), options, builder }
+    // No state folder here: only the window keeps recent files (see `main`), so that
+    // scripted `--screenshot` runs over many scenes leave the user's list alone.
+    Startup {
+        scene: args.scene.clone(),
+        options,
+        builder,
+        state_dir: None,
+        screenshot_dir: args.screenshot_dir.clone(),
+    }
 }
 
 /// The window drawing frames back to back for `--time-frames`: it prints the time between
@@ -236,6 +252,10 @@ fn main() -> ExitCode {
     {
         return fail(e);
     }
+    let startup = Startup {
+        state_dir: args.state_dir.clone().or_else(|| dirs::config_dir().map(|d| d.join("accel-viewer"))),
+        ..startup
+    };
     let options = eframe::NativeOptions {
         renderer: eframe::Renderer::Wgpu,
         viewport: egui::ViewportBuilder::default()

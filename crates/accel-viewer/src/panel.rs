@@ -12,6 +12,7 @@ use crate::document::{Document, TreeFigures};
 use crate::heatmap::Heatmap;
 use crate::options::{BoxLayer, BuilderChoice, ColourBy, DepthRange, HeatScale, ViewMode, ViewOptions};
 use crate::picking::{self, Pick};
+use crate::recent::{self, RecentFiles};
 use accel_core::BuildParams;
 use egui::{Color32, RichText, Ui};
 use std::path::PathBuf;
@@ -24,6 +25,10 @@ pub(crate) struct Panel<'a> {
     pub error: Option<&'a str>,
     /// The last warning.
     pub warning: Option<&'a str>,
+    /// The last notice (where a screenshot went).
+    pub notice: Option<&'a str>,
+    /// The scene files opened last.
+    pub recent: &'a RecentFiles,
     /// The open scene's boxes.
     pub boxes: Option<&'a BoxSets>,
     /// The heatmap on screen, with the node count its top colour stands for.
@@ -53,6 +58,10 @@ pub(crate) enum PanelAction {
     ResetView,
     /// Hide the side panel, or show it again.
     TogglePanel,
+    /// Open the help window, or close it.
+    ToggleHelp,
+    /// Write the window as a PNG.
+    Screenshot,
 }
 
 /// Shows the panel's sections; returns what was asked of the app, in the order asked.
@@ -63,6 +72,16 @@ pub(crate) fn show(mut panel: Panel<'_>, ui: &mut Ui) -> Vec<PanelAction> {
         ui.with_layout(egui::Layout::right_to_left(egui::Align::Center), |ui| {
             if ui.button("«").on_hover_text("hide the panel (drag its edge to resize it)").clicked() {
                 actions.push(PanelAction::TogglePanel);
+            }
+            if ui.button("?").on_hover_text("help: the keys, the mouse and the colours (F1 or ?)").clicked() {
+                actions.push(PanelAction::ToggleHelp);
+            }
+            if ui
+                .button("Screenshot")
+                .on_hover_text("screenshot: write the window as a new PNG, accel-<scene>-<n>.png")
+                .clicked()
+            {
+                actions.push(PanelAction::Screenshot);
             }
         });
     });
@@ -112,6 +131,9 @@ fn scene_section(p: &mut Panel<'_>, ui: &mut Ui, actions: &mut Vec<PanelAction>)
         } else if let Some(w) = p.warning {
             ui.add(egui::Label::new(RichText::new(w).color(Color32::YELLOW)).wrap())
                 .on_hover_text(format!("{w}\n\nThe file had nothing to show; the scene shown stayed open."));
+        } else if let Some(n) = p.notice {
+            ui.add(egui::Label::new(RichText::new(n).color(Color32::from_rgb(140, 210, 140))).wrap())
+                .on_hover_text(n);
         }
     });
 }
@@ -141,7 +163,8 @@ fn open_row(p: &mut Panel<'_>, ui: &mut Ui, actions: &mut Vec<PanelAction>) {
     ui.horizontal_wrapped(|ui| {
         let field = egui::TextEdit::singleline(&mut *p.path_field)
             .hint_text("scene file (.obj, .gltf, .glb)")
-            .desired_width(ui.available_width().min(180.0));
+            // Room left on its row for Open, Demo and Recent at the panel's usual width.
+            .desired_width((ui.available_width() - 205.0).clamp(100.0, 180.0));
         let response = ui
             .add(field)
             .on_hover_text("a scene file to open: Enter or Open opens it (or drop a file on the window)");
@@ -151,6 +174,9 @@ fn open_row(p: &mut Panel<'_>, ui: &mut Ui, actions: &mut Vec<PanelAction>) {
         }
         if ui.button("Demo").on_hover_text("open the bundled demo scene").clicked() {
             open = Some(None);
+        }
+        if let Some(path) = recent::menu(p.recent, ui) {
+            open = Some(Some(path));
         }
     });
     if let Some(path) = open {
@@ -353,7 +379,7 @@ fn boxes_section(p: &mut Panel<'_>, ui: &mut Ui) {
 }
 
 /// The colour bar of `ramp` with its two ends.
-fn colour_bar(ui: &mut Ui, ramp: Ramp, low: &str, high: &str) {
+pub(crate) fn colour_bar(ui: &mut Ui, ramp: Ramp, low: &str, high: &str) {
     let (rect, response) =
         ui.allocate_exact_size(egui::vec2(ui.available_width().min(260.0), 12.0), egui::Sense::hover());
     response.on_hover_text(format!("the colour ramp, from {low} at the left to {high} at the right"));

@@ -906,3 +906,194 @@ fn only_a_frame_that_changes_the_view_draws_it_again() {
     frame(&mut h);
     assert_eq!(stats(&h), (renders + 1, uploads), "the panel's follow-up frame draws no boxes");
 }
+
+/// Issue 20 (viewer II): nothing in the window said which keys and buttons do what, or
+/// what the colours mean. F1 and '?' open the help; Escape, F1, '?' and its close button
+/// close it; the panel's '?' button opens it too.
+#[test]
+fn f1_and_question_mark_open_the_help_and_escape_closes_it() {
+    let mut h = demo();
+    assert!(!h.state().help_open());
+    assert!(h.query_by_label("Keys and mouse").is_none(), "closed at start");
+
+    h.key_press(egui::Key::F1);
+    h.run();
+    assert!(h.state().help_open(), "F1 opens it");
+    h.get_by_label("Keys and mouse");
+    for binding in ["drag", "right drag", "scroll", "click", "F, Home or R", "F1 or ?", "Ctrl+Q"] {
+        h.get_by_label(binding);
+    }
+    h.get_by_label("Colours");
+    h.key_press(egui::Key::Escape);
+    h.run();
+    assert!(!h.state().help_open(), "Escape closes it");
+    assert!(h.query_by_label("Keys and mouse").is_none());
+
+    h.key_press(egui::Key::Questionmark);
+    h.run();
+    assert!(h.state().help_open(), "'?' opens it");
+    h.key_press(egui::Key::Questionmark);
+    h.run();
+    assert!(!h.state().help_open(), "'?' again closes it");
+    h.key_press(egui::Key::F1);
+    h.run();
+    h.key_press(egui::Key::F1);
+    h.run();
+    assert!(!h.state().help_open(), "F1 again closes it");
+
+    h.get_by_role_and_label(Role::Button, "?").click();
+    h.run();
+    assert!(h.state().help_open(), "the panel's button opens it");
+    h.get_by_role_and_label(Role::Button, "Close window").click();
+    h.run();
+    assert!(!h.state().help_open(), "its close button closes it");
+
+    // A '?' typed into the file field is a character of the name, not the help.
+    h.get_by_role(Role::TextInput).focus();
+    h.run();
+    h.key_press(egui::Key::Questionmark);
+    h.run();
+    assert!(!h.state().help_open(), "the file field keeps its keys");
+}
+
+fn png_image(path: &std::path::Path) -> ([u32; 2], Vec<u8>) {
+    let file = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut reader = png::Decoder::new(std::io::BufReader::new(file)).read_info().expect("a PNG");
+    let mut rgba = vec![0; reader.output_buffer_size().expect("a size")];
+    let info = reader.next_frame(&mut rgba).expect("decodable");
+    assert_eq!((info.color_type, info.bit_depth), (png::ColorType::Rgba, png::BitDepth::Eight));
+    rgba.truncate(info.buffer_size());
+    ([info.width, info.height], rgba)
+}
+
+/// Issue 20 (viewer II): a picture of the window could only be had from the command line.
+/// The panel's screenshot button writes the window's picture — the one `--screenshot`
+/// renders — to a new file each time, and says where.
+#[test]
+fn the_screenshot_button_writes_the_window_to_a_new_png() {
+    let dir = write_temp("shots", &[]);
+    let mut h = harness(Startup { screenshot_dir: Some(dir.clone()), ..Startup::default() });
+    h.get_by_role_and_label(Role::Button, "Screenshot").click_accesskit();
+    h.run();
+    let first = dir.join("accel-demo-1.png");
+    let ppp = h.ctx.pixels_per_point();
+    let window = [(SIZE[0] * ppp).round() as u32, (SIZE[1] * ppp).round() as u32];
+    let (size, pixels) = png_image(&first);
+    assert_eq!(size, window, "the PNG is the window's size");
+    assert_eq!(h.state().screenshot(), Some(first.as_path()));
+    h.get_by_label_contains("accel-demo-1.png");
+
+    // The same picture as `--screenshot` of the same view. Only the view is compared: the
+    // panel's text differs (`--screenshot` shows the build time).
+    let headless = accel_viewer::headless::run(&accel_viewer::headless::HeadlessFrame {
+        startup: Startup::default(),
+        width: window[0],
+        height: window[1],
+        pick: None,
+        turn: [0.0, 0.0],
+        timed_frames: 0,
+    })
+    .expect("headless");
+    assert_eq!(headless.size, window);
+    let view = h.state().view_rect();
+    let (x0, x1) = ((view.min.x * ppp).ceil() as usize, (view.max.x * ppp).floor() as usize);
+    let (y0, y1) = ((view.min.y * ppp).ceil() as usize, (view.max.y * ppp).floor() as usize);
+    let mut differ = 0;
+    for y in y0..y1 {
+        for x in x0..x1 {
+            let k = 4 * (y * window[0] as usize + x);
+            let (a, b) = (&pixels[k..k + 4], &headless.rgba[k..k + 4]);
+            differ += usize::from(a.iter().zip(b).any(|(p, q)| p.abs_diff(*q) > 24));
+        }
+    }
+    let area = (x1 - x0) * (y1 - y0);
+    assert!(
+        area > 100_000 && differ < area / 100,
+        "{differ} of {area} view pixels differ from --screenshot's"
+    );
+
+    // A second one does not overwrite the first, and no temporary file is left behind.
+    h.get_by_role_and_label(Role::Button, "Screenshot").click_accesskit();
+    h.run();
+    let second = dir.join("accel-demo-2.png");
+    assert_eq!(png_image(&second).0, window);
+    assert_eq!(png_image(&first).1, pixels, "the first is kept");
+    let mut names: Vec<String> =
+        std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into()).collect();
+    names.sort();
+    assert_eq!(names, ["accel-demo-1.png", "accel-demo-2.png"]);
+    h.get_by_label_contains("accel-demo-2.png");
+
+    // A folder that cannot be written to: the error line, no file, no crash.
+    let missing = dir.join("no such folder");
+    let mut h = harness(Startup { screenshot_dir: Some(missing.clone()), ..Startup::default() });
+    h.get_by_role_and_label(Role::Button, "Screenshot").click_accesskit();
+    h.run();
+    let error = h.state().error().expect("the failure is shown").to_owned();
+    assert!(error.contains("screenshot") && error.contains("no such folder"), "{error}");
+    assert!(h.state().screenshot().is_none());
+    h.get_by_label_contains("no such folder");
+    assert!(h.state().document().is_some_and(|d| d.name() == "demo.glb"), "the scene stays");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Issue 20 (viewer II): every scene had to be typed or dropped again. The last ten opened
+/// files are kept (in a folder the test chooses, never the user's), persist into the next
+/// viewer, open from the Recent menu, and a missing one is marked and dropped when it fails.
+#[test]
+fn recent_files_are_recorded_persisted_and_dropped_when_missing() {
+    let quad = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n";
+    let dir = write_temp("recent", &[("a.obj", quad), ("b.obj", quad), ("c.obj", quad)]);
+    let state = dir.join("state");
+    let startup = || Startup { state_dir: Some(state.clone()), ..Startup::default() };
+    assert!(Startup::default().state_dir.is_none(), "by default nothing is kept on disk");
+    let [a, b, c] = ["a.obj", "b.obj", "c.obj"].map(|f| dir.join(f));
+
+    let mut h = harness(startup());
+    assert!(h.state().recent().is_empty(), "the demo is not a file of the user's");
+    for file in [&a, &b, &a] {
+        open_in_panel(&mut h, file);
+        assert!(h.state().error().is_none());
+    }
+    assert_eq!(h.state().recent(), [a.clone(), b.clone()], "the newest first, once each");
+    drop(h);
+
+    // Another viewer with the same storage.
+    let mut h = harness(startup());
+    assert_eq!(h.state().recent(), [a.clone(), b.clone()], "kept across runs");
+    h.get_by_role_and_label(Role::Button, "Recent").click();
+    h.run();
+    h.get_by_label("b.obj").click();
+    h.run();
+    assert_eq!(h.state().document().expect("open").name(), "b.obj");
+    assert_eq!(h.state().recent(), [b.clone(), a.clone()]);
+
+    // A file that has gone is marked in the menu, and opening it drops it with the error.
+    std::fs::remove_file(&a).unwrap();
+    h.get_by_role_and_label(Role::Button, "Recent").click();
+    h.run();
+    h.get_by_label("a.obj (missing)").click();
+    h.run();
+    assert!(h.state().error().is_some_and(|e| e.contains("a.obj")), "{:?}", h.state().error());
+    assert_eq!(h.state().document().expect("still open").name(), "b.obj");
+    assert_eq!(h.state().recent(), std::slice::from_ref(&b), "dropped");
+    h.state_mut().open(Some(&c));
+    assert_eq!(h.state().recent(), [c.clone(), b.clone()]);
+    drop(h);
+    let h = harness(Startup { scene: Some(b.clone()), ..startup() });
+    assert_eq!(h.state().recent(), [b.clone(), c.clone()], "the start-up scene is recorded too");
+    drop(h);
+
+    // Ten at most.
+    let mut h = harness(startup());
+    let many: Vec<_> = (0..12).map(|k| dir.join(format!("many{k}.obj"))).collect();
+    for file in &many {
+        std::fs::write(file, quad).unwrap();
+        h.state_mut().open(Some(file));
+    }
+    let newest: Vec<_> = many.iter().rev().take(10).cloned().collect();
+    assert_eq!(h.state().recent(), newest);
+    drop(h);
+    assert_eq!(harness(startup()).state().recent(), newest);
+    let _ = std::fs::remove_dir_all(&dir);
+}
