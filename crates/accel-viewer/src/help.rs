@@ -59,7 +59,9 @@ pub(crate) fn show(ctx: &egui::Context, open: &mut bool) {
             // As tall as the help, or as the window allows: a small window scrolls it
             // rather than cut it off.
             let room = ctx.content_rect().height() - 80.0;
-            egui::ScrollArea::vertical().max_height(room.max(100.0)).show(ui, contents);
+            let room = room.max(100.0);
+            // At least `room` tall when it scrolls: else egui keeps a scrolled window short.
+            egui::ScrollArea::vertical().max_height(room).min_scrolled_height(room).show(ui, contents);
         });
 }
 
@@ -72,9 +74,9 @@ fn contents(ui: &mut Ui) {
     ui.separator();
     ui.label(RichText::new("Colours").strong());
     ui.label("BLAS boxes (by depth, leaf size or SAH contribution, as the panel chooses):");
-    colour_bar(ui, BLAS_RAMP, "shallow, small, cheap", "deep, large, costly");
+    bar(ui, BLAS_RAMP, "shallow, small, cheap", "deep, large, costly");
     ui.label("TLAS boxes, a ramp of their own:");
-    colour_bar(ui, TLAS_RAMP, "shallow, small, cheap", "deep, large, costly");
+    bar(ui, TLAS_RAMP, "shallow, small, cheap", "deep, large, costly");
     swatch(ui, NEUTRAL, "inner nodes, when colouring by leaf size (only leaves have a size)");
     ui.label("A picked ray dims the tree's boxes to 30% and draws those it visited over them:");
     swatch(ui, picking::TLAS_VISITED, "TLAS nodes the ray entered");
@@ -83,12 +85,21 @@ fn contents(ui: &mut Ui) {
     swatch(ui, picking::HIT, "the leaf it hit, the triangle and the hit point");
     swatch(ui, picking::RAY, "the ray");
     ui.label("Heatmap: nodes each pixel's ray visited, from none to the scale's top:");
-    colour_bar(ui, Ramp::Heat, "0", "the top (the legend says which)");
+    bar(ui, Ramp::Heat, "0", "the top (the legend says which)");
     ui.horizontal_wrapped(|ui| {
         ui.colored_label(Color32::from_rgb(255, 110, 110), "red text");
         ui.label("an error (the scene shown stays open);");
         ui.colored_label(Color32::YELLOW, "yellow");
         ui.label("a warning.");
+    });
+}
+
+/// The panel's colour bar of `ramp`, its end labels under its own ends (the panel's are
+/// as wide as the panel, the help is wider).
+fn bar(ui: &mut Ui, ramp: Ramp, low: &str, high: &str) {
+    ui.vertical(|ui| {
+        ui.set_max_width(260.0);
+        colour_bar(ui, ramp, low, high);
     });
 }
 
