@@ -70,6 +70,23 @@ impl OrbitCamera {
         *self = Self::framing(&Framing::of(bounds));
     }
 
+    /// Moves the camera to fit `bounds` in a view of `aspect` = width / height, keeping its
+    /// angles (so the user's view of the scene only comes closer): the box's bounding sphere
+    /// touches the narrower side of the view. The clip planes stay the scene's, so the rest
+    /// of the scene stays drawn around it. Bounds that are empty or not finite leave the
+    /// camera as it was; a box smaller than a thousandth of the scene is framed as that.
+    pub fn fit(&mut self, bounds: &Aabb3, aspect: f32) {
+        if bounds.is_empty() || !bounds.min.is_finite() || !bounds.max.is_finite() {
+            return;
+        }
+        let radius = (0.5 * (bounds.max - bounds.min).length()).max(self.scene_radius * 1e-3).max(1e-6);
+        let half_y = 0.5 * self.fov_y;
+        let half_x = (half_y.tan() * aspect.max(1e-3)).atan();
+        self.target = bounds.centroid();
+        self.distance =
+            (radius / half_y.min(half_x).sin()).clamp(self.scene_radius * 1e-4, self.scene_radius * 1e4);
+    }
+
     /// The eye position.
     pub fn eye(&self) -> Vec3 {
         let (sy, cy) = self.yaw.sin_cos();
@@ -193,6 +210,37 @@ mod tests {
             let ndc = clip.truncate() / clip.w;
             assert!((0.0..=1.0).contains(&ndc.z), "{p} -> {ndc}");
         }
+    }
+
+    #[test]
+    fn fitting_a_box_keeps_the_angles_and_shows_all_of_it() {
+        let mut camera = OrbitCamera::default();
+        camera.frame(&Aabb3::new(Vec3::splat(-10.0), Vec3::splat(10.0)));
+        camera.orbit(Vec2::new(40.0, 25.0));
+        let (yaw, pitch) = (camera.yaw, camera.pitch);
+        let small = Aabb3::new(Vec3::new(2.0, 3.0, -1.0), Vec3::new(3.0, 3.5, 0.0));
+        for aspect in [0.5, 1.0, 2.0] {
+            camera.fit(&small, aspect);
+            assert_eq!((camera.yaw, camera.pitch), (yaw, pitch));
+            assert_eq!(camera.target, small.centroid());
+            let view_projection = camera.view_projection(aspect);
+            for corner in 0..8 {
+                let p = Vec3::new(
+                    if corner & 1 == 0 { small.min.x } else { small.max.x },
+                    if corner & 2 == 0 { small.min.y } else { small.max.y },
+                    if corner & 4 == 0 { small.min.z } else { small.max.z },
+                );
+                let clip = view_projection * p.extend(1.0);
+                let ndc = clip.truncate() / clip.w;
+                assert!(
+                    ndc.x.abs() <= 1.0 && ndc.y.abs() <= 1.0 && (0.0..=1.0).contains(&ndc.z),
+                    "{p} -> {ndc}"
+                );
+            }
+        }
+        let before = camera;
+        camera.fit(&Aabb3::EMPTY, 1.0);
+        assert_eq!(camera, before);
     }
 
     #[test]

@@ -12,6 +12,8 @@
 //!   depth, so a depth range is one contiguous draw);
 //! - [`render`] — the wgpu renderer and the egui paint callback;
 //! - [`camera`], [`picking`], [`heatmap`] — the view's rays;
+//! - [`selection`] — a node of the trees: its path (`blas:0:0/1/0`), its figures, the node
+//!   a click lands on, what the view draws for it;
 //! - [`app`], `panel` — the state, its actions and the UI.
 
 pub mod app;
@@ -26,6 +28,7 @@ pub mod options;
 mod panel;
 pub mod picking;
 pub mod render;
+pub mod selection;
 
 pub use app::{Startup, ViewerApp};
 pub use camera::OrbitCamera;

@@ -28,6 +28,8 @@ pub struct PickedHit {
     pub mesh: MeshId,
     /// The mesh's name (may be empty).
     pub mesh_name: String,
+    /// The leaf of the mesh's BLAS that holds the hit triangle (its node index).
+    pub leaf: Option<u32>,
 }
 
 /// A picked ray with its traversal.
@@ -96,7 +98,8 @@ pub fn pick(doc: &Document, ray: Ray) -> Pick {
         let point = ray.at(h.hit.t);
         let mesh = scene.instance(h.instance).map_or(MeshId(0), |i| i.mesh);
         let mesh_name = doc.data.meshes.get(mesh.index()).map(|m| m.name.clone()).unwrap_or_default();
-        PickedHit { hit: h, point, mesh, mesh_name }
+        let leaf = hit_leaf.map(|(_, leaf)| leaf);
+        PickedHit { hit: h, point, mesh, mesh_name, leaf }
     });
     let end = match &picked {
         Some(p) => p.point,
