@@ -1,5 +1,6 @@
-//! The viewer's state and its actions: open a scene, rebuild, pick, trace the heatmap,
-//! and the frame that shows them (panel at the left, the view in the central panel). The
+//! The viewer's state and its actions: open a scene, rebuild, pick, select a node, trace
+//! the heatmap, and the frame that shows them (panel at the left, the BVH outline at the
+//! right when open, the view in the central panel). The
 //! same `ViewerApp` runs in the window (through eframe), in headless frames and in the UI
 //! tests; only who owns the wgpu device differs.
 
@@ -9,13 +10,15 @@ use crate::colour::{BLAS_RAMP, TLAS_RAMP};
 use crate::document::{Document, OpenError};
 use crate::geometry::MeshGeometry;
 use crate::heatmap::Heatmap;
-use crate::options::{BuilderChoice, ColourBy, ViewMode, ViewOptions};
+use crate::options::{BoxLayer, BuilderChoice, ColourBy, ViewMode, ViewOptions};
+use crate::outline::{Outline, OutlineAction};
 use crate::panel::{self, Panel, PanelAction};
 use crate::picking::{Pick, pick};
 use crate::render::{
     BoxDraw, BoxStyle, FrameRequest, FrameUniforms, HighlightUpload, OverlayUpload, RenderStats,
     SceneRenderer, SceneUpload, ViewCallback,
 };
+use crate::selection::{self, NodePath, NodeRef, PathError, Selection, SelectionHighlight, Tree};
 use egui::{PointerButton, Rect, Sense};
 use std::collections::VecDeque;
 use std::ops::Range;
@@ -41,6 +44,9 @@ pub const PICK_DIM: f32 = 0.3;
 /// The side panel's width (points) when the window has room for it: its rows fit unwrapped.
 pub const PANEL_WIDTH: f32 = 330.0;
 
+/// The BVH outline's width (points) when the window has room for it: a row's figures fit.
+pub const OUTLINE_WIDTH: f32 = 420.0;
+
 /// The narrowest the side panel can be dragged: its rows wrap down to it.
 pub const PANEL_MIN_WIDTH: f32 = 140.0;
 
@@ -56,6 +62,10 @@ pub struct Startup {
     pub options: ViewOptions,
     /// How the structures are built.
     pub builder: BuilderChoice,
+    /// A node to select, with the BVH outline open (see [`crate::selection`] for the
+    /// syntax). A path that names no node leaves nothing selected and the error in the
+    /// outline ([`ViewerApp::select_error`]).
+    pub select: Option<NodePath>,
 }
 
 /// The heatmap on screen and what it was traced for.
@@ -116,6 +126,16 @@ pub struct ViewerApp {
     title: Option<String>,
     /// The renderer's counters (it lives in egui-wgpu's callback resources).
     render_stats: Arc<RenderStats>,
+    /// The BVH outline's rows and the trees' indexes.
+    outline: Outline,
+    /// Whether the BVH outline is shown; while it is, a click in the view selects a node.
+    outline_open: bool,
+    /// The selected node.
+    selection: Option<Selection>,
+    /// What the view draws for it.
+    selection_shown: Option<SelectionHighlight>,
+    /// Why the last path asked for selected nothing.
+    select_error: Option<String>,
 }
 
 impl ViewerApp {
@@ -150,8 +170,19 @@ impl ViewerApp {
             panel_open: true,
             title: None,
             render_stats,
+            outline: Outline::default(),
+            outline_open: false,
+            selection: None,
+            selection_shown: None,
+            select_error: None,
         };
         app.open(startup.scene.as_deref());
+        if let Some(path) = &startup.select {
+            app.outline_open = true;
+            if let Err(e) = app.select(path) {
+                app.select_error = Some(e.to_string());
+            }
+        }
         app
     }
 
@@ -185,6 +216,11 @@ impl ViewerApp {
         self.scene_serial += 1;
         self.builder = doc.builder;
         self.doc = Some(doc);
+        // The nodes of the old trees name nothing in the new ones.
+        self.outline.reset();
+        self.selection = None;
+        self.selection_shown = None;
+        self.select_error = None;
         self.clear_pick();
         self.heatmap = None;
     }
@@ -289,12 +325,145 @@ impl ViewerApp {
         self.cast(ray);
     }
 
-    /// Casts `ray` through the open scene and highlights what it visited.
+    /// Casts `ray` through the open scene and highlights what it visited. While the
+    /// outline is open it also selects the node the ray lands on ([`selection::node_at`]:
+    /// the hit leaf, or the deepest box it enters first; a TLAS node when the view shows
+    /// only TLAS boxes) and reveals it in the outline; a ray that enters no box selects
+    /// nothing.
     fn cast(&mut self, ray: accel_core::Ray) {
         let Some(doc) = &self.doc else { return };
         let p = pick(doc, ray);
-        self.highlight = Some(HighlightUpload::new(p.highlight.clone()));
-        self.pick = Some(p);
+        if self.outline_open {
+            let hit_leaf = p.hit.as_ref().and_then(|h| Some((h.hit.instance, h.leaf?)));
+            let tlas_only = self.options.layer == BoxLayer::Tlas;
+            let landed = selection::node_at(&doc.scene, &p.ray, hit_leaf, tlas_only);
+            self.pick = Some(p);
+            self.set_selection(landed, true);
+        } else {
+            self.pick = Some(p);
+            self.refresh_highlight();
+        }
+    }
+
+    /// Lays out the highlight again: the picked ray's boxes, then the selection's over them.
+    fn refresh_highlight(&mut self) {
+        let ray = self.pick.as_ref().map_or(&[][..], |p| p.highlight.as_slice());
+        let selected = self.selection_shown.as_ref().map_or(&[][..], |h| h.boxes.as_slice());
+        self.highlight = if ray.is_empty() && selected.is_empty() {
+            None
+        } else {
+            Some(HighlightUpload::new([ray, selected].concat()))
+        };
+    }
+
+    /// Selects `selection` (`None`: nothing) and draws it; with `reveal`, expands the
+    /// outline down to its row and scrolls to it.
+    fn set_selection(&mut self, selection: Option<Selection>, reveal: bool) {
+        self.selection = None;
+        self.selection_shown = None;
+        if let (Some(doc), Some(sel)) = (&self.doc, selection)
+            && let Some(index) = self.outline.index(&doc.scene, sel.node.tree)
+        {
+            self.selection_shown = Some(selection::highlight(&doc.scene, &sel, index));
+            self.selection = Some(sel);
+            if reveal {
+                self.outline.reveal(&doc.scene, sel.node);
+            }
+        }
+        self.refresh_highlight();
+    }
+
+    /// Selects the node `path` names and reveals it in the outline (which it opens). A
+    /// BLAS node is shown in every instance of its mesh (up to
+    /// [`selection::MAX_SELECTED_PLACEMENTS`]). A path that names no node changes nothing.
+    pub fn select(&mut self, path: &NodePath) -> Result<(), PathError> {
+        let Some(doc) = &self.doc else { return Err(PathError::NoScene) };
+        let node = path.resolve(&doc.scene)?;
+        self.outline_open = true;
+        self.select_error = None;
+        self.set_selection(Some(Selection { node, instance: None }), true);
+        Ok(())
+    }
+
+    /// Selects nothing.
+    pub fn clear_selection(&mut self) {
+        self.set_selection(None, false);
+    }
+
+    /// The selected node.
+    pub fn selection(&self) -> Option<&Selection> {
+        self.selection.as_ref()
+    }
+
+    /// The selected node's path from its tree's root.
+    pub fn selection_path(&mut self) -> Option<NodePath> {
+        let (doc, sel) = (self.doc.as_ref()?, self.selection?);
+        let bvh = sel.node.tree.bvh(&doc.scene)?;
+        Some(self.outline.index(&doc.scene, sel.node.tree)?.path(bvh, sel.node))
+    }
+
+    /// What the view draws for the selected node: its box, its children's, its primitives.
+    pub fn selection_highlight(&self) -> Option<&SelectionHighlight> {
+        self.selection_shown.as_ref()
+    }
+
+    /// Why the last path given to the outline (or at start-up) selected nothing.
+    pub fn select_error(&self) -> Option<&str> {
+        self.select_error.as_deref()
+    }
+
+    /// Moves the camera to fit the selected node's box (over the instances it is shown
+    /// in), keeping the camera's angles. Nothing selected: nothing moves.
+    pub fn frame_selection(&mut self) {
+        if let Some(h) = &self.selection_shown {
+            let aspect = self.view_size[0] as f32 / self.view_size[1].max(1) as f32;
+            self.camera.fit(&h.world_bounds, aspect);
+            // A jump, not a movement: drawn in full at once.
+            self.moved_at = None;
+        }
+    }
+
+    /// Whether the BVH outline is shown.
+    pub fn outline_open(&self) -> bool {
+        self.outline_open
+    }
+
+    /// Shows or hides the BVH outline. Hiding it keeps the selection.
+    pub fn set_outline_open(&mut self, open: bool) {
+        self.outline_open = open;
+    }
+
+    /// Whether the outline lists `node`'s children.
+    pub fn outline_expanded(&self, node: NodeRef) -> bool {
+        self.outline.is_expanded(node)
+    }
+
+    /// Expands the first `count` nodes of `tree`, breadth first: the top of the tree at a
+    /// glance (and thousands of rows, to measure the outline with).
+    pub fn expand_outline_breadth_first(&mut self, tree: Tree, count: usize) {
+        let Some(bvh) = self.doc.as_ref().and_then(|d| tree.bvh(&d.scene)) else { return };
+        let mut queue = std::collections::VecDeque::from([0u32]);
+        let mut expanded = 0;
+        while let Some(node) = queue.pop_front() {
+            if expanded == count {
+                break;
+            }
+            if let Some(accel_core::NodeKind::Inner { left, right }) =
+                bvh.nodes().get(node as usize).map(|n| n.kind())
+            {
+                self.outline.set_expanded(NodeRef { tree, node }, true);
+                expanded += 1;
+                queue.extend([left, right]);
+            }
+        }
+    }
+
+    /// Rows the outline lists: a root per tree and the children of every expanded node.
+    pub fn outline_rows(&mut self) -> usize {
+        match &self.doc {
+            Some(doc) => self.outline.row_count(&doc.scene),
+            None => 0,
+        }
     }
 
     /// Returns the camera to the open scene's default view (the one it opened with, and
@@ -307,10 +476,10 @@ impl ViewerApp {
         }
     }
 
-    /// Forgets the picked ray.
+    /// Forgets the picked ray (the selection stays).
     pub fn clear_pick(&mut self) {
         self.pick = None;
-        self.highlight = None;
+        self.refresh_highlight();
     }
 
     /// The deepest depth of the boxes the layer shows.
@@ -469,6 +638,7 @@ impl ViewerApp {
             // The panel drew this frame's state before the action: show the outcome at once.
             ui.ctx().request_repaint();
         }
+        self.outline_panel(ui);
         let any_down = ui.input(|i| i.pointer.any_down());
         if !any_down {
             self.apply_builder();
@@ -502,6 +672,7 @@ impl ViewerApp {
             drawn_boxes: self.drawn_boxes,
             frame_seconds: self.frame_seconds(),
             show_timings: self.show_timings,
+            outline_open: self.outline_open,
             path_field: &mut self.path_field,
             options: &mut self.options,
             builder: &mut self.builder,
@@ -515,7 +686,56 @@ impl ViewerApp {
             PanelAction::ClearPick => self.clear_pick(),
             PanelAction::ResetView => self.reset_view(),
             PanelAction::TogglePanel => self.panel_open = !self.panel_open,
+            PanelAction::ToggleOutline => self.outline_open = !self.outline_open,
         }
+    }
+
+    /// The BVH outline at the window's right, when open, and what it asked for.
+    fn outline_panel(&mut self, ui: &mut egui::Ui) {
+        let Some(doc) = &self.doc else { return };
+        if !self.outline_open {
+            return;
+        }
+        let window = ui.available_width();
+        let actions = egui::Panel::right("outline")
+            .resizable(true)
+            .default_size(OUTLINE_WIDTH.min(0.35 * window))
+            .min_size(PANEL_MIN_WIDTH)
+            .show(ui, |ui| {
+                self.outline.show(
+                    ui,
+                    doc,
+                    self.selection.as_ref(),
+                    self.selection_shown.as_ref(),
+                    self.select_error.as_deref(),
+                )
+            })
+            .inner;
+        if actions.is_empty() {
+            return;
+        }
+        for action in actions {
+            match action {
+                OutlineAction::Select(node) => {
+                    // The instance a click chose stays while the node is of its mesh.
+                    let instance = self
+                        .selection
+                        .filter(|s| s.node.tree == node.tree && node.tree != Tree::Tlas)
+                        .and_then(|s| s.instance);
+                    self.select_error = None;
+                    self.set_selection(Some(Selection { node, instance }), false);
+                }
+                OutlineAction::SelectPath(text) => {
+                    let chosen = text.parse::<NodePath>().and_then(|p| self.select(&p));
+                    if let Err(e) = chosen {
+                        self.select_error = Some(e.to_string());
+                    }
+                }
+                OutlineAction::Frame => self.frame_selection(),
+                OutlineAction::ClearSelection => self.clear_selection(),
+            }
+        }
+        ui.ctx().request_repaint();
     }
 
     /// The central view: camera input, picking, and the paint callback.
@@ -527,12 +747,17 @@ impl ViewerApp {
         self.view_size =
             [(rect.width() * ppp).round().max(1.0) as u32, (rect.height() * ppp).round().max(1.0) as u32];
 
-        // F (frame), Home and R all return to the default view; not while a text field
-        // takes the keys.
-        let reset =
-            ui.input(|i| [egui::Key::F, egui::Key::Home, egui::Key::R].iter().any(|&k| i.key_pressed(k)));
-        if reset && !ui.ctx().egui_wants_keyboard_input() {
-            self.reset_view();
+        // F frames the selected node, or with none the scene; Home and R return to the
+        // default view. Not while a text field takes the keys.
+        if !ui.ctx().egui_wants_keyboard_input() {
+            let (frame, reset) = ui.input(|i| {
+                (i.key_pressed(egui::Key::F), i.key_pressed(egui::Key::Home) || i.key_pressed(egui::Key::R))
+            });
+            if frame && self.selection.is_some() {
+                self.frame_selection();
+            } else if frame || reset {
+                self.reset_view();
+            }
         }
         // Moving is what the user does to the camera (drag, pan, wheel), and only while it
         // changes it: a button held still is not moving. A jump (F, a reset, a new scene)
@@ -570,7 +795,7 @@ impl ViewerApp {
         let overlay = self.refresh_heatmap(moving);
         self.heatmap_drawn = overlay.is_some();
 
-        let dim = if self.pick.is_some() { PICK_DIM } else { 1.0 };
+        let dim = if self.pick.is_some() || self.selection.is_some() { PICK_DIM } else { 1.0 };
         let box_draws = self.box_draws(moving.then_some(MOVING_BOX_BUDGET), dim);
         let drawn_boxes = box_draws.iter().map(|d| d.range.len() as u32).sum();
         if drawn_boxes != self.drawn_boxes {

@@ -18,6 +18,9 @@ pub enum HeadlessError {
     /// The start-up scene did not open.
     #[error("{0}")]
     Scene(String),
+    /// The node to select is not in the scene.
+    #[error("--select: {0}")]
+    Select(String),
     /// The PNG could not be written.
     #[error("{}: {message}", path.display())]
     Write {
@@ -62,6 +65,8 @@ pub struct HeadlessReport {
     pub size: [u32; 2],
     /// What the pick found, one line.
     pub pick: Option<String>,
+    /// The selected node and what the view drew for it, one line.
+    pub selection: Option<String>,
 }
 
 /// Creates an egui-wgpu render state without a window: any adapter wgpu finds (on these
@@ -199,6 +204,9 @@ pub fn run(frame: &HeadlessFrame) -> Result<HeadlessReport, HeadlessError> {
     if app.document().is_none() {
         return Err(HeadlessError::Scene(app.error().unwrap_or("the scene did not open").to_owned()));
     }
+    if let Some(e) = app.select_error() {
+        return Err(HeadlessError::Select(e.to_owned()));
+    }
     let size = [frame.width.clamp(64, 8192), frame.height.clamp(64, 8192)];
     let texture = state.device.create_texture(&wgpu::TextureDescriptor {
         label: Some("headless frame"),
@@ -232,6 +240,12 @@ pub fn run(frame: &HeadlessFrame) -> Result<HeadlessReport, HeadlessError> {
             }
         });
     }
+    // A pick with the outline open selects the node it lands on: the node asked for wins.
+    if let Some(path) = &frame.startup.select
+        && frame.pick.is_some()
+    {
+        app.select(path).map_err(|e| HeadlessError::Select(e.to_string()))?;
+    }
     if frame.turn != [0.0, 0.0] {
         app.camera.yaw += frame.turn[0].to_radians();
         app.camera.pitch = (app.camera.pitch + frame.turn[1].to_radians()).clamp(-1.55, 1.55);
@@ -244,6 +258,17 @@ pub fn run(frame: &HeadlessFrame) -> Result<HeadlessReport, HeadlessError> {
         frame_seconds.push(start.elapsed().as_secs_f64());
     }
     let rgba = read_back(&state, &texture)?;
+    let path = app.selection_path();
+    let selection = app.selection_highlight().zip(path).map(|(h, path)| {
+        format!(
+            "{path}: {} boxes and segments drawn, {} of {} primitives, in {} of {} placements",
+            h.boxes.len(),
+            h.primitives_drawn,
+            h.primitives_total,
+            h.placements,
+            h.placements_total
+        )
+    });
     Ok(HeadlessReport {
         adapter,
         drawn_boxes: app.drawn_boxes(),
@@ -252,6 +277,7 @@ pub fn run(frame: &HeadlessFrame) -> Result<HeadlessReport, HeadlessError> {
         rgba,
         size,
         pick,
+        selection,
     })
 }
 

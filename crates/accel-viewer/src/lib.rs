@@ -14,7 +14,8 @@
 //! - [`camera`], [`picking`], [`heatmap`] — the view's rays;
 //! - [`selection`] — a node of the trees: its path (`blas:0:0/1/0`), its figures, the node
 //!   a click lands on, what the view draws for it;
-//! - [`app`], `panel` — the state, its actions and the UI.
+//! - [`app`], `panel`, `outline` — the state, its actions and the UI (the side panel, the
+//!   BVH outline).
 
 pub mod app;
 pub mod boxes;
@@ -25,6 +26,7 @@ pub mod geometry;
 pub mod headless;
 pub mod heatmap;
 pub mod options;
+mod outline;
 mod panel;
 pub mod picking;
 pub mod render;

@@ -89,6 +89,11 @@ struct Args {
     /// seen from the side.
     #[arg(long, value_name = "YAW,PITCH", value_parser = parse_pair, allow_hyphen_values = true)]
     turn: Option<[f32; 2]>,
+    /// Select this node with the BVH outline open: tlas, tlas:0/1 (child steps from the
+    /// root, 0 = left, 1 = right), blas:M (mesh M's root), blas:M:0/1/0, or blas:0/1/0 for
+    /// mesh 0. A path that names no node exits 2.
+    #[arg(long, value_name = "NODE")]
+    select: Option<String>,
     /// With --screenshot: time this many more frames and print their median. In the
     /// window: draw this many frames back to back, print their times and close.
     #[arg(long, default_value_t = 0)]
@@ -138,7 +143,7 @@ fn startup(args: &Args) -> Startup {
         max_leaf_size: args.max_leaf_size.unwrap_or(default_leaf),
         reinsertion: matches!(args.builder, Builder::Quality),
     };
-    Startup { scene: args.scene.clone(), options, builder }
+    Startup { scene: args.scene.clone(), options, builder, select: None }
 }
 
 /// The window drawing frames back to back for `--time-frames`: it prints the time between
@@ -185,7 +190,13 @@ fn fail(message: impl std::fmt::Display) -> ExitCode {
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    let startup = startup(&args);
+    let mut startup = startup(&args);
+    if let Some(text) = &args.select {
+        match text.parse() {
+            Ok(path) => startup.select = Some(path),
+            Err(e) => return fail(format!("--select: {e}")),
+        }
+    }
     if let Err(e) = startup.builder.params().check() {
         return fail(format!("builder: {e}"));
     }
@@ -216,6 +227,9 @@ fn main() -> ExitCode {
         );
         if let Some(p) = &report.pick {
             println!("picked ray: {p}");
+        }
+        if let Some(s) = &report.selection {
+            println!("selected: {s}");
         }
         if !report.frame_seconds.is_empty() {
             let mut t = report.frame_seconds.clone();

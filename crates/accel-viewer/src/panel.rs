@@ -34,6 +34,8 @@ pub(crate) struct Panel<'a> {
     pub frame_seconds: f64,
     /// Show build, trace and frame times.
     pub show_timings: bool,
+    /// Whether the BVH outline is shown.
+    pub outline_open: bool,
     /// The file field.
     pub path_field: &'a mut String,
     /// What the view shows.
@@ -53,6 +55,8 @@ pub(crate) enum PanelAction {
     ResetView,
     /// Hide the side panel, or show it again.
     TogglePanel,
+    /// Show the BVH outline, or hide it.
+    ToggleOutline,
 }
 
 /// Shows the panel's sections; returns what was asked of the app, in the order asked.
@@ -63,6 +67,17 @@ pub(crate) fn show(mut panel: Panel<'_>, ui: &mut Ui) -> Vec<PanelAction> {
         ui.with_layout(egui::Layout::right_to_left(egui::Align::Center), |ui| {
             if ui.button("«").on_hover_text("hide the panel (drag its edge to resize it)").clicked() {
                 actions.push(PanelAction::TogglePanel);
+            }
+            // At the top, where it is never scrolled away: the outline is a view to keep open.
+            if ui
+                .selectable_label(panel.outline_open, "BVH outline")
+                .on_hover_text(
+                    "show the trees node by node at the window's right: select a node to see its box, \
+                     children and primitives; a click in the view selects the node under the mouse",
+                )
+                .clicked()
+            {
+                actions.push(PanelAction::ToggleOutline);
             }
         });
     });
@@ -78,7 +93,8 @@ pub(crate) fn show(mut panel: Panel<'_>, ui: &mut Ui) -> Vec<PanelAction> {
     ui.separator();
     ui.label(
         RichText::new(
-            "drag: orbit · right drag: pan · scroll: zoom · F, Home or R: reset the view · click: cast a ray",
+            "drag: orbit · right drag: pan · scroll: zoom · Home or R: reset the view · F: frame the \
+             selected node (none: reset) · click: cast a ray (outline open: and select its node)",
         )
         .weak()
         .small(),
@@ -410,7 +426,11 @@ fn mode_section(p: &mut Panel<'_>, ui: &mut Ui, actions: &mut Vec<PanelAction>) 
         ui.radio_value(&mut p.options.mode, ViewMode::Heatmap, "heatmap")
             .on_hover_text("each pixel coloured by the nodes its primary ray visited (TLAS and BLAS)");
         // Here, not with the key help at the panel's foot, which a tall panel scrolls away.
-        if ui.button("Reset view").on_hover_text("the scene's default view (F, Home or R)").clicked() {
+        if ui
+            .button("Reset view")
+            .on_hover_text("the scene's default view (Home or R; F with no node selected)")
+            .clicked()
+        {
             actions.push(PanelAction::ResetView);
         }
     });

@@ -57,6 +57,16 @@ fn bad_scenes_and_arguments_exit_2_with_one_line() {
         vec!["no/such/file.obj", "--screenshot", png.to_str().unwrap()],
         vec!["no/such/file.obj"],
         vec!["--screenshot", png.to_str().unwrap(), "--bins", "3"],
+        vec!["--screenshot", png.to_str().unwrap(), "--select", "nonsense"],
+        vec!["--screenshot", png.to_str().unwrap(), "--select", "tlas:0/2"],
+        vec!["--screenshot", png.to_str().unwrap(), "--select", "blas:9999"],
+        vec![
+            "--screenshot",
+            png.to_str().unwrap(),
+            "--select",
+            "blas:0:0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0/0",
+        ],
+        vec!["--select", "blas:"],
     ] {
         let out = viewer().args(&args).output().unwrap();
         let stderr = String::from_utf8_lossy(&out.stderr);
@@ -90,5 +100,51 @@ fn shared_scenes_render_headless() {
         assert!(out.status.success(), "{scene}: {}", String::from_utf8_lossy(&out.stderr));
         assert_eq!(png_size(&png), (320, 240));
     }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn rgba(path: &Path) -> Vec<u8> {
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    buf.truncate(info.buffer_size());
+    buf
+}
+
+/// Issue 20: `--select NODE` renders the outline and the selected node's highlight
+/// headless, and names the node on stdout; bad paths are in the test above.
+#[test]
+fn a_screenshot_with_a_selected_node_shows_the_outline_and_its_box() {
+    let dir = out_dir("select");
+    let plain = dir.join("plain.png");
+    let selected = dir.join("selected.png");
+    let run = |png: &Path, extra: &[&str]| {
+        let out = viewer()
+            .args(["--screenshot", png.to_str().unwrap(), "--width", "960", "--height", "600"])
+            .args(extra)
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+        assert!(out.status.success(), "stdout {stdout} stderr {}", String::from_utf8_lossy(&out.stderr));
+        stdout
+    };
+    run(&plain, &[]);
+    let stdout = run(&selected, &["--select", "blas:0/1/0"]);
+    assert!(stdout.contains("selected: blas:0:0/1/0:"), "{stdout}");
+    let (a, b) = (rgba(&plain), rgba(&selected));
+    assert_eq!(a.len(), b.len());
+    let differ = a.chunks_exact(4).zip(b.chunks_exact(4)).filter(|(p, q)| p != q).count();
+    assert!(differ > 10_000, "the outline and the highlight change the picture: {differ} pixels");
+    // The selected box's colour is in the picture with the node selected, not without.
+    let key = accel_viewer::selection::SELECTED;
+    let cyan = |px: &[u8]| (0..3).all(|k| px[k].abs_diff(key[k]) < 10);
+    let count = |v: &[u8]| v.chunks_exact(4).filter(|p| cyan(p)).count();
+    assert!(
+        count(&a) < 20 && count(&b) > 100,
+        "selected-box pixels: {} without, {} with",
+        count(&a),
+        count(&b)
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -716,6 +716,26 @@ fn every_control_and_figure_in_the_panel_has_a_tooltip() {
     h.get_by_label("leaves only").hover();
     h.run();
     h.get_by_label_contains("only the leaves");
+
+    // The BVH outline's controls and rows, with nothing selected, then a node selected and
+    // its row expanded.
+    h.get_by_role_and_label(Role::Button, "BVH outline").click();
+    h.run();
+    assert_eq!(undescribed(&h), Vec::<String>::new(), "outline controls without a tooltip");
+    h.get_by_label_contains("BLAS 0 (").click();
+    h.run();
+    h.get_all_by_label("expand").nth(1).expect("BLAS 0's toggle").click();
+    h.run();
+    assert!(h.state().selection().is_some());
+    assert_eq!(undescribed(&h), Vec::<String>::new(), "outline controls without a tooltip (selected)");
+    for figure in ["selected: blas:0", "box min", "SAH term", "below it"] {
+        let node = h.get_by_label_contains(figure);
+        assert!(node.accesskit_node().description().is_some_and(|d| !d.is_empty()), "{figure:?}: no tooltip");
+    }
+    // A row's tooltip holds the node's figures.
+    h.get_by_label_contains("left · d1").hover();
+    h.run();
+    h.get_by_label_contains("of the tree's SAH cost");
 }
 
 /// Issue 20: the panel counted fewer BLAS primitives than the scene had triangles, and did
@@ -905,4 +925,268 @@ fn only_a_frame_that_changes_the_view_draws_it_again() {
     assert_eq!(stats(&h), (renders + 1, uploads), "the click's own frame draws the pick, once");
     frame(&mut h);
     assert_eq!(stats(&h), (renders + 1, uploads), "the panel's follow-up frame draws no boxes");
+}
+
+/// Opens the BVH outline with the panel's toggle.
+fn open_outline(h: &mut Harness<'_, ViewerApp>) {
+    h.get_by_role_and_label(Role::Button, "BVH outline").click();
+    h.run();
+    assert!(h.state().outline_open(), "the toggle opens the outline");
+}
+
+/// Types `path` into the outline's path field and presses Go.
+fn select_in_outline(h: &mut Harness<'_, ViewerApp>, path: &str) {
+    // The side panel's file field comes first, the outline's path field second.
+    h.get_all_by_role(Role::TextInput).nth(1).expect("the path field").focus();
+    h.run();
+    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::A);
+    h.key_press(egui::Key::Backspace);
+    h.get_all_by_role(Role::TextInput).nth(1).expect("the path field").type_text(path);
+    h.run();
+    h.get_by_role_and_label(Role::Button, "Go").click();
+    h.run();
+}
+
+/// Pixels of the view near `rgb`.
+fn pixels_near(h: &mut Harness<'_, ViewerApp>, rgb: [u8; 3]) -> usize {
+    view_pixels(h).iter().filter(|p| (0..3).all(|k| p[k].abs_diff(rgb[k]) < 10)).count()
+}
+
+/// Issue 20, the BVH outline: a row selects its node, whose box, children and triangles
+/// the view draws over the dimmed tree; expanding a row lists its two children.
+#[test]
+fn selecting_a_node_in_the_outline_highlights_its_box_children_and_triangles() {
+    use accel_viewer::selection::{CHILDREN, NodeRef, PRIMITIVES, SELECTED, Tree};
+    let mut h = demo();
+    let before = pixels_near(&mut h, SELECTED);
+    open_outline(&mut h);
+    let meshes = h.state().document().expect("open").scene.meshes().len();
+    assert_eq!(h.state_mut().outline_rows(), 1 + meshes, "a root row per tree, nothing expanded");
+    h.get_by_label_contains("BLAS 0 (").click();
+    h.run();
+    let sel = *h.state().selection().expect("the row's node is selected");
+    assert_eq!(sel.node, NodeRef::root(Tree::Blas(0)));
+    assert_eq!(h.state_mut().selection_path().map(|p| p.to_string()).as_deref(), Some("blas:0"));
+    h.get_by_label_contains("selected: blas:0");
+
+    let shown = h.state().selection_highlight().expect("drawn").clone();
+    let doc = h.state().document().expect("open");
+    let instances = doc.scene.instances().iter().filter(|i| i.mesh.0 == 0).count();
+    assert_eq!((shown.placements, shown.placements_total), (instances.min(64), instances));
+    let count = |rgb: [u8; 3]| {
+        shown.boxes.iter().filter(|b| b.colour_depth == accel_viewer::colour::pack(rgb)).count()
+    };
+    assert_eq!(count(SELECTED), shown.placements, "its box in each instance");
+    assert_eq!(count(CHILDREN), 2 * shown.placements, "its two children's boxes");
+    assert_eq!(count(PRIMITIVES), 3 * shown.primitives_drawn, "three edges per triangle");
+    assert!(shown.primitives_drawn > 0);
+    let after = pixels_near(&mut h, SELECTED);
+    assert!(before < 20 && after > 200, "the selected box in the view: {before} px before, {after} px after");
+
+    // Expanding the row lists its children; selecting one draws it instead.
+    let rows = h.state_mut().outline_rows();
+    h.get_all_by_label("expand").nth(1).expect("BLAS 0's toggle (the TLAS's is first)").click();
+    h.run();
+    assert!(h.state().outline_expanded(NodeRef::root(Tree::Blas(0))));
+    assert_eq!(h.state_mut().outline_rows(), rows + 2);
+    h.get_all_by_label_contains("right · d1").next().expect("the right child's row").click();
+    h.run();
+    assert_eq!(h.state_mut().selection_path().map(|p| p.to_string()).as_deref(), Some("blas:0:1"));
+    let child = h.state().selection_highlight().expect("drawn");
+    assert!(child.primitives_total < shown.primitives_total, "fewer triangles under a child");
+
+    h.get_by_role_and_label(Role::Button, "Clear selection").click();
+    h.run();
+    assert!(h.state().selection().is_none() && h.state().selection_highlight().is_none());
+    assert!(pixels_near(&mut h, SELECTED) < 20, "no selected box once cleared");
+}
+
+/// Issue 20, the BVH outline: a click in the view selects the leaf it hit, in the instance
+/// it hit, and the outline opens down to that leaf's row and scrolls it into sight.
+#[test]
+fn a_click_in_the_view_selects_the_node_under_it_and_reveals_it() {
+    use accel_viewer::selection::Tree;
+    let mut h = demo();
+    open_outline(&mut h);
+    let centre = h.state().view_rect().center();
+    click_at(&mut h, centre);
+    let hit = h.state().pick().and_then(|p| p.hit.clone()).expect("the centre of the demo is terrain");
+    let sel = *h.state().selection().expect("the click selects a node");
+    assert_eq!(sel.node.tree, Tree::Blas(hit.mesh.0));
+    assert_eq!(sel.instance, Some(hit.hit.instance));
+    let doc = h.state().document().expect("open");
+    let bvh = doc.scene.meshes()[hit.mesh.index()].bvh();
+    let leaf = &bvh.nodes()[sel.node.node as usize];
+    assert!(leaf.is_leaf(), "the hit leaf");
+    assert!(
+        leaf.leaf_range().any(|slot| bvh.indices()[slot] == hit.hit.hit.triangle),
+        "it holds the hit triangle"
+    );
+
+    let path = h.state_mut().selection_path().expect("a path");
+    assert_eq!(path.resolve(&h.state().document().expect("open").scene), Ok(sel.node));
+    assert!(path.steps.len() > 3, "a deep leaf: {path}");
+    h.run();
+    h.get_by_label_contains(&format!("selected: {path} in instance {}", hit.hit.instance));
+    // Its row is listed, selected, and in sight in the outline.
+    let depth = path.steps.len();
+    let window = egui::Rect::from_min_size(egui::Pos2::ZERO, egui::vec2(SIZE[0], SIZE[1]));
+    let rows: Vec<egui::Rect> = h
+        .get_all_by_label_contains(&format!(" · d{depth} leaf"))
+        .map(|n| n.rect())
+        .filter(|r| window.contains_rect(*r))
+        .collect();
+    assert!(!rows.is_empty(), "the leaf's row is in sight");
+    assert!(
+        rows.iter().all(|r| r.min.x > h.state().view_rect().max.x - 1.0),
+        "in the outline, right of the view"
+    );
+
+    // A click past the scene enters no box: nothing selected.
+    let corner = h.state().view_rect().right_top() + egui::vec2(-4.0, 4.0);
+    click_at(&mut h, corner);
+    assert!(h.state().pick().is_some_and(|p| p.hit.is_none()));
+    assert!(h.state().selection().is_none());
+}
+
+/// Issue 20, the BVH outline: "Frame selection" (and F) moves the camera to fit the
+/// selected node's box, keeping its angles.
+#[test]
+fn frame_selection_fits_the_camera_to_the_selected_box() {
+    let mut h = demo();
+    open_outline(&mut h);
+    select_in_outline(&mut h, "blas:0/1/0/1/1/0");
+    assert!(h.state().select_error().is_none(), "{:?}", h.state().select_error());
+    assert_eq!(h.state_mut().selection_path().map(|p| p.to_string()).as_deref(), Some("blas:0:0/1/0/1/1/0"));
+    let bounds = h.state().selection_highlight().expect("drawn").world_bounds;
+    let before = h.state().camera;
+    let inside = |h: &Harness<'_, ViewerApp>| {
+        let view = h.state().view_rect();
+        let camera = h.state().camera;
+        let vp = camera.view_projection(view.width() / view.height());
+        (0..8).all(|c| {
+            let p = glam::Vec3::new(
+                if c & 1 == 0 { bounds.min.x } else { bounds.max.x },
+                if c & 2 == 0 { bounds.min.y } else { bounds.max.y },
+                if c & 4 == 0 { bounds.min.z } else { bounds.max.z },
+            );
+            let clip = vp * p.extend(1.0);
+            let ndc = clip.truncate() / clip.w;
+            ndc.x.abs() <= 1.0 && ndc.y.abs() <= 1.0 && (0.0..=1.0).contains(&ndc.z)
+        })
+    };
+    h.get_by_role_and_label(Role::Button, "Frame selection").click();
+    h.run();
+    let framed = h.state().camera;
+    assert_ne!(framed, before, "the camera moved");
+    assert_eq!((framed.yaw, framed.pitch), (before.yaw, before.pitch), "the same angles");
+    assert_eq!(framed.target, bounds.centroid());
+    assert!(framed.distance < before.distance, "closer to a node than to the scene");
+    assert!(inside(&h), "every corner of the box in the view");
+
+    // F does the same; Home goes back to the scene.
+    h.key_press(egui::Key::Home);
+    h.run();
+    assert_eq!(h.state().camera, before);
+    h.key_press(egui::Key::F);
+    h.run();
+    let again = h.state().camera;
+    assert_eq!((again.target, again.yaw, again.pitch), (framed.target, framed.yaw, framed.pitch));
+    // (Within the rounding of the view's size to pixels, which sets the aspect framed for.)
+    assert!((again.distance / framed.distance - 1.0).abs() < 0.01, "F frames the selection: {again:?}");
+    assert!(inside(&h));
+
+    // A path that names no node: one line saying why, the selection as it was.
+    select_in_outline(&mut h, "blas:0/2");
+    assert!(h.state().select_error().is_some_and(|e| e.contains("not a node path")));
+    h.get_by_label_contains("\"blas:0/2\" is not a node path");
+    assert_eq!(h.state_mut().selection_path().map(|p| p.to_string()).as_deref(), Some("blas:0:0/1/0/1/1/0"));
+}
+
+/// Issue 20: a BVH outline that stays responsive on the largest shared scene, expanded
+/// deep: times its frames (UI, view, render) with the deepest leaf of the largest BLAS
+/// selected, every node above it expanded, and the first few thousand nodes of the tree
+/// expanded too. A measure, not a check: `cargo test --release -p accel-viewer --test ui
+/// -- --ignored --nocapture outline_frame_time`.
+#[test]
+#[ignore]
+fn outline_frame_time() {
+    use accel_viewer::selection::{NodePath, NodeRef, Tree};
+    use std::time::Instant;
+    let Some(root) = accel_testdata::scenes() else {
+        println!("no shared scenes here");
+        return;
+    };
+    let scene = root.join("obj/horse.obj");
+    let mut h = harness_sized(Startup { scene: Some(scene.clone()), ..Startup::default() }, [1280.0, 800.0]);
+    let doc = h.state().document().expect("the horse opens");
+    let (mesh, bvh) = doc
+        .scene
+        .meshes()
+        .iter()
+        .enumerate()
+        .max_by_key(|(_, m)| m.bvh().nodes().len())
+        .map(|(i, m)| (i as u32, m.bvh().clone()))
+        .expect("a mesh");
+    println!(
+        "{}: {} triangles, BLAS {mesh}: {} nodes, depth {}",
+        scene.display(),
+        doc.data.instanced_triangle_count(),
+        bvh.nodes().len(),
+        bvh.depth()
+    );
+    // The deepest leaf, by its path.
+    let mut deepest = (0u32, Vec::new());
+    let mut stack = vec![(0u32, Vec::<u8>::new())];
+    while let Some((node, path)) = stack.pop() {
+        match bvh.nodes()[node as usize].kind() {
+            accel_core::NodeKind::Inner { left, right } => {
+                for (child, step) in [(left, 0), (right, 1)] {
+                    let mut p = path.clone();
+                    p.push(step);
+                    stack.push((child, p));
+                }
+            }
+            accel_core::NodeKind::Leaf(_) => {
+                if path.len() > deepest.1.len() {
+                    deepest = (node, path);
+                }
+            }
+        }
+    }
+    let path = NodePath { tree: Tree::Blas(mesh), steps: deepest.1 };
+    h.state_mut().select(&path).expect("the deepest leaf");
+    // And the first few thousand nodes, breadth first: thousands of rows listed.
+    let t = Instant::now();
+    h.state_mut().expand_outline_breadth_first(Tree::Blas(mesh), 4_000);
+    let rows = h.state_mut().outline_rows();
+    println!("expanded 4000 nodes in {:.1} ms: {rows} rows listed", t.elapsed().as_secs_f64() * 1e3);
+    assert!(h.state().outline_expanded(NodeRef::root(Tree::Blas(mesh))));
+    h.run();
+    let mut ui_times = Vec::new();
+    let mut frame_times = Vec::new();
+    let outline = egui::pos2(1280.0 - 150.0, 400.0);
+    for i in 0..30 {
+        // The mouse moves over the rows (hover, tooltips) and the wheel scrolls them.
+        h.hover_at(outline + egui::vec2(0.0, (i % 10) as f32 * 7.0));
+        if i % 3 == 0 {
+            wheel(&mut h, outline, -120.0);
+        }
+        let t = Instant::now();
+        h.step();
+        ui_times.push(t.elapsed().as_secs_f64());
+        h.render().expect("kittest renders with wgpu");
+        frame_times.push(t.elapsed().as_secs_f64());
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2] * 1e3
+    };
+    let (ui, frame) = (median(&mut ui_times), median(&mut frame_times));
+    println!(
+        "outline open, {path} selected ({} steps deep), {rows} rows: median UI frame {ui:.1} ms, \
+         median frame with render {frame:.1} ms (max {:.1} ms) over 30 frames",
+        path.steps.len(),
+        frame_times.last().copied().unwrap_or(0.0) * 1e3
+    );
 }
