@@ -1106,7 +1106,7 @@ fn frame_selection_fits_the_camera_to_the_selected_box() {
 /// Issue 20: a BVH outline that stays responsive on the largest shared scene, expanded
 /// deep: times its frames (UI, view, render) with the deepest leaf of the largest BLAS
 /// selected, every node above it expanded, and the first few thousand nodes of the tree
-/// expanded too. A measure, not a check: `cargo test --release -p accel-viewer --test ui
+/// expanded too. A measure, not a check: `cargo test -p accel-viewer --test ui
 /// -- --ignored --nocapture outline_frame_time`.
 #[test]
 #[ignore]
@@ -1117,7 +1117,18 @@ fn outline_frame_time() {
         println!("no shared scenes here");
         return;
     };
-    let scene = root.join("obj/horse.obj");
+    // The largest by its triangles in the default scene, as the folder's index counts them.
+    let index = std::fs::read_to_string(root.join("scenes.tsv")).expect("the scenes' index");
+    let largest = index
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .filter_map(|l| {
+            let fields: Vec<&str> = l.split('\t').collect();
+            Some((fields.get(2)?.trim().parse::<u64>().ok()?, fields[0].to_owned()))
+        })
+        .max()
+        .expect("scenes listed");
+    let scene = root.join(&largest.1);
     let mut h = harness_sized(Startup { scene: Some(scene.clone()), ..Startup::default() }, [1280.0, 800.0]);
     let doc = h.state().document().expect("the horse opens");
     let (mesh, bvh) = doc
@@ -1163,30 +1174,37 @@ fn outline_frame_time() {
     println!("expanded 4000 nodes in {:.1} ms: {rows} rows listed", t.elapsed().as_secs_f64() * 1e3);
     assert!(h.state().outline_expanded(NodeRef::root(Tree::Blas(mesh))));
     h.run();
-    let mut ui_times = Vec::new();
-    let mut frame_times = Vec::new();
     let outline = egui::pos2(1280.0 - 150.0, 400.0);
-    for i in 0..30 {
-        // The mouse moves over the rows (hover, tooltips) and the wheel scrolls them.
-        h.hover_at(outline + egui::vec2(0.0, (i % 10) as f32 * 7.0));
-        if i % 3 == 0 {
-            wheel(&mut h, outline, -120.0);
+    let timed = |h: &mut Harness<'_, ViewerApp>, scroll: bool| {
+        let (mut ui, mut frame) = (Vec::new(), Vec::new());
+        for i in 0..30 {
+            // The mouse moves over the rows (hover, tooltips) and the wheel scrolls them.
+            h.hover_at(outline + egui::vec2(0.0, (i % 10) as f32 * 7.0));
+            if scroll && i % 3 == 0 {
+                wheel(h, outline, -120.0);
+            }
+            let t = Instant::now();
+            h.step();
+            ui.push(t.elapsed().as_secs_f64() * 1e3);
+            h.render().expect("kittest renders with wgpu");
+            frame.push(t.elapsed().as_secs_f64() * 1e3);
         }
-        let t = Instant::now();
-        h.step();
-        ui_times.push(t.elapsed().as_secs_f64());
-        h.render().expect("kittest renders with wgpu");
-        frame_times.push(t.elapsed().as_secs_f64());
-    }
-    let median = |v: &mut Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        v[v.len() / 2] * 1e3
+        ui.sort_by(f64::total_cmp);
+        frame.sort_by(f64::total_cmp);
+        (ui[15], frame[15], frame[29])
     };
-    let (ui, frame) = (median(&mut ui_times), median(&mut frame_times));
+    let (ui, frame, max) = timed(&mut h, true);
     println!(
         "outline open, {path} selected ({} steps deep), {rows} rows: median UI frame {ui:.1} ms, \
-         median frame with render {frame:.1} ms (max {:.1} ms) over 30 frames",
-        path.steps.len(),
-        frame_times.last().copied().unwrap_or(0.0) * 1e3
+         median frame with render {frame:.1} ms (max {max:.1} ms) over 30 frames",
+        path.steps.len()
+    );
+    // The same frames with the outline closed: the mouse then moves over the view, with no
+    // wheel (which would zoom and draw the view again). What the outline adds.
+    h.state_mut().set_outline_open(false);
+    h.run();
+    let (ui, frame, max) = timed(&mut h, false);
+    println!(
+        "outline closed: median UI frame {ui:.1} ms, median frame with render {frame:.1} ms (max {max:.1} ms)"
     );
 }
