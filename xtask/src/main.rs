@@ -52,6 +52,7 @@ const SCREENSHOTS: &[(&str, &[&str])] = &[
     ("viewer-picked-ray.png", &["--boxes", "none", "--pick", "0.58,0.52", "--turn", "55,-8"]),
     ("viewer-heatmap.png", &["--mode", "heatmap", "--boxes", "none"]),
     ("viewer-tlas-boxes.png", &["--boxes", "tlas", "--colour", "sah"]),
+    ("viewer-outline.png", &["--select", "blas:0:1/0/0/1", "--frame-selection"]),
 ];
 
 fn screenshots() -> Result<(), String> {

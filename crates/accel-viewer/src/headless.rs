@@ -46,6 +46,8 @@ pub struct HeadlessFrame {
     pub turn: [f32; 2],
     /// Extra frames to time after the picture settles.
     pub timed_frames: usize,
+    /// Fit the camera to the selected node (`Startup::select`) before turning.
+    pub frame_selection: bool,
 }
 
 /// The outcome of a headless run.
@@ -245,6 +247,9 @@ pub fn run(frame: &HeadlessFrame) -> Result<HeadlessReport, HeadlessError> {
         && frame.pick.is_some()
     {
         app.select(path).map_err(|e| HeadlessError::Select(e.to_string()))?;
+    }
+    if frame.frame_selection {
+        app.frame_selection();
     }
     if frame.turn != [0.0, 0.0] {
         app.camera.yaw += frame.turn[0].to_radians();

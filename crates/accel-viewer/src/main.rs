@@ -94,6 +94,9 @@ struct Args {
     /// mesh 0. A path that names no node exits 2.
     #[arg(long, value_name = "NODE")]
     select: Option<String>,
+    /// With --screenshot and --select: move the camera to fit the selected node's box.
+    #[arg(long, requires = "select")]
+    frame_selection: bool,
     /// With --screenshot: time this many more frames and print their median. In the
     /// window: draw this many frames back to back, print their times and close.
     #[arg(long, default_value_t = 0)]
@@ -207,6 +210,7 @@ fn main() -> ExitCode {
             height: args.height,
             pick: args.pick,
             turn: args.turn.unwrap_or([0.0, 0.0]),
+            frame_selection: args.frame_selection,
             timed_frames: args.time_frames,
         };
         let report = match headless::run(&frame) {

@@ -146,5 +146,10 @@ fn a_screenshot_with_a_selected_node_shows_the_outline_and_its_box() {
         count(&a),
         count(&b)
     );
+    // Framed, the node's box fills the view: more of its colour.
+    let framed = dir.join("framed.png");
+    run(&framed, &["--select", "blas:0/1/0", "--frame-selection"]);
+    let c = rgba(&framed);
+    assert!(count(&c) > count(&b), "framed: {} selected-box pixels, {} before", count(&c), count(&b));
     let _ = std::fs::remove_dir_all(&dir);
 }
