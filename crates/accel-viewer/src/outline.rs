@@ -79,6 +79,12 @@ fn figure(x: f64) -> String {
     }
 }
 
+/// A share as a percentage, to three significant digits: a leaf's tiny share reads as
+/// more than "0.00%".
+fn percent(share: f64) -> String {
+    format!("{}%", figure(100.0 * share))
+}
+
 fn vec3(v: glam::Vec3) -> String {
     format!("({}, {}, {})", figure(v.x.into()), figure(v.y.into()), figure(v.z.into()))
 }
@@ -108,10 +114,10 @@ fn row_text(name: &str, f: &NodeFigures) -> String {
     };
     let e = f.bounds.extent();
     format!(
-        "{name} · d{} {kind} · {} {noun} · SAH {:.1}% ({}) · box {}×{}×{}",
+        "{name} · d{} {kind} · {} {noun} · SAH {} ({}) · box {}×{}×{}",
         f.depth,
         grouped(f.primitives),
-        100.0 * f.share,
+        percent(f.share),
         figure(f.sah),
         figure(e.x.into()),
         figure(e.y.into()),
@@ -131,7 +137,7 @@ fn figures_text(path: &NodePath, f: &NodeFigures) -> String {
     };
     format!(
         "{path}: node {} of {tree}\n{kind}, depth {}\n{} below it\nbox {} to {}, extent {}\nSAH term {}: its \
-         area over the root's × {}\n{:.2}% of the tree's SAH cost",
+         area over the root's × {}\n{} of the tree's SAH cost",
         f.node.node,
         f.depth,
         counted(f.primitives, f.node.tree.primitive_nouns()),
@@ -140,7 +146,7 @@ fn figures_text(path: &NodePath, f: &NodeFigures) -> String {
         vec3(f.bounds.extent()),
         figure(f.sah),
         if f.is_leaf() { "its primitives (leaf cost)" } else { "1 (inner cost)" },
-        100.0 * f.share
+        percent(f.share)
     )
 }
 
@@ -156,9 +162,8 @@ impl Outline {
 
     /// The index of `tree` of `scene`, made the first time it is asked for.
     pub(crate) fn index(&mut self, scene: &Scene, tree: Tree) -> Option<&TreeIndex> {
-        if !self.indexes.contains_key(&tree) {
-            let bvh = tree.bvh(scene)?;
-            self.indexes.insert(tree, TreeIndex::new(bvh));
+        if let std::collections::hash_map::Entry::Vacant(slot) = self.indexes.entry(tree) {
+            slot.insert(TreeIndex::new(tree.bvh(scene)?));
         }
         self.indexes.get(&tree)
     }
@@ -347,7 +352,7 @@ impl Outline {
         };
         line(ui, format!("node {}, depth {}, {kind}", f.node.node, f.depth));
         line(ui, format!("{} below it", counted(f.primitives, f.node.tree.primitive_nouns())));
-        line(ui, format!("SAH term {} · {:.2}% of the tree's cost", figure(f.sah), 100.0 * f.share));
+        line(ui, format!("SAH term {} · {} of the tree's cost", figure(f.sah), percent(f.share)));
         line(ui, format!("box min {}", vec3(f.bounds.min)));
         line(ui, format!("box max {}", vec3(f.bounds.max)));
         if let Some(h) = shown {
@@ -452,6 +457,8 @@ mod tests {
         assert_eq!(figure(0.02134), "0.0213");
         assert_eq!(figure(123.456), "123");
         assert_eq!(figure(0.00012), "1.20e-4");
+        assert_eq!(percent(0.5), "50.0%");
+        assert_eq!(percent(7.34e-5), "0.0073%");
     }
 
     #[test]
