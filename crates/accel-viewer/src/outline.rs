@@ -265,18 +265,24 @@ impl Outline {
                 actions.push(OutlineAction::ClearSelection);
             }
         });
+        // Right to left: the button first, then the field takes what is left. (A field as
+        // wide as the row less a guess at the button's width made the panel a little wider
+        // each frame, and the view with it.)
         ui.horizontal(|ui| {
-            let field = egui::TextEdit::singleline(&mut self.path_field)
-                .hint_text("tlas:0/1, blas:M:0/1/0")
-                .desired_width((ui.available_width() - 40.0).max(60.0));
-            let response = ui.add(field).on_hover_text(
-                "a node path to select: tlas, tlas:0/1 (0 = left child, 1 = right child), blas:M (mesh M's \
-                 root), blas:M:0/1/0, or blas:0/1/0 for mesh 0; Enter or Go selects it",
-            );
-            let entered = response.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
-            if ui.button("Go").on_hover_text("select the node the path names").clicked() || entered {
-                actions.push(OutlineAction::SelectPath(self.path_field.trim().to_owned()));
-            }
+            ui.with_layout(egui::Layout::right_to_left(egui::Align::Center), |ui| {
+                let go = ui.button("Go").on_hover_text("select the node the path names").clicked();
+                let field = egui::TextEdit::singleline(&mut self.path_field)
+                    .hint_text("tlas:0/1, blas:M:0/1/0")
+                    .desired_width(f32::INFINITY);
+                let response = ui.add(field).on_hover_text(
+                    "a node path to select: tlas, tlas:0/1 (0 = left child, 1 = right child), blas:M (mesh M's \
+                     root), blas:M:0/1/0, or blas:0/1/0 for mesh 0; Enter or Go selects it",
+                );
+                let entered = response.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
+                if go || entered {
+                    actions.push(OutlineAction::SelectPath(self.path_field.trim().to_owned()));
+                }
+            });
         });
         // A band of fixed height: the rows below stay put as the selection changes.
         let line = ui.text_style_height(&egui::TextStyle::Body);
@@ -373,7 +379,7 @@ impl Outline {
                 String::new()
             };
             let key = |rgb: [u8; 3]| Color32::from_rgb(rgb[0], rgb[1], rgb[2]);
-            ui.horizontal(|ui| {
+            ui.horizontal_wrapped(|ui| {
                 ui.colored_label(key(crate::selection::SELECTED), "box")
                     .on_hover_text("the selected node's box in the view");
                 ui.colored_label(key(crate::selection::CHILDREN), "children")

@@ -1208,3 +1208,22 @@ fn outline_frame_time() {
         "outline closed: median UI frame {ui:.1} ms, median frame with render {frame:.1} ms (max {max:.1} ms)"
     );
 }
+
+/// Issue 20, the BVH outline: hovering and scrolling its rows leaves the view as it was, so
+/// an outline kept open costs its rows, not a redraw of every box per frame.
+#[test]
+fn frames_that_only_change_the_outline_leave_the_view_as_it_was() {
+    let mut h = demo();
+    h.state_mut().select(&"blas:0/1/0".parse().expect("a path")).expect("a node of the demo");
+    h.run();
+    h.render().expect("kittest renders with wgpu");
+    let renders = h.state().render_stats().view_renders();
+    let rows = egui::pos2(SIZE[0] - 120.0, 300.0);
+    for i in 0..4 {
+        h.hover_at(rows + egui::vec2(0.0, 9.0 * i as f32));
+        wheel(&mut h, rows, -60.0);
+        h.step();
+        h.render().expect("kittest renders with wgpu");
+    }
+    assert_eq!(h.state().render_stats().view_renders(), renders, "the view was drawn again");
+}
