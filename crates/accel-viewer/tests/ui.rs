@@ -1177,6 +1177,7 @@ fn outline_frame_time() {
     let outline = egui::pos2(1280.0 - 150.0, 400.0);
     let timed = |h: &mut Harness<'_, ViewerApp>, scroll: bool| {
         let (mut ui, mut frame) = (Vec::new(), Vec::new());
+        let renders = h.state().render_stats().view_renders();
         for i in 0..30 {
             // The mouse moves over the rows (hover, tooltips) and the wheel scrolls them.
             h.hover_at(outline + egui::vec2(0.0, (i % 10) as f32 * 7.0));
@@ -1191,6 +1192,10 @@ fn outline_frame_time() {
         }
         ui.sort_by(f64::total_cmp);
         frame.sort_by(f64::total_cmp);
+        println!(
+            "(the view was drawn {} times in those frames)",
+            h.state().render_stats().view_renders() - renders
+        );
         (ui[15], frame[15], frame[29])
     };
     let (ui, frame, max) = timed(&mut h, true);
