@@ -4,7 +4,7 @@
 
 use crate::colour::{BLAS_RAMP, NEUTRAL, Ramp, TLAS_RAMP};
 use crate::panel::colour_bar;
-use crate::picking;
+use crate::{picking, selection};
 use egui::{Color32, Key, RichText, Ui};
 
 /// What the keys of one frame ask of the help.
@@ -28,12 +28,15 @@ pub(crate) fn keys(ctx: &egui::Context) -> HelpKeys {
 }
 
 /// The bindings of the view and the window: what to press, what it does.
-const BINDINGS: [(&str, &str); 9] = [
+const BINDINGS: [(&str, &str); 12] = [
     ("drag", "orbit the camera around the scene"),
     ("right drag", "pan: move the scene with the mouse (the middle button too)"),
     ("scroll", "zoom in and out"),
     ("click", "cast a ray through that point: its nodes light up, the panel's foot counts them"),
-    ("F, Home or R", "back to the scene's default view (the panel's Reset view too)"),
+    ("click, outline open", "also select the node under the mouse in the BVH outline"),
+    ("F", "fit the view to the node selected in the outline; with none, the default view"),
+    ("double click a row", "in the BVH outline: fit the view to that node"),
+    ("Home or R", "back to the scene's default view (the panel's Reset view too)"),
     ("drop a file", "open it (OBJ, .obj.gz, glTF, GLB)"),
     ("F1 or ?", "this help; Escape, F1 or ? closes it"),
     ("Ctrl+Q", "close the window"),
@@ -41,8 +44,9 @@ const BINDINGS: [(&str, &str); 9] = [
 ];
 
 /// The panel's buttons whose names say little of what they do.
-const BUTTONS: [(&str, &str); 4] = [
+const BUTTONS: [(&str, &str); 5] = [
     ("«  »", "hide the panel, show it again (drag its edge to resize it)"),
+    ("BVH outline", "the trees node by node, at the window's right: select a node to see it"),
     ("?", "this help"),
     ("Screenshot", "write the window as a PNG, accel-<scene>-<n>.png, to a new file; the panel says where"),
     ("Recent", "the last ten scene files opened; one that has gone is marked (missing)"),
@@ -84,6 +88,10 @@ fn contents(ui: &mut Ui) {
     swatch(ui, picking::LEAF_TESTED, "BLAS leaves whose triangles it tested");
     swatch(ui, picking::HIT, "the leaf it hit, the triangle and the hit point");
     swatch(ui, picking::RAY, "the ray");
+    ui.label("A node selected in the BVH outline, over the dimmed tree:");
+    swatch(ui, selection::SELECTED, "its box");
+    swatch(ui, selection::CHILDREN, "its children's boxes");
+    swatch(ui, selection::PRIMITIVES, "its triangles (instance boxes, for a TLAS node)");
     ui.label("Heatmap: nodes each pixel's ray visited, from none to the scale's top:");
     bar(ui, Ramp::Heat, "0", "the top (the legend says which)");
     ui.horizontal_wrapped(|ui| {

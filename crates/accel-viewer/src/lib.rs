@@ -12,7 +12,10 @@
 //!   depth, so a depth range is one contiguous draw);
 //! - [`render`] — the wgpu renderer and the egui paint callback;
 //! - [`camera`], [`picking`], [`heatmap`] — the view's rays;
-//! - [`app`], `panel`, `help` — the state, its actions and the UI;
+//! - [`selection`] — a node of the trees: its path (`blas:0:0/1/0`), its figures, the node
+//!   a click lands on, what the view draws for it;
+//! - [`app`], `panel`, `outline`, `help` — the state, its actions and the UI (the side
+//!   panel, the BVH outline, the help window);
 //! - [`recent`], `screenshot` — the recent files kept between runs, the screenshot button.
 
 pub mod app;
@@ -26,11 +29,13 @@ pub mod headless;
 pub mod heatmap;
 mod help;
 pub mod options;
+mod outline;
 mod panel;
 pub mod picking;
 pub mod recent;
 pub mod render;
 mod screenshot;
+pub mod selection;
 
 pub use app::{Startup, ViewerApp};
 pub use camera::OrbitCamera;

@@ -89,6 +89,14 @@ struct Args {
     /// seen from the side.
     #[arg(long, value_name = "YAW,PITCH", value_parser = parse_pair, allow_hyphen_values = true)]
     turn: Option<[f32; 2]>,
+    /// Select this node with the BVH outline open: tlas, tlas:0/1 (child steps from the
+    /// root, 0 = left, 1 = right), blas:M (mesh M's root), blas:M:0/1/0, or blas:0/1/0 for
+    /// mesh 0. A path that names no node exits 2.
+    #[arg(long, value_name = "NODE")]
+    select: Option<String>,
+    /// With --screenshot and --select: move the camera to fit the selected node's box.
+    #[arg(long, requires = "select")]
+    frame_selection: bool,
     /// With --screenshot: time this many more frames and print their median. In the
     /// window: draw this many frames back to back, print their times and close.
     #[arg(long, default_value_t = 0)]
@@ -152,6 +160,7 @@ fn startup(args: &Args) -> Startup {
         scene: args.scene.clone(),
         options,
         builder,
+        select: None,
         state_dir: None,
         screenshot_dir: args.screenshot_dir.clone(),
     }
@@ -201,7 +210,13 @@ fn fail(message: impl std::fmt::Display) -> ExitCode {
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    let startup = startup(&args);
+    let mut startup = startup(&args);
+    if let Some(text) = &args.select {
+        match text.parse() {
+            Ok(path) => startup.select = Some(path),
+            Err(e) => return fail(format!("--select: {e}")),
+        }
+    }
     if let Err(e) = startup.builder.params().check() {
         return fail(format!("builder: {e}"));
     }
@@ -212,6 +227,7 @@ fn main() -> ExitCode {
             height: args.height,
             pick: args.pick,
             turn: args.turn.unwrap_or([0.0, 0.0]),
+            frame_selection: args.frame_selection,
             timed_frames: args.time_frames,
         };
         let report = match headless::run(&frame) {
@@ -232,6 +248,9 @@ fn main() -> ExitCode {
         );
         if let Some(p) = &report.pick {
             println!("picked ray: {p}");
+        }
+        if let Some(s) = &report.selection {
+            println!("selected: {s}");
         }
         if !report.frame_seconds.is_empty() {
             let mut t = report.frame_seconds.clone();
