@@ -80,25 +80,28 @@ pub(crate) fn show(mut panel: Panel<'_>, ui: &mut Ui) -> Vec<PanelAction> {
             if ui.button("?").on_hover_text("help: the keys, the mouse and the colours (F1 or ?)").clicked() {
                 actions.push(PanelAction::ToggleHelp);
             }
-            if ui
-                .button("Screenshot")
-                .on_hover_text("screenshot: write the window as a new PNG, accel-<scene>-<n>.png")
-                .clicked()
-            {
-                actions.push(PanelAction::Screenshot);
-            }
-            // At the top, where it is never scrolled away: the outline is a view to keep open.
-            if ui
-                .selectable_label(panel.outline_open, "BVH outline")
-                .on_hover_text(
-                    "show the trees node by node at the window's right: select a node to see its box, \
-                     children and primitives; a click in the view selects the node under the mouse",
-                )
-                .clicked()
-            {
-                actions.push(PanelAction::ToggleOutline);
-            }
         });
+    });
+    // The tools, a row of their own under the title (never scrolled away: the outline is a
+    // view to keep open).
+    ui.horizontal(|ui| {
+        if ui
+            .selectable_label(panel.outline_open, "BVH outline")
+            .on_hover_text(
+                "show the trees node by node at the window's right: select a node to see its box, \
+                 children and primitives; a click in the view selects the node under the mouse",
+            )
+            .clicked()
+        {
+            actions.push(PanelAction::ToggleOutline);
+        }
+        if ui
+            .button("Screenshot")
+            .on_hover_text("screenshot: write the window as a new PNG, accel-<scene>-<n>.png")
+            .clicked()
+        {
+            actions.push(PanelAction::Screenshot);
+        }
     });
     scene_section(&mut panel, ui, &mut actions);
     ui.separator();
