@@ -60,8 +60,9 @@ impl TriangleBlas {
     /// `hits[i] = self.closest_hit(&rays[i])` for every ray, in parallel with the
     /// `parallel` feature; returns how many rays were answered: `min(rays.len(),
     /// hits.len())` (give equal lengths). Groups of 16 coherent rays — a camera's 4 × 4
-    /// tile of pixels, so hand camera rays over tile by tile — are walked as one packet
-    /// (see the [module](self) docs). Every answer is its single query's hit, bit for bit
+    /// tile of pixels, so hand camera rays over tile by tile — are walked as one packet:
+    /// the tree's inner nodes are tested once for the group, the nodes with leaves ray by
+    /// ray. Every answer is its single query's hit, bit for bit
     /// (where two triangles are hit at exactly the same `t`, either may be the one, as
     /// for the single query), and the same at any thread count. Allocates nothing
     /// (rayon's pool aside).
