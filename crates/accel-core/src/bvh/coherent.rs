@@ -114,26 +114,27 @@ pub(crate) struct PacketRays<const G: usize> {
 }
 
 impl<const G: usize> PacketRays<G> {
-    /// Rays of the packet; lanes past `rays.len()` repeat its last ray.
+    /// Rays of the packet; lanes past `rays.len()` repeat its last ray (and with no ray
+    /// at all, every lane is zero: callers walk only packets that made a [`Frustum`]).
     pub(crate) fn new(rays: &[Ray]) -> Self {
-        let at = |lane: usize| &rays[lane.min(rays.len() - 1)];
-        let gather = |f: &dyn Fn(&Ray) -> f32| -> [Vec4; G] {
-            std::array::from_fn(|g| Vec4::from_array(std::array::from_fn(|k| f(at(4 * g + k)))))
+        let mut lanes = Self {
+            origin: [[Vec4::ZERO; G]; 3],
+            inv: [[Vec4::ZERO; G]; 3],
+            inv_far: [[Vec4::ZERO; G]; 3],
+            t_min: [Vec4::ZERO; G],
         };
-        Self {
-            origin: [gather(&|r| r.origin.x), gather(&|r| r.origin.y), gather(&|r| r.origin.z)],
-            inv: [
-                gather(&|r| r.inv_direction.x),
-                gather(&|r| r.inv_direction.y),
-                gather(&|r| r.inv_direction.z),
-            ],
-            inv_far: [
-                gather(&|r| r.inv_direction.x * EXIT_SCALE),
-                gather(&|r| r.inv_direction.y * EXIT_SCALE),
-                gather(&|r| r.inv_direction.z * EXIT_SCALE),
-            ],
-            t_min: gather(&|r| r.t_min),
+        let Some(last) = rays.last() else { return lanes };
+        for lane in 0..4 * G {
+            let r = rays.get(lane).unwrap_or(last);
+            let (g, k) = (lane / 4 % G, lane % 4);
+            for a in 0..3 {
+                lanes.origin[a][g][k] = r.origin[a];
+                lanes.inv[a][g][k] = r.inv_direction[a];
+                lanes.inv_far[a][g][k] = r.inv_direction[a] * EXIT_SCALE;
+            }
+            lanes.t_min[g][k] = r.t_min;
         }
+        lanes
     }
 
     /// The rays (as a bitmask) that hit `b` within their `t_max`, each by the test
