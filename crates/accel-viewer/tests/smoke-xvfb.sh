@@ -143,17 +143,19 @@ say "pick changed $picked pixels"
 
 # A broken file, typed into the file field: an error line, the demo stays, no crash.
 printf 'glTF\002\000\000\000garbage' >"$work/broken.glb"
-xdotool mousemove 60 71 click 1
+# Where the panel puts things at its default width (the title row, then the tools row,
+# then the scene section); a change of the panel's layout moves them.
+xdotool mousemove 60 94 click 1
 sleep 0.5
 xdotool key ctrl+a BackSpace
 xdotool type --delay 5 "$work/broken.glb"
 xdotool key Return
-band="$(changed broken picked 320x60+0+80 200)"
+band="$(changed broken picked 320x60+0+103 200)"
 [ "$band" -gt 200 ] || fail "no error line for the broken file: $band pixels changed under the field"
 say "broken file: error line shown ($band pixels)"
 
 # The panel's screenshot button writes the window as a new PNG.
-xdotool mousemove 220 12 click 1
+xdotool mousemove 141 36 click 1
 for _ in $(seq 60); do [ -e "$work/shots/accel-demo-1.png" ] && break; sleep 0.25; done
 [ -e "$work/shots/accel-demo-1.png" ] || fail "the Screenshot button wrote nothing: $(ls "$work/shots")"
 size="$(identify -format '%wx%h' "$work/shots/accel-demo-1.png")"
