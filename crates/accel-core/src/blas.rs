@@ -566,9 +566,25 @@ impl TriangleBlas {
         match self.intersector {
             Intersector::MollerTrumbore => self.walk_packet::<ANY, P>(proof, &frustum, rays, t_max, hits),
             Intersector::Watertight => {
-                self.walk_packet::<ANY, P::Watertight>(proof, &frustum, rays, t_max, hits)
+                self.walk_packet_apart::<ANY, P::Watertight>(proof, &frustum, rays, t_max, hits)
             }
         }
+    }
+
+    /// [`Self::walk_packet`] as a function of its own: inlined beside the
+    /// Möller–Trumbore walk, a second copy of the whole walk made the scene's instance loop
+    /// (which inlines this one) measurably slower on the kitchen's primary rays (packets
+    /// 1.23–1.31× the single walk with one copy, 1.04–1.05× with two).
+    #[inline(never)]
+    fn walk_packet_apart<const ANY: bool, P: LeafTest>(
+        &self,
+        proof: P::Proof,
+        frustum: &Frustum,
+        rays: &[Ray],
+        t_max: &mut [f32],
+        hits: &mut [Option<Hit>],
+    ) {
+        self.walk_packet::<ANY, P>(proof, frustum, rays, t_max, hits);
     }
 
     /// [`Self::packet_hits`] for rays that make `frustum`, with leaf test `P`.
