@@ -6,9 +6,9 @@ use crate::bvh::{
     BuildError, BuildParams, Bvh, Frustum, LaneTest, NO_SOURCE, NoStats, PacketRays, TraversalStats, WideBvh,
     WideRayTest,
 };
-use crate::packet::{LeafTest, PacketRay, TrianglePacket};
+use crate::packet::{LeafTest, PacketRay, TrianglePacket, WatertightPacketRay};
 #[cfg(target_arch = "x86_64")]
-use crate::packet_avx::PacketRay8;
+use crate::packet_avx::{PacketRay8, WatertightPacketRay8};
 use crate::parallel;
 use crate::query::{MIN_PACKET_RAYS, PACKET_RAYS, coherent};
 use crate::query::{
@@ -259,7 +259,9 @@ impl TriangleBlas {
     ///
     /// On x86-64 CPUs with AVX (checked once, then cached by std) the walk runs compiled
     /// with AVX, its node test on all eight lanes at once; elsewhere on the portable test.
-    /// Both give the same answers, bit for bit (the lane tests are tested equal).
+    /// Both give the same answers, bit for bit (the lane tests are tested equal). The
+    /// triangle test is chosen here, once per ray, so that each compiled walk holds one
+    /// leaf test: two in one function made the compiler inline neither leaf test.
     #[inline]
     #[allow(unsafe_code)]
     fn find<const ANY: bool, S: TraversalStats>(
@@ -274,13 +276,22 @@ impl TriangleBlas {
         if let Some(avx) = Avx::detect() {
             // SAFETY: `avx` proves that this CPU runs the AVX instructions the walk is
             // compiled with.
-            return unsafe { self.find_avx::<ANY, S>(avx, ray, stats) };
+            return unsafe {
+                match self.intersector {
+                    Intersector::MollerTrumbore => self.find_avx::<ANY, S, PacketRay8>(avx, ray, stats),
+                    Intersector::Watertight => self.find_avx::<ANY, S, WatertightPacketRay8>(avx, ray, stats),
+                }
+            };
         }
-        self.find_with::<ANY, S, WideRayTest, PacketRay>((), ray, stats)
+        match self.intersector {
+            Intersector::MollerTrumbore => self.find_portable::<ANY, S, PacketRay>(ray, stats),
+            Intersector::Watertight => self.find_portable::<ANY, S, WatertightPacketRay>(ray, stats),
+        }
     }
 
-    /// [`Self::find`] compiled with AVX: the node test on eight lanes at a time, a leaf's
-    /// packets tested two at a time ([`PacketRay8`]), the rest in VEX encoding. One
+    /// [`Self::find_in_packets`] compiled with AVX: the node test on eight lanes at a time,
+    /// a leaf's packets tested two at a time (`P` is [`PacketRay8`] or its watertight
+    /// twin), the rest in VEX encoding. One
     /// thread, same triangles and rays, fastest of six alternating runs of five: the node
     /// test alone against the portable walk, DamagedHelmet primary rays 1.11× (any hit) and
     /// 1.09× (closest), SciFiHelmet 1.16× / 1.11×, bunny 1.10× (primary, any hit), random
@@ -289,28 +300,23 @@ impl TriangleBlas {
     /// 1.10×, bunny random 1.06× (closest) / 1.05× (any), kitchen random any 1.00×.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
-    fn find_avx<const ANY: bool, S: TraversalStats>(
+    fn find_avx<const ANY: bool, S: TraversalStats, P: LeafTest<Proof = Avx>>(
         &self,
         avx: Avx,
         ray: &Ray,
         stats: &mut S,
     ) -> Option<(TriangleHit, FoundAt)> {
-        self.find_with::<ANY, S, AvxRayTest, PacketRay8>(avx, ray, stats)
+        self.find_in_packets::<ANY, S, AvxRayTest, P>(avx, ray, stats)
     }
 
-    /// The walk with lane test `L` and, for packets, leaf test `P`, by the BLAS's triangle
-    /// test.
-    #[inline(always)]
-    fn find_with<const ANY: bool, S: TraversalStats, L: LaneTest, P: LeafTest<Proof = L::Proof>>(
+    /// [`Self::find_in_packets`] on the portable lane test, with leaf test `P`.
+    #[inline(never)]
+    fn find_portable<const ANY: bool, S: TraversalStats, P: LeafTest<Proof = ()>>(
         &self,
-        proof: L::Proof,
         ray: &Ray,
         stats: &mut S,
     ) -> Option<(TriangleHit, FoundAt)> {
-        match self.intersector {
-            Intersector::MollerTrumbore => self.find_in_packets::<ANY, S, L, P>(proof, ray, stats),
-            Intersector::Watertight => self.find_in_packets::<ANY, S, L, P::Watertight>(proof, ray, stats),
-        }
+        self.find_in_packets::<ANY, S, WideRayTest, P>((), ray, stats)
     }
 
     /// The public hit for a walk's result.
@@ -461,8 +467,8 @@ impl TriangleBlas {
         QueryIter::new(self, shape, stats)
     }
 
-    /// The walk with the packet test (Möller–Trumbore, four triangles per step): a packet's
-    /// nearest lane lowers `t_max` (closest hit), or its first hit lane ends the walk (`ANY`).
+    /// The walk with leaf test `P` (four or eight triangles per step): a packet's nearest
+    /// lane lowers `t_max` (closest hit), or its first hit lane ends the walk (`ANY`).
     #[inline(always)]
     fn find_in_packets<const ANY: bool, S: TraversalStats, L: LaneTest, P: LeafTest<Proof = L::Proof>>(
         &self,
@@ -476,6 +482,7 @@ impl TriangleBlas {
             &self.bvh,
             ray,
             proof,
+            #[inline(always)]
             |packets, count, t_max, stats| {
                 for _ in 0..count {
                     stats.primitive_test();
@@ -513,22 +520,36 @@ impl TriangleBlas {
         #[cfg(target_arch = "x86_64")]
         if let Some(avx) = Avx::detect() {
             // SAFETY: `avx` proves that this CPU runs AVX.
-            return unsafe { self.packet_avx::<ANY>(avx, rays, &mut t_max, hits) };
+            return unsafe {
+                match self.intersector {
+                    Intersector::MollerTrumbore => {
+                        self.packet_avx::<ANY, PacketRay8>(avx, rays, &mut t_max, hits)
+                    }
+                    Intersector::Watertight => {
+                        self.packet_avx::<ANY, WatertightPacketRay8>(avx, rays, &mut t_max, hits)
+                    }
+                }
+            };
         }
-        self.packet_hits::<ANY, WideRayTest, PacketRay>((), rays, &mut t_max, hits);
+        match self.intersector {
+            Intersector::MollerTrumbore => self.packet_hits::<ANY, PacketRay>((), rays, &mut t_max, hits),
+            Intersector::Watertight => {
+                self.packet_hits::<ANY, WatertightPacketRay>((), rays, &mut t_max, hits)
+            }
+        }
     }
 
     /// [`Self::packet_hits`] compiled with AVX.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
-    fn packet_avx<const ANY: bool>(
+    fn packet_avx<const ANY: bool, P: LeafTest<Proof = Avx>>(
         &self,
         avx: Avx,
         rays: &[Ray],
         t_max: &mut [f32],
         hits: &mut [Option<Hit>],
     ) {
-        self.packet_hits::<ANY, AvxRayTest, PacketRay8>(avx, rays, t_max, hits);
+        self.packet_hits::<ANY, P>(avx, rays, t_max, hits);
     }
 }
 
@@ -537,54 +558,44 @@ impl TriangleBlas {
     /// a hit at `t < t_max[i]` (closest, or with `ANY` the first found), `hits[i]` becomes
     /// it and `t_max[i]` its `t`; the others are left as they are. The caller has found
     /// the rays [`coherent`] (or they are a coherent packet's rays carried into object
-    /// space): they are walked as one packet when there are at least
-    /// [`MIN_PACKET_RAYS`] of them and they share their directions' signs, else one by
-    /// one; the hits are the single walk's. Invalid rays hit nothing.
+    /// space): they are walked as one packet with leaf test `P` when there are at least
+    /// [`MIN_PACKET_RAYS`] of them, they share their directions' signs and `P` is this
+    /// BLAS's triangle test, else one by one; the hits are the single walk's. Invalid rays
+    /// hit nothing.
     #[inline(always)]
-    pub(crate) fn packet_hits<const ANY: bool, L: LaneTest, P: LeafTest<Proof = L::Proof>>(
+    pub(crate) fn packet_hits<const ANY: bool, P: LeafTest>(
         &self,
-        proof: L::Proof,
+        proof: P::Proof,
         rays: &[Ray],
         t_max: &mut [f32],
         hits: &mut [Option<Hit>],
     ) {
         let n = rays.len().min(t_max.len()).min(hits.len()).min(PACKET_RAYS);
         let rays = &rays[..n];
-        let frustum = if n >= MIN_PACKET_RAYS { Frustum::new(rays) } else { None };
-        let Some(frustum) = frustum else {
-            for ((ray, t), hit) in rays.iter().zip(t_max.iter_mut()).zip(hits.iter_mut()) {
-                let mut ray = *ray;
-                ray.t_max = ray.t_max.min(*t);
-                if let Some(found) = self.find_with::<ANY, NoStats, L, P>(proof, &ray, &mut NoStats) {
-                    let found = self.hit_at(found);
-                    *t = found.t;
-                    *hit = Some(found);
-                }
-            }
-            return;
+        let frustum = if n >= MIN_PACKET_RAYS && P::INTERSECTOR == self.intersector {
+            Frustum::new(rays)
+        } else {
+            None
         };
-        match self.intersector {
-            Intersector::MollerTrumbore => self.walk_packet::<ANY, P>(proof, &frustum, rays, t_max, hits),
-            Intersector::Watertight => {
-                self.walk_packet_apart::<ANY, P::Watertight>(proof, &frustum, rays, t_max, hits)
-            }
+        match frustum {
+            Some(frustum) => self.walk_packet::<ANY, P>(proof, &frustum, rays, t_max, hits),
+            None => self.one_by_one::<ANY>(rays, t_max, hits),
         }
     }
 
-    /// [`Self::walk_packet`] as a function of its own: inlined beside the
-    /// Möller–Trumbore walk, a second copy of the whole walk made the scene's instance loop
-    /// (which inlines this one) measurably slower on the kitchen's primary rays (packets
-    /// 1.23–1.31× the single walk with one copy, 1.04–1.05× with two).
+    /// [`Self::packet_hits`] ray by ray, each by the single walk (a call, so that the
+    /// packet walk that falls back on it holds no second walk).
     #[inline(never)]
-    fn walk_packet_apart<const ANY: bool, P: LeafTest>(
-        &self,
-        proof: P::Proof,
-        frustum: &Frustum,
-        rays: &[Ray],
-        t_max: &mut [f32],
-        hits: &mut [Option<Hit>],
-    ) {
-        self.walk_packet::<ANY, P>(proof, frustum, rays, t_max, hits);
+    fn one_by_one<const ANY: bool>(&self, rays: &[Ray], t_max: &mut [f32], hits: &mut [Option<Hit>]) {
+        for ((ray, t), hit) in rays.iter().zip(t_max.iter_mut()).zip(hits.iter_mut()) {
+            let mut ray = *ray;
+            ray.t_max = ray.t_max.min(*t);
+            if let Some(found) = self.find::<ANY, NoStats>(&ray, &mut NoStats) {
+                let found = self.hit_at(found);
+                *t = found.t;
+                *hit = Some(found);
+            }
+        }
     }
 
     /// [`Self::packet_hits`] for rays that make `frustum`, with leaf test `P`.
@@ -607,29 +618,35 @@ impl TriangleBlas {
             reach[i / 4][i % 4] = r.t_max.min(*t);
         }
         let mut found: [Option<(TriangleHit, FoundAt)>; PACKET_RAYS] = [None; PACKET_RAYS];
-        self.wide.traverse_packet(frustum, &packet_rays, &mut reach, |step, reach| {
-            let mut bits = step.rays;
-            while bits != 0 {
-                let r = bits.trailing_zeros() as usize % PACKET_RAYS;
-                bits &= bits - 1;
-                let t = &mut reach[r / 4][r % 4];
-                for (entry, packets, _) in step.leaves_of(r) {
-                    if entry > *t {
-                        break;
-                    }
-                    let first = packets.start;
-                    let Some(leaf) = self.packets.get(packets) else { continue };
-                    let test = prepared[r].get_or_insert_with(|| P::new(&rays[r.min(n - 1)], proof));
-                    if let Some((hit, at, lane)) = test.leaf::<ANY, NoStats>(leaf, t, &mut NoStats) {
-                        found[r] = Some((hit, FoundAt { packet: first + at, lane }));
-                        if ANY {
-                            *t = f32::NEG_INFINITY;
+        self.wide.traverse_packet(
+            frustum,
+            &packet_rays,
+            &mut reach,
+            #[inline(always)]
+            |step, reach| {
+                let mut bits = step.rays;
+                while bits != 0 {
+                    let r = bits.trailing_zeros() as usize % PACKET_RAYS;
+                    bits &= bits - 1;
+                    let t = &mut reach[r / 4][r % 4];
+                    for (entry, packets, _) in step.leaves_of(r) {
+                        if entry > *t {
                             break;
+                        }
+                        let first = packets.start;
+                        let Some(leaf) = self.packets.get(packets) else { continue };
+                        let test = prepared[r].get_or_insert_with(|| P::new(&rays[r.min(n - 1)], proof));
+                        if let Some((hit, at, lane)) = test.leaf::<ANY, NoStats>(leaf, t, &mut NoStats) {
+                            found[r] = Some((hit, FoundAt { packet: first + at, lane }));
+                            if ANY {
+                                *t = f32::NEG_INFINITY;
+                                break;
+                            }
                         }
                     }
                 }
-            }
-        });
+            },
+        );
         for ((f, t), hit) in found.into_iter().zip(t_max.iter_mut()).zip(hits.iter_mut()) {
             if let Some(f) = f {
                 let found = self.hit_at(f);
@@ -693,6 +710,21 @@ mod tests {
         let tris = terrain(48, 100.0, 5).triangles();
         let mut rng = SplitMix64::new(9);
         let mut hits = 0;
+        fn walks<P: LeafTest<Proof = ()>, Q: LeafTest<Proof = Avx>>(
+            blas: &TriangleBlas,
+            avx: Avx,
+            ray: &Ray,
+        ) -> [(Option<Hit>, QueryStats); 4] {
+            let found = |at: Option<(TriangleHit, FoundAt)>| at.map(|f| blas.hit_at(f));
+            let mut s = [QueryStats::default(); 4];
+            let portable = found(blas.find_portable::<false, _, P>(ray, &mut s[0]));
+            // SAFETY: `avx` proves the CPU has AVX.
+            let wide = found(unsafe { blas.find_avx::<false, _, Q>(avx, ray, &mut s[1]) });
+            let any_portable = found(blas.find_portable::<true, _, P>(ray, &mut s[2]));
+            // SAFETY: as above.
+            let any_wide = found(unsafe { blas.find_avx::<true, _, Q>(avx, ray, &mut s[3]) });
+            [(portable, s[0]), (wide, s[1]), (any_portable, s[2]), (any_wide, s[3])]
+        }
         for intersector in [Intersector::MollerTrumbore, Intersector::Watertight] {
             let blas = TriangleBlas::from_triangles(&tris, &BuildParams::sah())
                 .unwrap()
@@ -701,18 +733,16 @@ mod tests {
                 let origin =
                     Vec3::new(rng.range(-10.0, 110.0), rng.range(-5.0, 40.0), rng.range(-10.0, 110.0));
                 let ray = Ray::new(origin, rng.unit_vector());
-                let found = |at: Option<(TriangleHit, FoundAt)>| at.map(|f| blas.hit_at(f));
-                let (mut a, mut b) = (QueryStats::default(), QueryStats::default());
-                let portable = found(blas.find_with::<false, _, WideRayTest, PacketRay>((), &ray, &mut a));
-                // SAFETY: `avx` proves the CPU has AVX.
-                let wide = found(unsafe { blas.find_avx::<false, _>(avx, &ray, &mut b) });
+                let [(portable, a), (wide, b), (any_portable, _), (any_wide, _)] = match intersector {
+                    Intersector::MollerTrumbore => walks::<PacketRay, PacketRay8>(&blas, avx, &ray),
+                    Intersector::Watertight => {
+                        walks::<WatertightPacketRay, WatertightPacketRay8>(&blas, avx, &ray)
+                    }
+                };
                 assert_eq!(wide, portable, "{ray:?}");
                 assert_eq!(b, a, "{ray:?}");
-                let any_portable =
-                    blas.find_with::<true, _, WideRayTest, PacketRay>((), &ray, &mut a).is_some();
-                // SAFETY: as above.
-                let any_wide = unsafe { blas.find_avx::<true, _>(avx, &ray, &mut b) }.is_some();
-                assert_eq!(any_wide, any_portable, "{ray:?}");
+                assert_eq!(any_wide.is_some(), any_portable.is_some(), "{ray:?}");
+                assert_eq!(portable, blas.closest_hit(&ray), "{ray:?}");
                 hits += portable.is_some() as usize;
             }
         }

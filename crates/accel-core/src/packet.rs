@@ -10,7 +10,7 @@
 
 use crate::Ray;
 use crate::bvh::TraversalStats;
-use crate::triangle::{Triangle, TriangleHit, WatertightRay};
+use crate::triangle::{Intersector, Triangle, TriangleHit, WatertightRay};
 use glam::{BVec4A, Vec4};
 
 /// What a lane with no triangle holds: NaN corners, whose determinant is NaN, so the lane
@@ -33,9 +33,9 @@ pub(crate) struct TrianglePacket {
 pub(crate) trait LeafTest {
     /// What making one needs: `()`, or a proof that the CPU has the instructions it uses.
     type Proof: Copy;
-    /// The watertight test on the same instructions (itself, for a watertight test): what
-    /// a walk with this Möller–Trumbore test takes for a watertight BLAS.
-    type Watertight: LeafTest<Proof = Self::Proof>;
+    /// The triangle test this is: a walk takes this leaf test only for a BLAS built with
+    /// it.
+    const INTERSECTOR: Intersector;
     /// Prepares `ray`.
     fn new(ray: &Ray, proof: Self::Proof) -> Self;
     /// Tests a leaf's packets as testing them one by one in order does: for a closest hit
@@ -52,7 +52,7 @@ pub(crate) trait LeafTest {
 
 impl LeafTest for PacketRay {
     type Proof = ();
-    type Watertight = WatertightPacketRay;
+    const INTERSECTOR: Intersector = Intersector::MollerTrumbore;
 
     #[inline(always)]
     fn new(ray: &Ray, _: ()) -> Self {
@@ -108,7 +108,7 @@ pub(crate) struct WatertightPacketRay<P = ()> {
 
 impl<P: Copy> LeafTest for WatertightPacketRay<P> {
     type Proof = P;
-    type Watertight = Self;
+    const INTERSECTOR: Intersector = Intersector::Watertight;
 
     #[inline(always)]
     fn new(ray: &Ray, _: P) -> Self {

@@ -12,7 +12,7 @@
 use crate::Ray;
 use crate::bvh::{Avx, TraversalStats};
 use crate::packet::{LeafTest, PacketRay, TrianglePacket, WatertightPacketRay};
-use crate::triangle::{Triangle, TriangleHit, WatertightRay};
+use crate::triangle::{Intersector, Triangle, TriangleHit, WatertightRay};
 use std::arch::x86_64::{
     __m128, __m256, _CMP_EQ_OQ, _CMP_GE_OQ, _CMP_GT_OQ, _CMP_LE_OQ, _CMP_LT_OQ, _CMP_NEQ_UQ, _mm256_add_ps,
     _mm256_and_ps, _mm256_andnot_ps, _mm256_cmp_ps, _mm256_div_ps, _mm256_movemask_ps, _mm256_mul_ps,
@@ -61,7 +61,7 @@ impl PairHits {
 
 impl LeafTest for PacketRay8 {
     type Proof = Avx;
-    type Watertight = WatertightPacketRay8;
+    const INTERSECTOR: Intersector = Intersector::MollerTrumbore;
 
     #[inline(always)]
     fn new(ray: &Ray, _avx: Avx) -> Self {
@@ -95,7 +95,7 @@ pub(crate) struct WatertightPacketRay8 {
 
 impl LeafTest for WatertightPacketRay8 {
     type Proof = Avx;
-    type Watertight = Self;
+    const INTERSECTOR: Intersector = Intersector::Watertight;
 
     #[inline(always)]
     fn new(ray: &Ray, avx: Avx) -> Self {

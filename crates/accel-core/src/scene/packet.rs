@@ -7,12 +7,13 @@ use super::{InstanceId, Scene, SceneHit};
 use crate::Hit;
 use crate::Ray;
 #[cfg(target_arch = "x86_64")]
-use crate::bvh::{Avx, AvxRayTest};
-use crate::bvh::{Frustum, LaneTest, PacketRays, WideRayTest};
-use crate::packet::{LeafTest, PacketRay};
+use crate::bvh::Avx;
+use crate::bvh::{Frustum, PacketRays};
+use crate::packet::{LeafTest, PacketRay, WatertightPacketRay};
 #[cfg(target_arch = "x86_64")]
-use crate::packet_avx::PacketRay8;
+use crate::packet_avx::{PacketRay8, WatertightPacketRay8};
 use crate::query::{PACKET_RAYS, coherent};
+use crate::triangle::Intersector;
 use glam::Vec4;
 
 impl Scene {
@@ -31,32 +32,48 @@ impl Scene {
             }
             return;
         };
+        // The meshes' triangle test (a scene's meshes share one, as its builder makes
+        // them): chosen once here, so that the walk inlines one leaf test; a mesh with
+        // another is walked ray by ray.
+        let intersector = self.meshes.first().map_or(Intersector::default(), |m| m.intersector());
         #[cfg(target_arch = "x86_64")]
         if let Some(avx) = Avx::detect() {
             // SAFETY: `avx` proves that this CPU runs AVX.
-            return unsafe { self.packet_avx::<ANY>(avx, &frustum, rays, hits) };
+            return unsafe {
+                match intersector {
+                    Intersector::MollerTrumbore => {
+                        self.packet_avx::<ANY, PacketRay8>(avx, &frustum, rays, hits)
+                    }
+                    Intersector::Watertight => {
+                        self.packet_avx::<ANY, WatertightPacketRay8>(avx, &frustum, rays, hits)
+                    }
+                }
+            };
         }
-        self.packet_with::<ANY, WideRayTest, PacketRay>((), &frustum, rays, hits);
+        match intersector {
+            Intersector::MollerTrumbore => self.packet_with::<ANY, PacketRay>((), &frustum, rays, hits),
+            Intersector::Watertight => self.packet_with::<ANY, WatertightPacketRay>((), &frustum, rays, hits),
+        }
     }
 
     /// [`Self::packet_with`] compiled with AVX.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
-    fn packet_avx<const ANY: bool>(
+    fn packet_avx<const ANY: bool, P: LeafTest<Proof = Avx>>(
         &self,
         avx: Avx,
         frustum: &Frustum,
         rays: &[Ray],
         hits: &mut [Option<SceneHit>],
     ) {
-        self.packet_with::<ANY, AvxRayTest, PacketRay8>(avx, frustum, rays, hits);
+        self.packet_with::<ANY, P>(avx, frustum, rays, hits);
     }
 
-    /// The packet walk with BLAS lane test `L` and leaf test `P`.
+    /// The packet walk with leaf test `P` in the BLASes.
     #[inline(always)]
-    fn packet_with<const ANY: bool, L: LaneTest, P: LeafTest<Proof = L::Proof>>(
+    fn packet_with<const ANY: bool, P: LeafTest>(
         &self,
-        proof: L::Proof,
+        proof: P::Proof,
         frustum: &Frustum,
         rays: &[Ray],
         hits: &mut [Option<SceneHit>],
@@ -67,40 +84,46 @@ impl Scene {
             reach[i / 4][i % 4] = r.t_max;
         }
         let ids = self.tlas.bvh().indices();
-        self.tlas_wide.traverse_packet(frustum, &packet_rays, &mut reach, |step, reach| {
-            for (lane_rays, packets, _) in step.by_lane() {
-                for slot in self.tlas_wide.leaf_slots(packets) {
-                    let id = InstanceId(ids[slot]);
-                    let instance = &self.instances[id.index()];
-                    // The rays that reach the instance's world box, in object space.
-                    let mut local = [Ray::new(glam::Vec3::ZERO, glam::Vec3::X); PACKET_RAYS];
-                    let mut which = [0usize; PACKET_RAYS];
-                    let mut t_max = [0f32; PACKET_RAYS];
-                    let mut k = 0;
-                    let mut bits =
-                        lane_rays & packet_rays.box_hits(frustum.near_side(), &instance.world_bounds, reach);
-                    while bits != 0 {
-                        let r = bits.trailing_zeros() as usize % PACKET_RAYS;
-                        bits &= bits - 1;
-                        local[k] = instance.object_ray(&rays[r]);
-                        which[k] = r;
-                        t_max[k] = reach[r / 4][r % 4];
-                        k += 1;
-                    }
-                    if k == 0 {
-                        continue;
-                    }
-                    let mesh = &self.meshes[instance.mesh.index()];
-                    let mut found: [Option<Hit>; PACKET_RAYS] = [None; PACKET_RAYS];
-                    mesh.packet_hits::<ANY, L, P>(proof, &local[..k], &mut t_max[..k], &mut found[..k]);
-                    for ((&r, hit), t) in which[..k].iter().zip(found).zip(t_max) {
-                        if let Some(hit) = hit {
-                            hits[r] = Some(SceneHit { instance: id, mesh: instance.mesh, hit });
-                            reach[r / 4][r % 4] = if ANY { f32::NEG_INFINITY } else { t };
+        self.tlas_wide.traverse_packet(
+            frustum,
+            &packet_rays,
+            &mut reach,
+            #[inline(always)]
+            |step, reach| {
+                for (lane_rays, packets, _) in step.by_lane() {
+                    for slot in self.tlas_wide.leaf_slots(packets) {
+                        let id = InstanceId(ids[slot]);
+                        let instance = &self.instances[id.index()];
+                        // The rays that reach the instance's world box, in object space.
+                        let mut local = [Ray::new(glam::Vec3::ZERO, glam::Vec3::X); PACKET_RAYS];
+                        let mut which = [0usize; PACKET_RAYS];
+                        let mut t_max = [0f32; PACKET_RAYS];
+                        let mut k = 0;
+                        let mut bits = lane_rays
+                            & packet_rays.box_hits(frustum.near_side(), &instance.world_bounds, reach);
+                        while bits != 0 {
+                            let r = bits.trailing_zeros() as usize % PACKET_RAYS;
+                            bits &= bits - 1;
+                            local[k] = instance.object_ray(&rays[r]);
+                            which[k] = r;
+                            t_max[k] = reach[r / 4][r % 4];
+                            k += 1;
+                        }
+                        if k == 0 {
+                            continue;
+                        }
+                        let mesh = &self.meshes[instance.mesh.index()];
+                        let mut found: [Option<Hit>; PACKET_RAYS] = [None; PACKET_RAYS];
+                        mesh.packet_hits::<ANY, P>(proof, &local[..k], &mut t_max[..k], &mut found[..k]);
+                        for ((&r, hit), t) in which[..k].iter().zip(found).zip(t_max) {
+                            if let Some(hit) = hit {
+                                hits[r] = Some(SceneHit { instance: id, mesh: instance.mesh, hit });
+                                reach[r / 4][r % 4] = if ANY { f32::NEG_INFINITY } else { t };
+                            }
                         }
                     }
                 }
-            }
-        });
+            },
+        );
     }
 }

@@ -92,6 +92,7 @@ impl Scene {
             self.tlas.bvh(),
             ray,
             proof,
+            #[inline(always)]
             |packets, _, t_max, tlas_stats| {
                 for slot in self.tlas_wide.leaf_slots(packets) {
                     let id = InstanceId(ids[slot]);
