@@ -1,5 +1,6 @@
 //! Collecting meshes and instances into a scene.
 
+use super::baked::RayView;
 use super::{Instance, InstanceId, MeshId, Scene};
 use crate::bvh::{BuildError, BuildParams, WideBvh};
 use crate::triangle::{Intersector, Triangle};
@@ -33,6 +34,7 @@ pub struct SceneBuilder {
     params: BuildParams,
     tlas_params: BuildParams,
     intersector: Intersector,
+    bake: bool,
     meshes: Vec<Arc<TriangleBlas>>,
     instances: Vec<Instance>,
 }
@@ -44,6 +46,7 @@ impl SceneBuilder {
             params,
             tlas_params: params,
             intersector: Intersector::default(),
+            bake: true,
             meshes: Vec::new(),
             instances: Vec::new(),
         }
@@ -58,6 +61,16 @@ impl SceneBuilder {
     /// The ray–triangle test of meshes added from now on.
     pub fn with_intersector(mut self, intersector: Intersector) -> Self {
         self.intersector = intersector;
+        self
+    }
+
+    /// Whether the instances placed with the identity transform, each of a mesh no other
+    /// instance places, are merged into one BLAS for the ray queries (yes by default; see
+    /// [`Scene::baked_instances`]). The merged BLAS is built once more when those
+    /// instances change (one moves away from the identity, one comes or goes, or its
+    /// mesh is refitted): pass `false` for a scene whose objects move every frame.
+    pub fn with_baking(mut self, bake: bool) -> Self {
+        self.bake = bake;
         self
     }
 
@@ -100,6 +113,11 @@ impl SceneBuilder {
         let bounds: Vec<Aabb3> = self.instances.iter().map(|i| i.world_bounds).collect();
         let tlas = EntityTlas::build(&bounds, &self.tlas_params)?;
         let tlas_wide = WideBvh::from_bvh(tlas.bvh());
+        let rays = if self.bake {
+            RayView::build(&self.meshes, &self.instances, &self.params, &self.tlas_params)?
+        } else {
+            None
+        };
         Ok(Scene {
             blas_builds: self.meshes.len(),
             meshes: self.meshes,
@@ -107,6 +125,9 @@ impl SceneBuilder {
             tlas,
             tlas_wide,
             bounds,
+            rays,
+            bake: self.bake,
+            blas_params: self.params,
         })
     }
 }

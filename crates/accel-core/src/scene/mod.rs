@@ -1,6 +1,7 @@
 //! Scenes: triangle meshes (one BLAS each, built once) placed by instances, with a TLAS
 //! over the instances' world bounds, answering world-space queries.
 
+mod baked;
 mod builder;
 mod hit;
 mod ids;
@@ -20,11 +21,12 @@ pub use shape::SceneQueryIter;
 pub(crate) use stats::NoSceneStats;
 pub use stats::{PathStats, SceneStats, SceneTraversalStats};
 
-use crate::bvh::WideBvh;
+use crate::bvh::{BuildParams, WideBvh};
 use crate::query::shape_queries;
 use crate::triangle::Triangle;
 use crate::update::{UpdateAction, UpdateError, UpdatePolicy, UpdateReport};
 use crate::{Aabb3, EntityTlas, TriangleBlas};
+use baked::RayView;
 use glam::Affine3A;
 use std::sync::Arc;
 
@@ -66,6 +68,13 @@ pub struct Scene {
     blas_builds: usize,
     /// The instances' world bounds, by instance id: what the TLAS is refitted to.
     bounds: Vec<Aabb3>,
+    /// What the ray walks read when meshes are baked (see [`Self::baked_instances`]);
+    /// `None`: they walk `tlas` over the instances.
+    rays: Option<RayView>,
+    /// Whether the scene bakes (the builder's [`SceneBuilder::with_baking`]).
+    bake: bool,
+    /// What a merged BLAS is built with.
+    blas_params: BuildParams,
 }
 
 impl Scene {
@@ -99,7 +108,7 @@ impl Scene {
         for (instance, &m) in self.instances.iter_mut().zip(world_from_object) {
             *instance = Instance::new(instance.mesh, m, self.meshes[instance.mesh.index()].bounds());
         }
-        self.update_tlas(policy)
+        self.update_tlas_and_rays(policy, false)
     }
 
     /// Replaces the instances with `placements` (instance `i` places mesh
@@ -138,7 +147,7 @@ impl Scene {
             .collect();
         let (instances, bounds) = (std::mem::replace(&mut self.instances, placed), self.bounds.clone());
         self.bounds.resize(self.instances.len(), Aabb3::EMPTY);
-        let report = self.update_tlas(policy);
+        let report = self.update_tlas_and_rays(policy, false);
         if report.is_err() {
             // The TLAS is as it was (a failed build changes nothing): so are the instances.
             (self.instances, self.bounds) = (instances, bounds);
@@ -159,10 +168,37 @@ impl Scene {
         let blas = self.meshes.get_mut(mesh.index()).ok_or(UpdateError::UnknownMesh(mesh))?;
         Arc::make_mut(blas).refit(triangles)?;
         let object_bounds = blas.bounds();
-        for instance in self.instances.iter_mut().filter(|i| i.mesh == mesh) {
+        let mut rebaked = false;
+        for (k, instance) in self.instances.iter_mut().enumerate().filter(|(_, i)| i.mesh == mesh) {
             *instance = Instance::new(mesh, instance.world_from_object, object_bounds);
+            rebaked |= self.rays.as_ref().is_some_and(|r| r.bakes(InstanceId(k as u32)));
         }
-        self.update_tlas(policy)
+        self.update_tlas_and_rays(policy, rebaked)
+    }
+
+    /// [`Self::update_tlas`], then the ray view: kept while the same instances stay
+    /// baked and `rebaked` (a baked mesh's triangles moved) is false, else made again.
+    /// Should that fail, the rays walk the instances (still every answer right).
+    fn update_tlas_and_rays(
+        &mut self,
+        policy: UpdatePolicy,
+        rebaked: bool,
+    ) -> Result<UpdateReport, UpdateError> {
+        let report = self.update_tlas(policy)?;
+        let view = self.rays.take();
+        if self.bake {
+            let tlas_params = *self.tlas.bvh().params();
+            self.rays = RayView::follow(
+                view,
+                &self.meshes,
+                &self.instances,
+                &self.blas_params,
+                &tlas_params,
+                policy,
+                rebaked,
+            )?;
+        }
+        Ok(report)
     }
 
     fn update_tlas(&mut self, policy: UpdatePolicy) -> Result<UpdateReport, UpdateError> {
@@ -232,9 +268,41 @@ impl Scene {
         &self.tlas
     }
 
-    /// BLAS builds it took to make this scene: one per mesh, never one per instance.
+    /// BLAS builds it took to make this scene: one per mesh, never one per instance (the
+    /// merged BLAS of [`Self::baked_instances`] is not counted).
     pub fn blas_builds(&self) -> usize {
         self.blas_builds
+    }
+
+    /// Instances whose triangles the ray queries read from one merged BLAS: those placed
+    /// with the identity transform, each of a mesh no other instance places (an OBJ's
+    /// objects, a glTF's untransformed nodes), when there are at least two. A ray then
+    /// walks one tree where it walked the TLAS and a BLAS per object whose box it
+    /// crossed; hits name the instance, mesh and input triangle as before, with the same
+    /// bits. 0 when nothing is baked, or with [`SceneBuilder::with_baking`]`(false)`.
+    ///
+    /// ```
+    /// use accel_core::{Affine3A, BuildParams, Ray, SceneBuilder, Vec3};
+    /// let mut builder = SceneBuilder::new(BuildParams::sah());
+    /// for x in 0..3 {
+    ///     let corner = Vec3::new(x as f32, 0.0, 0.0);
+    ///     let mesh = builder.add_mesh(&[corner, corner + Vec3::X, corner + Vec3::Y], &[[0, 1, 2]])?;
+    ///     builder.add_instance(mesh, Affine3A::IDENTITY)?;
+    /// }
+    /// let scene = builder.build()?;
+    /// assert_eq!(scene.baked_instances(), 3);
+    /// let hit = scene.closest_hit(&Ray::new(Vec3::new(2.2, 0.1, 1.0), -Vec3::Z)).unwrap();
+    /// assert_eq!((hit.instance.index(), hit.mesh.index(), hit.hit.triangle), (2, 2, 0));
+    /// # Ok::<(), accel_core::BuildError>(())
+    /// ```
+    pub fn baked_instances(&self) -> usize {
+        self.rays.as_ref().map_or(0, |r| r.merged.instance_count())
+    }
+
+    /// Bytes held by the merged BLAS of [`Self::baked_instances`] (0 without one): memory
+    /// on top of the meshes' own BLASes.
+    pub fn merged_bytes(&self) -> usize {
+        self.rays.as_ref().map_or(0, |r| r.merged.blas.bytes())
     }
 
     /// World bounds of all instances.

@@ -3,7 +3,7 @@
 //! packet's rays that hit its world box, carried into object space together and walked
 //! through its BLAS as one packet again.
 
-use super::{InstanceId, Scene, SceneHit};
+use super::{Scene, SceneHit};
 use crate::Hit;
 use crate::Ray;
 #[cfg(target_arch = "x86_64")]
@@ -25,6 +25,14 @@ impl Scene {
         let n = rays.len().min(hits.len()).min(PACKET_RAYS);
         let (rays, hits) = (&rays[..n], &mut hits[..n]);
         hits.fill(None);
+        if let Some(merged) = self.ray_view(false).and_then(|v| v.alone()) {
+            let mut found = [None; PACKET_RAYS];
+            merged.blas.packet::<ANY>(rays, &mut found[..n]);
+            for (hit, found) in hits.iter_mut().zip(found) {
+                *hit = found.map(|f| merged.scene_hit(f, &self.instances));
+            }
+            return;
+        }
         let frustum = if coherent(rays, &self.bounds()) { Frustum::new(rays) } else { None };
         let Some(frustum) = frustum else {
             for (r, h) in rays.iter().zip(hits) {
@@ -83,28 +91,29 @@ impl Scene {
         for (i, r) in rays.iter().enumerate() {
             reach[i / 4][i % 4] = r.t_max;
         }
-        let ids = self.tlas.bvh().indices();
-        self.tlas_wide.traverse_packet(
+        let view = self.ray_view(false);
+        let (tlas, tlas_wide) = self.ray_tlas(view);
+        let ids = tlas.bvh().indices();
+        tlas_wide.traverse_packet(
             frustum,
             &packet_rays,
             &mut reach,
             #[inline(always)]
             |step, reach| {
                 for (lane_rays, packets, _) in step.by_lane() {
-                    for slot in self.tlas_wide.leaf_slots(packets) {
-                        let id = InstanceId(ids[slot]);
-                        let instance = &self.instances[id.index()];
-                        // The rays that reach the instance's world box, in object space.
-                        let mut local = [Ray::new(glam::Vec3::ZERO, glam::Vec3::X); PACKET_RAYS];
+                    for slot in tlas_wide.leaf_slots(packets) {
+                        let target = self.ray_target(view, ids[slot]);
+                        // The rays that reach the target's world box, in the BLAS's space.
+                        let mut local = [rays[0]; PACKET_RAYS];
                         let mut which = [0usize; PACKET_RAYS];
                         let mut t_max = [0f32; PACKET_RAYS];
                         let mut k = 0;
                         let mut bits = lane_rays
-                            & packet_rays.box_hits(frustum.near_side(), &instance.world_bounds, reach);
+                            & packet_rays.box_hits(frustum.near_side(), target.world_bounds(), reach);
                         while bits != 0 {
                             let r = bits.trailing_zeros() as usize % PACKET_RAYS;
                             bits &= bits - 1;
-                            local[k] = instance.object_ray(&rays[r]);
+                            local[k] = target.local_ray(&rays[r]);
                             which[k] = r;
                             t_max[k] = reach[r / 4][r % 4];
                             k += 1;
@@ -112,12 +121,16 @@ impl Scene {
                         if k == 0 {
                             continue;
                         }
-                        let mesh = &self.meshes[instance.mesh.index()];
                         let mut found: [Option<Hit>; PACKET_RAYS] = [None; PACKET_RAYS];
-                        mesh.packet_hits::<ANY, P>(proof, &local[..k], &mut t_max[..k], &mut found[..k]);
+                        target.blas().packet_hits::<ANY, P>(
+                            proof,
+                            &local[..k],
+                            &mut t_max[..k],
+                            &mut found[..k],
+                        );
                         for ((&r, hit), t) in which[..k].iter().zip(found).zip(t_max) {
                             if let Some(hit) = hit {
-                                hits[r] = Some(SceneHit { instance: id, mesh: instance.mesh, hit });
+                                hits[r] = Some(target.scene_hit(hit));
                                 reach[r / 4][r % 4] = if ANY { f32::NEG_INFINITY } else { t };
                             }
                         }

@@ -1,6 +1,6 @@
 //! The two-level ray walk: world rays through the TLAS into each reached instance's BLAS.
 
-use super::{InstanceId, Scene, SceneHit, SceneTraversalStats};
+use super::{Scene, SceneHit, SceneTraversalStats};
 use crate::Ray;
 #[cfg(target_arch = "x86_64")]
 use crate::bvh::{Avx, AvxRayTest};
@@ -55,6 +55,16 @@ impl Scene {
         if !ray.is_valid() {
             return None;
         }
+        let view = self.ray_view(T::RECORDS_NODES || B::RECORDS_NODES);
+        if let Some(merged) = view.and_then(|v| v.alone()) {
+            let blas = &merged.blas;
+            let hit = if ANY {
+                blas.any_hit_with_stats(ray, blas_stats)
+            } else {
+                blas.closest_hit_with_stats(ray, blas_stats)
+            };
+            return hit.map(|hit| merged.scene_hit(hit, &self.instances));
+        }
         #[cfg(target_arch = "x86_64")]
         if let Some(avx) = Avx::detect() {
             // SAFETY: `avx` proves that this CPU runs the AVX instructions the walk is
@@ -87,32 +97,34 @@ impl Scene {
         blas_stats: &mut B,
     ) -> Option<SceneHit> {
         let mut best: Option<SceneHit> = None;
-        let ids = self.tlas.bvh().indices();
-        self.tlas_wide.traverse_ray::<ANY, T, L>(
-            self.tlas.bvh(),
+        let view = self.ray_view(T::RECORDS_NODES || B::RECORDS_NODES);
+        let (tlas, tlas_wide) = self.ray_tlas(view);
+        let ids = tlas.bvh().indices();
+        tlas_wide.traverse_ray::<ANY, T, L>(
+            tlas.bvh(),
             ray,
             proof,
             #[inline(always)]
             |packets, _, t_max, tlas_stats| {
-                for slot in self.tlas_wide.leaf_slots(packets) {
-                    let id = InstanceId(ids[slot]);
-                    let instance = &self.instances[id.index()];
+                for slot in tlas_wide.leaf_slots(packets) {
+                    let target = self.ray_target(view, ids[slot]);
                     tlas_stats.primitive_test();
-                    if ray.intersect_aabb(&instance.world_bounds, *t_max).is_none() {
+                    if ray.intersect_aabb(target.world_bounds(), *t_max).is_none() {
                         continue;
                     }
                     tlas_stats.candidate();
-                    let mut local = instance.object_ray(ray);
+                    let mut local = target.local_ray(ray);
                     local.t_max = *t_max;
-                    let mesh = &self.meshes[instance.mesh.index()];
-                    blas_stats.instance(id);
+                    if let Some(id) = target.instance() {
+                        blas_stats.instance(id);
+                    }
                     let hit = if ANY {
-                        mesh.any_hit_with_stats(&local, blas_stats)
+                        target.blas().any_hit_with_stats(&local, blas_stats)
                     } else {
-                        mesh.closest_hit_with_stats(&local, blas_stats)
+                        target.blas().closest_hit_with_stats(&local, blas_stats)
                     };
                     if let Some(hit) = hit {
-                        best = Some(SceneHit { instance: id, mesh: instance.mesh, hit });
+                        best = Some(target.scene_hit(hit));
                         if ANY {
                             return true;
                         }

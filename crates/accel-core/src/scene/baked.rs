@@ -1,0 +1,337 @@
+//! The ray view of a scene: the meshes placed once, as they are, merged into one BLAS, so
+//! that a ray meets one tree where it met a TLAS of overlapping boxes and a BLAS per
+//! object.
+//!
+//! A file of many objects (an OBJ's groups, a glTF's nodes) places each mesh once, most
+//! often with the identity transform, and the objects' boxes interleave: every ray
+//! walked the TLAS, then several BLASes whose boxes it crossed. Those instances are
+//! *baked*: their triangles are merged, in instance order, into one BLAS that the ray
+//! walks answer from, beside the instances kept as they are (meshes placed several
+//! times, or moved away from the identity). Only the identity placement is baked, so a
+//! baked triangle is the mesh's own, bit for bit, and its hits are the instance walk's
+//! hits. A hit on the merged BLAS is carried back to the user's instance, mesh and
+//! input triangle.
+//!
+//! Shape, nearest-point, pair and path queries, and the walks that record the nodes they
+//! enter (whose node ids name the user's BVHs), keep walking the instances.
+
+use super::{Instance, InstanceId, MeshId, Scene, SceneHit};
+use crate::bvh::{BuildError, BuildParams, WideBvh};
+use crate::triangle::{Intersector, Triangle};
+use crate::{Aabb3, EntityTlas, Hit, Ray, TriangleBlas};
+use glam::{Affine3A, Vec3};
+use std::sync::Arc;
+
+/// What a ray TLAS entity stands for: this value for the merged BLAS, else an instance id.
+const MERGED: u32 = u32::MAX;
+
+/// Fewer baked instances than this are left as they are: one instance merged with
+/// nothing gains nothing, and would cost a second build of its mesh.
+const MIN_BAKED: usize = 2;
+
+/// The triangle that stands in for one the mesh's build left out: NaN corners, so the
+/// merged build leaves it out too and the input ids after it stay in step.
+const LEFT_OUT: Triangle = Triangle::new(Vec3::NAN, Vec3::NAN, Vec3::NAN);
+
+/// The baked instances' triangles in one BLAS, and where each instance's begin.
+#[derive(Clone, Debug)]
+pub(crate) struct Merged {
+    pub(crate) blas: TriangleBlas,
+    /// The BLAS's bounds (world space: the instances are placed as they are).
+    bounds: Aabb3,
+    /// The baked instances, in instance order, and the meshes they placed when merged.
+    instances: Vec<InstanceId>,
+    meshes: Vec<MeshId>,
+    /// `starts[k]`: the merged id of instance `instances[k]`'s first triangle; one more
+    /// entry at the end, the total.
+    starts: Vec<u32>,
+    /// `buckets[b]`: the `k` of the instance that merged id `b * BUCKET` belongs to, so
+    /// that a hit's instance is searched for among a few, not all (see [`Self::locate`]).
+    buckets: Vec<u32>,
+}
+
+/// Merged ids per entry of [`Merged::buckets`]: 64 ids cost 4 bytes, and most meshes of a
+/// file have more triangles than that, so a bucket spans one or two instances.
+const BUCKET: u32 = 64;
+
+impl Merged {
+    /// The instance a merged triangle id belongs to, and the triangle's id in its mesh.
+    #[inline]
+    fn locate(&self, merged: u32) -> (InstanceId, u32) {
+        // The last start at or below `merged`, among the instances of its bucket and the
+        // next (the instance a bucket begins in, through the one the next begins in).
+        let b = (merged / BUCKET) as usize;
+        let low = self.buckets.get(b).map_or(0, |&k| k as usize);
+        let high = self.buckets.get(b + 1).map_or(self.instances.len(), |&k| k as usize + 1);
+        let among = self.starts.get(low..high.min(self.instances.len())).unwrap_or_default();
+        let k = (low + among.partition_point(|&s| s <= merged)).saturating_sub(1);
+        let k = k.min(self.instances.len().saturating_sub(1));
+        (self.instances[k], merged.saturating_sub(self.starts[k]))
+    }
+
+    /// Whether this is the merge of `baked` as `instances` place them now: the same
+    /// instances, placing the same meshes (a replaced instance may place another).
+    fn holds(&self, baked: &[InstanceId], instances: &[Instance]) -> bool {
+        self.instances == baked
+            && self.instances.iter().zip(&self.meshes).all(|(id, &mesh)| instances[id.index()].mesh == mesh)
+    }
+
+    /// Baked instances.
+    pub(crate) fn instance_count(&self) -> usize {
+        self.instances.len()
+    }
+}
+
+/// What a ray TLAS leaf entry stands for: what a ray walk tests next.
+pub(crate) enum RayTarget<'a> {
+    /// An instance, walked in its object space.
+    Instance { id: InstanceId, instance: &'a Instance, mesh: &'a TriangleBlas },
+    /// The merged BLAS, walked in world space.
+    Merged { merged: &'a Merged, instances: &'a [Instance] },
+}
+
+impl Merged {
+    /// A hit on the merged BLAS as the user's: instance, mesh and input triangle.
+    #[inline(always)]
+    pub(crate) fn scene_hit(&self, hit: Hit, instances: &[Instance]) -> SceneHit {
+        let (instance, triangle) = self.locate(hit.triangle);
+        let mesh = instances[instance.index()].mesh;
+        SceneHit { instance, mesh, hit: Hit { triangle, ..hit } }
+    }
+}
+
+impl RayTarget<'_> {
+    /// Its box in the world.
+    #[inline(always)]
+    pub(crate) fn world_bounds(&self) -> &Aabb3 {
+        match self {
+            RayTarget::Instance { instance, .. } => &instance.world_bounds,
+            RayTarget::Merged { merged, .. } => &merged.bounds,
+        }
+    }
+
+    /// The BLAS to walk.
+    #[inline(always)]
+    pub(crate) fn blas(&self) -> &TriangleBlas {
+        match self {
+            RayTarget::Instance { mesh, .. } => mesh,
+            RayTarget::Merged { merged, .. } => &merged.blas,
+        }
+    }
+
+    /// The world ray `ray` in the BLAS's space.
+    #[inline(always)]
+    pub(crate) fn local_ray(&self, ray: &Ray) -> Ray {
+        match self {
+            RayTarget::Instance { instance, .. } => instance.object_ray(ray),
+            RayTarget::Merged { .. } => *ray,
+        }
+    }
+
+    /// The instance whose BLAS walk a stats sink hears of (none for the merged BLAS).
+    #[inline(always)]
+    pub(crate) fn instance(&self) -> Option<InstanceId> {
+        match self {
+            RayTarget::Instance { id, .. } => Some(*id),
+            RayTarget::Merged { .. } => None,
+        }
+    }
+
+    /// A hit on the BLAS as the user's: instance, mesh and input triangle.
+    #[inline(always)]
+    pub(crate) fn scene_hit(&self, hit: Hit) -> SceneHit {
+        match self {
+            RayTarget::Instance { id, instance, .. } => SceneHit { instance: *id, mesh: instance.mesh, hit },
+            RayTarget::Merged { merged, instances } => merged.scene_hit(hit, instances),
+        }
+    }
+}
+
+impl Scene {
+    /// The ray view the ray walks read: the scene's, except for walks that record the
+    /// nodes they enter (`records`), whose node ids name the user's BVHs.
+    #[inline(always)]
+    pub(crate) fn ray_view(&self, records: bool) -> Option<&RayView> {
+        if records { None } else { self.rays.as_ref() }
+    }
+
+    /// The TLAS a ray walk with `view` reads, and its wide view.
+    #[inline(always)]
+    pub(crate) fn ray_tlas<'a>(&'a self, view: Option<&'a RayView>) -> (&'a EntityTlas, &'a WideBvh) {
+        match view {
+            Some(v) => (&v.tlas, &v.tlas_wide),
+            None => (&self.tlas, &self.tlas_wide),
+        }
+    }
+
+    /// What entity `entity` of the TLAS of [`Self::ray_tlas`] stands for.
+    #[inline(always)]
+    pub(crate) fn ray_target<'a>(&'a self, view: Option<&'a RayView>, entity: u32) -> RayTarget<'a> {
+        let id = match view {
+            None => entity,
+            Some(v) => match v.entities.get(entity as usize) {
+                Some(&id) if id != MERGED => id,
+                _ => return RayTarget::Merged { merged: &v.merged, instances: &self.instances },
+            },
+        };
+        let instance = &self.instances[id as usize];
+        RayTarget::Instance { id: InstanceId(id), instance, mesh: &self.meshes[instance.mesh.index()] }
+    }
+}
+
+/// The structures the ray walks read: a TLAS over the merged BLAS and the kept
+/// instances. Present only when at least [`MIN_BAKED`] instances are baked; otherwise
+/// rays walk the scene's own TLAS.
+#[derive(Clone, Debug)]
+pub(crate) struct RayView {
+    pub(crate) merged: Merged,
+    /// By entity: [`MERGED`], or the id of a kept instance.
+    entities: Vec<u32>,
+    pub(crate) tlas: EntityTlas,
+    pub(crate) tlas_wide: WideBvh,
+    /// The entities' world boxes, by entity.
+    bounds: Vec<Aabb3>,
+}
+
+/// The instances that are baked: placed with the identity transform, of a mesh no other
+/// instance places, whose BLAS has the scene's triangle test — or none, when fewer than
+/// [`MIN_BAKED`] are.
+fn bakeable(meshes: &[Arc<TriangleBlas>], instances: &[Instance]) -> Vec<InstanceId> {
+    let Some(intersector) = meshes.first().map(|m| m.intersector()) else { return Vec::new() };
+    let mut uses = vec![0u32; meshes.len()];
+    for i in instances {
+        uses[i.mesh.index()] = uses[i.mesh.index()].saturating_add(1);
+    }
+    let baked: Vec<InstanceId> = instances
+        .iter()
+        .enumerate()
+        .filter(|(_, i)| {
+            i.world_from_object == Affine3A::IDENTITY
+                && uses[i.mesh.index()] == 1
+                && meshes[i.mesh.index()].intersector() == intersector
+                && i.world_bounds.is_valid()
+        })
+        .map(|(k, _)| InstanceId(k as u32))
+        .collect();
+    if baked.len() < MIN_BAKED { Vec::new() } else { baked }
+}
+
+impl RayView {
+    /// The ray view of `instances` placing `meshes`, or `None` when nothing is baked.
+    /// The merged BLAS is built with `params`, the ray TLAS with `tlas_params`.
+    pub(crate) fn build(
+        meshes: &[Arc<TriangleBlas>],
+        instances: &[Instance],
+        params: &BuildParams,
+        tlas_params: &BuildParams,
+    ) -> Result<Option<Self>, BuildError> {
+        let baked = bakeable(meshes, instances);
+        let Some(intersector) = meshes.first().map(|m| m.intersector()) else { return Ok(None) };
+        if baked.is_empty() {
+            return Ok(None);
+        }
+        let merged = merge(meshes, instances, baked, params, intersector)?;
+        let entities = entities(&merged, instances);
+        let bounds = entity_bounds(&entities, &merged, instances);
+        let tlas = EntityTlas::build(&bounds, tlas_params)?;
+        let tlas_wide = WideBvh::from_bvh(tlas.bvh());
+        Ok(Some(Self { merged, entities, tlas, tlas_wide, bounds }))
+    }
+
+    /// Follows moved or replaced instances: when the same instances are still baked (so
+    /// they have not moved: a baked instance has the identity transform) and `rebaked`
+    /// is false, the merged BLAS stays and the ray TLAS is updated over the kept
+    /// instances' new boxes as `policy` says; otherwise the view is built again.
+    pub(crate) fn follow(
+        view: Option<Self>,
+        meshes: &[Arc<TriangleBlas>],
+        instances: &[Instance],
+        params: &BuildParams,
+        tlas_params: &BuildParams,
+        policy: crate::UpdatePolicy,
+        rebaked: bool,
+    ) -> Result<Option<Self>, crate::UpdateError> {
+        let baked = bakeable(meshes, instances);
+        match view {
+            Some(mut view) if !rebaked && view.merged.holds(&baked, instances) => {
+                let entities = entities(&view.merged, instances);
+                let bounds = entity_bounds(&entities, &view.merged, instances);
+                let report = view.tlas.update(&bounds, policy)?;
+                match report.action {
+                    crate::UpdateAction::Refitted => view.tlas_wide.refit_from(view.tlas.bvh()),
+                    _ => view.tlas_wide = WideBvh::from_bvh(view.tlas.bvh()),
+                }
+                (view.entities, view.bounds) = (entities, bounds);
+                Ok(Some(view))
+            }
+            _ => Ok(Self::build(meshes, instances, params, tlas_params)?),
+        }
+    }
+
+    /// The merged BLAS when nothing else is left to walk (every instance is baked, as in
+    /// most files of many objects): rays then walk it alone, without a TLAS.
+    #[inline(always)]
+    pub(crate) fn alone(&self) -> Option<&Merged> {
+        (self.entities.len() == 1).then_some(&self.merged)
+    }
+
+    /// Whether instance `id` is baked.
+    pub(crate) fn bakes(&self, id: InstanceId) -> bool {
+        self.merged.instances.binary_search(&id).is_ok()
+    }
+}
+
+/// The baked instances' triangles merged into one BLAS, instance by instance.
+fn merge(
+    meshes: &[Arc<TriangleBlas>],
+    instances: &[Instance],
+    baked: Vec<InstanceId>,
+    params: &BuildParams,
+    intersector: Intersector,
+) -> Result<Merged, BuildError> {
+    let total: usize =
+        baked.iter().map(|id| meshes[instances[id.index()].mesh.index()].triangle_count()).sum();
+    let total32 = u32::try_from(total).map_err(|_| BuildError::TooManyPrimitives(total))?;
+    let mut triangles = Vec::with_capacity(total);
+    let mut starts = Vec::with_capacity(baked.len() + 1);
+    for id in &baked {
+        starts.push(triangles.len() as u32);
+        let mesh = &meshes[instances[id.index()].mesh.index()];
+        triangles
+            .extend((0..mesh.triangle_count() as u32).map(|t| mesh.triangle(t).copied().unwrap_or(LEFT_OUT)));
+    }
+    starts.push(total32);
+    let mut buckets = Vec::with_capacity(total.div_ceil(BUCKET as usize));
+    let mut k = 0u32;
+    for first in (0..total32).step_by(BUCKET as usize) {
+        while starts[k as usize + 1] <= first {
+            k += 1;
+        }
+        buckets.push(k);
+    }
+    let blas = TriangleBlas::from_triangles(&triangles, params)?.with_intersector(intersector);
+    let meshes = baked.iter().map(|id| instances[id.index()].mesh).collect();
+    Ok(Merged { bounds: blas.bounds(), blas, instances: baked, meshes, starts, buckets })
+}
+
+/// The ray TLAS's entities: the merged BLAS first, then the instances not baked.
+fn entities(merged: &Merged, instances: &[Instance]) -> Vec<u32> {
+    let mut baked = merged.instances.iter().peekable();
+    let mut entities = vec![MERGED];
+    for k in 0..instances.len() as u32 {
+        if baked.peek().is_some_and(|id| id.0 == k) {
+            baked.next();
+        } else {
+            entities.push(k);
+        }
+    }
+    entities
+}
+
+/// Each entity's world box.
+fn entity_bounds(entities: &[u32], merged: &Merged, instances: &[Instance]) -> Vec<Aabb3> {
+    entities
+        .iter()
+        .map(|&e| if e == MERGED { merged.bounds } else { instances[e as usize].world_bounds })
+        .collect()
+}

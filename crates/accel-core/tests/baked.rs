@@ -1,0 +1,275 @@
+//! Baked scenes: meshes placed once with the identity transform are merged into one BLAS
+//! for the ray queries, and every ray query answers exactly as the instance walk does —
+//! the same instance, mesh, input triangle, `t`, `u` and `v` (of hits at exactly the same
+//! `t`, either) — built, moved, replaced and refitted, one ray at a time and in batches.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on failure
+
+mod common;
+
+use accel_core::{
+    Affine3A, BuildParams, Intersector, MeshId, NodeRecorder, Ray, Scene, SceneBuilder, SceneHit, SceneStats,
+    Triangle, UpdatePolicy, Vec3,
+};
+use glam::Quat;
+use proptest::prelude::*;
+
+/// A placement: the identity (what is baked) or a turn and a shift.
+fn placement() -> impl Strategy<Value = Affine3A> {
+    prop_oneof![
+        3 => Just(Affine3A::IDENTITY),
+        1 => (0.0f32..6.3, -2.0f32..2.0).prop_map(|(a, x)| {
+            Affine3A::from_rotation_translation(Quat::from_rotation_y(a), Vec3::new(x, 0.5, -x))
+        }),
+    ]
+}
+
+/// Meshes (random and degenerate triangles, some empty) and, for each, 0 to 2 placements:
+/// a mesh placed twice is kept instanced even where both placements are the identity.
+fn world() -> impl Strategy<Value = Vec<(Vec<Triangle>, Vec<Affine3A>)>> {
+    let mesh = (common::triangles(), proptest::collection::vec(placement(), 0..3))
+        .prop_map(|(tris, placed)| (tris.into_iter().take(40).collect(), placed));
+    proptest::collection::vec(mesh, 1..8)
+}
+
+fn build(world: &[(Vec<Triangle>, Vec<Affine3A>)], bake: bool, intersector: Intersector) -> Scene {
+    let mut builder = SceneBuilder::new(BuildParams::sah()).with_intersector(intersector).with_baking(bake);
+    for (tris, _) in world {
+        builder.add_triangles(tris).unwrap();
+    }
+    for (k, (_, placed)) in world.iter().enumerate() {
+        for m in placed {
+            builder.add_instance(MeshId(k as u32), *m).unwrap();
+        }
+    }
+    builder.build().unwrap()
+}
+
+/// Instances the baking rule takes: identity placements of meshes placed once, when two or
+/// more are.
+fn expected_baked(world: &[(Vec<Triangle>, Vec<Affine3A>)], placements: &[(MeshId, Affine3A)]) -> usize {
+    let mut uses = vec![0; world.len()];
+    for (mesh, _) in placements {
+        uses[mesh.index()] += 1;
+    }
+    let n = placements
+        .iter()
+        .filter(|(mesh, m)| {
+            *m == Affine3A::IDENTITY
+                && uses[mesh.index()] == 1
+                && common::usable_bounds(&world[mesh.index()].0).iter().any(|b| b.is_valid())
+        })
+        .count();
+    if n >= 2 { n } else { 0 }
+}
+
+fn placements_of(world: &[(Vec<Triangle>, Vec<Affine3A>)]) -> Vec<(MeshId, Affine3A)> {
+    world
+        .iter()
+        .enumerate()
+        .flat_map(|(k, (_, placed))| placed.iter().map(move |m| (MeshId(k as u32), *m)))
+        .collect()
+}
+
+/// `got` and `want` are the same hit, or — where two walks met triangles in another
+/// order — hits that both really are (each triangle's own test gives its `t`, `u`, `v`)
+/// and tie within the rounding of the triangle test (coplanar triangles round one point
+/// to `t`s apart, and an exact box entry may prune the one that rounded low; the rule of
+/// `common::assert_same_closest`). One walk may miss what the other finds only where
+/// rounding decides: a grazing hit, or one at either end of the ray's range.
+fn same(
+    scene: &Scene,
+    ray: &Ray,
+    got: Option<SceneHit>,
+    want: Option<SceneHit>,
+) -> Result<(), TestCaseError> {
+    if got == want {
+        return Ok(());
+    }
+    let intersector = scene.meshes().first().map_or(Intersector::default(), |m| m.intersector());
+    let world = |h: &SceneHit| scene.triangle(h.scene_triangle()).unwrap();
+    let real = |h: &SceneHit| {
+        world(h)
+            .intersect_with(intersector, ray, f32::INFINITY)
+            .is_some_and(|t| (t.t, t.u, t.v) == (h.hit.t, h.hit.u, h.hit.v))
+    };
+    let tolerance = |h: &SceneHit| common::t_tolerance(&[world(h)], ray, h.hit.t);
+    let excusable = |h: &SceneHit| {
+        let tol = tolerance(h);
+        common::grazing(h.hit.u, h.hit.v) || ray.t_max - h.hit.t <= tol || h.hit.t - ray.t_min <= tol
+    };
+    match (got, want) {
+        (Some(g), Some(w)) => {
+            prop_assert!(real(&g) && real(&w), "{:?} or {:?} is no hit of {:?}", g, w, ray);
+            let tol = tolerance(&g).max(tolerance(&w));
+            prop_assert!(
+                (g.hit.t - w.hit.t).abs() <= tol || excusable(&g) || excusable(&w),
+                "{:?} against {:?}",
+                g,
+                w
+            );
+        }
+        (Some(h), None) | (None, Some(h)) => {
+            prop_assert!(excusable(&h), "{:?} found by one walk only, {:?}", h, ray)
+        }
+        (None, None) => {}
+    }
+    Ok(())
+}
+
+/// Every ray query of `baked` against `instanced` (the same world, not baked).
+fn check(baked: &Scene, instanced: &Scene, rays: &[Ray]) -> Result<(), TestCaseError> {
+    prop_assert_eq!(instanced.baked_instances(), 0);
+    for ray in rays {
+        same(baked, ray, baked.closest_hit(ray), instanced.closest_hit(ray))?;
+        let (a, b) = (baked.any_hit(ray), instanced.any_hit(ray));
+        if a.is_some() != b.is_some() {
+            same(baked, ray, a, b)?;
+        }
+        if let Some(h) = a {
+            // The any-hit names a mesh its instance places.
+            prop_assert_eq!(baked.instance(h.instance).unwrap().mesh, h.mesh);
+        }
+    }
+    let mut batch = vec![None; rays.len()];
+    baked.closest_hit_batch(rays, &mut batch);
+    for (ray, got) in rays.iter().zip(&batch) {
+        same(baked, ray, *got, baked.closest_hit(ray))?;
+    }
+    baked.any_hit_batch(rays, &mut batch);
+    for (ray, got) in rays.iter().zip(&batch) {
+        prop_assert_eq!(got.is_some(), baked.any_hit(ray).is_some(), "any batch {:?}", ray);
+    }
+    Ok(())
+}
+
+/// Random rays, and 4 × 4 tiles of nearly parallel rays (which the batch walks as packets).
+fn rays() -> impl Strategy<Value = Vec<Ray>> {
+    let tile = (common::point(), common::direction()).prop_map(|(eye, d)| {
+        let eye = eye * 4.0 - d * 6.0;
+        let (right, up) = d.normalize().any_orthonormal_pair();
+        (0..16)
+            .map(|i| Ray::new(eye, d.normalize() + (right * (i % 4) as f32 + up * (i / 4) as f32) * 0.002))
+            .collect::<Vec<_>>()
+    });
+    (proptest::collection::vec(common::ray(1.0), 0..24), proptest::collection::vec(tile, 0..3)).prop_map(
+        |(mut rays, tiles)| {
+            rays.extend(tiles.into_iter().flatten());
+            rays
+        },
+    )
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: common::cases(96), ..ProptestConfig::default() })]
+
+    #[test]
+    fn baked_scenes_answer_as_their_instances_do(
+        world in world(),
+        rays in rays(),
+        watertight in any::<bool>(),
+        moves in proptest::collection::vec((any::<prop::sample::Index>(), placement()), 0..4),
+        replaced in proptest::collection::vec((any::<prop::sample::Index>(), placement()), 0..10),
+        shift in -1.0f32..1.0,
+    ) {
+        let intersector = if watertight { Intersector::Watertight } else { Intersector::MollerTrumbore };
+        let mut baked = build(&world, true, intersector);
+        let mut instanced = build(&world, false, intersector);
+        let mut placements = placements_of(&world);
+        prop_assert_eq!(baked.baked_instances(), expected_baked(&world, &placements));
+        check(&baked, &instanced, &rays)?;
+
+        // Some instances move (away from the identity or onto it): the baked set changes.
+        if !placements.is_empty() {
+            for (which, m) in &moves {
+                let k = which.index(placements.len());
+                placements[k].1 = *m;
+            }
+            let transforms: Vec<Affine3A> = placements.iter().map(|p| p.1).collect();
+            for (scene, policy) in [(&mut baked, UpdatePolicy::Refit), (&mut instanced, UpdatePolicy::Refit)] {
+                scene.update_instances(&transforms, policy).unwrap();
+            }
+            prop_assert_eq!(baked.baked_instances(), expected_baked(&world, &placements));
+            check(&baked, &instanced, &rays)?;
+        }
+
+        // Instances come and go.
+        let new: Vec<(MeshId, Affine3A)> =
+            replaced.iter().map(|(which, m)| (MeshId(which.index(world.len()) as u32), *m)).collect();
+        baked.set_instances(&new, UpdatePolicy::Rebuild).unwrap();
+        instanced.set_instances(&new, UpdatePolicy::Rebuild).unwrap();
+        prop_assert_eq!(baked.baked_instances(), expected_baked(&world, &new));
+        check(&baked, &instanced, &rays)?;
+
+        // A mesh's triangles move: a baked one is merged again.
+        let moved: Vec<Triangle> = world[0].0.iter().map(|t| {
+            let d = Vec3::new(shift, 0.0, -shift);
+            Triangle::new(t.v0 + d, t.v1 + d, t.v2 + d)
+        }).collect();
+        baked.refit_mesh(MeshId(0), &moved, UpdatePolicy::Rebuild).unwrap();
+        instanced.refit_mesh(MeshId(0), &moved, UpdatePolicy::Rebuild).unwrap();
+        check(&baked, &instanced, &rays)?;
+    }
+}
+
+/// The merged BLAS carries each hit back to its instance across many small meshes (the
+/// hit's instance is looked up by buckets of merged ids): one triangle per mesh, meshes of
+/// 63, 64 and 65 triangles, and empty meshes between them.
+#[test]
+fn hits_name_their_instance_across_mesh_sizes() {
+    let mut builder = SceneBuilder::new(BuildParams::sah());
+    let mut strips = Vec::new();
+    for (k, n) in [1usize, 0, 63, 1, 64, 0, 0, 65, 1, 1, 130, 2].into_iter().enumerate() {
+        // Mesh k: n thin triangles in a row along x at height y = k.
+        let y = k as f32;
+        let tris: Vec<Triangle> = (0..n)
+            .map(|i| {
+                let x = i as f32;
+                Triangle::new(Vec3::new(x, y, 0.0), Vec3::new(x + 1.0, y, 0.0), Vec3::new(x, y + 0.5, 0.0))
+            })
+            .collect();
+        let mesh = builder.add_triangles(&tris).unwrap();
+        builder.add_instance(mesh, Affine3A::IDENTITY).unwrap();
+        strips.push(n);
+    }
+    let scene = builder.build().unwrap();
+    // Empty meshes have no box to bake.
+    assert_eq!(scene.baked_instances(), strips.iter().filter(|&&n| n > 0).count());
+    for (k, &n) in strips.iter().enumerate() {
+        for i in 0..n {
+            let ray = Ray::new(Vec3::new(i as f32 + 0.2, k as f32 + 0.1, 1.0), -Vec3::Z);
+            let hit = scene.closest_hit(&ray).unwrap();
+            assert_eq!(
+                (hit.instance.index(), hit.mesh.index(), hit.hit.triangle),
+                (k, k, i as u32),
+                "{ray:?}"
+            );
+        }
+    }
+}
+
+/// Walks that record the nodes they enter walk the instances, so that the nodes they
+/// name are those of the user's BVHs; the counts of a plain stats walk are the merged
+/// BLAS's.
+#[test]
+fn recorded_walks_name_the_users_instances() {
+    let mut builder = SceneBuilder::new(BuildParams::sah());
+    for x in 0..4 {
+        let c = Vec3::new(2.0 * x as f32, 0.0, 0.0);
+        let mesh = builder.add_triangles(&[Triangle::new(c, c + Vec3::X, c + Vec3::Y)]).unwrap();
+        builder.add_instance(mesh, Affine3A::IDENTITY).unwrap();
+    }
+    let scene = builder.build().unwrap();
+    assert_eq!(scene.baked_instances(), 4);
+    let ray = Ray::new(Vec3::new(6.2, 0.2, 1.0), -Vec3::Z);
+    let mut recorded = SceneStats::<NodeRecorder, NodeRecorder>::default();
+    let hit = scene.closest_hit_with_stats(&ray, &mut recorded).unwrap();
+    assert_eq!(hit.instance.index(), 3);
+    assert!(!recorded.tlas.visits.is_empty());
+    assert!(recorded.blas.visits.iter().all(|v| v.instance.is_some()), "{:?}", recorded.blas.visits);
+    assert_eq!(scene.closest_hit(&ray), Some(hit));
+    let mut counts: SceneStats = SceneStats::default();
+    assert_eq!(scene.closest_hit_with_stats(&ray, &mut counts), Some(hit));
+    assert_eq!(counts.tlas.nodes_visited, 0, "the merged BLAS is walked without a TLAS");
+    assert!(counts.blas.primitive_tests >= 1);
+}
