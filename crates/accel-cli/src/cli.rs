@@ -63,6 +63,10 @@ pub struct BuildOptions {
     /// Use the watertight ray–triangle test instead of Möller–Trumbore.
     #[arg(long)]
     pub watertight: bool,
+    /// Keep every instance as placed: rays walk the TLAS and each instance's BLAS, instead
+    /// of one BLAS merged from the meshes placed once with the identity transform.
+    #[arg(long)]
+    pub instanced: bool,
 }
 
 #[derive(ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]

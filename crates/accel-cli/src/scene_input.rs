@@ -61,7 +61,7 @@ pub fn load_data(path: Option<&Path>, budget: &mut Budget) -> Result<(PathBuf, S
 fn scene_builder(options: &BuildOptions) -> Result<SceneBuilder> {
     let params = options.params();
     params.check().map_err(Failure::input)?;
-    Ok(SceneBuilder::new(params).with_intersector(options.intersector()))
+    Ok(SceneBuilder::new(params).with_intersector(options.intersector()).with_baking(!options.instanced))
 }
 
 pub fn load(path: Option<&Path>, options: &BuildOptions, budget: &mut Budget) -> Result<LoadedScene> {

@@ -892,3 +892,54 @@ fn animate_dynamic_follows_churning_entities() {
         assert_eq!(accel(bad).code, 2, "{bad:?}");
     }
 }
+
+/// A file of several objects, each placed once as it is: `stats` reports them merged into
+/// one BLAS for the rays, and `trace` reports the same hits, bit for bit, as with
+/// `--instanced` (every instance walked through the TLAS).
+#[test]
+fn objects_placed_once_are_merged_for_rays_with_the_same_hits() {
+    let dir = scratch("baked");
+    let obj = dir.join("rooms.obj");
+    let mut text = String::new();
+    let mut v = 0;
+    for (k, z) in [0.0f32, 0.3, 0.6, 0.9].into_iter().enumerate() {
+        // Four objects, overlapping in x and y, one behind the other.
+        writeln!(text, "o wall{k}").unwrap();
+        for (x, y) in [(0.0, 0.0), (2.0, 0.0), (2.0, 2.0), (0.0, 2.0)] {
+            writeln!(text, "v {} {} {z}", x + 0.2 * k as f32, y).unwrap();
+        }
+        writeln!(text, "f {} {} {}\nf {} {} {}", v + 1, v + 2, v + 3, v + 1, v + 3, v + 4).unwrap();
+        v += 4;
+    }
+    std::fs::write(&obj, text).unwrap();
+    let path = obj.to_str().unwrap();
+    let baked = accel(&["stats", path, "--json"]).json();
+    assert_eq!(baked["baked"]["instances"], 4);
+    assert!(baked["baked"]["bytes"].as_u64().unwrap() > 0);
+    let instanced = accel(&["stats", path, "--instanced", "--json"]).json();
+    assert_eq!(instanced["baked"]["instances"], 0);
+    assert_eq!(instanced["baked"]["bytes"], 0);
+    assert_eq!(
+        baked["totals"]["bytes"].as_u64().unwrap(),
+        instanced["totals"]["bytes"].as_u64().unwrap() + baked["baked"]["bytes"].as_u64().unwrap()
+    );
+    for source in [&["--camera", "48", "32"][..], &["--random", "3000"][..]] {
+        let mut files = Vec::new();
+        for (name, flags) in [("baked", &[][..]), ("instanced", &["--instanced"][..])] {
+            let out = dir.join(format!("{name}-{}.txt", source[0].trim_start_matches('-')));
+            let mut args = vec!["trace", path, "--hits", out.to_str().unwrap(), "--json"];
+            args.extend_from_slice(source);
+            args.extend_from_slice(flags);
+            let run = accel(&args);
+            assert_eq!(run.code, 0, "{}", run.stderr);
+            files.push(std::fs::read_to_string(&out).unwrap());
+        }
+        assert_eq!(files[0], files[1], "{source:?}: the merged BLAS answered otherwise");
+        let hits = files[0].lines().filter(|l| !l.contains("miss")).count();
+        assert!(hits > 100, "{source:?}: {hits} hits");
+        // The hits name every wall: instance ids are the file's objects, not the merge's.
+        for wall in 0..4 {
+            assert!(files[0].lines().any(|l| l.split(' ').nth(2) == Some(&wall.to_string())), "wall {wall}");
+        }
+    }
+}

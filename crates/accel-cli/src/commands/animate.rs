@@ -223,7 +223,10 @@ pub fn run(args: &AnimateArgs, budget: &mut Budget) -> Result<ExitCode> {
             (workload, name)
         }
         None => {
-            let loaded = scene_input::load(args.scene.as_deref(), &args.build, budget)?;
+            // Every instance moves every frame: merging the meshes placed once would only be
+            // undone by the first frame's update.
+            let build = crate::cli::BuildOptions { instanced: true, ..args.build.clone() };
+            let loaded = scene_input::load(args.scene.as_deref(), &build, budget)?;
             let extent = loaded.scene.bounds().extent().max_element();
             let start: Vec<Affine3A> = loaded.scene.instances().iter().map(|i| i.world_from_object).collect();
             let velocity = start.iter().map(|_| rng.unit_vector() * rng.range(0.0, 0.002 * extent)).collect();

@@ -35,6 +35,7 @@ struct StatsReport {
     load_seconds: f64,
     tlas: TreeReport,
     blas: Vec<BlasReport>,
+    baked: BakedReport,
     totals: Totals,
     instances_list: Vec<InstanceRow>,
     /// For the text form: what refines the tree after the top-down build.
@@ -60,6 +61,14 @@ struct Totals {
     bytes: usize,
     build_seconds: f64,
     blas_builds: usize,
+}
+
+/// The instances merged into one BLAS for the ray queries.
+#[derive(Serialize)]
+struct BakedReport {
+    instances: usize,
+    /// The merged BLAS's bytes (on top of the meshes' BLASes).
+    bytes: usize,
 }
 
 #[derive(Serialize)]
@@ -112,9 +121,10 @@ impl StatsReport {
             instances: scene.instances().len(),
             bounds: bounds_array(&scene.bounds()),
             load_seconds: loaded.load_seconds,
+            baked: BakedReport { instances: scene.baked_instances(), bytes: scene.merged_bytes() },
             totals: Totals {
                 nodes: tlas.nodes + blas.iter().map(|b| b.tree.nodes).sum::<usize>(),
-                bytes: tlas.bytes + blas.iter().map(|b| b.tree.bytes).sum::<usize>(),
+                bytes: tlas.bytes + blas.iter().map(|b| b.tree.bytes).sum::<usize>() + scene.merged_bytes(),
                 build_seconds: loaded.build_seconds(),
                 blas_builds: scene.blas_builds(),
             },
@@ -208,6 +218,14 @@ impl Report for StatsReport {
         row("TLAS", "instances", self.instances, "-", &self.tlas);
         for b in &self.blas {
             row("BLAS", &format!("{} {}", b.mesh, b.name), b.triangles, &b.instances.to_string(), &b.tree);
+        }
+        if self.baked.instances > 0 {
+            say!(
+                out,
+                "\nrays       walk one BLAS merged from the {} instances placed once as they are ({} bytes)",
+                self.baked.instances,
+                self.baked.bytes
+            );
         }
         say!(
             out,
