@@ -2,7 +2,7 @@
 //! triangles) and the same rays: builds, and closest-hit / any-hit traversal of random
 //! downward rays. obvhs runs its documented `medium_build` with `Triangle::intersect` on
 //! triangles reordered by `primitive_indices`. `accel bench` gives the same comparison on
-//! any scene, with ratios. With the `embree` feature, Embree 3 (one thread, its defaults)
+//! any scene, with ratios. With the `embree` feature, Embree 3 (one thread, its default medium quality)
 //! joins both groups.
 
 // A benchmark with bad fixed parameters should stop loudly.
@@ -54,7 +54,10 @@ fn builds(c: &mut Criterion) {
     });
     #[cfg(feature = "embree")]
     group.bench_function("embree", |b| {
-        b.iter(|| accel_benches::embree::EmbreeScene::new(black_box(&tris)).expect("Embree builds"))
+        b.iter(|| {
+            accel_embree::EmbreeScene::new(black_box(&tris), accel_embree::Quality::Medium)
+                .expect("Embree builds")
+        })
     });
     group.finish();
 }
@@ -133,7 +136,8 @@ fn traversal(c: &mut Criterion) {
     });
     #[cfg(feature = "embree")]
     {
-        let embree = accel_benches::embree::EmbreeScene::new(&tris).expect("Embree builds");
+        let embree =
+            accel_embree::EmbreeScene::new(&tris, accel_embree::Quality::Medium).expect("Embree builds");
         group.bench_function("closest/embree", |b| {
             b.iter(|| rays.iter().filter_map(|r| embree.closest_hit(r)).count())
         });

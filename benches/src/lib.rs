@@ -1,9 +1,6 @@
 //! Shared workloads for accel's criterion benchmarks: generated meshes, boxes and rays,
 //! seeded so every run measures the same work.
 
-#[cfg(feature = "embree")]
-pub mod embree;
-
 use accel_core::generate::{SplitMix64, random_boxes, terrain};
 use accel_core::{Aabb3, Ray, Triangle, Vec3};
 

@@ -667,6 +667,15 @@ fn bench_reports_both_sides_and_their_ratios() {
         }
         assert!(r["ratio_vs_best_obvhs"].as_f64().unwrap() > 0.0);
         assert!(r["scene_batch_ratio_vs_best_obvhs"].as_f64().unwrap() > 0.0);
+        // The best peer is the fastest other library on the row, and the ratio is the
+        // scene's faster form over it.
+        let m = &r["mrays_per_s"];
+        let peers = ["obvhs_bvh2", "obvhs_cwbvh", "embree_medium", "embree_high"];
+        let best = peers.iter().filter_map(|p| m[p].as_f64()).fold(0.0, f64::max);
+        let scene = m["accel_scene"].as_f64().unwrap().max(m["accel_scene_batch"].as_f64().unwrap());
+        let ratio = r["scene_ratio_vs_best_peer"].as_f64().unwrap();
+        assert!((ratio - scene / best).abs() <= 1e-9 * ratio, "{r}");
+        assert!(r["best_peer"].as_str().unwrap().starts_with("obvhs"), "no Embree in this build: {r}");
     }
     assert!(j["build_seconds"]["accel_scene"].as_f64().unwrap() > 0.0);
     for a in j["agreement_with_obvhs_bvh2"].as_array().unwrap() {

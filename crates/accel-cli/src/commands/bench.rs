@@ -9,7 +9,9 @@
 //!
 //! obvhs runs in its documented configuration: `BvhBuildParams::medium_build()` for BVH2 and
 //! CWBVH, its `Triangle::intersect`, triangles reordered by `primitive_indices` so the
-//! callback indexes them directly (as its own benchmark does).
+//! callback indexes them directly (as its own benchmark does). Built with the `embree`
+//! feature, Embree 3 joins them at medium and high build quality (one thread, its own
+//! kernels for this CPU), and every row says how the scene compares with the best peer.
 
 use super::{thread_count, thread_pool};
 use crate::budget::Budget;
@@ -32,10 +34,25 @@ enum Engine {
     Scene,
     ObvhsBvh2,
     ObvhsCwbvh,
+    /// Embree at the quality of [`EMBREE_QUALITIES`]`[k]`.
+    #[cfg(feature = "embree")]
+    Embree(usize),
 }
 
+/// Embree's build qualities, in the order of its scenes and columns.
+#[cfg(feature = "embree")]
+const EMBREE_QUALITIES: [(accel_embree::Quality, &str); 2] =
+    [(accel_embree::Quality::Medium, "Embree medium"), (accel_embree::Quality::High, "Embree high")];
+
 impl Engine {
-    const ALL: [Engine; 4] = [Engine::Accel, Engine::Scene, Engine::ObvhsBvh2, Engine::ObvhsCwbvh];
+    /// Every engine of this build: accel's two, obvhs's two, and Embree's where linked.
+    fn all() -> Vec<Engine> {
+        #[allow(unused_mut)]
+        let mut all = vec![Engine::Accel, Engine::Scene, Engine::ObvhsBvh2, Engine::ObvhsCwbvh];
+        #[cfg(feature = "embree")]
+        all.extend((0..EMBREE_QUALITIES.len()).map(Engine::Embree));
+        all
+    }
 
     fn name(self) -> &'static str {
         match self {
@@ -43,7 +60,14 @@ impl Engine {
             Engine::Scene => "accel Scene",
             Engine::ObvhsBvh2 => "obvhs BVH2",
             Engine::ObvhsCwbvh => "obvhs CWBVH",
+            #[cfg(feature = "embree")]
+            Engine::Embree(k) => EMBREE_QUALITIES[k].1,
         }
+    }
+
+    /// Whether this is another library (what the scene is compared with).
+    fn is_peer(self) -> bool {
+        !matches!(self, Engine::Accel | Engine::Scene)
     }
 }
 
@@ -56,6 +80,9 @@ struct Structures {
     /// World triangles in BVH2 / CWBVH slot order, for direct indexing in callbacks.
     bvh2_tris: Vec<obvhs::triangle::Triangle>,
     cwbvh_tris: Vec<obvhs::triangle::Triangle>,
+    /// Embree's scenes, one per [`EMBREE_QUALITIES`] entry.
+    #[cfg(feature = "embree")]
+    embree: Vec<accel_embree::EmbreeScene>,
 }
 
 /// How long [`timed`] runs its work before timing it.
@@ -109,6 +136,8 @@ fn closest(s: &Structures, engine: Engine, r: &Ray) -> f32 {
             s.cwbvh.ray_traverse(obvhs_ray(r), &mut hit, |ray, id| s.cwbvh_tris[id].intersect(ray));
             hit.t
         }
+        #[cfg(feature = "embree")]
+        Engine::Embree(k) => s.embree[k].closest_hit(r).map_or(f32::INFINITY, |(t, _)| t),
     }
 }
 
@@ -123,6 +152,8 @@ fn occluded(s: &Structures, engine: Engine, r: &Ray) -> bool {
         Engine::ObvhsCwbvh => {
             !s.cwbvh.ray_traverse_miss(obvhs_ray(r), |ray, id| s.cwbvh_tris[id].intersect(ray))
         }
+        #[cfg(feature = "embree")]
+        Engine::Embree(k) => s.embree[k].occluded(r),
     }
 }
 
@@ -373,8 +404,22 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
             &mut Default::default(),
         )
     });
+    // Embree's device runs one thread (see accel-embree), so its builds are one thread's.
+    #[cfg(feature = "embree")]
+    let (embree_builds, embree) = {
+        let mut builds = Vec::new();
+        let mut scenes = Vec::new();
+        for (quality, name) in EMBREE_QUALITIES {
+            let (seconds, scene) = timed(r, || accel_embree::EmbreeScene::new(&world, quality));
+            builds.push(seconds);
+            scenes.push(scene.ok_or_else(|| Failure::input(format!("{name} refused the scene")))?);
+        }
+        (builds, scenes)
+    };
     bar.finish_and_clear();
     let s = Structures {
+        #[cfg(feature = "embree")]
+        embree,
         scene,
         bvh2_tris: bvh2.primitive_indices.iter().map(|&i| o_tris[i as usize]).collect(),
         cwbvh_tris: cwbvh.primitive_indices.iter().map(|&i| o_tris[i as usize]).collect(),
@@ -413,9 +458,10 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
         for (query, threaded) in [("closest", false), ("any", false), ("closest", true)] {
             // Interleaved: each repetition runs every engine once, so drift hits all alike.
             // The last series is the scene's batch query.
-            let mut times: [Vec<f64>; 5] = Default::default();
+            let engines = Engine::all();
+            let mut times: Vec<Vec<f64>> = vec![Vec::new(); engines.len() + 1];
             for _ in 0..r.max(1) {
-                for (k, engine) in Engine::ALL.into_iter().enumerate() {
+                for (k, &engine) in engines.iter().enumerate() {
                     let run_one = || -> usize {
                         if query == "closest" {
                             rays.iter().filter(|ray| closest(&s, engine, ray).is_finite()).count()
@@ -451,23 +497,42 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
                 };
                 let start = Instant::now();
                 std::hint::black_box(if threaded { pool.install(batch) } else { single.install(batch) });
-                times[4].push(start.elapsed().as_secs_f64());
+                times[engines.len()].push(start.elapsed().as_secs_f64());
             }
-            let rates = times.map(|t| rays.len() as f64 / median(t) / 1e6);
-            let best_obvhs = rates[2].max(rates[3]);
+            let rates: Vec<f64> = times.into_iter().map(|t| rays.len() as f64 / median(t) / 1e6).collect();
+            let rate = |e: Engine| engines.iter().position(|&x| x == e).map_or(0.0, |k| rates[k]);
+            let batch = rates[engines.len()];
+            let best_obvhs = rate(Engine::ObvhsBvh2).max(rate(Engine::ObvhsCwbvh));
+            let (best_peer, best_peer_rate) = engines
+                .iter()
+                .filter(|e| e.is_peer())
+                .map(|&e| (e.name(), rate(e)))
+                .fold(("", 0.0), |best, p| if p.1 > best.1 { p } else { best });
+            // The scene's faster form: ray by ray, or the batch query.
+            let scene_best = rate(Engine::Scene).max(batch);
             trace.push(TraceRow {
                 rays: kind,
                 query,
                 threads: if threaded { threads } else { 1 },
                 mrays_per_s: Rates {
-                    accel: rates[0],
-                    accel_scene: rates[1],
-                    accel_scene_batch: rates[4],
-                    obvhs_bvh2: rates[2],
-                    obvhs_cwbvh: rates[3],
+                    accel: rate(Engine::Accel),
+                    accel_scene: rate(Engine::Scene),
+                    accel_scene_batch: batch,
+                    obvhs_bvh2: rate(Engine::ObvhsBvh2),
+                    obvhs_cwbvh: rate(Engine::ObvhsCwbvh),
+                    #[cfg(feature = "embree")]
+                    embree_medium: Some(rate(Engine::Embree(0))),
+                    #[cfg(not(feature = "embree"))]
+                    embree_medium: None,
+                    #[cfg(feature = "embree")]
+                    embree_high: Some(rate(Engine::Embree(1))),
+                    #[cfg(not(feature = "embree"))]
+                    embree_high: None,
                 },
-                ratio_vs_best_obvhs: rates[0] / best_obvhs,
-                scene_batch_ratio_vs_best_obvhs: rates[4] / best_obvhs,
+                ratio_vs_best_obvhs: rate(Engine::Accel) / best_obvhs,
+                scene_batch_ratio_vs_best_obvhs: batch / best_obvhs,
+                best_peer,
+                scene_ratio_vs_best_peer: scene_best / best_peer_rate,
                 accel_nodes_per_ray: per_ray,
             });
         }
@@ -485,6 +550,14 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
             accel_scene: scene_build,
             obvhs_bvh2: bvh2_build,
             obvhs_cwbvh: cwbvh_build,
+            #[cfg(feature = "embree")]
+            embree_medium: embree_builds.first().copied(),
+            #[cfg(not(feature = "embree"))]
+            embree_medium: None,
+            #[cfg(feature = "embree")]
+            embree_high: embree_builds.get(1).copied(),
+            #[cfg(not(feature = "embree"))]
+            embree_high: None,
         },
         build_ratio_vs_bvh2: accel_build / bvh2_build,
         sah_cost: SahCosts { accel: s.accel.bvh().stats().sah_cost, obvhs_bvh2: bvh2_sah(&s.bvh2) },
@@ -530,6 +603,11 @@ struct Builds {
     accel_scene: f64,
     obvhs_bvh2: f64,
     obvhs_cwbvh: f64,
+    /// Embree at medium and high quality (with the `embree` feature only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    embree_medium: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    embree_high: Option<f64>,
 }
 
 #[derive(Serialize)]
@@ -551,6 +629,12 @@ struct TraceRow {
     ratio_vs_best_obvhs: f64,
     /// The scene's batch query over the faster obvhs engine.
     scene_batch_ratio_vs_best_obvhs: f64,
+    /// The fastest other library on this row (obvhs's two engines, Embree's two with the
+    /// `embree` feature).
+    best_peer: &'static str,
+    /// The scene as loaded (the faster of ray by ray and the batch query) over the best
+    /// peer.
+    scene_ratio_vs_best_peer: f64,
     accel_nodes_per_ray: f64,
 }
 
@@ -563,6 +647,11 @@ struct Rates {
     accel_scene_batch: f64,
     obvhs_bvh2: f64,
     obvhs_cwbvh: f64,
+    /// Embree at medium and high quality (with the `embree` feature only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    embree_medium: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    embree_high: Option<f64>,
 }
 
 /// How many of accel's closest hits match obvhs BVH2's.
@@ -585,66 +674,81 @@ impl Report for BenchReport {
             self.repeats,
             self.threads
         );
-        say!(
-            out,
-            "{:<40} {:>12} {:>12} {:>12} {:>12} {:>12} {:>9}",
-            "",
+        let embree = self.build_seconds.embree_medium.is_some();
+        // One row: a label, the engines' figures (`None` prints "-"), then the ratios.
+        let row = |out: &mut String, label: &str, figures: &[Option<f64>], ratios: &[Option<f64>]| {
+            let mut line = format!("{label:<40}");
+            let shown = if embree { figures.len() } else { figures.len().min(5) };
+            for f in figures[..shown].iter().chain(ratios) {
+                line += &match f {
+                    Some(v) => format!(" {v:>13.2}"),
+                    None => format!(" {:>13}", "-"),
+                };
+            }
+            say!(out, "{line}");
+        };
+        let mut header = format!("{:<40}", "");
+        let mut names = vec![
             Engine::Accel.name(),
             Engine::Scene.name(),
             "Scene batch",
             Engine::ObvhsBvh2.name(),
             Engine::ObvhsCwbvh.name(),
-            "ratio"
-        );
+        ];
+        if embree {
+            names.extend(["Embree medium", "Embree high"]);
+        }
+        names.extend(["ratio", "Scene/best"]);
+        for n in names {
+            header += &format!(" {n:>13}");
+        }
+        say!(out, "{header}");
         let b = &self.build_seconds;
-        say!(
-            out,
-            "{:<40} {:>12.2} {:>12} {:>12} {:>12.2} {:>12.2} {:>9.2}",
+        let ms = |s: f64| Some(s * 1e3);
+        row(
+            &mut out,
             "build ms (1 thread)",
-            b.accel * 1e3,
-            "-",
-            "-",
-            b.obvhs_bvh2 * 1e3,
-            b.obvhs_cwbvh * 1e3,
-            self.build_ratio_vs_bvh2
+            &[
+                ms(b.accel),
+                None,
+                None,
+                ms(b.obvhs_bvh2),
+                ms(b.obvhs_cwbvh),
+                b.embree_medium.map(|s| s * 1e3),
+                b.embree_high.map(|s| s * 1e3),
+            ],
+            &[Some(self.build_ratio_vs_bvh2), None],
         );
-        say!(
-            out,
-            "{:<40} {:>12.2} {:>12.2} {:>12} {:>12} {:>12} {:>9.2}",
-            format!("build ms ({} threads; Scene: all cores)", self.threads),
-            b.accel_threaded * 1e3,
-            b.accel_scene * 1e3,
-            "-",
-            "-",
-            "-",
-            b.accel / b.accel_threaded
+        row(
+            &mut out,
+            &format!("build ms ({} threads; Scene: all cores)", self.threads),
+            &[ms(b.accel_threaded), ms(b.accel_scene), None, None, None, None, None],
+            &[Some(b.accel / b.accel_threaded), None],
         );
         let sah = &self.sah_cost;
-        say!(
-            out,
-            "{:<40} {:>12.2} {:>12} {:>12} {:>12.2} {:>12} {:>9.2}",
+        row(
+            &mut out,
             "SAH cost",
-            sah.accel,
-            "-",
-            "-",
-            sah.obvhs_bvh2,
-            "-",
-            sah.accel / sah.obvhs_bvh2
+            &[Some(sah.accel), None, None, Some(sah.obvhs_bvh2), None, None, None],
+            &[Some(sah.accel / sah.obvhs_bvh2), None],
         );
         for t in &self.trace {
             let threads =
                 if t.threads == 1 { "1 thread".to_owned() } else { format!("{} threads", t.threads) };
             let m = &t.mrays_per_s;
-            say!(
-                out,
-                "{:<40} {:>12.2} {:>12.2} {:>12.2} {:>12.2} {:>12.2} {:>9.2}",
-                format!("{} {}-hit, {threads} Mrays/s", t.rays, t.query),
-                m.accel,
-                m.accel_scene,
-                m.accel_scene_batch,
-                m.obvhs_bvh2,
-                m.obvhs_cwbvh,
-                t.ratio_vs_best_obvhs
+            row(
+                &mut out,
+                &format!("{} {}-hit, {threads} Mrays/s", t.rays, t.query),
+                &[
+                    Some(m.accel),
+                    Some(m.accel_scene),
+                    Some(m.accel_scene_batch),
+                    Some(m.obvhs_bvh2),
+                    Some(m.obvhs_cwbvh),
+                    m.embree_medium,
+                    m.embree_high,
+                ],
+                &[Some(t.ratio_vs_best_obvhs), Some(t.scene_ratio_vs_best_peer)],
             );
         }
         for a in &self.agreement_with_obvhs_bvh2 {
@@ -655,7 +759,12 @@ impl Report for BenchReport {
         }
         say!(
             out,
-            "\nratio: accel (merged BLAS) / obvhs (build: over BVH2; trace: over the faster obvhs engine). accel Scene: the file as loaded, ray by ray; Scene batch: its batch query (primary rays in 4x4 tiles walk as packets). obvhs: medium_build."
+            "\nratio: accel (merged BLAS) / obvhs (build: over BVH2; trace: over the faster obvhs engine). Scene/best: the scene as loaded (the faster of ray by ray and its batch query) over the fastest other library on the row. accel Scene: the file as loaded, ray by ray; Scene batch: its batch query (primary rays in 4x4 tiles walk as packets). obvhs: medium_build.{}",
+            if embree {
+                " Embree 3: one thread, medium and high build quality."
+            } else {
+                " Embree: build with --features embree."
+            }
         );
         out
     }

@@ -1,11 +1,9 @@
-//! Embree 3 (Debian's `libembree-dev`, 3.13.5) over the same triangles, for the
-//! side-by-side benchmarks: a handful of its C functions declared by hand, wrapped so that
-//! the benchmarks themselves hold no `unsafe`. Built only with the `embree` feature, which
-//! nothing in the project needs: `apt-get install libembree-dev`, then
-//! `cargo bench -p accel-benches --features embree`.
+//! Embree 3 (Debian's `libembree-dev`, 3.13.5) over the same triangles: a handful of its C
+//! functions declared by hand, wrapped so that the callers hold no `unsafe`.
 //!
 //! The device runs with `threads=1`, so its build is one thread like the others'; the scene
-//! uses Embree's defaults (medium build quality, its best kernels for this CPU).
+//! takes the build quality asked for (medium is Embree's default, high adds spatial
+//! splits) and Embree's best kernels for this CPU.
 
 #![allow(unsafe_code)]
 
@@ -20,6 +18,26 @@ const RTC_FORMAT_UINT3: c_uint = 0x5003;
 const RTC_FORMAT_FLOAT3: c_uint = 0x9003;
 const RTC_INVALID_GEOMETRY_ID: c_uint = u32::MAX;
 const RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT: c_uint = 0;
+const RTC_BUILD_QUALITY_MEDIUM: c_uint = 1;
+const RTC_BUILD_QUALITY_HIGH: c_uint = 2;
+
+/// Embree's build quality.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Quality {
+    /// `RTC_BUILD_QUALITY_MEDIUM`, Embree's default: binned SAH.
+    Medium,
+    /// `RTC_BUILD_QUALITY_HIGH`: SAH with spatial splits, slower to build.
+    High,
+}
+
+impl Quality {
+    fn raw(self) -> c_uint {
+        match self {
+            Quality::Medium => RTC_BUILD_QUALITY_MEDIUM,
+            Quality::High => RTC_BUILD_QUALITY_HIGH,
+        }
+    }
+}
 
 /// `struct RTCIntersectContext` for `RTC_MAX_INSTANCE_LEVEL_COUNT == 1` and no
 /// `RTC_MIN_WIDTH`, as Debian's `rtcore_config.h` defines them.
@@ -70,6 +88,8 @@ unsafe extern "C" {
     fn rtcNewScene(device: *mut c_void) -> *mut c_void;
     fn rtcReleaseScene(scene: *mut c_void);
     fn rtcCommitScene(scene: *mut c_void);
+    fn rtcSetSceneBuildQuality(scene: *mut c_void, quality: c_uint);
+    fn rtcSetGeometryBuildQuality(geometry: *mut c_void, quality: c_uint);
     fn rtcNewGeometry(device: *mut c_void, kind: c_uint) -> *mut c_void;
     fn rtcSetNewGeometryBuffer(
         geometry: *mut c_void,
@@ -94,8 +114,8 @@ pub struct EmbreeScene {
 
 impl EmbreeScene {
     /// Builds Embree's BVH over `triangles` (each one given its own three vertices, as
-    /// accel and obvhs are given them). `None` when Embree refuses a call.
-    pub fn new(triangles: &[Triangle]) -> Option<Self> {
+    /// accel and obvhs are given them) at `quality`. `None` when Embree refuses a call.
+    pub fn new(triangles: &[Triangle], quality: Quality) -> Option<Self> {
         let config: &CStr = c"threads=1";
         // SAFETY: a NUL-terminated string; the returned handle is checked.
         let device = NonNull::new(unsafe { rtcNewDevice(config.as_ptr()) })?;
@@ -107,7 +127,9 @@ impl EmbreeScene {
                 return None;
             };
             let this = Self { device, scene };
+            rtcSetSceneBuildQuality(this.scene.as_ptr(), quality.raw());
             let geometry = NonNull::new(rtcNewGeometry(device.as_ptr(), RTC_GEOMETRY_TYPE_TRIANGLE))?;
+            rtcSetGeometryBuildQuality(geometry.as_ptr(), quality.raw());
             let n = triangles.len();
             let vertices = rtcSetNewGeometryBuffer(
                 geometry.as_ptr(),
@@ -196,6 +218,13 @@ impl EmbreeScene {
     }
 }
 
+// SAFETY: Embree documents `rtcIntersect1` and `rtcOccluded1` as safe to call from many
+// threads at once on a committed scene, and `EmbreeScene` offers nothing else once built;
+// the handles are released once, by `drop`, which takes `&mut self`.
+unsafe impl Sync for EmbreeScene {}
+// SAFETY: the handles are not tied to the thread that made them.
+unsafe impl Send for EmbreeScene {}
+
 impl Drop for EmbreeScene {
     fn drop(&mut self) {
         // SAFETY: both handles are live and owned by `self`; the scene goes first.
@@ -211,21 +240,34 @@ mod tests {
     use super::*;
     use accel_core::{BuildParams, TriangleBlas};
 
-    /// Embree agrees with accel on the benchmark terrain's closest hits (distance within a
-    /// rounding) and on which rays are occluded.
+    /// Embree agrees with accel on a terrain's closest hits (distance within a rounding)
+    /// and on which rays are occluded, at both build qualities.
     #[test]
     fn embree_agrees_with_accel() {
-        let tris = crate::bench_mesh();
-        let rays = crate::bench_rays(2000);
-        let embree = EmbreeScene::new(&tris).expect("Embree builds the terrain");
+        let tris = accel_core::generate::terrain(64, 100.0, 42).triangles();
+        let mut rng = accel_core::generate::SplitMix64::new(7);
+        let rays: Vec<Ray> = (0..2000)
+            .map(|_| {
+                // From above, at a random point of the terrain's square.
+                let origin = accel_core::Vec3::new(rng.range(0.0, 100.0), 60.0, rng.range(0.0, 100.0));
+                let target = accel_core::Vec3::new(rng.range(0.0, 100.0), 0.0, rng.range(0.0, 100.0));
+                Ray::new(origin, target - origin)
+            })
+            .collect();
         let accel = TriangleBlas::from_triangles(&tris, &BuildParams::sah()).expect("valid parameters");
-        for r in &rays {
-            let (ours, theirs) = (accel.closest_hit(r), embree.closest_hit(r));
-            assert_eq!(ours.is_some(), theirs.is_some(), "{r:?}");
-            if let (Some(a), Some((t, _))) = (ours, theirs) {
-                assert!((a.t - t).abs() <= 1e-4 * (1.0 + t.abs()), "{} vs {t}", a.t);
+        for quality in [Quality::Medium, Quality::High] {
+            let embree = EmbreeScene::new(&tris, quality).expect("Embree builds the terrain");
+            let mut hits = 0;
+            for r in &rays {
+                let (ours, theirs) = (accel.closest_hit(r), embree.closest_hit(r));
+                assert_eq!(ours.is_some(), theirs.is_some(), "{r:?}");
+                if let (Some(a), Some((t, _))) = (ours, theirs) {
+                    assert!((a.t - t).abs() <= 1e-4 * (1.0 + t.abs()), "{} vs {t}", a.t);
+                    hits += 1;
+                }
+                assert_eq!(accel.any_hit(r).is_some(), embree.occluded(r), "{r:?}");
             }
-            assert_eq!(accel.any_hit(r).is_some(), embree.occluded(r), "{r:?}");
+            assert!(hits > 1000, "{hits} hits");
         }
     }
 }
