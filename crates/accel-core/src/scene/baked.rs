@@ -164,6 +164,26 @@ impl Scene {
         }
     }
 
+    /// The one thing a ray walk with `view` can meet, when there is one: the merged BLAS
+    /// with every instance baked into it (most files of many objects), or a scene's only
+    /// instance (a scan, one mesh). A ray then walks its BLAS alone, without the TLAS
+    /// above it.
+    #[inline(always)]
+    pub(crate) fn lone_target<'a>(&'a self, view: Option<&'a RayView>) -> Option<RayTarget<'a>> {
+        match view {
+            Some(v) => (v.entities.len() == 1)
+                .then_some(RayTarget::Merged { merged: &v.merged, instances: &self.instances }),
+            None => match self.instances.as_slice() {
+                [only] if only.world_bounds.is_valid() => Some(RayTarget::Instance {
+                    id: InstanceId(0),
+                    instance: only,
+                    mesh: &self.meshes[only.mesh.index()],
+                }),
+                _ => None,
+            },
+        }
+    }
+
     /// What entity `entity` of the TLAS of [`Self::ray_tlas`] stands for.
     #[inline(always)]
     pub(crate) fn ray_target<'a>(&'a self, view: Option<&'a RayView>, entity: u32) -> RayTarget<'a> {
@@ -266,13 +286,6 @@ impl RayView {
             }
             _ => Ok(Self::build(meshes, instances, params, tlas_params)?),
         }
-    }
-
-    /// The merged BLAS when nothing else is left to walk (every instance is baked, as in
-    /// most files of many objects): rays then walk it alone, without a TLAS.
-    #[inline(always)]
-    pub(crate) fn alone(&self) -> Option<&Merged> {
-        (self.entities.len() == 1).then_some(&self.merged)
     }
 
     /// Whether instance `id` is baked.

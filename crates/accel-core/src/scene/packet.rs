@@ -25,11 +25,16 @@ impl Scene {
         let n = rays.len().min(hits.len()).min(PACKET_RAYS);
         let (rays, hits) = (&rays[..n], &mut hits[..n]);
         hits.fill(None);
-        if let Some(merged) = self.ray_view(false).and_then(|v| v.alone()) {
+        if let Some(target) = self.lone_target(self.ray_view(false)) {
+            // The rays in the BLAS's space (an affine map keeps them coherent).
+            let mut local = [rays[0]; PACKET_RAYS];
+            for (l, r) in local.iter_mut().zip(rays) {
+                *l = target.local_ray(r);
+            }
             let mut found = [None; PACKET_RAYS];
-            merged.blas.packet::<ANY>(rays, &mut found[..n]);
+            target.blas().packet::<ANY>(&local[..n], &mut found[..n]);
             for (hit, found) in hits.iter_mut().zip(found) {
-                *hit = found.map(|f| merged.scene_hit(f, &self.instances));
+                *hit = found.map(|f| target.scene_hit(f));
             }
             return;
         }

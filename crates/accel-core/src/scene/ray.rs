@@ -55,15 +55,21 @@ impl Scene {
         if !ray.is_valid() {
             return None;
         }
-        let view = self.ray_view(T::RECORDS_NODES || B::RECORDS_NODES);
-        if let Some(merged) = view.and_then(|v| v.alone()) {
-            let blas = &merged.blas;
+        let records = T::RECORDS_NODES || B::RECORDS_NODES;
+        if let Some(target) = self.lone_target(self.ray_view(records)) {
+            let local = target.local_ray(ray);
+            // No TLAS node is visited, but one BLAS is entered.
+            tlas_stats.candidate();
+            if let Some(id) = target.instance() {
+                blas_stats.instance(id);
+            }
+            let blas = target.blas();
             let hit = if ANY {
-                blas.any_hit_with_stats(ray, blas_stats)
+                blas.any_hit_with_stats(&local, blas_stats)
             } else {
-                blas.closest_hit_with_stats(ray, blas_stats)
+                blas.closest_hit_with_stats(&local, blas_stats)
             };
-            return hit.map(|hit| merged.scene_hit(hit, &self.instances));
+            return hit.map(|hit| target.scene_hit(hit));
         }
         #[cfg(target_arch = "x86_64")]
         if let Some(avx) = Avx::detect() {
