@@ -64,7 +64,7 @@ pub struct BuildOptions {
     #[arg(long)]
     pub watertight: bool,
     /// Keep every instance as placed: rays walk the TLAS and each instance's BLAS, instead
-    /// of one BLAS merged from the meshes placed once with the identity transform.
+    /// of one BLAS merged from the meshes placed once (in world space).
     #[arg(long)]
     pub instanced: bool,
 }

@@ -1,7 +1,8 @@
-//! Baked scenes: meshes placed once with the identity transform are merged into one BLAS
-//! for the ray queries, and every ray query answers exactly as the instance walk does —
-//! the same instance, mesh, input triangle, `t`, `u` and `v` (of hits at exactly the same
-//! `t`, either) — built, moved, replaced and refitted, one ray at a time and in batches.
+//! Baked scenes: meshes placed once are merged into one BLAS for the ray queries, and
+//! every ray query answers as the instance walk does — the same instance, mesh and input
+//! triangle, each hit a real hit of its triangle (in the world or in object space), of
+//! hits within a rounding of each other either — built, moved, replaced and refitted, one
+//! ray at a time and in batches; instances an update moved are kept instanced.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on failure
 
@@ -45,19 +46,26 @@ fn build(world: &[(Vec<Triangle>, Vec<Affine3A>)], bake: bool, intersector: Inte
     builder.build().unwrap()
 }
 
-/// Instances the baking rule takes: identity placements of meshes placed once, when two or
-/// more are.
-fn expected_baked(world: &[(Vec<Triangle>, Vec<Affine3A>)], placements: &[(MeshId, Affine3A)]) -> usize {
+/// Instances the baking rule takes: placements of meshes placed once, not `moved` since
+/// placed, with a box, when two or more are.
+fn expected_baked(
+    world: &[(Vec<Triangle>, Vec<Affine3A>)],
+    placements: &[(MeshId, Affine3A)],
+    moved: &[bool],
+) -> usize {
     let mut uses = vec![0; world.len()];
     for (mesh, _) in placements {
         uses[mesh.index()] += 1;
     }
     let n = placements
         .iter()
-        .filter(|(mesh, m)| {
-            *m == Affine3A::IDENTITY
+        .zip(moved)
+        .filter(|((mesh, m), moved)| {
+            !**moved
                 && uses[mesh.index()] == 1
-                && common::usable_bounds(&world[mesh.index()].0).iter().any(|b| b.is_valid())
+                && common::usable_bounds(&world[mesh.index()].0)
+                    .iter()
+                    .any(|b| b.is_valid() && b.transformed(m).is_valid())
         })
         .count();
     if n >= 2 { n } else { 0 }
@@ -88,12 +96,26 @@ fn same(
     }
     let intersector = scene.meshes().first().map_or(Intersector::default(), |m| m.intersector());
     let world = |h: &SceneHit| scene.triangle(h.scene_triangle()).unwrap();
+    // A hit is the triangle's own test: in the world (a baked triangle) or in its
+    // instance's object space (one walked through the TLAS).
     let real = |h: &SceneHit| {
-        world(h)
-            .intersect_with(intersector, ray, f32::INFINITY)
-            .is_some_and(|t| (t.t, t.u, t.v) == (h.hit.t, h.hit.u, h.hit.v))
+        let same = |t: Option<accel_core::TriangleHit>| {
+            t.is_some_and(|t| (t.t, t.u, t.v) == (h.hit.t, h.hit.u, h.hit.v))
+        };
+        let instance = scene.instance(h.instance).unwrap();
+        let object = *scene.mesh(instance.mesh).unwrap().triangle(h.hit.triangle).unwrap();
+        same(world(h).intersect_with(intersector, ray, f32::INFINITY))
+            || same(object.intersect_with(intersector, &instance.object_ray(ray), f32::INFINITY))
     };
-    let tolerance = |h: &SceneHit| common::t_tolerance(&[world(h)], ray, h.hit.t);
+    // Transforms add their rounding to the triangle test's (as in tests/scene.rs), which a
+    // ray meeting the triangle at a grazing angle stretches along itself by 1 / cos.
+    let tolerance = |h: &SceneHit| {
+        let placed = (h.hit.t.abs() + 20.0 / ray.direction().length()) * (1.0 / 32_768.0);
+        let n = world(h).normal();
+        let cos = ray.direction().normalize().dot(n.normalize()).abs();
+        let stretch = if cos > 1e-6 { 1.0 / cos } else { f32::INFINITY };
+        common::t_tolerance(&[world(h)], ray, h.hit.t).max(placed) * stretch
+    };
     let excusable = |h: &SceneHit| {
         let tol = tolerance(h);
         common::grazing(h.hit.u, h.hit.v) || ray.t_max - h.hit.t <= tol || h.hit.t - ray.t_min <= tol
@@ -176,38 +198,54 @@ proptest! {
         let mut baked = build(&world, true, intersector);
         let mut instanced = build(&world, false, intersector);
         let mut placements = placements_of(&world);
-        prop_assert_eq!(baked.baked_instances(), expected_baked(&world, &placements));
+        let mut moved = vec![false; placements.len()];
+        prop_assert_eq!(baked.baked_instances(), expected_baked(&world, &placements, &moved));
         check(&baked, &instanced, &rays)?;
 
-        // Some instances move (away from the identity or onto it): the baked set changes.
+        // Some instances move: they leave the merged BLAS for good.
         if !placements.is_empty() {
+            let before = placements.clone();
             for (which, m) in &moves {
                 let k = which.index(placements.len());
                 placements[k].1 = *m;
             }
-            let transforms: Vec<Affine3A> = placements.iter().map(|p| p.1).collect();
-            for (scene, policy) in [(&mut baked, UpdatePolicy::Refit), (&mut instanced, UpdatePolicy::Refit)] {
-                scene.update_instances(&transforms, policy).unwrap();
+            // What the update sees: the transforms before and after all the moves.
+            for (m, (now, was)) in moved.iter_mut().zip(placements.iter().zip(&before)) {
+                *m |= now.1.to_cols_array() != was.1.to_cols_array();
             }
-            prop_assert_eq!(baked.baked_instances(), expected_baked(&world, &placements));
-            check(&baked, &instanced, &rays)?;
+            let transforms: Vec<Affine3A> = placements.iter().map(|p| p.1).collect();
+            for _ in 0..2 {
+                // The second update moves nothing more: the baked set stays.
+                for scene in [&mut baked, &mut instanced] {
+                    scene.update_instances(&transforms, UpdatePolicy::Refit).unwrap();
+                }
+                prop_assert_eq!(baked.baked_instances(), expected_baked(&world, &placements, &moved));
+                check(&baked, &instanced, &rays)?;
+            }
         }
 
-        // Instances come and go.
+        // Instances come and go: the new placements are merged afresh.
         let new: Vec<(MeshId, Affine3A)> =
             replaced.iter().map(|(which, m)| (MeshId(which.index(world.len()) as u32), *m)).collect();
         baked.set_instances(&new, UpdatePolicy::Rebuild).unwrap();
         instanced.set_instances(&new, UpdatePolicy::Rebuild).unwrap();
-        prop_assert_eq!(baked.baked_instances(), expected_baked(&world, &new));
+        let mut moved = vec![false; new.len()];
+        prop_assert_eq!(baked.baked_instances(), expected_baked(&world, &new, &moved));
         check(&baked, &instanced, &rays)?;
 
-        // A mesh's triangles move: a baked one is merged again.
-        let moved: Vec<Triangle> = world[0].0.iter().map(|t| {
+        // A mesh's triangles move: its instance is kept instanced from then on.
+        let shifted: Vec<Triangle> = world[0].0.iter().map(|t| {
             let d = Vec3::new(shift, 0.0, -shift);
             Triangle::new(t.v0 + d, t.v1 + d, t.v2 + d)
         }).collect();
-        baked.refit_mesh(MeshId(0), &moved, UpdatePolicy::Rebuild).unwrap();
-        instanced.refit_mesh(MeshId(0), &moved, UpdatePolicy::Rebuild).unwrap();
+        baked.refit_mesh(MeshId(0), &shifted, UpdatePolicy::Rebuild).unwrap();
+        instanced.refit_mesh(MeshId(0), &shifted, UpdatePolicy::Rebuild).unwrap();
+        for (m, (mesh, _)) in moved.iter_mut().zip(&new) {
+            *m |= mesh.index() == 0;
+        }
+        let mut refitted = world.clone();
+        refitted[0].0 = shifted;
+        prop_assert_eq!(baked.baked_instances(), expected_baked(&refitted, &new, &moved));
         check(&baked, &instanced, &rays)?;
     }
 }
@@ -249,8 +287,8 @@ fn hits_name_their_instance_across_mesh_sizes() {
 }
 
 /// Walks that record the nodes they enter walk the instances, so that the nodes they
-/// name are those of the user's BVHs; the counts of a plain stats walk are the merged
-/// BLAS's.
+/// name are those of the user's BVHs; a counting walk reads what the plain query reads,
+/// the merged BLAS.
 #[test]
 fn recorded_walks_name_the_users_instances() {
     let mut builder = SceneBuilder::new(BuildParams::sah());
@@ -270,6 +308,9 @@ fn recorded_walks_name_the_users_instances() {
     assert_eq!(scene.closest_hit(&ray), Some(hit));
     let mut counts: SceneStats = SceneStats::default();
     assert_eq!(scene.closest_hit_with_stats(&ray, &mut counts), Some(hit));
-    assert_eq!(counts.tlas.nodes_visited, 0, "the merged BLAS is walked without a TLAS");
+    // The counting walk reads the ray view: a TLAS of one entry, the merged BLAS (the
+    // instance TLAS would test all four instances' boxes in its one leaf).
+    assert_eq!((counts.tlas.primitive_tests, counts.tlas.candidates), (1, 1), "{counts:?}");
+    assert_eq!(recorded.tlas.stats.primitive_tests, 4, "{:?}", recorded.tlas.stats);
     assert!(counts.blas.primitive_tests >= 1);
 }

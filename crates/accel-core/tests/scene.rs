@@ -62,7 +62,9 @@ proptest! {
         let library = mesh_library();
         let params = if median { BuildParams::median() } else { BuildParams::sah() };
         let intersector = if watertight { Intersector::Watertight } else { Intersector::MollerTrumbore };
-        let mut builder = SceneBuilder::new(params).with_intersector(intersector);
+        // The instance walk against its twin, bit for bit: a merged BLAS of baked
+        // instances answers in world space, and tests/baked.rs holds it to this walk.
+        let mut builder = SceneBuilder::new(params).with_intersector(intersector).with_baking(false);
         for tris in &library {
             builder.add_triangles(tris).unwrap();
         }
@@ -234,7 +236,8 @@ proptest! {
         rays in proptest::collection::vec(((-8.0f32..8.0, -8.0f32..8.0, -8.0f32..8.0), direction()), 1..24),
     ) {
         let library = mesh_library();
-        let mut builder = SceneBuilder::new(BuildParams::sah());
+        // Bit for bit against the twin: the instance walk (see scene_rays_equal_brute_force).
+        let mut builder = SceneBuilder::new(BuildParams::sah()).with_baking(false);
         for tris in &library {
             builder.add_triangles(tris).unwrap();
         }

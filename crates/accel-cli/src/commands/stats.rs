@@ -222,7 +222,7 @@ impl Report for StatsReport {
         if self.baked.instances > 0 {
             say!(
                 out,
-                "\nrays       walk one BLAS merged from the {} instances placed once as they are ({} bytes)",
+                "\nrays       walk one BLAS merged from the {} instances of meshes placed once ({} bytes)",
                 self.baked.instances,
                 self.baked.bytes
             );

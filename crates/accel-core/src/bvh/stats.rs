@@ -8,6 +8,10 @@ pub trait TraversalStats {
     /// True for sinks that want node identities ([`Self::entered`]). The walks look them
     /// up only then, so counters and [`NoStats`] pay nothing for the feature.
     const RECORDS_NODES: bool = false;
+    /// False for sinks that keep nothing ([`NoStats`]): a walk may then take a shortcut
+    /// that leaves its counts aside (a scene of one BLAS skips its one-entry TLAS), while
+    /// every walk that counts or records walks the whole structure it describes.
+    const COUNTS: bool = true;
     /// A node's bounds were tested against the query.
     #[inline(always)]
     fn node(&mut self) {}
@@ -43,6 +47,7 @@ pub trait TraversalStats {
 /// iterator it hands its stats to (`tlas.iter_with_stats(shape, &mut stats)`).
 impl<T: TraversalStats + ?Sized> TraversalStats for &mut T {
     const RECORDS_NODES: bool = T::RECORDS_NODES;
+    const COUNTS: bool = T::COUNTS;
     #[inline(always)]
     fn node(&mut self) {
         (**self).node();
@@ -148,7 +153,9 @@ impl TraversalStats for NodeRecorder {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct NoStats;
 
-impl TraversalStats for NoStats {}
+impl TraversalStats for NoStats {
+    const COUNTS: bool = false;
+}
 
 /// Counts of one or more queries' traversal work.
 ///

@@ -1,16 +1,15 @@
-//! The ray view of a scene: the meshes placed once, as they are, merged into one BLAS, so
-//! that a ray meets one tree where it met a TLAS of overlapping boxes and a BLAS per
-//! object.
+//! The ray view of a scene: the meshes placed once merged into one BLAS, so that a ray
+//! meets one tree where it met a TLAS of overlapping boxes and a BLAS per object.
 //!
-//! A file of many objects (an OBJ's groups, a glTF's nodes) places each mesh once, most
-//! often with the identity transform, and the objects' boxes interleave: every ray
-//! walked the TLAS, then several BLASes whose boxes it crossed. Those instances are
-//! *baked*: their triangles are merged, in instance order, into one BLAS that the ray
-//! walks answer from, beside the instances kept as they are (meshes placed several
-//! times, or moved away from the identity). Only the identity placement is baked, so a
-//! baked triangle is the mesh's own, bit for bit, and its hits are the instance walk's
-//! hits. A hit on the merged BLAS is carried back to the user's instance, mesh and
-//! input triangle.
+//! A file of many objects (an OBJ's groups, a glTF's nodes) places most meshes once, and
+//! the objects' boxes interleave: every ray walked the TLAS, then several BLASes whose
+//! boxes it crossed. Those instances are *baked*: their triangles, carried into the world
+//! by their transforms, are merged in instance order into one BLAS that the ray walks
+//! answer from, beside the instances kept as they are (meshes placed several times, and
+//! instances an update has moved: see [`Scene::update_instances`]). A triangle placed
+//! with the identity transform is the mesh's own, bit for bit; another is the world
+//! triangle [`Scene::triangle`] gives. A hit on the merged BLAS is carried back to the
+//! user's instance, mesh and input triangle.
 //!
 //! Shape, nearest-point, pair and path queries, and the walks that record the nodes they
 //! enter (whose node ids name the user's BVHs), keep walking the instances.
@@ -39,9 +38,11 @@ pub(crate) struct Merged {
     pub(crate) blas: TriangleBlas,
     /// The BLAS's bounds (world space: the instances are placed as they are).
     bounds: Aabb3,
-    /// The baked instances, in instance order, and the meshes they placed when merged.
+    /// The baked instances, in instance order, and the meshes and transforms they placed
+    /// when merged.
     instances: Vec<InstanceId>,
     meshes: Vec<MeshId>,
+    transforms: Vec<Affine3A>,
     /// `starts[k]`: the merged id of instance `instances[k]`'s first triangle; one more
     /// entry at the end, the total.
     starts: Vec<u32>,
@@ -70,10 +71,14 @@ impl Merged {
     }
 
     /// Whether this is the merge of `baked` as `instances` place them now: the same
-    /// instances, placing the same meshes (a replaced instance may place another).
+    /// instances, placing the same meshes with the same transforms (a replaced instance
+    /// may place another mesh, or the same one elsewhere).
     fn holds(&self, baked: &[InstanceId], instances: &[Instance]) -> bool {
         self.instances == baked
-            && self.instances.iter().zip(&self.meshes).all(|(id, &mesh)| instances[id.index()].mesh == mesh)
+            && self.instances.iter().zip(self.meshes.iter().zip(&self.transforms)).all(|(id, (&mesh, m))| {
+                let now = &instances[id.index()];
+                now.mesh == mesh && now.world_from_object.to_cols_array() == m.to_cols_array()
+            })
     }
 
     /// Baked instances.
@@ -166,8 +171,8 @@ impl Scene {
 
     /// The one thing a ray walk with `view` can meet, when there is one: the merged BLAS
     /// with every instance baked into it (most files of many objects), or a scene's only
-    /// instance (a scan, one mesh). A ray then walks its BLAS alone, without the TLAS
-    /// above it.
+    /// instance (a scan, one mesh). A plain ray query then walks its BLAS alone, without
+    /// the TLAS above it.
     #[inline(always)]
     pub(crate) fn lone_target<'a>(&'a self, view: Option<&'a RayView>) -> Option<RayTarget<'a>> {
         match view {
@@ -213,44 +218,56 @@ pub(crate) struct RayView {
     bounds: Vec<Aabb3>,
 }
 
-/// The instances that are baked: placed with the identity transform, of a mesh no other
-/// instance places, whose BLAS has the scene's triangle test — or none, when fewer than
-/// [`MIN_BAKED`] are.
-fn bakeable(meshes: &[Arc<TriangleBlas>], instances: &[Instance]) -> Vec<InstanceId> {
-    let Some(intersector) = meshes.first().map(|m| m.intersector()) else { return Vec::new() };
-    let mut uses = vec![0u32; meshes.len()];
-    for i in instances {
-        uses[i.mesh.index()] = uses[i.mesh.index()].saturating_add(1);
+/// What decides which instances are baked.
+pub(crate) struct Placements<'a> {
+    pub(crate) meshes: &'a [Arc<TriangleBlas>],
+    pub(crate) instances: &'a [Instance],
+    /// By instance: moved by an update since it was placed (kept as it is from then on, so
+    /// that a scene moved every frame is not merged again every frame).
+    pub(crate) moved: &'a [bool],
+}
+
+impl Placements<'_> {
+    /// The instances that are baked: each of a mesh no other instance places, not moved
+    /// since placed, with a usable transform and the scene's triangle test — or none,
+    /// when fewer than [`MIN_BAKED`] are.
+    fn bakeable(&self) -> Vec<InstanceId> {
+        let Some(intersector) = self.meshes.first().map(|m| m.intersector()) else { return Vec::new() };
+        let mut uses = vec![0u32; self.meshes.len()];
+        for i in self.instances {
+            uses[i.mesh.index()] = uses[i.mesh.index()].saturating_add(1);
+        }
+        let baked: Vec<InstanceId> = self
+            .instances
+            .iter()
+            .enumerate()
+            .filter(|&(k, i)| {
+                uses[i.mesh.index()] == 1
+                    && !self.moved.get(k).copied().unwrap_or(false)
+                    && self.meshes[i.mesh.index()].intersector() == intersector
+                    && i.world_bounds.is_valid()
+            })
+            .map(|(k, _)| InstanceId(k as u32))
+            .collect();
+        if baked.len() < MIN_BAKED { Vec::new() } else { baked }
     }
-    let baked: Vec<InstanceId> = instances
-        .iter()
-        .enumerate()
-        .filter(|(_, i)| {
-            i.world_from_object == Affine3A::IDENTITY
-                && uses[i.mesh.index()] == 1
-                && meshes[i.mesh.index()].intersector() == intersector
-                && i.world_bounds.is_valid()
-        })
-        .map(|(k, _)| InstanceId(k as u32))
-        .collect();
-    if baked.len() < MIN_BAKED { Vec::new() } else { baked }
 }
 
 impl RayView {
     /// The ray view of `instances` placing `meshes`, or `None` when nothing is baked.
     /// The merged BLAS is built with `params`, the ray TLAS with `tlas_params`.
     pub(crate) fn build(
-        meshes: &[Arc<TriangleBlas>],
-        instances: &[Instance],
+        placed: &Placements<'_>,
         params: &BuildParams,
         tlas_params: &BuildParams,
     ) -> Result<Option<Self>, BuildError> {
-        let baked = bakeable(meshes, instances);
-        let Some(intersector) = meshes.first().map(|m| m.intersector()) else { return Ok(None) };
+        let baked = placed.bakeable();
+        let Some(intersector) = placed.meshes.first().map(|m| m.intersector()) else { return Ok(None) };
         if baked.is_empty() {
             return Ok(None);
         }
-        let merged = merge(meshes, instances, baked, params, intersector)?;
+        let instances = placed.instances;
+        let merged = merge(placed.meshes, instances, baked, params, intersector)?;
         let entities = entities(&merged, instances);
         let bounds = entity_bounds(&entities, &merged, instances);
         let tlas = EntityTlas::build(&bounds, tlas_params)?;
@@ -258,20 +275,20 @@ impl RayView {
         Ok(Some(Self { merged, entities, tlas, tlas_wide, bounds }))
     }
 
-    /// Follows moved or replaced instances: when the same instances are still baked (so
-    /// they have not moved: a baked instance has the identity transform) and `rebaked`
-    /// is false, the merged BLAS stays and the ray TLAS is updated over the kept
-    /// instances' new boxes as `policy` says; otherwise the view is built again.
+    /// Follows moved or replaced instances: when the same instances are still baked, as
+    /// they were merged, and `rebaked` (a baked mesh's triangles moved) is false, the
+    /// merged BLAS stays and the ray TLAS is updated over the kept instances' new boxes as
+    /// `policy` says; otherwise the view is built again.
     pub(crate) fn follow(
         view: Option<Self>,
-        meshes: &[Arc<TriangleBlas>],
-        instances: &[Instance],
+        placed: &Placements<'_>,
         params: &BuildParams,
         tlas_params: &BuildParams,
         policy: crate::UpdatePolicy,
         rebaked: bool,
     ) -> Result<Option<Self>, crate::UpdateError> {
-        let baked = bakeable(meshes, instances);
+        let baked = placed.bakeable();
+        let instances = placed.instances;
         match view {
             Some(mut view) if !rebaked && view.merged.holds(&baked, instances) => {
                 let entities = entities(&view.merged, instances);
@@ -284,7 +301,7 @@ impl RayView {
                 (view.entities, view.bounds) = (entities, bounds);
                 Ok(Some(view))
             }
-            _ => Ok(Self::build(meshes, instances, params, tlas_params)?),
+            _ => Ok(Self::build(placed, params, tlas_params)?),
         }
     }
 
@@ -309,9 +326,16 @@ fn merge(
     let mut starts = Vec::with_capacity(baked.len() + 1);
     for id in &baked {
         starts.push(triangles.len() as u32);
-        let mesh = &meshes[instances[id.index()].mesh.index()];
-        triangles
-            .extend((0..mesh.triangle_count() as u32).map(|t| mesh.triangle(t).copied().unwrap_or(LEFT_OUT)));
+        let instance = &instances[id.index()];
+        let mesh = &meshes[instance.mesh.index()];
+        let m = instance.world_from_object;
+        // The identity keeps the mesh's own bits (a product by it can turn -0 into +0).
+        let identity = m == Affine3A::IDENTITY;
+        triangles.extend((0..mesh.triangle_count() as u32).map(|t| match mesh.triangle(t) {
+            Some(tri) if identity => *tri,
+            Some(tri) => tri.transformed(&m),
+            None => LEFT_OUT,
+        }));
     }
     starts.push(total32);
     let mut buckets = Vec::with_capacity(total.div_ceil(BUCKET as usize));
@@ -324,7 +348,8 @@ fn merge(
     }
     let blas = TriangleBlas::from_triangles(&triangles, params)?.with_intersector(intersector);
     let meshes = baked.iter().map(|id| instances[id.index()].mesh).collect();
-    Ok(Merged { bounds: blas.bounds(), blas, instances: baked, meshes, starts, buckets })
+    let transforms = baked.iter().map(|id| instances[id.index()].world_from_object).collect();
+    Ok(Merged { bounds: blas.bounds(), blas, instances: baked, meshes, transforms, starts, buckets })
 }
 
 /// The ray TLAS's entities: the merged BLAS first, then the instances not baked.

@@ -1,6 +1,6 @@
 //! Collecting meshes and instances into a scene.
 
-use super::baked::RayView;
+use super::baked::{Placements, RayView};
 use super::{Instance, InstanceId, MeshId, Scene};
 use crate::bvh::{BuildError, BuildParams, WideBvh};
 use crate::triangle::{Intersector, Triangle};
@@ -64,11 +64,11 @@ impl SceneBuilder {
         self
     }
 
-    /// Whether the instances placed with the identity transform, each of a mesh no other
-    /// instance places, are merged into one BLAS for the ray queries (yes by default; see
-    /// [`Scene::baked_instances`]). The merged BLAS is built once more when those
-    /// instances change (one moves away from the identity, one comes or goes, or its
-    /// mesh is refitted): pass `false` for a scene whose objects move every frame.
+    /// Whether the instances each of a mesh no other instance places are merged into one
+    /// BLAS for the ray queries (yes by default; see [`Scene::baked_instances`]). An
+    /// update that moves a baked instance, or refits its mesh, builds the merged BLAS once
+    /// more without it (it stays instanced from then on); [`Scene::set_instances`] merges
+    /// afresh. Pass `false` for a scene whose objects all move, to skip the merge.
     pub fn with_baking(mut self, bake: bool) -> Self {
         self.bake = bake;
         self
@@ -113,8 +113,10 @@ impl SceneBuilder {
         let bounds: Vec<Aabb3> = self.instances.iter().map(|i| i.world_bounds).collect();
         let tlas = EntityTlas::build(&bounds, &self.tlas_params)?;
         let tlas_wide = WideBvh::from_bvh(tlas.bvh());
+        let moved = vec![false; self.instances.len()];
         let rays = if self.bake {
-            RayView::build(&self.meshes, &self.instances, &self.params, &self.tlas_params)?
+            let placed = Placements { meshes: &self.meshes, instances: &self.instances, moved: &moved };
+            RayView::build(&placed, &self.params, &self.tlas_params)?
         } else {
             None
         };
@@ -127,6 +129,7 @@ impl SceneBuilder {
             bounds,
             rays,
             bake: self.bake,
+            moved,
             blas_params: self.params,
         })
     }

@@ -26,7 +26,7 @@ use crate::query::shape_queries;
 use crate::triangle::Triangle;
 use crate::update::{UpdateAction, UpdateError, UpdatePolicy, UpdateReport};
 use crate::{Aabb3, EntityTlas, TriangleBlas};
-use baked::RayView;
+use baked::{Placements, RayView};
 use glam::Affine3A;
 use std::sync::Arc;
 
@@ -73,6 +73,9 @@ pub struct Scene {
     rays: Option<RayView>,
     /// Whether the scene bakes (the builder's [`SceneBuilder::with_baking`]).
     bake: bool,
+    /// By instance: moved by an update since placed, and so never baked again (see
+    /// [`Self::update_instances`]).
+    moved: Vec<bool>,
     /// What a merged BLAS is built with.
     blas_params: BuildParams,
 }
@@ -93,6 +96,10 @@ impl Scene {
     /// The count must stay the same ([`UpdateError::CountMismatch`] otherwise): a
     /// transform alone cannot say which mesh a new instance places. Instances that come
     /// and go: [`Self::set_instances`].
+    ///
+    /// An instance whose transform changes leaves the merged BLAS of
+    /// [`Self::baked_instances`] for good: the first update that moves baked instances
+    /// builds that BLAS once more without them, later ones only follow the TLAS.
     pub fn update_instances(
         &mut self,
         world_from_object: &[Affine3A],
@@ -105,7 +112,8 @@ impl Scene {
                 built: self.instances.len(),
             });
         }
-        for (instance, &m) in self.instances.iter_mut().zip(world_from_object) {
+        for ((instance, &m), moved) in self.instances.iter_mut().zip(world_from_object).zip(&mut self.moved) {
+            *moved |= instance.world_from_object.to_cols_array() != m.to_cols_array();
             *instance = Instance::new(instance.mesh, m, self.meshes[instance.mesh.index()].bounds());
         }
         self.update_tlas_and_rays(policy, false)
@@ -146,11 +154,13 @@ impl Scene {
             .map(|&(mesh, m)| Instance::new(mesh, m, self.meshes[mesh.index()].bounds()))
             .collect();
         let (instances, bounds) = (std::mem::replace(&mut self.instances, placed), self.bounds.clone());
+        // New placements: none has moved yet.
+        let moved = std::mem::replace(&mut self.moved, vec![false; self.instances.len()]);
         self.bounds.resize(self.instances.len(), Aabb3::EMPTY);
         let report = self.update_tlas_and_rays(policy, false);
         if report.is_err() {
             // The TLAS is as it was (a failed build changes nothing): so are the instances.
-            (self.instances, self.bounds) = (instances, bounds);
+            (self.instances, self.bounds, self.moved) = (instances, bounds, moved);
         }
         report
     }
@@ -172,6 +182,8 @@ impl Scene {
         for (k, instance) in self.instances.iter_mut().enumerate().filter(|(_, i)| i.mesh == mesh) {
             *instance = Instance::new(mesh, instance.world_from_object, object_bounds);
             rebaked |= self.rays.as_ref().is_some_and(|r| r.bakes(InstanceId(k as u32)));
+            // A mesh refitted once is likely refitted again: it is kept instanced.
+            self.moved[k] = true;
         }
         self.update_tlas_and_rays(policy, rebaked)
     }
@@ -188,15 +200,8 @@ impl Scene {
         let view = self.rays.take();
         if self.bake {
             let tlas_params = *self.tlas.bvh().params();
-            self.rays = RayView::follow(
-                view,
-                &self.meshes,
-                &self.instances,
-                &self.blas_params,
-                &tlas_params,
-                policy,
-                rebaked,
-            )?;
+            let placed = Placements { meshes: &self.meshes, instances: &self.instances, moved: &self.moved };
+            self.rays = RayView::follow(view, &placed, &self.blas_params, &tlas_params, policy, rebaked)?;
         }
         Ok(report)
     }
@@ -274,12 +279,15 @@ impl Scene {
         self.blas_builds
     }
 
-    /// Instances whose triangles the ray queries read from one merged BLAS: those placed
-    /// with the identity transform, each of a mesh no other instance places (an OBJ's
-    /// objects, a glTF's untransformed nodes), when there are at least two. A ray then
-    /// walks one tree where it walked the TLAS and a BLAS per object whose box it
-    /// crossed; hits name the instance, mesh and input triangle as before, with the same
-    /// bits. 0 when nothing is baked, or with [`SceneBuilder::with_baking`]`(false)`.
+    /// Instances whose triangles the ray queries read from one merged BLAS, carried into
+    /// the world: those of a mesh no other instance places (an OBJ's objects, a glTF's
+    /// nodes of meshes used once), not moved by an update since placed, when there are at
+    /// least two. A ray then walks one tree where it walked the TLAS and a BLAS per
+    /// object whose box it crossed. Hits name the instance, mesh and input triangle as
+    /// before; placed with the identity transform, a hit has the same bits, otherwise it
+    /// is the hit on the world triangle [`Self::triangle`] gives (within rounding of the
+    /// object-space hit). 0 when nothing is baked, or with
+    /// [`SceneBuilder::with_baking`]`(false)`.
     ///
     /// ```
     /// use accel_core::{Affine3A, BuildParams, Ray, SceneBuilder, Vec3};

@@ -55,14 +55,11 @@ impl Scene {
         if !ray.is_valid() {
             return None;
         }
-        let records = T::RECORDS_NODES || B::RECORDS_NODES;
-        if let Some(target) = self.lone_target(self.ray_view(records)) {
+        // A plain query meeting one BLAS only walks it without the TLAS above; walks that
+        // count or record walk the whole structure they describe.
+        let lone = if T::COUNTS || B::COUNTS { None } else { self.lone_target(self.ray_view(false)) };
+        if let Some(target) = lone {
             let local = target.local_ray(ray);
-            // No TLAS node is visited, but one BLAS is entered.
-            tlas_stats.candidate();
-            if let Some(id) = target.instance() {
-                blas_stats.instance(id);
-            }
             let blas = target.blas();
             let hit = if ANY {
                 blas.any_hit_with_stats(&local, blas_stats)

@@ -19,11 +19,12 @@ pub trait SceneTraversalStats {
 /// figures, `SceneStats<NodeRecorder, NodeRecorder>` to record which nodes of which
 /// instance a walk entered, `SceneStats<NoStats, NoStats>` for nothing.
 ///
-/// A ray walk that meets one BLAS only — a scene of one instance, or one whose instances
-/// are all [baked](crate::Scene::baked_instances) — walks no TLAS node: its TLAS counts
-/// one candidate and nothing else. A walk that records its nodes walks the instances,
-/// never the merged BLAS of baked ones (the nodes it names are those of the user's
-/// BVHs), so in a baked scene its counts are those of the instance walk.
+/// A walk that counts walks the structure the plain query reads: in a scene with
+/// [baked](crate::Scene::baked_instances) instances, the TLAS over the merged BLAS and the
+/// kept instances (the plain query skips that TLAS when it holds the merged BLAS alone,
+/// as it skips a one-instance scene's). A walk that records its nodes walks the instances,
+/// never the merged BLAS (the nodes it names are those of the user's BVHs), so in a baked
+/// scene its counts are those of the instance walk.
 ///
 /// ```
 /// use accel_core::{Affine3A, BuildParams, NodeRecorder, Ray, SceneBuilder, SceneStats, Vec3};
