@@ -263,7 +263,6 @@ impl TriangleBlas {
     /// triangle test is chosen here, once per ray, so that each compiled walk holds one
     /// leaf test: two in one function made the compiler inline neither leaf test.
     #[inline]
-    #[allow(unsafe_code)]
     fn find<const ANY: bool, S: TraversalStats>(
         &self,
         ray: &Ray,
@@ -272,6 +271,30 @@ impl TriangleBlas {
         if !ray.is_valid() {
             return None;
         }
+        self.find_valid::<ANY, S>(ray, stats)
+    }
+
+    /// [`Self::closest_hit_with_stats`] (or with `ANY` the any-hit) of a ray the caller
+    /// has found [valid](Ray::is_valid): a scene that checked a world ray hands it on
+    /// without a second check.
+    #[inline]
+    pub(crate) fn hit_of_valid<const ANY: bool, S: TraversalStats>(
+        &self,
+        ray: &Ray,
+        stats: &mut S,
+    ) -> Option<Hit> {
+        debug_assert!(ray.is_valid());
+        self.find_valid::<ANY, S>(ray, stats).map(|found| self.hit_at(found))
+    }
+
+    /// [`Self::find`] of a valid ray.
+    #[inline]
+    #[allow(unsafe_code)]
+    fn find_valid<const ANY: bool, S: TraversalStats>(
+        &self,
+        ray: &Ray,
+        stats: &mut S,
+    ) -> Option<(TriangleHit, FoundAt)> {
         #[cfg(target_arch = "x86_64")]
         if let Some(avx) = Avx::detect() {
             // SAFETY: `avx` proves that this CPU runs the AVX instructions the walk is

@@ -36,7 +36,7 @@ const LEFT_OUT: Triangle = Triangle::new(Vec3::NAN, Vec3::NAN, Vec3::NAN);
 #[derive(Clone, Debug)]
 pub(crate) struct Merged {
     pub(crate) blas: TriangleBlas,
-    /// The BLAS's bounds (world space: the instances are placed as they are).
+    /// The BLAS's bounds (in world space, as its triangles are).
     bounds: Aabb3,
     /// The baked instances, in instance order, and the meshes and transforms they placed
     /// when merged.
@@ -81,6 +81,14 @@ impl Merged {
             })
     }
 
+    /// A hit on the merged BLAS as the user's: instance, mesh and input triangle.
+    #[inline(always)]
+    pub(crate) fn scene_hit(&self, hit: Hit, instances: &[Instance]) -> SceneHit {
+        let (instance, triangle) = self.locate(hit.triangle);
+        let mesh = instances[instance.index()].mesh;
+        SceneHit { instance, mesh, hit: Hit { triangle, ..hit } }
+    }
+
     /// Baked instances.
     pub(crate) fn instance_count(&self) -> usize {
         self.instances.len()
@@ -93,16 +101,6 @@ pub(crate) enum RayTarget<'a> {
     Instance { id: InstanceId, instance: &'a Instance, mesh: &'a TriangleBlas },
     /// The merged BLAS, walked in world space.
     Merged { merged: &'a Merged, instances: &'a [Instance] },
-}
-
-impl Merged {
-    /// A hit on the merged BLAS as the user's: instance, mesh and input triangle.
-    #[inline(always)]
-    pub(crate) fn scene_hit(&self, hit: Hit, instances: &[Instance]) -> SceneHit {
-        let (instance, triangle) = self.locate(hit.triangle);
-        let mesh = instances[instance.index()].mesh;
-        SceneHit { instance, mesh, hit: Hit { triangle, ..hit } }
-    }
 }
 
 impl RayTarget<'_> {
@@ -127,9 +125,18 @@ impl RayTarget<'_> {
     /// The world ray `ray` in the BLAS's space.
     #[inline(always)]
     pub(crate) fn local_ray(&self, ray: &Ray) -> Ray {
+        self.object_ray(ray).unwrap_or(*ray)
+    }
+
+    /// The world ray `ray` carried into the BLAS's space, or `None` where that space is the
+    /// world (the merged BLAS, an instance placed with the identity).
+    #[inline(always)]
+    pub(crate) fn object_ray(&self, ray: &Ray) -> Option<Ray> {
         match self {
-            RayTarget::Instance { instance, .. } => instance.object_ray(ray),
-            RayTarget::Merged { .. } => *ray,
+            RayTarget::Instance { instance, .. } if instance.object_from_world != Affine3A::IDENTITY => {
+                Some(instance.object_ray(ray))
+            }
+            _ => None,
         }
     }
 

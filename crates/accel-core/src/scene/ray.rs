@@ -59,12 +59,12 @@ impl Scene {
         // count or record walk the whole structure they describe.
         let lone = if T::COUNTS || B::COUNTS { None } else { self.lone_target(self.ray_view(false)) };
         if let Some(target) = lone {
-            let local = target.local_ray(ray);
             let blas = target.blas();
-            let hit = if ANY {
-                blas.any_hit_with_stats(&local, blas_stats)
-            } else {
-                blas.closest_hit_with_stats(&local, blas_stats)
+            let hit = match target.object_ray(ray) {
+                // The world ray as it is: checked above.
+                None => blas.hit_of_valid::<ANY, B>(ray, blas_stats),
+                Some(local) if ANY => blas.any_hit_with_stats(&local, blas_stats),
+                Some(local) => blas.closest_hit_with_stats(&local, blas_stats),
             };
             return hit.map(|hit| target.scene_hit(hit));
         }
@@ -74,6 +74,19 @@ impl Scene {
             // compiled with.
             return unsafe { self.walk_instances_avx::<ANY, T, B>(avx, ray, tlas_stats, blas_stats) };
         }
+        self.walk_instances_portable::<ANY, T, B>(ray, tlas_stats, blas_stats)
+    }
+
+    /// [`Self::walk_instances_with`] on the portable lane test, in a function of its own:
+    /// inlined, its frame (the walk's fixed stack) would be set up by every call of
+    /// `walk_instances`, the one-BLAS shortcut's included.
+    #[inline(never)]
+    fn walk_instances_portable<const ANY: bool, T: TraversalStats, B: TraversalStats>(
+        &self,
+        ray: &Ray,
+        tlas_stats: &mut T,
+        blas_stats: &mut B,
+    ) -> Option<SceneHit> {
         self.walk_instances_with::<ANY, T, B, WideRayTest>((), ray, tlas_stats, blas_stats)
     }
 
