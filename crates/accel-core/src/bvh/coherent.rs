@@ -200,7 +200,8 @@ pub(crate) struct LeafStep<'a> {
     near: [[f32; WIDTH]; MAX_PACKET],
 }
 
-/// The most rays a packet holds: the batches' sixteen (a [`LeafStep`] keeps per-ray lanes for this many).
+/// The most rays a packet holds (a [`LeafStep`] keeps per-ray lanes for this many): the
+/// batches hand their rays over this many at a time.
 pub(crate) const MAX_PACKET: usize = 16;
 
 impl LeafStep<'_> {

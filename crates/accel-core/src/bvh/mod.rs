@@ -24,7 +24,7 @@ pub use stats::{BvhStats, NoStats, NodeRecorder, NodeVisit, QueryStats, Traversa
 
 pub use validate::ValidationError;
 
-pub(crate) use coherent::{Frustum, PacketRays};
+pub(crate) use coherent::{Frustum, MAX_PACKET, PacketRays};
 #[cfg(target_arch = "x86_64")]
 pub(crate) use lanes_avx::{Avx, AvxRayTest};
 pub(crate) use traverse::OverlapWalker;

@@ -10,10 +10,10 @@
 
 use crate::{Aabb3, Hit, Ray, Scene, SceneHit, TriangleBlas, parallel};
 
-/// Rays walked together as one packet: a 4 × 4 tile of camera rays. Measured against 8,
-/// 32 (8 × 4) and 64 (8 × 8) on primary rays of four real scenes: 16 is fastest on each
-/// (see docs/PERFORMANCE.md).
-pub(crate) const PACKET_RAYS: usize = 16;
+/// Rays walked together as one packet: a 4 × 4 tile of camera rays, as many as the packet
+/// walk holds. Measured against 8, 32 (8 × 4) and 64 (8 × 8) on primary rays of four real
+/// scenes: 16 is fastest on each (see docs/PERFORMANCE.md).
+pub(crate) const PACKET_RAYS: usize = crate::bvh::MAX_PACKET;
 
 /// Fewer rays than this (of a packet carried into an instance) are walked one by one: the
 /// packet's set-up costs more than it saves.
