@@ -21,6 +21,9 @@ const RAY_SCENES: &[&str] = &[
     "gltf/BrainStem/BrainStem.gltf",
     "gltf/SciFiHelmet/SciFiHelmet.gltf",
     "gltf/Fox/Fox.glb",
+    // Three meshes each placed once under node transforms: merged into one BLAS in world
+    // space, which validate's twin tests there too.
+    "gltf/Lantern/Lantern.gltf",
 ];
 
 /// Closest hits of `rays` by obvhs's BVH2 over the scene's world-space triangles:

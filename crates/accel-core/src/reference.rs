@@ -276,12 +276,43 @@ pub struct Scene<'a> {
     meshes: &'a [Vec<Triangle>],
     instances: &'a [Instance],
     intersector: Intersector,
+    /// The scene whose baked instances the ray twins test in world space.
+    baked_by: Option<&'a crate::Scene>,
 }
 
 impl<'a> Scene<'a> {
     /// The twin of a scene of `meshes` placed by `instances`, every mesh with `intersector`.
     pub fn new(meshes: &'a [Vec<Triangle>], instances: &'a [Instance], intersector: Intersector) -> Self {
-        Self { meshes, instances, intersector }
+        Self { meshes, instances, intersector, baked_by: None }
+    }
+
+    /// The same twin, whose ray queries test the instances `scene` bakes
+    /// ([`crate::Scene::is_baked`]) as its ray queries do: each triangle carried into the
+    /// world (an identity placement keeps its bits), the world ray as it is. Without it,
+    /// every instance is tested in object space, which answers a baked instance within
+    /// rounding, not bit for bit.
+    pub fn with_baked(self, scene: &'a crate::Scene) -> Self {
+        Self { baked_by: Some(scene), ..self }
+    }
+
+    /// Instance `id`'s hit of world ray `ray` (closest, or with `ANY` the first in
+    /// triangle order), tested where the scene tests it.
+    fn instance_hit<const ANY: bool>(
+        &self,
+        id: InstanceId,
+        instance: &Instance,
+        mesh: &TriangleBlas<'_>,
+        ray: &Ray,
+    ) -> Option<Hit> {
+        let baked = self.baked_by.is_some_and(|s| s.is_baked(id));
+        let m = instance.world_from_object;
+        if baked && m != Affine3A::IDENTITY {
+            let world: Vec<Triangle> = mesh.triangles.iter().map(|t| t.transformed(&m)).collect();
+            let twin = TriangleBlas::new(&world, self.intersector);
+            return if ANY { twin.any_hit(ray) } else { twin.closest_hit(ray) };
+        }
+        let local = instance.object_ray(ray);
+        if ANY { mesh.any_hit(&local) } else { mesh.closest_hit(&local) }
     }
 
     /// The placed instances with their ids and mesh twins.
@@ -345,9 +376,9 @@ impl<'a> Scene<'a> {
         }
         let mut best: Option<SceneHit> = None;
         for (id, instance, mesh) in self.placed() {
-            let mut local = instance.object_ray(ray);
-            local.t_max = best.map_or(ray.t_max, |b| b.hit.t);
-            if let Some(hit) = mesh.closest_hit(&local) {
+            let mut within = *ray;
+            within.t_max = best.map_or(ray.t_max, |b| b.hit.t);
+            if let Some(hit) = self.instance_hit::<false>(id, instance, &mesh, &within) {
                 best = Some(SceneHit { instance: id, mesh: instance.mesh, hit });
             }
         }
@@ -361,7 +392,7 @@ impl<'a> Scene<'a> {
             return None;
         }
         self.placed().find_map(|(id, instance, mesh)| {
-            mesh.any_hit(&instance.object_ray(ray)).map(|hit| SceneHit {
+            self.instance_hit::<true>(id, instance, &mesh, ray).map(|hit| SceneHit {
                 instance: id,
                 mesh: instance.mesh,
                 hit,

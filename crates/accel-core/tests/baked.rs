@@ -10,7 +10,7 @@ mod common;
 
 use accel_core::{
     Affine3A, BuildParams, Intersector, MeshId, NodeRecorder, Ray, Scene, SceneBuilder, SceneHit, SceneStats,
-    Triangle, UpdatePolicy, Vec3,
+    Triangle, UpdatePolicy, Vec3, reference,
 };
 use glam::Quat;
 use proptest::prelude::*;
@@ -165,6 +165,28 @@ fn check(baked: &Scene, instanced: &Scene, rays: &[Ray]) -> Result<(), TestCaseE
     Ok(())
 }
 
+/// `scene` against its brute-force twin testing baked instances in world space
+/// ([`reference::Scene::with_baked`]): the same triangle gives the same `t`, `u` and `v`,
+/// bit for bit; another is a tie within the triangle test's rounding; a miss on either
+/// side only where rounding decides (a grazing hit, or one at an end of the ray's range).
+fn against_twin(scene: &Scene, meshes: &[Vec<Triangle>], rays: &[Ray]) -> Result<(), TestCaseError> {
+    let intersector = scene.meshes().first().map_or(Intersector::default(), |m| m.intersector());
+    let twin = reference::Scene::new(meshes, scene.instances(), intersector).with_baked(scene);
+    for ray in rays {
+        let (got, want) = (scene.closest_hit(ray), twin.closest_hit(ray));
+        match (got, want) {
+            (Some(g), Some(w)) if (g.instance, g.hit.triangle) == (w.instance, w.hit.triangle) => {
+                prop_assert_eq!(g, w, "{:?}", ray);
+            }
+            _ => same(scene, ray, got, want)?,
+        }
+        if scene.any_hit(ray).is_some() != twin.any_hit(ray).is_some() {
+            same(scene, ray, scene.any_hit(ray), twin.any_hit(ray))?;
+        }
+    }
+    Ok(())
+}
+
 /// Random rays, and 4 × 4 tiles of nearly parallel rays (which the batch walks as packets).
 fn rays() -> impl Strategy<Value = Vec<Ray>> {
     let tile = (common::point(), common::direction()).prop_map(|(eye, d)| {
@@ -201,6 +223,8 @@ proptest! {
         let mut moved = vec![false; placements.len()];
         prop_assert_eq!(baked.baked_instances(), expected_baked(&world, &placements, &moved));
         check(&baked, &instanced, &rays)?;
+        let meshes: Vec<Vec<Triangle>> = world.iter().map(|(tris, _)| tris.clone()).collect();
+        against_twin(&baked, &meshes, &rays)?;
 
         // Some instances move: they leave the merged BLAS for good.
         if !placements.is_empty() {
@@ -221,6 +245,7 @@ proptest! {
                 }
                 prop_assert_eq!(baked.baked_instances(), expected_baked(&world, &placements, &moved));
                 check(&baked, &instanced, &rays)?;
+                against_twin(&baked, &meshes, &rays)?;
             }
         }
 
@@ -232,6 +257,7 @@ proptest! {
         let mut moved = vec![false; new.len()];
         prop_assert_eq!(baked.baked_instances(), expected_baked(&world, &new, &moved));
         check(&baked, &instanced, &rays)?;
+        against_twin(&baked, &meshes, &rays)?;
 
         // A mesh's triangles move: its instance is kept instanced from then on.
         let shifted: Vec<Triangle> = world[0].0.iter().map(|t| {

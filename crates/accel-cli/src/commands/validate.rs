@@ -203,7 +203,9 @@ pub fn run(args: &ValidateArgs, budget: &mut Budget) -> Result<ExitCode> {
 
     let mut closest = sampled("closest hit vs brute force");
     for (ray, got) in sample_rays.iter().zip(&traced.hits) {
-        let want = reference::Scene::new(&meshes, scene.instances(), intersector).closest_hit(ray);
+        // The twin tests the instances the scene bakes where its rays meet them: in world space.
+        let want =
+            reference::Scene::new(&meshes, scene.instances(), intersector).with_baked(scene).closest_hit(ray);
         closest.count(compare_hits(*got, want, tolerance(ray, want.map_or(0.0, |w| w.hit.t)), ray));
     }
     checks.push(closest);
@@ -211,7 +213,10 @@ pub fn run(args: &ValidateArgs, budget: &mut Budget) -> Result<ExitCode> {
     let mut any = sampled("any hit vs brute force");
     for ray in sample_rays {
         let got = scene.any_hit(ray).is_some();
-        let want = reference::Scene::new(&meshes, scene.instances(), intersector).any_hit(ray).is_some();
+        let want = reference::Scene::new(&meshes, scene.instances(), intersector)
+            .with_baked(scene)
+            .any_hit(ray)
+            .is_some();
         let outcome = if got == want {
             Outcome::Agree
         } else {
@@ -869,7 +874,7 @@ fn packet_checks(
     let (mut closest, mut any) = (vec![None; rays.len()], vec![None; rays.len()]);
     scene.closest_hit_batch(rays, &mut closest);
     scene.any_hit_batch(rays, &mut any);
-    let twin = reference::Scene::new(meshes, scene.instances(), intersector);
+    let twin = reference::Scene::new(meshes, scene.instances(), intersector).with_baked(scene);
     for ((ray, got), got_any) in rays.iter().zip(&closest).zip(&any) {
         let want = twin.closest_hit(ray);
         let same_as_single =

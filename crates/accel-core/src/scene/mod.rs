@@ -307,6 +307,14 @@ impl Scene {
         self.rays.as_ref().map_or(0, |r| r.merged.instance_count())
     }
 
+    /// Whether the ray queries read instance `id`'s triangles from the merged BLAS of
+    /// [`Self::baked_instances`], in world space (so that a brute-force twin answers them
+    /// bit for bit only when it tests them there too:
+    /// [`reference::Scene::with_baked`](crate::reference::Scene::with_baked)).
+    pub fn is_baked(&self, id: InstanceId) -> bool {
+        self.rays.as_ref().is_some_and(|r| r.bakes(id))
+    }
+
     /// Bytes held by the merged BLAS of [`Self::baked_instances`] (0 without one): memory
     /// on top of the meshes' own BLASes.
     pub fn merged_bytes(&self) -> usize {
