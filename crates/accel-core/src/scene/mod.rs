@@ -34,7 +34,9 @@ use std::sync::Arc;
 /// step asks about.
 ///
 /// Rays: [`Self::closest_hit`] and [`Self::any_hit`] (world rays, carried into each
-/// instance's object space), and [`Self::trace_path`] for curved rays. Shapes: every
+/// instance's object space; the meshes placed once are merged into one BLAS in world
+/// space, see [`Self::baked_instances`]), their batches, and [`Self::trace_path`] for
+/// curved rays. Shapes: every
 /// [`Shape`](crate::Shape) in the three forms ([`Self::query`], [`Self::for_each`],
 /// [`Self::iter`]), answered with the world's triangles as [`SceneTriangle`]s — exact
 /// tests on each triangle carried into world space. Each has a `_with_stats` twin that
