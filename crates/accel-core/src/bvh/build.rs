@@ -54,11 +54,11 @@ pub struct BuildParams {
     pub reinsertion_passes: u32,
     /// With no reinsertion passes: a probing round over the worst-placed hundredth of the
     /// nodes, then one full round when that lowered the SAH cost by 1% or more. Meshes that
-    /// top-down SAH splits well keep their tree exactly as built (the probe costs about a
-    /// tenth of the build: bunny 28.1 → 32.1 ms, a 10k-box TLAS 3.6 → 4.8 ms); scenes
-    /// where it goes wrong — the kitchen's walls, floors and furniture — get most of a
-    /// reinsertion round's gain (SAH cost 54.4 → 44.9). Per-frame rebuilds that want the
-    /// cheapest SAH tree turn it off.
+    /// top-down SAH splits well keep their tree exactly as built and pay for the probe
+    /// alone, about a tenth of the build; scenes where it goes wrong (walls, floors and
+    /// furniture in one room) get most of a reinsertion round's gain. The figures are in
+    /// the repository's `docs/PERFORMANCE.md`. Per-frame rebuilds that want the cheapest
+    /// SAH tree turn it off.
     pub reinsertion_probe: bool,
 }
 
