@@ -221,8 +221,6 @@ pub(crate) struct RayView {
     entities: Vec<u32>,
     pub(crate) tlas: EntityTlas,
     pub(crate) tlas_wide: WideBvh,
-    /// The entities' world boxes, by entity.
-    bounds: Vec<Aabb3>,
 }
 
 /// What decides which instances are baked.
@@ -279,7 +277,7 @@ impl RayView {
         let bounds = entity_bounds(&entities, &merged, instances);
         let tlas = EntityTlas::build(&bounds, tlas_params)?;
         let tlas_wide = WideBvh::from_bvh(tlas.bvh());
-        Ok(Some(Self { merged, entities, tlas, tlas_wide, bounds }))
+        Ok(Some(Self { merged, entities, tlas, tlas_wide }))
     }
 
     /// Follows moved or replaced instances: when the same instances are still baked, as
@@ -305,7 +303,7 @@ impl RayView {
                     crate::UpdateAction::Refitted => view.tlas_wide.refit_from(view.tlas.bvh()),
                     _ => view.tlas_wide = WideBvh::from_bvh(view.tlas.bvh()),
                 }
-                (view.entities, view.bounds) = (entities, bounds);
+                view.entities = entities;
                 Ok(Some(view))
             }
             _ => Ok(Self::build(placed, params, tlas_params)?),
