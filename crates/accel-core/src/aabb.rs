@@ -15,7 +15,8 @@ use glam::Vec3;
 /// assert!(b.contains_point(Vec3::new(0.5, 1.0, 3.0)));
 /// assert_eq!(b.surface_area(), 2.0 * (1.0 * 2.0 + 2.0 * 3.0 + 3.0 * 1.0));
 /// ```
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C)]
 pub struct Aabb3 {
     /// Lower corner.
     pub min: Vec3,

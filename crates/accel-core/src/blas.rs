@@ -6,9 +6,12 @@ use crate::bvh::{
     BuildError, BuildParams, Bvh, Frustum, LaneTest, NO_SOURCE, NoStats, PacketRays, TraversalStats, WideBvh,
     WideRayTest,
 };
+use crate::file::Slab;
 use crate::packet::{LeafTest, PacketRay, TrianglePacket, WatertightPacketRay};
 #[cfg(target_arch = "x86_64")]
 use crate::packet_avx::{PacketRay8, WatertightPacketRay8};
+
+mod stored;
 use crate::parallel;
 use crate::query::{MIN_PACKET_RAYS, PACKET_RAYS, coherent};
 use crate::query::{
@@ -72,14 +75,14 @@ pub struct TriangleBlas {
     wide: WideBvh,
     /// The triangles again, four to a packet in the wide view's leaf order, for its
     /// Möller–Trumbore leaf test (rewritten by every refit).
-    packets: Vec<TrianglePacket>,
+    packets: Slab<TrianglePacket>,
     /// Per packet lane, the input id of its triangle (`NO_SOURCE` for padding): one load
     /// from a hit to its id.
-    packet_ids: Vec<[u32; 4]>,
-    triangles: Vec<Triangle>,
+    packet_ids: Slab<[u32; 4]>,
+    triangles: Slab<Triangle>,
     /// Per input id, the slot of its triangle (`NO_SOURCE` for an excluded one): how
     /// [`TriangleBlas::triangle`] answers in the user's order.
-    slot_of: Vec<u32>,
+    slot_of: Slab<u32>,
     intersector: Intersector,
 }
 
@@ -119,7 +122,15 @@ impl TriangleBlas {
         for (slot, &id) in bvh.indices().iter().enumerate() {
             slot_of[id as usize] = slot as u32;
         }
-        Ok(Self { bvh, wide, packets, packet_ids, triangles, slot_of, intersector: Intersector::default() })
+        Ok(Self {
+            bvh,
+            wide,
+            packets: packets.into(),
+            packet_ids: packet_ids.into(),
+            triangles: triangles.into(),
+            slot_of: slot_of.into(),
+            intersector: Intersector::default(),
+        })
     }
 
     /// Builds over an indexed mesh; an index past `vertices` is an error, not a panic.

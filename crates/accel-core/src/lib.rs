@@ -95,6 +95,7 @@ mod blas;
 mod bvh;
 mod dynamic;
 mod envelope;
+mod file;
 pub mod generate;
 mod packet;
 #[cfg(target_arch = "x86_64")]
@@ -117,6 +118,7 @@ pub use bvh::{
 };
 pub use dynamic::{DynamicError, DynamicQueryIter, DynamicTlas, EntityHandle, Rotations};
 pub use envelope::{Capsule, segment_box_distance_squared, segment_triangle_distance_squared};
+pub use file::{FORMAT_VERSION, FileError, FileKind};
 pub use glam::{Affine3A, Mat3, Mat4, Quat, Vec3};
 pub use query::{ClosestPoint, Nearest, QueryIter, QueryResult, Shape};
 pub use ray::Ray;

@@ -21,7 +21,7 @@ const EMPTY_LANE: Triangle = Triangle::new(glam::Vec3::NAN, glam::Vec3::NAN, gla
 /// are computed by each test, as the scalar tests compute them: the watertight test needs
 /// the corners themselves, so that triangles sharing an edge evaluate it from the same
 /// values.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C, align(16))]
 pub(crate) struct TrianglePacket {
     pub(crate) v0: [Vec4; 3],

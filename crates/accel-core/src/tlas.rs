@@ -1,11 +1,14 @@
 //! The entity TLAS: a BVH over entity boxes answering shape queries.
 
 use crate::bvh::{BuildError, BuildParams, Bvh, TraversalStats};
+use crate::file::Slab;
 use crate::query::{
     Placement, QueryIter, QueryResult, SliceSink, Slots, cross_leaf_pairs, self_leaf_pairs, shape_queries,
     slot_pairs, visit_slots,
 };
 use crate::update::{UpdateAction, UpdateError, UpdatePolicy, UpdateReport};
+
+mod stored;
 use crate::{Aabb3, Affine3A, NoStats, Shape};
 
 /// A BVH over entity bounding boxes (field entities and geometry instances alike, in one
@@ -42,7 +45,7 @@ use crate::{Aabb3, Affine3A, NoStats, Shape};
 pub struct EntityTlas {
     bvh: Bvh,
     /// Entity boxes in slot order, so leaves read them contiguously.
-    slot_bounds: Vec<Aabb3>,
+    slot_bounds: Slab<Aabb3>,
 }
 
 impl crate::query::iter_sealed::Sealed for EntityTlas {}

@@ -4,7 +4,7 @@ use crate::{Aabb3, Ray};
 use glam::{DVec3, Vec3};
 
 /// A triangle by its three corners.
-#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Default, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C)]
 pub struct Triangle {
     /// First corner; barycentric `u = v = 0` there.

@@ -369,8 +369,8 @@ pub(super) fn build(bounds: &[Aabb3], params: &BuildParams) -> Result<Bvh, Build
     // what the tree did not use.
     nodes.shrink_to_fit();
     let mut bvh = Bvh {
-        nodes,
-        indices,
+        nodes: nodes.into(),
+        indices: indices.into(),
         input_count: bounds.len() as u32,
         excluded,
         max_depth,

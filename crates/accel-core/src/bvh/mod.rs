@@ -12,6 +12,8 @@ mod ray_walk;
 mod refit;
 mod reinsert;
 mod stack;
+mod stored;
+pub(crate) use stored::{params_from_words, params_words};
 mod stats;
 mod traverse;
 mod validate;
@@ -31,6 +33,7 @@ pub(crate) use traverse::OverlapWalker;
 pub(crate) use wide::{LaneTest, NO_SOURCE, WideBvh, WideRayTest};
 
 use crate::Aabb3;
+use crate::file::Slab;
 
 /// Half the surface area in f64, for SAH sums and reinsertion costs: f32 products
 /// overflow for coordinates past 1e19.
@@ -60,8 +63,8 @@ pub const MAX_DEPTH: u32 = 64;
 /// ```
 #[derive(Clone, Debug, PartialEq)]
 pub struct Bvh {
-    nodes: Vec<BvhNode>,
-    indices: Vec<u32>,
+    nodes: Slab<BvhNode>,
+    indices: Slab<u32>,
     input_count: u32,
     excluded: u32,
     max_depth: u32,
@@ -157,4 +160,15 @@ impl Bvh {
             }
         }
     }
+}
+
+/// The sizes and alignments of the BVH types a file stores in place, and the wide
+/// node's shape: part of a file's layout fingerprint.
+pub(crate) fn stored_layout() -> [u64; 4] {
+    [
+        std::mem::size_of::<wide::WideNode>() as u64,
+        std::mem::align_of::<wide::WideNode>() as u64,
+        wide::WIDTH as u64,
+        wide::PACKET_LANES as u64,
+    ]
 }

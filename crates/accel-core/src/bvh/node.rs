@@ -10,7 +10,7 @@ use std::ops::Range;
 /// indices; a leaf has `left = -(leaf_start + 1)` (so `left < 0` marks a leaf) and
 /// `right = count`, naming `count` consecutive entries of the BVH's primitive array from
 /// `leaf_start`. Children are always stored after their parent.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C)]
 pub struct BvhNode {
     /// Lower corner of the node's bounds.

@@ -18,6 +18,7 @@
 use super::stack::FixedStack;
 use super::{Bvh, MAX_DEPTH, NodeKind, TraversalStats};
 use crate::Ray;
+use crate::file::Slab;
 use crate::ray::EXIT_SCALE;
 use glam::Vec4;
 use std::ops::Range;
@@ -54,7 +55,7 @@ const PARALLEL_COLLAPSE: u32 = u32::MAX;
 
 /// Up to `WIDTH` children, in lanes, aligned to cache lines. Empty lanes hold the empty
 /// box, which every ray misses.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C, align(64))]
 pub(crate) struct WideNode {
     /// Per axis, the lanes' `[min, max]` planes (four lanes per group), so that a ray picks
@@ -69,14 +70,18 @@ pub(crate) struct WideNode {
     pub(super) count: [u16; WIDTH],
     /// Bit `k` set: lane `k` is a leaf (the sign bits of `child`, kept ready).
     pub(super) leaf_lanes: u32,
+    /// Zeros to the cache line: padding spelt out, so that a node is plain bytes to
+    /// save and map.
+    pub(super) padding: [u32; 3],
 }
 
 impl WideNode {
-    const EMPTY: Self = Self {
+    pub(super) const EMPTY: Self = Self {
         planes: [[[Vec4::INFINITY; GROUPS], [Vec4::NEG_INFINITY; GROUPS]]; 3],
         child: [-1; WIDTH],
         count: [0; WIDTH],
         leaf_lanes: 0,
+        padding: [0; 3],
     };
 
     /// Lanes in use (those with a non-empty box), for statistics only.
@@ -104,28 +109,29 @@ impl WideNode {
 /// The wide nodes; node 0 is the root.
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct WideBvh {
-    pub(super) nodes: Vec<WideNode>,
+    pub(super) nodes: Slab<WideNode>,
     /// Per node and lane, the binary node it mirrors (for refits), or `NO_SOURCE`; kept
     /// apart so traversal loads only what it tests.
-    sources: Vec<[u32; WIDTH]>,
+    pub(super) sources: Slab<[u32; WIDTH]>,
     /// Per node, the binary inner node it was collapsed from (`NO_SOURCE` for a root that
     /// is a leaf), for walks that record the nodes they enter.
-    origins: Vec<u32>,
+    pub(super) origins: Slab<u32>,
     /// Per leaf packet, the binary slots in its lanes (`NO_SOURCE` pads a leaf's last one).
+    pub(super) packet_slots: Slab<[u32; PACKET_LANES]>,
+}
+
+/// A wide tree being collapsed from a binary one, in arrays that grow.
+struct Collapse {
+    nodes: Vec<WideNode>,
+    sources: Vec<[u32; WIDTH]>,
+    origins: Vec<u32>,
     packet_slots: Vec<[u32; PACKET_LANES]>,
 }
 
-impl WideBvh {
-    /// Collapses `bvh`: every wide node takes a binary node's children and keeps opening
-    /// the inner child of largest surface area until it holds `WIDTH`; a child with at most
-    /// [`RAY_LEAF_GATHER`] primitives below it is not opened but becomes one packet leaf.
-    pub(crate) fn from_bvh(bvh: &Bvh) -> Self {
-        Self::from_bvh_in_parts(bvh, PARALLEL_COLLAPSE)
-    }
-
-    /// [`Self::from_bvh`], collapsing the large children of subtrees of at least
+impl Collapse {
+    /// [`WideBvh::from_bvh`], collapsing the large children of subtrees of at least
     /// `parts_from` primitives as parts on rayon's threads (with the `parallel` feature).
-    fn from_bvh_in_parts(bvh: &Bvh, parts_from: u32) -> Self {
+    fn of(bvh: &Bvh, parts_from: u32) -> Self {
         let mut wide = Self::empty(bvh.nodes.len() / 2 + 1, bvh.indices.len() / 2 + 1);
         let below = primitives_below(bvh);
         if bvh.root().is_leaf() || below[0] as usize <= RAY_LEAF_GATHER {
@@ -199,10 +205,10 @@ impl WideBvh {
         }
         // Large subtrees are collapsed on other threads into parts of their own, appended
         // below in lane order: the nodes and packets the sequential walk makes, in its order.
-        let mut parts: Vec<Option<WideBvh>> = if below[binary as usize] >= parts_from {
+        let mut parts: Vec<Option<Collapse>> = if below[binary as usize] >= parts_from {
             crate::parallel::map_tasks(&kids[..n], |&kid| {
                 (opens(kid) && below[kid as usize] >= parts_from / 4).then(|| {
-                    let mut part = WideBvh::empty(0, 0);
+                    let mut part = Collapse::empty(0, 0);
                     part.collapse(bvh, below, kid, parts_from);
                     part
                 })
@@ -230,7 +236,7 @@ impl WideBvh {
 
     /// Appends a part collapsed on its own (its root is its node 0), shifting its child
     /// and packet indices past what this one holds; returns the index of its root.
-    fn append(&mut self, part: WideBvh) -> i32 {
+    fn append(&mut self, part: Collapse) -> i32 {
         let node_base = self.nodes.len() as i32;
         let packet_base = self.packet_slots.len() as i32;
         self.nodes.extend(part.nodes.into_iter().map(|mut node| {
@@ -281,6 +287,27 @@ impl WideBvh {
             }
         }
         (first, count)
+    }
+}
+
+impl WideBvh {
+    /// Collapses `bvh`: every wide node takes a binary node's children and keeps opening
+    /// the inner child of largest surface area until it holds `WIDTH`; a child with at most
+    /// [`RAY_LEAF_GATHER`] primitives below it is not opened but becomes one packet leaf.
+    pub(crate) fn from_bvh(bvh: &Bvh) -> Self {
+        Self::from_bvh_in_parts(bvh, PARALLEL_COLLAPSE)
+    }
+
+    /// [`Self::from_bvh`], collapsing the large children of subtrees of at least
+    /// `parts_from` primitives as parts on rayon's threads (with the `parallel` feature).
+    fn from_bvh_in_parts(bvh: &Bvh, parts_from: u32) -> Self {
+        let c = Collapse::of(bvh, parts_from);
+        Self {
+            nodes: c.nodes.into(),
+            sources: c.sources.into(),
+            origins: c.origins.into(),
+            packet_slots: c.packet_slots.into(),
+        }
     }
 
     /// Per leaf packet, the binary slots of its lanes (`NO_SOURCE` for an unused lane):

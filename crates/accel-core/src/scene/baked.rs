@@ -16,6 +16,7 @@
 
 use super::{Instance, InstanceId, MeshId, Scene, SceneHit};
 use crate::bvh::{BuildError, BuildParams, WideBvh};
+use crate::file::{FileError, Reader, Stored, Tag, Writer};
 use crate::triangle::{Intersector, Triangle};
 use crate::{Aabb3, EntityTlas, Hit, Ray, TriangleBlas};
 use glam::{Affine3A, Vec3};
@@ -334,27 +335,45 @@ fn merge(
         let instance = &instances[id.index()];
         let mesh = &meshes[instance.mesh.index()];
         let m = instance.world_from_object;
-        // The identity keeps the mesh's own bits (a product by it can turn -0 into +0).
-        let identity = m == Affine3A::IDENTITY;
-        triangles.extend((0..mesh.triangle_count() as u32).map(|t| match mesh.triangle(t) {
-            Some(tri) if identity => *tri,
-            Some(tri) => tri.transformed(&m),
-            None => LEFT_OUT,
-        }));
+        triangles.extend((0..mesh.triangle_count() as u32).map(|t| baked_triangle(mesh, t, &m)));
     }
     starts.push(total32);
-    let mut buckets = Vec::with_capacity(total.div_ceil(BUCKET as usize));
-    let mut k = 0u32;
-    for first in (0..total32).step_by(BUCKET as usize) {
-        while starts[k as usize + 1] <= first {
-            k += 1;
-        }
-        buckets.push(k);
-    }
     let blas = TriangleBlas::from_triangles(&triangles, params)?.with_intersector(intersector);
-    let meshes = baked.iter().map(|id| instances[id.index()].mesh).collect();
-    let transforms = baked.iter().map(|id| instances[id.index()].world_from_object).collect();
-    Ok(Merged { bounds: blas.bounds(), blas, instances: baked, meshes, transforms, starts, buckets })
+    Ok(Merged::assemble(blas, baked, starts, instances))
+}
+
+impl Merged {
+    /// The merged BLAS `blas` of the `baked` instances, whose triangles begin at `starts`
+    /// (and the total after them).
+    fn assemble(
+        blas: TriangleBlas,
+        baked: Vec<InstanceId>,
+        starts: Vec<u32>,
+        instances: &[Instance],
+    ) -> Self {
+        let total = starts.last().copied().unwrap_or(0);
+        let mut buckets = Vec::with_capacity(total.div_ceil(BUCKET) as usize);
+        let mut k = 0u32;
+        for first in (0..total).step_by(BUCKET as usize) {
+            while starts[k as usize + 1] <= first {
+                k += 1;
+            }
+            buckets.push(k);
+        }
+        let meshes = baked.iter().map(|id| instances[id.index()].mesh).collect();
+        let transforms = baked.iter().map(|id| instances[id.index()].world_from_object).collect();
+        Merged { bounds: blas.bounds(), blas, instances: baked, meshes, transforms, starts, buckets }
+    }
+}
+
+/// Triangle `t` of `mesh` placed by `m`, as the merged BLAS takes it.
+fn baked_triangle(mesh: &TriangleBlas, t: u32, m: &Affine3A) -> Triangle {
+    // The identity keeps the mesh's own bits (a product by it can turn -0 into +0).
+    match mesh.triangle(t) {
+        Some(tri) if *m == Affine3A::IDENTITY => *tri,
+        Some(tri) => tri.transformed(m),
+        None => LEFT_OUT,
+    }
 }
 
 /// The ray TLAS's entities: the merged BLAS first, then the instances not baked.
@@ -377,4 +396,60 @@ fn entity_bounds(entities: &[u32], merged: &Merged, instances: &[Instance]) -> V
         .iter()
         .map(|&e| if e == MERGED { merged.bounds } else { instances[e as usize].world_bounds })
         .collect()
+}
+
+impl RayView {
+    /// Writes the view: the baked instances, the merged BLAS, the ray TLAS and its wide
+    /// view (the rest is made again on load from the scene's instances).
+    pub(crate) fn write<'a>(&'a self, w: &mut Writer<'a>) {
+        w.owned_array(Tag::MergedInstances, self.merged.instances.iter().map(|id| id.0).collect());
+        self.merged.blas.write_into(w);
+        self.tlas.write_into(w);
+        self.tlas_wide.write(w);
+    }
+
+    /// Reads the view [`Self::write`] wrote for the scene `placed`, checking that it is
+    /// the one the scene would make: the instances it bakes, their triangles in the
+    /// merged BLAS bit for bit, and a ray TLAS over the merged BLAS and the kept
+    /// instances' boxes.
+    pub(crate) fn read(r: &mut Reader, placed: &Placements<'_>) -> Result<Self, FileError> {
+        let bad = |m: &str| FileError::malformed(format!("ray view: {m}"));
+        let ids: Vec<u32> = r.vec(Tag::MergedInstances)?;
+        let baked = placed.bakeable();
+        if baked.is_empty() || ids.len() != baked.len() || ids.iter().zip(&baked).any(|(&a, b)| a != b.0) {
+            return Err(bad("its instances are not the ones the scene bakes"));
+        }
+        let blas = TriangleBlas::read_named(r, "merged blas")?;
+        let (meshes, instances) = (placed.meshes, placed.instances);
+        if placed.meshes.first().map(|m| m.intersector()) != Some(blas.intersector()) {
+            return Err(bad("the merged BLAS has another triangle test than the scene"));
+        }
+        let mut starts = Vec::with_capacity(baked.len() + 1);
+        let mut next = 0u64;
+        for id in &baked {
+            starts.push(next as u32);
+            let instance = &instances[id.index()];
+            let mesh = &meshes[instance.mesh.index()];
+            for t in 0..mesh.triangle_count() as u32 {
+                let want = baked_triangle(mesh, t, &instance.world_from_object);
+                let same = match blas.triangle((next + u64::from(t)).min(u64::from(u32::MAX)) as u32) {
+                    Some(have) => bytemuck::bytes_of(have) == bytemuck::bytes_of(&want),
+                    None => !want.is_usable(),
+                };
+                if !same {
+                    return Err(bad("a merged triangle is not its instance's"));
+                }
+            }
+            next += mesh.triangle_count() as u64;
+        }
+        if next != blas.bvh().input_count() as u64 {
+            return Err(bad("the merged BLAS has another count of triangles"));
+        }
+        starts.push(next as u32);
+        let merged = Merged::assemble(blas, baked, starts, instances);
+        let entities = entities(&merged, instances);
+        let tlas = EntityTlas::read_named(r, "ray tlas", &entity_bounds(&entities, &merged, instances))?;
+        let tlas_wide = WideBvh::read(r, tlas.bvh(), "ray tlas", |s| *tlas.slot_box(s))?;
+        Ok(Self { merged, entities, tlas, tlas_wide })
+    }
 }

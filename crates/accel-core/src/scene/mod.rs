@@ -12,6 +12,7 @@ mod path;
 mod ray;
 mod shape;
 mod stats;
+mod stored;
 
 pub use builder::SceneBuilder;
 pub use hit::{PathHit, SceneHit, SceneTriangle};

@@ -1,0 +1,89 @@
+//! An entity TLAS in a saved file, and the public save and load.
+
+use super::EntityTlas;
+use crate::Aabb3;
+use crate::bvh::Bvh;
+use crate::file::{self, FileError, FileKind, Reader, Slab, Stored, Tag, Writer};
+use std::path::Path;
+
+impl Stored for EntityTlas {
+    const KIND: FileKind = FileKind::EntityTlas;
+
+    fn write_into<'a>(&'a self, w: &mut Writer<'a>) {
+        self.bvh.write(w);
+        w.array(Tag::TlasSlotBounds, &self.slot_bounds);
+    }
+
+    fn read_from(r: &mut Reader) -> Result<Self, FileError> {
+        Self::read_checked(r, "tlas")
+    }
+}
+
+impl EntityTlas {
+    /// Reads a TLAS, naming it `what` in errors: the tree, then one box per slot, each
+    /// inside its leaf.
+    fn read_checked(r: &mut Reader, what: &str) -> Result<Self, FileError> {
+        let bvh = Bvh::read(r, what)?;
+        let slot_bounds: Slab<Aabb3> = r.array(Tag::TlasSlotBounds)?;
+        if slot_bounds.len() != bvh.indices().len() {
+            return Err(FileError::malformed(format!(
+                "{what}: {} boxes for {} slots",
+                slot_bounds.len(),
+                bvh.indices().len()
+            )));
+        }
+        bvh.check_leaves(what, |s| slot_bounds[s])?;
+        Ok(Self { bvh, slot_bounds })
+    }
+
+    /// Reads a TLAS that must be the one over `bounds` (entity `i` has box `bounds[i]`,
+    /// bit for bit): a scene's, over its instances.
+    pub(crate) fn read_named(r: &mut Reader, what: &str, bounds: &[Aabb3]) -> Result<Self, FileError> {
+        let tlas = Self::read_checked(r, what)?;
+        let same = tlas.bvh.input_count() == bounds.len()
+            && tlas
+                .bvh
+                .indices()
+                .iter()
+                .zip(tlas.slot_bounds.iter())
+                .all(|(&id, b)| bytemuck::bytes_of(b) == bytemuck::bytes_of(&bounds[id as usize]));
+        if !same {
+            return Err(FileError::malformed(format!("{what}: its boxes are not its entities'")));
+        }
+        Ok(tlas)
+    }
+
+    /// Saves the TLAS to `path` in accel's BVH file format (the repository's
+    /// `docs/FORMAT.md`), atomically: a crash or a full disk leaves the old file or none,
+    /// never a part of one.
+    ///
+    /// ```
+    /// use accel_core::{Aabb3, BuildParams, EntityTlas, Vec3};
+    /// let boxes: Vec<Aabb3> = (0..50).map(|i| Aabb3::new(Vec3::splat(i as f32), Vec3::splat(i as f32 + 0.5))).collect();
+    /// let tlas = EntityTlas::build(&boxes, &BuildParams::sah())?;
+    /// let loaded = EntityTlas::from_bytes(&tlas.to_bytes())?;
+    /// assert_eq!(loaded.iter(Vec3::splat(7.25)).collect::<Vec<u32>>(), [7]);
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    pub fn save(&self, path: impl AsRef<Path>) -> Result<(), FileError> {
+        file::save_as(self, path.as_ref(), &[])
+    }
+
+    /// Loads a TLAS saved by [`Self::save`]: memory-mapped, checked in one pass over its
+    /// bytes, read in place. A truncated, damaged, foreign or hostile file is refused with
+    /// a [`FileError`].
+    pub fn load(path: impl AsRef<Path>) -> Result<Self, FileError> {
+        file::load_as(path.as_ref()).map(|(tlas, _)| tlas)
+    }
+
+    /// The bytes [`Self::save`] writes, for embedding in a file of your own.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        file::bytes_of(self, &[])
+    }
+
+    /// Reads bytes made by [`Self::to_bytes`] (copied once into aligned memory), checked
+    /// as [`Self::load`] checks a file.
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self, FileError> {
+        file::from_bytes_as(bytes).map(|(tlas, _)| tlas)
+    }
+}

@@ -1,0 +1,345 @@
+//! Saved files: every structure comes back from its file answering as it did, and every
+//! damaged, truncated, foreign or hostile file is refused with a typed error, never a
+//! panic. A hostile file here is one whose checksums were made to match its changed
+//! bytes (see [`reseal`]): only the loader's checks of the contents stand in its way.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on failure
+
+mod common;
+
+use accel_core::generate::SplitMix64;
+use accel_core::{
+    Aabb3, Affine3A, BuildParams, EntityTlas, FileError, Intersector, Quat, Ray, Scene, SceneBuilder,
+    Triangle, TriangleBlas, UpdatePolicy, Vec3,
+};
+use common::{all_params, boxes, cases, ray, triangles};
+use proptest::prelude::*;
+
+/// Header fields at their offsets (the layout of the repository's docs/FORMAT.md).
+const VERSION_AT: usize = 12;
+const LAYOUT_AT: usize = 16;
+const KIND_AT: usize = 24;
+const SECTIONS_AT: usize = 28;
+const TABLE_HASH_AT: usize = 40;
+const HEADER_HASH_AT: usize = 48;
+const HEADER_LEN: usize = 64;
+const ENTRY_LEN: usize = 32;
+
+fn read_u32(b: &[u8], at: usize) -> u32 {
+    u32::from_le_bytes(b[at..at + 4].try_into().unwrap())
+}
+fn read_u64(b: &[u8], at: usize) -> u64 {
+    u64::from_le_bytes(b[at..at + 8].try_into().unwrap())
+}
+
+/// Makes every checksum of `file` match its bytes again, as a hostile writer would: each
+/// section's hash, the table's, the header's.
+fn reseal(file: &mut [u8]) {
+    let hash = xxhash_rust::xxh3::xxh3_64;
+    let sections = read_u32(file, SECTIONS_AT) as usize;
+    for k in 0..sections {
+        let e = HEADER_LEN + k * ENTRY_LEN;
+        let (offset, len) = (read_u64(file, e + 8) as usize, read_u64(file, e + 16) as usize);
+        if let Some(bytes) = file.get(offset..offset.saturating_add(len)) {
+            let h = hash(bytes);
+            file[e + 24..e + 32].copy_from_slice(&h.to_le_bytes());
+        }
+    }
+    let table_end = (HEADER_LEN + sections * ENTRY_LEN).min(file.len());
+    let h = hash(&file[HEADER_LEN..table_end]);
+    file[TABLE_HASH_AT..TABLE_HASH_AT + 8].copy_from_slice(&h.to_le_bytes());
+    let h = hash(&file[..HEADER_HASH_AT]);
+    file[HEADER_HASH_AT..HEADER_HASH_AT + 8].copy_from_slice(&h.to_le_bytes());
+}
+
+/// The byte range of each section of `file`.
+fn sections(file: &[u8]) -> Vec<std::ops::Range<usize>> {
+    (0..read_u32(file, SECTIONS_AT) as usize)
+        .map(|k| {
+            let e = HEADER_LEN + k * ENTRY_LEN;
+            let offset = read_u64(file, e + 8) as usize;
+            offset..offset + read_u64(file, e + 16) as usize
+        })
+        .collect()
+}
+
+/// A terrain of `cells` × `cells` quads.
+/// `file` with `changes` bytes inside its sections changed (a bit flipped, or set to all
+/// ones or zeros), then resealed.
+fn hostile(mut file: Vec<u8>, seed: u64, changes: usize) -> Vec<u8> {
+    let parts: Vec<_> = sections(&file).into_iter().filter(|p| !p.is_empty()).collect();
+    let mut rng = SplitMix64::new(seed);
+    for _ in 0..changes {
+        let part = &parts[(rng.next_u64() % parts.len() as u64) as usize];
+        let at = part.start + (rng.next_u64() % part.len() as u64) as usize;
+        match rng.next_u64() % 3 {
+            0 => file[at] ^= 1 << (rng.next_u64() % 8),
+            1 => file[at] = 0xff,
+            _ => file[at] = 0,
+        }
+    }
+    reseal(&mut file);
+    file
+}
+
+fn terrain_blas(cells: u32, params: &BuildParams) -> (Vec<Triangle>, TriangleBlas) {
+    let tris = accel_core::generate::terrain(cells, 10.0, 7).triangles();
+    let blas = TriangleBlas::from_triangles(&tris, params).unwrap();
+    (tris, blas)
+}
+
+/// A scene of shared and single-use meshes, turned and moved, with one update applied, so
+/// that its file holds instanced meshes, a merged BLAS and moved instances.
+fn mixed_scene(bake: bool) -> Scene {
+    let mut builder = SceneBuilder::new(BuildParams::sah()).with_baking(bake);
+    let mut ids = Vec::new();
+    for k in 0..5 {
+        let mesh = accel_core::generate::terrain(8 + 2 * k, 4.0, k as u64);
+        ids.push(builder.add_mesh(&mesh.vertices, &mesh.indices).unwrap());
+    }
+    for (k, &mesh) in ids.iter().enumerate() {
+        let turn = Affine3A::from_rotation_translation(
+            Quat::from_rotation_y(0.3 * k as f32),
+            Vec3::new(3.0 * k as f32, 0.0, 0.0),
+        );
+        builder.add_instance(mesh, if k == 0 { Affine3A::IDENTITY } else { turn }).unwrap();
+    }
+    // Mesh 0 twice more: instanced, never baked.
+    builder.add_instance(ids[0], Affine3A::from_translation(Vec3::new(0.0, 5.0, 0.0))).unwrap();
+    builder.add_instance(ids[0], Affine3A::from_scale(Vec3::splat(2.0))).unwrap();
+    let mut scene = builder.build().unwrap();
+    let mut moved: Vec<Affine3A> = scene.instances().iter().map(|i| i.world_from_object).collect();
+    moved[3] = Affine3A::from_translation(Vec3::new(0.0, -4.0, 1.0)) * moved[3];
+    scene.update_instances(&moved, UpdatePolicy::Refit).unwrap();
+    scene
+}
+
+fn scene_rays(scene: &Scene, n: usize, seed: u64) -> Vec<Ray> {
+    let b = scene.bounds();
+    let mut rng = SplitMix64::new(seed);
+    (0..n)
+        .map(|_| {
+            let o = b.min + (b.max - b.min) * Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
+            let d = Vec3::new(rng.next_f32() - 0.5, rng.next_f32() - 0.5, rng.next_f32() - 0.5);
+            Ray::new(o, if d.length() > 1e-3 { d } else { Vec3::Y })
+        })
+        .collect()
+}
+
+#[test]
+fn a_loaded_scene_answers_as_the_saved_one_and_saves_the_same_bytes() {
+    for bake in [true, false] {
+        let scene = mixed_scene(bake);
+        let bytes = scene.to_bytes();
+        let loaded = Scene::from_bytes(&bytes).unwrap();
+        assert_eq!(loaded.to_bytes(), bytes, "bake {bake}");
+        assert_eq!(loaded.baked_instances(), scene.baked_instances());
+        assert_eq!(loaded.blas_builds(), scene.blas_builds());
+        for r in scene_rays(&scene, 2000, 3) {
+            assert_eq!(loaded.closest_hit(&r), scene.closest_hit(&r));
+            assert_eq!(loaded.any_hit(&r).is_some(), scene.any_hit(&r).is_some());
+        }
+        let probe = Aabb3::new(scene.bounds().min, scene.bounds().centroid());
+        assert_eq!(loaded.iter(probe).collect::<Vec<_>>(), scene.iter(probe).collect::<Vec<_>>());
+        let p = scene.bounds().centroid();
+        assert_eq!(loaded.closest_point(p, f32::INFINITY), scene.closest_point(p, f32::INFINITY));
+    }
+}
+
+#[test]
+fn a_loaded_scene_updates_like_the_saved_one() {
+    let scene = mixed_scene(true);
+    let mut loaded = Scene::from_bytes(&scene.to_bytes()).unwrap();
+    let mut built = scene.clone();
+    let moved: Vec<Affine3A> =
+        scene.instances().iter().map(|i| Affine3A::from_translation(Vec3::X) * i.world_from_object).collect();
+    for s in [&mut loaded, &mut built] {
+        s.update_instances(&moved, UpdatePolicy::Refit).unwrap();
+    }
+    assert_eq!(loaded.to_bytes(), built.to_bytes());
+    let tris = loaded.mesh(accel_core::MeshId(2)).unwrap().triangle_count();
+    let flat: Vec<Triangle> = (0..tris as u32)
+        .map(|t| loaded.mesh(accel_core::MeshId(2)).unwrap().triangle(t).copied().unwrap_or_default())
+        .map(|t| Triangle::new(t.v0 + Vec3::Y, t.v1 + Vec3::Y, t.v2 + Vec3::Y))
+        .collect();
+    for s in [&mut loaded, &mut built] {
+        s.refit_mesh(accel_core::MeshId(2), &flat, UpdatePolicy::Rebuild).unwrap();
+    }
+    assert_eq!(loaded.to_bytes(), built.to_bytes());
+}
+
+#[test]
+fn save_writes_atomically_and_load_maps_the_file() {
+    let dir = std::env::temp_dir().join(format!("accel-saved-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("scene.accel");
+    std::fs::write(&path, b"an older file").unwrap();
+    let scene = mixed_scene(true);
+    scene.save_with(&path, b"names").unwrap();
+    let (loaded, user) = Scene::load_with(&path).unwrap();
+    assert_eq!((loaded.to_bytes(), user.as_slice()), (scene.to_bytes(), &b"names"[..]));
+    let left: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(left, [std::ffi::OsString::from("scene.accel")], "no temporary file stays behind");
+    // A path that cannot be written: an I/O error naming it, and no file left behind.
+    let blocked = dir.join("scene.accel").join("inside");
+    match scene.save(&blocked) {
+        Err(FileError::Io { path, .. }) => assert_eq!(path, blocked),
+        other => panic!("{other:?}"),
+    }
+    match Scene::load(dir.join("missing.accel")) {
+        Err(FileError::Io { .. }) => {}
+        other => panic!("{other:?}"),
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn each_kind_of_foreign_or_damaged_file_is_refused_as_such() {
+    let (_, blas) = terrain_blas(12, &BuildParams::sah());
+    let good = blas.to_bytes();
+    let refuse = |bytes: &[u8]| TriangleBlas::from_bytes(bytes).map(|_| ()).unwrap_err();
+    assert!(matches!(refuse(b""), FileError::NotAccelFile));
+    assert!(matches!(refuse(b"PK\x03\x04 a zip file"), FileError::NotAccelFile));
+    assert!(matches!(refuse(&good[..40]), FileError::Truncated { .. }));
+    assert!(matches!(refuse(&good[..good.len() - 1]), FileError::Truncated { .. }));
+    let mut other_order = good.clone();
+    other_order[8..12].reverse();
+    assert!(matches!(refuse(&other_order), FileError::ByteOrder));
+    let mut newer = good.clone();
+    newer[VERSION_AT..VERSION_AT + 4].copy_from_slice(&(accel_core::FORMAT_VERSION + 1).to_le_bytes());
+    reseal(&mut newer);
+    assert!(
+        matches!(refuse(&newer), FileError::Version { found, .. } if found == accel_core::FORMAT_VERSION + 1)
+    );
+    let mut foreign = good.clone();
+    foreign[LAYOUT_AT] ^= 1;
+    reseal(&mut foreign);
+    assert!(matches!(refuse(&foreign), FileError::Layout));
+    assert!(matches!(
+        Scene::from_bytes(&good),
+        Err(FileError::Kind {
+            found: Some(accel_core::FileKind::TriangleBlas),
+            expected: accel_core::FileKind::Scene
+        })
+    ));
+    let mut unknown = good.clone();
+    unknown[KIND_AT] = 77;
+    reseal(&mut unknown);
+    assert!(matches!(refuse(&unknown), FileError::Kind { found: None, .. }));
+    let mut flipped = good.clone();
+    let last = sections(&good).last().unwrap().clone();
+    flipped[last.start] ^= 0x10;
+    assert!(matches!(refuse(&flipped), FileError::Checksum { .. }));
+    // Every message names what is wrong in words.
+    assert!(refuse(&flipped).to_string().contains("blas packet ids"), "{}", refuse(&flipped));
+}
+
+#[test]
+fn every_truncation_and_every_flipped_bit_is_refused() {
+    let (_, blas) = terrain_blas(4, &BuildParams::sah());
+    let good = blas.to_bytes();
+    for len in 0..good.len() {
+        assert!(TriangleBlas::from_bytes(&good[..len]).is_err(), "truncated to {len}");
+    }
+    for at in 0..good.len() {
+        for bit in [0, 3, 7] {
+            let mut bad = good.clone();
+            bad[at] ^= 1 << bit;
+            // A flipped bit in padding between sections is outside every checksum and
+            // changes nothing read: the file may load, and then answers as before.
+            if let Ok(loaded) = TriangleBlas::from_bytes(&bad) {
+                assert_eq!(loaded, blas, "byte {at} bit {bit}");
+            }
+        }
+    }
+}
+
+/// What a hostile file may do to a BLAS: load (then answer exactly as brute force over
+/// the triangles it holds) or be refused with a typed error.
+fn hostile_blas_is_exact_or_refused(bytes: &[u8], rays: &[Ray]) -> Result<(), TestCaseError> {
+    let Ok(blas) = TriangleBlas::from_bytes(bytes) else { return Ok(()) };
+    let tris: Vec<Triangle> = (0..blas.bvh().input_count() as u32)
+        .map(|t| blas.triangle(t).copied().unwrap_or(Triangle::new(Vec3::NAN, Vec3::NAN, Vec3::NAN)))
+        .collect();
+    for r in rays {
+        common::assert_same_closest(&tris, &blas, r)?;
+    }
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(cases(48)))]
+
+    #[test]
+    fn a_loaded_blas_is_the_saved_one(
+        tris in triangles(),
+        p in 0usize..6,
+        watertight in any::<bool>(),
+        rays in proptest::collection::vec(ray(50.0), 1..20),
+    ) {
+        let intersector = if watertight { Intersector::Watertight } else { Intersector::MollerTrumbore };
+        let blas = TriangleBlas::from_triangles(&tris, &all_params()[p]).unwrap().with_intersector(intersector);
+        let loaded = TriangleBlas::from_bytes(&blas.to_bytes()).unwrap();
+        prop_assert_eq!(&loaded, &blas);
+        for r in &rays {
+            prop_assert_eq!(loaded.closest_hit(r), blas.closest_hit(r));
+            prop_assert_eq!(loaded.any_hit(r).is_some(), blas.any_hit(r).is_some());
+        }
+    }
+
+    #[test]
+    fn a_loaded_tlas_is_the_saved_one(b in boxes(), p in 0usize..6, probe in boxes()) {
+        let tlas = EntityTlas::build(&b, &all_params()[p]).unwrap();
+        let loaded = EntityTlas::from_bytes(&tlas.to_bytes()).unwrap();
+        prop_assert_eq!(&loaded, &tlas);
+        for q in &probe {
+            prop_assert_eq!(loaded.iter(*q).collect::<Vec<_>>(), tlas.iter(*q).collect::<Vec<_>>());
+        }
+    }
+
+    /// Changed bytes inside the sections, checksums made to match: refused, or loaded and
+    /// exact.
+    #[test]
+    fn a_hostile_blas_file_is_refused_or_exact(
+        seed in any::<u64>(),
+        changes in 1usize..6,
+        rays in proptest::collection::vec(ray(20.0), 8),
+    ) {
+        let (_, blas) = terrain_blas(6, &BuildParams::sah());
+        let bytes = hostile(blas.to_bytes(), seed, changes);
+        hostile_blas_is_exact_or_refused(&bytes, &rays)?;
+    }
+
+    #[test]
+    fn a_hostile_scene_file_is_refused_or_answers(seed in any::<u64>(), changes in 1usize..4) {
+        let scene = mixed_scene(true);
+        let bytes = hostile(scene.to_bytes(), seed, changes);
+        if let Ok(loaded) = Scene::from_bytes(&bytes) {
+            for r in scene_rays(&scene, 64, seed) {
+                let _ = loaded.closest_hit(&r);
+                let _ = loaded.any_hit(&r);
+            }
+            let _ = loaded.iter(scene.bounds()).count();
+        }
+    }
+}
+
+/// The hostile files above are what they claim: resealed, an unchanged file loads, and
+/// changed ones get past every checksum to the checks of the contents.
+#[test]
+fn resealed_files_reach_the_content_checks() {
+    let (_, blas) = terrain_blas(6, &BuildParams::sah());
+    let mut same = blas.to_bytes();
+    reseal(&mut same);
+    assert_eq!(TriangleBlas::from_bytes(&same).unwrap(), blas);
+    let (mut loaded, mut malformed) = (0, 0);
+    for seed in 0..400 {
+        let bytes = hostile(same.clone(), seed, 1);
+        match TriangleBlas::from_bytes(&bytes) {
+            Ok(_) => loaded += 1,
+            Err(FileError::Malformed(_)) => malformed += 1,
+            Err(e) => panic!("a resealed file failed a check before the contents: {e}"),
+        }
+    }
+    assert!(malformed > 200 && loaded > 0, "{malformed} refused, {loaded} loaded");
+}
