@@ -183,9 +183,9 @@ impl TriangleBlas {
 
     /// Carries the slots' new triangles into the boxes and the packets.
     fn refit_structures(&mut self) {
-        let slots = &self.triangles;
+        let slots = &self.triangles[..];
         self.bvh.refit_slots(|slot| slots[slot].bounds());
-        self.wide.refit_from(&self.bvh);
+        self.wide.refit(|slot| slots[slot].bounds());
         write_packets(&mut self.packets, &self.wide, &self.triangles);
     }
 

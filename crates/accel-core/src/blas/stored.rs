@@ -1,9 +1,10 @@
 //! A triangle BLAS in a saved file, and the public save and load.
 
 use super::{TriangleBlas, packet_of};
-use crate::bvh::{Bvh, NO_SOURCE, WideBvh};
+use crate::bvh::{Bvh, NO_SOURCE, WideBvh, holds};
 use crate::file::{self, FileError, FileKind, Reader, Slab, Stored, Tag, Writer};
 use crate::packet::TrianglePacket;
+use crate::parallel;
 use crate::triangle::{Intersector, Triangle};
 use std::path::Path;
 
@@ -42,47 +43,68 @@ impl TriangleBlas {
             1 => Intersector::Watertight,
             c => return Err(bad(format!("unknown triangle test {c}"))),
         };
-        let bvh = Bvh::read(r, what)?;
+        let bvh = Bvh::take(r, what)?;
         let triangles: Slab<Triangle> = r.array(Tag::BlasTriangles)?;
         let slot_of: Slab<u32> = r.array(Tag::BlasSlotOf)?;
-        let indices = bvh.indices();
-        if triangles.len() != indices.len() || slot_of.len() != bvh.input_count() {
-            return Err(bad(format!(
-                "{} triangles and {} ids for {} slots of {} inputs",
-                triangles.len(),
-                slot_of.len(),
-                indices.len(),
-                bvh.input_count()
-            )));
-        }
-        if let Some(slot) = (0..indices.len()).find(|&s| slot_of[indices[s] as usize] != s as u32) {
-            return Err(bad(format!("the id map does not name slot {slot}")));
-        }
-        if slot_of.iter().filter(|&&s| s != NO_SOURCE).count() != indices.len() {
-            return Err(bad("the id map names slots no id has".into()));
-        }
-        let slot_box = |s: usize| triangles[s].bounds();
-        bvh.check_leaves(what, slot_box)?;
-        let wide = WideBvh::read(r, &bvh, what, slot_box)?;
+        let wide = WideBvh::take(r)?;
         let packets: Slab<TrianglePacket> = r.array(Tag::BlasPackets)?;
         let packet_ids: Slab<[u32; 4]> = r.array(Tag::BlasPacketIds)?;
-        let slots = wide.packet_slots();
-        if packets.len() != slots.len() || packet_ids.len() != slots.len() {
+        let (indices, tris, ids) = (bvh.indices(), &triangles[..], &slot_of[..]);
+        let packet_count = wide.packet_slots().len();
+        if tris.len() != indices.len()
+            || ids.len() != bvh.input_count()
+            || packets.len() != packet_count
+            || packet_ids.len() != packet_count
+        {
             return Err(bad(format!(
-                "{} packets and {} id rows for {} packets",
+                "{} triangles, {} ids, {} packets and {} packet id rows for {} slots of {} inputs and {} packets",
+                tris.len(),
+                ids.len(),
                 packets.len(),
                 packet_ids.len(),
-                slots.len()
+                indices.len(),
+                bvh.input_count(),
+                packet_count
             )));
         }
-        for (k, (lanes, (packet, ids))) in slots.iter().zip(packets.iter().zip(packet_ids.iter())).enumerate()
-        {
-            let made = packet_of(lanes, &triangles);
-            let want_ids = lanes.map(|s| if s == NO_SOURCE { NO_SOURCE } else { indices[s as usize] });
-            if bytemuck::bytes_of(&made) != bytemuck::bytes_of(packet) || *ids != want_ids {
-                return Err(bad(format!("packet {k} is not its slots' triangles")));
-            }
-        }
+        let (packs, pack_ids) = (&packets[..], &packet_ids[..]);
+        // The binary tree and the id map on one thread, the wide view and its packets on
+        // another (with the `parallel` feature): two passes over different arrays.
+        let (binary, rays) = parallel::join(
+            || {
+                bvh.check_stored(what, |s| tris[s].bounds())?;
+                // Every slot's id maps back to it, and no other id maps anywhere: the
+                // exact inverse of the indices (which the check above made distinct).
+                if let Some(slot) = (0..indices.len()).find(|&s| ids[indices[s] as usize] != s as u32) {
+                    return Err(bad(format!("the id map does not name slot {slot}")));
+                }
+                if ids.iter().filter(|&&s| s != NO_SOURCE).count() != indices.len() {
+                    return Err(bad("the id map names slots no id has".into()));
+                }
+                Ok(())
+            },
+            || {
+                wide.check_stored(&bvh, what, |p, lanes, lane_box| {
+                    // The packet must be its slots' triangles and ids, bit for bit, and each
+                    // triangle must lie in its leaf lane.
+                    let made = packet_of(lanes, tris);
+                    let want_ids =
+                        lanes.map(|s| if s == NO_SOURCE { NO_SOURCE } else { indices[s as usize] });
+                    if bytemuck::bytes_of(&made) != bytemuck::bytes_of(&packs[p]) || pack_ids[p] != want_ids {
+                        return Err("not its slots' triangles".into());
+                    }
+                    match lanes
+                        .iter()
+                        .find(|&&s| s != NO_SOURCE && !holds(lane_box, &tris[s as usize].bounds()))
+                    {
+                        Some(s) => Err(format!("slot {s} lies outside its leaf")),
+                        None => Ok(()),
+                    }
+                })
+            },
+        );
+        binary?;
+        rays?;
         Ok(Self { bvh, wide, packets, packet_ids, triangles, slot_of, intersector })
     }
 

@@ -13,7 +13,7 @@ mod refit;
 mod reinsert;
 mod stack;
 mod stored;
-pub(crate) use stored::{params_from_words, params_words};
+pub(crate) use stored::{holds, params_from_words, params_words};
 mod stats;
 mod traverse;
 mod validate;

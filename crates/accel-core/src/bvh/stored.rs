@@ -89,17 +89,13 @@ impl Bvh {
         w.array(Tag::BvhIndices, &self.indices);
     }
 
-    /// Reads a tree written by [`Self::write`] and checks all it can alone: parameters a
-    /// build accepts; children after their parents, each node reached once; every child
-    /// inside its parent's box; leaves no larger than the build allows, no deeper than
-    /// [`MAX_DEPTH`] or the recorded depth, and together covering every slot once; every
-    /// index in range and none twice. What the owner knows — that each leaf's box holds
-    /// its primitives — is [`Self::check_leaves`].
-    pub(crate) fn read(r: &mut Reader, what: &str) -> Result<Self, FileError> {
-        let bad = |m: String| FileError::malformed(format!("{what}: {m}"));
+    /// Takes a tree written by [`Self::write`] from the file, checking its parameters;
+    /// [`Self::check_stored`] checks the rest.
+    pub(crate) fn take(r: &mut Reader, what: &str) -> Result<Self, FileError> {
         let rec: BvhRecord = r.record(Tag::BvhHeader)?;
-        let params = params_from_words(rec.params).map_err(bad)?;
-        let bvh = Self {
+        let params =
+            params_from_words(rec.params).map_err(|m| FileError::malformed(format!("{what}: {m}")))?;
+        Ok(Self {
             nodes: r.array(Tag::BvhNodes)?,
             indices: r.array(Tag::BvhIndices)?,
             input_count: rec.input_count,
@@ -107,9 +103,21 @@ impl Bvh {
             max_depth: rec.max_depth,
             params,
             build_sah_cost: rec.build_sah_cost,
-        };
-        bvh.check_structure().map_err(bad)?;
-        Ok(bvh)
+        })
+    }
+
+    /// Checks a tree taken from a file: children after their parents, each node reached
+    /// once; every child inside its parent's box; leaves no larger than the build allows,
+    /// no deeper than [`MAX_DEPTH`] or the recorded depth, together covering every slot
+    /// once, each holding its primitives (their boxes by `slot_box`); every index in range
+    /// and none twice.
+    pub(crate) fn check_stored(
+        &self,
+        what: &str,
+        slot_box: impl Fn(usize) -> Aabb3,
+    ) -> Result<(), FileError> {
+        self.check_structure().map_err(|m| FileError::malformed(format!("{what}: {m}")))?;
+        self.check_leaves(what, slot_box)
     }
 
     fn check_structure(&self) -> Result<(), String> {
@@ -192,11 +200,7 @@ impl Bvh {
 
     /// Checks that every leaf's box holds the primitive in each of its slots, whose box
     /// `slot_box` gives.
-    pub(crate) fn check_leaves(
-        &self,
-        what: &str,
-        slot_box: impl Fn(usize) -> Aabb3,
-    ) -> Result<(), FileError> {
+    fn check_leaves(&self, what: &str, slot_box: impl Fn(usize) -> Aabb3) -> Result<(), FileError> {
         for (i, node) in self.nodes.iter().enumerate() {
             if let NodeKind::Leaf(range) = node.kind() {
                 let outer = node.bounds();
@@ -220,42 +224,52 @@ impl WideBvh {
         w.array(Tag::WidePacketSlots, &self.packet_slots);
     }
 
-    /// Reads the wide view of `bvh` written by [`Self::write`] and checks it against the
-    /// tree: every lane in use mirrors a node of `bvh` (its box bit for bit), every lane
-    /// out of use is empty; children after parents, each reached once, no deeper than
-    /// [`MAX_DEPTH`], every child's lanes inside its parent lane's box; each leaf's
-    /// packets in range, holding its count of slots and padding after them, every slot
-    /// in one packet lane, and each slot's primitive (its box by `slot_box`) inside its
-    /// leaf lane's box.
-    pub(crate) fn read(
-        r: &mut Reader,
-        bvh: &Bvh,
-        what: &str,
-        slot_box: impl Fn(usize) -> Aabb3,
-    ) -> Result<Self, FileError> {
-        let wide = Self {
+    /// Takes a wide view written by [`Self::write`] from the file; [`Self::check_stored`]
+    /// checks it.
+    pub(crate) fn take(r: &mut Reader) -> Result<Self, FileError> {
+        Ok(Self {
             nodes: r.array(Tag::WideNodes)?,
             sources: r.array(Tag::WideSources)?,
             origins: r.array(Tag::WideOrigins)?,
             packet_slots: r.array(Tag::WidePacketSlots)?,
-        };
-        wide.check(bvh, slot_box).map_err(|m| FileError::malformed(format!("{what}: wide view: {m}")))?;
-        Ok(wide)
+        })
     }
 
-    fn check(&self, bvh: &Bvh, slot_box: impl Fn(usize) -> Aabb3) -> Result<(), String> {
-        let (nodes, slots) = (&self.nodes[..], &self.packet_slots[..]);
-        if nodes.is_empty() || self.sources.len() != nodes.len() || self.origins.len() != nodes.len() {
+    /// Checks a wide view of `bvh` taken from a file: every lane in use names a node of
+    /// `bvh`, every lane out of use is empty; children after parents, each reached once,
+    /// no deeper than [`MAX_DEPTH`], every child's lanes inside its parent lane's box;
+    /// each leaf's packets in range, holding its count of slots and padding after them,
+    /// every slot in one packet lane. Each leaf packet is then handed to `packet` with its
+    /// index, its slots and its lane's box, for the owner to check what it holds there (its
+    /// primitives inside the box, its own per-packet arrays).
+    pub(crate) fn check_stored(
+        &self,
+        bvh: &Bvh,
+        what: &str,
+        packet: impl FnMut(usize, &[u32; PACKET_LANES], &Aabb3) -> Result<(), String>,
+    ) -> Result<(), FileError> {
+        self.check(bvh, packet).map_err(|m| FileError::malformed(format!("{what}: wide view: {m}")))
+    }
+
+    fn check(
+        &self,
+        bvh: &Bvh,
+        mut packet: impl FnMut(usize, &[u32; PACKET_LANES], &Aabb3) -> Result<(), String>,
+    ) -> Result<(), String> {
+        let (nodes, slots, sources, origins) =
+            (&self.nodes[..], &self.packet_slots[..], &self.sources[..], &self.origins[..]);
+        let (binary, indices) = (&bvh.nodes[..], &bvh.indices[..]);
+        if nodes.is_empty() || sources.len() != nodes.len() || origins.len() != nodes.len() {
             return Err(format!(
                 "{} nodes, {} source rows, {} origins",
                 nodes.len(),
-                self.sources.len(),
-                self.origins.len()
+                sources.len(),
+                origins.len()
             ));
         }
         let mut depth = vec![0u8; nodes.len()];
         depth[0] = 1;
-        let mut seen = SeenOnce::new(bvh.indices.len());
+        let mut seen = SeenOnce::new(indices.len());
         let mut packets_used = 0usize;
         let mut covered = 0usize;
         let empty = WideNode::EMPTY;
@@ -267,16 +281,15 @@ impl WideBvh {
             if d > MAX_DEPTH + 1 {
                 return Err(format!("node {i} sits deeper than {MAX_DEPTH}"));
             }
-            let origin = self.origins[i];
-            if origin != NO_SOURCE && origin as usize >= bvh.nodes.len() {
-                return Err(format!("node {i} has origin {origin}, of {} binary nodes", bvh.nodes.len()));
+            let origin = origins[i];
+            if origin != NO_SOURCE && origin as usize >= binary.len() {
+                return Err(format!("node {i} has origin {origin}, of {} binary nodes", binary.len()));
             }
             if node.padding != [0; 3] || node.leaf_lanes >> WIDTH != 0 {
                 return Err(format!("node {i} has stray bits"));
             }
-            for lane in 0..WIDTH {
+            for (lane, &source) in sources[i].iter().enumerate() {
                 let lane_box = node.lane_box(lane);
-                let source = self.sources[i][lane];
                 let is_leaf = node.leaf_lanes & (1 << lane) != 0;
                 let child = node.child[lane];
                 if source == NO_SOURCE {
@@ -289,14 +302,13 @@ impl WideBvh {
                     }
                     continue;
                 }
-                let Some(mirrored) = bvh.nodes.get(source as usize) else {
+                // Only the walks that record the nodes they enter read `source` (the wide
+                // view refits without it): in range is all they need.
+                if source as usize >= binary.len() {
                     return Err(format!(
                         "node {i} lane {lane} mirrors binary node {source}, of {}",
-                        bvh.nodes.len()
+                        binary.len()
                     ));
-                };
-                if bytemuck::bytes_of(&lane_box) != bytemuck::bytes_of(&mirrored.bounds()) {
-                    return Err(format!("node {i} lane {lane}'s box is not binary node {source}'s"));
                 }
                 if is_leaf {
                     let count = usize::from(node.count[lane]);
@@ -321,12 +333,13 @@ impl WideBvh {
                         if slot == NO_SOURCE {
                             continue;
                         }
-                        if slot as usize >= bvh.indices.len() || !seen.mark(slot as usize) {
+                        if slot as usize >= indices.len() || !seen.mark(slot as usize) {
                             return Err(format!("slot {slot} is out of range or in two leaves"));
                         }
-                        if !holds(&lane_box, &slot_box(slot as usize)) {
-                            return Err(format!("slot {slot} lies outside its leaf (node {i} lane {lane})"));
-                        }
+                    }
+                    for (p, lanes) in slots.iter().enumerate().skip(first as usize).take(packets) {
+                        packet(p, lanes, &lane_box)
+                            .map_err(|m| format!("packet {p} (node {i} lane {lane}): {m}"))?;
                     }
                 } else {
                     let c = child as usize;
@@ -348,11 +361,11 @@ impl WideBvh {
                 }
             }
         }
-        if packets_used != slots.len() || covered != bvh.indices.len() {
+        if packets_used != slots.len() || covered != indices.len() {
             return Err(format!(
                 "leaves use {packets_used} of {} packets and {covered} of {} slots",
                 slots.len(),
-                bvh.indices.len()
+                indices.len()
             ));
         }
         Ok(())
@@ -361,7 +374,7 @@ impl WideBvh {
 
 impl WideNode {
     /// Lane `lane`'s box.
-    fn lane_box(&self, lane: usize) -> Aabb3 {
+    pub(super) fn lane_box(&self, lane: usize) -> Aabb3 {
         let (g, l) = (lane / 4, lane % 4);
         let p = |side: usize| {
             glam::Vec3::new(

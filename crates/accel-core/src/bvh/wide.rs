@@ -2,8 +2,7 @@
 //! eight children in SIMD lanes (two groups of four), so one step tests eight boxes and a
 //! ray descends a third as many levels as in a binary tree, each a few cache lines loaded
 //! together instead of one dependent load per level. It is derived from the binary tree
-//! after every build (and refitted from it, without allocating); the binary tree stays the
-//! one source of truth.
+//! after every build, and refitted on its own to the same boxes (without allocating).
 //!
 //! Eight lanes against four, on the same trees (random rays, one thread): bunny closest
 //! hit 4.37 → 4.73 Mrays/s, kitchen closest hit 3.50 → 3.97 and any hit 6.37 → 7.66;
@@ -17,9 +16,9 @@
 
 use super::stack::FixedStack;
 use super::{Bvh, MAX_DEPTH, NodeKind, TraversalStats};
-use crate::Ray;
 use crate::file::Slab;
 use crate::ray::EXIT_SCALE;
+use crate::{Aabb3, Ray};
 use glam::Vec4;
 use std::ops::Range;
 
@@ -91,11 +90,21 @@ impl WideNode {
     }
 
     fn set_bounds(&mut self, lane: usize, bvh: &Bvh, node: u32) {
-        let n = &bvh.nodes[node as usize];
+        self.set_box(lane, &bvh.nodes[node as usize].bounds());
+    }
+
+    fn set_box(&mut self, lane: usize, b: &Aabb3) {
         for axis in 0..3 {
-            self.planes[axis][0][lane / 4][lane % 4] = n.min[axis];
-            self.planes[axis][1][lane / 4][lane % 4] = n.max[axis];
+            self.planes[axis][0][lane / 4][lane % 4] = b.min[axis];
+            self.planes[axis][1][lane / 4][lane % 4] = b.max[axis];
         }
+    }
+
+    /// The union of the lanes' boxes (empty lanes add nothing).
+    fn bounds(&self) -> Aabb3 {
+        let low = |axis: usize| self.planes[axis][0][0].min(self.planes[axis][0][1]).min_element();
+        let high = |axis: usize| self.planes[axis][1][0].max(self.planes[axis][1][1]).max_element();
+        Aabb3::new(glam::Vec3::new(low(0), low(1), low(2)), glam::Vec3::new(high(0), high(1), high(2)))
     }
 
     /// Makes `lane` a leaf of `count` primitives whose packets start at `first`.
@@ -323,14 +332,38 @@ impl WideBvh {
         self.packet_slots[packets].iter().flatten().filter(|&&s| s != NO_SOURCE).map(|&s| s as usize)
     }
 
-    /// Copies the boxes of the mirrored binary nodes again after a refit of `bvh`.
-    pub(crate) fn refit_from(&mut self, bvh: &Bvh) {
-        for (node, sources) in self.nodes.iter_mut().zip(&self.sources) {
-            for (lane, &source) in sources.iter().enumerate() {
-                if source != NO_SOURCE {
-                    node.set_bounds(lane, bvh, source);
-                }
+    /// Refits every lane to its primitives' new boxes (`slot_box(slot)` for the primitive
+    /// in a binary slot; an invalid box adds nothing), children before parents: a leaf
+    /// lane takes the union of its slots' boxes, an inner lane the union of its child's
+    /// lanes. Min and max are exact whatever the order of the unions, so each lane gets,
+    /// bit for bit, the box its binary node gets from the same refit, without reading the
+    /// binary tree: a wide view loaded from a file refits right whatever its `sources`
+    /// say. No allocation.
+    pub(crate) fn refit(&mut self, slot_box: impl Fn(usize) -> Aabb3) {
+        let slots = &self.packet_slots[..];
+        let nodes = &mut self.nodes[..];
+        for i in (0..nodes.len()).rev() {
+            let mut node = nodes[i];
+            for lane in 0..WIDTH {
+                let child = node.child[lane];
+                let b = if node.leaf_lanes & (1 << lane) != 0 {
+                    let first = (-(i64::from(child)) - 1) as usize;
+                    let packets = usize::from(node.count[lane]).div_ceil(PACKET_LANES);
+                    slots[first..first + packets].iter().flatten().filter(|&&s| s != NO_SOURCE).fold(
+                        Aabb3::EMPTY,
+                        |acc, &s| {
+                            let b = slot_box(s as usize);
+                            if b.is_valid() { acc.union(b) } else { acc }
+                        },
+                    )
+                } else if child > 0 {
+                    nodes[child as usize].bounds()
+                } else {
+                    continue;
+                };
+                node.set_box(lane, &b);
             }
+            nodes[i] = node;
         }
     }
 
@@ -648,6 +681,48 @@ pub(super) mod tests {
         }
         let t_max = rng.range(0.0, 4.0);
         ((ray, node, t_max), boxes)
+    }
+
+    /// A refit of the wide view on its own gives every lane the box of the binary node it
+    /// mirrors after the binary tree's refit, bit for bit: moved boxes, boxes that became
+    /// invalid (NaN, empty) and a median tree with gathered leaves.
+    #[test]
+    fn a_wide_refit_gives_each_lane_its_binary_nodes_box() {
+        use crate::Aabb3;
+        let boxes = crate::generate::random_boxes(5_000, 100.0, 1.5, 3);
+        for params in [crate::BuildParams::sah(), crate::BuildParams::median().with_max_leaf_size(3)] {
+            let mut bvh = Bvh::build(&boxes, &params).unwrap_or_else(|e| panic!("{e}"));
+            let mut wide = WideBvh::from_bvh(&bvh);
+            let mut rng = crate::generate::SplitMix64::new(9);
+            let moved: Vec<Aabb3> = boxes
+                .iter()
+                .map(|b| match rng.next_u64() % 50 {
+                    0 => Aabb3::new(glam::Vec3::NAN, glam::Vec3::NAN),
+                    1 => Aabb3::EMPTY,
+                    _ => {
+                        let d = glam::Vec3::new(rng.range(-9.0, 9.0), rng.range(-9.0, 9.0), -0.0);
+                        Aabb3::new(b.min + d, b.max + d * 2.0)
+                    }
+                })
+                .collect();
+            let slot_box = |slot: usize| moved[bvh.indices()[slot] as usize];
+            let by_slot: Vec<Aabb3> = (0..bvh.indices().len()).map(slot_box).collect();
+            bvh.refit_slots(|slot| by_slot[slot]);
+            wide.refit(|slot| by_slot[slot]);
+            for (node, sources) in wide.nodes.iter().zip(wide.sources.iter()) {
+                for (lane, &source) in sources.iter().enumerate() {
+                    if source != NO_SOURCE {
+                        let want = bvh.nodes[source as usize].bounds();
+                        let got = node.lane_box(lane);
+                        assert_eq!(
+                            bytemuck::bytes_of(&got),
+                            bytemuck::bytes_of(&want),
+                            "{params:?} lane {lane}"
+                        );
+                    }
+                }
+            }
+        }
     }
 
     /// Collapsing in parts (on rayon's threads) gives the sequential collapse's nodes and

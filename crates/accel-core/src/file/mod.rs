@@ -14,7 +14,7 @@ mod writer;
 
 pub(crate) use format::Tag;
 pub use format::{FORMAT_VERSION, FileKind};
-pub(crate) use reader::Reader;
+pub(crate) use reader::{Reader, Sections};
 pub(crate) use slab::{FileBytes, Slab};
 pub(crate) use writer::Writer;
 
@@ -141,7 +141,7 @@ fn map_file(file: &std::fs::File) -> std::io::Result<memmap2::Mmap> {
 }
 
 /// A structure a file holds: written as sections in a fixed order, read back and checked.
-pub(crate) trait Stored: Sized {
+pub(crate) trait Stored: Sized + Send {
     /// What the header says the file holds.
     const KIND: FileKind;
     /// Adds the structure's sections.
@@ -160,18 +160,34 @@ fn writer_of<'a, T: Stored>(value: &'a T, user_data: &'a [u8]) -> Writer<'a> {
     w
 }
 
-/// Reads a `T` and the user data after it from checked bytes.
+/// Reads a `T` and the user data after it from `bytes`. The sections' hashes are checked
+/// on one thread while the structure is read and checked on another (with the `parallel`
+/// feature): the checks trust nothing, so they may look at bytes whose hash is not known
+/// to be right yet, and a wrong hash wins over whatever they found.
 fn read_all<T: Stored>(bytes: FileBytes) -> Result<(T, Vec<u8>), FileError> {
-    let mut r = Reader::new(bytes, T::KIND)?;
-    let value = T::read_from(&mut r)?;
-    let user_data = if r.at_end() { Vec::new() } else { r.vec::<u8>(Tag::UserData)? };
-    r.finish()?;
-    Ok((value, user_data))
+    let sections = Sections::new(bytes, T::KIND)?;
+    let (hashes, read) = crate::parallel::join(
+        || sections.check_hashes(),
+        || {
+            let mut r = sections.reader();
+            let value = T::read_from(&mut r)?;
+            let user_data = if r.at_end() { Vec::new() } else { r.vec::<u8>(Tag::UserData)? };
+            r.finish()?;
+            Ok((value, user_data))
+        },
+    );
+    hashes?;
+    read
 }
 
 /// Saves `value` (and `user_data`) to `path` atomically.
 pub(crate) fn save_as<T: Stored>(value: &T, path: &Path, user_data: &[u8]) -> Result<(), FileError> {
     save(writer_of(value, user_data), path)
+}
+
+/// Writes the file of `value` (and `user_data`) to `out`.
+pub(crate) fn write_as<T: Stored>(value: &T, out: &mut impl Write, user_data: &[u8]) -> std::io::Result<()> {
+    writer_of(value, user_data).write(out)
 }
 
 /// The file's bytes for `value` (and `user_data`).

@@ -1,5 +1,5 @@
-//! Reading a file: the header and table checked, every section's hash checked, then the
-//! sections handed out in order, each read in place.
+//! Reading a file: the header and the table checked, then the sections handed out in
+//! order, each read in place, while every section's hash is checked beside them.
 
 use super::FileError;
 use super::format::{
@@ -10,16 +10,22 @@ use super::slab::{FileBytes, Slab};
 use bytemuck::Pod;
 use std::sync::Arc;
 
-/// A checked file, its sections taken one by one.
-pub(crate) struct Reader {
+/// A file whose header and table are checked: its sections lie in it, aligned, in order
+/// and apart. Their hashes are [`Self::check_hashes`]'s to check.
+pub(crate) struct Sections {
     bytes: Arc<FileBytes>,
     table: Vec<SectionEntry>,
+}
+
+/// The sections of a file taken one by one, by the structure that wrote them.
+pub(crate) struct Reader<'a> {
+    sections: &'a Sections,
     next: usize,
 }
 
-impl Reader {
+impl Sections {
     /// Checks `bytes` as a file of `kind`: magic, byte order, version, layout, kind,
-    /// lengths, the table and every section's hash; O(file size), no trust in any count.
+    /// lengths, the table's hash and every section's place; no trust in any count.
     pub(crate) fn new(bytes: FileBytes, kind: FileKind) -> Result<Self, FileError> {
         let all = bytes.as_slice();
         let header_len = std::mem::size_of::<Header>();
@@ -80,17 +86,34 @@ impl Reader {
                 )));
             }
             end = e.offset + e.len;
-            if hash(&all[e.offset as usize..end as usize]) != e.hash {
+        }
+        Ok(Self { bytes: Arc::new(bytes), table })
+    }
+
+    /// Checks every section's hash: O(file size).
+    pub(crate) fn check_hashes(&self) -> Result<(), FileError> {
+        let all = self.bytes.as_slice();
+        for (k, e) in self.table.iter().enumerate() {
+            // `new` checked that every section lies in the file.
+            if hash(&all[e.offset as usize..(e.offset + e.len) as usize]) != e.hash {
+                let name = Tag::from_code(e.tag).map_or("unknown", Tag::name);
                 return Err(FileError::Checksum { part: format!("section {k} ({name})") });
             }
         }
-        Ok(Self { bytes: Arc::new(bytes), table, next: 0 })
+        Ok(())
     }
 
+    /// The sections from the first.
+    pub(crate) fn reader(&self) -> Reader<'_> {
+        Reader { sections: self, next: 0 }
+    }
+}
+
+impl Reader<'_> {
     /// The next section, which must be `tag` holding `T`s.
     fn take<T: Pod>(&mut self, tag: Tag) -> Result<std::ops::Range<usize>, FileError> {
         let k = self.next;
-        let Some(e) = self.table.get(k) else {
+        let Some(e) = self.sections.table.get(k) else {
             return Err(FileError::malformed(format!("the file ends before its {}", tag.name())));
         };
         if e.tag != tag as u32 {
@@ -112,7 +135,7 @@ impl Reader {
     pub(crate) fn array<T: Pod>(&mut self, tag: Tag) -> Result<Slab<T>, FileError> {
         let range = self.take::<T>(tag)?;
         // `new` checked the bounds and the alignment of every section; `take` the size.
-        Slab::in_file(&self.bytes, range)
+        Slab::in_file(&self.sections.bytes, range)
             .ok_or_else(|| FileError::malformed(format!("section {} cannot be read in place", tag.name())))
     }
 
@@ -120,7 +143,7 @@ impl Reader {
     /// `Vec`s).
     pub(crate) fn vec<T: Pod>(&mut self, tag: Tag) -> Result<Vec<T>, FileError> {
         let range = self.take::<T>(tag)?;
-        Ok(bytemuck::pod_collect_to_vec(&self.bytes.as_slice()[range]))
+        Ok(bytemuck::pod_collect_to_vec(&self.sections.bytes.as_slice()[range]))
     }
 
     /// The next section as exactly one record.
@@ -129,22 +152,22 @@ impl Reader {
         if range.len() != std::mem::size_of::<T>() {
             return Err(FileError::malformed(format!("the {} is not one record", tag.name())));
         }
-        Ok(bytemuck::pod_read_unaligned(&self.bytes.as_slice()[range]))
+        Ok(bytemuck::pod_read_unaligned(&self.sections.bytes.as_slice()[range]))
     }
 
     /// Whether every section has been taken.
     pub(crate) fn at_end(&self) -> bool {
-        self.next == self.table.len()
+        self.next == self.sections.table.len()
     }
 
     /// Ends the reading: every section must have been taken.
     pub(crate) fn finish(self) -> Result<(), FileError> {
-        if self.next == self.table.len() {
+        if self.next == self.sections.table.len() {
             Ok(())
         } else {
             Err(FileError::malformed(format!(
                 "{} sections past the structure's end",
-                self.table.len() - self.next
+                self.sections.table.len() - self.next
             )))
         }
     }

@@ -301,7 +301,10 @@ impl RayView {
                 let bounds = entity_bounds(&entities, &view.merged, instances);
                 let report = view.tlas.update(&bounds, policy)?;
                 match report.action {
-                    crate::UpdateAction::Refitted => view.tlas_wide.refit_from(view.tlas.bvh()),
+                    crate::UpdateAction::Refitted => {
+                        let tlas = &view.tlas;
+                        view.tlas_wide.refit(|slot| *tlas.slot_box(slot))
+                    }
                     _ => view.tlas_wide = WideBvh::from_bvh(view.tlas.bvh()),
                 }
                 view.entities = entities;
@@ -449,7 +452,7 @@ impl RayView {
         let merged = Merged::assemble(blas, baked, starts, instances);
         let entities = entities(&merged, instances);
         let tlas = EntityTlas::read_named(r, "ray tlas", &entity_bounds(&entities, &merged, instances))?;
-        let tlas_wide = WideBvh::read(r, tlas.bvh(), "ray tlas", |s| *tlas.slot_box(s))?;
+        let tlas_wide = tlas.read_wide(r, "ray tlas")?;
         Ok(Self { merged, entities, tlas, tlas_wide })
     }
 }

@@ -215,7 +215,10 @@ impl Scene {
         }
         let report = self.tlas.update(&self.bounds, policy)?;
         match report.action {
-            UpdateAction::Refitted => self.tlas_wide.refit_from(self.tlas.bvh()),
+            UpdateAction::Refitted => {
+                let tlas = &self.tlas;
+                self.tlas_wide.refit(|slot| *tlas.slot_box(slot))
+            }
             UpdateAction::Rebuilt | UpdateAction::Resized => {
                 self.tlas_wide = WideBvh::from_bvh(self.tlas.bvh())
             }

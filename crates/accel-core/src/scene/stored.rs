@@ -2,7 +2,7 @@
 
 use super::baked::{Placements, RayView};
 use super::{Instance, MeshId, Scene};
-use crate::bvh::{WideBvh, params_from_words, params_words};
+use crate::bvh::{params_from_words, params_words};
 use crate::file::{self, FileError, FileKind, Reader, Stored, Tag, Writer};
 use crate::{Aabb3, EntityTlas, TriangleBlas};
 use bytemuck::{Pod, Zeroable};
@@ -96,7 +96,7 @@ impl Stored for Scene {
         }
         let bounds: Vec<Aabb3> = instances.iter().map(|i| i.world_bounds).collect();
         let tlas = EntityTlas::read_named(r, "scene tlas", &bounds)?;
-        let tlas_wide = WideBvh::read(r, tlas.bvh(), "scene tlas", |s| *tlas.slot_box(s))?;
+        let tlas_wide = tlas.read_wide(r, "scene tlas")?;
         let rays = match has_ray_view {
             false => None,
             true if bake => {
@@ -183,6 +183,13 @@ impl Scene {
     /// The bytes [`Self::save`] writes, for embedding in a file of your own.
     pub fn to_bytes(&self) -> Vec<u8> {
         file::bytes_of(self, &[])
+    }
+
+    /// Writes what [`Self::save_with`] writes to `out` as it goes, without holding a copy
+    /// of the file in memory: for a file opened by your own code (which then owns making
+    /// the write atomic).
+    pub fn write_to(&self, out: &mut impl std::io::Write, user_data: &[u8]) -> std::io::Result<()> {
+        file::write_as(self, out, user_data)
     }
 
     /// Reads bytes made by [`Self::to_bytes`] (copied once into aligned memory), checked

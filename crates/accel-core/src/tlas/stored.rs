@@ -2,7 +2,7 @@
 
 use super::EntityTlas;
 use crate::Aabb3;
-use crate::bvh::Bvh;
+use crate::bvh::{Bvh, NO_SOURCE, WideBvh, holds};
 use crate::file::{self, FileError, FileKind, Reader, Slab, Stored, Tag, Writer};
 use std::path::Path;
 
@@ -23,7 +23,7 @@ impl EntityTlas {
     /// Reads a TLAS, naming it `what` in errors: the tree, then one box per slot, each
     /// inside its leaf.
     fn read_checked(r: &mut Reader, what: &str) -> Result<Self, FileError> {
-        let bvh = Bvh::read(r, what)?;
+        let bvh = Bvh::take(r, what)?;
         let slot_bounds: Slab<Aabb3> = r.array(Tag::TlasSlotBounds)?;
         if slot_bounds.len() != bvh.indices().len() {
             return Err(FileError::malformed(format!(
@@ -32,7 +32,8 @@ impl EntityTlas {
                 bvh.indices().len()
             )));
         }
-        bvh.check_leaves(what, |s| slot_bounds[s])?;
+        let boxes = &slot_bounds[..];
+        bvh.check_stored(what, |s| boxes[s])?;
         Ok(Self { bvh, slot_bounds })
     }
 
@@ -51,6 +52,20 @@ impl EntityTlas {
             return Err(FileError::malformed(format!("{what}: its boxes are not its entities'")));
         }
         Ok(tlas)
+    }
+
+    /// Reads the wide view of this TLAS (a scene's, for its rays), checked against it:
+    /// each leaf's entities inside their lane's box.
+    pub(crate) fn read_wide(&self, r: &mut Reader, what: &str) -> Result<WideBvh, FileError> {
+        let wide = WideBvh::take(r)?;
+        let boxes = &self.slot_bounds[..];
+        wide.check_stored(&self.bvh, what, |_, lanes, lane_box| {
+            match lanes.iter().find(|&&s| s != NO_SOURCE && !holds(lane_box, &boxes[s as usize])) {
+                Some(s) => Err(format!("slot {s} lies outside its leaf")),
+                None => Ok(()),
+            }
+        })?;
+        Ok(wide)
     }
 
     /// Saves the TLAS to `path` in accel's BVH file format (the repository's
