@@ -35,6 +35,9 @@ pub enum Command {
     /// Moves the instances (or random entities) frame by frame and reports update time,
     /// SAH growth and query cost under an update policy.
     Animate(AnimateArgs),
+    /// Builds a scene's BVHs once and saves them to a file that every command takes in
+    /// place of the scene and loads without building.
+    Build(BuildArgs),
     /// Side by side with obvhs on the same world-space triangles and rays: build time, SAH
     /// cost, closest-hit and any-hit throughput (primary and random rays), and the ratios.
     Bench(BenchArgs),
@@ -81,7 +84,8 @@ pub enum Builder {
 
 #[derive(Args, Debug)]
 pub struct StatsArgs {
-    /// A .obj, .obj.gz, .gltf or .glb file (default: the bundled demo scene).
+    /// A .obj, .obj.gz, .gltf or .glb file, or a BVH file saved by `accel build` (default:
+    /// the bundled demo scene).
     pub scene: Option<PathBuf>,
     #[command(flatten)]
     pub build: BuildOptions,
@@ -92,7 +96,8 @@ pub struct StatsArgs {
 #[derive(Args, Debug)]
 #[command(group(clap::ArgGroup::new("source").required(true).args(["rays", "camera", "random", "paths"])))]
 pub struct TraceArgs {
-    /// A .obj, .obj.gz, .gltf or .glb file (default: the bundled demo scene).
+    /// A .obj, .obj.gz, .gltf or .glb file, or a BVH file saved by `accel build` (default:
+    /// the bundled demo scene).
     pub scene: Option<PathBuf>,
     /// A ray file: `ox oy oz dx dy dz [tmin tmax]` a line, `#` comments.
     #[arg(long, value_name = "FILE")]
@@ -168,8 +173,8 @@ pub enum QueryKind {
 #[derive(Args, Debug)]
 #[command(group(clap::ArgGroup::new("pair_source").args(["scene", "entities"])))]
 pub struct PairsArgs {
-    /// A .obj, .obj.gz, .gltf or .glb file whose instances are the entities (default: the
-    /// bundled demo scene, unless --entities is given).
+    /// A .obj, .obj.gz, .gltf or .glb file, or a saved BVH file, whose instances are the
+    /// entities (default: the bundled demo scene, unless --entities is given).
     pub scene: Option<PathBuf>,
     /// An entity file: `minx miny minz maxx maxy maxz` a line; ids are line order.
     #[arg(long, value_name = "FILE", conflicts_with_all = ["between", "exact"])]
@@ -191,7 +196,8 @@ pub struct PairsArgs {
 
 #[derive(Args, Debug)]
 pub struct NearestArgs {
-    /// A .obj, .obj.gz, .gltf or .glb file (default: the bundled demo scene).
+    /// A .obj, .obj.gz, .gltf or .glb file, or a BVH file saved by `accel build` (default:
+    /// the bundled demo scene).
     pub scene: Option<PathBuf>,
     /// A query file of points (`x y z`).
     #[arg(long, value_name = "FILE")]
@@ -219,7 +225,8 @@ fn parse_max_distance(text: &str) -> std::result::Result<f32, String> {
 
 #[derive(Args, Debug)]
 pub struct ValidateArgs {
-    /// A .obj, .obj.gz, .gltf or .glb file (default: the bundled demo scene).
+    /// A .obj, .obj.gz, .gltf or .glb file, or a BVH file saved by `accel build` (default:
+    /// the bundled demo scene).
     pub scene: Option<PathBuf>,
     /// Random rays to compare with obvhs (a sample of them also with brute force).
     #[arg(long, value_name = "N", default_value_t = 20_000)]
@@ -246,8 +253,22 @@ pub enum RenderMode {
 }
 
 #[derive(Args, Debug)]
-pub struct RenderArgs {
+pub struct BuildArgs {
     /// A .obj, .obj.gz, .gltf or .glb file (default: the bundled demo scene).
+    pub scene: Option<PathBuf>,
+    /// The BVH file to write (written to a temporary file, then renamed).
+    #[arg(short = 'o', long = "output", value_name = "FILE")]
+    pub output: PathBuf,
+    #[command(flatten)]
+    pub build: BuildOptions,
+    #[command(flatten)]
+    pub common: Common,
+}
+
+#[derive(Args, Debug)]
+pub struct RenderArgs {
+    /// A .obj, .obj.gz, .gltf or .glb file, or a BVH file saved by `accel build` (default:
+    /// the bundled demo scene).
     pub scene: Option<PathBuf>,
     /// The PNG to write.
     #[arg(short = 'o', long = "output", value_name = "FILE.png")]
@@ -322,7 +343,8 @@ pub struct AnimateArgs {
 
 #[derive(Args, Debug)]
 pub struct BenchArgs {
-    /// A .obj, .obj.gz, .gltf or .glb file (default: the bundled demo scene).
+    /// A .obj, .obj.gz, .gltf or .glb file, or a BVH file saved by `accel build` (default:
+    /// the bundled demo scene).
     pub scene: Option<PathBuf>,
     /// Rays per kind (primary camera rays and random rays).
     #[arg(long, value_name = "N", default_value_t = 262_144)]
@@ -383,6 +405,15 @@ fn sah_growth(text: &str) -> Result<f64, String> {
 }
 
 impl BuildOptions {
+    /// Whether every flag is at its default: what a saved scene, already built, accepts.
+    pub fn is_default(&self) -> bool {
+        self.builder == Builder::Sah
+            && self.leaf_size.is_none()
+            && self.bins == accel_core::BuildParams::DEFAULT_BINS
+            && !self.watertight
+            && !self.instanced
+    }
+
     /// The core build parameters these options describe.
     pub fn params(&self) -> accel_core::BuildParams {
         let base = match self.builder {

@@ -11,6 +11,7 @@ mod failure;
 mod output;
 mod picture;
 mod progress;
+mod saved;
 mod scene_input;
 mod text_files;
 

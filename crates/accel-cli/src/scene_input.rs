@@ -4,7 +4,7 @@
 use crate::budget::Budget;
 use crate::cli::BuildOptions;
 use crate::failure::{Failure, Result};
-use accel_core::{Scene, SceneBuilder};
+use accel_core::{BuildParams, Intersector, Scene, SceneBuilder};
 use accel_import::SceneData;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -18,9 +18,15 @@ pub struct LoadedScene {
     pub data: SceneData,
     pub scene: Scene,
     pub load_seconds: f64,
-    /// Build time of each mesh's BLAS, by mesh id.
+    /// Build time of each mesh's BLAS, by mesh id (zeros for a saved scene).
     pub blas_seconds: Vec<f64>,
     pub tlas_seconds: f64,
+    /// What the BVHs were built with: the flags', or a saved scene's own.
+    pub params: BuildParams,
+    pub intersector: Intersector,
+    /// Loaded from a file saved by `accel build` (then `load_seconds` is its map and
+    /// check, and nothing was built).
+    pub saved: bool,
 }
 
 impl LoadedScene {
@@ -56,7 +62,6 @@ pub fn load_data(path: Option<&Path>, budget: &mut Budget) -> Result<(PathBuf, S
     Ok((path, data, start.elapsed().as_secs_f64()))
 }
 
-/// Loads and builds: one BLAS per mesh (timed one by one), then the TLAS.
 /// The scene builder the build flags ask for.
 fn scene_builder(options: &BuildOptions) -> Result<SceneBuilder> {
     let params = options.params();
@@ -64,7 +69,14 @@ fn scene_builder(options: &BuildOptions) -> Result<SceneBuilder> {
     Ok(SceneBuilder::new(params).with_intersector(options.intersector()).with_baking(!options.instanced))
 }
 
+/// Loads and builds: one BLAS per mesh (timed one by one), then the TLAS; or loads a
+/// scene saved by `accel build`, built already.
 pub fn load(path: Option<&Path>, options: &BuildOptions, budget: &mut Budget) -> Result<LoadedScene> {
+    if let Some(p) = path
+        && crate::saved::is_saved(p)?
+    {
+        return crate::saved::load(p, options, budget);
+    }
     let (path, data, load_seconds) = load_data(path, budget)?;
     budget.spend("the scene's BVHs", data.mesh_triangle_count(), BLAS_BYTES_PER_TRIANGLE)?;
     let mut builder = scene_builder(options)?;
@@ -85,5 +97,15 @@ pub fn load(path: Option<&Path>, options: &BuildOptions, budget: &mut Budget) ->
     let start = Instant::now();
     let scene = builder.build().map_err(|e| Failure::in_file(&path, e))?;
     let tlas_seconds = start.elapsed().as_secs_f64();
-    Ok(LoadedScene { path, data, scene, load_seconds, blas_seconds, tlas_seconds })
+    Ok(LoadedScene {
+        path,
+        data,
+        scene,
+        load_seconds,
+        blas_seconds,
+        tlas_seconds,
+        params: options.params(),
+        intersector: options.intersector(),
+        saved: false,
+    })
 }

@@ -315,6 +315,22 @@ fn inputs_that_once_gave_silently_wrong_answers() {
     let run = accel(&["bench", nan.to_str().unwrap(), "--rays", "2000", "--repeats", "1", "--json"]);
     assert_eq!(run.code, 0, "{}", run.stderr);
     assert_eq!(run.json()["triangles"], 1);
+    // validate did too, on a triangle with NaN in every corner (obvhs's builder indexed
+    // out of bounds); and a NaN in one coordinate of one corner was called a degenerate
+    // triangle, because box min and max pass over NaN.
+    let nans = dir.join("nans.obj");
+    let mut text = String::from("v 0 0 0\nv 1 0 0\nv 0 1 0\nv nan nan nan\nv 0 0 1\nv nan 0 0\nf 1 2 3\n");
+    for _ in 0..20 {
+        text += "f 4 4 4\nf 6 2 3\n";
+    }
+    std::fs::write(&nans, text).unwrap();
+    let run = accel(&["validate", nans.to_str().unwrap(), "--rays", "500", "--json"]);
+    assert_eq!(run.code, 1, "{}{}", run.stdout, run.stderr);
+    let geometry = run.json()["checks"].as_array().unwrap()[0].clone();
+    assert_eq!(
+        (geometry["check"].as_str(), geometry["disagree"].as_u64()),
+        (Some("geometry traceable"), Some(40))
+    );
     let _ = std::fs::remove_dir_all(dir);
 }
 

@@ -25,9 +25,25 @@ fn key_paths(v: &Value, prefix: &str, out: &mut BTreeSet<String>) {
     }
 }
 
-/// Each command's arguments (`{tri}`, `{paths}`, `{boxes}`, `{points}`, `{png}` stand for files
+/// Each command's arguments (`{tri}`, `{paths}`, `{boxes}`, `{points}`, `{png}`, `{saved}` stand for files
 /// written by the test) and the keys its `--json` report must have.
 const CONTRACT: &[(&[&str], &[&str])] = &[
+    (
+        &["build", "{tri}", "-o", "{saved}"],
+        &[
+            "baked_instances",
+            "build_seconds",
+            "bytes_per_triangle",
+            "file_bytes",
+            "instances",
+            "meshes",
+            "output",
+            "save_seconds",
+            "scene",
+            "triangles",
+            "unique_triangles",
+        ],
+    ),
     (
         &["stats", "{tri}"],
         &[
@@ -58,6 +74,7 @@ const CONTRACT: &[(&[&str], &[&str])] = &[
             "instances_list[].mesh",
             "instances_list[].world_bounds",
             "intersector",
+            "saved_file",
             "load_seconds",
             "max_leaf_size",
             "meshes",
@@ -271,6 +288,12 @@ const CONTRACT: &[(&[&str], &[&str])] = &[
             "sah_cost",
             "sah_cost.accel",
             "sah_cost.obvhs_bvh2",
+            "saved",
+            "saved.bytes",
+            "saved.bytes_per_triangle",
+            "saved.load_seconds",
+            "saved.load_speedup",
+            "saved.save_seconds",
             "scene",
             "threads",
             "trace",
@@ -306,6 +329,7 @@ fn every_documented_json_key_is_still_there() {
     let boxes = file("one.boxes", "0 0 0 1 1 1\n");
     let points = file("one.points", "0 0 1\n");
     let png = dir.join("t.png").to_str().unwrap().to_owned();
+    let saved = dir.join("tri.accel").to_str().unwrap().to_owned();
     for (args, keys) in CONTRACT {
         let mut real: Vec<&str> = args
             .iter()
@@ -315,6 +339,7 @@ fn every_documented_json_key_is_still_there() {
                 "{boxes}" => boxes.as_str(),
                 "{points}" => points.as_str(),
                 "{png}" => png.as_str(),
+                "{saved}" => saved.as_str(),
                 other => other,
             })
             .collect();

@@ -134,9 +134,11 @@ impl Triangle {
     /// the triangle tests can compute with it (it may still be degenerate).
     #[inline]
     pub fn is_in_range(&self) -> bool {
-        let b = self.bounds();
-        // Written so that NaN fails.
-        b.is_valid() && b.min.abs().max(b.max.abs()).max_element() <= Self::MAX_COORDINATE
+        // Corner by corner: a box's min and max pass over a NaN coordinate. Written so that
+        // NaN fails.
+        [self.v0, self.v1, self.v2]
+            .iter()
+            .all(|v| v.is_finite() && v.abs().max_element() <= Self::MAX_COORDINATE)
     }
 
     /// Geometric normal `(v1 - v0) × (v2 - v0)`, not normalised.
@@ -420,6 +422,12 @@ mod tests {
         assert!(edge.is_in_range());
         assert!(!Triangle::new(Vec3::ZERO, Vec3::X, Vec3::Y * Triangle::MAX_COORDINATE * 1.01).is_in_range());
         assert!(!Triangle::new(Vec3::ZERO, Vec3::X, Vec3::NAN).is_in_range());
+        // One NaN coordinate, in any corner: box min and max pass over it, the corners do not.
+        for k in 0..3 {
+            let mut c = [Vec3::new(0.5, 0.0, 0.0), Vec3::X, Vec3::Y];
+            c[k].x = f32::NAN;
+            assert!(!Triangle::new(c[0], c[1], c[2]).is_in_range(), "corner {k}");
+        }
     }
 
     fn tri() -> Triangle {

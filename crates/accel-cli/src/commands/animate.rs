@@ -225,7 +225,13 @@ pub fn run(args: &AnimateArgs, budget: &mut Budget) -> Result<ExitCode> {
         None => {
             // Every instance moves every frame: merging the meshes placed once would only be
             // undone by the first frame's update.
-            let build = crate::cli::BuildOptions { instanced: true, ..args.build.clone() };
+            // A saved scene comes as it was built, and the first update takes the moved
+            // instances out of its merged BLAS.
+            let saved = match args.scene.as_deref() {
+                Some(p) => crate::saved::is_saved(p)?,
+                None => false,
+            };
+            let build = crate::cli::BuildOptions { instanced: !saved, ..args.build.clone() };
             let loaded = scene_input::load(args.scene.as_deref(), &build, budget)?;
             let extent = loaded.scene.bounds().extent().max_element();
             let start: Vec<Affine3A> = loaded.scene.instances().iter().map(|i| i.world_from_object).collect();

@@ -347,7 +347,14 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
     // its data for the merged triangles.
     let loaded = scene_input::load(args.scene.as_deref(), &args.build, budget)?;
     let scene_build = loaded.build_seconds();
-    let scene_input::LoadedScene { path, data, scene, .. } = loaded;
+    let scene_input::LoadedScene {
+        path,
+        data,
+        scene,
+        params: loaded_params,
+        intersector: loaded_intersector,
+        ..
+    } = loaded;
     budget.spend("the world triangles' BVHs", data.instanced_triangle_count(), BYTES_PER_TRIANGLE)?;
     // The same world-space triangles for every engine: instances flattened, and only the
     // triangles accel can trace (obvhs would be handed NaN corners, or ones accel leaves
@@ -377,8 +384,7 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
         .iter()
         .map(|t| obvhs::triangle::Triangle { v0: t.v0.into(), v1: t.v1.into(), v2: t.v2.into() })
         .collect();
-    let params = args.build.params();
-    params.check().map_err(Failure::input)?;
+    let params = loaded_params;
     let r = args.repeats;
     let bar = crate::progress::spinner("building");
     let pool = thread_pool(threads)?;
@@ -389,7 +395,7 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
     let (accel_build, accel) = single.install(|| timed(r, || TriangleBlas::from_triangles(&world, &params)));
     let (accel_build_threaded, _) =
         pool.install(|| timed(r, || TriangleBlas::from_triangles(&world, &params)));
-    let accel = accel.map_err(Failure::input)?.with_intersector(args.build.intersector());
+    let accel = accel.map_err(Failure::input)?.with_intersector(loaded_intersector);
     let (bvh2_build, bvh2) = timed(r, || {
         obvhs::bvh2::builder::build_bvh2_from_tris(
             &o_tris,
@@ -537,6 +543,7 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
             });
         }
     }
+    let saved = saved_round_trip(&s.scene, scene_build, r, budget)?;
     let report = BenchReport {
         scene: path.display().to_string(),
         triangles: world.len(),
@@ -561,6 +568,7 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
         },
         build_ratio_vs_bvh2: accel_build / bvh2_build,
         sah_cost: SahCosts { accel: s.accel.bvh().stats().sah_cost, obvhs_bvh2: bvh2_sah(&s.bvh2) },
+        saved,
         trace,
         agreement_with_obvhs_bvh2: agreement,
         build_presets: if args.presets {
@@ -587,6 +595,7 @@ struct BenchReport {
     build_seconds: Builds,
     build_ratio_vs_bvh2: f64,
     sah_cost: SahCosts,
+    saved: SavedReport,
     trace: Vec<TraceRow>,
     agreement_with_obvhs_bvh2: Vec<Agreement>,
     /// With `--presets` only.
@@ -608,6 +617,52 @@ struct Builds {
     embree_medium: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     embree_high: Option<f64>,
+}
+
+/// The scene saved to a file (`Scene::save`) and loaded back (`Scene::load`: mapped and
+/// checked), against building it.
+#[derive(Serialize)]
+struct SavedReport {
+    bytes: u64,
+    /// The file's bytes over the scene's triangles (each mesh's once).
+    bytes_per_triangle: f64,
+    save_seconds: f64,
+    /// Median load, on every core.
+    load_seconds: f64,
+    /// The scene's build (`build_seconds.accel_scene`) over the load; null when SCENE is a
+    /// saved file (nothing was built).
+    load_speedup: Option<f64>,
+}
+
+/// Saves `scene` to a temporary file, times `repeats` loads of it, and removes it.
+fn saved_round_trip(
+    scene: &Scene,
+    build_seconds: f64,
+    repeats: usize,
+    budget: &mut Budget,
+) -> Result<SavedReport> {
+    let path = std::env::temp_dir().join(format!(".accel-bench-{}.accel", std::process::id()));
+    let fail = |e: accel_core::FileError| Failure::in_file(&path, e);
+    let start = Instant::now();
+    scene.save(&path).map_err(fail)?;
+    let save_seconds = start.elapsed().as_secs_f64();
+    let measured = (|| {
+        let bytes = std::fs::metadata(&path).map_err(|e| Failure::in_file(&path, e))?.len();
+        // The loaded copy is mapped beside the scene in memory.
+        budget.spend("the saved scene, loaded back", 1, bytes)?;
+        let (load_seconds, loaded) = timed(repeats, || Scene::load(&path));
+        loaded.map_err(fail)?;
+        let triangles: usize = scene.meshes().iter().map(|m| m.triangle_count()).sum();
+        Ok(SavedReport {
+            bytes,
+            bytes_per_triangle: bytes as f64 / triangles.max(1) as f64,
+            save_seconds,
+            load_seconds,
+            load_speedup: (build_seconds > 0.0).then(|| build_seconds / load_seconds),
+        })
+    })();
+    let _ = std::fs::remove_file(&path);
+    measured
 }
 
 #[derive(Serialize)]
@@ -724,6 +779,16 @@ impl Report for BenchReport {
             &format!("build ms ({} threads; Scene: all cores)", self.threads),
             &[ms(b.accel_threaded), ms(b.accel_scene), None, None, None, None, None],
             &[Some(b.accel / b.accel_threaded), None],
+        );
+        let sv = &self.saved;
+        say!(
+            out,
+            "saved file: {:.2} MB ({:.1} bytes per triangle), saved in {:.1} ms, loaded in {:.2} ms{}",
+            sv.bytes as f64 / 1e6,
+            sv.bytes_per_triangle,
+            sv.save_seconds * 1e3,
+            sv.load_seconds * 1e3,
+            sv.load_speedup.map_or(String::new(), |x| format!(" ({x:.1}x faster than building the scene)"))
         );
         let sah = &self.sah_cost;
         row(

@@ -2,6 +2,7 @@
 
 mod animate;
 mod bench;
+mod build;
 mod nearest;
 mod pairs;
 mod query;
@@ -24,6 +25,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
     let budget = &mut Budget::new(cli.max_memory);
     match cli.command {
         Command::Stats(args) => stats::run(&args, budget),
+        Command::Build(args) => build::run(&args, budget),
         Command::Trace(args) => trace::run(&args, budget),
         Command::Query(args) => query::run(&args, budget),
         Command::Validate(args) => validate::run(&args, budget),

@@ -11,7 +11,7 @@ use std::process::ExitCode;
 
 pub fn run(args: &StatsArgs, budget: &mut Budget) -> Result<ExitCode> {
     let loaded = scene_input::load(args.scene.as_deref(), &args.build, budget)?;
-    emit(&StatsReport::new(&loaded, args), args.common.json)?;
+    emit(&StatsReport::new(&loaded), args.common.json)?;
     Ok(ExitCode::SUCCESS)
 }
 
@@ -33,6 +33,8 @@ struct StatsReport {
     instances: usize,
     bounds: Option<[f32; 6]>,
     load_seconds: f64,
+    /// SCENE is a file saved by `accel build`: loaded (`load_seconds`), not built.
+    saved_file: bool,
     tlas: TreeReport,
     blas: Vec<BlasReport>,
     baked: BakedReport,
@@ -79,9 +81,9 @@ struct InstanceRow {
 }
 
 impl StatsReport {
-    fn new(loaded: &LoadedScene, args: &StatsArgs) -> Self {
+    fn new(loaded: &LoadedScene) -> Self {
         let scene = &loaded.scene;
-        let params = args.build.params();
+        let params = loaded.params;
         let mut users = vec![0usize; scene.meshes().len()];
         for i in scene.instances() {
             users[i.mesh.index()] += 1;
@@ -113,7 +115,8 @@ impl StatsReport {
             scene: loaded.path.display().to_string(),
             builder: format!("{:?}", params.strategy),
             max_leaf_size: params.max_leaf_size,
-            intersector: format!("{:?}", args.build.intersector()),
+            intersector: format!("{:?}", loaded.intersector),
+            saved_file: loaded.saved,
             triangles: scene.instanced_triangle_count(),
             unique_triangles: blas.iter().map(|b| b.triangles).sum(),
             excluded_triangles: blas.iter().map(|b| b.tree.excluded).sum(),

@@ -172,7 +172,7 @@ pub fn run(args: &ValidateArgs, budget: &mut Budget) -> Result<ExitCode> {
         BYTES_PER_WORLD_TRIANGLE,
     )?;
     let scene = &loaded.scene;
-    let intersector = args.build.intersector();
+    let intersector = loaded.intersector;
     let meshes: Vec<Vec<Triangle>> = loaded
         .data
         .meshes
@@ -577,11 +577,16 @@ fn obvhs_check(
             continue;
         }
         for (t, tri) in meshes[inst.mesh.index()].iter().enumerate() {
-            let m = &inst.world_from_object;
+            let placed = tri.transformed(&inst.world_from_object);
+            // Corners accel cannot trace (NaN, infinite, past ±2^36) are left out of both:
+            // obvhs's builder indexes out of bounds on a NaN corner.
+            if !placed.is_in_range() {
+                continue;
+            }
             world.push(obvhs::triangle::Triangle {
-                v0: m.transform_point3(tri.v0).into(),
-                v1: m.transform_point3(tri.v1).into(),
-                v2: m.transform_point3(tri.v2).into(),
+                v0: placed.v0.into(),
+                v1: placed.v1.into(),
+                v2: placed.v2.into(),
             });
             owner.push((id as u32, t as u32));
         }
