@@ -97,6 +97,7 @@ mod dynamic;
 mod envelope;
 mod file;
 pub mod generate;
+mod gpu;
 mod packet;
 #[cfg(target_arch = "x86_64")]
 mod packet_avx;
@@ -120,6 +121,7 @@ pub use dynamic::{DynamicError, DynamicQueryIter, DynamicTlas, EntityHandle, Rot
 pub use envelope::{Capsule, segment_box_distance_squared, segment_triangle_distance_squared};
 pub use file::{FORMAT_VERSION, FileError, FileKind};
 pub use glam::{Affine3A, Mat3, Mat4, Quat, Vec3};
+pub use gpu::{GpuInstance, GpuNode, GpuScene, GpuTriangle};
 pub use query::{ClosestPoint, Nearest, QueryIter, QueryResult, Shape};
 pub use ray::Ray;
 pub use scene::{

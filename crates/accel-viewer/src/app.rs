@@ -9,6 +9,7 @@ use crate::camera::OrbitCamera;
 use crate::colour::{BLAS_RAMP, TLAS_RAMP};
 use crate::document::{Document, OpenError};
 use crate::geometry::MeshGeometry;
+use crate::gpu::GpuView;
 use crate::heatmap::Heatmap;
 use crate::options::{BoxLayer, BuilderChoice, ColourBy, ViewMode, ViewOptions};
 use crate::outline::{Outline, OutlineAction};
@@ -114,6 +115,8 @@ pub struct ViewerApp {
     pick: Option<Pick>,
     highlight: Option<Arc<HighlightUpload>>,
     heatmap: Option<ShownHeatmap>,
+    /// The GPU ray traced view: the device, the scene uploaded, the last picture.
+    gpu: GpuView,
     /// The view's size in pixels at the last frame.
     view_size: [u32; 2],
     /// The view's rectangle in points at the last frame.
@@ -177,6 +180,7 @@ impl ViewerApp {
             pick: None,
             highlight: None,
             heatmap: None,
+            gpu: GpuView::new(render_state),
             view_size: [1, 1],
             view_rect: Rect::NOTHING,
             drawn_boxes: 0,
@@ -253,6 +257,7 @@ impl ViewerApp {
         self.select_error = None;
         self.clear_pick();
         self.heatmap = None;
+        self.gpu.clear();
     }
 
     /// Rebuilds the open scene with `self.builder` if it differs from the one used. The
@@ -330,6 +335,11 @@ impl ViewerApp {
     /// or the fixed one ([`crate::HeatScale`]).
     pub fn heatmap_scale(&self) -> Option<u32> {
         self.heatmap.as_ref().map(|h| h.top)
+    }
+
+    /// The GPU ray traced view's state: its adapter, its last picture and error.
+    pub fn gpu_view(&self) -> &GpuView {
+        &self.gpu
     }
 
     /// Whether the last frame laid the heatmap over the view (the heatmap mode is on and
@@ -602,6 +612,17 @@ impl ViewerApp {
         self.heatmap.as_ref().filter(|h| h.key == key).map(|h| h.upload.clone())
     }
 
+    /// Traces the GPU view's picture again if its mode is on and the view changed (as the
+    /// heatmap, not while the camera moves); returns the overlay to draw.
+    fn refresh_gpu(&mut self, moving: bool) -> Option<Arc<OverlayUpload>> {
+        let ViewMode::Gpu(look) = self.options.mode else {
+            self.gpu.clear();
+            return None;
+        };
+        let doc = self.doc.as_ref()?;
+        self.gpu.refresh(&doc.scene, self.scene_serial, &self.camera, self.view_size, look, moving)
+    }
+
     /// Whether the camera is moving: it was dragged, panned or zoomed less than
     /// [`SETTLE_SECONDS`] ago (egui's clock `now`). While it is, a repaint is asked for
     /// when it will have settled, so the frame after the last movement is drawn in full
@@ -753,6 +774,7 @@ impl ViewerApp {
             recent: &self.recent,
             boxes: self.upload.as_ref().map(|u| &u.boxes),
             heatmap: self.heatmap.as_ref().map(|h| (&h.map, h.top)),
+            gpu: &self.gpu,
             drawn_boxes: self.drawn_boxes,
             frame_seconds: self.frame_seconds(),
             show_timings: self.show_timings,
@@ -884,8 +906,9 @@ impl ViewerApp {
             // one. One more frame for the readout: it draws no boxes, the view unchanged.
             ui.ctx().request_repaint();
         }
-        let overlay = self.refresh_heatmap(moving);
-        self.heatmap_drawn = overlay.is_some();
+        let heatmap = self.refresh_heatmap(moving);
+        self.heatmap_drawn = heatmap.is_some();
+        let overlay = heatmap.or_else(|| self.refresh_gpu(moving));
 
         let dim = if self.pick.is_some() || self.selection.is_some() { PICK_DIM } else { 1.0 };
         let box_draws = self.box_draws(moving.then_some(MOVING_BOX_BUDGET), dim);

@@ -25,6 +25,7 @@ pub mod colour;
 pub mod document;
 mod files;
 pub mod geometry;
+pub mod gpu;
 pub mod headless;
 pub mod heatmap;
 mod help;
@@ -39,4 +40,4 @@ pub mod selection;
 
 pub use app::{Startup, ViewerApp};
 pub use camera::OrbitCamera;
-pub use options::{BoxLayer, BuilderChoice, ColourBy, DepthRange, HeatScale, ViewMode, ViewOptions};
+pub use options::{BoxLayer, BuilderChoice, ColourBy, DepthRange, GpuLook, HeatScale, ViewMode, ViewOptions};

@@ -3,7 +3,7 @@
 
 use accel_viewer::headless::{self, HeadlessFrame};
 use accel_viewer::{
-    BoxLayer, BuilderChoice, ColourBy, DepthRange, Startup, ViewMode, ViewOptions, ViewerApp,
+    BoxLayer, BuilderChoice, ColourBy, DepthRange, GpuLook, Startup, ViewMode, ViewOptions, ViewerApp,
 };
 use clap::{Parser, ValueEnum};
 use std::path::PathBuf;
@@ -28,6 +28,12 @@ enum Colour {
 enum Mode {
     Shaded,
     Heatmap,
+    /// Ray traced on the GPU: depth.
+    GpuDepth,
+    /// Ray traced on the GPU: normals.
+    GpuNormals,
+    /// Ray traced on the GPU: the traversal heatmap.
+    GpuHeatmap,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -57,7 +63,7 @@ struct Args {
     /// Depths shown: A..B, A.. or A.
     #[arg(long, value_name = "A..B")]
     depth: Option<DepthRange>,
-    /// Shaded scene or traversal-cost heatmap.
+    /// Shaded scene, traversal-cost heatmap, or ray traced on the GPU.
     #[arg(long, value_enum, default_value_t = Mode::Shaded)]
     mode: Mode,
     /// Which boxes to overlay.
@@ -142,6 +148,9 @@ fn startup(args: &Args) -> Startup {
         mode: match args.mode {
             Mode::Shaded => ViewMode::Shaded,
             Mode::Heatmap => ViewMode::Heatmap,
+            Mode::GpuDepth => ViewMode::Gpu(GpuLook::Depth),
+            Mode::GpuNormals => ViewMode::Gpu(GpuLook::Normals),
+            Mode::GpuHeatmap => ViewMode::Gpu(GpuLook::Heatmap),
         },
         ..ViewOptions::default()
     };

@@ -97,6 +97,35 @@ pub enum ViewMode {
     Shaded,
     /// The traversal-cost image of the view (nodes visited per pixel) over the scene.
     Heatmap,
+    /// The view ray traced on the GPU (accel-core's GPU layout walked by a WGSL compute
+    /// shader), drawn as `GpuLook` says.
+    Gpu(GpuLook),
+}
+
+/// What the GPU ray traced view draws of each pixel's hit.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum GpuLook {
+    /// Distance along the ray: white near, black far.
+    #[default]
+    Depth,
+    /// The world-space normal facing the camera, as a colour.
+    Normals,
+    /// Nodes entered at both levels, on the heatmap's colours.
+    Heatmap,
+}
+
+impl GpuLook {
+    /// Every look, in the panel's order.
+    pub const ALL: [GpuLook; 3] = [GpuLook::Depth, GpuLook::Normals, GpuLook::Heatmap];
+
+    /// The panel's name for it.
+    pub fn name(self) -> &'static str {
+        match self {
+            GpuLook::Depth => "distance",
+            GpuLook::Normals => "normals",
+            GpuLook::Heatmap => "nodes visited",
+        }
+    }
 }
 
 /// The heatmap's colour scale: what node count its top colour stands for.

@@ -9,8 +9,11 @@
 use crate::boxes::{BoxSets, LegendRanges};
 use crate::colour::{BLAS_RAMP, Ramp, TLAS_RAMP};
 use crate::document::{Document, TreeFigures};
+use crate::gpu::GpuView;
 use crate::heatmap::Heatmap;
-use crate::options::{BoxLayer, BuilderChoice, ColourBy, DepthRange, HeatScale, ViewMode, ViewOptions};
+use crate::options::{
+    BoxLayer, BuilderChoice, ColourBy, DepthRange, GpuLook, HeatScale, ViewMode, ViewOptions,
+};
 use crate::picking::{self, Pick};
 use crate::recent::{self, RecentFiles};
 use accel_core::BuildParams;
@@ -33,6 +36,8 @@ pub(crate) struct Panel<'a> {
     pub boxes: Option<&'a BoxSets>,
     /// The heatmap on screen, with the node count its top colour stands for.
     pub heatmap: Option<(&'a Heatmap, u32)>,
+    /// The GPU ray traced view.
+    pub gpu: &'a GpuView,
     /// Boxes drawn in the last frame.
     pub drawn_boxes: u32,
     /// Smoothed seconds a frame takes to build and draw (0 before the first frame).
@@ -454,6 +459,17 @@ fn mode_section(p: &mut Panel<'_>, ui: &mut Ui, actions: &mut Vec<PanelAction>) 
             .on_hover_text("the shaded triangles, with the boxes chosen over them");
         ui.radio_value(&mut p.options.mode, ViewMode::Heatmap, "heatmap")
             .on_hover_text("each pixel coloured by the nodes its primary ray visited (TLAS and BLAS)");
+        let gpu_on = matches!(p.options.mode, ViewMode::Gpu(_));
+        if ui
+            .radio(gpu_on, "GPU ray traced")
+            .on_hover_text(
+                "the view ray traced on the GPU: accel-core's GPU layout walked by a WGSL compute shader",
+            )
+            .clicked()
+            && !gpu_on
+        {
+            p.options.mode = ViewMode::Gpu(GpuLook::default());
+        }
         // Here, not with the key help at the panel's foot, which a tall panel scrolls away.
         if ui
             .button("Reset view")
@@ -463,6 +479,40 @@ fn mode_section(p: &mut Panel<'_>, ui: &mut Ui, actions: &mut Vec<PanelAction>) 
             actions.push(PanelAction::ResetView);
         }
     });
+    if let ViewMode::Gpu(look) = &mut p.options.mode {
+        ui.horizontal_wrapped(|ui| {
+            ui.label("GPU picture");
+            for l in GpuLook::ALL {
+                ui.radio_value(look, l, l.name());
+            }
+        });
+        let gpu = p.gpu;
+        if let Some(e) = &gpu.error {
+            ui.colored_label(Color32::from_rgb(220, 80, 60), format!("GPU trace failed: {e}"));
+        } else if let Some(shot) = gpu.shot() {
+            let [w, h] = shot.size;
+            let rays = f64::from(w) * f64::from(h);
+            let took = if p.show_timings {
+                format!(
+                    " in {:.1} ms ({:.1} Mrays/s with the read-back)",
+                    shot.seconds * 1e3,
+                    rays / shot.seconds.max(1e-9) / 1e6
+                )
+            } else {
+                String::new()
+            };
+            ui.label(format!("{w}×{h} rays on {}{took}; {:.1} nodes per ray", gpu.adapter, shot.mean_nodes))
+                .on_hover_text(
+                    "one ray per pixel, traced again when the camera stops or the scene is rebuilt",
+                );
+            if let Some(bytes) = gpu.scene_bytes() {
+                ui.label(format!("scene on the GPU: {:.2} MB", bytes as f64 / 1e6));
+            }
+            if *look == GpuLook::Heatmap {
+                colour_bar(ui, Ramp::Heat, "0", &format!("{}+ (99.5% of this view)", shot.heat_top));
+            }
+        }
+    }
     if let Some((map, top)) = p.heatmap {
         let took = if p.show_timings { format!(" in {:.0} ms", map.seconds * 1e3) } else { String::new() };
         ui.label(format!(

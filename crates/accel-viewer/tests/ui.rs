@@ -6,7 +6,7 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on failure
 
-use accel_viewer::{BoxLayer, Startup, ViewMode, ViewerApp};
+use accel_viewer::{BoxLayer, GpuLook, Startup, ViewMode, ViewerApp};
 use egui::accesskit::Role;
 use egui_kittest::kittest::{NodeT, Queryable};
 use egui_kittest::{Harness, SnapshotOptions};
@@ -247,6 +247,38 @@ fn heatmap_mode_traces_the_view_with_its_scale() {
     assert_eq!((map.width, map.height), (view.width().round() as u32, view.height().round() as u32));
     assert!(map.max_nodes > 1 && map.mean_nodes > 1.0);
     h.get_by_label_contains("nodes visited per pixel");
+}
+
+#[test]
+fn the_gpu_view_traces_the_view_on_the_gpu() {
+    let mut h = demo();
+    h.get_by_role_and_label(Role::RadioButton, "GPU ray traced").click_accesskit();
+    h.run();
+    assert_eq!(h.state().options.mode, ViewMode::Gpu(GpuLook::Depth));
+    let view = h.state().view_rect();
+    let size = [view.width().round() as u32, view.height().round() as u32];
+    for (label, look) in
+        [("normals", GpuLook::Normals), ("nodes visited", GpuLook::Heatmap), ("distance", GpuLook::Depth)]
+    {
+        h.get_by_role_and_label(Role::RadioButton, label).click_accesskit();
+        h.run();
+        assert_eq!(h.state().options.mode, ViewMode::Gpu(look));
+        let gpu = h.state().gpu_view();
+        assert!(gpu.error.is_none(), "{:?}", gpu.error);
+        let shot = gpu.shot().expect("traced");
+        assert_eq!(shot.size, size, "{label}: one ray per pixel of the view");
+        assert!(shot.mean_nodes > 1.0, "{label}: {}", shot.mean_nodes);
+        h.get_by_label_contains("rays on");
+        h.get_by_label_contains("scene on the GPU");
+    }
+    h.get_by_role_and_label(Role::RadioButton, "normals").click_accesskit();
+    h.get_by_role_and_label(Role::RadioButton, "none").click_accesskit();
+    h.run();
+    h.snapshot_options("demo_gpu_normals", &snapshot_options());
+    // Leaving the view drops the picture.
+    h.get_by_role_and_label(Role::RadioButton, "shaded").click_accesskit();
+    h.run();
+    assert!(h.state().gpu_view().shot().is_none());
 }
 
 fn snapshot_options() -> SnapshotOptions {

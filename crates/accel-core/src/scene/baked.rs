@@ -59,7 +59,7 @@ const BUCKET: u32 = 64;
 impl Merged {
     /// The instance a merged triangle id belongs to, and the triangle's id in its mesh.
     #[inline]
-    fn locate(&self, merged: u32) -> (InstanceId, u32) {
+    pub(crate) fn locate(&self, merged: u32) -> (InstanceId, u32) {
         // The last start at or below `merged`, among the instances of its bucket and the
         // next (the instance a bucket begins in, through the one the next begins in).
         let b = (merged / BUCKET) as usize;
