@@ -12,58 +12,10 @@ use accel_core::{
     Aabb3, Affine3A, BuildParams, EntityTlas, FileError, Intersector, Quat, Ray, Scene, SceneBuilder,
     Triangle, TriangleBlas, UpdatePolicy, Vec3,
 };
+use common::saved::{KIND_AT, LAYOUT_AT, VERSION_AT, reseal, sections};
 use common::{all_params, boxes, cases, ray, triangles};
 use proptest::prelude::*;
 
-/// Header fields at their offsets (the layout of the repository's docs/FORMAT.md).
-const VERSION_AT: usize = 12;
-const LAYOUT_AT: usize = 16;
-const KIND_AT: usize = 24;
-const SECTIONS_AT: usize = 28;
-const TABLE_HASH_AT: usize = 40;
-const HEADER_HASH_AT: usize = 48;
-const HEADER_LEN: usize = 64;
-const ENTRY_LEN: usize = 32;
-
-fn read_u32(b: &[u8], at: usize) -> u32 {
-    u32::from_le_bytes(b[at..at + 4].try_into().unwrap())
-}
-fn read_u64(b: &[u8], at: usize) -> u64 {
-    u64::from_le_bytes(b[at..at + 8].try_into().unwrap())
-}
-
-/// Makes every checksum of `file` match its bytes again, as a hostile writer would: each
-/// section's hash, the table's, the header's.
-fn reseal(file: &mut [u8]) {
-    let hash = xxhash_rust::xxh3::xxh3_64;
-    let sections = read_u32(file, SECTIONS_AT) as usize;
-    for k in 0..sections {
-        let e = HEADER_LEN + k * ENTRY_LEN;
-        let (offset, len) = (read_u64(file, e + 8) as usize, read_u64(file, e + 16) as usize);
-        if let Some(bytes) = file.get(offset..offset.saturating_add(len)) {
-            let h = hash(bytes);
-            file[e + 24..e + 32].copy_from_slice(&h.to_le_bytes());
-        }
-    }
-    let table_end = (HEADER_LEN + sections * ENTRY_LEN).min(file.len());
-    let h = hash(&file[HEADER_LEN..table_end]);
-    file[TABLE_HASH_AT..TABLE_HASH_AT + 8].copy_from_slice(&h.to_le_bytes());
-    let h = hash(&file[..HEADER_HASH_AT]);
-    file[HEADER_HASH_AT..HEADER_HASH_AT + 8].copy_from_slice(&h.to_le_bytes());
-}
-
-/// The byte range of each section of `file`.
-fn sections(file: &[u8]) -> Vec<std::ops::Range<usize>> {
-    (0..read_u32(file, SECTIONS_AT) as usize)
-        .map(|k| {
-            let e = HEADER_LEN + k * ENTRY_LEN;
-            let offset = read_u64(file, e + 8) as usize;
-            offset..offset + read_u64(file, e + 16) as usize
-        })
-        .collect()
-}
-
-/// A terrain of `cells` × `cells` quads.
 /// `file` with `changes` bytes inside its sections changed (a bit flipped, or set to all
 /// ones or zeros), then resealed.
 fn hostile(mut file: Vec<u8>, seed: u64, changes: usize) -> Vec<u8> {
@@ -82,6 +34,7 @@ fn hostile(mut file: Vec<u8>, seed: u64, changes: usize) -> Vec<u8> {
     file
 }
 
+/// A terrain of `cells` × `cells` quads.
 fn terrain_blas(cells: u32, params: &BuildParams) -> (Vec<Triangle>, TriangleBlas) {
     let tris = accel_core::generate::terrain(cells, 10.0, 7).triangles();
     let blas = TriangleBlas::from_triangles(&tris, params).unwrap();

@@ -2,6 +2,8 @@
 
 #![allow(dead_code)]
 
+pub mod saved;
+
 use accel_core::{Aabb3, BuildParams, Ray, Triangle, TriangleBlas, Vec3, reference};
 use proptest::prelude::*;
 
