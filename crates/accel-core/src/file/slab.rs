@@ -147,14 +147,6 @@ impl<T: Pod + fmt::Debug> fmt::Debug for Slab<T> {
     }
 }
 
-impl<'a, T: Pod> IntoIterator for &'a Slab<T> {
-    type Item = &'a T;
-    type IntoIter = std::slice::Iter<'a, T>;
-    fn into_iter(self) -> Self::IntoIter {
-        self.deref().iter()
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

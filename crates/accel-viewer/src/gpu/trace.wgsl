@@ -129,6 +129,24 @@ fn intersect(tri: Triangle, o: vec3<f32>, d: vec3<f32>, t_min: f32, t_max: f32) 
     return miss;
 }
 
+// One step of either level's walk: `later` (a child to visit after `next`, or NONE) waits
+// on the stack; the node to visit is `next`, or else the stack's top, or NONE when the
+// walk is over.
+fn advance(stack: ptr<function, array<u32, STACK>>, depth: ptr<function, u32>, next: u32, later: u32) -> u32 {
+    if later != NONE && *depth < STACK {
+        (*stack)[*depth] = later;
+        *depth += 1u;
+    }
+    if next != NONE {
+        return next;
+    }
+    if *depth == 0u {
+        return NONE;
+    }
+    *depth -= 1u;
+    return (*stack)[*depth];
+}
+
 struct BlasHit {
     t: f32,
     u: f32,
@@ -180,18 +198,10 @@ fn walk_blas(root: u32, o: vec3<f32>, d: vec3<f32>, t_min: f32, t_max_in: f32) -
                 later = n.right_index;
             }
         }
-        if later != NONE && depth < STACK {
-            stack[depth] = later;
-            depth += 1u;
+        node = advance(&stack, &depth, next, later);
+        if node == NONE {
+            break;
         }
-        if next == NONE {
-            if depth == 0u {
-                break;
-            }
-            depth -= 1u;
-            next = stack[depth];
-        }
-        node = next;
     }
     return best;
 }
@@ -262,18 +272,10 @@ fn trace(ray: Ray) -> Hit {
                 }
             }
         }
-        if later != NONE && depth < STACK {
-            stack[depth] = later;
-            depth += 1u;
+        node = advance(&stack, &depth, next, later);
+        if node == NONE {
+            break;
         }
-        if next == NONE {
-            if depth == 0u {
-                break;
-            }
-            depth -= 1u;
-            next = stack[depth];
-        }
-        node = next;
     }
     let len = length(normal);
     if len > 0.0 {
