@@ -115,7 +115,7 @@ fn scene_data(scene: &Scene, names: &Names, path: &Path) -> SceneData {
             let n = blas.triangle_count() as u32;
             let vertices = (0..n)
                 .flat_map(|t| {
-                    let tri = blas.triangle(t).copied().unwrap_or(left_out);
+                    let tri = blas.triangle(t).unwrap_or(left_out);
                     [tri.v0, tri.v1, tri.v2]
                 })
                 .collect();

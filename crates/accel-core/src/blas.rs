@@ -3,8 +3,8 @@
 #[cfg(target_arch = "x86_64")]
 use crate::bvh::{Avx, AvxRayTest};
 use crate::bvh::{
-    BuildError, BuildParams, Bvh, Frustum, LaneTest, NO_SOURCE, NoStats, PacketRays, TraversalStats, WideBvh,
-    WideRayTest,
+    BuildError, BuildParams, Bvh, Frustum, LaneTest, NO_SOURCE, NoStats, PACKET_LANES, PacketRays,
+    TraversalStats, WideBvh, WideRayTest,
 };
 use crate::file::Slab;
 use crate::packet::{LeafTest, PacketRay, TrianglePacket, WatertightPacketRay};
@@ -49,8 +49,8 @@ pub struct Hit {
 
 /// A BVH over one mesh's triangles.
 ///
-/// Triangles are stored in leaf order, so a leaf's triangles are contiguous in memory;
-/// [`Hit::triangle`] and query results use the ids of the input order. Triangles with
+/// Triangles are stored once, four to a packet in the wide view's leaf order, so a leaf's
+/// triangles are contiguous in memory; [`Hit::triangle`] and query results use the ids of the input order. Triangles with
 /// NaN or infinite corners and [degenerate](Triangle::is_degenerate) ones (zero area,
 /// collinear, slivers) are left out of the build and counted by `bvh().excluded()`: they
 /// are never hit and never returned.
@@ -73,13 +73,16 @@ pub struct TriangleBlas {
     bvh: Bvh,
     /// The 8-wide view of `bvh` that ray queries walk (derived, refitted with it).
     wide: WideBvh,
-    /// The triangles again, four to a packet in the wide view's leaf order, for its
-    /// Möller–Trumbore leaf test (rewritten by every refit).
+    /// The triangles, four to a packet in the wide view's leaf order: what its leaf tests
+    /// read, and the only copy the BLAS keeps (rewritten by every refit).
     packets: Slab<TrianglePacket>,
     /// Per packet lane, the input id of its triangle (`NO_SOURCE` for padding): one load
     /// from a hit to its id.
     packet_ids: Slab<[u32; 4]>,
-    triangles: Slab<Triangle>,
+    /// Per slot of the binary tree (its leaf order), where its triangle lies in `packets`:
+    /// `4 × packet + lane`. Packets never outnumber slots, so this fits a `u32` for every
+    /// tree a build accepts.
+    slot_lanes: Slab<u32>,
     /// Per input id, the slot of its triangle (`NO_SOURCE` for an excluded one): how
     /// [`TriangleBlas::triangle`] answers in the user's order.
     slot_of: Slab<u32>,
@@ -95,7 +98,7 @@ impl Slots for TriangleBlas {
     }
     #[inline]
     fn slot_touches<Q: Shape>(&self, slot: usize, shape: &Q) -> bool {
-        shape.touches_triangle(&self.triangles[slot])
+        shape.touches_triangle(&self.slot_triangle(slot))
     }
 }
 
@@ -106,20 +109,25 @@ impl TriangleBlas {
         let bvh = Bvh::build(&bounds, params)?;
         // Gathers that are pure functions of their index run on rayon's threads where
         // available (see `parallel`), and independent steps side by side.
-        let (triangles, wide) = parallel::join(
-            || parallel::map(bvh.indices(), |&i| triangles[i as usize]),
-            || WideBvh::from_bvh(&bvh),
-        );
+        let wide = WideBvh::from_bvh(&bvh);
+        let indices = bvh.indices();
+        let id_of = |s: u32| if s == NO_SOURCE { NO_SOURCE } else { indices[s as usize] };
         let (packets, packet_ids) = parallel::join(
-            || parallel::map(wide.packet_slots(), |slots| packet_of(slots, &triangles)),
             || {
                 parallel::map(wide.packet_slots(), |slots| {
-                    slots.map(|s| if s == NO_SOURCE { NO_SOURCE } else { bvh.indices()[s as usize] })
+                    TrianglePacket::new(slots.map(|s| triangles.get(id_of(s) as usize)))
                 })
             },
+            || parallel::map(wide.packet_slots(), |slots| slots.map(id_of)),
         );
+        let mut slot_lanes = vec![0; indices.len()];
+        for (packet, slots) in wide.packet_slots().iter().enumerate() {
+            for (lane, &slot) in slots.iter().enumerate().filter(|(_, s)| **s != NO_SOURCE) {
+                slot_lanes[slot as usize] = (packet * PACKET_LANES + lane) as u32;
+            }
+        }
         let mut slot_of = vec![NO_SOURCE; bvh.input_count()];
-        for (slot, &id) in bvh.indices().iter().enumerate() {
+        for (slot, &id) in indices.iter().enumerate() {
             slot_of[id as usize] = slot as u32;
         }
         Ok(Self {
@@ -127,7 +135,7 @@ impl TriangleBlas {
             wide,
             packets: packets.into(),
             packet_ids: packet_ids.into(),
-            triangles: triangles.into(),
+            slot_lanes: slot_lanes.into(),
             slot_of: slot_of.into(),
             intersector: Intersector::default(),
         })
@@ -151,9 +159,10 @@ impl TriangleBlas {
         if triangles.len() != self.bvh.input_count() {
             return Err(UpdateError::CountMismatch { given: triangles.len(), built: self.bvh.input_count() });
         }
-        for (slot, &id) in self.bvh.indices().iter().enumerate() {
+        let (indices, lanes, packets) = (self.bvh.indices(), &self.slot_lanes[..], self.packets.vec_mut());
+        for (&id, &at) in indices.iter().zip(lanes) {
             let t = triangles[id as usize];
-            self.triangles[slot] = if t.is_usable() { t } else { NEVER_HIT };
+            put_triangle(packets, at, if t.is_usable() { &t } else { &NEVER_HIT });
         }
         self.refit_structures();
         Ok(())
@@ -172,21 +181,25 @@ impl TriangleBlas {
         {
             return Err(BuildError::IndexOutOfRange { triangle, index, vertex_count: vertices.len() }.into());
         }
-        for (slot, &id) in self.bvh.indices().iter().enumerate() {
+        let (slots, lanes, packets) = (self.bvh.indices(), &self.slot_lanes[..], self.packets.vec_mut());
+        for (&id, &at) in slots.iter().zip(lanes) {
             let [a, b, c] = indices[id as usize];
             let t = Triangle::new(vertices[a as usize], vertices[b as usize], vertices[c as usize]);
-            self.triangles[slot] = if t.is_usable() { t } else { NEVER_HIT };
+            put_triangle(packets, at, if t.is_usable() { &t } else { &NEVER_HIT });
         }
         self.refit_structures();
         Ok(())
     }
 
-    /// Carries the slots' new triangles into the boxes and the packets.
+    /// Carries the slots' new triangles into the boxes.
     fn refit_structures(&mut self) {
-        let slots = &self.triangles[..];
-        self.bvh.refit_slots(|slot| slots[slot].bounds());
-        self.wide.refit(|slot| slots[slot].bounds());
-        write_packets(&mut self.packets, &self.wide, &self.triangles);
+        let (packets, lanes) = (&self.packets[..], &self.slot_lanes[..]);
+        let slot_box = |slot: usize| {
+            let at = lanes[slot] as usize;
+            packets[at / PACKET_LANES].get(at % PACKET_LANES).bounds()
+        };
+        self.bvh.refit_slots(slot_box);
+        self.wide.refit(slot_box);
     }
 
     /// The same BLAS with another ray–triangle test.
@@ -212,9 +225,9 @@ impl TriangleBlas {
     /// refit that made it unusable, its corners are NaN (it is never hit). With it a hit's
     /// geometric normal is `blas.triangle(hit.triangle)?.normal()`.
     #[inline]
-    pub fn triangle(&self, id: u32) -> Option<&Triangle> {
+    pub fn triangle(&self, id: u32) -> Option<Triangle> {
         let slot = *self.slot_of.get(id as usize)?;
-        self.triangles.get(slot as usize)
+        (slot != NO_SOURCE).then(|| self.slot_triangle(slot as usize))
     }
 
     /// Triangles the BLAS was built over (excluded ones included).
@@ -229,13 +242,13 @@ impl TriangleBlas {
         self.bvh.bounds()
     }
 
-    /// Bytes held: binary and wide nodes, indices, the triangle copy and its packets.
+    /// Bytes held: binary and wide nodes, indices, the triangle packets and the maps
+    /// between slots, ids and packet lanes.
     #[inline]
     pub fn bytes(&self) -> usize {
         self.bvh.bytes()
             + self.wide.bytes()
-            + self.triangles.len() * std::mem::size_of::<Triangle>()
-            + self.slot_of.len() * std::mem::size_of::<u32>()
+            + (self.slot_lanes.len() + self.slot_of.len()) * std::mem::size_of::<u32>()
             + self.packets.len() * (std::mem::size_of::<TrianglePacket>() + std::mem::size_of::<[u32; 4]>())
     }
 
@@ -461,8 +474,8 @@ impl TriangleBlas {
             let mut placed = [NEVER_HIT; BuildParams::MAX_LEAF_SIZE as usize];
             for (p, j) in placed.iter_mut().zip(b.clone()) {
                 *p = match placement {
-                    Placement::Same => other.triangles[j],
-                    Placement::Affine(m) => other.triangles[j].transformed(&m),
+                    Placement::Same => other.slot_triangle(j),
+                    Placement::Affine(m) => other.slot_triangle(j).transformed(&m),
                 };
             }
             let first = b.start;
@@ -471,7 +484,7 @@ impl TriangleBlas {
                 b,
                 false,
                 stats,
-                |i, j| self.triangles[i].meets(&placed[j - first]),
+                |i, j| self.slot_triangle(i).meets(&placed[j - first]),
                 |i, j| found(ids_a[i], ids_b[j]),
             )
         });
@@ -486,8 +499,9 @@ impl TriangleBlas {
 
     /// The triangle in `slot` (leaf order), as the walks test it.
     #[inline]
-    pub(crate) fn slot_triangle(&self, slot: usize) -> &Triangle {
-        &self.triangles[slot]
+    pub(crate) fn slot_triangle(&self, slot: usize) -> Triangle {
+        let at = self.slot_lanes[slot] as usize;
+        self.packets[at / PACKET_LANES].get(at % PACKET_LANES)
     }
 
     /// The one overlap walk behind the slice and callback forms.
@@ -698,23 +712,11 @@ struct FoundAt {
     lane: usize,
 }
 
-/// The packet of the triangles in `slots` (padding lanes never hit).
-fn packet_of(slots: &[u32; 4], triangles: &[Triangle]) -> TrianglePacket {
-    TrianglePacket::new(slots.map(|s| triangles.get(s as usize)))
-}
-
-/// Writes every packet again from the triangles of its slots.
-fn write_packets(packets: &mut [TrianglePacket], wide: &WideBvh, triangles: &[Triangle]) {
-    let write = |(packet, slots): (&mut TrianglePacket, &[u32; 4])| {
-        *packet = packet_of(slots, triangles);
-    };
-    #[cfg(feature = "parallel")]
-    {
-        use rayon::prelude::*;
-        packets.par_iter_mut().zip(wide.packet_slots()).with_min_len(parallel::MIN_TASK).for_each(write);
-    }
-    #[cfg(not(feature = "parallel"))]
-    packets.iter_mut().zip(wide.packet_slots()).for_each(write);
+/// Puts `t` in packet lane `at` (`4 × packet + lane`).
+#[inline]
+fn put_triangle(packets: &mut [TrianglePacket], at: u32, t: &Triangle) {
+    let at = at as usize;
+    packets[at / PACKET_LANES].set(at % PACKET_LANES, t);
 }
 
 /// Each triangle's bounds, or the empty box for one that is not

@@ -8,14 +8,14 @@
 //! the same `f32` values — so the packet test answers bit for bit like the scalar one,
 //! and swapping one for the other changes no hit.
 
-use crate::Ray;
 use crate::bvh::TraversalStats;
 use crate::triangle::{Intersector, Triangle, TriangleHit, WatertightRay};
+use crate::{Aabb3, Ray};
 use glam::{BVec4A, Vec4};
 
 /// What a lane with no triangle holds: NaN corners, whose determinant is NaN, so the lane
 /// never hits.
-const EMPTY_LANE: Triangle = Triangle::new(glam::Vec3::NAN, glam::Vec3::NAN, glam::Vec3::NAN);
+pub(crate) const EMPTY_LANE: Triangle = Triangle::new(glam::Vec3::NAN, glam::Vec3::NAN, glam::Vec3::NAN);
 
 /// Up to four triangles: per axis, their three corners in lanes (144 bytes). The edges
 /// are computed by each test, as the scalar tests compute them: the watertight test needs
@@ -221,6 +221,89 @@ impl TrianglePacket {
         }
     }
 
+    /// The triangle in `lane`, its corners exactly as [`Self::set`] stored them.
+    #[inline]
+    pub(crate) fn get(&self, lane: usize) -> Triangle {
+        let corner = |v: &[Vec4; 3]| glam::Vec3::new(v[0][lane], v[1][lane], v[2][lane]);
+        Triangle::new(corner(&self.v0), corner(&self.v1), corner(&self.v2))
+    }
+
+    /// Per lane, [`Triangle::is_usable`] of its triangle, computed for the four together:
+    /// a loaded file's packets are checked with it. Most triangles are far from
+    /// degenerate, and [`Self::clearly_not_degenerate`] shows that in `f32` on all four
+    /// lanes in a few instructions; only a packet with a lane it cannot settle runs the
+    /// exact test (in `f64`) of [`Triangle::is_degenerate`].
+    pub(crate) fn usable_lanes(&self) -> [bool; 4] {
+        // In range: every coordinate finite and within the limit (NaN fails the test).
+        let limit = Vec4::splat(Triangle::MAX_COORDINATE);
+        let mut in_range = BVec4A::splat(true);
+        for v in [&self.v0, &self.v1, &self.v2] {
+            for axis in v {
+                in_range &= axis.abs().cmple(limit);
+            }
+        }
+        let (in_range, clear) = (in_range.bitmask(), self.clearly_not_degenerate().bitmask());
+        if in_range & !clear == 0 {
+            return std::array::from_fn(|lane| in_range & (1 << lane) != 0);
+        }
+        // The packet is its corners per axis per lane: `[[[f32; 4]; 3]; 3]`, as stored.
+        let degenerate: [bool; 4] = crate::triangle::degenerate_lanes(bytemuck::cast_ref(self));
+        std::array::from_fn(|lane| in_range & (1 << lane) != 0 && !degenerate[lane])
+    }
+
+    /// Lanes that [`Triangle::is_degenerate`] certainly calls not degenerate, found in `f32`
+    /// (lanes it leaves out may be either). That test asks whether `|e1 × e2| > T`, with
+    /// `T = 32 u M L` (`u = 2⁻²⁴`, `M` the largest coordinate's magnitude, `L` the longest
+    /// edge). In `f32`, each cross-product component is off by at most `4u` times
+    /// `|e1| |e2| ≤ L²` (two rounded edges, a rounded product, a rounded difference), the
+    /// vector by `√3 · 4u L² < 7u L²`; and `L ≤ 2√3 M`, so that error is below `0.75 T`. A
+    /// computed `|e1 × e2|² > 4 T²` therefore puts the exact length above `1.25 T`. The
+    /// bound holds only without overflow or underflow: a lane whose values are not all
+    /// finite, or whose `T²` is not a normal number, is left to the exact test.
+    #[inline]
+    fn clearly_not_degenerate(&self) -> BVec4A {
+        let sub = |a: &[Vec4; 3], b: &[Vec4; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+        let (e1, e2, e3) = (sub(&self.v1, &self.v0), sub(&self.v2, &self.v0), sub(&self.v2, &self.v1));
+        let cross =
+            [e1[1] * e2[2] - e2[1] * e1[2], e1[2] * e2[0] - e2[2] * e1[0], e1[0] * e2[1] - e2[0] * e1[1]];
+        let length2 = |v: &[Vec4; 3]| v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+        let area2 = length2(&cross);
+        let longest2 = length2(&e1).max(length2(&e2)).max(length2(&e3));
+        let mut magnitude = Vec4::ZERO;
+        for v in [&self.v0, &self.v1, &self.v2] {
+            for axis in v {
+                magnitude = magnitude.max(axis.abs());
+            }
+        }
+        let t = magnitude * (16.0 * f32::EPSILON);
+        let threshold2 = t * t * longest2;
+        area2.cmplt(Vec4::INFINITY)
+            & threshold2.cmpge(Vec4::splat(f32::MIN_POSITIVE))
+            & area2.cmpgt(threshold2 * 4.0)
+    }
+
+    /// Lanes whose triangle's bounds `outer` [holds](crate::bvh::holds) (bit `k` for lane
+    /// `k`), for the four at once: inside it, or a box no test passes (empty, NaN or
+    /// infinite).
+    pub(crate) fn lanes_held_by(&self, outer: &Aabb3) -> u32 {
+        let mut valid = BVec4A::splat(true);
+        let mut inside = BVec4A::splat(true);
+        let limit = Vec4::splat(f32::MAX);
+        for axis in 0..3 {
+            let (a, b, c) = (self.v0[axis], self.v1[axis], self.v2[axis]);
+            let (lo, hi) = (a.min(b).min(c), a.max(b).max(c));
+            valid &= lo.cmple(hi) & lo.abs().cmple(limit) & hi.abs().cmple(limit);
+            inside &= lo.cmpge(Vec4::splat(outer.min[axis])) & hi.cmple(Vec4::splat(outer.max[axis]));
+        }
+        (!valid | inside).bitmask()
+    }
+
+    /// Whether `lane` holds [`EMPTY_LANE`], bit for bit: a padding lane that no ray can hit.
+    pub(crate) fn is_empty_lane(&self, lane: usize) -> bool {
+        let nan = EMPTY_LANE.v0.x.to_bits();
+        [&self.v0, &self.v1, &self.v2].iter().all(|v| v.iter().all(|axis| axis[lane].to_bits() == nan))
+    }
+
     /// The edges `v1 - v0` and `v2 - v0`, per axis, as [`Triangle::intersect`] computes
     /// them.
     #[inline(always)]
@@ -413,5 +496,106 @@ mod tests {
         assert_eq!(hits.lane(1).t, 5.0);
         assert_eq!(PacketRay::new(&ray).test(&packet, 5.5).mask, 0b0110);
         assert_eq!(PacketRay::new(&ray).test(&packet, 5.0).mask, 0);
+    }
+
+    /// Triangles for the loader's lane checks: ordinary ones at many scales, slivers whose
+    /// height lies within a factor of ten of the degeneracy threshold (where the fast test
+    /// must step aside), repeated corners, coordinates near the range limit and past it,
+    /// infinities and NaNs.
+    fn lane_triangle() -> impl proptest::strategy::Strategy<Value = Triangle> {
+        use proptest::prelude::*;
+        let p = || (-1.0f32..1.0, -1.0f32..1.0, -1.0f32..1.0).prop_map(|(x, y, z)| Vec3::new(x, y, z));
+        let scale = prop_oneof![
+            Just(1e-30f32),
+            Just(1e-19),
+            Just(1e-6),
+            Just(1.0),
+            Just(1e6),
+            Just(1e19),
+            Just(Triangle::MAX_COORDINATE),
+            Just(Triangle::MAX_COORDINATE * 2.0)
+        ];
+        let odd = prop_oneof![Just(f32::NAN), Just(f32::INFINITY), Just(f32::NEG_INFINITY), Just(f32::MAX)];
+        prop_oneof![
+            3 => (p(), p(), p(), scale.clone()).prop_map(|(a, b, c, s)| Triangle::new(a * s, b * s, c * s)),
+            3 => (p(), p(), 0.0f32..1.0, p(), 0.1f32..10.0, scale.clone()).prop_map(|(a, b, f, n, k, s)| {
+                let (a, b) = (a * s, b * s);
+                let magnitude = a.abs().max(b.abs()).max_element();
+                let height = k * 16.0 * f32::EPSILON * magnitude;
+                Triangle::new(a, b, a.lerp(b, f) + n.normalize_or(Vec3::Z) * height)
+            }),
+            1 => (p(), p(), scale).prop_map(|(a, b, s)| Triangle::new(a * s, b * s, a * s)),
+            1 => (p(), p(), p(), odd, 0usize..9).prop_map(|(a, b, c, x, at)| {
+                let mut t = Triangle::new(a, b, c);
+                bytemuck::cast_mut::<Triangle, [f32; 9]>(&mut t)[at] = x;
+                t
+            }),
+            1 => Just(EMPTY_LANE),
+        ]
+    }
+
+    proptest::proptest! {
+        /// The loader's four-lane usability test answers as `Triangle::is_usable` does,
+        /// lane by lane, at the threshold too: its `f32` shortcut never accepts a
+        /// triangle the exact test calls degenerate.
+        #[test]
+        fn usable_lanes_agree_with_the_scalar_test(tris in proptest::array::uniform4(lane_triangle())) {
+            let packet = TrianglePacket::new(tris.each_ref().map(Some));
+            let usable = packet.usable_lanes();
+            let clear = packet.clearly_not_degenerate().bitmask();
+            for (lane, t) in tris.iter().enumerate() {
+                let got = packet.get(lane);
+                proptest::prop_assert_eq!(bytemuck::bytes_of(&got), bytemuck::bytes_of(t));
+                proptest::prop_assert_eq!(usable[lane], t.is_usable(), "lane {}: {:?}", lane, t);
+                if clear & (1 << lane) != 0 {
+                    proptest::prop_assert!(!t.is_degenerate(), "lane {}: {:?}", lane, t);
+                }
+            }
+        }
+
+        /// The four-lane containment test answers as `holds` does for every lane a loaded
+        /// packet may keep: usable triangles and the empty lane.
+        #[test]
+        fn lanes_held_by_agrees_with_holds(
+            tris in proptest::array::uniform4(lane_triangle()),
+            a in (-2.0f32..2.0, -2.0f32..2.0, -2.0f32..2.0),
+            b in (-2.0f32..2.0, -2.0f32..2.0, -2.0f32..2.0),
+            s in proptest::prop_oneof![proptest::strategy::Just(1e-6f32), proptest::strategy::Just(1.0), proptest::strategy::Just(1e6)],
+        ) {
+            let outer = Aabb3::from_segment(Vec3::from(a) * s, Vec3::from(b) * s);
+            let packet = TrianglePacket::new(tris.each_ref().map(Some));
+            let held = packet.lanes_held_by(&outer);
+            for (lane, t) in tris.iter().enumerate() {
+                if t.is_usable() || packet.is_empty_lane(lane) {
+                    proptest::prop_assert_eq!(held & (1 << lane) != 0, crate::bvh::holds(&outer, &t.bounds()));
+                }
+            }
+        }
+    }
+
+    /// The lane kernel behind `is_degenerate` computes what the same test written with
+    /// glam's double-precision vectors computes, on ordinary triangles and slivers.
+    #[test]
+    fn the_degeneracy_kernel_is_the_vector_formula() {
+        let reference = |t: &Triangle| {
+            let (a, b, c) = (t.v0.as_dvec3(), t.v1.as_dvec3(), t.v2.as_dvec3());
+            let (e1, e2, e3) = (b - a, c - a, c - b);
+            let area2 = e1.cross(e2).length_squared();
+            let longest2 = e1.length_squared().max(e2.length_squared()).max(e3.length_squared());
+            let magnitude = a.abs().max(b.abs()).max(c.abs()).max_element();
+            let min_height = 16.0 * f32::EPSILON as f64 * magnitude;
+            area2.partial_cmp(&(min_height * min_height * longest2)) != Some(std::cmp::Ordering::Greater)
+        };
+        let mut rng = crate::generate::SplitMix64::new(5);
+        let (mut degenerate, mut not) = (0, 0);
+        for _ in 0..100_000 {
+            let mut p = || Vec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0));
+            let (a, b, n) = (p(), p(), p());
+            let height = rng.range(0.0, 40.0) * f32::EPSILON * a.abs().max(b.abs()).max_element();
+            let t = Triangle::new(a, b, a.lerp(b, 0.5) + n.normalize_or(Vec3::Z) * height);
+            assert_eq!(t.is_degenerate(), reference(&t), "{t:?}");
+            if reference(&t) { degenerate += 1 } else { not += 1 }
+        }
+        assert!(degenerate > 1000 && not > 1000, "{degenerate} degenerate, {not} not");
     }
 }

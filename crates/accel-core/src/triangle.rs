@@ -112,14 +112,9 @@ impl Triangle {
     /// plane is rounding noise, and ray tests report hits far off the triangle; BLASes
     /// leave them out (counted as excluded), so they are never hit and never returned.
     pub fn is_degenerate(&self) -> bool {
-        let (a, b, c) = (self.v0.as_dvec3(), self.v1.as_dvec3(), self.v2.as_dvec3());
-        let (e1, e2, e3) = (b - a, c - a, c - b);
-        let area2 = e1.cross(e2).length_squared();
-        let longest2 = e1.length_squared().max(e2.length_squared()).max(e3.length_squared());
-        let magnitude = a.abs().max(b.abs()).max(c.abs()).max_element();
-        let min_height = 16.0 * f32::EPSILON as f64 * magnitude;
-        // height = |e1 × e2| / longest edge; compared squared, with no division.
-        area2.partial_cmp(&(min_height * min_height * longest2)) != Some(std::cmp::Ordering::Greater)
+        let corner = |v: Vec3| [[v.x], [v.y], [v.z]];
+        let [degenerate] = degenerate_lanes(&[corner(self.v0), corner(self.v1), corner(self.v2)]);
+        degenerate
     }
 
     /// True when the triangle takes part in BLAS builds and queries: finite corners within
@@ -381,6 +376,54 @@ impl WatertightRay {
             t_min: ray.t_min,
         }
     }
+}
+
+/// [`Triangle::is_degenerate`] of `N` triangles at once, `corners[k][axis][lane]` being
+/// corner `k` of the triangle in `lane`: the one definition of the test, which a BLAS's
+/// loader runs on a packet's four lanes together and [`Triangle::is_degenerate`] on one.
+/// Written step by step across the lanes (every loop's body the same for each lane), so
+/// that the compiler keeps the lanes side by side in SIMD registers.
+#[inline]
+pub(crate) fn degenerate_lanes<const N: usize>(corners: &[[[f32; N]; 3]; 3]) -> [bool; N] {
+    // Larger of two; which one a NaN gives does not matter: a NaN corner makes the area
+    // NaN, and the test below calls that degenerate.
+    let larger = |a: f64, b: f64| if a > b { a } else { b };
+    let mut v = [[[0.0f64; N]; 3]; 3];
+    let mut magnitude = [0.0f64; N];
+    for (wide, corner) in v.iter_mut().zip(corners) {
+        for (wide, axis) in wide.iter_mut().zip(corner) {
+            for l in 0..N {
+                wide[l] = f64::from(axis[l]);
+                magnitude[l] = larger(magnitude[l], wide[l].abs());
+            }
+        }
+    }
+    let (mut e1, mut e2, mut e3) = ([[0.0f64; N]; 3], [[0.0f64; N]; 3], [[0.0f64; N]; 3]);
+    for a in 0..3 {
+        for l in 0..N {
+            e1[a][l] = v[1][a][l] - v[0][a][l];
+            e2[a][l] = v[2][a][l] - v[0][a][l];
+            e3[a][l] = v[2][a][l] - v[1][a][l];
+        }
+    }
+    let scale = 16.0 * f32::EPSILON as f64;
+    let mut degenerate = [false; N];
+    for l in 0..N {
+        let cx = e1[1][l] * e2[2][l] - e2[1][l] * e1[2][l];
+        let cy = e1[2][l] * e2[0][l] - e2[2][l] * e1[0][l];
+        let cz = e1[0][l] * e2[1][l] - e2[0][l] * e1[1][l];
+        let area2 = cx * cx + cy * cy + cz * cz;
+        let l1 = e1[0][l] * e1[0][l] + e1[1][l] * e1[1][l] + e1[2][l] * e1[2][l];
+        let l2 = e2[0][l] * e2[0][l] + e2[1][l] * e2[1][l] + e2[2][l] * e2[2][l];
+        let l3 = e3[0][l] * e3[0][l] + e3[1][l] * e3[1][l] + e3[2][l] * e3[2][l];
+        let longest2 = larger(larger(l1, l2), l3);
+        let min_height = scale * magnitude[l];
+        // height = |e1 × e2| / longest edge; compared squared, with no division. NaN
+        // anywhere leaves them unordered: degenerate.
+        degenerate[l] =
+            area2.partial_cmp(&(min_height * min_height * longest2)) != Some(std::cmp::Ordering::Greater);
+    }
+    degenerate
 }
 
 #[cfg(test)]

@@ -103,7 +103,7 @@ fn same(
             t.is_some_and(|t| (t.t, t.u, t.v) == (h.hit.t, h.hit.u, h.hit.v))
         };
         let instance = scene.instance(h.instance).unwrap();
-        let object = *scene.mesh(instance.mesh).unwrap().triangle(h.hit.triangle).unwrap();
+        let object = scene.mesh(instance.mesh).unwrap().triangle(h.hit.triangle).unwrap();
         same(world(h).intersect_with(intersector, ray, f32::INFINITY))
             || same(object.intersect_with(intersector, &instance.object_ray(ray), f32::INFINITY))
     };

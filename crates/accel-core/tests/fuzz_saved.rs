@@ -152,7 +152,7 @@ fn fuzzed_blas_files_load_exactly_or_are_refused() {
     }
     fuzz("blas", &seeds, 1, TriangleBlas::from_bytes, |blas, rng| {
         let held: Vec<Triangle> = (0..blas.bvh().input_count() as u32)
-            .map(|t| blas.triangle(t).copied().unwrap_or(Triangle::new(Vec3::NAN, Vec3::NAN, Vec3::NAN)))
+            .map(|t| blas.triangle(t).unwrap_or(Triangle::new(Vec3::NAN, Vec3::NAN, Vec3::NAN)))
             .collect();
         let twin = reference::TriangleBlas::new(&held, blas.intersector());
         for r in rays(rng, 8, 3.0) {

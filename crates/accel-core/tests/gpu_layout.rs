@@ -143,7 +143,7 @@ proptest! {
         let meshes: Vec<Vec<Triangle>> = scene
             .meshes()
             .iter()
-            .map(|m| (0..m.triangle_count() as u32).map(|t| m.triangle(t).copied().unwrap_or(left_out)).collect())
+            .map(|m| (0..m.triangle_count() as u32).map(|t| m.triangle(t).unwrap_or(left_out)).collect())
             .collect();
         let twin = reference::Scene::new(&meshes, scene.instances(), scene.meshes()[0].intersector()).with_baked(&scene);
         // The same hit, or a tie: another triangle at the very same distance (a shared

@@ -17,13 +17,13 @@ proptest! {
         let blas = TriangleBlas::from_triangles(&tris, &BuildParams::sah()).unwrap();
         for (id, t) in tris.iter().enumerate() {
             // Every usable triangle is there in the user's order; excluded ones are not.
-            prop_assert_eq!(blas.triangle(id as u32), t.is_usable().then_some(t));
+            prop_assert_eq!(blas.triangle(id as u32), t.is_usable().then_some(*t));
         }
         prop_assert_eq!(blas.triangle(tris.len() as u32), None);
         for r in &rays {
             for hit in [blas.closest_hit(r), blas.any_hit(r)].into_iter().flatten() {
                 let t = blas.triangle(hit.triangle).unwrap();
-                prop_assert_eq!(t, &tris[hit.triangle as usize]);
+                prop_assert_eq!(t, tris[hit.triangle as usize]);
                 // The hit lies on it: its own test gives the same t.
                 prop_assert_eq!(t.intersect_with(blas.intersector(), r, r.t_max).map(|h| h.t), Some(hit.t));
             }

@@ -112,7 +112,7 @@ fn a_loaded_scene_updates_like_the_saved_one() {
     assert_eq!(loaded.to_bytes(), built.to_bytes());
     let tris = loaded.mesh(accel_core::MeshId(2)).unwrap().triangle_count();
     let flat: Vec<Triangle> = (0..tris as u32)
-        .map(|t| loaded.mesh(accel_core::MeshId(2)).unwrap().triangle(t).copied().unwrap_or_default())
+        .map(|t| loaded.mesh(accel_core::MeshId(2)).unwrap().triangle(t).unwrap_or_default())
         .map(|t| Triangle::new(t.v0 + Vec3::Y, t.v1 + Vec3::Y, t.v2 + Vec3::Y))
         .collect();
     for s in [&mut loaded, &mut built] {
@@ -184,7 +184,7 @@ fn each_kind_of_foreign_or_damaged_file_is_refused_as_such() {
     flipped[last.start] ^= 0x10;
     assert!(matches!(refuse(&flipped), FileError::Checksum { .. }));
     // Every message names what is wrong in words.
-    assert!(refuse(&flipped).to_string().contains("blas packet ids"), "{}", refuse(&flipped));
+    assert!(refuse(&flipped).to_string().contains("blas slot of"), "{}", refuse(&flipped));
 }
 
 #[test]
@@ -212,7 +212,7 @@ fn every_truncation_and_every_flipped_bit_is_refused() {
 fn hostile_blas_is_exact_or_refused(bytes: &[u8], rays: &[Ray]) -> Result<(), TestCaseError> {
     let Ok(blas) = TriangleBlas::from_bytes(bytes) else { return Ok(()) };
     let tris: Vec<Triangle> = (0..blas.bvh().input_count() as u32)
-        .map(|t| blas.triangle(t).copied().unwrap_or(Triangle::new(Vec3::NAN, Vec3::NAN, Vec3::NAN)))
+        .map(|t| blas.triangle(t).unwrap_or(Triangle::new(Vec3::NAN, Vec3::NAN, Vec3::NAN)))
         .collect();
     for r in rays {
         common::assert_same_closest(&tris, &blas, r)?;
@@ -295,4 +295,24 @@ fn resealed_files_reach_the_content_checks() {
         }
     }
     assert!(malformed > 200 && loaded > 0, "{malformed} refused, {loaded} loaded");
+}
+
+/// A packet lane whose triangle a build would have left out (here a repeated corner,
+/// inside its boxes and with every checksum right) is refused: the walks would answer
+/// for a triangle the mesh does not have.
+#[test]
+fn a_triangle_no_build_keeps_is_refused() {
+    let (_, blas) = terrain_blas(6, &BuildParams::sah());
+    let mut bytes = blas.to_bytes();
+    let packets = sections(&bytes)[8].clone();
+    // Packet 0, lane 0: corner v2 (bytes 96.. of the packet) made equal to v0, per axis.
+    for axis in 0..3 {
+        let (v0, v2) = (packets.start + axis * 16, packets.start + 96 + axis * 16);
+        let corner: [u8; 4] = bytes[v0..v0 + 4].try_into().unwrap();
+        bytes[v2..v2 + 4].copy_from_slice(&corner);
+    }
+    reseal(&mut bytes);
+    let err = TriangleBlas::from_bytes(&bytes).unwrap_err();
+    assert!(matches!(err, FileError::Malformed(_)), "{err}");
+    assert!(err.to_string().contains("no build keeps"), "{err}");
 }

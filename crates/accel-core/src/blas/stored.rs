@@ -1,11 +1,11 @@
 //! A triangle BLAS in a saved file, and the public save and load.
 
-use super::{TriangleBlas, packet_of};
-use crate::bvh::{Bvh, NO_SOURCE, WideBvh, holds};
+use super::TriangleBlas;
+use crate::bvh::{Bvh, NO_SOURCE, PACKET_LANES, WideBvh};
 use crate::file::{self, FileError, FileKind, Reader, Slab, Stored, Tag, Writer};
 use crate::packet::TrianglePacket;
 use crate::parallel;
-use crate::triangle::{Intersector, Triangle};
+use crate::triangle::Intersector;
 use std::path::Path;
 
 impl Stored for TriangleBlas {
@@ -18,11 +18,11 @@ impl Stored for TriangleBlas {
         };
         w.record(Tag::BlasHeader, [intersector, 0, 0, 0]);
         self.bvh.write(w);
-        w.array(Tag::BlasTriangles, &self.triangles);
-        w.array(Tag::BlasSlotOf, &self.slot_of);
         self.wide.write(w);
         w.array(Tag::BlasPackets, &self.packets);
         w.array(Tag::BlasPacketIds, &self.packet_ids);
+        w.array(Tag::BlasSlotLanes, &self.slot_lanes);
+        w.array(Tag::BlasSlotOf, &self.slot_of);
     }
 
     fn read_from(r: &mut Reader) -> Result<Self, FileError> {
@@ -31,10 +31,13 @@ impl Stored for TriangleBlas {
 }
 
 impl TriangleBlas {
-    /// Reads a BLAS, naming it `what` in errors: the tree, then the triangles (one per
-    /// slot, each inside its leaf), the id map (the exact inverse of the tree's indices),
-    /// the wide view, and the packets and their ids, which must be the ones the triangles
-    /// and the wide view make, bit for bit.
+    /// Reads a BLAS, naming it `what` in errors: the tree, the wide view, the packets
+    /// (the one copy of the triangles) and their ids, the slot-to-lane map and the id map.
+    /// Every packet lane in use must hold its slot's id and a usable triangle (or the empty
+    /// lane a refit leaves) inside its leaf lane, and the
+    /// lane map must lead each slot back to it; every padding lane must be the empty lane
+    /// no ray hits; every binary leaf must hold its slots' triangles; the id map must be
+    /// the exact inverse of the tree's indices.
     pub(crate) fn read_named(r: &mut Reader, what: &str) -> Result<Self, FileError> {
         let bad = |m: String| FileError::malformed(format!("{what}: {m}"));
         let [code, ..] = r.record::<[u32; 4]>(Tag::BlasHeader)?;
@@ -44,21 +47,21 @@ impl TriangleBlas {
             c => return Err(bad(format!("unknown triangle test {c}"))),
         };
         let bvh = Bvh::take(r, what)?;
-        let triangles: Slab<Triangle> = r.array(Tag::BlasTriangles)?;
-        let slot_of: Slab<u32> = r.array(Tag::BlasSlotOf)?;
         let wide = WideBvh::take(r)?;
         let packets: Slab<TrianglePacket> = r.array(Tag::BlasPackets)?;
         let packet_ids: Slab<[u32; 4]> = r.array(Tag::BlasPacketIds)?;
-        let (indices, tris, ids) = (bvh.indices(), &triangles[..], &slot_of[..]);
+        let slot_lanes: Slab<u32> = r.array(Tag::BlasSlotLanes)?;
+        let slot_of: Slab<u32> = r.array(Tag::BlasSlotOf)?;
+        let (indices, lanes, ids) = (bvh.indices(), &slot_lanes[..], &slot_of[..]);
         let packet_count = wide.packet_slots().len();
-        if tris.len() != indices.len()
+        if lanes.len() != indices.len()
             || ids.len() != bvh.input_count()
             || packets.len() != packet_count
             || packet_ids.len() != packet_count
         {
             return Err(bad(format!(
-                "{} triangles, {} ids, {} packets and {} packet id rows for {} slots of {} inputs and {} packets",
-                tris.len(),
+                "{} lane places, {} ids, {} packets and {} packet id rows for {} slots of {} inputs and {} packets",
+                lanes.len(),
                 ids.len(),
                 packets.len(),
                 packet_ids.len(),
@@ -72,10 +75,20 @@ impl TriangleBlas {
         // another (with the `parallel` feature): two passes over different arrays.
         let (binary, rays) = parallel::join(
             || {
-                bvh.check_stored(what, |s| tris[s].bounds())?;
+                // In range first, so that the leaves' check below can read each slot's
+                // triangle; the wide pass checks that each place is its slot's own.
+                if let Some(slot) = lanes.iter().position(|&at| at as usize / PACKET_LANES >= packs.len()) {
+                    return Err(bad(format!("slot {slot} has no packet lane")));
+                }
+                bvh.check_stored(what, |s| {
+                    let at = lanes[s] as usize;
+                    packs[at / PACKET_LANES].get(at % PACKET_LANES).bounds()
+                })?;
                 // Every slot's id maps back to it, and no other id maps anywhere: the
-                // exact inverse of the indices (which the check above made distinct).
-                if let Some(slot) = (0..indices.len()).find(|&s| ids[indices[s] as usize] != s as u32) {
+                // exact inverse of the indices, which makes them distinct and in range.
+                if let Some(slot) =
+                    (0..indices.len()).find(|&s| ids.get(indices[s] as usize) != Some(&(s as u32)))
+                {
                     return Err(bad(format!("the id map does not name slot {slot}")));
                 }
                 if ids.iter().filter(|&&s| s != NO_SOURCE).count() != indices.len() {
@@ -84,28 +97,40 @@ impl TriangleBlas {
                 Ok(())
             },
             || {
-                wide.check_stored(&bvh, what, |p, lanes, lane_box| {
-                    // The packet must be its slots' triangles and ids, bit for bit, and each
-                    // triangle must lie in its leaf lane.
-                    let made = packet_of(lanes, tris);
-                    let want_ids =
-                        lanes.map(|s| if s == NO_SOURCE { NO_SOURCE } else { indices[s as usize] });
-                    if bytemuck::bytes_of(&made) != bytemuck::bytes_of(&packs[p]) || pack_ids[p] != want_ids {
-                        return Err("not its slots' triangles".into());
+                wide.check_stored(&bvh, what, |p, slots, lane_box| {
+                    let packet = &packs[p];
+                    let (usable, inside) = (packet.usable_lanes(), packet.lanes_held_by(lane_box));
+                    for (lane, &slot) in slots.iter().enumerate() {
+                        if slot == NO_SOURCE {
+                            if pack_ids[p][lane] != NO_SOURCE || !packet.is_empty_lane(lane) {
+                                return Err(format!("padding lane {lane} is not empty"));
+                            }
+                            continue;
+                        }
+                        // The wide check has put `slot` in range.
+                        if lanes[slot as usize] as usize != p * PACKET_LANES + lane {
+                            return Err(format!("slot {slot} is placed in another lane"));
+                        }
+                        if pack_ids[p][lane] != indices[slot as usize] {
+                            return Err(format!("lane {lane} does not hold the id of slot {slot}"));
+                        }
+                        // A build keeps only usable triangles, and a refit turns one that
+                        // became unusable into the empty lane: nothing else may sit there,
+                        // or the walks would answer for a triangle the mesh leaves out.
+                        if !usable[lane] && !packet.is_empty_lane(lane) {
+                            return Err(format!("slot {slot} holds a triangle no build keeps"));
+                        }
+                        if inside & (1 << lane) == 0 {
+                            return Err(format!("slot {slot} lies outside its leaf"));
+                        }
                     }
-                    match lanes
-                        .iter()
-                        .find(|&&s| s != NO_SOURCE && !holds(lane_box, &tris[s as usize].bounds()))
-                    {
-                        Some(s) => Err(format!("slot {s} lies outside its leaf")),
-                        None => Ok(()),
-                    }
+                    Ok(())
                 })
             },
         );
         binary?;
         rays?;
-        Ok(Self { bvh, wide, packets, packet_ids, triangles, slot_of, intersector })
+        Ok(Self { bvh, wide, packets, packet_ids, slot_lanes, slot_of, intersector })
     }
 
     /// Saves the BLAS to `path` in accel's BVH file format (the repository's

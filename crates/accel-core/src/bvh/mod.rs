@@ -30,7 +30,7 @@ pub(crate) use coherent::{Frustum, MAX_PACKET, PacketRays};
 #[cfg(target_arch = "x86_64")]
 pub(crate) use lanes_avx::{Avx, AvxRayTest};
 pub(crate) use traverse::OverlapWalker;
-pub(crate) use wide::{LaneTest, NO_SOURCE, WideBvh, WideRayTest};
+pub(crate) use wide::{LaneTest, NO_SOURCE, PACKET_LANES, WideBvh, WideRayTest};
 
 use crate::Aabb3;
 use crate::file::Slab;

@@ -3,10 +3,11 @@
 //! bounds, loop, overflow its stack or skip a primitive its boxes should lead to.
 
 use super::wide::{PACKET_LANES, WIDTH, WideBvh, WideNode};
-use super::{BuildParams, BuildStrategy, Bvh, MAX_DEPTH, NO_SOURCE, NodeKind};
+use super::{BuildParams, BuildStrategy, Bvh, MAX_DEPTH, NO_SOURCE};
 use crate::Aabb3;
 use crate::file::{FileError, Reader, Tag, Writer};
 use bytemuck::{Pod, Zeroable};
+use glam::Vec3A;
 
 /// A tree's numbers, as stored.
 #[derive(Clone, Copy, Pod, Zeroable)]
@@ -69,7 +70,19 @@ impl SeenOnce {
 /// every parent must be to its children for the walks to find what lies below.
 #[inline]
 pub(crate) fn holds(outer: &Aabb3, inner: &Aabb3) -> bool {
-    !inner.is_valid() || outer.contains_aabb(inner)
+    // `!inner.is_valid() || outer.contains_aabb(inner)`, on all three axes at once: the
+    // loaders ask it of every node and every primitive.
+    let (omin, omax) = (Vec3A::from(outer.min), Vec3A::from(outer.max));
+    let (imin, imax) = (Vec3A::from(inner.min), Vec3A::from(inner.max));
+    let valid = imin.cmple(imax) & imin.is_finite_mask() & imax.is_finite_mask();
+    !valid.all() || (imin.cmpge(omin) & imax.cmple(omax)).all()
+}
+
+/// The boxes are the same, bit for bit.
+#[inline]
+fn same_bits(a: &Aabb3, b: &Aabb3) -> bool {
+    let bits = |b: &Aabb3| [b.min.x, b.min.y, b.min.z, b.max.x, b.max.y, b.max.z].map(f32::to_bits);
+    bits(a) == bits(b)
 }
 
 impl Bvh {
@@ -106,21 +119,27 @@ impl Bvh {
         })
     }
 
-    /// Checks a tree taken from a file: children after their parents, each node reached
-    /// once; every child inside its parent's box; leaves no larger than the build allows,
-    /// no deeper than [`MAX_DEPTH`] or the recorded depth, together covering every slot
-    /// once, each holding its primitives (their boxes by `slot_box`); every index in range
-    /// and none twice.
+    /// Checks a tree taken from a file: laid out depth first as every build lays it out
+    /// (see [`Self::check_structure`]); every child inside its parent's box; leaves no
+    /// larger than the build allows, no deeper than [`MAX_DEPTH`] or the recorded depth,
+    /// taking the slots in order, each holding its primitives (their boxes by `slot_box`).
+    /// Whether the slots' ids are in range and distinct is [`Self::check_indices`]'s.
     pub(crate) fn check_stored(
         &self,
         what: &str,
         slot_box: impl Fn(usize) -> Aabb3,
     ) -> Result<(), FileError> {
-        self.check_structure().map_err(|m| FileError::malformed(format!("{what}: {m}")))?;
-        self.check_leaves(what, slot_box)
+        self.check_structure(slot_box).map_err(|m| FileError::malformed(format!("{what}: {m}")))
     }
 
-    fn check_structure(&self) -> Result<(), String> {
+    /// Every build writes the tree in depth-first preorder: the root first, an inner
+    /// node's left child right after it and its right child after the whole left subtree,
+    /// the leaves taking the slots in that order. A file must hold that layout, and one
+    /// pass reading the nodes front to back checks it, each node against a parent whose
+    /// box it still holds: a stack of the right children to come, each with its parent's
+    /// box and its depth. No node is read out of order, so the check streams through
+    /// memory; a link that leads anywhere else breaks the order and is refused.
+    fn check_structure(&self, slot_box: impl Fn(usize) -> Aabb3) -> Result<(), String> {
         let (nodes, indices) = (&self.nodes[..], &self.indices[..]);
         if nodes.is_empty() {
             return Err("no root node".into());
@@ -136,52 +155,63 @@ impl Bvh {
                 self.input_count
             ));
         }
-        // Depth + 1 of each node reached so far (0: not yet): children come after their
-        // parents, so one pass in order sees every parent before its children.
-        let mut depth = vec![0u8; nodes.len()];
-        depth[0] = 1;
-        let mut slots = SeenOnce::new(indices.len());
+        // Right children to come: (index, parent's box, depth). Depths on it rise from
+        // bottom to top and stay within `MAX_DEPTH`, so it holds at most `MAX_DEPTH + 1`.
+        let mut pending: Vec<(usize, Aabb3, u32)> = Vec::with_capacity(MAX_DEPTH as usize + 1);
+        // The parent's box and the depth of the next node when it is a left child.
+        let mut left_of: Option<(Aabb3, u32)> = None;
         let mut covered = 0usize;
         let mut deepest = 0u32;
         for (i, node) in nodes.iter().enumerate() {
-            let d = u32::from(depth[i]);
-            if d == 0 {
-                return Err(format!("node {i} is not reached from the root"));
-            }
+            let bounds = node.bounds();
+            let depth = if i == 0 {
+                0
+            } else {
+                let (parent, depth) = match left_of.take() {
+                    Some(parent) => parent,
+                    None => match pending.pop() {
+                        Some((at, parent, depth)) if at == i => (parent, depth),
+                        _ => return Err(format!("node {i} is not where a link leads in depth-first order")),
+                    },
+                };
+                if !holds(&parent, &bounds) {
+                    return Err(format!("node {i} lies outside its parent"));
+                }
+                depth
+            };
             if node.is_leaf() {
-                deepest = deepest.max(d - 1);
+                deepest = deepest.max(depth);
                 let start = -(i64::from(node.left)) - 1;
                 let count = i64::from(node.right);
-                if count < 0
+                if start != covered as i64
+                    || count < 0
                     || count > i64::from(self.params.max_leaf_size)
-                    || start + count > indices.len() as i64
+                    || covered + count as usize > indices.len()
                 {
-                    return Err(format!("leaf {i} names {count} slots from {start}, of {}", indices.len()));
+                    return Err(format!(
+                        "leaf {i} names {count} slots from {start}, not from {covered} of {}",
+                        indices.len()
+                    ));
                 }
-                for slot in start as usize..(start + count) as usize {
-                    if !slots.mark(slot) {
-                        return Err(format!("slot {slot} lies in two leaves"));
-                    }
+                let slots = covered..covered + count as usize;
+                covered = slots.end;
+                if let Some(slot) = slots.into_iter().find(|&s| !holds(&bounds, &slot_box(s))) {
+                    return Err(format!("slot {slot} lies outside its leaf {i}"));
                 }
-                covered += count as usize;
                 continue;
             }
-            if d > MAX_DEPTH {
+            if depth >= MAX_DEPTH {
                 return Err(format!("node {i} has children deeper than {MAX_DEPTH}"));
             }
-            for child in [node.left, node.right] {
-                let c = child as usize;
-                if child <= i as i32 || c >= nodes.len() {
-                    return Err(format!("node {i} has child {child}, of {} nodes", nodes.len()));
-                }
-                if depth[c] != 0 {
-                    return Err(format!("node {c} has two parents"));
-                }
-                depth[c] = (d + 1) as u8;
-                if !holds(&node.bounds(), &nodes[c].bounds()) {
-                    return Err(format!("node {c} lies outside its parent {i}"));
-                }
+            let (left, right) = (node.left as i64, node.right as i64);
+            if left != i as i64 + 1 || right <= left || right >= nodes.len() as i64 {
+                return Err(format!("node {i} has children {left} and {right}, of {} nodes", nodes.len()));
             }
+            pending.push((right as usize, bounds, depth + 1));
+            left_of = Some((bounds, depth + 1));
+        }
+        if left_of.is_some() || !pending.is_empty() {
+            return Err(format!("the nodes end before node {} their links lead to", nodes.len()));
         }
         if covered != indices.len() {
             return Err(format!("leaves cover {covered} of {} slots", indices.len()));
@@ -189,29 +219,19 @@ impl Bvh {
         if deepest > self.max_depth {
             return Err(format!("a leaf at depth {deepest}, past the recorded {}", self.max_depth));
         }
-        let mut ids = SeenOnce::new(self.input_count as usize);
-        for &id in indices {
-            if id >= self.input_count || !ids.mark(id as usize) {
-                return Err(format!("primitive {id} is out of range or in two slots"));
-            }
-        }
         Ok(())
     }
 
-    /// Checks that every leaf's box holds the primitive in each of its slots, whose box
-    /// `slot_box` gives.
-    fn check_leaves(&self, what: &str, slot_box: impl Fn(usize) -> Aabb3) -> Result<(), FileError> {
-        for (i, node) in self.nodes.iter().enumerate() {
-            if let NodeKind::Leaf(range) = node.kind() {
-                let outer = node.bounds();
-                if let Some(slot) = range.into_iter().find(|&s| !holds(&outer, &slot_box(s))) {
-                    return Err(FileError::malformed(format!(
-                        "{what}: slot {slot} lies outside its leaf {i}"
-                    )));
-                }
+    /// Checks that the slots name primitives in range, none twice: for an owner with no
+    /// inverse map of its own that proves it.
+    pub(crate) fn check_indices(&self, what: &str) -> Result<(), FileError> {
+        let mut ids = SeenOnce::new(self.input_count as usize);
+        match self.indices.iter().find(|&&id| id >= self.input_count || !ids.mark(id as usize)) {
+            Some(id) => {
+                Err(FileError::malformed(format!("{what}: primitive {id} is out of range or in two slots")))
             }
+            None => Ok(()),
         }
-        Ok(())
     }
 }
 
@@ -236,12 +256,14 @@ impl WideBvh {
     }
 
     /// Checks a wide view of `bvh` taken from a file: every lane in use names a node of
-    /// `bvh`, every lane out of use is empty; children after parents, each reached once,
-    /// no deeper than [`MAX_DEPTH`], every child's lanes inside its parent lane's box;
-    /// each leaf's packets in range, holding its count of slots and padding after them,
-    /// every slot in one packet lane. Each leaf packet is then handed to `packet` with its
-    /// index, its slots and its lane's box, for the owner to check what it holds there (its
-    /// primitives inside the box, its own per-packet arrays).
+    /// `bvh`, every lane out of use is empty; the nodes in depth-first preorder with the
+    /// lanes' children in lane order, as the collapse writes them, none deeper than
+    /// [`MAX_DEPTH`], every child's lanes inside its parent lane's box; the leaf lanes'
+    /// packets in the same order, one after another, holding the lane's count of slots
+    /// and padding after them, the slots in their own order (every slot in one packet
+    /// lane). Each leaf packet is then handed to `packet` with its index, its slots and
+    /// its lane's box, for the owner to check what it holds there (its primitives inside
+    /// the box, its own per-packet arrays).
     pub(crate) fn check_stored(
         &self,
         bvh: &Bvh,
@@ -251,11 +273,19 @@ impl WideBvh {
         self.check(bvh, packet).map_err(|m| FileError::malformed(format!("{what}: wide view: {m}")))
     }
 
+    /// One pass front to back, as [`Bvh::check_structure`] does it: a stack of what comes
+    /// next in depth-first order — a child node, with its parent lane's box and its depth,
+    /// or a leaf lane, whose packets come after those of the lanes before it — pushed in
+    /// reverse lane order, so that the first lane's comes next.
     fn check(
         &self,
         bvh: &Bvh,
         mut packet: impl FnMut(usize, &[u32; PACKET_LANES], &Aabb3) -> Result<(), String>,
     ) -> Result<(), String> {
+        enum Next {
+            Node { at: usize, parent: Aabb3, depth: u32 },
+            Leaf { node: usize, lane: usize },
+        }
         let (nodes, slots, sources, origins) =
             (&self.nodes[..], &self.packet_slots[..], &self.sources[..], &self.origins[..]);
         let (binary, indices) = (&bvh.nodes[..], &bvh.indices[..]);
@@ -267,19 +297,60 @@ impl WideBvh {
                 origins.len()
             ));
         }
-        let mut depth = vec![0u8; nodes.len()];
-        depth[0] = 1;
-        let mut seen = SeenOnce::new(indices.len());
-        let mut packets_used = 0usize;
-        let mut covered = 0usize;
+        // Each node pushes at most `WIDTH` entries and depths stay within `MAX_DEPTH`,
+        // which bounds the stack.
+        let mut pending: Vec<Next> = Vec::with_capacity(WIDTH * (MAX_DEPTH as usize + 1));
+        pending.push(Next::Node { at: 0, parent: Aabb3::EMPTY, depth: 0 });
+        let (mut next_node, mut packets_used, mut covered) = (0usize, 0usize, 0usize);
         let empty = WideNode::EMPTY;
-        for (i, node) in nodes.iter().enumerate() {
-            let d = u32::from(depth[i]);
-            if d == 0 {
-                return Err(format!("node {i} is not reached from the root"));
+        while let Some(next) = pending.pop() {
+            let (i, parent, depth) = match next {
+                Next::Node { at, parent, depth } => (at, parent, depth),
+                Next::Leaf { node: i, lane } => {
+                    let node = &nodes[i];
+                    let (count, lane_box) = (usize::from(node.count[lane]), node.lane_box(lane));
+                    let first = -(i64::from(node.child[lane])) - 1;
+                    let packets = count.div_ceil(PACKET_LANES);
+                    if first != packets_used as i64
+                        || count == 0
+                        || count > BuildParams::MAX_LEAF_SIZE as usize
+                        || packets_used + packets > slots.len()
+                    {
+                        return Err(format!(
+                            "node {i} lane {lane}: leaf of {count} from packet {first}, not from {packets_used}"
+                        ));
+                    }
+                    let leaf = packets_used..packets_used + packets;
+                    packets_used = leaf.end;
+                    // Slots in order: the lane's `count` come next, then padding.
+                    for (k, &slot) in slots[leaf.clone()].iter().flatten().enumerate() {
+                        let want = if k < count { (covered + k) as u32 } else { NO_SOURCE };
+                        if slot != want {
+                            return Err(format!(
+                                "node {i} lane {lane}: slot {slot} where slot {want} comes next"
+                            ));
+                        }
+                    }
+                    covered += count;
+                    if covered > indices.len() {
+                        return Err(format!("leaves hold more than the {} slots", indices.len()));
+                    }
+                    for (p, lanes) in slots.iter().enumerate().skip(leaf.start).take(packets) {
+                        packet(p, lanes, &lane_box)
+                            .map_err(|m| format!("packet {p} (node {i} lane {lane}): {m}"))?;
+                    }
+                    continue;
+                }
+            };
+            if i != next_node {
+                return Err(format!("node {i} comes where node {next_node} should in depth-first order"));
             }
-            if d > MAX_DEPTH + 1 {
-                return Err(format!("node {i} sits deeper than {MAX_DEPTH}"));
+            next_node += 1;
+            let node = &nodes[i];
+            if i > 0
+                && let Some(k) = (0..WIDTH).find(|&k| !holds(&parent, &node.lane_box(k)))
+            {
+                return Err(format!("node {i} lane {k} lies outside its parent lane"));
             }
             let origin = origins[i];
             if origin != NO_SOURCE && origin as usize >= binary.len() {
@@ -288,7 +359,7 @@ impl WideBvh {
             if node.padding != [0; 3] || node.leaf_lanes >> WIDTH != 0 {
                 return Err(format!("node {i} has stray bits"));
             }
-            for (lane, &source) in sources[i].iter().enumerate() {
+            for (lane, &source) in sources[i].iter().enumerate().rev() {
                 let lane_box = node.lane_box(lane);
                 let is_leaf = node.leaf_lanes & (1 << lane) != 0;
                 let child = node.child[lane];
@@ -296,7 +367,7 @@ impl WideBvh {
                     let unused = !is_leaf
                         && child == empty.child[lane]
                         && node.count[lane] == 0
-                        && bytemuck::bytes_of(&lane_box) == bytemuck::bytes_of(&Aabb3::EMPTY);
+                        && same_bits(&lane_box, &Aabb3::EMPTY);
                     if !unused {
                         return Err(format!("node {i} lane {lane} is out of use but not empty"));
                     }
@@ -311,55 +382,21 @@ impl WideBvh {
                     ));
                 }
                 if is_leaf {
-                    let count = usize::from(node.count[lane]);
-                    let first = -(i64::from(child)) - 1;
-                    let packets = count.div_ceil(PACKET_LANES);
-                    if child >= 0
-                        || count == 0
-                        || count > BuildParams::MAX_LEAF_SIZE as usize
-                        || first as usize + packets > slots.len()
-                    {
-                        return Err(format!("node {i} lane {lane}: leaf of {count} from packet {first}"));
-                    }
-                    packets_used += packets;
-                    covered += count;
-                    let lanes = slots[first as usize..first as usize + packets].iter().flatten();
-                    for (k, &slot) in lanes.enumerate() {
-                        if (k < count) != (slot != NO_SOURCE) {
-                            return Err(format!(
-                                "node {i} lane {lane}: its packets' slots do not match its count"
-                            ));
-                        }
-                        if slot == NO_SOURCE {
-                            continue;
-                        }
-                        if slot as usize >= indices.len() || !seen.mark(slot as usize) {
-                            return Err(format!("slot {slot} is out of range or in two leaves"));
-                        }
-                    }
-                    for (p, lanes) in slots.iter().enumerate().skip(first as usize).take(packets) {
-                        packet(p, lanes, &lane_box)
-                            .map_err(|m| format!("packet {p} (node {i} lane {lane}): {m}"))?;
-                    }
-                } else {
-                    let c = child as usize;
-                    if child <= i as i32 || c >= nodes.len() || node.count[lane] != 0 {
-                        return Err(format!(
-                            "node {i} lane {lane} has child {child}, of {} nodes",
-                            nodes.len()
-                        ));
-                    }
-                    if depth[c] != 0 {
-                        return Err(format!("node {c} has two parents"));
-                    }
-                    depth[c] = (d + 1) as u8;
-                    if let Some(k) = (0..WIDTH).find(|&k| !holds(&lane_box, &nodes[c].lane_box(k))) {
-                        return Err(format!(
-                            "node {c} lane {k} lies outside its parent (node {i} lane {lane})"
-                        ));
-                    }
+                    pending.push(Next::Leaf { node: i, lane });
+                    continue;
                 }
+                if depth >= MAX_DEPTH
+                    || child <= i as i32
+                    || child as usize >= nodes.len()
+                    || node.count[lane] != 0
+                {
+                    return Err(format!("node {i} lane {lane} has child {child} at depth {}", depth + 1));
+                }
+                pending.push(Next::Node { at: child as usize, parent: lane_box, depth: depth + 1 });
             }
+        }
+        if next_node != nodes.len() {
+            return Err(format!("node {next_node} is not reached from the root"));
         }
         if packets_used != slots.len() || covered != indices.len() {
             return Err(format!(

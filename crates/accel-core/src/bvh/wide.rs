@@ -212,6 +212,11 @@ impl Collapse {
                 n += 1;
             }
         }
+        // Lanes left to right, as the binary tree orders them (its depth-first node order):
+        // the walks sort lanes by distance anyway, and in this order the packets, taken
+        // leaf by leaf, hold the slots in their own order, so that walking slot by slot
+        // reads the packets front to back.
+        kids[..n].sort_unstable();
         // Large subtrees are collapsed on other threads into parts of their own, appended
         // below in lane order: the nodes and packets the sequential walk makes, in its order.
         let mut parts: Vec<Option<Collapse>> = if below[binary as usize] >= parts_from {

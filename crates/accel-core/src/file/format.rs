@@ -8,7 +8,7 @@ pub(crate) const MAGIC: [u8; 8] = *b"ACCELBVH";
 
 /// The version this build writes and reads. Any change to a section's contents or to a
 /// stored type's layout raises it; a file of another version is refused, not misread.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 
 /// Written in the writer's byte order, like every number in the file: it reads as
 /// itself only on a machine of the same order, and as `0x0403_0201` on the other, which
@@ -114,7 +114,7 @@ pub(crate) enum Tag {
     BlasHeader = 8,
     BlasPackets = 9,
     BlasPacketIds = 10,
-    BlasTriangles = 11,
+    BlasSlotLanes = 11,
     BlasSlotOf = 12,
     TlasSlotBounds = 13,
     SceneHeader = 14,
@@ -135,7 +135,7 @@ impl Tag {
         Self::BlasHeader,
         Self::BlasPackets,
         Self::BlasPacketIds,
-        Self::BlasTriangles,
+        Self::BlasSlotLanes,
         Self::BlasSlotOf,
         Self::TlasSlotBounds,
         Self::SceneHeader,
@@ -162,7 +162,7 @@ impl Tag {
             Self::BlasHeader => "blas header",
             Self::BlasPackets => "blas packets",
             Self::BlasPacketIds => "blas packet ids",
-            Self::BlasTriangles => "blas triangles",
+            Self::BlasSlotLanes => "blas slot lanes",
             Self::BlasSlotOf => "blas slot of",
             Self::TlasSlotBounds => "tlas slot bounds",
             Self::SceneHeader => "scene header",
@@ -193,8 +193,6 @@ pub(crate) fn layout_fingerprint() -> u64 {
         align_of::<BvhNode>() as u64,
         size_of::<TrianglePacket>() as u64,
         align_of::<TrianglePacket>() as u64,
-        size_of::<crate::Triangle>() as u64,
-        align_of::<crate::Triangle>() as u64,
         size_of::<crate::Aabb3>() as u64,
         align_of::<crate::Aabb3>() as u64,
         u64::from(cfg!(target_endian = "little")),

@@ -90,17 +90,22 @@ impl Sections {
         Ok(Self { bytes: Arc::new(bytes), table })
     }
 
-    /// Checks every section's hash: O(file size).
+    /// Checks every section's hash: O(file size). Each section is a task of its own (on
+    /// rayon's threads with the `parallel` feature), so that the largest ones spread over
+    /// the threads beside the structure's checks.
     pub(crate) fn check_hashes(&self) -> Result<(), FileError> {
         let all = self.bytes.as_slice();
-        for (k, e) in self.table.iter().enumerate() {
-            // `new` checked that every section lies in the file.
-            if hash(&all[e.offset as usize..(e.offset + e.len) as usize]) != e.hash {
-                let name = Tag::from_code(e.tag).map_or("unknown", Tag::name);
-                return Err(FileError::Checksum { part: format!("section {k} ({name})") });
+        // `new` checked that every section lies in the file.
+        let right = crate::parallel::map_tasks(&self.table, |e| {
+            hash(&all[e.offset as usize..(e.offset + e.len) as usize]) == e.hash
+        });
+        match right.iter().position(|&ok| !ok) {
+            Some(k) => {
+                let name = Tag::from_code(self.table[k].tag).map_or("unknown", Tag::name);
+                Err(FileError::Checksum { part: format!("section {k} ({name})") })
             }
+            None => Ok(()),
         }
-        Ok(())
     }
 
     /// The sections from the first.

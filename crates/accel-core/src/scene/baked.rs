@@ -373,7 +373,7 @@ impl Merged {
 fn baked_triangle(mesh: &TriangleBlas, t: u32, m: &Affine3A) -> Triangle {
     // The identity keeps the mesh's own bits (a product by it can turn -0 into +0).
     match mesh.triangle(t) {
-        Some(tri) if *m == Affine3A::IDENTITY => *tri,
+        Some(tri) if *m == Affine3A::IDENTITY => tri,
         Some(tri) => tri.transformed(m),
         None => LEFT_OUT,
     }
@@ -436,7 +436,7 @@ impl RayView {
             for t in 0..mesh.triangle_count() as u32 {
                 let want = baked_triangle(mesh, t, &instance.world_from_object);
                 let same = match blas.triangle((next + u64::from(t)).min(u64::from(u32::MAX)) as u32) {
-                    Some(have) => bytemuck::bytes_of(have) == bytemuck::bytes_of(&want),
+                    Some(have) => bytemuck::bytes_of(&have) == bytemuck::bytes_of(&want),
                     None => !want.is_usable(),
                 };
                 if !same {
