@@ -8,14 +8,11 @@
 // A benchmark with bad fixed parameters should stop loudly.
 #![allow(clippy::expect_used)]
 
-use accel_core::generate::{SplitMix64, terrain};
+use accel_core::generate::{SplitMix64, scan_terrain};
 use accel_core::{Affine3A, BuildParams, Ray, Scene, SceneBuilder, Vec3};
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 use std::time::Duration;
-
-/// 660 × 660 quads, two triangles each.
-const CELLS: u32 = 660;
 
 fn build(mesh: &accel_core::generate::IndexedMesh) -> Scene {
     let mut builder = SceneBuilder::new(BuildParams::sah());
@@ -36,7 +33,7 @@ fn random_rays(scene: &Scene, n: usize) -> Vec<Ray> {
 }
 
 fn saved_scene(c: &mut Criterion) {
-    let mesh = terrain(CELLS, 100.0, 3);
+    let mesh = scan_terrain();
     let built = build(&mesh);
     let path = std::env::temp_dir().join(format!("accel-bench-saved-{}.accel", std::process::id()));
     built.save(&path).expect("a writable temporary folder");

@@ -45,6 +45,23 @@ fn assets() -> Result<(), String> {
     Ok(())
 }
 
+/// Writes the saved-file bench's terrain ([`accel_core::generate::scan_terrain`]) as a
+/// GLB at `out`, so that `accel bench` times the same work through a file a user loads.
+fn terrain(out: Option<&str>) -> Result<(), String> {
+    let out = out.ok_or("terrain: name the GLB to write, e.g. cargo xtask terrain /tmp/terrain.glb")?;
+    let mesh = accel_core::generate::scan_terrain();
+    let node = glb::Node {
+        name: "terrain".into(),
+        transform: glb::Transform::Identity,
+        mesh: Some(0),
+        children: Vec::new(),
+    };
+    let bytes = glb::write(&[("terrain".into(), mesh)], &[node], &[0]);
+    std::fs::write(out, &bytes).map_err(|e| format!("{out}: {e}"))?;
+    eprintln!("xtask: wrote {out} ({} bytes)", bytes.len());
+    Ok(())
+}
+
 /// The README's viewer pictures: file name under `docs/`, and the viewer's arguments.
 const SCREENSHOTS: &[(&str, &[&str])] = &[
     ("viewer-blas-boxes.png", &[]),
@@ -100,6 +117,7 @@ fn main() -> ExitCode {
         Some("ci") => ci(),
         Some("assets") => assets(),
         Some("screenshots") => screenshots(),
+        Some("terrain") => terrain(std::env::args().nth(2).as_deref()),
         Some("bench") => {
             let flags: Vec<String> = std::env::args().skip(2).collect();
             match flags.iter().find(|f| !matches!(f.as_str(), "--report" | "--embree")) {
@@ -109,7 +127,7 @@ fn main() -> ExitCode {
         }
         _ => {
             eprintln!(
-                "usage: cargo xtask <task>\n\ntasks:\n  ci       fmt check, clippy -D warnings, cargo test --workspace (what .ci/run runs)\n  assets   regenerate assets/demo.glb\n  bench    run the criterion suites, write docs/BENCHMARKS.md (--report: write it from the saved results; --embree: with Embree, needs libembree-dev)\n  screenshots  render docs/viewer-*.png with accel-viewer --screenshot"
+                "usage: cargo xtask <task>\n\ntasks:\n  ci       fmt check, clippy -D warnings, cargo test --workspace (what .ci/run runs)\n  assets   regenerate assets/demo.glb\n  bench    run the criterion suites, write docs/BENCHMARKS.md (--report: write it from the saved results; --embree: with Embree, needs libembree-dev)\n  screenshots  render docs/viewer-*.png with accel-viewer --screenshot\n  terrain OUT  write the saved-file bench's 871,200-triangle terrain as a GLB (for accel bench)"
             );
             return ExitCode::from(2);
         }

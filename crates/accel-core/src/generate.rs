@@ -126,6 +126,13 @@ pub fn terrain(cells: u32, size: f32, seed: u64) -> IndexedMesh {
     IndexedMesh { vertices, indices }
 }
 
+/// The scan-size terrain that the saved-file benchmarks time (`cargo bench --bench saved`
+/// and, written out by `cargo xtask terrain`, `accel bench`): 660 × 660 cells, 871,200
+/// triangles, about the size of a large scanned mesh.
+pub fn scan_terrain() -> IndexedMesh {
+    terrain(660, 100.0, 3)
+}
+
 /// A closed unit sphere: an icosahedron subdivided `subdivisions` times
 /// (`20 · 4^subdivisions` triangles), vertices shared between faces.
 pub fn icosphere(subdivisions: u32) -> IndexedMesh {

@@ -1,7 +1,7 @@
 //! A triangle BLAS in a saved file, and the public save and load.
 
 use super::TriangleBlas;
-use crate::bvh::{Bvh, NO_SOURCE, PACKET_LANES, WideBvh};
+use crate::bvh::{Bvh, NO_SOURCE, PACKET_LANES, WideBvh, holds};
 use crate::file::{self, FileError, FileKind, Reader, Slab, Stored, Tag, Writer};
 use crate::packet::TrianglePacket;
 use crate::parallel;
@@ -80,9 +80,11 @@ impl TriangleBlas {
                 if let Some(slot) = lanes.iter().position(|&at| at as usize / PACKET_LANES >= packs.len()) {
                     return Err(bad(format!("slot {slot} has no packet lane")));
                 }
-                bvh.check_stored(what, |s| {
-                    let at = lanes[s] as usize;
-                    packs[at / PACKET_LANES].get(at % PACKET_LANES).bounds()
+                bvh.check_stored(what, |leaf, mut slots| {
+                    slots.find(|&s| {
+                        let at = lanes[s] as usize;
+                        !holds(leaf, &packs[at / PACKET_LANES].get(at % PACKET_LANES).bounds())
+                    })
                 })?;
                 // Every slot's id maps back to it, and no other id maps anywhere: the
                 // exact inverse of the indices, which makes them distinct and in range.

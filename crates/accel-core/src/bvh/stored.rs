@@ -8,6 +8,7 @@ use crate::Aabb3;
 use crate::file::{FileError, Reader, Tag, Writer};
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3A;
+use std::ops::Range;
 
 /// A tree's numbers, as stored.
 #[derive(Clone, Copy, Pod, Zeroable)]
@@ -122,14 +123,15 @@ impl Bvh {
     /// Checks a tree taken from a file: laid out depth first as every build lays it out
     /// (see [`Self::check_structure`]); every child inside its parent's box; leaves no
     /// larger than the build allows, no deeper than [`MAX_DEPTH`] or the recorded depth,
-    /// taking the slots in order, each holding its primitives (their boxes by `slot_box`).
+    /// taking the slots in order, each holding its primitives: `outside(leaf box, slots)`
+    /// names a slot of the range whose primitive the box does not [hold](holds), if any.
     /// Whether the slots' ids are in range and distinct is [`Self::check_indices`]'s.
     pub(crate) fn check_stored(
         &self,
         what: &str,
-        slot_box: impl Fn(usize) -> Aabb3,
+        outside: impl FnMut(&Aabb3, Range<usize>) -> Option<usize>,
     ) -> Result<(), FileError> {
-        self.check_structure(slot_box).map_err(|m| FileError::malformed(format!("{what}: {m}")))
+        self.check_structure(outside).map_err(|m| FileError::malformed(format!("{what}: {m}")))
     }
 
     /// Every build writes the tree in depth-first preorder: the root first, an inner
@@ -139,7 +141,10 @@ impl Bvh {
     /// box it still holds: a stack of the right children to come, each with its parent's
     /// box and its depth. No node is read out of order, so the check streams through
     /// memory; a link that leads anywhere else breaks the order and is refused.
-    fn check_structure(&self, slot_box: impl Fn(usize) -> Aabb3) -> Result<(), String> {
+    fn check_structure(
+        &self,
+        mut outside: impl FnMut(&Aabb3, Range<usize>) -> Option<usize>,
+    ) -> Result<(), String> {
         let (nodes, indices) = (&self.nodes[..], &self.indices[..]);
         if nodes.is_empty() {
             return Err("no root node".into());
@@ -195,7 +200,7 @@ impl Bvh {
                 }
                 let slots = covered..covered + count as usize;
                 covered = slots.end;
-                if let Some(slot) = slots.into_iter().find(|&s| !holds(&bounds, &slot_box(s))) {
+                if let Some(slot) = outside(&bounds, slots) {
                     return Err(format!("slot {slot} lies outside its leaf {i}"));
                 }
                 continue;

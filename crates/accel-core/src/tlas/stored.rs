@@ -33,7 +33,7 @@ impl EntityTlas {
             )));
         }
         let boxes = &slot_bounds[..];
-        bvh.check_stored(what, |s| boxes[s])?;
+        bvh.check_stored(what, |leaf, mut slots| slots.find(|&s| !holds(leaf, &boxes[s])))?;
         bvh.check_indices(what)?;
         Ok(Self { bvh, slot_bounds })
     }
