@@ -90,16 +90,29 @@ impl Sections {
         Ok(Self { bytes: Arc::new(bytes), table })
     }
 
-    /// Checks every section's hash: O(file size). Each section is a task of its own (on
-    /// rayon's threads with the `parallel` feature), so that the largest ones spread over
-    /// the threads beside the structure's checks.
+    /// Checks every section's hash: O(file size). Consecutive sections are hashed in
+    /// tasks of at least [`HASH_TASK_BYTES`] (on rayon's threads with the `parallel`
+    /// feature), so that a large file's hashing spreads over the threads beside the
+    /// structure's checks while a file of many small meshes does not pay a task for each.
     pub(crate) fn check_hashes(&self) -> Result<(), FileError> {
         let all = self.bytes.as_slice();
+        let mut tasks = Vec::new();
+        let (mut start, mut bytes) = (0, 0u64);
+        for (k, e) in self.table.iter().enumerate() {
+            bytes += e.len;
+            if bytes >= HASH_TASK_BYTES || k + 1 == self.table.len() {
+                tasks.push(start..k + 1);
+                (start, bytes) = (k + 1, 0);
+            }
+        }
         // `new` checked that every section lies in the file.
-        let right = crate::parallel::map_tasks(&self.table, |e| {
-            hash(&all[e.offset as usize..(e.offset + e.len) as usize]) == e.hash
+        let wrong = crate::parallel::map_tasks(&tasks, |task| {
+            task.clone().find(|&k| {
+                let e = &self.table[k];
+                hash(&all[e.offset as usize..(e.offset + e.len) as usize]) != e.hash
+            })
         });
-        match right.iter().position(|&ok| !ok) {
+        match wrong.into_iter().flatten().next() {
             Some(k) => {
                 let name = Tag::from_code(self.table[k].tag).map_or("unknown", Tag::name);
                 Err(FileError::Checksum { part: format!("section {k} ({name})") })
@@ -113,6 +126,10 @@ impl Sections {
         Reader { sections: self, next: 0 }
     }
 }
+
+/// Fewest bytes one hashing task takes: hashing runs at several gigabytes a second, so a
+/// task of this size outweighs handing it to another thread many times over.
+const HASH_TASK_BYTES: u64 = 1 << 20;
 
 impl Reader<'_> {
     /// The next section, which must be `tag` holding `T`s.
