@@ -497,6 +497,41 @@ impl TriangleBlas {
         self.bvh.validate(&usable_bounds(triangles))
     }
 
+    /// The nearest-point walk over the wide view and its packets, with the mesh placed by
+    /// `to_world` (none: as it is): each reached triangle's nearest point to `p` (with its
+    /// slot) goes to `near`, with `best`, the squared distance beyond which nothing is
+    /// looked at (which `near` lowers).
+    #[inline]
+    pub(crate) fn nearest_in_packets<S: TraversalStats>(
+        &self,
+        p: Vec3,
+        to_world: Option<&Affine3A>,
+        best: &mut f64,
+        stats: &mut S,
+        mut near: impl FnMut(usize, crate::TrianglePoint, &mut f64, &mut S),
+    ) {
+        use crate::query::box_distance_squared;
+        let packets = &self.packets[..];
+        self.wide.nearest_walk(
+            &self.bvh,
+            |b| match to_world {
+                None => box_distance_squared(b, p),
+                Some(m) => box_distance_squared(&b.transformed(m), p),
+            },
+            best,
+            stats,
+            |packet, lane, slot, best, stats| {
+                // A leaf lane holds up to eight triangles: a triangle whose box is out of
+                // reach is not worth its exact test.
+                let t = packets[packet].get(lane);
+                let t = to_world.map_or(t, |m| t.transformed(m));
+                if box_distance_squared(&t.bounds(), p) <= *best {
+                    near(slot as usize, t.closest_point(p), best, stats);
+                }
+            },
+        );
+    }
+
     /// The triangle in `slot` (leaf order), as the walks test it.
     #[inline]
     pub(crate) fn slot_triangle(&self, slot: usize) -> Triangle {

@@ -18,6 +18,7 @@ mod stats;
 mod traverse;
 mod validate;
 mod wide;
+mod wide_nearest;
 
 pub use build::{BuildError, BuildParams, BuildStrategy, MAX_PRIMITIVES};
 pub use node::{BvhNode, NodeKind};

@@ -544,7 +544,7 @@ pub(super) fn lanes_in_order(mask: u32, t_near: &[f32; WIDTH], order: &mut [usiz
 /// Records a leaf lane's binary node and, when it stands for a subtree gathered into
 /// packets, every node of that subtree (parents before children): all of their triangles
 /// are tested together, none of their boxes.
-fn record_packet_leaf<S: TraversalStats>(bvh: &Bvh, source: u32, stats: &mut S) {
+pub(super) fn record_packet_leaf<S: TraversalStats>(bvh: &Bvh, source: u32, stats: &mut S) {
     let mut pending: FixedStack<u32, { MAX_DEPTH as usize + 2 }> = FixedStack::new();
     pending.push(source);
     while let Some(node) = pending.pop() {

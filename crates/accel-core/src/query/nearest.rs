@@ -148,22 +148,15 @@ impl TriangleBlas {
     ) -> Option<ClosestPoint> {
         let mut best = search_radius_squared(p, max_distance)?;
         let mut found: Option<(usize, crate::TrianglePoint)> = None;
-        nearest_walk(
-            self.bvh(),
-            |b| box_distance_squared(b, p),
-            &mut best,
-            stats,
-            |slot, best, stats| {
-                let near = self.slot_triangle(slot).closest_point(p);
-                if near.distance_squared <= *best
-                    && found.is_none_or(|(_, f)| near.distance_squared < f.distance_squared)
-                {
-                    stats.candidate();
-                    *best = near.distance_squared;
-                    found = Some((slot, near));
-                }
-            },
-        );
+        self.nearest_in_packets(p, None, &mut best, stats, |slot, near, best, stats| {
+            if near.distance_squared <= *best
+                && found.is_none_or(|(_, f)| near.distance_squared < f.distance_squared)
+            {
+                stats.candidate();
+                *best = near.distance_squared;
+                found = Some((slot, near));
+            }
+        });
         found.map(|(slot, near)| ClosestPoint {
             point: near.point,
             distance: near.distance_squared.sqrt() as f32,

@@ -66,21 +66,14 @@ impl Scene {
                 let m = &instance.world_from_object;
                 let mesh = &self.meshes[instance.mesh.index()];
                 blas_stats.instance(id);
-                nearest_walk(
-                    mesh.bvh(),
-                    |b| box_distance_squared(&b.transformed(m), p),
-                    best,
-                    blas_stats,
-                    |tri_slot, best, blas_stats| {
-                        let near = mesh.slot_triangle(tri_slot).transformed(m).closest_point(p);
-                        let nearer = found.is_none_or(|(_, _, f)| near.distance_squared < f.distance_squared);
-                        if near.distance_squared <= *best && nearer {
-                            blas_stats.candidate();
-                            *best = near.distance_squared;
-                            found = Some((id, mesh.bvh().indices()[tri_slot], near));
-                        }
-                    },
-                );
+                mesh.nearest_in_packets(p, Some(m), best, blas_stats, |tri_slot, near, best, blas_stats| {
+                    let nearer = found.is_none_or(|(_, _, f)| near.distance_squared < f.distance_squared);
+                    if near.distance_squared <= *best && nearer {
+                        blas_stats.candidate();
+                        *best = near.distance_squared;
+                        found = Some((id, mesh.bvh().indices()[tri_slot], near));
+                    }
+                });
             },
         );
         found.map(|(instance, triangle, near)| SceneClosestPoint {
