@@ -25,8 +25,9 @@ use glam::Vec3;
 use glam::Vec4;
 
 /// What a slot holds once its triangle has become unusable in a refit: NaN corners make
-/// every test reject it (NaN bounds overlap nothing, NaN determinants are refused).
-const NEVER_HIT: Triangle = Triangle::new(Vec3::NAN, Vec3::NAN, Vec3::NAN);
+/// every test reject it (NaN bounds overlap nothing, NaN determinants are refused). It is
+/// the padding lanes' triangle, bit for bit, which is what a load accepts in its place.
+const NEVER_HIT: Triangle = crate::packet::EMPTY_LANE;
 
 /// A ray's hit on a mesh: which triangle, where along the ray, where on the triangle.
 ///

@@ -316,3 +316,18 @@ fn a_triangle_no_build_keeps_is_refused() {
     assert!(matches!(err, FileError::Malformed(_)), "{err}");
     assert!(err.to_string().contains("no build keeps"), "{err}");
 }
+
+/// A refit that makes a triangle unusable leaves the empty lane in its place, and such a
+/// BLAS saves and loads as it is, answering as before.
+#[test]
+fn a_blas_refitted_past_an_unusable_triangle_loads_as_saved() {
+    let (mut tris, mut blas) = terrain_blas(6, &BuildParams::sah());
+    tris[3] = Triangle::new(Vec3::NAN, Vec3::ZERO, Vec3::ONE);
+    tris[7] = Triangle::new(Vec3::ONE, Vec3::ONE, Vec3::ONE);
+    blas.refit(&tris).unwrap();
+    assert!(blas.triangle(3).is_some_and(|t| t.v0.is_nan() && t.v1.is_nan() && t.v2.is_nan()));
+    let loaded = TriangleBlas::from_bytes(&blas.to_bytes()).unwrap();
+    assert_eq!(loaded.to_bytes(), blas.to_bytes());
+    let ray = Ray::new(Vec3::new(1.0, 5.0, 1.0), -Vec3::Y);
+    assert_eq!(loaded.closest_hit(&ray), blas.closest_hit(&ray));
+}
