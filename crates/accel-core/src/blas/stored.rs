@@ -34,10 +34,10 @@ impl TriangleBlas {
     /// Reads a BLAS, naming it `what` in errors: the tree, the wide view, the packets
     /// (the one copy of the triangles) and their ids, the slot-to-lane map and the id map.
     /// Every packet lane in use must hold its slot's id and a usable triangle (or the empty
-    /// lane a refit leaves) inside its leaf lane, and the
-    /// lane map must lead each slot back to it; every padding lane must be the empty lane
-    /// no ray hits; every binary leaf must hold its slots' triangles; the id map must be
-    /// the exact inverse of the tree's indices.
+    /// lane a refit leaves) inside its leaf lane, and the lane map must lead each slot back
+    /// to it; every padding lane must be the empty lane no ray hits; every binary leaf must
+    /// hold its slots' triangles; the id map must be the exact inverse of the tree's
+    /// indices.
     pub(crate) fn read_named(r: &mut Reader, what: &str) -> Result<Self, FileError> {
         let bad = |m: String| FileError::malformed(format!("{what}: {m}"));
         let [code, ..] = r.record::<[u32; 4]>(Tag::BlasHeader)?;
