@@ -4,7 +4,7 @@
 use crate::bvh::{Avx, AvxRayTest};
 use crate::bvh::{
     BuildError, BuildParams, Bvh, Frustum, LaneTest, NO_SOURCE, NoStats, PACKET_LANES, PacketRays,
-    TraversalStats, WideBvh, WideRayTest,
+    RAY_LEAF_GATHER, TraversalStats, WideBvh, WideRayTest,
 };
 use crate::file::Slab;
 use crate::packet::{LeafTest, PacketRay, TrianglePacket, WatertightPacketRay};
@@ -51,7 +51,10 @@ pub struct Hit {
 /// A BVH over one mesh's triangles.
 ///
 /// Triangles are stored once, four to a packet in the wide view's leaf order, so a leaf's
-/// triangles are contiguous in memory; [`Hit::triangle`] and query results use the ids of the input order. Triangles with
+/// triangles are contiguous in memory; [`Hit::triangle`] and query results use the ids of
+/// the input order. The binary tree ends where the rays' leaves end: a subtree the build
+/// makes of at most 8 triangles is one leaf (up to `max_leaf_size` where that is more),
+/// since the ray walks test such a subtree's triangles together anyway. Triangles with
 /// NaN or infinite corners and [degenerate](Triangle::is_degenerate) ones (zero area,
 /// collinear, slivers) are left out of the build and counted by `bvh().excluded()`: they
 /// are never hit and never returned.
@@ -107,7 +110,9 @@ impl TriangleBlas {
     /// Builds over a triangle soup (triangle `i` is `triangles[i]`).
     pub fn from_triangles(triangles: &[Triangle], params: &BuildParams) -> Result<Self, BuildError> {
         let bounds = usable_bounds(triangles);
-        let bvh = Bvh::build(&bounds, params)?;
+        let mut bvh = Bvh::build(&bounds, params)?;
+        // The binary tree ends where the rays' leaves end: no walk reads further.
+        bvh.gather_leaves(RAY_LEAF_GATHER);
         // Gathers that are pure functions of their index run on rayon's threads where
         // available (see `parallel`), and independent steps side by side.
         let wide = WideBvh::from_bvh(&bvh);
@@ -215,7 +220,8 @@ impl TriangleBlas {
         self.intersector
     }
 
-    /// The underlying BVH.
+    /// The underlying BVH: the build's tree with its subtrees of at most 8 triangles
+    /// gathered into leaves (see the type's documentation), which its statistics describe.
     #[inline]
     pub fn bvh(&self) -> &Bvh {
         &self.bvh

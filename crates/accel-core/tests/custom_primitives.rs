@@ -28,8 +28,11 @@ impl Sphere {
         let oc = ray.origin - self.centre;
         let a = d.dot(d);
         let b = oc.dot(d);
-        let c = oc.dot(oc) - self.radius * self.radius;
-        let disc = b * b - a * c;
+        // `b² - a (|oc|² - r²)`, as `a (r² - |l|²)` with `l` the centre's offset from the
+        // ray's line: the textbook form cancels catastrophically for a small sphere seen
+        // from afar and reports hits off the sphere (and its box), which no walk finds.
+        let l = oc - d * (b / a);
+        let disc = a * (self.radius * self.radius - l.dot(l));
         if disc.is_nan() || disc < 0.0 {
             return None;
         }

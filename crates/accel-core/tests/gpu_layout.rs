@@ -152,12 +152,18 @@ proptest! {
             (Some(x), Some(y)) => x == y || x.2 == y.2,
             (x, y) => x == y,
         };
-        // Random rays, and rays aimed at each instance from outside the scene.
+        // Random rays, and rays aimed from outside the scene at a point on each instance
+        // (the middle of one of its triangles), which they hit unless they graze it.
         let aimed: Vec<Ray> = scene
             .instances()
             .iter()
             .zip(&rays)
-            .map(|(i, r)| Ray::new(i.world_bounds.centroid() - r.direction() * 40.0, r.direction()))
+            .filter_map(|(i, r)| {
+                let mesh = &scene.meshes()[i.mesh.0 as usize];
+                let t = (0..mesh.triangle_count() as u32).find_map(|t| mesh.triangle(t))?;
+                let target = i.world_from_object.transform_point3(t.centroid());
+                Some(Ray::new(target - r.direction() * 40.0, r.direction()))
+            })
             .collect();
         let mut hits = 0;
         for r in rays.iter().chain(&aimed) {

@@ -331,3 +331,39 @@ fn a_blas_refitted_past_an_unusable_triangle_loads_as_saved() {
     let ray = Ray::new(Vec3::new(1.0, 5.0, 1.0), -Vec3::Y);
     assert_eq!(loaded.closest_hit(&ray), blas.closest_hit(&ray));
 }
+
+/// A binary leaf whose box no longer holds its triangles (its box shrunk to a sliver, still
+/// inside its parent, every checksum right) is refused: the box, pair and nearest-point
+/// queries walk the binary tree and would miss them. So is a wide leaf lane that names
+/// another binary leaf than the one of its slots.
+#[test]
+fn a_binary_leaf_that_misses_its_triangles_is_refused() {
+    let (_, blas) = terrain_blas(6, &BuildParams::sah());
+    let bytes = blas.to_bytes();
+    let nodes = sections(&bytes)[2].clone();
+    let word = |b: &[u8], at: usize| i32::from_le_bytes(b[at..at + 4].try_into().unwrap());
+    let leaves: Vec<usize> =
+        (nodes.start..nodes.end).step_by(32).filter(|&n| word(&bytes, n + 12) < 0).collect();
+    assert!(leaves.len() > 2, "a tree of several leaves");
+
+    let mut shrunk = bytes.clone();
+    // max.x := min.x: the leaf's triangles reach past it.
+    let min_x: [u8; 4] = shrunk[leaves[1]..leaves[1] + 4].try_into().unwrap();
+    shrunk[leaves[1] + 16..leaves[1] + 20].copy_from_slice(&min_x);
+    reseal(&mut shrunk);
+    let err = TriangleBlas::from_bytes(&shrunk).unwrap_err();
+    assert!(matches!(err, FileError::Malformed(_)), "{err}");
+    assert!(err.to_string().contains("is not the leaf of its slots"), "{err}");
+
+    let mut renamed = bytes.clone();
+    let sources = sections(&bytes)[5].clone();
+    let (first, second) = (((leaves[0] - nodes.start) / 32) as u32, ((leaves[1] - nodes.start) / 32) as u32);
+    let at = (sources.start..sources.end)
+        .step_by(4)
+        .find(|&s| u32::from_le_bytes(renamed[s..s + 4].try_into().unwrap()) == first)
+        .expect("a lane mirrors the first leaf");
+    renamed[at..at + 4].copy_from_slice(&second.to_le_bytes());
+    reseal(&mut renamed);
+    let err = TriangleBlas::from_bytes(&renamed).unwrap_err();
+    assert!(err.to_string().contains("is not the leaf of its slots"), "{err}");
+}

@@ -162,20 +162,26 @@ fn changing_the_builder_rebuilds_and_updates_the_figures() {
     assert_eq!(doc.blas.primitives, before.primitives);
     h.get_by_label_contains("median split");
 
-    h.get_by_role_and_label(Role::RadioButton, "binned SAH").click();
-    h.get_by_role_and_label(Role::Slider, "max leaf size").set_value_accesskit(2.0);
+    // A BLAS gathers its subtrees of up to 8 triangles into leaves (the ones its rays
+    // test together): a larger leaf size is what changes them.
+    let median = doc.blas.leaves;
+    h.get_by_role_and_label(Role::Slider, "max leaf size").set_value_accesskit(32.0);
     h.run();
     let doc = h.state().document().expect("still open");
-    assert!(doc.builder.sah && doc.builder.max_leaf_size == 2);
-    assert!(doc.blas.leaves > before.leaves, "smaller leaves make more of them");
+    assert!(!doc.builder.sah && doc.builder.max_leaf_size == 32);
+    assert!(doc.blas.leaves < median, "larger leaves make fewer of them: {} vs {median}", doc.blas.leaves);
 
+    h.get_by_role_and_label(Role::RadioButton, "binned SAH").click();
+    h.run();
+    let doc = h.state().document().expect("still open");
+    assert!(doc.builder.sah);
     let plain = doc.blas.sah_cost;
     h.get_by_label_contains("reinsertion").click_accesskit();
     h.run();
     let doc = h.state().document().expect("still open");
     assert!(doc.builder.reinsertion);
     assert!(doc.blas.sah_cost < plain, "reinsertion lowers the SAH cost: {plain} -> {}", doc.blas.sah_cost);
-    h.get_by_label_contains("leaves ≤ 2, reinsertion");
+    h.get_by_label_contains("leaves ≤ 32, reinsertion");
 }
 
 #[test]
@@ -942,7 +948,9 @@ fn only_a_frame_that_changes_the_view_draws_it_again() {
     };
     let (renders, uploads) = stats(&h);
     assert!(renders > 0 && uploads == 1, "{renders} renders, {uploads} uploads");
-    assert!(h.state().drawn_boxes() > 200_000, "every box is drawn: {}", h.state().drawn_boxes());
+    let every = h.state().boxes().expect("the demo opened").blas.range(0, u32::MAX).len();
+    assert_eq!(h.state().drawn_boxes() as usize, every, "every box is drawn");
+    assert!(every > 50_000, "enough boxes that drawing them costs: {every}");
     let centre = h.state().view_rect().center();
     for i in 0..3 {
         h.hover_at(centre + egui::vec2(i as f32, 0.0));

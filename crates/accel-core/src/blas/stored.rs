@@ -1,7 +1,7 @@
 //! A triangle BLAS in a saved file, and the public save and load.
 
 use super::TriangleBlas;
-use crate::bvh::{Bvh, NO_SOURCE, PACKET_LANES, WideBvh, holds};
+use crate::bvh::{Bvh, NO_SOURCE, PACKET_LANES, WideBvh, gathered_leaf_size, holds};
 use crate::file::{self, FileError, FileKind, Reader, Slab, Stored, Tag, Writer};
 use crate::packet::TrianglePacket;
 use crate::parallel;
@@ -70,22 +70,14 @@ impl TriangleBlas {
                 packet_count
             )));
         }
-        let (packs, pack_ids) = (&packets[..], &packet_ids[..]);
+        let (packs, pack_ids, binary) = (&packets[..], &packet_ids[..], bvh.nodes());
         // The binary tree and the id map on one thread, the wide view and its packets on
         // another (with the `parallel` feature): two passes over different arrays.
-        let (binary, rays) = parallel::join(
+        let (tree, rays) = parallel::join(
             || {
-                // In range first, so that the leaves' check below can read each slot's
-                // triangle; the wide pass checks that each place is its slot's own.
-                if let Some(slot) = lanes.iter().position(|&at| at as usize / PACKET_LANES >= packs.len()) {
-                    return Err(bad(format!("slot {slot} has no packet lane")));
-                }
-                bvh.check_stored(what, |leaf, mut slots| {
-                    slots.find(|&s| {
-                        let at = lanes[s] as usize;
-                        !holds(leaf, &packs[at / PACKET_LANES].get(at % PACKET_LANES).bounds())
-                    })
-                })?;
+                // A BLAS's binary leaves are its wide view's leaf lanes (see
+                // `Bvh::gather_leaves`): the wide pass shows that each holds its triangles.
+                bvh.check_stored(what, gathered_leaf_size(bvh.params().max_leaf_size), |_, _| None)?;
                 // Every slot's id maps back to it, and no other id maps anywhere: the
                 // exact inverse of the indices, which makes them distinct and in range.
                 if let Some(slot) =
@@ -99,38 +91,29 @@ impl TriangleBlas {
                 Ok(())
             },
             || {
-                wide.check_stored(&bvh, what, |p, slots, lane_box| {
-                    let packet = &packs[p];
-                    let (usable, inside) = (packet.usable_lanes(), packet.lanes_held_by(lane_box));
-                    for (lane, &slot) in slots.iter().enumerate() {
-                        if slot == NO_SOURCE {
-                            if pack_ids[p][lane] != NO_SOURCE || !packet.is_empty_lane(lane) {
-                                return Err(format!("padding lane {lane} is not empty"));
-                            }
-                            continue;
-                        }
-                        // The wide check has put `slot` in range.
-                        if lanes[slot as usize] as usize != p * PACKET_LANES + lane {
-                            return Err(format!("slot {slot} is placed in another lane"));
-                        }
-                        if pack_ids[p][lane] != indices[slot as usize] {
-                            return Err(format!("lane {lane} does not hold the id of slot {slot}"));
-                        }
-                        // A build keeps only usable triangles, and a refit turns one that
-                        // became unusable into the empty lane: nothing else may sit there,
-                        // or the walks would answer for a triangle the mesh leaves out.
-                        if !usable[lane] && !packet.is_empty_lane(lane) {
-                            return Err(format!("slot {slot} holds a triangle no build keeps"));
-                        }
-                        if inside & (1 << lane) == 0 {
-                            return Err(format!("slot {slot} lies outside its leaf"));
-                        }
+                wide.check_stored(&bvh, what, |leaf| {
+                    // The lane mirrors the binary leaf of its slots, whose box holds the
+                    // lane's: every triangle the lane's box holds, that leaf's does too.
+                    // Read as stored: the binary pass may not have checked the node yet.
+                    let mirrored = binary[leaf.source as usize];
+                    let (start, count) = (-i64::from(mirrored.left) - 1, i64::from(mirrored.right));
+                    if !mirrored.is_leaf()
+                        || (start, count) != (leaf.slots.start as i64, leaf.slots.len() as i64)
+                        || !holds(&mirrored.bounds(), &leaf.bounds)
+                    {
+                        return Err(format!("binary node {} is not the leaf of its slots", leaf.source));
+                    }
+                    for p in leaf.packets.clone() {
+                        let first = leaf.slots.start + (p - leaf.packets.start) * PACKET_LANES;
+                        let slots = first..leaf.slots.end.min(first + PACKET_LANES);
+                        check_packet(&packs[p], p, slots, &leaf.bounds, (lanes, indices, pack_ids))
+                            .map_err(|m| format!("packet {p}: {m}"))?;
                     }
                     Ok(())
                 })
             },
         );
-        binary?;
+        tree?;
         rays?;
         Ok(Self { bvh, wide, packets, packet_ids, slot_lanes, slot_of, intersector })
     }
@@ -173,4 +156,43 @@ impl TriangleBlas {
     pub fn from_bytes(bytes: &[u8]) -> Result<Self, FileError> {
         file::from_bytes_as(bytes).map(|(blas, _)| blas)
     }
+}
+
+/// Checks packet `p` of a leaf lane: its first lanes hold `slots` (padding after them),
+/// each a triangle a build keeps, inside the leaf's box, where `lanes` places the slot,
+/// with the id `slot_ids` gives it.
+fn check_packet(
+    packet: &TrianglePacket,
+    p: usize,
+    slots: std::ops::Range<usize>,
+    bounds: &crate::Aabb3,
+    (lanes, slot_ids, pack_ids): (&[u32], &[u32], &[[u32; 4]]),
+) -> Result<(), String> {
+    let (usable, inside) = (packet.usable_lanes(), packet.lanes_held_by(bounds));
+    for lane in 0..PACKET_LANES {
+        let slot = slots.start + lane;
+        if slot >= slots.end {
+            if pack_ids[p][lane] != NO_SOURCE || !packet.is_empty_lane(lane) {
+                return Err(format!("padding lane {lane} is not empty"));
+            }
+            continue;
+        }
+        // The wide check has put `slot` in range.
+        if lanes[slot] as usize != p * PACKET_LANES + lane {
+            return Err(format!("slot {slot} is placed in another lane"));
+        }
+        if pack_ids[p][lane] != slot_ids[slot] {
+            return Err(format!("lane {lane} does not hold the id of slot {slot}"));
+        }
+        // A build keeps only usable triangles, and a refit turns one that became
+        // unusable into the empty lane: nothing else may sit there, or the walks
+        // would answer for a triangle the mesh leaves out.
+        if !usable[lane] && !packet.is_empty_lane(lane) {
+            return Err(format!("slot {slot} holds a triangle no build keeps"));
+        }
+        if inside & (1 << lane) == 0 {
+            return Err(format!("slot {slot} lies outside its leaf"));
+        }
+    }
+    Ok(())
 }

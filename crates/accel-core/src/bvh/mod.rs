@@ -5,6 +5,8 @@
 
 mod build;
 mod coherent;
+mod gather;
+pub(crate) use gather::gathered_leaf_size;
 #[cfg(target_arch = "x86_64")]
 mod lanes_avx;
 mod node;
@@ -31,7 +33,7 @@ pub(crate) use coherent::{Frustum, MAX_PACKET, PacketRays};
 #[cfg(target_arch = "x86_64")]
 pub(crate) use lanes_avx::{Avx, AvxRayTest};
 pub(crate) use traverse::OverlapWalker;
-pub(crate) use wide::{LaneTest, NO_SOURCE, PACKET_LANES, WideBvh, WideRayTest};
+pub(crate) use wide::{LaneTest, NO_SOURCE, PACKET_LANES, RAY_LEAF_GATHER, WideBvh, WideRayTest};
 
 use crate::Aabb3;
 use crate::file::Slab;

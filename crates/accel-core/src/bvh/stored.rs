@@ -2,12 +2,12 @@
 //! in place and checked in one pass each, so that no file can make a walk index out of
 //! bounds, loop, overflow its stack or skip a primitive its boxes should lead to.
 
-use super::wide::{PACKET_LANES, WIDTH, WideBvh, WideNode};
+use super::wide::{GROUPS, PACKET_LANES, WIDTH, WideBvh, WideNode};
 use super::{BuildParams, BuildStrategy, Bvh, MAX_DEPTH, NO_SOURCE};
 use crate::Aabb3;
 use crate::file::{FileError, Reader, Tag, Writer};
 use bytemuck::{Pod, Zeroable};
-use glam::Vec3A;
+use glam::{BVec4A, Vec3A, Vec4};
 use std::ops::Range;
 
 /// A tree's numbers, as stored.
@@ -121,17 +121,18 @@ impl Bvh {
     }
 
     /// Checks a tree taken from a file: laid out depth first as every build lays it out
-    /// (see [`Self::check_structure`]); every child inside its parent's box; leaves no
-    /// larger than the build allows, no deeper than [`MAX_DEPTH`] or the recorded depth,
+    /// (see [`Self::check_structure`]); every child inside its parent's box; leaves of at
+    /// most `largest_leaf` slots (what its owner's build makes), no deeper than [`MAX_DEPTH`] or the recorded depth,
     /// taking the slots in order, each holding its primitives: `outside(leaf box, slots)`
     /// names a slot of the range whose primitive the box does not [hold](holds), if any.
     /// Whether the slots' ids are in range and distinct is [`Self::check_indices`]'s.
     pub(crate) fn check_stored(
         &self,
         what: &str,
+        largest_leaf: u32,
         outside: impl FnMut(&Aabb3, Range<usize>) -> Option<usize>,
     ) -> Result<(), FileError> {
-        self.check_structure(outside).map_err(|m| FileError::malformed(format!("{what}: {m}")))
+        self.check_structure(largest_leaf, outside).map_err(|m| FileError::malformed(format!("{what}: {m}")))
     }
 
     /// Every build writes the tree in depth-first preorder: the root first, an inner
@@ -143,6 +144,7 @@ impl Bvh {
     /// memory; a link that leads anywhere else breaks the order and is refused.
     fn check_structure(
         &self,
+        largest_leaf: u32,
         mut outside: impl FnMut(&Aabb3, Range<usize>) -> Option<usize>,
     ) -> Result<(), String> {
         let (nodes, indices) = (&self.nodes[..], &self.indices[..]);
@@ -190,7 +192,7 @@ impl Bvh {
                 let count = i64::from(node.right);
                 if start != covered as i64
                     || count < 0
-                    || count > i64::from(self.params.max_leaf_size)
+                    || count > i64::from(largest_leaf)
                     || covered + count as usize > indices.len()
                 {
                     return Err(format!(
@@ -266,27 +268,22 @@ impl WideBvh {
     /// [`MAX_DEPTH`], every child's lanes inside its parent lane's box; the leaf lanes'
     /// packets in the same order, one after another, holding the lane's count of slots
     /// and padding after them, the slots in their own order (every slot in one packet
-    /// lane). Each leaf packet is then handed to `packet` with its index, its slots and
-    /// its lane's box, for the owner to check what it holds there (its primitives inside
-    /// the box, its own per-packet arrays).
+    /// lane). Each leaf lane is then handed to `leaf`, for the owner to check what it
+    /// holds there (its primitives inside the box, its own per-packet arrays).
     pub(crate) fn check_stored(
         &self,
         bvh: &Bvh,
         what: &str,
-        packet: impl FnMut(usize, &[u32; PACKET_LANES], &Aabb3) -> Result<(), String>,
+        leaf: impl FnMut(&WideLeaf) -> Result<(), String>,
     ) -> Result<(), FileError> {
-        self.check(bvh, packet).map_err(|m| FileError::malformed(format!("{what}: wide view: {m}")))
+        self.check(bvh, leaf).map_err(|m| FileError::malformed(format!("{what}: wide view: {m}")))
     }
 
     /// One pass front to back, as [`Bvh::check_structure`] does it: a stack of what comes
     /// next in depth-first order — a child node, with its parent lane's box and its depth,
     /// or a leaf lane, whose packets come after those of the lanes before it — pushed in
     /// reverse lane order, so that the first lane's comes next.
-    fn check(
-        &self,
-        bvh: &Bvh,
-        mut packet: impl FnMut(usize, &[u32; PACKET_LANES], &Aabb3) -> Result<(), String>,
-    ) -> Result<(), String> {
+    fn check(&self, bvh: &Bvh, mut leaf: impl FnMut(&WideLeaf) -> Result<(), String>) -> Result<(), String> {
         enum Next {
             Node { at: usize, parent: Aabb3, depth: u32 },
             Leaf { node: usize, lane: usize },
@@ -325,10 +322,17 @@ impl WideBvh {
                             "node {i} lane {lane}: leaf of {count} from packet {first}, not from {packets_used}"
                         ));
                     }
-                    let leaf = packets_used..packets_used + packets;
-                    packets_used = leaf.end;
+                    let here = WideLeaf {
+                        source: sources[i][lane],
+                        packets: packets_used..packets_used + packets,
+                        slots: covered..covered + count,
+                        bounds: lane_box,
+                    };
+                    if here.slots.end > indices.len() {
+                        return Err(format!("leaves hold more than the {} slots", indices.len()));
+                    }
                     // Slots in order: the lane's `count` come next, then padding.
-                    for (k, &slot) in slots[leaf.clone()].iter().flatten().enumerate() {
+                    for (k, &slot) in slots[here.packets.clone()].iter().flatten().enumerate() {
                         let want = if k < count { (covered + k) as u32 } else { NO_SOURCE };
                         if slot != want {
                             return Err(format!(
@@ -336,14 +340,8 @@ impl WideBvh {
                             ));
                         }
                     }
-                    covered += count;
-                    if covered > indices.len() {
-                        return Err(format!("leaves hold more than the {} slots", indices.len()));
-                    }
-                    for (p, lanes) in slots.iter().enumerate().skip(leaf.start).take(packets) {
-                        packet(p, lanes, &lane_box)
-                            .map_err(|m| format!("packet {p} (node {i} lane {lane}): {m}"))?;
-                    }
+                    leaf(&here).map_err(|m| format!("node {i} lane {lane}: {m}"))?;
+                    (packets_used, covered) = (here.packets.end, here.slots.end);
                     continue;
                 }
             };
@@ -352,10 +350,12 @@ impl WideBvh {
             }
             next_node += 1;
             let node = &nodes[i];
-            if i > 0
-                && let Some(k) = (0..WIDTH).find(|&k| !holds(&parent, &node.lane_box(k)))
-            {
-                return Err(format!("node {i} lane {k} lies outside its parent lane"));
+            let outside = !node.lanes_held_by(&parent) & ((1 << WIDTH) - 1);
+            if i > 0 && outside != 0 {
+                return Err(format!(
+                    "node {i} lane {} lies outside its parent lane",
+                    outside.trailing_zeros()
+                ));
             }
             let origin = origins[i];
             if origin != NO_SOURCE && origin as usize >= binary.len() {
@@ -414,7 +414,39 @@ impl WideBvh {
     }
 }
 
+/// A leaf lane of a wide view being checked, as [`WideBvh::check_stored`] hands it to
+/// the owner: its slots in order, in its packets (the last padded).
+pub(crate) struct WideLeaf {
+    /// The binary node the lane mirrors (in range).
+    pub(crate) source: u32,
+    /// Its packets (in range).
+    pub(crate) packets: Range<usize>,
+    /// Its slots (in range), the packets' lanes in order.
+    pub(crate) slots: Range<usize>,
+    /// The lane's box.
+    pub(crate) bounds: Aabb3,
+}
+
 impl WideNode {
+    /// Bit `k` set: [`holds`]`(outer, lane k's box)`, for the eight lanes at once (the
+    /// loader asks it of every node).
+    #[inline]
+    pub(super) fn lanes_held_by(&self, outer: &Aabb3) -> u32 {
+        let limit = Vec4::splat(f32::MAX);
+        let mut mask = 0;
+        for g in 0..GROUPS {
+            let mut valid = BVec4A::splat(true);
+            let mut inside = BVec4A::splat(true);
+            for axis in 0..3 {
+                let (lo, hi) = (self.planes[axis][0][g], self.planes[axis][1][g]);
+                valid &= lo.cmple(hi) & lo.abs().cmple(limit) & hi.abs().cmple(limit);
+                inside &= lo.cmpge(Vec4::splat(outer.min[axis])) & hi.cmple(Vec4::splat(outer.max[axis]));
+            }
+            mask |= (!valid | inside).bitmask() << (4 * g);
+        }
+        mask
+    }
+
     /// Lane `lane`'s box.
     pub(super) fn lane_box(&self, lane: usize) -> Aabb3 {
         let (g, l) = (lane / 4, lane % 4);

@@ -14,6 +14,7 @@
 //! costs alone; a bigger binary leaf takes as many packets as it needs. The owner stores its primitives
 //! in that packet order (see [`WideBvh::packet_slots`]).
 
+use super::gather::primitives_below;
 use super::stack::FixedStack;
 use super::{Bvh, MAX_DEPTH, NodeKind, TraversalStats};
 use crate::file::Slab;
@@ -324,6 +325,14 @@ impl WideBvh {
         }
     }
 
+    /// The same lanes, boxes, children and packets, bit for bit, whatever binary nodes
+    /// they name.
+    #[cfg(test)]
+    pub(crate) fn same_lanes(&self, other: &Self) -> bool {
+        let nodes = |w: &Self| bytemuck::cast_slice::<WideNode, u8>(&w.nodes).to_vec();
+        nodes(self) == nodes(other) && self.packet_slots[..] == other.packet_slots[..]
+    }
+
     /// Per leaf packet, the binary slots of its lanes (`NO_SOURCE` for an unused lane):
     /// the order in which the owner lays out its primitives for the leaf test.
     pub(crate) fn packet_slots(&self) -> &[[u32; PACKET_LANES]] {
@@ -554,22 +563,6 @@ pub(super) fn record_packet_leaf<S: TraversalStats>(bvh: &Bvh, source: u32, stat
             pending.push(left);
         }
     }
-}
-
-/// Per binary node, the primitives in the leaves below it.
-fn primitives_below(bvh: &Bvh) -> Vec<u32> {
-    let mut below = vec![0u32; bvh.nodes.len()];
-    // Children are stored after their parents: one backward sweep sums every node.
-    for i in (0..bvh.nodes.len()).rev() {
-        below[i] = match bvh.nodes[i].kind() {
-            NodeKind::Leaf(slots) => slots.len() as u32,
-            NodeKind::Inner { left, right } => {
-                let count = |k: u32| below.get(k as usize).copied().unwrap_or(0);
-                count(left) + count(right)
-            }
-        };
-    }
-    below
 }
 
 /// A ray prepared for the box test of a wide node's lanes.

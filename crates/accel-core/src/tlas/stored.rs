@@ -2,7 +2,7 @@
 
 use super::EntityTlas;
 use crate::Aabb3;
-use crate::bvh::{Bvh, NO_SOURCE, WideBvh, holds};
+use crate::bvh::{Bvh, WideBvh, holds};
 use crate::file::{self, FileError, FileKind, Reader, Slab, Stored, Tag, Writer};
 use std::path::Path;
 
@@ -33,7 +33,8 @@ impl EntityTlas {
             )));
         }
         let boxes = &slot_bounds[..];
-        bvh.check_stored(what, |leaf, mut slots| slots.find(|&s| !holds(leaf, &boxes[s])))?;
+        let largest_leaf = bvh.params().max_leaf_size;
+        bvh.check_stored(what, largest_leaf, |leaf, mut slots| slots.find(|&s| !holds(leaf, &boxes[s])))?;
         bvh.check_indices(what)?;
         Ok(Self { bvh, slot_bounds })
     }
@@ -60,8 +61,8 @@ impl EntityTlas {
     pub(crate) fn read_wide(&self, r: &mut Reader, what: &str) -> Result<WideBvh, FileError> {
         let wide = WideBvh::take(r)?;
         let boxes = &self.slot_bounds[..];
-        wide.check_stored(&self.bvh, what, |_, lanes, lane_box| {
-            match lanes.iter().find(|&&s| s != NO_SOURCE && !holds(lane_box, &boxes[s as usize])) {
+        wide.check_stored(&self.bvh, what, |leaf| {
+            match leaf.slots.clone().find(|&s| !holds(&leaf.bounds, &boxes[s])) {
                 Some(s) => Err(format!("slot {s} lies outside its leaf")),
                 None => Ok(()),
             }

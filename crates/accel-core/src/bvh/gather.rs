@@ -1,0 +1,142 @@
+//! Gathering small subtrees into single leaves: a triangle BLAS's binary tree ends where
+//! its wide view's leaves end, so that the tree keeps no nodes that no ray walk reads.
+//!
+//! The wide view never opens a subtree of at most [`RAY_LEAF_GATHER`] primitives: it tests
+//! all of them together, four to a SIMD packet. The binary nodes below such a subtree's
+//! root steer only the binary walks (shape, pair and point queries), which a leaf of a few
+//! triangles serves as well, while they make two thirds of a BLAS's nodes: a third of its
+//! memory and of its file, and of the checks a load runs. Gathering them keeps the slots,
+//! their order and every box the wide view is made from, so the wide view stays the same,
+//! lane for lane.
+
+use super::wide::RAY_LEAF_GATHER;
+use super::{Bvh, BvhNode, NodeKind};
+
+impl Bvh {
+    /// Makes every subtree of at most `limit` primitives (below an inner node of more) one
+    /// leaf of its slots, with its root's box, and renumbers the nodes depth first as
+    /// every build lays them out; the slots and their order stay. The build's SAH cost
+    /// becomes the gathered tree's, the reference of [`Bvh::sah_growth`].
+    pub(crate) fn gather_leaves(&mut self, limit: usize) {
+        let below = primitives_below(self);
+        let old = &self.nodes[..];
+        let mut nodes: Vec<BvhNode> = Vec::with_capacity(old.len());
+        // Depth first, left first: (old index, its depth, where its parent waits for the
+        // index of its right child). The left child always comes right after its parent.
+        let mut pending: Vec<(u32, u32, Option<usize>)> = vec![(0, 0, None)];
+        let (mut covered, mut deepest) = (0u32, 0u32);
+        while let Some((at, depth, parent)) = pending.pop() {
+            let here = nodes.len();
+            if let Some(parent) = parent {
+                nodes[parent].right = here as i32;
+            }
+            let node = old[at as usize];
+            match node.kind() {
+                NodeKind::Inner { left, right } if below[at as usize] as usize > limit => {
+                    nodes.push(BvhNode::inner(node.bounds(), here as u32 + 1, 0));
+                    pending.push((right, depth + 1, Some(here)));
+                    pending.push((left, depth + 1, None));
+                }
+                _ => {
+                    // A leaf, or a small subtree: its slots are the next `below` ones, as
+                    // every build hands them out leaf by leaf in this order.
+                    let count = below[at as usize];
+                    nodes.push(BvhNode::leaf(node.bounds(), covered, count));
+                    covered += count;
+                    deepest = deepest.max(depth);
+                }
+            }
+        }
+        debug_assert_eq!(covered as usize, self.indices.len());
+        // A third or so of the room reserved is used: the tree keeps only what it holds.
+        nodes.shrink_to_fit();
+        self.nodes = nodes.into();
+        self.max_depth = deepest;
+        self.build_sah_cost = self.sah_cost_on_threads();
+    }
+}
+
+/// Per node, the primitives in the leaves below it.
+pub(super) fn primitives_below(bvh: &Bvh) -> Vec<u32> {
+    let mut below = vec![0u32; bvh.nodes.len()];
+    // Children are stored after their parents: one backward sweep sums every node.
+    for i in (0..bvh.nodes.len()).rev() {
+        below[i] = match bvh.nodes[i].kind() {
+            NodeKind::Leaf(slots) => slots.len() as u32,
+            NodeKind::Inner { left, right } => {
+                let count = |k: u32| below.get(k as usize).copied().unwrap_or(0);
+                count(left) + count(right)
+            }
+        };
+    }
+    below
+}
+
+/// The leaf size a gathered tree may hold: its build's largest leaf, or
+/// [`RAY_LEAF_GATHER`] where that is smaller.
+pub(crate) fn gathered_leaf_size(max_leaf_size: u32) -> u32 {
+    max_leaf_size.max(RAY_LEAF_GATHER as u32)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bvh::WideBvh;
+    use crate::{Aabb3, BuildParams, Vec3};
+    use proptest::prelude::*;
+
+    fn boxes(points: &[(f32, f32, f32)], size: f32) -> Vec<Aabb3> {
+        points
+            .iter()
+            .map(|&(x, y, z)| {
+                let p = Vec3::new(x, y, z);
+                Aabb3::new(p, p + Vec3::splat(size))
+            })
+            .collect()
+    }
+
+    proptest! {
+        /// Gathering keeps a valid tree over the same slots in the same order, holds no
+        /// inner node of at most the limit, and leaves the wide view as it was but for
+        /// the binary node numbers it names.
+        #[test]
+        fn gathering_keeps_the_slots_and_the_wide_view(
+            points in proptest::collection::vec((-50.0f32..50.0, -50.0f32..50.0, -50.0f32..50.0), 0..300),
+            size in prop_oneof![Just(0.0f32), Just(0.5), Just(20.0)],
+            median in any::<bool>(),
+            leaf in 1u32..12,
+        ) {
+            let boxes = boxes(&points, size);
+            let params = if median { BuildParams::median() } else { BuildParams::sah() }.with_max_leaf_size(leaf);
+            let built = Bvh::build(&boxes, &params).unwrap();
+            let mut gathered = built.clone();
+            gathered.gather_leaves(RAY_LEAF_GATHER);
+            gathered.validate(&boxes).unwrap();
+            prop_assert_eq!(&gathered.indices[..], &built.indices[..]);
+            let below = primitives_below(&gathered);
+            for (i, node) in gathered.nodes.iter().enumerate() {
+                if node.is_leaf() {
+                    prop_assert!(node.leaf_range().len() as u32 <= gathered_leaf_size(leaf));
+                } else {
+                    prop_assert!(below[i] as usize > RAY_LEAF_GATHER, "node {} of {}", i, below[i]);
+                }
+            }
+            prop_assert!(gathered.max_depth <= built.max_depth);
+            let (a, b) = (WideBvh::from_bvh(&built), WideBvh::from_bvh(&gathered));
+            prop_assert!(a.same_lanes(&b));
+        }
+    }
+
+    /// A tree too small to split stays one leaf; one that gathers into its root becomes one.
+    #[test]
+    fn a_small_tree_gathers_into_its_root() {
+        let boxes = boxes(&[(0.0, 0.0, 0.0), (3.0, 0.0, 0.0), (6.0, 0.0, 0.0), (9.0, 1.0, 0.0)], 1.0);
+        let mut bvh = Bvh::build(&boxes, &BuildParams::sah().with_max_leaf_size(1)).unwrap();
+        assert!(bvh.nodes.len() > 1);
+        bvh.gather_leaves(RAY_LEAF_GATHER);
+        assert_eq!(bvh.nodes.len(), 1);
+        assert_eq!(bvh.root().leaf_range(), 0..4);
+        assert_eq!(bvh.max_depth, 0);
+        bvh.validate(&boxes).unwrap();
+    }
+}
