@@ -478,20 +478,33 @@ impl TriangleBlas {
             // The second leaf's triangles carried into this mesh's space once, not once per
             // pair. Both meshes hold only triangles usable in their own space (or, after a
             // refit, NaN ones), so the test needs no usability check of its own.
-            let mut placed = [NEVER_HIT; BuildParams::MAX_LEAF_SIZE as usize];
-            for (p, j) in placed.iter_mut().zip(b.clone()) {
+            // This leaf's triangles read out of their packets once too, and each pair's
+            // bounds compared before the exact test: leaves hold up to 8 triangles, and
+            // most pairs of two overlapping leaves are far apart.
+            const MAX: usize = BuildParams::MAX_LEAF_SIZE as usize;
+            let (mut placed, mut placed_box) = ([NEVER_HIT; MAX], [Aabb3::EMPTY; MAX]);
+            for ((p, bx), j) in placed.iter_mut().zip(&mut placed_box).zip(b.clone()) {
                 *p = match placement {
                     Placement::Same => other.slot_triangle(j),
                     Placement::Affine(m) => other.slot_triangle(j).transformed(&m),
                 };
+                *bx = p.bounds();
             }
-            let first = b.start;
+            let (mut own, mut own_box) = ([NEVER_HIT; MAX], [Aabb3::EMPTY; MAX]);
+            for ((t, bx), i) in own.iter_mut().zip(&mut own_box).zip(a.clone()) {
+                *t = self.slot_triangle(i);
+                *bx = t.bounds();
+            }
+            let (first_a, first_b) = (a.start, b.start);
             slot_pairs(
                 a,
                 b,
                 false,
                 stats,
-                |i, j| self.slot_triangle(i).meets(&placed[j - first]),
+                |i, j| {
+                    let (i, j) = (i - first_a, j - first_b);
+                    own_box[i].overlaps(&placed_box[j]) && own[i].meets(&placed[j])
+                },
                 |i, j| found(ids_a[i], ids_b[j]),
             )
         });

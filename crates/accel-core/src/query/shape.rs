@@ -113,7 +113,9 @@ impl Shape for Capsule {
     }
     #[inline]
     fn touches_triangle(&self, t: &Triangle) -> bool {
-        Capsule::touches_triangle(self, t)
+        // The envelope first, as for the boxes of the walk: a leaf holds up to 8
+        // triangles, most of them out of reach, and the exact distance costs far more.
+        t.bounds().overlaps(&self.envelope()) && Capsule::touches_triangle(self, t)
     }
 }
 
