@@ -57,7 +57,9 @@ pub struct BuildOptions {
     /// Builder for the BLASes and the TLAS.
     #[arg(long, value_enum, default_value_t = Builder::Sah)]
     pub builder: Builder,
-    /// Largest leaf (default: 8 for SAH, 4 for median).
+    /// Largest leaf (default: 8 for SAH, 4 for median). A BLAS makes every subtree of up
+    /// to 8 triangles one leaf (the leaves its rays test together), so only a larger value
+    /// changes a BLAS; the TLAS takes it as it is.
     #[arg(long, value_name = "N")]
     pub leaf_size: Option<u32>,
     /// SAH bins per axis (8..=64).
