@@ -367,3 +367,30 @@ fn a_binary_leaf_that_misses_its_triangles_is_refused() {
     let err = TriangleBlas::from_bytes(&renamed).unwrap_err();
     assert!(err.to_string().contains("is not the leaf of its slots"), "{err}");
 }
+
+/// A BLAS refitted to moved triangles (some of them collapsed to a point, some pushed far
+/// out) saves and loads as it is: its binary leaves and its wide leaf lanes, refitted each
+/// on their own, still nest as a load requires.
+#[test]
+fn a_refitted_blas_loads_as_saved() {
+    let (tris, mut blas) = terrain_blas(12, &BuildParams::sah());
+    let mut rng = accel_core::generate::SplitMix64::new(5);
+    for round in 0..4 {
+        let moved: Vec<Triangle> = tris
+            .iter()
+            .map(|t| {
+                let shift = Vec3::new(rng.range(-0.5, 0.5), rng.range(-0.5, 0.5), rng.range(-0.5, 0.5))
+                    * round as f32;
+                match rng.next_u64() % 16 {
+                    0 => Triangle::new(t.v0, t.v0, t.v0),
+                    1 => Triangle::new(t.v0 * 1e3, t.v1 * 1e3, t.v2 * 1e3),
+                    _ => Triangle::new(t.v0 + shift, t.v1 + shift, t.v2),
+                }
+            })
+            .collect();
+        blas.refit(&moved).unwrap();
+        let loaded =
+            TriangleBlas::from_bytes(&blas.to_bytes()).unwrap_or_else(|e| panic!("round {round}: {e}"));
+        assert_eq!(loaded.to_bytes(), blas.to_bytes());
+    }
+}

@@ -122,8 +122,9 @@ impl Bvh {
 
     /// Checks a tree taken from a file: laid out depth first as every build lays it out
     /// (see [`Self::check_structure`]); every child inside its parent's box; leaves of at
-    /// most `largest_leaf` slots (what its owner's build makes), no deeper than [`MAX_DEPTH`] or the recorded depth,
-    /// taking the slots in order, each holding its primitives: `outside(leaf box, slots)`
+    /// most `largest_leaf` slots (what its owner's build makes), no deeper than
+    /// [`MAX_DEPTH`] or the recorded depth, taking the slots in order, each holding its
+    /// primitives: `outside(leaf box, slots)`
     /// names a slot of the range whose primitive the box does not [hold](holds), if any.
     /// Whether the slots' ids are in range and distinct is [`Self::check_indices`]'s.
     pub(crate) fn check_stored(
