@@ -20,7 +20,7 @@ use crate::cli::{BenchArgs, BuildOptions, Builder};
 use crate::failure::{Failure, Result};
 use crate::output::{Report, emit, say};
 use crate::scene_input;
-use accel_core::{Ray, Scene, Triangle, TriangleBlas};
+use accel_core::{Aabb3, BuildParams, Bvh, Ray, Scene, Triangle, TriangleBlas};
 use accel_picture::PinholeCamera;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -310,10 +310,21 @@ fn preset_sweep(
         let params = BuildOptions { builder, ..options.clone() }.params();
         let (seconds, blas) =
             single.install(|| timed(repeats, || TriangleBlas::from_triangles(world, &params)));
-        let sah_cost = blas.map_err(Failure::input)?.bvh().stats().sah_cost;
-        accel.push(SweepBuild { name, seconds, sah_cost });
+        blas.map_err(Failure::input)?;
+        accel.push(SweepBuild { name, seconds, sah_cost: builder_sah(world, &params)? });
     }
     Ok(Sweep { obvhs, accel })
+}
+
+/// The SAH cost of the tree accel's builder makes over `world`'s usable triangles: the
+/// binary tree as built, before a BLAS makes its subtrees of up to 8 triangles single
+/// leaves (which raises the cost by the formula, not the work of a ray: the wide view
+/// tests those triangles together either way). That tree is what compares with obvhs's
+/// BVH2, whose leaves its builder chooses too.
+fn builder_sah(world: &[Triangle], params: &BuildParams) -> Result<f64> {
+    let bounds: Vec<Aabb3> =
+        world.iter().map(|t| if t.is_usable() { t.bounds() } else { Aabb3::EMPTY }).collect();
+    Ok(Bvh::build(&bounds, params).map_err(Failure::input)?.stats().sah_cost)
 }
 
 /// `(Σ_inner A + Σ_leaf A·count) / A_root` over obvhs's BVH2 nodes, A = surface area.
@@ -334,7 +345,8 @@ fn bvh2_sah(bvh: &obvhs::bvh2::Bvh2) -> f64 {
 /// Bytes a ray of the benchmark takes: a primary and a random one (each up to twice while
 /// collected), with both engines' closest hits for the agreement check.
 const BYTES_PER_RAY: u64 = 4 * 44 + 16;
-/// Bytes a world triangle takes: accel's BLAS over it and obvhs's two trees and copies.
+/// Bytes a world triangle takes: accel's BLAS over it (and the builder's tree, for its SAH
+/// cost) and obvhs's two trees and copies.
 const BYTES_PER_TRIANGLE: u64 = 1000;
 
 pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
@@ -567,7 +579,7 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
             embree_high: None,
         },
         build_ratio_vs_bvh2: accel_build / bvh2_build,
-        sah_cost: SahCosts { accel: s.accel.bvh().stats().sah_cost, obvhs_bvh2: bvh2_sah(&s.bvh2) },
+        sah_cost: SahCosts { accel: builder_sah(&world, &params)?, obvhs_bvh2: bvh2_sah(&s.bvh2) },
         saved,
         trace,
         agreement_with_obvhs_bvh2: agreement,
