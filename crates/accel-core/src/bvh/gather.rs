@@ -37,9 +37,13 @@ impl Bvh {
                     pending.push((right, depth + 1, Some(here)));
                     pending.push((left, depth + 1, None));
                 }
-                _ => {
+                kind => {
                     // A leaf, or a small subtree: its slots are the next `below` ones, as
                     // every build hands them out leaf by leaf in this order.
+                    debug_assert!(
+                        !matches!(kind, NodeKind::Leaf(ref slots) if slots.start != covered as usize),
+                        "node {at}'s slots are not in depth-first order"
+                    );
                     let count = below[at as usize];
                     nodes.push(BvhNode::leaf(node.bounds(), covered, count));
                     covered += count;
