@@ -461,3 +461,45 @@ impl WideNode {
         Aabb3::new(p(0), p(1))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// A lane's corner: ordinary values, the empty box's infinities, and NaN.
+    fn coordinate() -> impl Strategy<Value = f32> {
+        prop_oneof![
+            6 => -4.0f32..4.0,
+            1 => Just(f32::INFINITY),
+            1 => Just(f32::NEG_INFINITY),
+            1 => Just(f32::NAN),
+        ]
+    }
+
+    fn a_box() -> impl Strategy<Value = Aabb3> {
+        (proptest::array::uniform3(coordinate()), proptest::array::uniform3(coordinate()))
+            .prop_map(|(a, b)| Aabb3::new(glam::Vec3::from(a), glam::Vec3::from(b)))
+    }
+
+    proptest! {
+        /// The eight-lane containment test the loader runs on every wide node answers as
+        /// `holds` does lane by lane, empty, NaN and infinite lanes included.
+        #[test]
+        fn wide_lanes_held_by_agrees_with_holds(
+            lanes in proptest::array::uniform8(a_box()),
+            parent in (proptest::array::uniform3(-4.0f32..4.0), proptest::array::uniform3(0.0f32..4.0)),
+        ) {
+            let min = glam::Vec3::from(parent.0);
+            let outer = Aabb3::new(min, min + glam::Vec3::from(parent.1));
+            let mut node = WideNode::EMPTY;
+            for (lane, b) in lanes.iter().enumerate() {
+                node.set_box(lane, b);
+            }
+            let held = node.lanes_held_by(&outer);
+            for (lane, b) in lanes.iter().enumerate() {
+                prop_assert_eq!(held & (1 << lane) != 0, holds(&outer, b), "lane {}: {:?}", lane, b);
+            }
+        }
+    }
+}

@@ -94,7 +94,7 @@ impl WideNode {
         self.set_box(lane, &bvh.nodes[node as usize].bounds());
     }
 
-    fn set_box(&mut self, lane: usize, b: &Aabb3) {
+    pub(super) fn set_box(&mut self, lane: usize, b: &Aabb3) {
         for axis in 0..3 {
             self.planes[axis][0][lane / 4][lane % 4] = b.min[axis];
             self.planes[axis][1][lane / 4][lane % 4] = b.max[axis];
