@@ -107,10 +107,14 @@ impl Slots for TriangleBlas {
 }
 
 impl TriangleBlas {
+    /// Triangles one leaf test takes at a time (a packet's lanes). The build counts its
+    /// leaves in these blocks ([`Bvh::build_in_blocks`]), so that few lanes are padding.
+    pub const PACKET_TRIANGLES: u32 = PACKET_LANES as u32;
+
     /// Builds over a triangle soup (triangle `i` is `triangles[i]`).
     pub fn from_triangles(triangles: &[Triangle], params: &BuildParams) -> Result<Self, BuildError> {
         let bounds = usable_bounds(triangles);
-        let mut bvh = Bvh::build(&bounds, params)?;
+        let mut bvh = Bvh::build_in_blocks(&bounds, params, Self::PACKET_TRIANGLES)?;
         // The binary tree ends where the rays' leaves end: no walk reads further.
         bvh.gather_leaves(RAY_LEAF_GATHER);
         // Gathers that are pure functions of their index run on rayon's threads where

@@ -71,6 +71,39 @@ fn sah_costs_less_than_median_on_a_mesh_and_bins_help() {
     assert!(sah64 <= sah8 * 1.02, "sah64 {sah64} sah8 {sah8}");
 }
 
+/// Lanes a leaf test of `block` primitives at a time leaves empty, over all leaves.
+fn padding(bvh: &Bvh, block: usize) -> usize {
+    bvh.nodes()
+        .iter()
+        .filter(|n| n.is_leaf())
+        .map(|n| n.leaf_range().len().next_multiple_of(block) - n.leaf_range().len())
+        .sum()
+}
+
+#[test]
+fn building_in_blocks_fills_the_blocks_and_keeps_every_primitive() {
+    let mesh = terrain(64, 100.0, 9);
+    let tris = mesh.triangles();
+    let bounds = usable_bounds(&tris);
+    for params in [BuildParams::sah(), BuildParams::sah().with_bins(32), BuildParams::high_quality()] {
+        let plain = Bvh::build(&bounds, &params).unwrap();
+        let blocked = Bvh::build_in_blocks(&bounds, &params, 4).unwrap();
+        blocked.validate(&bounds).unwrap();
+        let (before, after) = (padding(&plain, 4), padding(&blocked, 4));
+        // Triangles over empty lanes: about a fifth of the lanes were padding before.
+        assert!(after * 20 < tris.len(), "{params:?}: {after} empty lanes for {} triangles", tris.len());
+        assert!(after * 2 < before, "{params:?}: {after} empty lanes in blocks, {before} without");
+        // The price in plain SAH cost is small.
+        let (cost, blocked_cost) = (plain.stats().sah_cost, blocked.stats().sah_cost);
+        assert!(blocked_cost < cost * 1.08, "{params:?}: SAH {blocked_cost} in blocks, {cost} without");
+    }
+    // Blocks of one are the plain build, bit for bit; the median build has no costs to round.
+    let params = BuildParams::sah();
+    assert_eq!(Bvh::build_in_blocks(&bounds, &params, 1).unwrap(), Bvh::build(&bounds, &params).unwrap());
+    let median = BuildParams::median();
+    assert_eq!(Bvh::build_in_blocks(&bounds, &median, 4).unwrap(), Bvh::build(&bounds, &median).unwrap());
+}
+
 #[test]
 fn reinsertion_lowers_the_sah_cost_and_keeps_every_primitive() {
     let mesh = terrain(48, 100.0, 3);
@@ -238,6 +271,12 @@ fn bad_parameters_and_indices_are_typed_errors() {
         Bvh::build(&boxes, &BuildParams::median().with_max_leaf_size(0)),
         Err(BuildError::InvalidLeafSize(0))
     );
+    for block in [0, BuildParams::MAX_LEAF_SIZE + 1] {
+        assert_eq!(
+            Bvh::build_in_blocks(&boxes, &BuildParams::sah(), block),
+            Err(BuildError::InvalidLeafBlock(block))
+        );
+    }
     let err =
         TriangleBlas::from_indexed(&[Vec3::ZERO, Vec3::X], &[[0, 1, 2]], &BuildParams::sah()).unwrap_err();
     assert_eq!(err, BuildError::IndexOutOfRange { triangle: 0, index: 2, vertex_count: 2 });

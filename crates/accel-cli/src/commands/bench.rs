@@ -317,14 +317,17 @@ fn preset_sweep(
 }
 
 /// The SAH cost of the tree accel's builder makes over `world`'s usable triangles: the
-/// binary tree as built, before a BLAS makes its subtrees of up to 8 triangles single
+/// binary tree as built (in packet-sized blocks), before a BLAS makes its subtrees of up to 8 triangles single
 /// leaves (which raises the cost by the formula, not the work of a ray: the wide view
 /// tests those triangles together either way). That tree is what compares with obvhs's
 /// BVH2, whose leaves its builder chooses too.
 fn builder_sah(world: &[Triangle], params: &BuildParams) -> Result<f64> {
     let bounds: Vec<Aabb3> =
         world.iter().map(|t| if t.is_usable() { t.bounds() } else { Aabb3::EMPTY }).collect();
-    Ok(Bvh::build(&bounds, params).map_err(Failure::input)?.stats().sah_cost)
+    Ok(Bvh::build_in_blocks(&bounds, params, TriangleBlas::PACKET_TRIANGLES)
+        .map_err(Failure::input)?
+        .stats()
+        .sah_cost)
 }
 
 /// `(Σ_inner A + Σ_leaf A·count) / A_root` over obvhs's BVH2 nodes, A = surface area.

@@ -9,6 +9,11 @@
 //! figure it is judged by. A node with `n` primitives becomes a leaf when `n <= max_leaf_size`
 //! and `C_i · n · A(node) <= C_t · A(node) + C_i · (A(L)·n_L + A(R)·n_R)` for the best binned
 //! split; above `max_leaf_size` it is always split.
+//!
+//! A build [in blocks](Bvh::build_in_blocks) of `b` counts each side's primitives rounded up
+//! to a multiple of `b` in those costs: what a leaf test that runs `b` primitives at a time
+//! (the triangle BLAS's four-lane packets) spends on a leaf, padding included. Its splits
+//! then favour leaves that fill their blocks.
 
 #[cfg(feature = "parallel")]
 use super::NodeKind;
@@ -162,6 +167,9 @@ pub enum BuildError {
     /// Reinsertion rounds above `BuildParams::MAX_REINSERTION_PASSES`.
     #[error("{0} reinsertion passes exceed the {max} accepted", max = BuildParams::MAX_REINSERTION_PASSES)]
     InvalidReinsertionPasses(u32),
+    /// A leaf block outside `1..=BuildParams::MAX_LEAF_SIZE` (see [`Bvh::build_in_blocks`]).
+    #[error("leaf block {0} is outside 1..={max}", max = BuildParams::MAX_LEAF_SIZE)]
+    InvalidLeafBlock(u32),
     /// More primitives than the 32-bit node encoding can address.
     #[error("{0} primitives exceed the {MAX_PRIMITIVES} a BVH can address")]
     TooManyPrimitives(usize),
@@ -190,14 +198,22 @@ struct Shared {
     bounds: Vec<Box4>,
     centroids: Vec<Vec3A>,
     params: BuildParams,
+    /// The leaf tests' block: the SAH counts primitives in multiples of it.
+    block: u32,
 }
 
 impl Shared {
-    fn new(bounds: &[Aabb3], params: &BuildParams) -> Self {
+    fn new(bounds: &[Aabb3], params: &BuildParams, block: u32) -> Self {
         let (bounds, centroids) = crate::parallel::map_unzip(bounds, |b| {
             (Box4 { min: b.min.into(), max: b.max.into() }, Vec3A::from(b.centroid()))
         });
-        Self { bounds, centroids, params: *params }
+        Self { bounds, centroids, params: *params, block }
+    }
+
+    /// What `count` primitives cost a leaf test: the count rounded up to whole blocks.
+    #[inline]
+    fn tested(&self, count: u32) -> f32 {
+        count.div_ceil(self.block) as f32 * self.block as f32
     }
 }
 
@@ -346,14 +362,17 @@ impl BinMap {
     }
 }
 
-pub(super) fn build(bounds: &[Aabb3], params: &BuildParams) -> Result<Bvh, BuildError> {
+pub(super) fn build(bounds: &[Aabb3], params: &BuildParams, block: u32) -> Result<Bvh, BuildError> {
     params.check()?;
+    if !(1..=BuildParams::MAX_LEAF_SIZE).contains(&block) {
+        return Err(BuildError::InvalidLeafBlock(block));
+    }
     if bounds.len() > MAX_PRIMITIVES {
         return Err(BuildError::TooManyPrimitives(bounds.len()));
     }
     let mut indices: Vec<u32> = (0..bounds.len() as u32).filter(|&i| bounds[i as usize].is_valid()).collect();
     let excluded = (bounds.len() - indices.len()) as u32;
-    let shared = Shared::new(bounds, params);
+    let shared = Shared::new(bounds, params, block);
     let len = indices.len();
     let (mut nodes, mut max_depth) =
         build_subtree(&shared, &mut indices, Span { offset: 0, start: 0, end: len, depth: 0, known: None });
@@ -557,7 +576,7 @@ impl<'s, 'i> Builder<'s, 'i> {
                 match self.best_sah_split(start, end, &centroid_bounds, bins) {
                     Some(split) => {
                         // Costs in half-area units; C_t = C_i = 1 (see the module docs).
-                        let leaf_cost = count as f32 * bounds.half_area();
+                        let leaf_cost = self.shared.tested(count as u32) * bounds.half_area();
                         let split_cost = bounds.half_area() + split.cost;
                         if count <= max_leaf && leaf_cost <= split_cost {
                             return (bounds, None);
@@ -709,8 +728,8 @@ impl<'s, 'i> Builder<'s, 'i> {
                 if left.count == 0 || r.count == 0 {
                     continue;
                 }
-                let cost =
-                    left.bounds.half_area() * left.count as f32 + r.bounds.half_area() * r.count as f32;
+                let cost = left.bounds.half_area() * shared.tested(left.count)
+                    + r.bounds.half_area() * shared.tested(r.count);
                 if best.as_ref().is_none_or(|s| cost < s.cost) {
                     best = Some(SahSplit {
                         axis,
@@ -756,7 +775,7 @@ mod tests {
     fn building_in_parts_equals_the_sequential_build() {
         let boxes = crate::generate::random_boxes(40_000, 100.0, 1.5, 11);
         for params in [BuildParams::sah(), BuildParams::median(), BuildParams::sah().with_max_leaf_size(2)] {
-            let shared = Shared::new(&boxes, &params);
+            let shared = Shared::new(&boxes, &params, 1);
             let mut in_parts: Vec<u32> = (0..boxes.len() as u32).collect();
             let mut in_order = in_parts.clone();
             let len = in_parts.len();

@@ -82,7 +82,27 @@ impl Bvh {
     /// Boxes that are not [valid](Aabb3::is_valid) (NaN, infinite, empty) are left out and
     /// counted by [`Bvh::excluded`]; queries never return them.
     pub fn build(bounds: &[Aabb3], params: &BuildParams) -> Result<Self, BuildError> {
-        build::build(bounds, params)
+        build::build(bounds, params, 1)
+    }
+
+    /// Builds as [`Bvh::build`] does, for leaves tested `block` primitives at a time: the
+    /// SAH counts each side's primitives rounded up to a multiple of `block`, so splits
+    /// favour leaves that fill their blocks. [`TriangleBlas`](crate::TriangleBlas) builds in
+    /// blocks of [`TriangleBlas::PACKET_TRIANGLES`](crate::TriangleBlas::PACKET_TRIANGLES),
+    /// its leaf test's width. Only the binned SAH builder reads `block`; `1` is
+    /// [`Bvh::build`].
+    ///
+    /// ```
+    /// use accel_core::{Aabb3, BuildError, BuildParams, Bvh, Vec3};
+    /// let boxes: Vec<Aabb3> =
+    ///     (0..100).map(|i| Aabb3::new(Vec3::splat(i as f32), Vec3::splat(i as f32 + 0.5))).collect();
+    /// let bvh = Bvh::build_in_blocks(&boxes, &BuildParams::sah(), 4)?;
+    /// assert_eq!(bvh.indices().len(), 100);
+    /// assert_eq!(Bvh::build_in_blocks(&boxes, &BuildParams::sah(), 0), Err(BuildError::InvalidLeafBlock(0)));
+    /// # Ok::<(), BuildError>(())
+    /// ```
+    pub fn build_in_blocks(bounds: &[Aabb3], params: &BuildParams, block: u32) -> Result<Self, BuildError> {
+        build::build(bounds, params, block)
     }
 
     /// The nodes; index 0 is the root, children follow their parents.
