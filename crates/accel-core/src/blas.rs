@@ -77,16 +77,12 @@ pub struct TriangleBlas {
     bvh: Bvh,
     /// The 8-wide view of `bvh` that ray queries walk (derived, refitted with it).
     wide: WideBvh,
-    /// The triangles, four to a packet in the wide view's leaf order: what its leaf tests
-    /// read, and the only copy the BLAS keeps (rewritten by every refit).
+    /// The triangles, four to a packet in slot order (the tree is
+    /// [aligned](Bvh::align_leaves) to packets, so slot `s` is lane `s % 4` of packet
+    /// `s / 4`, and padding slots hold the empty lane): what its leaf tests read, and the
+    /// only copy the BLAS keeps (rewritten by every refit). A hit's id is its slot's
+    /// index in `bvh`.
     packets: Slab<TrianglePacket>,
-    /// Per packet lane, the input id of its triangle (`NO_SOURCE` for padding): one load
-    /// from a hit to its id.
-    packet_ids: Slab<[u32; 4]>,
-    /// Per slot of the binary tree (its leaf order), where its triangle lies in `packets`:
-    /// `4 × packet + lane`. Packets never outnumber slots, so this fits a `u32` for every
-    /// tree a build accepts.
-    slot_lanes: Slab<u32>,
     /// Per input id, the slot of its triangle (`NO_SOURCE` for an excluded one): how
     /// [`TriangleBlas::triangle`] answers in the user's order.
     slot_of: Slab<u32>,
@@ -115,37 +111,35 @@ impl TriangleBlas {
     pub fn from_triangles(triangles: &[Triangle], params: &BuildParams) -> Result<Self, BuildError> {
         let bounds = usable_bounds(triangles);
         let mut bvh = Bvh::build_in_blocks(&bounds, params, Self::PACKET_TRIANGLES)?;
-        // The binary tree ends where the rays' leaves end: no walk reads further.
+        // The binary tree ends where the rays' leaves end: no walk reads further. Its slots
+        // become the packets' lanes: each leaf starts a packet, padding between.
         bvh.gather_leaves(RAY_LEAF_GATHER);
+        bvh.align_leaves(PACKET_LANES);
         // Gathers that are pure functions of their index run on rayon's threads where
         // available (see `parallel`), and independent steps side by side.
-        let wide = WideBvh::from_bvh(&bvh);
-        let indices = bvh.indices();
-        let id_of = |s: u32| if s == NO_SOURCE { NO_SOURCE } else { indices[s as usize] };
-        let (packets, packet_ids) = parallel::join(
+        let ((wide, packets), slot_of) = parallel::join(
             || {
-                parallel::map(wide.packet_slots(), |slots| {
-                    TrianglePacket::new(slots.map(|s| triangles.get(id_of(s) as usize)))
-                })
+                parallel::join(
+                    || WideBvh::from_aligned_bvh(&bvh),
+                    || {
+                        parallel::map(packet_ids(&bvh), |ids| {
+                            TrianglePacket::new(ids.map(|id| triangles.get(id as usize)))
+                        })
+                    },
+                )
             },
-            || parallel::map(wide.packet_slots(), |slots| slots.map(id_of)),
+            || {
+                let mut slot_of = vec![NO_SOURCE; bvh.input_count()];
+                for (slot, &id) in bvh.indices().iter().enumerate().filter(|(_, id)| **id != NO_SOURCE) {
+                    slot_of[id as usize] = slot as u32;
+                }
+                slot_of
+            },
         );
-        let mut slot_lanes = vec![0; indices.len()];
-        for (packet, slots) in wide.packet_slots().iter().enumerate() {
-            for (lane, &slot) in slots.iter().enumerate().filter(|(_, s)| **s != NO_SOURCE) {
-                slot_lanes[slot as usize] = (packet * PACKET_LANES + lane) as u32;
-            }
-        }
-        let mut slot_of = vec![NO_SOURCE; bvh.input_count()];
-        for (slot, &id) in indices.iter().enumerate() {
-            slot_of[id as usize] = slot as u32;
-        }
         Ok(Self {
             bvh,
             wide,
             packets: packets.into(),
-            packet_ids: packet_ids.into(),
-            slot_lanes: slot_lanes.into(),
             slot_of: slot_of.into(),
             intersector: Intersector::default(),
         })
@@ -169,10 +163,10 @@ impl TriangleBlas {
         if triangles.len() != self.bvh.input_count() {
             return Err(UpdateError::CountMismatch { given: triangles.len(), built: self.bvh.input_count() });
         }
-        let (indices, lanes, packets) = (self.bvh.indices(), &self.slot_lanes[..], self.packets.vec_mut());
-        for (&id, &at) in indices.iter().zip(lanes) {
+        let (indices, packets) = (self.bvh.indices(), self.packets.vec_mut());
+        for (slot, &id) in indices.iter().enumerate().filter(|(_, id)| **id != NO_SOURCE) {
             let t = triangles[id as usize];
-            put_triangle(packets, at, if t.is_usable() { &t } else { &NEVER_HIT });
+            put_triangle(packets, slot, if t.is_usable() { &t } else { &NEVER_HIT });
         }
         self.refit_structures();
         Ok(())
@@ -191,11 +185,11 @@ impl TriangleBlas {
         {
             return Err(BuildError::IndexOutOfRange { triangle, index, vertex_count: vertices.len() }.into());
         }
-        let (slots, lanes, packets) = (self.bvh.indices(), &self.slot_lanes[..], self.packets.vec_mut());
-        for (&id, &at) in slots.iter().zip(lanes) {
+        let (slots, packets) = (self.bvh.indices(), self.packets.vec_mut());
+        for (slot, &id) in slots.iter().enumerate().filter(|(_, id)| **id != NO_SOURCE) {
             let [a, b, c] = indices[id as usize];
             let t = Triangle::new(vertices[a as usize], vertices[b as usize], vertices[c as usize]);
-            put_triangle(packets, at, if t.is_usable() { &t } else { &NEVER_HIT });
+            put_triangle(packets, slot, if t.is_usable() { &t } else { &NEVER_HIT });
         }
         self.refit_structures();
         Ok(())
@@ -203,11 +197,8 @@ impl TriangleBlas {
 
     /// Carries the slots' new triangles into the boxes.
     fn refit_structures(&mut self) {
-        let (packets, lanes) = (&self.packets[..], &self.slot_lanes[..]);
-        let slot_box = |slot: usize| {
-            let at = lanes[slot] as usize;
-            packets[at / PACKET_LANES].get(at % PACKET_LANES).bounds()
-        };
+        let packets = &self.packets[..];
+        let slot_box = |slot: usize| packets[slot / PACKET_LANES].get(slot % PACKET_LANES).bounds();
         self.bvh.refit_slots(slot_box);
         self.wide.refit(slot_box);
     }
@@ -253,14 +244,14 @@ impl TriangleBlas {
         self.bvh.bounds()
     }
 
-    /// Bytes held: binary and wide nodes, indices, the triangle packets and the maps
-    /// between slots, ids and packet lanes.
+    /// Bytes held: binary and wide nodes, indices (the slots' ids), the triangle packets
+    /// and the map from ids to slots.
     #[inline]
     pub fn bytes(&self) -> usize {
         self.bvh.bytes()
             + self.wide.bytes()
-            + (self.slot_lanes.len() + self.slot_of.len()) * std::mem::size_of::<u32>()
-            + self.packets.len() * (std::mem::size_of::<TrianglePacket>() + std::mem::size_of::<[u32; 4]>())
+            + self.slot_of.len() * std::mem::size_of::<u32>()
+            + self.packets.len() * std::mem::size_of::<TrianglePacket>()
     }
 
     /// The closest hit with `ray.t_min <= t < ray.t_max`, or `None`; of hits at exactly
@@ -380,7 +371,7 @@ impl TriangleBlas {
     /// The public hit for a walk's result.
     #[inline]
     fn hit_at(&self, (h, at): (TriangleHit, FoundAt)) -> Hit {
-        Hit { t: h.t, u: h.u, v: h.v, triangle: self.packet_ids[at.packet][at.lane] }
+        Hit { t: h.t, u: h.u, v: h.v, triangle: self.bvh.indices()[at.packet * PACKET_LANES + at.lane] }
     }
 
     shape_queries! {
@@ -559,8 +550,7 @@ impl TriangleBlas {
     /// The triangle in `slot` (leaf order), as the walks test it.
     #[inline]
     pub(crate) fn slot_triangle(&self, slot: usize) -> Triangle {
-        let at = self.slot_lanes[slot] as usize;
-        self.packets[at / PACKET_LANES].get(at % PACKET_LANES)
+        self.packets[slot / PACKET_LANES].get(slot % PACKET_LANES)
     }
 
     /// The one overlap walk behind the slice and callback forms.
@@ -773,9 +763,14 @@ struct FoundAt {
 
 /// Puts `t` in packet lane `at` (`4 × packet + lane`).
 #[inline]
-fn put_triangle(packets: &mut [TrianglePacket], at: u32, t: &Triangle) {
-    let at = at as usize;
-    packets[at / PACKET_LANES].set(at % PACKET_LANES, t);
+fn put_triangle(packets: &mut [TrianglePacket], slot: usize, t: &Triangle) {
+    packets[slot / PACKET_LANES].set(slot % PACKET_LANES, t);
+}
+
+/// The ids of an aligned tree's slots, a packet's four at a time (padding is
+/// `NO_SOURCE`).
+pub(crate) fn packet_ids(bvh: &Bvh) -> &[[u32; PACKET_LANES]] {
+    bytemuck::cast_slice(bvh.indices())
 }
 
 /// Each triangle's bounds, or the empty box for one that is not

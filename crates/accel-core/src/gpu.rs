@@ -170,7 +170,9 @@ impl GpuScene {
             }
             n
         }));
-        for (slot, &id) in blas.bvh().indices().iter().enumerate() {
+        // The tree's padding slots (between leaves, see `Bvh::align_leaves`) get no GPU
+        // triangle: `nodes_of` counts its leaves' slots without them.
+        for (slot, &id) in blas.bvh().indices().iter().enumerate().filter(|(_, id)| **id != Bvh::PADDING) {
             let t = blas.slot_triangle(slot);
             let (instance, triangle) = ids(id);
             self.triangles.push(GpuTriangle {
@@ -205,6 +207,13 @@ fn rows(m: &Affine3A) -> [[f32; 4]; 3] {
 /// array's own (the caller offsets them).
 fn nodes_of(bvh: &Bvh, first_primitive: u32) -> Vec<GpuNode> {
     let nodes = bvh.nodes();
+    // Per slot, the primitives before it: a leaf's first GPU primitive, padding slots
+    // (which get none) left out.
+    let mut held_before = Vec::with_capacity(bvh.indices().len() + 1);
+    held_before.push(0u32);
+    for &id in bvh.indices() {
+        held_before.push(held_before[held_before.len() - 1] + u32::from(id != Bvh::PADDING));
+    }
     // The GPU index of each binary inner node: the inner nodes in order.
     let mut gpu_index = vec![0u32; nodes.len()];
     let mut inner = 0u32;
@@ -218,7 +227,7 @@ fn nodes_of(bvh: &Bvh, first_primitive: u32) -> Vec<GpuNode> {
         let n = &nodes[c as usize];
         match n.kind() {
             NodeKind::Leaf(range) => {
-                (n.min.into(), n.max.into(), first_primitive + range.start as u32, range.len() as u32)
+                (n.min.into(), n.max.into(), first_primitive + held_before[range.start], range.len() as u32)
             }
             NodeKind::Inner { .. } => (n.min.into(), n.max.into(), gpu_index[c as usize], 0),
         }

@@ -394,3 +394,40 @@ fn a_refitted_blas_loads_as_saved() {
         assert_eq!(loaded.to_bytes(), blas.to_bytes());
     }
 }
+
+/// A BLAS's slots are its packet lanes, each leaf starting a packet with padding between
+/// (every checksum right in each case): an id in a padding slot, a leaf slot holding the
+/// padding mark, and an id map that leads to a padding slot are each refused.
+#[test]
+fn padding_slots_hold_no_triangle_and_leaf_slots_hold_one() {
+    let (tris, blas) = terrain_blas(9, &BuildParams::sah());
+    let indices = blas.bvh().indices();
+    let pad =
+        indices.iter().position(|&id| id == accel_core::Bvh::PADDING).expect("a leaf leaves lanes empty");
+    let held = indices.iter().position(|&id| id != accel_core::Bvh::PADDING).unwrap();
+    assert_eq!(indices.len() % 4, 0);
+    assert_eq!(indices.iter().filter(|&&id| id != accel_core::Bvh::PADDING).count(), tris.len());
+    let bytes = blas.to_bytes();
+    let (ids_at, map_at) = (sections(&bytes)[3].start, sections(&bytes)[9].start);
+    let put = |b: &mut Vec<u8>, at: usize, word: u32| {
+        b[at..at + 4].copy_from_slice(&word.to_le_bytes());
+        reseal(b);
+    };
+
+    let mut filled = bytes.clone();
+    put(&mut filled, ids_at + 4 * pad, indices[held]);
+    let err = TriangleBlas::from_bytes(&filled).unwrap_err();
+    assert!(matches!(err, FileError::Malformed(_)), "{err}");
+    assert!(err.to_string().contains("are not padding"), "{err}");
+
+    let mut emptied = bytes.clone();
+    put(&mut emptied, ids_at + 4 * held, accel_core::Bvh::PADDING);
+    let err = TriangleBlas::from_bytes(&emptied).unwrap_err();
+    assert!(matches!(err, FileError::Malformed(_)), "{err}");
+
+    let mut misled = bytes.clone();
+    put(&mut misled, map_at + 4 * indices[held] as usize, pad as u32);
+    let err = TriangleBlas::from_bytes(&misled).unwrap_err();
+    assert!(matches!(err, FileError::Malformed(_)), "{err}");
+    assert!(err.to_string().contains("id map"), "{err}");
+}

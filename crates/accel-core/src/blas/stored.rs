@@ -20,8 +20,6 @@ impl Stored for TriangleBlas {
         self.bvh.write(w);
         self.wide.write(w);
         w.array(Tag::BlasPackets, &self.packets);
-        w.array(Tag::BlasPacketIds, &self.packet_ids);
-        w.array(Tag::BlasSlotLanes, &self.slot_lanes);
         w.array(Tag::BlasSlotOf, &self.slot_of);
     }
 
@@ -31,12 +29,12 @@ impl Stored for TriangleBlas {
 }
 
 impl TriangleBlas {
-    /// Reads a BLAS, naming it `what` in errors: the tree, the wide view, the packets
-    /// (the one copy of the triangles) and their ids, the slot-to-lane map and the id map.
-    /// Every packet lane in use must hold its slot's id and a usable triangle (or the empty
-    /// lane a refit leaves) inside its leaf lane, and the lane map must lead each slot back
-    /// to it; every padding lane must be the empty lane no ray hits; every binary leaf must
-    /// hold its slots' triangles; the id map must be the exact inverse of the tree's
+    /// Reads a BLAS, naming it `what` in errors: the tree (aligned to packets, see
+    /// [`Bvh::align_leaves`]), the wide view, the packets (the one copy of the triangles,
+    /// slot `s` in lane `s % 4` of packet `s / 4`) and the id map. Every packet lane of a
+    /// leaf must hold a usable triangle (or the empty lane a refit leaves) inside its leaf
+    /// lane, whose binary leaf must be the leaf of those slots; every padding lane must be
+    /// the empty lane no ray hits; the id map must be the exact inverse of the tree's
     /// indices.
     pub(crate) fn read_named(r: &mut Reader, what: &str) -> Result<Self, FileError> {
         let bad = |m: String| FileError::malformed(format!("{what}: {m}"));
@@ -47,46 +45,46 @@ impl TriangleBlas {
             c => return Err(bad(format!("unknown triangle test {c}"))),
         };
         let bvh = Bvh::take(r, what)?;
-        let wide = WideBvh::take(r)?;
+        let wide = WideBvh::take(r, true)?;
         let packets: Slab<TrianglePacket> = r.array(Tag::BlasPackets)?;
-        let packet_ids: Slab<[u32; 4]> = r.array(Tag::BlasPacketIds)?;
-        let slot_lanes: Slab<u32> = r.array(Tag::BlasSlotLanes)?;
         let slot_of: Slab<u32> = r.array(Tag::BlasSlotOf)?;
-        let (indices, lanes, ids) = (bvh.indices(), &slot_lanes[..], &slot_of[..]);
-        let packet_count = wide.packet_slots().len();
-        if lanes.len() != indices.len()
-            || ids.len() != bvh.input_count()
-            || packets.len() != packet_count
-            || packet_ids.len() != packet_count
-        {
+        let (indices, ids) = (bvh.indices(), &slot_of[..]);
+        if ids.len() != bvh.input_count() || packets.len() * PACKET_LANES != indices.len() {
             return Err(bad(format!(
-                "{} lane places, {} ids, {} packets and {} packet id rows for {} slots of {} inputs and {} packets",
-                lanes.len(),
+                "{} ids and {} packets for {} slots of {} inputs",
                 ids.len(),
                 packets.len(),
-                packet_ids.len(),
                 indices.len(),
-                bvh.input_count(),
-                packet_count
+                bvh.input_count()
             )));
         }
-        let (packs, pack_ids, binary) = (&packets[..], &packet_ids[..], bvh.nodes());
+        let (packs, binary) = (&packets[..], bvh.nodes());
         // The binary tree and the id map on one thread, the wide view and its packets on
         // another (with the `parallel` feature): two passes over different arrays.
         let (tree, rays) = parallel::join(
             || {
                 // A BLAS's binary leaves are its wide view's leaf lanes (see
                 // `Bvh::gather_leaves`): the wide pass shows that each holds its triangles.
-                bvh.check_stored(what, gathered_leaf_size(bvh.params().max_leaf_size), |_, _| None)?;
-                // Every slot's id maps back to it, and no other id maps anywhere: the
-                // exact inverse of the indices, which makes them distinct and in range.
-                if let Some(slot) =
-                    (0..indices.len()).find(|&s| ids.get(indices[s] as usize) != Some(&(s as u32)))
-                {
-                    return Err(bad(format!("the id map does not name slot {slot}")));
+                bvh.check_stored(
+                    what,
+                    gathered_leaf_size(bvh.params().max_leaf_size),
+                    PACKET_LANES,
+                    |_, _| None,
+                )?;
+                // Every id the map names a slot of maps back from it (the wide pass checks
+                // that every leaf slot's id maps to it), and as many as the leaves hold:
+                // the exact inverse of the indices, which makes them distinct and in range.
+                let mut named = 0usize;
+                for (id, &slot) in ids.iter().enumerate().filter(|(_, s)| **s != NO_SOURCE) {
+                    if indices.get(slot as usize) != Some(&(id as u32)) {
+                        return Err(bad(format!(
+                            "the id map names slot {slot} for id {id}, which it does not hold"
+                        )));
+                    }
+                    named += 1;
                 }
-                if ids.iter().filter(|&&s| s != NO_SOURCE).count() != indices.len() {
-                    return Err(bad("the id map names slots no id has".into()));
+                if named != bvh.primitive_count() {
+                    return Err(bad(format!("the id map names {named} slots of {}", bvh.primitive_count())));
                 }
                 Ok(())
             },
@@ -104,9 +102,9 @@ impl TriangleBlas {
                         return Err(format!("binary node {} is not the leaf of its slots", leaf.source));
                     }
                     for p in leaf.packets.clone() {
-                        let first = leaf.slots.start + (p - leaf.packets.start) * PACKET_LANES;
+                        let first = p * PACKET_LANES;
                         let slots = first..leaf.slots.end.min(first + PACKET_LANES);
-                        check_packet(&packs[p], p, slots, &leaf.bounds, (lanes, indices, pack_ids))
+                        check_packet(&packs[p], slots, &leaf.bounds, (indices, ids))
                             .map_err(|m| format!("packet {p}: {m}"))?;
                     }
                     Ok(())
@@ -115,7 +113,7 @@ impl TriangleBlas {
         );
         tree?;
         rays?;
-        Ok(Self { bvh, wide, packets, packet_ids, slot_lanes, slot_of, intersector })
+        Ok(Self { bvh, wide, packets, slot_of, intersector })
     }
 
     /// Saves the BLAS to `path` in accel's BVH file format (the repository's
@@ -158,36 +156,34 @@ impl TriangleBlas {
     }
 }
 
-/// Checks packet `p` of a leaf lane: its first lanes hold `slots` (padding after them),
-/// each a triangle a build keeps, inside the leaf's box, where `lanes` places the slot,
-/// with the id `slot_ids` gives it.
+/// Checks a packet of a leaf lane: its first lanes hold `slots` (padding after them),
+/// each a triangle a build keeps, inside the leaf's box, with an id that the id map leads
+/// back to the slot.
 fn check_packet(
     packet: &TrianglePacket,
-    p: usize,
     slots: std::ops::Range<usize>,
     bounds: &crate::Aabb3,
-    (lanes, slot_ids, pack_ids): (&[u32], &[u32], &[[u32; 4]]),
+    (indices, slot_of): (&[u32], &[u32]),
 ) -> Result<(), String> {
     let (usable, inside) = (packet.usable_lanes(), packet.lanes_held_by(bounds));
-    for lane in 0..PACKET_LANES {
+    for (lane, &usable) in usable.iter().enumerate() {
         let slot = slots.start + lane;
         if slot >= slots.end {
-            if pack_ids[p][lane] != NO_SOURCE || !packet.is_empty_lane(lane) {
+            // The binary pass checks that the tree's padding slots hold no id.
+            if !packet.is_empty_lane(lane) {
                 return Err(format!("padding lane {lane} is not empty"));
             }
             continue;
         }
         // The wide check has put `slot` in range.
-        if lanes[slot] as usize != p * PACKET_LANES + lane {
-            return Err(format!("slot {slot} is placed in another lane"));
-        }
-        if pack_ids[p][lane] != slot_ids[slot] {
-            return Err(format!("lane {lane} does not hold the id of slot {slot}"));
+        let id = indices[slot];
+        if slot_of.get(id as usize) != Some(&(slot as u32)) {
+            return Err(format!("slot {slot} holds id {id}, which the id map does not lead to it"));
         }
         // A build keeps only usable triangles, and a refit turns one that became
         // unusable into the empty lane: nothing else may sit there, or the walks
         // would answer for a triangle the mesh leaves out.
-        if !usable[lane] && !packet.is_empty_lane(lane) {
+        if !usable && !packet.is_empty_lane(lane) {
             return Err(format!("slot {slot} holds a triangle no build keeps"));
         }
         if inside & (1 << lane) == 0 {

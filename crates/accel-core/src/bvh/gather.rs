@@ -1,5 +1,7 @@
-//! Gathering small subtrees into single leaves: a triangle BLAS's binary tree ends where
-//! its wide view's leaves end, so that the tree keeps no nodes that no ray walk reads.
+//! Gathering small subtrees into single leaves, and aligning the leaves to packets: a
+//! triangle BLAS's binary tree ends where its wide view's leaves end, so that the tree
+//! keeps no nodes that no ray walk reads, and its slots are its packet lanes, so that no
+//! map between the two is stored.
 //!
 //! The wide view never opens a subtree of at most [`RAY_LEAF_GATHER`] primitives: it tests
 //! all of them together, four to a SIMD packet. The binary nodes below such a subtree's
@@ -9,7 +11,7 @@
 //! their order and every box the wide view is made from, so the wide view stays the same,
 //! lane for lane.
 
-use super::wide::RAY_LEAF_GATHER;
+use super::wide::{NO_SOURCE, RAY_LEAF_GATHER};
 use super::{Bvh, BvhNode, NodeKind};
 
 impl Bvh {
@@ -60,6 +62,30 @@ impl Bvh {
     }
 }
 
+impl Bvh {
+    /// Starts every leaf's slots at a multiple of `block`, leaf after leaf in the order
+    /// they hold them, with [`NO_SOURCE`] in the slots before each leaf's start and after
+    /// the last leaf up to a multiple of `block`. A triangle BLAS aligns its tree to its
+    /// packets: slot `s` is then lane `s % 4` of packet `s / 4`, which its binary walks, its
+    /// hits and its saved files read without a map. The nodes, their order and their boxes
+    /// stay; the slots of each leaf keep their order.
+    pub(crate) fn align_leaves(&mut self, block: usize) {
+        let old = &self.indices[..];
+        let mut indices: Vec<u32> = Vec::with_capacity(old.len() + old.len() / 2);
+        let mut nodes = self.nodes.to_vec();
+        for node in nodes.iter_mut().filter(|n| n.is_leaf()) {
+            let slots = node.leaf_range();
+            indices.resize(indices.len().next_multiple_of(block), NO_SOURCE);
+            *node = BvhNode::leaf(node.bounds(), indices.len() as u32, slots.len() as u32);
+            indices.extend_from_slice(&old[slots]);
+        }
+        indices.resize(indices.len().next_multiple_of(block), NO_SOURCE);
+        indices.shrink_to_fit();
+        self.nodes = nodes.into();
+        self.indices = indices.into();
+    }
+}
+
 /// Per node, the primitives in the leaves below it.
 pub(super) fn primitives_below(bvh: &Bvh) -> Vec<u32> {
     let mut below = vec![0u32; bvh.nodes.len()];
@@ -85,7 +111,7 @@ pub(crate) fn gathered_leaf_size(max_leaf_size: u32) -> u32 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::bvh::WideBvh;
+    use crate::bvh::{PACKET_LANES, WideBvh};
     use crate::{Aabb3, BuildParams, Vec3};
     use proptest::prelude::*;
 
@@ -128,6 +154,67 @@ mod tests {
             prop_assert!(gathered.max_depth <= built.max_depth);
             let (a, b) = (WideBvh::from_bvh(&built), WideBvh::from_bvh(&gathered));
             prop_assert!(a.same_lanes(&b));
+        }
+
+        /// Aligning a gathered tree to packets keeps its nodes, boxes and each leaf's ids in
+        /// order, starts every leaf at a multiple of four with padding (and only padding)
+        /// between, and gives a wide view of the same lanes whose leaves name, lane for
+        /// lane, the ids the unaligned view's do.
+        #[test]
+        fn aligning_keeps_the_leaves_and_the_wide_view(
+            points in proptest::collection::vec((-50.0f32..50.0, -50.0f32..50.0, -50.0f32..50.0), 0..300),
+            size in prop_oneof![Just(0.0f32), Just(0.5), Just(20.0)],
+            median in any::<bool>(),
+            leaf in 1u32..12,
+        ) {
+            let boxes = boxes(&points, size);
+            let params = if median { BuildParams::median() } else { BuildParams::sah() }.with_max_leaf_size(leaf);
+            let mut gathered = Bvh::build(&boxes, &params).unwrap();
+            gathered.gather_leaves(RAY_LEAF_GATHER);
+            let mut aligned = gathered.clone();
+            aligned.align_leaves(PACKET_LANES);
+            aligned.validate(&boxes).unwrap();
+            prop_assert_eq!(aligned.nodes.len(), gathered.nodes.len());
+            prop_assert_eq!(aligned.indices.len() % PACKET_LANES, 0);
+            prop_assert_eq!(aligned.primitive_count(), gathered.primitive_count());
+            let mut held = vec![false; aligned.indices.len()];
+            for (a, g) in aligned.nodes.iter().zip(gathered.nodes.iter()) {
+                let bits = |b: Aabb3| [b.min.x, b.min.y, b.min.z, b.max.x, b.max.y, b.max.z].map(f32::to_bits);
+                prop_assert_eq!(bits(a.bounds()), bits(g.bounds()));
+                prop_assert_eq!(a.is_leaf(), g.is_leaf());
+                if a.is_leaf() {
+                    let (ra, rg) = (a.leaf_range(), g.leaf_range());
+                    prop_assert!(ra.start % PACKET_LANES == 0 || ra.is_empty());
+                    prop_assert_eq!(&aligned.indices[ra.clone()], &gathered.indices[rg]);
+                    held[ra].iter_mut().for_each(|h| *h = true);
+                } else {
+                    prop_assert_eq!((a.left, a.right), (g.left, g.right));
+                }
+            }
+            for (slot, &id) in aligned.indices.iter().enumerate() {
+                prop_assert_eq!(id == NO_SOURCE, !held[slot], "slot {}", slot);
+            }
+            // Padding: less than a packet per leaf.
+            let leaves = aligned.nodes.iter().filter(|n| n.is_leaf()).count();
+            prop_assert!(aligned.indices.len() < aligned.primitive_count() + PACKET_LANES * leaves.max(1));
+            let (listed, lanes) = (WideBvh::from_bvh(&gathered), WideBvh::from_aligned_bvh(&aligned));
+            prop_assert_eq!(listed.nodes.len(), lanes.nodes.len());
+            for (n, (a, b)) in listed.nodes.iter().zip(lanes.nodes.iter()).enumerate() {
+                prop_assert_eq!(bytemuck::bytes_of(&a.planes), bytemuck::bytes_of(&b.planes), "node {}", n);
+                prop_assert_eq!((a.leaf_lanes, a.count), (b.leaf_lanes, b.count), "node {}", n);
+                for lane in (0..8).filter(|l| a.leaf_lanes & (1 << l) != 0) {
+                    let first = |c: i32| (-(i64::from(c)) - 1) as usize;
+                    let count = usize::from(a.count[lane]);
+                    let ids = |w: &WideBvh, bvh: &Bvh, c: i32| -> Vec<u32> {
+                        w.leaf_slots(first(c), count).map(|s| bvh.indices[s]).collect()
+                    };
+                    prop_assert_eq!(
+                        ids(&listed, &gathered, a.child[lane]),
+                        ids(&lanes, &aligned, b.child[lane]),
+                        "node {} lane {}", n, lane
+                    );
+                }
+            }
         }
     }
 

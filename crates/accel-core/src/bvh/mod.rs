@@ -111,7 +111,15 @@ impl Bvh {
         &self.nodes
     }
 
-    /// The primitive indices that leaves refer to by slot.
+    /// What a slot that no leaf holds contains: a [`TriangleBlas`](crate::TriangleBlas)'s
+    /// tree starts each leaf at a packet of four slots, and the slots between its leaves
+    /// hold this.
+    pub const PADDING: u32 = u32::MAX;
+
+    /// The primitive indices that leaves refer to by slot (the leaves' ranges, in order).
+    /// A tree [`Bvh::build`] returns holds no other slots; a
+    /// [`TriangleBlas`](crate::TriangleBlas)'s has [`Bvh::PADDING`] between its leaves, so
+    /// that each leaf starts a packet.
     #[inline]
     pub fn indices(&self) -> &[u32] {
         &self.indices
@@ -133,7 +141,7 @@ impl Bvh {
     /// Primitives in the tree (excluded ones not counted).
     #[inline]
     pub fn primitive_count(&self) -> usize {
-        self.indices.len()
+        self.input_count.saturating_sub(self.excluded) as usize
     }
 
     /// Primitives the build was given, excluded ones included.

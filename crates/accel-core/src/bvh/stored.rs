@@ -123,17 +123,21 @@ impl Bvh {
     /// Checks a tree taken from a file: laid out depth first as every build lays it out
     /// (see [`Self::check_structure`]); every child inside its parent's box; leaves of at
     /// most `largest_leaf` slots (what its owner's build makes), no deeper than
-    /// [`MAX_DEPTH`] or the recorded depth, taking the slots in order, each holding its
-    /// primitives: `outside(leaf box, slots)`
-    /// names a slot of the range whose primitive the box does not [hold](holds), if any.
-    /// Whether the slots' ids are in range and distinct is [`Self::check_indices`]'s.
+    /// [`MAX_DEPTH`] or the recorded depth, taking the slots in order, each starting at
+    /// the next multiple of `align` (1: right after the one before; a BLAS's tree is
+    /// [aligned](Self::align_leaves) to its packets) with [`NO_SOURCE`] in the slots
+    /// between, each holding its primitives: `outside(leaf box, slots)` names a slot of
+    /// the range whose primitive the box does not [hold](holds), if any. Whether the
+    /// slots' ids are in range and distinct is [`Self::check_indices`]'s.
     pub(crate) fn check_stored(
         &self,
         what: &str,
         largest_leaf: u32,
+        align: usize,
         outside: impl FnMut(&Aabb3, Range<usize>) -> Option<usize>,
     ) -> Result<(), FileError> {
-        self.check_structure(largest_leaf, outside).map_err(|m| FileError::malformed(format!("{what}: {m}")))
+        self.check_structure(largest_leaf, align, outside)
+            .map_err(|m| FileError::malformed(format!("{what}: {m}")))
     }
 
     /// Every build writes the tree in depth-first preorder: the root first, an inner
@@ -146,6 +150,7 @@ impl Bvh {
     fn check_structure(
         &self,
         largest_leaf: u32,
+        align: usize,
         mut outside: impl FnMut(&Aabb3, Range<usize>) -> Option<usize>,
     ) -> Result<(), String> {
         let (nodes, indices) = (&self.nodes[..], &self.indices[..]);
@@ -155,20 +160,21 @@ impl Bvh {
         if self.max_depth > MAX_DEPTH {
             return Err(format!("depth {} above {MAX_DEPTH}", self.max_depth));
         }
-        if indices.len() as u64 + u64::from(self.excluded) != u64::from(self.input_count) {
-            return Err(format!(
-                "{} primitives in leaves and {} excluded, of {}",
-                indices.len(),
-                self.excluded,
-                self.input_count
-            ));
-        }
+        // The slots from `from` up to the next multiple of `align` are padding.
+        let padding = |from: usize| {
+            let to = from.next_multiple_of(align);
+            match indices.get(from..to) {
+                Some(gap) if gap.iter().all(|&id| id == NO_SOURCE) => Ok(to),
+                _ => Err(format!("slots {from}..{to} are not padding of {} slots", indices.len())),
+            }
+        };
         // Right children to come: (index, parent's box, depth). Depths on it rise from
         // bottom to top and stay within `MAX_DEPTH`, so it holds at most `MAX_DEPTH + 1`.
         let mut pending: Vec<(usize, Aabb3, u32)> = Vec::with_capacity(MAX_DEPTH as usize + 1);
         // The parent's box and the depth of the next node when it is a left child.
         let mut left_of: Option<(Aabb3, u32)> = None;
-        let mut covered = 0usize;
+        // Slots up to the end of the last leaf seen, and of them those that leaves hold.
+        let (mut covered, mut held) = (0usize, 0usize);
         let mut deepest = 0u32;
         for (i, node) in nodes.iter().enumerate() {
             let bounds = node.bounds();
@@ -191,18 +197,19 @@ impl Bvh {
                 deepest = deepest.max(depth);
                 let start = -(i64::from(node.left)) - 1;
                 let count = i64::from(node.right);
-                if start != covered as i64
+                let from = padding(covered)?;
+                if start != from as i64
                     || count < 0
                     || count > i64::from(largest_leaf)
-                    || covered + count as usize > indices.len()
+                    || from + count as usize > indices.len()
                 {
                     return Err(format!(
-                        "leaf {i} names {count} slots from {start}, not from {covered} of {}",
+                        "leaf {i} names {count} slots from {start}, not from {from} of {}",
                         indices.len()
                     ));
                 }
-                let slots = covered..covered + count as usize;
-                covered = slots.end;
+                let slots = from..from + count as usize;
+                (covered, held) = (slots.end, held + slots.len());
                 if let Some(slot) = outside(&bounds, slots) {
                     return Err(format!("slot {slot} lies outside its leaf {i}"));
                 }
@@ -221,8 +228,14 @@ impl Bvh {
         if left_of.is_some() || !pending.is_empty() {
             return Err(format!("the nodes end before node {} their links lead to", nodes.len()));
         }
-        if covered != indices.len() {
+        if padding(covered)? != indices.len() {
             return Err(format!("leaves cover {covered} of {} slots", indices.len()));
+        }
+        if held as u64 + u64::from(self.excluded) != u64::from(self.input_count) {
+            return Err(format!(
+                "{held} primitives in leaves and {} excluded, of {}",
+                self.excluded, self.input_count
+            ));
         }
         if deepest > self.max_depth {
             return Err(format!("a leaf at depth {deepest}, past the recorded {}", self.max_depth));
@@ -244,7 +257,8 @@ impl Bvh {
 }
 
 impl WideBvh {
-    /// Writes the wide view: nodes, sources, origins and packet slots.
+    /// Writes the wide view: nodes, sources, origins and packet slots (none for a view of
+    /// an aligned tree).
     pub(crate) fn write<'a>(&'a self, w: &mut Writer<'a>) {
         w.array(Tag::WideNodes, &self.nodes);
         w.array(Tag::WideSources, &self.sources);
@@ -252,14 +266,16 @@ impl WideBvh {
         w.array(Tag::WidePacketSlots, &self.packet_slots);
     }
 
-    /// Takes a wide view written by [`Self::write`] from the file; [`Self::check_stored`]
-    /// checks it.
-    pub(crate) fn take(r: &mut Reader) -> Result<Self, FileError> {
+    /// Takes a wide view written by [`Self::write`] from the file, of a tree
+    /// [aligned](Bvh::align_leaves) to packets or not (as its owner makes it);
+    /// [`Self::check_stored`] checks it.
+    pub(crate) fn take(r: &mut Reader, aligned: bool) -> Result<Self, FileError> {
         Ok(Self {
             nodes: r.array(Tag::WideNodes)?,
             sources: r.array(Tag::WideSources)?,
             origins: r.array(Tag::WideOrigins)?,
             packet_slots: r.array(Tag::WidePacketSlots)?,
+            aligned,
         })
     }
 
@@ -269,8 +285,11 @@ impl WideBvh {
     /// [`MAX_DEPTH`], every child's lanes inside its parent lane's box; the leaf lanes'
     /// packets in the same order, one after another, holding the lane's count of slots
     /// and padding after them, the slots in their own order (every slot in one packet
-    /// lane). Each leaf lane is then handed to `leaf`, for the owner to check what it
-    /// holds there (its primitives inside the box, its own per-packet arrays).
+    /// lane): listed in the packet table, or, for a view of an aligned tree (no table),
+    /// the packets' own lanes, every packet of the tree's slots in one leaf lane. Each
+    /// leaf lane is then handed to `leaf`, for the owner to check what it holds there (its
+    /// primitives inside the box, its own per-packet arrays; for an aligned tree, that the
+    /// lane's binary leaf holds those slots).
     pub(crate) fn check_stored(
         &self,
         bvh: &Bvh,
@@ -292,6 +311,11 @@ impl WideBvh {
         let (nodes, slots, sources, origins) =
             (&self.nodes[..], &self.packet_slots[..], &self.sources[..], &self.origins[..]);
         let (binary, indices) = (&bvh.nodes[..], &bvh.indices[..]);
+        // The packets the leaves share out: the table's, or the aligned tree's slots.
+        let packet_count = if self.aligned { indices.len() / PACKET_LANES } else { slots.len() };
+        if self.aligned && !slots.is_empty() {
+            return Err(format!("{} packet slot rows for a tree aligned to packets", slots.len()));
+        }
         if nodes.is_empty() || sources.len() != nodes.len() || origins.len() != nodes.len() {
             return Err(format!(
                 "{} nodes, {} source rows, {} origins",
@@ -317,23 +341,26 @@ impl WideBvh {
                     if first != packets_used as i64
                         || count == 0
                         || count > BuildParams::MAX_LEAF_SIZE as usize
-                        || packets_used + packets > slots.len()
+                        || packets_used + packets > packet_count
                     {
                         return Err(format!(
                             "node {i} lane {lane}: leaf of {count} from packet {first}, not from {packets_used}"
                         ));
                     }
+                    // An aligned tree's slots are the lanes; a table's come one after another.
+                    let start = if self.aligned { packets_used * PACKET_LANES } else { covered };
                     let here = WideLeaf {
                         source: sources[i][lane],
                         packets: packets_used..packets_used + packets,
-                        slots: covered..covered + count,
+                        slots: start..start + count,
                         bounds: lane_box,
                     };
                     if here.slots.end > indices.len() {
                         return Err(format!("leaves hold more than the {} slots", indices.len()));
                     }
                     // Slots in order: the lane's `count` come next, then padding.
-                    for (k, &slot) in slots[here.packets.clone()].iter().flatten().enumerate() {
+                    let listed = if self.aligned { &[][..] } else { &slots[here.packets.clone()] };
+                    for (k, &slot) in listed.iter().flatten().enumerate() {
                         let want = if k < count { (covered + k) as u32 } else { NO_SOURCE };
                         if slot != want {
                             return Err(format!(
@@ -404,10 +431,10 @@ impl WideBvh {
         if next_node != nodes.len() {
             return Err(format!("node {next_node} is not reached from the root"));
         }
-        if packets_used != slots.len() || covered != indices.len() {
+        let all_slots = if self.aligned { packets_used * PACKET_LANES } else { covered };
+        if packets_used != packet_count || all_slots != indices.len() {
             return Err(format!(
-                "leaves use {packets_used} of {} packets and {covered} of {} slots",
-                slots.len(),
+                "leaves use {packets_used} of {packet_count} packets and {all_slots} of {} slots",
                 indices.len()
             ));
         }

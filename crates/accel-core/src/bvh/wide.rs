@@ -12,7 +12,9 @@
 //! [`RAY_LEAF_GATHER`] primitives becomes one leaf lane (its slots gathered into one or two
 //! packets), because four primitives tested together in SIMD lanes cost about what one
 //! costs alone; a bigger binary leaf takes as many packets as it needs. The owner stores its primitives
-//! in that packet order (see [`WideBvh::packet_slots`]).
+//! in that packet order: a TLAS through the view's table of each packet's slots, a BLAS,
+//! whose tree is [aligned](Bvh::align_leaves) to packets, with slot `s` in lane `s % 4` of
+//! packet `s / 4` and no table (see [`WideBvh::slot_at`]).
 
 use super::gather::primitives_below;
 use super::stack::FixedStack;
@@ -33,8 +35,9 @@ pub(super) const GROUPS: usize = WIDTH / 4;
 /// `WIDTH - 1`.
 const STACK_SIZE: usize = (WIDTH - 1) * MAX_DEPTH as usize + 8;
 
-/// No binary node behind this lane; no primitive slot in this packet lane.
-pub(crate) const NO_SOURCE: u32 = u32::MAX;
+/// No binary node behind this lane; no primitive slot in this packet lane (the
+/// [padding](Bvh::PADDING) of a tree aligned to packets).
+pub(crate) const NO_SOURCE: u32 = Bvh::PADDING;
 
 /// Primitives per leaf packet.
 pub(crate) const PACKET_LANES: usize = 4;
@@ -126,8 +129,12 @@ pub(crate) struct WideBvh {
     /// Per node, the binary inner node it was collapsed from (`NO_SOURCE` for a root that
     /// is a leaf), for walks that record the nodes they enter.
     pub(super) origins: Slab<u32>,
-    /// Per leaf packet, the binary slots in its lanes (`NO_SOURCE` pads a leaf's last one).
+    /// Per leaf packet, the binary slots in its lanes (`NO_SOURCE` pads a leaf's last
+    /// one); empty for a view of a tree aligned to packets, whose slots are the lanes.
     pub(super) packet_slots: Slab<[u32; PACKET_LANES]>,
+    /// Made from a tree [aligned](Bvh::align_leaves) to packets: a leaf lane's packets are
+    /// its binary leaf's slots over four.
+    pub(super) aligned: bool,
 }
 
 /// A wide tree being collapsed from a binary one, in arrays that grow.
@@ -136,15 +143,17 @@ struct Collapse {
     sources: Vec<[u32; WIDTH]>,
     origins: Vec<u32>,
     packet_slots: Vec<[u32; PACKET_LANES]>,
+    aligned: bool,
 }
 
 impl Collapse {
     /// [`WideBvh::from_bvh`], collapsing the large children of subtrees of at least
     /// `parts_from` primitives as parts on rayon's threads (with the `parallel` feature).
-    fn of(bvh: &Bvh, parts_from: u32) -> Self {
-        let mut wide = Self::empty(bvh.nodes.len() / 2 + 1, bvh.indices.len() / 2 + 1);
+    fn of(bvh: &Bvh, parts_from: u32, aligned: bool) -> Self {
+        let packets = if aligned { 0 } else { bvh.indices.len() / 2 + 1 };
+        let mut wide = Self::empty(bvh.nodes.len() / 2 + 1, packets, aligned);
         let below = primitives_below(bvh);
-        if bvh.root().is_leaf() || below[0] as usize <= RAY_LEAF_GATHER {
+        if bvh.root().is_leaf() || (!aligned && below[0] as usize <= RAY_LEAF_GATHER) {
             let mut n = WideNode::EMPTY;
             let mut source = [NO_SOURCE; WIDTH];
             if below[0] > 0 {
@@ -166,12 +175,13 @@ impl Collapse {
     }
 
     /// No nodes yet, room for `nodes` and `packets`.
-    fn empty(nodes: usize, packets: usize) -> Self {
+    fn empty(nodes: usize, packets: usize, aligned: bool) -> Self {
         Self {
             nodes: Vec::with_capacity(nodes),
             sources: Vec::with_capacity(nodes),
             origins: Vec::with_capacity(nodes),
             packet_slots: Vec::with_capacity(packets),
+            aligned,
         }
     }
 
@@ -180,8 +190,12 @@ impl Collapse {
         self.nodes.push(WideNode::EMPTY);
         self.sources.push([NO_SOURCE; WIDTH]);
         self.origins.push(binary);
+        // A leaf lane of an aligned view is one binary leaf: its inner nodes all open (a
+        // gathered tree has none of `RAY_LEAF_GATHER` primitives or fewer).
+        let aligned = self.aligned;
         let opens = |node: u32| {
-            !bvh.nodes[node as usize].is_leaf() && below[node as usize] as usize > RAY_LEAF_GATHER
+            !bvh.nodes[node as usize].is_leaf()
+                && (aligned || below[node as usize] as usize > RAY_LEAF_GATHER)
         };
         let mut kids = [0u32; WIDTH];
         // Per lane, the area of a child that may still be opened, or -1 for one that cannot:
@@ -223,7 +237,7 @@ impl Collapse {
         let mut parts: Vec<Option<Collapse>> = if below[binary as usize] >= parts_from {
             crate::parallel::map_tasks(&kids[..n], |&kid| {
                 (opens(kid) && below[kid as usize] >= parts_from / 4).then(|| {
-                    let mut part = Collapse::empty(0, 0);
+                    let mut part = Collapse::empty(0, 0, aligned);
                     part.collapse(bvh, below, kid, parts_from);
                     part
                 })
@@ -272,8 +286,14 @@ impl Collapse {
     }
 
     /// Gathers the slots below binary node `binary` (left to right) into new packets: the
-    /// first packet and the primitive count.
+    /// first packet and the primitive count. In an aligned view `binary` is a leaf, whose
+    /// slots are its packets' lanes already.
     fn packet_leaf(&mut self, bvh: &Bvh, binary: u32) -> (usize, u32) {
+        if self.aligned {
+            let slots = bvh.nodes[binary as usize].leaf_range();
+            debug_assert!(slots.start.is_multiple_of(PACKET_LANES), "leaf {binary} does not start a packet");
+            return (slots.start / PACKET_LANES, slots.len() as u32);
+        }
         let first = self.packet_slots.len();
         let mut lane = PACKET_LANES;
         let mut count = 0u32;
@@ -310,18 +330,27 @@ impl WideBvh {
     /// the inner child of largest surface area until it holds `WIDTH`; a child with at most
     /// [`RAY_LEAF_GATHER`] primitives below it is not opened but becomes one packet leaf.
     pub(crate) fn from_bvh(bvh: &Bvh) -> Self {
-        Self::from_bvh_in_parts(bvh, PARALLEL_COLLAPSE)
+        Self::from_bvh_in_parts(bvh, PARALLEL_COLLAPSE, false)
     }
 
-    /// [`Self::from_bvh`], collapsing the large children of subtrees of at least
-    /// `parts_from` primitives as parts on rayon's threads (with the `parallel` feature).
-    fn from_bvh_in_parts(bvh: &Bvh, parts_from: u32) -> Self {
-        let c = Collapse::of(bvh, parts_from);
+    /// [`Self::from_bvh`] for a tree [aligned](Bvh::align_leaves) to packets: every leaf
+    /// lane is one binary leaf, whose slots are its packets' lanes, so the view keeps no
+    /// table of them.
+    pub(crate) fn from_aligned_bvh(bvh: &Bvh) -> Self {
+        Self::from_bvh_in_parts(bvh, PARALLEL_COLLAPSE, true)
+    }
+
+    /// [`Self::from_bvh`] or [`Self::from_aligned_bvh`], collapsing the large children of
+    /// subtrees of at least `parts_from` primitives as parts on rayon's threads (with the
+    /// `parallel` feature).
+    fn from_bvh_in_parts(bvh: &Bvh, parts_from: u32, aligned: bool) -> Self {
+        let c = Collapse::of(bvh, parts_from, aligned);
         Self {
             nodes: c.nodes.into(),
             sources: c.sources.into(),
             origins: c.origins.into(),
             packet_slots: c.packet_slots.into(),
+            aligned,
         }
     }
 
@@ -330,20 +359,24 @@ impl WideBvh {
     #[cfg(test)]
     pub(crate) fn same_lanes(&self, other: &Self) -> bool {
         let nodes = |w: &Self| bytemuck::cast_slice::<WideNode, u8>(&w.nodes).to_vec();
-        nodes(self) == nodes(other) && self.packet_slots[..] == other.packet_slots[..]
+        nodes(self) == nodes(other)
+            && self.packet_slots[..] == other.packet_slots[..]
+            && self.aligned == other.aligned
     }
 
-    /// Per leaf packet, the binary slots of its lanes (`NO_SOURCE` for an unused lane):
+    /// The binary slot in lane `lane` of leaf packet `packet` (`NO_SOURCE` for padding):
     /// the order in which the owner lays out its primitives for the leaf test.
-    pub(crate) fn packet_slots(&self) -> &[[u32; PACKET_LANES]] {
-        &self.packet_slots
+    #[inline(always)]
+    pub(crate) fn slot_at(&self, packet: usize, lane: usize) -> u32 {
+        if self.aligned { (packet * PACKET_LANES + lane) as u32 } else { self.packet_slots[packet][lane] }
     }
 
-    /// The binary slots of a leaf's packets, padding left out: what a leaf callback of
+    /// The binary slots of the leaf of `count` primitives whose packets start at `first`
+    /// (they fill its lanes in order, padding after them): what a leaf callback of
     /// [`Self::traverse_ray`] tests when it does not use packets.
     #[inline(always)]
-    pub(crate) fn leaf_slots(&self, packets: Range<usize>) -> impl Iterator<Item = usize> + '_ {
-        self.packet_slots[packets].iter().flatten().filter(|&&s| s != NO_SOURCE).map(|&s| s as usize)
+    pub(crate) fn leaf_slots(&self, first: usize, count: usize) -> impl Iterator<Item = usize> + '_ {
+        (0..count).map(move |k| self.slot_at(first + k / PACKET_LANES, k % PACKET_LANES) as usize)
     }
 
     /// Refits every lane to its primitives' new boxes (`slot_box(slot)` for the primitive
@@ -354,7 +387,10 @@ impl WideBvh {
     /// binary tree: a wide view loaded from a file refits right whatever its `sources`
     /// say. No allocation.
     pub(crate) fn refit(&mut self, slot_box: impl Fn(usize) -> Aabb3) {
-        let slots = &self.packet_slots[..];
+        let (slots, aligned) = (&self.packet_slots[..], self.aligned);
+        let slot_at = |packet: usize, lane: usize| {
+            if aligned { packet * PACKET_LANES + lane } else { slots[packet][lane] as usize }
+        };
         let nodes = &mut self.nodes[..];
         for i in (0..nodes.len()).rev() {
             let mut node = nodes[i];
@@ -362,14 +398,10 @@ impl WideBvh {
                 let child = node.child[lane];
                 let b = if node.leaf_lanes & (1 << lane) != 0 {
                     let first = (-(i64::from(child)) - 1) as usize;
-                    let packets = usize::from(node.count[lane]).div_ceil(PACKET_LANES);
-                    slots[first..first + packets].iter().flatten().filter(|&&s| s != NO_SOURCE).fold(
-                        Aabb3::EMPTY,
-                        |acc, &s| {
-                            let b = slot_box(s as usize);
-                            if b.is_valid() { acc.union(b) } else { acc }
-                        },
-                    )
+                    (0..usize::from(node.count[lane])).fold(Aabb3::EMPTY, |acc, k| {
+                        let b = slot_box(slot_at(first + k / PACKET_LANES, k % PACKET_LANES));
+                        if b.is_valid() { acc.union(b) } else { acc }
+                    })
                 } else if child > 0 {
                     nodes[child as usize].bounds()
                 } else {
@@ -730,12 +762,17 @@ pub(super) mod tests {
         let boxes = crate::generate::random_boxes(30_000, 100.0, 1.5, 7);
         for params in [crate::BuildParams::sah(), crate::BuildParams::median().with_max_leaf_size(3)] {
             let bvh = Bvh::build(&boxes, &params).unwrap_or_else(|e| panic!("{e}"));
-            let sequential = WideBvh::from_bvh_in_parts(&bvh, u32::MAX);
-            for parts_from in [PARALLEL_COLLAPSE, 64, 8] {
-                assert!(
-                    WideBvh::from_bvh_in_parts(&bvh, parts_from) == sequential,
-                    "{params:?}: parts from {parts_from} primitives differ"
-                );
+            let mut aligned = bvh.clone();
+            aligned.gather_leaves(RAY_LEAF_GATHER);
+            aligned.align_leaves(PACKET_LANES);
+            for (bvh, is_aligned) in [(&bvh, false), (&aligned, true)] {
+                let sequential = WideBvh::from_bvh_in_parts(bvh, u32::MAX, is_aligned);
+                for parts_from in [PARALLEL_COLLAPSE, 64, 8] {
+                    assert!(
+                        WideBvh::from_bvh_in_parts(bvh, parts_from, is_aligned) == sequential,
+                        "{params:?}: parts from {parts_from} primitives differ (aligned: {is_aligned})"
+                    );
+                }
             }
         }
     }

@@ -1,7 +1,7 @@
 //! The nearest-first walk of a wide view, for point queries: each step takes the eight
 //! lanes' box distances of one node, and the leaves it reaches are packets of four
 //! triangles read front to back, where the binary tree's walk takes one box per step and
-//! reads each triangle through the slot-to-lane map.
+//! reads each triangle from its slot's packet lane.
 
 use super::stack::FixedStack;
 use super::wide::{PACKET_LANES, WIDTH, WideBvh, record_packet_leaf};
@@ -52,7 +52,7 @@ impl WideBvh {
                 for k in 0..count {
                     let (packet, in_packet) = (first + k / PACKET_LANES, k % PACKET_LANES);
                     stats.primitive_test();
-                    primitive(packet, in_packet, self.packet_slots[packet][in_packet], best, stats);
+                    primitive(packet, in_packet, self.slot_at(packet, in_packet), best, stats);
                 }
                 continue;
             }

@@ -8,7 +8,7 @@ pub(crate) const MAGIC: [u8; 8] = *b"ACCELBVH";
 
 /// The version this build writes and reads. Any change to a section's contents or to a
 /// stored type's layout raises it; a file of another version is refused, not misread.
-pub const FORMAT_VERSION: u32 = 3;
+pub const FORMAT_VERSION: u32 = 4;
 
 /// Written in the writer's byte order, like every number in the file: it reads as
 /// itself only on a machine of the same order, and as `0x0403_0201` on the other, which
@@ -113,8 +113,6 @@ pub(crate) enum Tag {
     WidePacketSlots = 7,
     BlasHeader = 8,
     BlasPackets = 9,
-    BlasPacketIds = 10,
-    BlasSlotLanes = 11,
     BlasSlotOf = 12,
     TlasSlotBounds = 13,
     SceneHeader = 14,
@@ -124,7 +122,7 @@ pub(crate) enum Tag {
 }
 
 impl Tag {
-    const ALL: [Self; 17] = [
+    const ALL: [Self; 15] = [
         Self::BvhHeader,
         Self::BvhNodes,
         Self::BvhIndices,
@@ -134,8 +132,6 @@ impl Tag {
         Self::WidePacketSlots,
         Self::BlasHeader,
         Self::BlasPackets,
-        Self::BlasPacketIds,
-        Self::BlasSlotLanes,
         Self::BlasSlotOf,
         Self::TlasSlotBounds,
         Self::SceneHeader,
@@ -161,8 +157,6 @@ impl Tag {
             Self::WidePacketSlots => "wide packet slots",
             Self::BlasHeader => "blas header",
             Self::BlasPackets => "blas packets",
-            Self::BlasPacketIds => "blas packet ids",
-            Self::BlasSlotLanes => "blas slot lanes",
             Self::BlasSlotOf => "blas slot of",
             Self::TlasSlotBounds => "tlas slot bounds",
             Self::SceneHeader => "scene header",

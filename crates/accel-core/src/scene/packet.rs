@@ -105,8 +105,8 @@ impl Scene {
             &mut reach,
             #[inline(always)]
             |step, reach| {
-                for (lane_rays, packets, _) in step.by_lane() {
-                    for slot in tlas_wide.leaf_slots(packets) {
+                for (lane_rays, packets, count) in step.by_lane() {
+                    for slot in tlas_wide.leaf_slots(packets.start, count as usize) {
                         let target = self.ray_target(view, ids[slot]);
                         // The rays that reach the target's world box, in the BLAS's space.
                         let mut local = [rays[0]; PACKET_RAYS];

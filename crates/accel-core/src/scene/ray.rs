@@ -121,8 +121,8 @@ impl Scene {
             ray,
             proof,
             #[inline(always)]
-            |packets, _, t_max, tlas_stats| {
-                for slot in tlas_wide.leaf_slots(packets) {
+            |packets, count, t_max, tlas_stats| {
+                for slot in tlas_wide.leaf_slots(packets.start, count as usize) {
                     let target = self.ray_target(view, ids[slot]);
                     tlas_stats.primitive_test();
                     if ray.intersect_aabb(target.world_bounds(), *t_max).is_none() {

@@ -34,7 +34,7 @@ impl EntityTlas {
         }
         let boxes = &slot_bounds[..];
         let largest_leaf = bvh.params().max_leaf_size;
-        bvh.check_stored(what, largest_leaf, |leaf, mut slots| slots.find(|&s| !holds(leaf, &boxes[s])))?;
+        bvh.check_stored(what, largest_leaf, 1, |leaf, mut slots| slots.find(|&s| !holds(leaf, &boxes[s])))?;
         bvh.check_indices(what)?;
         Ok(Self { bvh, slot_bounds })
     }
@@ -59,7 +59,7 @@ impl EntityTlas {
     /// Reads the wide view of this TLAS (a scene's, for its rays), checked against it:
     /// each leaf's entities inside their lane's box.
     pub(crate) fn read_wide(&self, r: &mut Reader, what: &str) -> Result<WideBvh, FileError> {
-        let wide = WideBvh::take(r)?;
+        let wide = WideBvh::take(r, false)?;
         let boxes = &self.slot_bounds[..];
         wide.check_stored(&self.bvh, what, |leaf| {
             match leaf.slots.clone().find(|&s| !holds(&leaf.bounds, &boxes[s])) {
