@@ -20,6 +20,7 @@ mod stats;
 mod traverse;
 mod validate;
 mod wide;
+mod wide_cut;
 mod wide_nearest;
 
 pub use build::{BuildError, BuildParams, BuildStrategy, MAX_PRIMITIVES};

@@ -8,6 +8,8 @@
 //! hit 4.37 → 4.73 Mrays/s, kitchen closest hit 3.50 → 3.97 and any hit 6.37 → 7.66;
 //! twelve and sixteen lanes measured within the noise of eight.
 //!
+//! Which binary nodes become wide nodes is the cut of least SAH cost ([`WideCut`]).
+//!
 //! Its leaves are packets of four primitive slots: a binary subtree of at most
 //! [`RAY_LEAF_GATHER`] primitives becomes one leaf lane (its slots gathered into one or two
 //! packets), because four primitives tested together in SIMD lanes cost about what one
@@ -18,6 +20,7 @@
 
 use super::gather::primitives_below;
 use super::stack::FixedStack;
+use super::wide_cut::WideCut;
 use super::{Bvh, MAX_DEPTH, NodeKind, TraversalStats};
 use crate::file::Slab;
 use crate::ray::EXIT_SCALE;
@@ -137,6 +140,14 @@ pub(crate) struct WideBvh {
     pub(super) aligned: bool,
 }
 
+/// What a collapse reads of the binary tree besides its nodes: the primitives below each
+/// node, the cut into wide nodes, and which nodes are lanes only.
+struct Shape<'a> {
+    below: &'a [u32],
+    cut: &'a WideCut,
+    lane_only: &'a (dyn Fn(u32) -> bool + Sync),
+}
+
 /// A wide tree being collapsed from a binary one, in arrays that grow.
 struct Collapse {
     nodes: Vec<WideNode>,
@@ -153,7 +164,13 @@ impl Collapse {
         let packets = if aligned { 0 } else { bvh.indices.len() / 2 + 1 };
         let mut wide = Self::empty(bvh.nodes.len() / 2 + 1, packets, aligned);
         let below = primitives_below(bvh);
-        if bvh.root().is_leaf() || (!aligned && below[0] as usize <= RAY_LEAF_GATHER) {
+        // A leaf lane of an aligned view is one binary leaf: its inner nodes all open (a
+        // gathered tree has none of `RAY_LEAF_GATHER` primitives or fewer).
+        let lane_only = |node: u32| {
+            bvh.nodes[node as usize].is_leaf()
+                || (!aligned && below[node as usize] as usize <= RAY_LEAF_GATHER)
+        };
+        if lane_only(0) {
             let mut n = WideNode::EMPTY;
             let mut source = [NO_SOURCE; WIDTH];
             if below[0] > 0 {
@@ -165,7 +182,8 @@ impl Collapse {
             wide.sources.push(source);
             wide.origins.push(NO_SOURCE);
         } else {
-            wide.collapse(bvh, &below, 0, parts_from);
+            let cut = WideCut::of(bvh, lane_only);
+            wide.collapse(bvh, &Shape { below: &below, cut: &cut, lane_only: &lane_only }, 0, parts_from);
         }
         wide.nodes.shrink_to_fit();
         wide.sources.shrink_to_fit();
@@ -185,60 +203,29 @@ impl Collapse {
         }
     }
 
-    fn collapse(&mut self, bvh: &Bvh, below: &[u32], binary: u32, parts_from: u32) -> i32 {
+    /// Appends the wide node of binary node `binary` (an inner node the cut keeps) and
+    /// those below it; returns its index.
+    fn collapse(&mut self, bvh: &Bvh, shape: &Shape<'_>, binary: u32, parts_from: u32) -> i32 {
         let index = self.nodes.len();
         self.nodes.push(WideNode::EMPTY);
         self.sources.push([NO_SOURCE; WIDTH]);
         self.origins.push(binary);
-        // A leaf lane of an aligned view is one binary leaf: its inner nodes all open (a
-        // gathered tree has none of `RAY_LEAF_GATHER` primitives or fewer).
-        let aligned = self.aligned;
-        let opens = |node: u32| {
-            !bvh.nodes[node as usize].is_leaf()
-                && (aligned || below[node as usize] as usize > RAY_LEAF_GATHER)
-        };
+        let (below, aligned) = (shape.below, self.aligned);
+        let opens = |node: u32| !(shape.lane_only)(node);
         let mut kids = [0u32; WIDTH];
-        // Per lane, the area of a child that may still be opened, or -1 for one that cannot:
-        // computed once per child rather than at every widening step.
-        let mut openable = [-1.0f32; WIDTH];
-        let area_if_opens = |node: u32| {
-            if opens(node) { bvh.nodes[node as usize].bounds().half_area().max(0.0) } else { -1.0 }
-        };
-        let mut n = 0;
-        if let NodeKind::Inner { left, right } = bvh.nodes[binary as usize].kind() {
-            kids[..2].copy_from_slice(&[left, right]);
-            openable[..2].copy_from_slice(&[area_if_opens(left), area_if_opens(right)]);
-            n = 2;
-        }
-        while n < WIDTH {
-            // The widest openable child; ties go to the lower lane.
-            let mut widest: Option<usize> = None;
-            for k in 0..n {
-                if openable[k] >= 0.0 && widest.is_none_or(|w| openable[k] > openable[w]) {
-                    widest = Some(k);
-                }
-            }
-            let Some(k) = widest else { break };
-            if let NodeKind::Inner { left, right } = bvh.nodes[kids[k] as usize].kind() {
-                kids[k] = left;
-                kids[n] = right;
-                openable[k] = area_if_opens(left);
-                openable[n] = area_if_opens(right);
-                n += 1;
-            }
-        }
+        let n = shape.cut.lanes(bvh, binary, &mut kids);
         // Lanes left to right, as the binary tree orders them (its depth-first node order):
         // the walks sort lanes by distance anyway, and in this order the packets, taken
         // leaf by leaf, hold the slots in their own order, so that walking slot by slot
-        // reads the packets front to back.
-        kids[..n].sort_unstable();
+        // reads the packets front to back. The cut hands them out in that order.
+        debug_assert!(kids[..n].windows(2).all(|p| p[0] < p[1]), "lanes out of the tree's order");
         // Large subtrees are collapsed on other threads into parts of their own, appended
         // below in lane order: the nodes and packets the sequential walk makes, in its order.
         let mut parts: Vec<Option<Collapse>> = if below[binary as usize] >= parts_from {
             crate::parallel::map_tasks(&kids[..n], |&kid| {
                 (opens(kid) && below[kid as usize] >= parts_from / 4).then(|| {
                     let mut part = Collapse::empty(0, 0, aligned);
-                    part.collapse(bvh, below, kid, parts_from);
+                    part.collapse(bvh, shape, kid, parts_from);
                     part
                 })
             })
@@ -254,7 +241,7 @@ impl Collapse {
                 continue;
             }
             if opens(kid) {
-                node.child[lane] = self.collapse(bvh, below, kid, parts_from);
+                node.child[lane] = self.collapse(bvh, shape, kid, parts_from);
             } else {
                 node.set_leaf(lane, self.packet_leaf(bvh, kid));
             }
@@ -326,9 +313,10 @@ impl Collapse {
 }
 
 impl WideBvh {
-    /// Collapses `bvh`: every wide node takes a binary node's children and keeps opening
-    /// the inner child of largest surface area until it holds `WIDTH`; a child with at most
-    /// [`RAY_LEAF_GATHER`] primitives below it is not opened but becomes one packet leaf.
+    /// Collapses `bvh`: the binary inner nodes kept as wide nodes are the cut whose
+    /// surface areas sum least ([`WideCut`]), each holding up to `WIDTH` lanes; a node
+    /// with at most [`RAY_LEAF_GATHER`] primitives below it is not opened but becomes one
+    /// packet leaf.
     pub(crate) fn from_bvh(bvh: &Bvh) -> Self {
         Self::from_bvh_in_parts(bvh, PARALLEL_COLLAPSE, false)
     }
