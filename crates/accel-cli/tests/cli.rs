@@ -678,6 +678,16 @@ fn bench_reports_both_sides_and_their_ratios() {
         assert!(r["best_peer"].as_str().unwrap().starts_with("obvhs"), "no Embree in this build: {r}");
     }
     assert!(j["build_seconds"]["accel_scene"].as_f64().unwrap() > 0.0);
+    // Memory: every engine over the world triangles holds at least them (36 bytes each);
+    // the demo's scene, whose instances share five meshes, holds far less per world
+    // triangle.
+    let memory = &j["memory_bytes_per_triangle"];
+    for side in ["accel", "obvhs_bvh2", "obvhs_cwbvh"] {
+        let bytes = memory[side].as_f64().unwrap();
+        assert!((36.0..1000.0).contains(&bytes), "{side}: {bytes} bytes per triangle");
+    }
+    let scene = memory["accel_scene"].as_f64().unwrap();
+    assert!(scene > 0.0 && scene < memory["accel"].as_f64().unwrap() / 2.0, "{memory}");
     for a in j["agreement_with_obvhs_bvh2"].as_array().unwrap() {
         let (agree, of) = (a["agree"].as_u64().unwrap(), a["of"].as_u64().unwrap());
         assert!(agree as f64 >= 0.999 * of as f64, "{a}");

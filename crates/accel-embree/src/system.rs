@@ -10,6 +10,7 @@
 use accel_core::{Ray, Triangle};
 use std::ffi::{CStr, c_char, c_uint, c_void};
 use std::ptr::NonNull;
+use std::sync::atomic::{AtomicIsize, Ordering};
 
 const RTC_GEOMETRY_TYPE_TRIANGLE: c_uint = 0;
 const RTC_BUFFER_TYPE_INDEX: c_uint = 0;
@@ -85,6 +86,11 @@ struct RtcRayHit {
 unsafe extern "C" {
     fn rtcNewDevice(config: *const c_char) -> *mut c_void;
     fn rtcReleaseDevice(device: *mut c_void);
+    fn rtcSetDeviceMemoryMonitorFunction(
+        device: *mut c_void,
+        monitor: Option<unsafe extern "C" fn(*mut c_void, isize, bool) -> bool>,
+        user: *mut c_void,
+    );
     fn rtcNewScene(device: *mut c_void) -> *mut c_void;
     fn rtcReleaseScene(scene: *mut c_void);
     fn rtcCommitScene(scene: *mut c_void);
@@ -106,10 +112,29 @@ unsafe extern "C" {
     fn rtcOccluded1(scene: *mut c_void, context: *mut IntersectContext, ray: *mut RtcRay);
 }
 
+/// Embree's memory monitor: adds each allocation's bytes (a release's are negative) to
+/// the counter `user` points to, and lets it go ahead.
+///
+/// # Safety
+/// `user` is the `AtomicIsize` of the scene whose device calls this, alive as long as the
+/// device (see `EmbreeScene`).
+unsafe extern "C" fn count_bytes(user: *mut c_void, bytes: isize, _post: bool) -> bool {
+    // SAFETY: the caller's contract; an atomic, as Embree may call from any thread.
+    let live = unsafe { &*(user as *const AtomicIsize) };
+    live.fetch_add(bytes, Ordering::Relaxed);
+    true
+}
+
 /// An Embree device and a committed scene of one triangle mesh.
 pub struct EmbreeScene {
     device: NonNull<c_void>,
     scene: NonNull<c_void>,
+    /// The device's bytes in use, kept by its memory monitor. Boxed, so that the address
+    /// the device holds stays put; dropped after the device (field order).
+    live: Box<AtomicIsize>,
+    /// What the scene's commit kept: its BVH and its primitives, the geometry's vertex and
+    /// index buffers left out.
+    bvh_bytes: usize,
 }
 
 impl EmbreeScene {
@@ -119,6 +144,16 @@ impl EmbreeScene {
         let config: &CStr = c"threads=1";
         // SAFETY: a NUL-terminated string; the returned handle is checked.
         let device = NonNull::new(unsafe { rtcNewDevice(config.as_ptr()) })?;
+        let live = Box::new(AtomicIsize::new(0));
+        // SAFETY: `live` outlives the device: `Self` drops its fields after releasing the
+        // device in `drop`, and the error paths below release the device before returning.
+        unsafe {
+            rtcSetDeviceMemoryMonitorFunction(
+                device.as_ptr(),
+                Some(count_bytes),
+                &*live as *const AtomicIsize as *mut c_void,
+            )
+        };
         // SAFETY: `device` is a live device; every handle made from it is checked before use,
         // and a failure releases what was made (the device last, through `Self`'s drop or here).
         unsafe {
@@ -126,7 +161,7 @@ impl EmbreeScene {
                 rtcReleaseDevice(device.as_ptr());
                 return None;
             };
-            let this = Self { device, scene };
+            let mut this = Self { device, scene, live, bvh_bytes: 0 };
             rtcSetSceneBuildQuality(this.scene.as_ptr(), quality.raw());
             let geometry = NonNull::new(rtcNewGeometry(device.as_ptr(), RTC_GEOMETRY_TYPE_TRIANGLE))?;
             rtcSetGeometryBuildQuality(geometry.as_ptr(), quality.raw());
@@ -161,9 +196,18 @@ impl EmbreeScene {
             rtcAttachGeometry(this.scene.as_ptr(), geometry.as_ptr());
             // The scene holds its own reference now.
             rtcReleaseGeometry(geometry.as_ptr());
+            let before = this.live.load(Ordering::Relaxed);
             rtcCommitScene(this.scene.as_ptr());
+            this.bvh_bytes = usize::try_from(this.live.load(Ordering::Relaxed) - before).unwrap_or(0);
             Some(this)
         }
+    }
+
+    /// Bytes the scene's build kept (Embree's memory monitor, after the commit less
+    /// before): its BVH and primitive blocks, the layout its traversal reads, without the
+    /// vertex and index buffers it was given.
+    pub fn bvh_bytes(&self) -> usize {
+        self.bvh_bytes
     }
 
     fn context() -> IntersectContext {
@@ -268,6 +312,10 @@ mod tests {
                 assert_eq!(accel.any_hit(r).is_some(), embree.occluded(r), "{r:?}");
             }
             assert!(hits > 1000, "{hits} hits");
+            // Embree's triangles alone take 36 bytes each (four to a 144-byte block), and
+            // its nodes and ids more.
+            let per_triangle = embree.bvh_bytes() as f64 / tris.len() as f64;
+            assert!((36.0..400.0).contains(&per_triangle), "{quality:?}: {per_triangle} bytes a triangle");
         }
     }
 }

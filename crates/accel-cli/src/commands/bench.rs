@@ -330,6 +330,33 @@ fn builder_sah(world: &[Triangle], params: &BuildParams) -> Result<f64> {
         .sah_cost)
 }
 
+/// Each engine's bytes per triangle over `triangles` world triangles.
+fn memory_of(s: &Structures, triangles: usize) -> MemoryPerTriangle {
+    use std::mem::size_of;
+    let per = |bytes: usize| bytes as f64 / triangles.max(1) as f64;
+    let tri = size_of::<obvhs::triangle::Triangle>();
+    MemoryPerTriangle {
+        accel: per(s.accel.bytes()),
+        accel_scene: per(s.scene.tlas().bvh().stats().bytes
+            + s.scene.meshes().iter().map(|m| m.bytes()).sum::<usize>()
+            + s.scene.merged_bytes()),
+        obvhs_bvh2: per(s.bvh2.nodes.len() * size_of::<obvhs::bvh2::node::Bvh2Node>()
+            + s.bvh2.primitive_indices.len() * size_of::<u32>()
+            + s.bvh2_tris.len() * tri),
+        obvhs_cwbvh: per(s.cwbvh.nodes.len() * size_of::<obvhs::cwbvh::node::CwBvhNode>()
+            + s.cwbvh.primitive_indices.len() * size_of::<u32>()
+            + s.cwbvh_tris.len() * tri),
+        #[cfg(feature = "embree")]
+        embree_medium: s.embree.first().map(|e| per(e.bvh_bytes())),
+        #[cfg(not(feature = "embree"))]
+        embree_medium: None,
+        #[cfg(feature = "embree")]
+        embree_high: s.embree.get(1).map(|e| per(e.bvh_bytes())),
+        #[cfg(not(feature = "embree"))]
+        embree_high: None,
+    }
+}
+
 /// `(Σ_inner A + Σ_leaf A·count) / A_root` over obvhs's BVH2 nodes, A = surface area.
 fn bvh2_sah(bvh: &obvhs::bvh2::Bvh2) -> f64 {
     let area = |n: &obvhs::bvh2::node::Bvh2Node| {
@@ -583,6 +610,7 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
         },
         build_ratio_vs_bvh2: accel_build / bvh2_build,
         sah_cost: SahCosts { accel: builder_sah(&world, &params)?, obvhs_bvh2: bvh2_sah(&s.bvh2) },
+        memory_bytes_per_triangle: memory_of(&s, world.len()),
         saved,
         trace,
         agreement_with_obvhs_bvh2: agreement,
@@ -610,6 +638,7 @@ struct BenchReport {
     build_seconds: Builds,
     build_ratio_vs_bvh2: f64,
     sah_cost: SahCosts,
+    memory_bytes_per_triangle: MemoryPerTriangle,
     saved: SavedReport,
     trace: Vec<TraceRow>,
     agreement_with_obvhs_bvh2: Vec<Agreement>,
@@ -678,6 +707,25 @@ fn saved_round_trip(
     })();
     let _ = std::fs::remove_file(&path);
     measured
+}
+
+/// Bytes per world triangle of each engine's structure for rays, as its traversal reads it
+/// (the triangles or their blocks included, the caller's input left out): accel's merged
+/// BLAS (`TriangleBlas::bytes`: binary and wide nodes, packets, id maps), obvhs's nodes,
+/// primitive ids and reordered triangles, and what Embree's build kept (its memory
+/// monitor; with the `embree` feature only).
+#[derive(Serialize)]
+struct MemoryPerTriangle {
+    accel: f64,
+    /// The scene as loaded, over the same triangles: its TLAS, each mesh's BLAS and the
+    /// merged BLAS, as `accel stats` totals them.
+    accel_scene: f64,
+    obvhs_bvh2: f64,
+    obvhs_cwbvh: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    embree_medium: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    embree_high: Option<f64>,
 }
 
 #[derive(Serialize)]
@@ -804,6 +852,21 @@ impl Report for BenchReport {
             sv.save_seconds * 1e3,
             sv.load_seconds * 1e3,
             sv.load_speedup.map_or(String::new(), |x| format!(" ({x:.1}x faster than building the scene)"))
+        );
+        let m = &self.memory_bytes_per_triangle;
+        row(
+            &mut out,
+            "bytes per triangle (ray structures)",
+            &[
+                Some(m.accel),
+                Some(m.accel_scene),
+                None,
+                Some(m.obvhs_bvh2),
+                Some(m.obvhs_cwbvh),
+                m.embree_medium,
+                m.embree_high,
+            ],
+            &[Some(m.accel / m.obvhs_bvh2.min(m.obvhs_cwbvh)), None],
         );
         let sah = &self.sah_cost;
         row(
