@@ -71,9 +71,10 @@ impl TriangleBlas {
                     PACKET_LANES,
                     |_, _| None,
                 )?;
-                // Every id the map names a slot of maps back from it (the wide pass checks
-                // that every leaf slot's id maps to it), and as many as the leaves hold:
-                // the exact inverse of the indices, which makes them distinct and in range.
+                // Every slot the id map names holds that id, and it names as many as the
+                // leaves hold: distinct slots (two ids cannot both be held by one), none of
+                // them padding (which holds no id), so every leaf slot, each with its own
+                // id in range. The map is the exact inverse of the leaves' ids.
                 let mut named = 0usize;
                 for (id, &slot) in ids.iter().enumerate().filter(|(_, s)| **s != NO_SOURCE) {
                     if indices.get(slot as usize) != Some(&(id as u32)) {
@@ -104,7 +105,7 @@ impl TriangleBlas {
                     for p in leaf.packets.clone() {
                         let first = p * PACKET_LANES;
                         let slots = first..leaf.slots.end.min(first + PACKET_LANES);
-                        check_packet(&packs[p], slots, &leaf.bounds, (indices, ids))
+                        check_packet(&packs[p], slots, &leaf.bounds)
                             .map_err(|m| format!("packet {p}: {m}"))?;
                     }
                     Ok(())
@@ -157,13 +158,11 @@ impl TriangleBlas {
 }
 
 /// Checks a packet of a leaf lane: its first lanes hold `slots` (padding after them),
-/// each a triangle a build keeps, inside the leaf's box, with an id that the id map leads
-/// back to the slot.
+/// each a triangle a build keeps, inside the leaf's box.
 fn check_packet(
     packet: &TrianglePacket,
     slots: std::ops::Range<usize>,
     bounds: &crate::Aabb3,
-    (indices, slot_of): (&[u32], &[u32]),
 ) -> Result<(), String> {
     let (usable, inside) = (packet.usable_lanes(), packet.lanes_held_by(bounds));
     for (lane, &usable) in usable.iter().enumerate() {
@@ -174,11 +173,6 @@ fn check_packet(
                 return Err(format!("padding lane {lane} is not empty"));
             }
             continue;
-        }
-        // The wide check has put `slot` in range.
-        let id = indices[slot];
-        if slot_of.get(id as usize) != Some(&(slot as u32)) {
-            return Err(format!("slot {slot} holds id {id}, which the id map does not lead to it"));
         }
         // A build keeps only usable triangles, and a refit turns one that became
         // unusable into the empty lane: nothing else may sit there, or the walks

@@ -125,19 +125,28 @@ mod tests {
             .collect()
     }
 
+    /// Up to 300 boxes (points, small boxes or large overlapping ones) and median or SAH
+    /// parameters with a largest leaf of 1 to 11.
+    fn tree_input() -> impl Strategy<Value = (Vec<Aabb3>, BuildParams)> {
+        (
+            proptest::collection::vec((-50.0f32..50.0, -50.0f32..50.0, -50.0f32..50.0), 0..300),
+            prop_oneof![Just(0.0f32), Just(0.5), Just(20.0)],
+            any::<bool>(),
+            1u32..12,
+        )
+            .prop_map(|(points, size, median, leaf)| {
+                let params = if median { BuildParams::median() } else { BuildParams::sah() };
+                (boxes(&points, size), params.with_max_leaf_size(leaf))
+            })
+    }
+
     proptest! {
         /// Gathering keeps a valid tree over the same slots in the same order, holds no
         /// inner node of at most the limit, and leaves the wide view as it was but for
         /// the binary node numbers it names.
         #[test]
-        fn gathering_keeps_the_slots_and_the_wide_view(
-            points in proptest::collection::vec((-50.0f32..50.0, -50.0f32..50.0, -50.0f32..50.0), 0..300),
-            size in prop_oneof![Just(0.0f32), Just(0.5), Just(20.0)],
-            median in any::<bool>(),
-            leaf in 1u32..12,
-        ) {
-            let boxes = boxes(&points, size);
-            let params = if median { BuildParams::median() } else { BuildParams::sah() }.with_max_leaf_size(leaf);
+        fn gathering_keeps_the_slots_and_the_wide_view((boxes, params) in tree_input()) {
+            let leaf = params.max_leaf_size;
             let built = Bvh::build(&boxes, &params).unwrap();
             let mut gathered = built.clone();
             gathered.gather_leaves(RAY_LEAF_GATHER);
@@ -161,14 +170,7 @@ mod tests {
         /// between, and gives a wide view of the same lanes whose leaves name, lane for
         /// lane, the ids the unaligned view's do.
         #[test]
-        fn aligning_keeps_the_leaves_and_the_wide_view(
-            points in proptest::collection::vec((-50.0f32..50.0, -50.0f32..50.0, -50.0f32..50.0), 0..300),
-            size in prop_oneof![Just(0.0f32), Just(0.5), Just(20.0)],
-            median in any::<bool>(),
-            leaf in 1u32..12,
-        ) {
-            let boxes = boxes(&points, size);
-            let params = if median { BuildParams::median() } else { BuildParams::sah() }.with_max_leaf_size(leaf);
+        fn aligning_keeps_the_leaves_and_the_wide_view((boxes, params) in tree_input()) {
             let mut gathered = Bvh::build(&boxes, &params).unwrap();
             gathered.gather_leaves(RAY_LEAF_GATHER);
             let mut aligned = gathered.clone();
