@@ -166,7 +166,7 @@ fn leaf_by_pairs<const ANY: bool, S: TraversalStats, F: LeafTest>(
 
 #[target_feature(enable = "avx")]
 #[inline]
-fn prepare_watertight(ray: &Ray, avx: Avx) -> WatertightPacketRay8 {
+fn prepare_watertight(ray: &Ray, _: Avx) -> WatertightPacketRay8 {
     let w = WatertightRay::new(ray);
     let (o, s) = (w.origin, w.shear);
     WatertightPacketRay8 {
@@ -174,7 +174,7 @@ fn prepare_watertight(ray: &Ray, avx: Avx) -> WatertightPacketRay8 {
         axes: w.axes,
         shear: [s.x, s.y, s.z].map(|v| _mm256_set1_ps(v)),
         t_min: _mm256_set1_ps(w.t_min),
-        four: WatertightPacketRay::new(ray, avx),
+        four: WatertightPacketRay::from_prepared(w),
     }
 }
 

@@ -3,10 +3,8 @@
 //! ray descends a third as many levels as in a binary tree, each a few cache lines loaded
 //! together instead of one dependent load per level. It is derived from the binary tree
 //! after every build, and refitted on its own to the same boxes (without allocating).
-//!
-//! Eight lanes against four, on the same trees (random rays, one thread): bunny closest
-//! hit 4.37 → 4.73 Mrays/s, kitchen closest hit 3.50 → 3.97 and any hit 6.37 → 7.66;
-//! twelve and sixteen lanes measured within the noise of eight.
+//! Eight lanes walk faster than four on the same trees; twelve and sixteen no faster than
+//! eight.
 //!
 //! Which binary nodes become wide nodes is the cut of least SAH cost ([`WideCut`]).
 //!
