@@ -347,13 +347,9 @@ fn memory_of(s: &Structures, triangles: usize) -> MemoryPerTriangle {
             + s.cwbvh.primitive_indices.len() * size_of::<u32>()
             + s.cwbvh_tris.len() * tri),
         #[cfg(feature = "embree")]
-        embree_medium: s.embree.first().map(|e| per(e.bvh_bytes())),
+        embree: EmbreeFigures::of(s.embree.iter().map(|e| per(e.bvh_bytes()))),
         #[cfg(not(feature = "embree"))]
-        embree_medium: None,
-        #[cfg(feature = "embree")]
-        embree_high: s.embree.get(1).map(|e| per(e.bvh_bytes())),
-        #[cfg(not(feature = "embree"))]
-        embree_high: None,
+        embree: EmbreeFigures::default(),
     }
 }
 
@@ -569,13 +565,9 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
                     obvhs_bvh2: rate(Engine::ObvhsBvh2),
                     obvhs_cwbvh: rate(Engine::ObvhsCwbvh),
                     #[cfg(feature = "embree")]
-                    embree_medium: Some(rate(Engine::Embree(0))),
+                    embree: EmbreeFigures::of((0..EMBREE_QUALITIES.len()).map(|k| rate(Engine::Embree(k)))),
                     #[cfg(not(feature = "embree"))]
-                    embree_medium: None,
-                    #[cfg(feature = "embree")]
-                    embree_high: Some(rate(Engine::Embree(1))),
-                    #[cfg(not(feature = "embree"))]
-                    embree_high: None,
+                    embree: EmbreeFigures::default(),
                 },
                 ratio_vs_best_obvhs: rate(Engine::Accel) / best_obvhs,
                 scene_batch_ratio_vs_best_obvhs: batch / best_obvhs,
@@ -600,13 +592,9 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
             obvhs_bvh2: bvh2_build,
             obvhs_cwbvh: cwbvh_build,
             #[cfg(feature = "embree")]
-            embree_medium: embree_builds.first().copied(),
+            embree: EmbreeFigures::of(embree_builds.iter().copied()),
             #[cfg(not(feature = "embree"))]
-            embree_medium: None,
-            #[cfg(feature = "embree")]
-            embree_high: embree_builds.get(1).copied(),
-            #[cfg(not(feature = "embree"))]
-            embree_high: None,
+            embree: EmbreeFigures::default(),
         },
         build_ratio_vs_bvh2: accel_build / bvh2_build,
         sah_cost: SahCosts { accel: builder_sah(&world, &params)?, obvhs_bvh2: bvh2_sah(&s.bvh2) },
@@ -647,6 +635,25 @@ struct BenchReport {
     build_presets: Option<SweepReport>,
 }
 
+/// A figure of Embree at medium and high quality, as the keys `embree_medium` and
+/// `embree_high` of the row it is flattened into; both `None` (and left out) without the
+/// `embree` feature.
+#[derive(Clone, Copy, Default, Serialize)]
+struct EmbreeFigures {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    embree_medium: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    embree_high: Option<f64>,
+}
+
+impl EmbreeFigures {
+    /// The figures of the qualities in `EMBREE_QUALITIES` order.
+    #[cfg(feature = "embree")]
+    fn of(mut figures: impl Iterator<Item = f64>) -> Self {
+        Self { embree_medium: figures.next(), embree_high: figures.next() }
+    }
+}
+
 /// Median build seconds: accel on one thread and on the pool, obvhs's two engines.
 #[derive(Serialize)]
 struct Builds {
@@ -656,11 +663,8 @@ struct Builds {
     accel_scene: f64,
     obvhs_bvh2: f64,
     obvhs_cwbvh: f64,
-    /// Embree at medium and high quality (with the `embree` feature only).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    embree_medium: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    embree_high: Option<f64>,
+    #[serde(flatten)]
+    embree: EmbreeFigures,
 }
 
 /// The scene saved to a file (`Scene::save`) and loaded back (`Scene::load`: mapped and
@@ -722,10 +726,8 @@ struct MemoryPerTriangle {
     accel_scene: f64,
     obvhs_bvh2: f64,
     obvhs_cwbvh: f64,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    embree_medium: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    embree_high: Option<f64>,
+    #[serde(flatten)]
+    embree: EmbreeFigures,
 }
 
 #[derive(Serialize)]
@@ -765,11 +767,8 @@ struct Rates {
     accel_scene_batch: f64,
     obvhs_bvh2: f64,
     obvhs_cwbvh: f64,
-    /// Embree at medium and high quality (with the `embree` feature only).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    embree_medium: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    embree_high: Option<f64>,
+    #[serde(flatten)]
+    embree: EmbreeFigures,
 }
 
 /// How many of accel's closest hits match obvhs BVH2's.
@@ -792,7 +791,7 @@ impl Report for BenchReport {
             self.repeats,
             self.threads
         );
-        let embree = self.build_seconds.embree_medium.is_some();
+        let embree = self.build_seconds.embree.embree_medium.is_some();
         // One row: a label, the engines' figures (`None` prints "-"), then the ratios.
         let row = |out: &mut String, label: &str, figures: &[Option<f64>], ratios: &[Option<f64>]| {
             let mut line = format!("{label:<40}");
@@ -832,8 +831,8 @@ impl Report for BenchReport {
                 None,
                 ms(b.obvhs_bvh2),
                 ms(b.obvhs_cwbvh),
-                b.embree_medium.map(|s| s * 1e3),
-                b.embree_high.map(|s| s * 1e3),
+                b.embree.embree_medium.map(|s| s * 1e3),
+                b.embree.embree_high.map(|s| s * 1e3),
             ],
             &[Some(self.build_ratio_vs_bvh2), None],
         );
@@ -863,8 +862,8 @@ impl Report for BenchReport {
                 None,
                 Some(m.obvhs_bvh2),
                 Some(m.obvhs_cwbvh),
-                m.embree_medium,
-                m.embree_high,
+                m.embree.embree_medium,
+                m.embree.embree_high,
             ],
             &[Some(m.accel / m.obvhs_bvh2.min(m.obvhs_cwbvh)), None],
         );
@@ -888,8 +887,8 @@ impl Report for BenchReport {
                     Some(m.accel_scene_batch),
                     Some(m.obvhs_bvh2),
                     Some(m.obvhs_cwbvh),
-                    m.embree_medium,
-                    m.embree_high,
+                    m.embree.embree_medium,
+                    m.embree.embree_high,
                 ],
                 &[Some(t.ratio_vs_best_obvhs), Some(t.scene_ratio_vs_best_peer)],
             );
