@@ -4,7 +4,7 @@
 use crate::bvh::{Avx, AvxRayTest};
 use crate::bvh::{
     BuildError, BuildParams, Bvh, Frustum, LaneTest, NO_SOURCE, NoStats, PACKET_LANES, PacketRays,
-    RAY_LEAF_GATHER, TraversalStats, WideBvh, WideRayTest,
+    RAY_LEAF_GATHER, TraversalStats, WideBvh, WideRayTest, leaf_packets,
 };
 use crate::file::Slab;
 use crate::packet::{LeafTest, PacketRay, TrianglePacket, WatertightPacketRay};
@@ -22,7 +22,6 @@ use crate::triangle::{Intersector, Triangle, TriangleHit};
 use crate::update::UpdateError;
 use crate::{Aabb3, Affine3A, Ray, Shape};
 use glam::Vec3;
-use glam::Vec4;
 
 /// What a slot holds once its triangle has become unusable in a refit: NaN corners make
 /// every test reject it (NaN bounds overlap nothing, NaN determinants are refused). It is
@@ -606,47 +605,49 @@ impl TriangleBlas {
     /// coherent.
     #[allow(unsafe_code)]
     pub(crate) fn packet<const ANY: bool>(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
+        let n = rays.len().min(hits.len()).min(PACKET_RAYS);
+        let (rays, hits) = (&rays[..n], &mut hits[..n]);
         hits.fill(None);
-        if !coherent(rays, &self.bounds()) {
-            for (ray, hit) in rays.iter().zip(hits) {
-                *hit = if ANY { self.any_hit(ray) } else { self.closest_hit(ray) };
-            }
-            return;
-        }
+        let lanes = PacketRays::new(rays);
         let mut t_max = [f32::INFINITY; PACKET_RAYS];
+        let t_max = &mut t_max[..n];
+        if n < MIN_PACKET_RAYS || !coherent(&lanes, &self.bounds()) {
+            return self.one_by_one::<ANY>(rays, t_max, hits);
+        }
         #[cfg(target_arch = "x86_64")]
         if let Some(avx) = Avx::detect() {
             // SAFETY: `avx` proves that this CPU runs AVX.
             return unsafe {
                 match self.intersector {
                     Intersector::MollerTrumbore => {
-                        self.packet_avx::<ANY, PacketRay8>(avx, rays, &mut t_max, hits)
+                        self.packet_avx::<ANY, PacketRay8>(avx, rays, &lanes, t_max, hits)
                     }
                     Intersector::Watertight => {
-                        self.packet_avx::<ANY, WatertightPacketRay8>(avx, rays, &mut t_max, hits)
+                        self.packet_avx::<ANY, WatertightPacketRay8>(avx, rays, &lanes, t_max, hits)
                     }
                 }
             };
         }
         match self.intersector {
-            Intersector::MollerTrumbore => self.packet_hits::<ANY, PacketRay>((), rays, &mut t_max, hits),
+            Intersector::MollerTrumbore => self.walk_lanes::<ANY, PacketRay>((), rays, &lanes, t_max, hits),
             Intersector::Watertight => {
-                self.packet_hits::<ANY, WatertightPacketRay>((), rays, &mut t_max, hits)
+                self.walk_lanes::<ANY, WatertightPacketRay>((), rays, &lanes, t_max, hits)
             }
         }
     }
 
-    /// [`Self::packet_hits`] compiled with AVX.
+    /// [`Self::walk_lanes`] compiled with AVX.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
     fn packet_avx<const ANY: bool, P: LeafTest<Proof = Avx>>(
         &self,
         avx: Avx,
         rays: &[Ray],
+        lanes: &PacketRays<{ PACKET_RAYS / 4 }>,
         t_max: &mut [f32],
         hits: &mut [Option<Hit>],
     ) {
-        self.packet_hits::<ANY, P>(avx, rays, t_max, hits);
+        self.walk_lanes::<ANY, P>(avx, rays, lanes, t_max, hits);
     }
 }
 
@@ -668,14 +669,28 @@ impl TriangleBlas {
         hits: &mut [Option<Hit>],
     ) {
         let n = rays.len().min(t_max.len()).min(hits.len()).min(PACKET_RAYS);
-        let rays = &rays[..n];
-        let frustum = if n >= MIN_PACKET_RAYS && P::INTERSECTOR == self.intersector {
-            Frustum::new(rays)
+        let (rays, t_max, hits) = (&rays[..n], &mut t_max[..n], &mut hits[..n]);
+        if n >= MIN_PACKET_RAYS && P::INTERSECTOR == self.intersector {
+            self.walk_lanes::<ANY, P>(proof, rays, &PacketRays::new(rays), t_max, hits);
         } else {
-            None
-        };
-        match frustum {
-            Some(frustum) => self.walk_packet::<ANY, P>(proof, &frustum, rays, t_max, hits),
+            self.one_by_one::<ANY>(rays, t_max, hits);
+        }
+    }
+
+    /// [`Self::packet_hits`] for rays already in lanes (`lanes` holds `rays`, of equal
+    /// lengths with `t_max` and `hits`): one packet walk where they make a [`Frustum`],
+    /// else one by one.
+    #[inline(always)]
+    fn walk_lanes<const ANY: bool, P: LeafTest>(
+        &self,
+        proof: P::Proof,
+        rays: &[Ray],
+        lanes: &PacketRays<{ PACKET_RAYS / 4 }>,
+        t_max: &mut [f32],
+        hits: &mut [Option<Hit>],
+    ) {
+        match Frustum::of(lanes) {
+            Some(frustum) => self.walk_packet::<ANY, P>(proof, &frustum, rays, lanes, t_max, hits),
             None => self.one_by_one::<ANY>(rays, t_max, hits),
         }
     }
@@ -702,42 +717,38 @@ impl TriangleBlas {
         proof: P::Proof,
         frustum: &Frustum,
         rays: &[Ray],
+        packet_rays: &PacketRays<{ PACKET_RAYS / 4 }>,
         t_max: &mut [f32],
         hits: &mut [Option<Hit>],
     ) {
         let n = rays.len();
-        let packet_rays = PacketRays::<{ PACKET_RAYS / 4 }>::new(rays);
         // Each ray's leaf test is prepared when it first reaches a leaf: many rays of a
         // packet carried into an instance reach none.
         let mut prepared: [Option<P>; PACKET_RAYS] = std::array::from_fn(|_| None);
-        let mut reach = [Vec4::NEG_INFINITY; PACKET_RAYS / 4];
-        for (i, (r, t)) in rays.iter().zip(t_max.iter()).enumerate() {
-            reach[i / 4][i % 4] = r.t_max.min(*t);
+        let mut reach = packet_rays.reach();
+        for (i, t) in t_max.iter().enumerate() {
+            reach[i / 4][i % 4] = reach[i / 4][i % 4].min(*t);
         }
         let mut found: [Option<(TriangleHit, FoundAt)>; PACKET_RAYS] = [None; PACKET_RAYS];
         self.wide.traverse_packet(
             frustum,
-            &packet_rays,
             &mut reach,
             #[inline(always)]
-            |step, reach| {
-                let mut bits = step.rays;
-                while bits != 0 {
-                    let r = bits.trailing_zeros() as usize % PACKET_RAYS;
-                    bits &= bits - 1;
-                    let t = &mut reach[r / 4][r % 4];
-                    for (entry, packets, _) in step.leaves_of(r) {
-                        if entry > *t {
-                            break;
-                        }
-                        let first = packets.start;
-                        let Some(leaf) = self.packets.get(packets) else { continue };
+            |node, lanes, reach| {
+                for &lane in lanes {
+                    let mut bits = packet_rays.lane_hits(frustum.near_side(), node, lane, reach);
+                    let (packets, _) = leaf_packets(node, lane);
+                    let first = packets.start;
+                    let Some(leaf) = self.packets.get(packets) else { continue };
+                    while bits != 0 {
+                        let r = bits.trailing_zeros() as usize % PACKET_RAYS;
+                        bits &= bits - 1;
+                        let t = &mut reach[r / 4][r % 4];
                         let test = prepared[r].get_or_insert_with(|| P::new(&rays[r.min(n - 1)], proof));
                         if let Some((hit, at, lane)) = test.leaf::<ANY, NoStats>(leaf, t, &mut NoStats) {
                             found[r] = Some((hit, FoundAt { packet: first + at, lane }));
                             if ANY {
                                 *t = f32::NEG_INFINITY;
-                                break;
                             }
                         }
                     }

@@ -1,10 +1,11 @@
 //! Coherent rays walked together: a packet of rays that leave from about one place in
 //! about one direction (a camera's tile of pixels) shares one walk of the wide tree.
 //! Inner nodes are tested once for the whole packet, against the interval that bounds
-//! every ray's slab test (a [`Frustum`]); only the nodes whose leaves the frustum reaches
-//! are tested ray by ray, with the single ray's own lane test, before that ray's leaf
-//! test. So each ray tests the leaves a single walk would reach (and a few more that the
-//! frustum could not rule out) with the same arithmetic, and finds the same nearest `t`.
+//! every ray's slab test (a [`Frustum`]); only the leaf lanes the frustum reaches are
+//! tested ray by ray — all the packet's rays in SIMD lanes against the one box, with the
+//! single ray's own lane test — just before those rays test the leaf. So each ray tests
+//! the leaves a single walk would reach (and a few more that the single walk's order
+//! would have cut off) with the same arithmetic, and finds the same nearest `t`.
 
 use super::stack::FixedStack;
 use super::wide::{
@@ -12,7 +13,7 @@ use super::wide::{
 };
 use crate::Ray;
 use crate::ray::EXIT_SCALE;
-use glam::Vec4;
+use glam::{BVec4A, Mat4, Vec4};
 use std::ops::Range;
 
 /// Bounds on every slab test of a packet's rays: per axis, the origin's coordinate that
@@ -33,26 +34,45 @@ pub(crate) struct Frustum {
 
 impl Frustum {
     /// The frustum of `rays`, or `None` when they do not share the signs of their
-    /// directions (or one has a zero component): those are walked one by one.
+    /// directions (or one has a zero component), or there are none: those are walked one
+    /// by one.
+    #[cfg(test)]
     pub(crate) fn new(rays: &[Ray]) -> Option<Self> {
-        let first = rays.first()?;
-        let negative = |r: &Ray, axis: usize| r.inv_direction[axis].is_sign_negative();
-        let mut o_low = first.origin;
-        let mut o_high = first.origin;
-        let mut i_low = first.inv_direction;
-        let mut i_high = first.inv_direction;
-        let mut t_min = first.t_min;
-        for r in rays {
-            if !r.inv_direction.is_finite() || (0..3).any(|a| negative(r, a) != negative(first, a)) {
-                return None;
-            }
-            o_low = o_low.min(r.origin);
-            o_high = o_high.max(r.origin);
-            i_low = i_low.min(r.inv_direction);
-            i_high = i_high.max(r.inv_direction);
-            t_min = t_min.min(r.t_min);
+        Self::of(&PacketRays::<{ MAX_PACKET / 4 }>::new(rays))
+    }
+
+    /// The frustum of a packet's rays ([`Frustum::new`] for rays already in lanes): the
+    /// bounds are reductions over the lanes (those past the last ray repeat it).
+    #[inline(always)]
+    pub(crate) fn of<const G: usize>(rays: &PacketRays<G>) -> Option<Self> {
+        if rays.len == 0 {
+            return None;
         }
-        let side = |axis: usize| negative(first, axis) as usize;
+        let full = (1u32 << (4 * G)) - 1;
+        let mut negative = [0u32; 3];
+        let (mut o_low, mut o_high) = ([Vec4::INFINITY; 3], [Vec4::NEG_INFINITY; 3]);
+        let (mut i_low, mut i_high) = ([Vec4::INFINITY; 3], [Vec4::NEG_INFINITY; 3]);
+        let mut t_min = Vec4::INFINITY;
+        for g in 0..G {
+            for a in 0..3 {
+                let inv = rays.inv[a][g];
+                if !inv.is_finite_mask().all() {
+                    return None;
+                }
+                negative[a] |= inv.is_negative_bitmask() << (4 * g);
+                o_low[a] = o_low[a].min(rays.origin[a][g]);
+                o_high[a] = o_high[a].max(rays.origin[a][g]);
+                i_low[a] = i_low[a].min(inv);
+                i_high[a] = i_high[a].max(inv);
+            }
+            t_min = t_min.min(rays.t_min[g]);
+        }
+        if negative.iter().any(|&m| m != 0 && m != full) {
+            return None;
+        }
+        let side = |axis: usize| (negative[axis] != 0) as usize;
+        let (o_low, o_high) = (o_low.map(Vec4::min_element), o_high.map(Vec4::max_element));
+        let (i_low, i_high) = (i_low.map(Vec4::min_element), i_high.map(Vec4::max_element));
         // A positive direction meets the min plane first: its distance `(lo - o) · inv`
         // falls as `o` grows, so the highest origin bounds it from below, and the lowest
         // bounds the far (max) plane's from above; a negative direction the other way.
@@ -64,11 +84,11 @@ impl Frustum {
             near_side: [side(0), side(1), side(2)],
             near_origin: [pick(0, true), pick(1, true), pick(2, true)],
             far_origin: [pick(0, false), pick(1, false), pick(2, false)],
-            inv_low: [i_low.x, i_low.y, i_low.z].map(Vec4::splat),
-            inv_high: [i_high.x, i_high.y, i_high.z].map(Vec4::splat),
-            inv_far_low: [i_low.x, i_low.y, i_low.z].map(|i| Vec4::splat(i * EXIT_SCALE)),
-            inv_far_high: [i_high.x, i_high.y, i_high.z].map(|i| Vec4::splat(i * EXIT_SCALE)),
-            t_min: Vec4::splat(t_min),
+            inv_low: i_low.map(Vec4::splat),
+            inv_high: i_high.map(Vec4::splat),
+            inv_far_low: i_low.map(|i| Vec4::splat(i * EXIT_SCALE)),
+            inv_far_high: i_high.map(|i| Vec4::splat(i * EXIT_SCALE)),
+            t_min: Vec4::splat(t_min.min_element()),
         })
     }
 
@@ -105,36 +125,111 @@ impl Frustum {
 
 /// Rays in lanes, four to a group: each ray's slab test of one box, for all of them at
 /// once, with the operations of the single ray's lane test in the same order (so the
-/// same bits). The rays share their directions' signs (a [`Frustum`] was made of them).
+/// same bits). Made once per packet, in one pass over the rays: the coherence test
+/// ([`PacketRays::coherent`]) and the [`Frustum`] read the lanes too. The walks need the
+/// rays to share their directions' signs (a [`Frustum`] was made of them).
 pub(crate) struct PacketRays<const G: usize> {
     origin: [[Vec4; G]; 3],
+    direction: [[Vec4; G]; 3],
     inv: [[Vec4; G]; 3],
     inv_far: [[Vec4; G]; 3],
     t_min: [Vec4; G],
+    /// The rays' own reaches (`-∞` in lanes past the last ray).
+    t_max: [Vec4; G],
+    /// Bit `r` set: ray `r` is valid ([`Ray::is_valid`]).
+    valid: u32,
+    /// Rays in the packet (the lanes past them repeat the last).
+    len: usize,
 }
 
 impl<const G: usize> PacketRays<G> {
-    /// Rays of the packet; lanes past `rays.len()` repeat its last ray (and with no ray
-    /// at all, every lane is zero: callers walk only packets that made a [`Frustum`]).
+    /// Rays of the packet (at most `4 · G` are taken); lanes past `rays.len()` repeat its
+    /// last ray, except for their reach (with no ray at all, every lane is zero: no
+    /// [`Frustum`] is made of it).
     pub(crate) fn new(rays: &[Ray]) -> Self {
+        let rays = &rays[..rays.len().min(4 * G)];
         let mut lanes = Self {
             origin: [[Vec4::ZERO; G]; 3],
+            direction: [[Vec4::ZERO; G]; 3],
             inv: [[Vec4::ZERO; G]; 3],
             inv_far: [[Vec4::ZERO; G]; 3],
             t_min: [Vec4::ZERO; G],
+            t_max: [Vec4::NEG_INFINITY; G],
+            valid: 0,
+            len: rays.len(),
         };
         let Some(last) = rays.last() else { return lanes };
-        for lane in 0..4 * G {
-            let r = rays.get(lane).unwrap_or(last);
-            let (g, k) = (lane / 4 % G, lane % 4);
+        let finite = Vec4::is_finite_mask;
+        // Four rays at a time, each a matrix column, turned into lanes by a transpose:
+        // writing a `Vec4`'s lanes one by one costs a stall per lane read back.
+        for g in 0..G {
+            let four = [0, 1, 2, 3].map(|k| rays.get(4 * g + k).unwrap_or(last));
+            let o = transposed(four.map(|r| r.origin.extend(0.0)));
+            let d = transposed(four.map(|r| r.direction().extend(0.0)));
+            let i = transposed(four.map(|r| r.inv_direction.extend(0.0)));
+            let [low, high, _] = transposed(four.map(|r| Vec4::new(r.t_min, r.t_max, 0.0, 0.0)));
             for a in 0..3 {
-                lanes.origin[a][g][k] = r.origin[a];
-                lanes.inv[a][g][k] = r.inv_direction[a];
-                lanes.inv_far[a][g][k] = r.inv_direction[a] * EXIT_SCALE;
+                lanes.origin[a][g] = o[a];
+                lanes.direction[a][g] = d[a];
+                lanes.inv[a][g] = i[a];
+                lanes.inv_far[a][g] = i[a] * EXIT_SCALE;
             }
-            lanes.t_min[g][k] = r.t_min;
+            let present = BVec4A::new(
+                4 * g < rays.len(),
+                4 * g + 1 < rays.len(),
+                4 * g + 2 < rays.len(),
+                4 * g + 3 < rays.len(),
+            );
+            let high = Vec4::select(present, high, Vec4::NEG_INFINITY);
+            lanes.t_min[g] = low;
+            lanes.t_max[g] = high;
+            // `Ray::is_valid` in lanes (past the last ray, `t_max = -∞` fails it).
+            let usable =
+                finite(o[0]) & finite(o[1]) & finite(o[2]) & finite(d[0]) & finite(d[1]) & finite(d[2]);
+            let zero = d[0].cmpeq(Vec4::ZERO) & d[1].cmpeq(Vec4::ZERO) & d[2].cmpeq(Vec4::ZERO);
+            let range = low.cmpge(Vec4::ZERO) & low.cmplt(high);
+            lanes.valid |= ((usable & range).bitmask() & !zero.bitmask()) << (4 * g);
         }
         lanes
+    }
+
+    /// The rays' reaches, in lanes (`-∞` past the last ray): where a walk starts.
+    #[inline(always)]
+    pub(crate) fn reach(&self) -> [Vec4; G] {
+        self.t_max
+    }
+
+    /// Whether the rays are worth walking as one packet: all valid, their directions
+    /// within `max_sine` (the sine of the angle) of the first ray's and on its side, their
+    /// origins within `max_origin_spread` of each other. A test of speed, not of
+    /// correctness: the packet walk answers exactly for any rays that make a [`Frustum`].
+    #[inline(always)]
+    pub(crate) fn coherent(&self, max_sine: f32, max_origin_spread: f32) -> bool {
+        if self.len == 0 || self.valid != (1u32 << self.len) - 1 {
+            return false;
+        }
+        let d0 = [0, 1, 2].map(|a| Vec4::splat(self.direction[a][0][0]));
+        let d0_squared = d0[0] * d0[0] + d0[1] * d0[1] + d0[2] * d0[2];
+        let spread = Vec4::splat(max_sine * max_sine);
+        let (mut low, mut high) = ([Vec4::INFINITY; 3], [Vec4::NEG_INFINITY; 3]);
+        for g in 0..G {
+            let [x, y, z] = [0, 1, 2].map(|a| self.direction[a][g]);
+            let dot = x * d0[0] + y * d0[1] + z * d0[2];
+            let cross = [y * d0[2] - z * d0[1], z * d0[0] - x * d0[2], x * d0[1] - y * d0[0]];
+            let cross_squared = cross[0] * cross[0] + cross[1] * cross[1] + cross[2] * cross[2];
+            // |d × d0|² ≤ s² |d|² |d0|²: no square root, no normalising.
+            let squared = x * x + y * y + z * z;
+            let apart = cross_squared.cmpgt(spread * squared * d0_squared) | dot.cmple(Vec4::ZERO);
+            if apart.any() {
+                return false;
+            }
+            for a in 0..3 {
+                low[a] = low[a].min(self.origin[a][g]);
+                high[a] = high[a].max(self.origin[a][g]);
+            }
+        }
+        let span = glam::Vec3::from_array([0, 1, 2].map(|a| high[a].max_element() - low[a].min_element()));
+        span.length() <= max_origin_spread
     }
 
     /// The rays (as a bitmask) that hit `b` within their `t_max`, each by the test
@@ -145,6 +240,19 @@ impl<const G: usize> PacketRays<G> {
         let near_planes = [0, 1, 2].map(|a| Vec4::splat(sides[near_side[a] & 1][a]));
         let far_planes = [0, 1, 2].map(|a| Vec4::splat(sides[(near_side[a] ^ 1) & 1][a]));
         self.hits_of(&near_planes, &far_planes, t_max).1
+    }
+
+    /// The rays (as a bitmask) whose own lane test hits lane `lane` of `n` within their
+    /// `t_max`, bit for bit as each single walk's.
+    #[inline(always)]
+    pub(crate) fn lane_hits(
+        &self,
+        near_side: &[usize; 3],
+        n: &WideNode,
+        lane: usize,
+        t_max: &[Vec4; G],
+    ) -> u32 {
+        self.lane_entries(near_side, n, lane, t_max).1
     }
 
     /// Every ray's entry distance into lane `lane` of `n` and the bitmask of the rays that
@@ -189,81 +297,38 @@ impl<const G: usize> PacketRays<G> {
     }
 }
 
-/// The rays of a packet that reach a node's leaves: per ray, the leaf lanes its own lane
-/// test hits and its entry distances into them. What a packet walk hands its owner at
-/// each node with leaves.
-pub(crate) struct LeafStep<'a> {
-    node: &'a WideNode,
-    /// Bit `r` set: ray `r` hits one of the node's leaves.
-    pub(crate) rays: u32,
-    lanes: [u32; MAX_PACKET],
-    near: [[f32; WIDTH]; MAX_PACKET],
+/// The first three rows of the matrix with `columns`: four rays' vectors (one a column)
+/// as three lanes of x, y and z.
+#[inline(always)]
+fn transposed(columns: [Vec4; 4]) -> [Vec4; 3] {
+    let t = Mat4::from_cols(columns[0], columns[1], columns[2], columns[3]).transpose();
+    [t.x_axis, t.y_axis, t.z_axis]
 }
 
-/// The most rays a packet holds (a [`LeafStep`] keeps per-ray lanes for this many): the
-/// batches hand their rays over this many at a time.
+/// The most rays a packet holds: the batches hand their rays over this many at a time.
 pub(crate) const MAX_PACKET: usize = 16;
 
-impl LeafStep<'_> {
-    /// Ray `r`'s leaves nearest first, as `(entry distance, packets, primitive count)`.
-    #[inline(always)]
-    pub(crate) fn leaves_of(&self, r: usize) -> impl Iterator<Item = (f32, Range<usize>, u32)> + '_ {
-        let r = r % MAX_PACKET;
-        let mut order = [0usize; WIDTH];
-        let k = lanes_in_order(self.lanes[r], &self.near[r], &mut order);
-        (0..k).map(move |i| {
-            let lane = order[i];
-            (self.near[r][lane], self.packets(lane), self.node.count[lane] as u32)
-        })
-    }
-
-    /// The node's leaf lanes any ray hits, nearest first (by the nearest entry of its
-    /// rays), each with the rays that hit it.
-    #[inline(always)]
-    pub(crate) fn by_lane(&self) -> impl Iterator<Item = (u32, Range<usize>, u32)> + '_ {
-        let mut rays = [0u32; WIDTH];
-        let mut nearest = [f32::INFINITY; WIDTH];
-        let mut bits = self.rays;
-        while bits != 0 {
-            let r = bits.trailing_zeros() as usize % MAX_PACKET;
-            bits &= bits - 1;
-            let mut lanes = self.lanes[r];
-            while lanes != 0 {
-                let lane = lanes.trailing_zeros() as usize % WIDTH;
-                lanes &= lanes - 1;
-                rays[lane] |= 1 << r;
-                nearest[lane] = nearest[lane].min(self.near[r][lane]);
-            }
-        }
-        let mask = (0..WIDTH).filter(|&l| rays[l] != 0).fold(0u32, |m, l| m | 1 << l);
-        let mut order = [0usize; WIDTH];
-        let k = lanes_in_order(mask, &nearest, &mut order);
-        (0..k).map(move |i| {
-            let lane = order[i];
-            (rays[lane], self.packets(lane), self.node.count[lane] as u32)
-        })
-    }
-
-    /// The packets of leaf lane `lane`.
-    #[inline(always)]
-    fn packets(&self, lane: usize) -> Range<usize> {
-        let first = (-(self.node.child[lane] as i64) - 1) as usize;
-        first..first + (self.node.count[lane] as usize).div_ceil(PACKET_LANES)
-    }
+/// The leaf in lane `lane` of `node`: its packets, and how many primitives it holds.
+#[inline(always)]
+pub(crate) fn leaf_packets(node: &WideNode, lane: usize) -> (Range<usize>, usize) {
+    let first = (-(node.child[lane] as i64) - 1) as usize;
+    let count = node.count[lane] as usize;
+    (first..first + count.div_ceil(PACKET_LANES), count)
 }
 
 impl WideBvh {
     /// The walk of a packet of `4 · G` rays (at most [`MAX_PACKET`]) and their reaches
     /// `t_max` (lowered by `leaves` as they find hits; `-∞` for a lane without a ray or a
-    /// ray that is done). At every node whose leaves some ray reaches, `leaves` gets those
-    /// rays and their leaves ([`LeafStep`]) and tests them.
+    /// ray that is done). At every node whose leaves the frustum may reach, `leaves` gets
+    /// the node and those leaf lanes, nearest first by the frustum's bound; it finds each
+    /// lane's rays ([`PacketRays::lane_hits`], just before testing the lane, so with the
+    /// reaches the lanes before it left) and tests them.
     #[inline(always)]
     pub(crate) fn traverse_packet<const G: usize>(
         &self,
         frustum: &Frustum,
-        rays: &PacketRays<G>,
         t_max: &mut [Vec4; G],
-        mut leaves: impl FnMut(&LeafStep<'_>, &mut [Vec4; G]),
+        mut leaves: impl FnMut(&WideNode, &[usize], &mut [Vec4; G]),
     ) {
         const { assert!(4 * G <= MAX_PACKET) };
         let reach =
@@ -276,25 +341,10 @@ impl WideBvh {
             let (t_near, hits) = frustum.entries(node, packet_reach);
             let leaf_lanes = hits & node.leaf_lanes;
             if leaf_lanes != 0 {
-                let mut step =
-                    LeafStep { node, rays: 0, lanes: [0; MAX_PACKET], near: [[0.0; WIDTH]; MAX_PACKET] };
-                let mut bits = leaf_lanes;
-                while bits != 0 {
-                    let lane = bits.trailing_zeros() as usize % WIDTH;
-                    bits &= bits - 1;
-                    let (entries, mut hit_rays) = rays.lane_entries(&frustum.near_side, node, lane, t_max);
-                    step.rays |= hit_rays;
-                    while hit_rays != 0 {
-                        let r = hit_rays.trailing_zeros() as usize % (4 * G);
-                        hit_rays &= hit_rays - 1;
-                        step.lanes[r] |= 1 << lane;
-                        step.near[r][lane] = entries[r / 4 % G][r % 4];
-                    }
-                }
-                if step.rays != 0 {
-                    leaves(&step, t_max);
-                    packet_reach = reach(t_max);
-                }
+                let mut order = [0usize; WIDTH];
+                let k = lanes_in_order(leaf_lanes, &t_near, &mut order);
+                leaves(node, &order[..k], t_max);
+                packet_reach = reach(t_max);
             }
             let inner = hits & !node.leaf_lanes;
             if inner != 0 {

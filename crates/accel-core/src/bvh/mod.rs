@@ -30,7 +30,7 @@ pub use stats::{BvhStats, NoStats, NodeRecorder, NodeVisit, QueryStats, Traversa
 
 pub use validate::ValidationError;
 
-pub(crate) use coherent::{Frustum, MAX_PACKET, PacketRays};
+pub(crate) use coherent::{Frustum, MAX_PACKET, PacketRays, leaf_packets};
 #[cfg(target_arch = "x86_64")]
 pub(crate) use lanes_avx::{Avx, AvxRayTest};
 pub(crate) use traverse::OverlapWalker;

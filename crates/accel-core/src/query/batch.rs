@@ -8,6 +8,7 @@
 //! Other groups are walked ray by ray. Callers that want the packet speed pass camera rays
 //! tile by tile (4 × 4 pixels), not row by row.
 
+use crate::bvh::PacketRays;
 use crate::{Aabb3, Hit, Ray, Scene, SceneHit, TriangleBlas, parallel};
 
 /// Rays walked together as one packet: a 4 × 4 tile of camera rays, as many as the packet
@@ -29,31 +30,15 @@ const MAX_SPREAD_SINE: f32 = 1.0 / 48.0;
 /// the tree's bounds.
 const MAX_ORIGIN_SPREAD: f32 = 1.0 / 64.0;
 
-/// Whether `rays` are worth walking as one packet: all valid, their directions within
-/// [`MAX_SPREAD_SINE`] of the first ray's (and on its side), their origins within
+/// Whether a packet's rays are worth walking together: all valid, their directions
+/// within [`MAX_SPREAD_SINE`] of the first ray's (and on its side), their origins within
 /// [`MAX_ORIGIN_SPREAD`] of the diagonal of `bounds`. The packet walk also needs the
-/// directions' signs to agree on each axis, which it checks itself.
-pub(crate) fn coherent(rays: &[Ray], bounds: &Aabb3) -> bool {
-    let Some(first) = rays.first() else { return false };
-    let d0 = first.direction();
-    let (mut low, mut high) = (first.origin, first.origin);
-    let spread = MAX_SPREAD_SINE * MAX_SPREAD_SINE;
-    // Last ray first: in a camera tile it is the corner opposite the first ray, so a tile
-    // too wide is ruled out at once.
-    for r in rays.iter().rev() {
-        let d = r.direction();
-        // |d × d0|² ≤ s² |d|² |d0|²: no square root, no normalising.
-        if !r.is_valid()
-            || d.dot(d0) <= 0.0
-            || d.cross(d0).length_squared() > spread * d.length_squared() * d0.length_squared()
-        {
-            return false;
-        }
-        low = low.min(r.origin);
-        high = high.max(r.origin);
-    }
+/// directions' signs to agree on each axis, which its [`Frustum`](crate::bvh::Frustum)
+/// checks.
+#[inline(always)]
+pub(crate) fn coherent<const G: usize>(rays: &PacketRays<G>, bounds: &Aabb3) -> bool {
     let diagonal = if bounds.is_valid() { bounds.extent().length() } else { 0.0 };
-    (high - low).length() <= MAX_ORIGIN_SPREAD * diagonal
+    rays.coherent(MAX_SPREAD_SINE, MAX_ORIGIN_SPREAD * diagonal)
 }
 
 impl TriangleBlas {
@@ -139,6 +124,7 @@ mod tests {
     /// scattered origins, or invalid are not.
     #[test]
     fn camera_tiles_are_coherent_and_scattered_rays_are_not() {
+        let coherent = |rays: &[Ray], bounds: &Aabb3| super::coherent(&PacketRays::<4>::new(rays), bounds);
         let bounds = Aabb3::new(Vec3::splat(-10.0), Vec3::splat(10.0));
         let forward = Vec3::new(0.3, -0.2, -1.0).normalize();
         assert!(coherent(&tile(Vec3::new(0.0, 5.0, 30.0), forward, 0.001), &bounds));
@@ -155,5 +141,14 @@ mod tests {
         invalid[0].t_max = -1.0;
         assert!(!coherent(&invalid, &bounds));
         assert!(!coherent(&[], &bounds));
+        // A part tile: the lanes past its rays repeat the last, and change nothing.
+        let part = tile(Vec3::new(0.0, 5.0, 30.0), forward, 0.004);
+        assert!(coherent(&part[..5], &bounds));
+        let mut wide_part = part[..5].to_vec();
+        wide_part[4] = Ray::new(Vec3::new(0.0, 5.0, 30.0), forward + Vec3::new(0.05, 0.0, 0.0));
+        assert!(!coherent(&wide_part, &bounds));
+        let mut nan = part.clone();
+        nan[9] = Ray::new(Vec3::new(0.0, 5.0, 30.0), Vec3::new(f32::NAN, 0.0, -1.0));
+        assert!(!coherent(&nan, &bounds));
     }
 }

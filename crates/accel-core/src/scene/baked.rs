@@ -60,6 +60,14 @@ impl Merged {
     /// The instance a merged triangle id belongs to, and the triangle's id in its mesh.
     #[inline]
     pub(crate) fn locate(&self, merged: u32) -> (InstanceId, u32) {
+        let (k, triangle) = self.locate_index(merged);
+        (self.instances[k], triangle)
+    }
+
+    /// [`Self::locate`] as the index `k` of the baked instance (into `instances`,
+    /// `meshes` and `transforms`) and the triangle's id in its mesh.
+    #[inline]
+    fn locate_index(&self, merged: u32) -> (usize, u32) {
         // The last start at or below `merged`, among the instances of its bucket and the
         // next (the instance a bucket begins in, through the one the next begins in).
         let b = (merged / BUCKET) as usize;
@@ -68,7 +76,7 @@ impl Merged {
         let among = self.starts.get(low..high.min(self.instances.len())).unwrap_or_default();
         let k = (low + among.partition_point(|&s| s <= merged)).saturating_sub(1);
         let k = k.min(self.instances.len().saturating_sub(1));
-        (self.instances[k], merged.saturating_sub(self.starts[k]))
+        (k, merged.saturating_sub(self.starts[k]))
     }
 
     /// Whether this is the merge of `baked` as `instances` place them now: the same
@@ -84,10 +92,10 @@ impl Merged {
 
     /// A hit on the merged BLAS as the user's: instance, mesh and input triangle.
     #[inline(always)]
-    pub(crate) fn scene_hit(&self, hit: Hit, instances: &[Instance]) -> SceneHit {
-        let (instance, triangle) = self.locate(hit.triangle);
-        let mesh = instances[instance.index()].mesh;
-        SceneHit { instance, mesh, hit: Hit { triangle, ..hit } }
+    pub(crate) fn scene_hit(&self, hit: Hit) -> SceneHit {
+        // The mesh as merged: the merge is dropped once an instance places another.
+        let (k, triangle) = self.locate_index(hit.triangle);
+        SceneHit { instance: self.instances[k], mesh: self.meshes[k], hit: Hit { triangle, ..hit } }
     }
 
     /// Baked instances.
@@ -101,7 +109,7 @@ pub(crate) enum RayTarget<'a> {
     /// An instance, walked in its object space.
     Instance { id: InstanceId, instance: &'a Instance, mesh: &'a TriangleBlas },
     /// The merged BLAS, walked in world space.
-    Merged { merged: &'a Merged, instances: &'a [Instance] },
+    Merged { merged: &'a Merged },
 }
 
 impl RayTarget<'_> {
@@ -110,7 +118,7 @@ impl RayTarget<'_> {
     pub(crate) fn world_bounds(&self) -> &Aabb3 {
         match self {
             RayTarget::Instance { instance, .. } => &instance.world_bounds,
-            RayTarget::Merged { merged, .. } => &merged.bounds,
+            RayTarget::Merged { merged } => &merged.bounds,
         }
     }
 
@@ -119,7 +127,7 @@ impl RayTarget<'_> {
     pub(crate) fn blas(&self) -> &TriangleBlas {
         match self {
             RayTarget::Instance { mesh, .. } => mesh,
-            RayTarget::Merged { merged, .. } => &merged.blas,
+            RayTarget::Merged { merged } => &merged.blas,
         }
     }
 
@@ -129,14 +137,18 @@ impl RayTarget<'_> {
         self.object_ray(ray).unwrap_or(*ray)
     }
 
+    /// Whether the BLAS's space is not the world's: its rays are carried into it.
+    #[inline(always)]
+    pub(crate) fn moves_rays(&self) -> bool {
+        matches!(self, RayTarget::Instance { instance, .. } if instance.object_from_world != Affine3A::IDENTITY)
+    }
+
     /// The world ray `ray` carried into the BLAS's space, or `None` where that space is the
     /// world (the merged BLAS, an instance placed with the identity).
     #[inline(always)]
     pub(crate) fn object_ray(&self, ray: &Ray) -> Option<Ray> {
         match self {
-            RayTarget::Instance { instance, .. } if instance.object_from_world != Affine3A::IDENTITY => {
-                Some(instance.object_ray(ray))
-            }
+            RayTarget::Instance { instance, .. } if self.moves_rays() => Some(instance.object_ray(ray)),
             _ => None,
         }
     }
@@ -155,7 +167,7 @@ impl RayTarget<'_> {
     pub(crate) fn scene_hit(&self, hit: Hit) -> SceneHit {
         match self {
             RayTarget::Instance { id, instance, .. } => SceneHit { instance: *id, mesh: instance.mesh, hit },
-            RayTarget::Merged { merged, instances } => merged.scene_hit(hit, instances),
+            RayTarget::Merged { merged } => merged.scene_hit(hit),
         }
     }
 }
@@ -184,8 +196,7 @@ impl Scene {
     #[inline(always)]
     pub(crate) fn lone_target<'a>(&'a self, view: Option<&'a RayView>) -> Option<RayTarget<'a>> {
         match view {
-            Some(v) => (v.entities.len() == 1)
-                .then_some(RayTarget::Merged { merged: &v.merged, instances: &self.instances }),
+            Some(v) => (v.entities.len() == 1).then_some(RayTarget::Merged { merged: &v.merged }),
             None => match self.instances.as_slice() {
                 [only] if only.world_bounds.is_valid() => Some(RayTarget::Instance {
                     id: InstanceId(0),
@@ -204,7 +215,7 @@ impl Scene {
             None => entity,
             Some(v) => match v.entities.get(entity as usize) {
                 Some(&id) if id != MERGED => id,
-                _ => return RayTarget::Merged { merged: &v.merged, instances: &self.instances },
+                _ => return RayTarget::Merged { merged: &v.merged },
             },
         };
         let instance = &self.instances[id as usize];

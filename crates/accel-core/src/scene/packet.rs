@@ -8,13 +8,12 @@ use crate::Hit;
 use crate::Ray;
 #[cfg(target_arch = "x86_64")]
 use crate::bvh::Avx;
-use crate::bvh::{Frustum, PacketRays};
+use crate::bvh::{Frustum, PacketRays, leaf_packets};
 use crate::packet::{LeafTest, PacketRay, WatertightPacketRay};
 #[cfg(target_arch = "x86_64")]
 use crate::packet_avx::{PacketRay8, WatertightPacketRay8};
 use crate::query::{PACKET_RAYS, coherent};
 use crate::triangle::Intersector;
-use glam::Vec4;
 
 impl Scene {
     /// `hits[i] = self.closest_hit(&rays[i])` (or with `ANY`, `any_hit`) for a group of
@@ -26,19 +25,24 @@ impl Scene {
         let (rays, hits) = (&rays[..n], &mut hits[..n]);
         hits.fill(None);
         if let Some(target) = self.lone_target(self.ray_view(false)) {
-            // The rays in the BLAS's space (an affine map keeps them coherent).
-            let mut local = [rays[0]; PACKET_RAYS];
-            for (l, r) in local.iter_mut().zip(rays) {
-                *l = target.local_ray(r);
-            }
             let mut found = [None; PACKET_RAYS];
-            target.blas().packet::<ANY>(&local[..n], &mut found[..n]);
+            if target.moves_rays() {
+                // The rays in the BLAS's space (an affine map keeps them coherent).
+                let mut local = [rays[0]; PACKET_RAYS];
+                for (l, r) in local.iter_mut().zip(rays) {
+                    *l = target.local_ray(r);
+                }
+                target.blas().packet::<ANY>(&local[..n], &mut found[..n]);
+            } else {
+                target.blas().packet::<ANY>(rays, &mut found[..n]);
+            }
             for (hit, found) in hits.iter_mut().zip(found) {
                 *hit = found.map(|f| target.scene_hit(f));
             }
             return;
         }
-        let frustum = if coherent(rays, &self.bounds()) { Frustum::new(rays) } else { None };
+        let lanes = PacketRays::new(rays);
+        let frustum = if coherent(&lanes, &self.bounds()) { Frustum::of(&lanes) } else { None };
         let Some(frustum) = frustum else {
             for (r, h) in rays.iter().zip(hits) {
                 *h = if ANY { self.any_hit(r) } else { self.closest_hit(r) };
@@ -55,17 +59,21 @@ impl Scene {
             return unsafe {
                 match intersector {
                     Intersector::MollerTrumbore => {
-                        self.packet_avx::<ANY, PacketRay8>(avx, &frustum, rays, hits)
+                        self.packet_avx::<ANY, PacketRay8>(avx, &frustum, rays, &lanes, hits)
                     }
                     Intersector::Watertight => {
-                        self.packet_avx::<ANY, WatertightPacketRay8>(avx, &frustum, rays, hits)
+                        self.packet_avx::<ANY, WatertightPacketRay8>(avx, &frustum, rays, &lanes, hits)
                     }
                 }
             };
         }
         match intersector {
-            Intersector::MollerTrumbore => self.packet_with::<ANY, PacketRay>((), &frustum, rays, hits),
-            Intersector::Watertight => self.packet_with::<ANY, WatertightPacketRay>((), &frustum, rays, hits),
+            Intersector::MollerTrumbore => {
+                self.packet_with::<ANY, PacketRay>((), &frustum, rays, &lanes, hits)
+            }
+            Intersector::Watertight => {
+                self.packet_with::<ANY, WatertightPacketRay>((), &frustum, rays, &lanes, hits)
+            }
         }
     }
 
@@ -77,9 +85,10 @@ impl Scene {
         avx: Avx,
         frustum: &Frustum,
         rays: &[Ray],
+        lanes: &PacketRays<{ PACKET_RAYS / 4 }>,
         hits: &mut [Option<SceneHit>],
     ) {
-        self.packet_with::<ANY, P>(avx, frustum, rays, hits);
+        self.packet_with::<ANY, P>(avx, frustum, rays, lanes, hits);
     }
 
     /// The packet walk with leaf test `P` in the BLASes.
@@ -89,24 +98,22 @@ impl Scene {
         proof: P::Proof,
         frustum: &Frustum,
         rays: &[Ray],
+        packet_rays: &PacketRays<{ PACKET_RAYS / 4 }>,
         hits: &mut [Option<SceneHit>],
     ) {
-        let packet_rays = PacketRays::<{ PACKET_RAYS / 4 }>::new(rays);
-        let mut reach = [Vec4::NEG_INFINITY; PACKET_RAYS / 4];
-        for (i, r) in rays.iter().enumerate() {
-            reach[i / 4][i % 4] = r.t_max;
-        }
+        let mut reach = packet_rays.reach();
         let view = self.ray_view(false);
         let (tlas, tlas_wide) = self.ray_tlas(view);
         let ids = tlas.bvh().indices();
         tlas_wide.traverse_packet(
             frustum,
-            &packet_rays,
             &mut reach,
             #[inline(always)]
-            |step, reach| {
-                for (lane_rays, packets, count) in step.by_lane() {
-                    for slot in tlas_wide.leaf_slots(packets.start, count as usize) {
+            |node, lanes, reach| {
+                for &lane in lanes {
+                    let lane_rays = packet_rays.lane_hits(frustum.near_side(), node, lane, reach);
+                    let (packets, count) = leaf_packets(node, lane);
+                    for slot in tlas_wide.leaf_slots(packets.start, count) {
                         let target = self.ray_target(view, ids[slot]);
                         // The rays that reach the target's world box, in the BLAS's space.
                         let mut local = [rays[0]; PACKET_RAYS];
