@@ -7,7 +7,7 @@ use crate::bvh::{
     RAY_LEAF_GATHER, TraversalStats, WideBvh, WideRayTest, leaf_packets,
 };
 use crate::file::Slab;
-use crate::packet::{LeafTest, PacketRay, TrianglePacket, WatertightPacketRay};
+use crate::packet::{Leaf, LeafTest, PacketRay, TrianglePacket, WatertightPacketRay};
 #[cfg(target_arch = "x86_64")]
 use crate::packet_avx::{PacketRay8, WatertightPacketRay8};
 
@@ -729,7 +729,8 @@ impl TriangleBlas {
         for (i, t) in t_max.iter().enumerate() {
             reach[i / 4][i % 4] = reach[i / 4][i % 4].min(*t);
         }
-        let mut found: [Option<(TriangleHit, FoundAt)>; PACKET_RAYS] = [None; PACKET_RAYS];
+        // Per ray, its hit and where: the packet's index and its lane.
+        let mut found: [Option<(TriangleHit, usize, usize)>; PACKET_RAYS] = [None; PACKET_RAYS];
         self.wide.traverse_packet(
             frustum,
             &mut reach,
@@ -737,16 +738,23 @@ impl TriangleBlas {
             |node, lanes, reach| {
                 for &lane in lanes {
                     let mut bits = packet_rays.lane_hits(frustum.near_side(), node, lane, reach);
-                    let (packets, _) = leaf_packets(node, lane);
+                    if bits == 0 {
+                        continue;
+                    }
+                    let (packets, count) = leaf_packets(node, lane);
                     let first = packets.start;
                     let Some(leaf) = self.packets.get(packets) else { continue };
+                    let whole = Leaf { packets: leaf, first, count };
+                    if P::leaf_of_rays::<ANY>(proof, packet_rays, bits, whole, reach, &mut found) {
+                        continue;
+                    }
                     while bits != 0 {
                         let r = bits.trailing_zeros() as usize % PACKET_RAYS;
                         bits &= bits - 1;
                         let t = &mut reach[r / 4][r % 4];
                         let test = prepared[r].get_or_insert_with(|| P::new(&rays[r.min(n - 1)], proof));
                         if let Some((hit, at, lane)) = test.leaf::<ANY, NoStats>(leaf, t, &mut NoStats) {
-                            found[r] = Some((hit, FoundAt { packet: first + at, lane }));
+                            found[r] = Some((hit, first + at, lane));
                             if ANY {
                                 *t = f32::NEG_INFINITY;
                             }
@@ -756,8 +764,8 @@ impl TriangleBlas {
             },
         );
         for ((f, t), hit) in found.into_iter().zip(t_max.iter_mut()).zip(hits.iter_mut()) {
-            if let Some(f) = f {
-                let found = self.hit_at(f);
+            if let Some((h, packet, lane)) = f {
+                let found = self.hit_at((h, FoundAt { packet, lane }));
                 *t = found.t;
                 *hit = Some(found);
             }

@@ -8,7 +8,7 @@
 //! the same `f32` values — so the packet test answers bit for bit like the scalar one,
 //! and swapping one for the other changes no hit.
 
-use crate::bvh::TraversalStats;
+use crate::bvh::{MAX_PACKET, PacketRays, TraversalStats};
 use crate::triangle::{Intersector, Triangle, TriangleHit, WatertightRay};
 use crate::{Aabb3, Ray};
 use glam::{BVec4A, Vec4};
@@ -27,6 +27,15 @@ pub(crate) struct TrianglePacket {
     pub(crate) v0: [Vec4; 3],
     pub(crate) v1: [Vec4; 3],
     pub(crate) v2: [Vec4; 3],
+}
+
+/// A leaf as the packet walk tests it: its packets, the index of the first, and how many
+/// triangles it holds (the slots after them are padding).
+#[derive(Clone, Copy)]
+pub(crate) struct Leaf<'a> {
+    pub(crate) packets: &'a [TrianglePacket],
+    pub(crate) first: usize,
+    pub(crate) count: usize,
 }
 
 /// A ray prepared for testing a leaf's packets.
@@ -48,6 +57,24 @@ pub(crate) trait LeafTest {
         t_max: &mut f32,
         stats: &mut S,
     ) -> Option<(TriangleHit, usize, usize)>;
+
+    /// The rays of a packet (`rays`, bits of `lanes`) against one leaf at once, rays in
+    /// SIMD lanes and the leaf's triangles one after the other: each ray that its own
+    /// [`LeafTest::leaf`] would give a hit below its reach in `reach` gets that hit, bit
+    /// for bit, in `found` (with its packet's index and its lane), and `reach` lowered to
+    /// it (to `-∞` with `ANY`). Returns `false`, doing nothing, where this test has no such form or the
+    /// rays are too few for it to gain: the walk then tests the rays one by one.
+    #[inline(always)]
+    fn leaf_of_rays<const ANY: bool>(
+        _proof: Self::Proof,
+        _lanes: &PacketRays<{ MAX_PACKET / 4 }>,
+        _rays: u32,
+        _leaf: Leaf<'_>,
+        _reach: &mut [Vec4; MAX_PACKET / 4],
+        _found: &mut [Option<(TriangleHit, usize, usize)>; MAX_PACKET],
+    ) -> bool {
+        false
+    }
 }
 
 impl LeafTest for PacketRay {

@@ -10,8 +10,8 @@
 #![allow(unsafe_code)]
 
 use crate::Ray;
-use crate::bvh::{Avx, TraversalStats};
-use crate::packet::{LeafTest, PacketRay, TrianglePacket, WatertightPacketRay};
+use crate::bvh::{Avx, MAX_PACKET, PacketRays, TraversalStats};
+use crate::packet::{Leaf, LeafTest, PacketRay, TrianglePacket, WatertightPacketRay};
 use crate::triangle::{Intersector, Triangle, TriangleHit, WatertightRay};
 use std::arch::x86_64::{
     __m128, __m256, _CMP_EQ_OQ, _CMP_GE_OQ, _CMP_GT_OQ, _CMP_LE_OQ, _CMP_LT_OQ, _CMP_NEQ_UQ, _mm256_add_ps,
@@ -80,6 +80,31 @@ impl LeafTest for PacketRay8 {
         let pair =
             |a: &TrianglePacket, b: &TrianglePacket, t_max: f32| unsafe { test_pair(self, a, b, t_max) };
         leaf_by_pairs::<ANY, S, _>(packets, t_max, stats, pair, &self.four)
+    }
+
+    #[inline(always)]
+    fn leaf_of_rays<const ANY: bool>(
+        _avx: Avx,
+        lanes: &PacketRays<{ MAX_PACKET / 4 }>,
+        rays: u32,
+        leaf: Leaf<'_>,
+        reach: &mut [glam::Vec4; MAX_PACKET / 4],
+        found: &mut [Option<(TriangleHit, usize, usize)>; MAX_PACKET],
+    ) -> bool {
+        let count = leaf.count;
+        // Tests either way: a triangle per group of eight rays with one, or a pair of
+        // packets per ray (each ray also prepares its splat). Rays in lanes win where a
+        // leaf is reached by many of the packet's rays, as primary rays reach large
+        // triangles; few rays on a leaf of many triangles are cheaper one by one.
+        let octets = (0..MAX_PACKET / 8).filter(|o| (rays >> (8 * o)) & 0xff != 0).count();
+        let by_lanes = count * octets * 4;
+        let by_rays = rays.count_ones() as usize * count.div_ceil(8) * 5;
+        if by_lanes > by_rays {
+            return false;
+        }
+        // SAFETY: an `Avx` exists only where `is_x86_feature_detected!("avx")` said yes.
+        unsafe { leaf_of_rays::<ANY>(lanes, rays, leaf, reach, found) };
+        true
     }
 }
 
@@ -269,21 +294,41 @@ fn test_pair(r: &PacketRay8, a: &TrianglePacket, b: &TrianglePacket, t_max: f32)
     let join = |lo: glam::Vec4, hi: glam::Vec4| {
         _mm256_set_m128(bytemuck::cast::<_, __m128>(hi), bytemuck::cast::<_, __m128>(lo))
     };
-    let [dx, dy, dz] = r.direction;
+    let corners = |pa: &[glam::Vec4; 3], pb: &[glam::Vec4; 3]| [0, 1, 2].map(|k| join(pa[k], pb[k]));
+    let triangles = [corners(&a.v0, &b.v0), corners(&a.v1, &b.v1), corners(&a.v2, &b.v2)];
+    moller_trumbore8(&r.origin, &r.direction, r.t_min, &triangles, _mm256_set1_ps(t_max))
+}
+
+/// Möller–Trumbore on eight lanes, each a ray (`origin`, `direction`, `t_min` to
+/// `t_max`) and a triangle (`corners`: per corner, per axis), with the portable test's
+/// operations in its order (so the same bits): eight triangles against one ray splatted
+/// across the lanes (a leaf's packets two at a time), or one triangle splatted against
+/// eight rays (a packet's rays).
+#[target_feature(enable = "avx")]
+#[inline]
+fn moller_trumbore8(
+    origin: &[__m256; 3],
+    direction: &[__m256; 3],
+    t_min: __m256,
+    corners: &[[__m256; 3]; 3],
+    t_max: __m256,
+) -> PairHits {
+    let [dx, dy, dz] = *direction;
     let (add, sub, mul) = (_mm256_add_ps, _mm256_sub_ps, _mm256_mul_ps);
-    let [v0x, v0y, v0z] = [0, 1, 2].map(|k| join(a.v0[k], b.v0[k]));
+    let [v0, v1, v2] = corners;
+    let [v0x, v0y, v0z] = *v0;
     // The edges as the scalar test computes them: `v1 - v0`, `v2 - v0`.
-    let [e1x, e1y, e1z] = [0, 1, 2].map(|k| sub(join(a.v1[k], b.v1[k]), join(a.v0[k], b.v0[k])));
-    let [e2x, e2y, e2z] = [0, 1, 2].map(|k| sub(join(a.v2[k], b.v2[k]), join(a.v0[k], b.v0[k])));
+    let [e1x, e1y, e1z] = [0, 1, 2].map(|k| sub(v1[k], v0[k]));
+    let [e2x, e2y, e2z] = [0, 1, 2].map(|k| sub(v2[k], v0[k]));
     let px = sub(mul(dy, e2z), mul(e2y, dz));
     let py = sub(mul(dz, e2x), mul(e2z, dx));
     let pz = sub(mul(dx, e2y), mul(e2x, dy));
     let det = add(add(mul(e1x, px), mul(e1y, py)), mul(e1z, pz));
     let one = _mm256_set1_ps(1.0);
     let inv_det = _mm256_div_ps(one, det);
-    let sx = sub(r.origin[0], v0x);
-    let sy = sub(r.origin[1], v0y);
-    let sz = sub(r.origin[2], v0z);
+    let sx = sub(origin[0], v0x);
+    let sy = sub(origin[1], v0y);
+    let sz = sub(origin[2], v0z);
     let u = mul(add(add(mul(sx, px), mul(sy, py)), mul(sz, pz)), inv_det);
     let qx = sub(mul(sy, e1z), mul(e1y, sz));
     let qy = sub(mul(sz, e1x), mul(e1z, sx));
@@ -300,12 +345,65 @@ fn test_pair(r: &PacketRay8, a: &TrianglePacket, b: &TrianglePacket, t_max: f32)
         _mm256_and_ps(_mm256_cmp_ps::<_CMP_GE_OQ>(u, zero), _mm256_cmp_ps::<_CMP_LE_OQ>(u, one)),
         _mm256_and_ps(_mm256_cmp_ps::<_CMP_GE_OQ>(v, zero), _mm256_cmp_ps::<_CMP_LE_OQ>(add(u, v), one)),
     );
-    let in_range = _mm256_and_ps(
-        _mm256_cmp_ps::<_CMP_GE_OQ>(t, r.t_min),
-        _mm256_cmp_ps::<_CMP_LT_OQ>(t, _mm256_set1_ps(t_max)),
-    );
+    let in_range =
+        _mm256_and_ps(_mm256_cmp_ps::<_CMP_GE_OQ>(t, t_min), _mm256_cmp_ps::<_CMP_LT_OQ>(t, t_max));
     let mask = _mm256_movemask_ps(_mm256_and_ps(_mm256_and_ps(usable, inside), in_range)) as u32;
     PairHits { mask, t: bytemuck::cast(t), u: bytemuck::cast(u), v: bytemuck::cast(v) }
+}
+
+/// [`LeafTest::leaf_of_rays`] for Möller–Trumbore: the packet's rays eight to a test
+/// (two groups of four joined), each triangle splatted across the lanes. A ray takes a
+/// triangle's hit only below what it has (strictly), so of equal distances it keeps the
+/// first in leaf order — what its own leaf test keeps.
+#[target_feature(enable = "avx")]
+#[inline]
+fn leaf_of_rays<const ANY: bool>(
+    lanes: &PacketRays<{ MAX_PACKET / 4 }>,
+    rays: u32,
+    leaf: Leaf<'_>,
+    reach: &mut [glam::Vec4; MAX_PACKET / 4],
+    found: &mut [Option<(TriangleHit, usize, usize)>; MAX_PACKET],
+) {
+    let join = |lo: glam::Vec4, hi: glam::Vec4| {
+        _mm256_set_m128(bytemuck::cast::<_, __m128>(hi), bytemuck::cast::<_, __m128>(lo))
+    };
+    let Leaf { packets, first, count } = leaf;
+    let count = count.min(packets.len() * 4);
+    for octet in 0..MAX_PACKET / 8 {
+        let active = (rays >> (8 * octet)) & 0xff;
+        if active == 0 {
+            continue;
+        }
+        let (lo, hi) = (2 * octet, 2 * octet + 1);
+        let origin = lanes.origins().map(|axis| join(axis[lo], axis[hi]));
+        let direction = lanes.directions().map(|axis| join(axis[lo], axis[hi]));
+        let t_min = join(lanes.t_mins()[lo], lanes.t_mins()[hi]);
+        // Rays outside `rays` reach nothing here: their lane test missed the leaf.
+        let mut t_max = [f32::NEG_INFINITY; 8];
+        for (i, t) in t_max.iter_mut().enumerate() {
+            if active >> i & 1 == 1 {
+                *t = reach[(lo + i / 4) % (MAX_PACKET / 4)][i % 4];
+            }
+        }
+        for slot in 0..count {
+            let (packet, lane) = (&packets[slot / 4], slot % 4);
+            let splat = |corner: &[glam::Vec4; 3]| corner.map(|axis| _mm256_set1_ps(axis[lane]));
+            let corners = [splat(&packet.v0), splat(&packet.v1), splat(&packet.v2)];
+            let hits = moller_trumbore8(&origin, &direction, t_min, &corners, bytemuck::cast(t_max));
+            let mut bits = hits.mask;
+            while bits != 0 {
+                let i = bits.trailing_zeros() as usize % 8;
+                bits &= bits - 1;
+                found[(8 * octet + i) % MAX_PACKET] = Some((hits.lane(i), first + slot / 4, lane));
+                t_max[i] = if ANY { f32::NEG_INFINITY } else { hits.t[i] };
+            }
+        }
+        for (i, t) in t_max.iter().enumerate() {
+            if active >> i & 1 == 1 {
+                reach[(lo + i / 4) % (MAX_PACKET / 4)][i % 4] = *t;
+            }
+        }
+    }
 }
 
 #[cfg(test)]
@@ -368,6 +466,97 @@ mod tests {
             hits += want.is_some() as usize;
         }
         assert!(hits > 5_000, "{hits} hits: too few to mean anything");
+    }
+
+    /// A packet's rays in lanes against leaves of one or two packets (empty lanes, copies
+    /// of one triangle so that distances tie, a leaf counting fewer triangles than its
+    /// lanes), some rays left out, reaches of their own: every ray in the test gets what
+    /// its own leaf test gets — hit, packet, lane and reach, bit for bit — and every other
+    /// ray is left as it was, for closest and any hits.
+    #[test]
+    fn rays_in_lanes_answer_like_each_ray_alone() {
+        let Some(avx) = Avx::detect() else {
+            eprintln!("skipped: this CPU has no AVX");
+            return;
+        };
+        let mut rng = crate::generate::SplitMix64::new(29);
+        let v = |rng: &mut crate::generate::SplitMix64| {
+            Vec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0))
+        };
+        let bits = |h: Option<(TriangleHit, usize, usize)>| {
+            h.map(|(h, at, lane)| (h.t.to_bits(), h.u.to_bits(), h.v.to_bits(), at, lane))
+        };
+        let mut hits = 0;
+        for case in 0..5_000 {
+            let packet_count = 1 + case % 2;
+            let tris: Vec<Triangle> =
+                (0..4 * packet_count).map(|_| Triangle::new(v(&mut rng), v(&mut rng), v(&mut rng))).collect();
+            let count = 4 * packet_count - (case / 2 % 3);
+            let slot = |i: usize| (i % 7 != 6).then(|| if i % 3 == 2 { &tris[0] } else { &tris[i] });
+            let packets_of = |upto: usize| -> Vec<TrianglePacket> {
+                (0..packet_count)
+                    .map(|p| {
+                        TrianglePacket::new(
+                            [0, 1, 2, 3].map(|k| slot(4 * p + k).filter(|_| 4 * p + k < upto)),
+                        )
+                    })
+                    .collect()
+            };
+            // The leaf as stored, and as each ray's own test sees it: the slots past
+            // `count` hold nothing.
+            let (packets, own) = (packets_of(4 * packet_count), packets_of(count));
+            let origin = v(&mut rng) * 3.0;
+            let rays: Vec<Ray> = (0..MAX_PACKET)
+                .map(|_| {
+                    let target = &tris[(rng.next_u64() % tris.len() as u64) as usize];
+                    let aim = (target.v0 + target.v1 + target.v2) / 3.0 + v(&mut rng) * 0.2;
+                    Ray::with_range(origin, aim - origin, rng.range(0.0, 0.1), 1.0 + rng.range(0.0, 2.0))
+                })
+                .collect();
+            let lanes = PacketRays::<{ MAX_PACKET / 4 }>::new(&rays);
+            let chosen = (rng.next_u64() as u32) | 1;
+            let start: Vec<f32> = rays.iter().map(|r| r.t_max * rng.range(0.5, 1.5)).collect();
+            for any in [false, true] {
+                let mut reach = [glam::Vec4::ZERO; MAX_PACKET / 4];
+                for (i, t) in start.iter().enumerate() {
+                    reach[i / 4][i % 4] = *t;
+                }
+                let mut found = [None; MAX_PACKET];
+                // SAFETY: `avx` proves that this CPU runs AVX.
+                unsafe {
+                    let leaf = Leaf { packets: &packets, first: 7, count };
+                    if any {
+                        leaf_of_rays::<true>(&lanes, chosen, leaf, &mut reach, &mut found)
+                    } else {
+                        leaf_of_rays::<false>(&lanes, chosen, leaf, &mut reach, &mut found)
+                    }
+                };
+                for (r, ray) in rays.iter().enumerate() {
+                    let got_t = reach[r / 4][r % 4];
+                    if chosen >> r & 1 == 0 {
+                        assert_eq!(
+                            (found[r], got_t.to_bits()),
+                            (None, start[r].to_bits()),
+                            "ray {r} left out"
+                        );
+                        continue;
+                    }
+                    let mut want_t = start[r];
+                    let eight = PacketRay8::new(ray, avx);
+                    let want = if any {
+                        eight.leaf::<true, _>(&own, &mut want_t, &mut NoStats)
+                    } else {
+                        eight.leaf::<false, _>(&own, &mut want_t, &mut NoStats)
+                    };
+                    let want = want.map(|(h, at, lane)| (h, 7 + at, lane));
+                    assert_eq!(bits(found[r]), bits(want), "ray {r} (any {any}): {ray:?}");
+                    let want_reach = if any && want.is_some() { f32::NEG_INFINITY } else { want_t };
+                    assert_eq!(got_t.to_bits(), want_reach.to_bits(), "ray {r} reach");
+                    hits += want.is_some() as usize;
+                }
+            }
+        }
+        assert!(hits > 20_000, "{hits} hits: too few to mean anything");
     }
 
     /// The watertight pairs against the four-lane watertight test, as above, with corners

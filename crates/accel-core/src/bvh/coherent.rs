@@ -193,6 +193,24 @@ impl<const G: usize> PacketRays<G> {
         lanes
     }
 
+    /// Per axis, the rays' origins in lanes.
+    #[inline(always)]
+    pub(crate) fn origins(&self) -> &[[Vec4; G]; 3] {
+        &self.origin
+    }
+
+    /// Per axis, the rays' directions in lanes.
+    #[inline(always)]
+    pub(crate) fn directions(&self) -> &[[Vec4; G]; 3] {
+        &self.direction
+    }
+
+    /// The rays' `t_min` in lanes.
+    #[inline(always)]
+    pub(crate) fn t_mins(&self) -> &[Vec4; G] {
+        &self.t_min
+    }
+
     /// The rays' reaches, in lanes (`-∞` past the last ray): where a walk starts.
     #[inline(always)]
     pub(crate) fn reach(&self) -> [Vec4; G] {
