@@ -22,6 +22,7 @@ use crate::triangle::{Intersector, Triangle, TriangleHit};
 use crate::update::UpdateError;
 use crate::{Aabb3, Affine3A, Ray, Shape};
 use glam::Vec3;
+use std::sync::OnceLock;
 
 /// What a slot holds once its triangle has become unusable in a refit: NaN corners make
 /// every test reject it (NaN bounds overlap nothing, NaN determinants are refused). It is
@@ -71,7 +72,7 @@ pub struct Hit {
 /// assert_eq!(blas.iter(corner).collect::<Vec<u32>>(), [0]);
 /// # Ok::<(), accel_core::BuildError>(())
 /// ```
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug)]
 pub struct TriangleBlas {
     bvh: Bvh,
     /// The 8-wide view of `bvh` that ray queries walk (derived, refitted with it).
@@ -83,9 +84,22 @@ pub struct TriangleBlas {
     /// index in `bvh`.
     packets: Slab<TrianglePacket>,
     /// Per input id, the slot of its triangle (`NO_SOURCE` for an excluded one): how
-    /// [`TriangleBlas::triangle`] answers in the user's order.
-    slot_of: Slab<u32>,
+    /// [`TriangleBlas::triangle`] answers in the user's order. Made from the tree's
+    /// indices by the first call that needs it, not by the build or the load: rays and
+    /// shape queries never read it, so a BLAS that is only traced does not hold it.
+    slot_of: OnceLock<Box<[u32]>>,
     intersector: Intersector,
+}
+
+/// Two BLASes are equal when they hold the same tree, wide view, triangles and test;
+/// whether either has made its id map yet does not count (it is the tree's inverse).
+impl PartialEq for TriangleBlas {
+    fn eq(&self, other: &Self) -> bool {
+        self.bvh == other.bvh
+            && self.wide == other.wide
+            && self.packets == other.packets
+            && self.intersector == other.intersector
+    }
 }
 
 impl crate::query::iter_sealed::Sealed for TriangleBlas {}
@@ -116,30 +130,19 @@ impl TriangleBlas {
         bvh.align_leaves(PACKET_LANES);
         // Gathers that are pure functions of their index run on rayon's threads where
         // available (see `parallel`), and independent steps side by side.
-        let ((wide, packets), slot_of) = parallel::join(
+        let (wide, packets) = parallel::join(
+            || WideBvh::from_aligned_bvh(&bvh),
             || {
-                parallel::join(
-                    || WideBvh::from_aligned_bvh(&bvh),
-                    || {
-                        parallel::map(packet_ids(&bvh), |ids| {
-                            TrianglePacket::new(ids.map(|id| triangles.get(id as usize)))
-                        })
-                    },
-                )
-            },
-            || {
-                let mut slot_of = vec![NO_SOURCE; bvh.input_count()];
-                for (slot, &id) in bvh.indices().iter().enumerate().filter(|(_, id)| **id != NO_SOURCE) {
-                    slot_of[id as usize] = slot as u32;
-                }
-                slot_of
+                parallel::map(packet_ids(&bvh), |ids| {
+                    TrianglePacket::new(ids.map(|id| triangles.get(id as usize)))
+                })
             },
         );
         Ok(Self {
             bvh,
             wide,
             packets: packets.into(),
-            slot_of: slot_of.into(),
+            slot_of: OnceLock::new(),
             intersector: Intersector::default(),
         })
     }
@@ -227,7 +230,7 @@ impl TriangleBlas {
     /// geometric normal is `blas.triangle(hit.triangle)?.normal()`.
     #[inline]
     pub fn triangle(&self, id: u32) -> Option<Triangle> {
-        let slot = *self.slot_of.get(id as usize)?;
+        let slot = *self.slot_of().get(id as usize)?;
         (slot != NO_SOURCE).then(|| self.slot_triangle(slot as usize))
     }
 
@@ -243,14 +246,36 @@ impl TriangleBlas {
         self.bvh.bounds()
     }
 
-    /// Bytes held: binary and wide nodes, indices (the slots' ids), the triangle packets
-    /// and the map from ids to slots.
+    /// Bytes held: binary and wide nodes, indices (the slots' ids), the triangle packets,
+    /// and the map from ids to slots once [`Self::triangle`] has made it.
     #[inline]
     pub fn bytes(&self) -> usize {
         self.bvh.bytes()
             + self.wide.bytes()
-            + self.slot_of.len() * std::mem::size_of::<u32>()
+            + self.slot_of.get().map_or(0, |map| map.len() * std::mem::size_of::<u32>())
             + self.packets.len() * std::mem::size_of::<TrianglePacket>()
+    }
+
+    /// Every input id's triangle, as [`Self::triangle`] answers, in one pass over the
+    /// slots and without making the id map: for the passes that read them all once (a
+    /// scene merging its meshes, or checking a merge it loaded).
+    pub(crate) fn triangles_by_id(&self) -> Vec<Option<Triangle>> {
+        let mut by_id = vec![None; self.bvh.input_count()];
+        for (slot, &id) in self.bvh.indices().iter().enumerate().filter(|(_, id)| **id != NO_SOURCE) {
+            by_id[id as usize] = Some(self.slot_triangle(slot));
+        }
+        by_id
+    }
+
+    /// Per input id, its slot: made once, on first use, from the tree's indices.
+    fn slot_of(&self) -> &[u32] {
+        self.slot_of.get_or_init(|| {
+            let mut slot_of = vec![NO_SOURCE; self.bvh.input_count()];
+            for (slot, &id) in self.bvh.indices().iter().enumerate().filter(|(_, id)| **id != NO_SOURCE) {
+                slot_of[id as usize] = slot as u32;
+            }
+            slot_of.into_boxed_slice()
+        })
     }
 
     /// The closest hit with `ray.t_min <= t < ray.t_max`, or `None`; of hits at exactly

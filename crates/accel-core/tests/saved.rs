@@ -184,7 +184,7 @@ fn each_kind_of_foreign_or_damaged_file_is_refused_as_such() {
     flipped[last.start] ^= 0x10;
     assert!(matches!(refuse(&flipped), FileError::Checksum { .. }));
     // Every message names what is wrong in words.
-    assert!(refuse(&flipped).to_string().contains("blas slot of"), "{}", refuse(&flipped));
+    assert!(refuse(&flipped).to_string().contains("blas packets"), "{}", refuse(&flipped));
 }
 
 #[test]
@@ -397,7 +397,7 @@ fn a_refitted_blas_loads_as_saved() {
 
 /// A BLAS's slots are its packet lanes, each leaf starting a packet with padding between
 /// (every checksum right in each case): an id in a padding slot, a leaf slot holding the
-/// padding mark, and an id map that leads to a padding slot are each refused.
+/// padding mark, and one id in two leaf slots are each refused.
 #[test]
 fn padding_slots_hold_no_triangle_and_leaf_slots_hold_one() {
     let (tris, blas) = terrain_blas(9, &BuildParams::sah());
@@ -408,7 +408,7 @@ fn padding_slots_hold_no_triangle_and_leaf_slots_hold_one() {
     assert_eq!(indices.len() % 4, 0);
     assert_eq!(indices.iter().filter(|&&id| id != accel_core::Bvh::PADDING).count(), tris.len());
     let bytes = blas.to_bytes();
-    let (ids_at, map_at) = (sections(&bytes)[3].start, sections(&bytes)[9].start);
+    let ids_at = sections(&bytes)[3].start;
     let put = |b: &mut Vec<u8>, at: usize, word: u32| {
         b[at..at + 4].copy_from_slice(&word.to_le_bytes());
         reseal(b);
@@ -424,10 +424,13 @@ fn padding_slots_hold_no_triangle_and_leaf_slots_hold_one() {
     put(&mut emptied, ids_at + 4 * held, accel_core::Bvh::PADDING);
     let err = TriangleBlas::from_bytes(&emptied).unwrap_err();
     assert!(matches!(err, FileError::Malformed(_)), "{err}");
+    assert!(err.to_string().contains("slots name a primitive"), "{err}");
 
-    let mut misled = bytes.clone();
-    put(&mut misled, map_at + 4 * indices[held] as usize, pad as u32);
-    let err = TriangleBlas::from_bytes(&misled).unwrap_err();
+    let other = indices.iter().rposition(|&id| id != accel_core::Bvh::PADDING).unwrap();
+    assert_ne!(other, held);
+    let mut twice = bytes.clone();
+    put(&mut twice, ids_at + 4 * other, indices[held]);
+    let err = TriangleBlas::from_bytes(&twice).unwrap_err();
     assert!(matches!(err, FileError::Malformed(_)), "{err}");
-    assert!(err.to_string().contains("id map"), "{err}");
+    assert!(err.to_string().contains("in two slots"), "{err}");
 }

@@ -1,12 +1,13 @@
 //! A triangle BLAS in a saved file, and the public save and load.
 
 use super::TriangleBlas;
-use crate::bvh::{Bvh, NO_SOURCE, PACKET_LANES, WideBvh, gathered_leaf_size, holds};
+use crate::bvh::{Bvh, PACKET_LANES, WideBvh, gathered_leaf_size, holds};
 use crate::file::{self, FileError, FileKind, Reader, Slab, Stored, Tag, Writer};
 use crate::packet::TrianglePacket;
 use crate::parallel;
 use crate::triangle::Intersector;
 use std::path::Path;
+use std::sync::OnceLock;
 
 impl Stored for TriangleBlas {
     const KIND: FileKind = FileKind::TriangleBlas;
@@ -20,7 +21,6 @@ impl Stored for TriangleBlas {
         self.bvh.write(w);
         self.wide.write(w);
         w.array(Tag::BlasPackets, &self.packets);
-        w.array(Tag::BlasSlotOf, &self.slot_of);
     }
 
     fn read_from(r: &mut Reader) -> Result<Self, FileError> {
@@ -30,12 +30,11 @@ impl Stored for TriangleBlas {
 
 impl TriangleBlas {
     /// Reads a BLAS, naming it `what` in errors: the tree (aligned to packets, see
-    /// [`Bvh::align_leaves`]), the wide view, the packets (the one copy of the triangles,
-    /// slot `s` in lane `s % 4` of packet `s / 4`) and the id map. Every packet lane of a
-    /// leaf must hold a usable triangle (or the empty lane a refit leaves) inside its leaf
-    /// lane, whose binary leaf must be the leaf of those slots; every padding lane must be
-    /// the empty lane no ray hits; the id map must be the exact inverse of the tree's
-    /// indices.
+    /// [`Bvh::align_leaves`]), the wide view and the packets (the one copy of the
+    /// triangles, slot `s` in lane `s % 4` of packet `s / 4`). Every packet lane of a leaf
+    /// must hold a usable triangle (or the empty lane a refit leaves) inside its leaf lane,
+    /// whose binary leaf must be the leaf of those slots; every padding lane must be the
+    /// empty lane no ray hits; every leaf slot must name its own input id.
     pub(crate) fn read_named(r: &mut Reader, what: &str) -> Result<Self, FileError> {
         let bad = |m: String| FileError::malformed(format!("{what}: {m}"));
         let [code, ..] = r.record::<[u32; 4]>(Tag::BlasHeader)?;
@@ -47,19 +46,12 @@ impl TriangleBlas {
         let bvh = Bvh::take(r, what)?;
         let wide = WideBvh::take(r, true)?;
         let packets: Slab<TrianglePacket> = r.array(Tag::BlasPackets)?;
-        let slot_of: Slab<u32> = r.array(Tag::BlasSlotOf)?;
-        let (indices, ids) = (bvh.indices(), &slot_of[..]);
-        if ids.len() != bvh.input_count() || packets.len() * PACKET_LANES != indices.len() {
-            return Err(bad(format!(
-                "{} ids and {} packets for {} slots of {} inputs",
-                ids.len(),
-                packets.len(),
-                indices.len(),
-                bvh.input_count()
-            )));
+        let indices = bvh.indices();
+        if packets.len() * PACKET_LANES != indices.len() {
+            return Err(bad(format!("{} packets for {} slots", packets.len(), indices.len())));
         }
         let (packs, binary) = (&packets[..], bvh.nodes());
-        // The binary tree and the id map on one thread, the wide view and its packets on
+        // The binary tree and its ids on one thread, the wide view and its packets on
         // another (with the `parallel` feature): two passes over different arrays.
         let (tree, rays) = parallel::join(
             || {
@@ -71,23 +63,7 @@ impl TriangleBlas {
                     PACKET_LANES,
                     |_, _| None,
                 )?;
-                // Every slot the id map names holds that id, and it names as many as the
-                // leaves hold: distinct slots (two ids cannot both be held by one), none of
-                // them padding (which holds no id), so every leaf slot, each with its own
-                // id in range. The map is the exact inverse of the leaves' ids.
-                let mut named = 0usize;
-                for (id, &slot) in ids.iter().enumerate().filter(|(_, s)| **s != NO_SOURCE) {
-                    if indices.get(slot as usize) != Some(&(id as u32)) {
-                        return Err(bad(format!(
-                            "the id map names slot {slot} for id {id}, which it does not hold"
-                        )));
-                    }
-                    named += 1;
-                }
-                if named != bvh.primitive_count() {
-                    return Err(bad(format!("the id map names {named} slots of {}", bvh.primitive_count())));
-                }
-                Ok(())
+                bvh.check_indices(what)
             },
             || {
                 wide.check_stored(&bvh, what, |leaf| {
@@ -114,7 +90,7 @@ impl TriangleBlas {
         );
         tree?;
         rays?;
-        Ok(Self { bvh, wide, packets, slot_of, intersector })
+        Ok(Self { bvh, wide, packets, slot_of: OnceLock::new(), intersector })
     }
 
     /// Saves the BLAS to `path` in accel's BVH file format (the repository's

@@ -243,16 +243,38 @@ impl Bvh {
         Ok(())
     }
 
-    /// Checks that the slots name primitives in range, none twice: for an owner with no
-    /// inverse map of its own that proves it.
+    /// Checks that the slots name primitives in range, none twice, and that the leaves'
+    /// slots all name one: padding slots hold [`NO_SOURCE`] (where padding may stand is
+    /// [`Self::check_stored`]'s), and the others are exactly as many as the tree holds.
+    /// Marks ids in a bitset when that is no larger than the indices, else sorts a copy
+    /// of them: either way the memory is bounded by the file's own index section.
     pub(crate) fn check_indices(&self, what: &str) -> Result<(), FileError> {
-        let mut ids = SeenOnce::new(self.input_count as usize);
-        match self.indices.iter().find(|&&id| id >= self.input_count || !ids.mark(id as usize)) {
-            Some(id) => {
-                Err(FileError::malformed(format!("{what}: primitive {id} is out of range or in two slots")))
-            }
-            None => Ok(()),
+        let named = self.indices.iter().copied().filter(|&id| id != NO_SOURCE);
+        let input = self.input_count as usize;
+        let repeated = if input.div_ceil(64) <= self.indices.len() {
+            let mut ids = SeenOnce::new(input);
+            named.clone().find(|&id| id >= self.input_count || !ids.mark(id as usize))
+        } else {
+            let mut ids: Vec<u32> = named.clone().collect();
+            ids.sort_unstable();
+            ids.iter()
+                .position(|&id| id >= self.input_count)
+                .map(|at| ids[at])
+                .or_else(|| ids.windows(2).find(|pair| pair[0] == pair[1]).map(|pair| pair[0]))
+        };
+        if let Some(id) = repeated {
+            return Err(FileError::malformed(format!(
+                "{what}: primitive {id} is out of range or in two slots"
+            )));
         }
+        let count = named.count();
+        if count != self.primitive_count() {
+            return Err(FileError::malformed(format!(
+                "{what}: {count} slots name a primitive of the {} the leaves hold",
+                self.primitive_count()
+            )));
+        }
+        Ok(())
     }
 }
 

@@ -8,7 +8,7 @@ pub(crate) const MAGIC: [u8; 8] = *b"ACCELBVH";
 
 /// The version this build writes and reads. Any change to a section's contents or to a
 /// stored type's layout raises it; a file of another version is refused, not misread.
-pub const FORMAT_VERSION: u32 = 4;
+pub const FORMAT_VERSION: u32 = 5;
 
 /// Written in the writer's byte order, like every number in the file: it reads as
 /// itself only on a machine of the same order, and as `0x0403_0201` on the other, which
@@ -113,7 +113,6 @@ pub(crate) enum Tag {
     WidePacketSlots = 7,
     BlasHeader = 8,
     BlasPackets = 9,
-    BlasSlotOf = 12,
     TlasSlotBounds = 13,
     SceneHeader = 14,
     SceneInstances = 15,
@@ -122,7 +121,7 @@ pub(crate) enum Tag {
 }
 
 impl Tag {
-    const ALL: [Self; 15] = [
+    const ALL: [Self; 14] = [
         Self::BvhHeader,
         Self::BvhNodes,
         Self::BvhIndices,
@@ -132,7 +131,6 @@ impl Tag {
         Self::WidePacketSlots,
         Self::BlasHeader,
         Self::BlasPackets,
-        Self::BlasSlotOf,
         Self::TlasSlotBounds,
         Self::SceneHeader,
         Self::SceneInstances,
@@ -157,7 +155,6 @@ impl Tag {
             Self::WidePacketSlots => "wide packet slots",
             Self::BlasHeader => "blas header",
             Self::BlasPackets => "blas packets",
-            Self::BlasSlotOf => "blas slot of",
             Self::TlasSlotBounds => "tlas slot bounds",
             Self::SceneHeader => "scene header",
             Self::SceneInstances => "scene instances",

@@ -349,7 +349,7 @@ fn merge(
         let instance = &instances[id.index()];
         let mesh = &meshes[instance.mesh.index()];
         let m = instance.world_from_object;
-        triangles.extend((0..mesh.triangle_count() as u32).map(|t| baked_triangle(mesh, t, &m)));
+        triangles.extend(mesh.triangles_by_id().into_iter().map(|t| baked_triangle(t, &m)));
     }
     starts.push(total32);
     let blas = TriangleBlas::from_triangles(&triangles, params)?.with_intersector(intersector);
@@ -380,10 +380,11 @@ impl Merged {
     }
 }
 
-/// Triangle `t` of `mesh` placed by `m`, as the merged BLAS takes it.
-fn baked_triangle(mesh: &TriangleBlas, t: u32, m: &Affine3A) -> Triangle {
+/// A mesh's triangle (`None`: one its build left out) placed by `m`, as the merged BLAS
+/// takes it.
+fn baked_triangle(triangle: Option<Triangle>, m: &Affine3A) -> Triangle {
     // The identity keeps the mesh's own bits (a product by it can turn -0 into +0).
-    match mesh.triangle(t) {
+    match triangle {
         Some(tri) if *m == Affine3A::IDENTITY => tri,
         Some(tri) => tri.transformed(m),
         None => LEFT_OUT,
@@ -440,15 +441,18 @@ impl RayView {
         }
         let mut starts = Vec::with_capacity(baked.len() + 1);
         let mut next = 0u64;
+        // The merged triangles by id, once: a passing read leaves no id map behind.
+        let merged = blas.triangles_by_id();
         for id in &baked {
             starts.push(next as u32);
             let instance = &instances[id.index()];
             let mesh = &meshes[instance.mesh.index()];
-            for t in 0..mesh.triangle_count() as u32 {
-                let want = baked_triangle(mesh, t, &instance.world_from_object);
-                let same = match blas.triangle((next + u64::from(t)).min(u64::from(u32::MAX)) as u32) {
-                    Some(have) => bytemuck::bytes_of(&have) == bytemuck::bytes_of(&want),
-                    None => !want.is_usable(),
+            for (t, tri) in mesh.triangles_by_id().into_iter().enumerate() {
+                let want = baked_triangle(tri, &instance.world_from_object);
+                let same = match merged.get(next as usize + t) {
+                    Some(Some(have)) => bytemuck::bytes_of(have) == bytemuck::bytes_of(&want),
+                    Some(None) => !want.is_usable(),
+                    None => false,
                 };
                 if !same {
                     return Err(bad("a merged triangle is not its instance's"));
