@@ -7,7 +7,7 @@ use crate::bvh::{
     RAY_LEAF_GATHER, TraversalStats, WideBvh, WideRayTest, leaf_packets,
 };
 use crate::file::Slab;
-use crate::packet::{Leaf, LeafTest, PacketRay, TrianglePacket, WatertightPacketRay};
+use crate::packet::{Leaf, LeafTest, PacketRay, RaysOfPacket, TrianglePacket, WatertightPacketRay};
 #[cfg(target_arch = "x86_64")]
 use crate::packet_avx::{PacketRay8, WatertightPacketRay8};
 
@@ -746,10 +746,7 @@ impl TriangleBlas {
         t_max: &mut [f32],
         hits: &mut [Option<Hit>],
     ) {
-        let n = rays.len();
-        // Each ray's leaf test is prepared when it first reaches a leaf: many rays of a
-        // packet carried into an instance reach none.
-        let mut prepared: [Option<P>; PACKET_RAYS] = std::array::from_fn(|_| None);
+        let mut packet = RaysOfPacket::<P>::new(rays, packet_rays, proof);
         let mut reach = packet_rays.reach();
         for (i, t) in t_max.iter().enumerate() {
             reach[i / 4][i % 4] = reach[i / 4][i % 4].min(*t);
@@ -770,15 +767,16 @@ impl TriangleBlas {
                     let first = packets.start;
                     let Some(leaf) = self.packets.get(packets) else { continue };
                     let whole = Leaf { packets: leaf, first, count };
-                    if P::leaf_of_rays::<ANY>(proof, packet_rays, bits, whole, reach, &mut found) {
+                    if P::leaf_of_rays::<ANY>(&mut packet, bits, whole, reach, &mut found) {
                         continue;
                     }
                     while bits != 0 {
                         let r = bits.trailing_zeros() as usize % PACKET_RAYS;
                         bits &= bits - 1;
                         let t = &mut reach[r / 4][r % 4];
-                        let test = prepared[r].get_or_insert_with(|| P::new(&rays[r.min(n - 1)], proof));
-                        if let Some((hit, at, lane)) = test.leaf::<ANY, NoStats>(leaf, t, &mut NoStats) {
+                        if let Some((hit, at, lane)) =
+                            packet.prepared(r).leaf::<ANY, NoStats>(leaf, t, &mut NoStats)
+                        {
                             found[r] = Some((hit, first + at, lane));
                             if ANY {
                                 *t = f32::NEG_INFINITY;

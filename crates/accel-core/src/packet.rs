@@ -58,22 +58,50 @@ pub(crate) trait LeafTest {
         stats: &mut S,
     ) -> Option<(TriangleHit, usize, usize)>;
 
-    /// The rays of a packet (`rays`, bits of `lanes`) against one leaf at once, rays in
-    /// SIMD lanes and the leaf's triangles one after the other: each ray that its own
-    /// [`LeafTest::leaf`] would give a hit below its reach in `reach` gets that hit, bit
-    /// for bit, in `found` (with its packet's index and its lane), and `reach` lowered to
-    /// it (to `-∞` with `ANY`). Returns `false`, doing nothing, where this test has no such form or the
-    /// rays are too few for it to gain: the walk then tests the rays one by one.
+    /// The rays of a packet (`rays`, bits of `packet`'s rays) against one leaf at once,
+    /// rays in SIMD lanes and the leaf's triangles one after the other: each ray that its
+    /// own [`LeafTest::leaf`] would give a hit below its reach in `reach` gets that hit,
+    /// bit for bit, in `found` (with its packet's index and its lane), and `reach` lowered
+    /// to it (to `-∞` with `ANY`). Returns `false`, doing nothing, where this test has no
+    /// such form or the rays are too few for it to gain: the walk then tests the rays one
+    /// by one.
     #[inline(always)]
     fn leaf_of_rays<const ANY: bool>(
-        _proof: Self::Proof,
-        _lanes: &PacketRays<{ MAX_PACKET / 4 }>,
+        _packet: &mut RaysOfPacket<'_, Self>,
         _rays: u32,
         _leaf: Leaf<'_>,
         _reach: &mut [Vec4; MAX_PACKET / 4],
         _found: &mut [Option<(TriangleHit, usize, usize)>; MAX_PACKET],
-    ) -> bool {
+    ) -> bool
+    where
+        Self: Sized,
+    {
         false
+    }
+}
+
+/// A packet's rays as its walk tests leaves with them: as given, in lanes, and each
+/// ray's leaf test `P`, prepared when the ray first needs it (many rays of a packet
+/// carried into an instance reach no leaf).
+pub(crate) struct RaysOfPacket<'a, P: LeafTest> {
+    pub(crate) rays: &'a [Ray],
+    pub(crate) lanes: &'a PacketRays<{ MAX_PACKET / 4 }>,
+    pub(crate) proof: P::Proof,
+    prepared: [Option<P>; MAX_PACKET],
+}
+
+impl<'a, P: LeafTest> RaysOfPacket<'a, P> {
+    /// The packet of `rays` (at most [`MAX_PACKET`], at least one), `lanes` holding them.
+    #[inline(always)]
+    pub(crate) fn new(rays: &'a [Ray], lanes: &'a PacketRays<{ MAX_PACKET / 4 }>, proof: P::Proof) -> Self {
+        Self { rays, lanes, proof, prepared: std::array::from_fn(|_| None) }
+    }
+
+    /// Ray `r`'s leaf test (the last ray's past the packet's end).
+    #[inline(always)]
+    pub(crate) fn prepared(&mut self, r: usize) -> &P {
+        let (rays, proof) = (self.rays, self.proof);
+        self.prepared[r % MAX_PACKET].get_or_insert_with(|| P::new(&rays[r.min(rays.len() - 1)], proof))
     }
 }
 

@@ -11,7 +11,7 @@
 
 use crate::Ray;
 use crate::bvh::{Avx, MAX_PACKET, PacketRays, TraversalStats};
-use crate::packet::{Leaf, LeafTest, PacketRay, TrianglePacket, WatertightPacketRay};
+use crate::packet::{Leaf, LeafTest, PacketRay, RaysOfPacket, TrianglePacket, WatertightPacketRay};
 use crate::triangle::{Intersector, Triangle, TriangleHit, WatertightRay};
 use std::arch::x86_64::{
     __m128, __m256, _CMP_EQ_OQ, _CMP_GE_OQ, _CMP_GT_OQ, _CMP_LE_OQ, _CMP_LT_OQ, _CMP_NEQ_UQ, _mm256_add_ps,
@@ -84,28 +84,30 @@ impl LeafTest for PacketRay8 {
 
     #[inline(always)]
     fn leaf_of_rays<const ANY: bool>(
-        _avx: Avx,
-        lanes: &PacketRays<{ MAX_PACKET / 4 }>,
+        packet: &mut RaysOfPacket<'_, Self>,
         rays: u32,
         leaf: Leaf<'_>,
         reach: &mut [glam::Vec4; MAX_PACKET / 4],
         found: &mut [Option<(TriangleHit, usize, usize)>; MAX_PACKET],
     ) -> bool {
-        let count = leaf.count;
-        // Tests either way: a triangle per group of eight rays with one, or a pair of
-        // packets per ray (each ray also prepares its splat). Rays in lanes win where a
-        // leaf is reached by many of the packet's rays, as primary rays reach large
-        // triangles; few rays on a leaf of many triangles are cheaper one by one.
-        let octets = (0..MAX_PACKET / 8).filter(|o| (rays >> (8 * o)) & 0xff != 0).count();
-        let by_lanes = count * octets * 4;
-        let by_rays = rays.count_ones() as usize * count.div_ceil(8) * 5;
-        if by_lanes > by_rays {
+        if !worth_lanes(rays, leaf.count) {
             return false;
         }
         // SAFETY: an `Avx` exists only where `is_x86_feature_detected!("avx")` said yes.
-        unsafe { leaf_of_rays::<ANY>(lanes, rays, leaf, reach, found) };
+        unsafe { leaf_of_rays::<ANY>(packet.lanes, rays, leaf, reach, found) };
         true
     }
+}
+
+/// Whether testing a leaf of `count` triangles with rays in lanes (a triangle per group of
+/// eight rays holding one of `rays`) costs less than ray by ray (a pair of packets per
+/// ray, and each ray's splat): so where many of a packet's rays reach the leaf, as
+/// primary rays reach large triangles; few rays on a leaf of many triangles are cheaper
+/// one by one.
+#[inline(always)]
+fn worth_lanes(rays: u32, count: usize) -> bool {
+    let octets = (0..MAX_PACKET / 8).filter(|o| (rays >> (8 * o)) & 0xff != 0).count();
+    count * octets * 4 <= rays.count_ones() as usize * count.div_ceil(8) * 5
 }
 
 /// A ray prepared for the watertight test of two packets at once (eight triangles): its
@@ -140,6 +142,19 @@ impl LeafTest for WatertightPacketRay8 {
             test_pair_watertight(self, a, b, t_max)
         };
         leaf_by_pairs::<ANY, S, _>(packets, t_max, stats, pair, &self.four)
+    }
+
+    #[inline(always)]
+    fn leaf_of_rays<const ANY: bool>(
+        packet: &mut RaysOfPacket<'_, Self>,
+        rays: u32,
+        leaf: Leaf<'_>,
+        reach: &mut [glam::Vec4; MAX_PACKET / 4],
+        found: &mut [Option<(TriangleHit, usize, usize)>; MAX_PACKET],
+    ) -> bool {
+        // SAFETY: `packet.proof` is an `Avx`, which exists only where AVX was detected.
+        worth_lanes(rays, leaf.count)
+            && unsafe { watertight_leaf_of_rays::<ANY>(packet, rays, leaf, reach, found) }
     }
 }
 
@@ -217,12 +232,52 @@ fn test_pair_watertight(
     let join = |lo: glam::Vec4, hi: glam::Vec4| {
         _mm256_set_m128(bytemuck::cast::<_, __m128>(hi), bytemuck::cast::<_, __m128>(lo))
     };
+    let corners = |pa: &[glam::Vec4; 3], pb: &[glam::Vec4; 3]| [0, 1, 2].map(|k| join(pa[k], pb[k]));
+    let triangles = [corners(&a.v0, &b.v0), corners(&a.v1, &b.v1), corners(&a.v2, &b.v2)];
+    let (mut hits, exact_zero) =
+        watertight8(&r.origin, r.axes, &r.shear, r.t_min, &triangles, _mm256_set1_ps(t_max));
+    // Rare: an edge through the ray, or a rounding artefact.
+    let mut redo = exact_zero;
+    while redo != 0 {
+        let lane = redo.trailing_zeros() as usize % 8;
+        redo &= redo - 1;
+        let (p, k) = if lane < 4 { (a, lane) } else { (b, lane - 4) };
+        redo_lane(&mut hits, lane, &p.get(k), &r.four.prepared, t_max);
+    }
+    hits
+}
+
+/// Decides lane `lane` of `hits` again with the scalar watertight test of `triangle` and
+/// `ray` below `t_max` (its double-precision path where an edge function is zero).
+#[inline(always)]
+fn redo_lane(hits: &mut PairHits, lane: usize, triangle: &Triangle, ray: &WatertightRay, t_max: f32) {
+    let lane = lane % 8;
+    hits.mask &= !(1 << lane);
+    if let Some(h) = triangle.intersect_watertight(ray, t_max) {
+        hits.mask |= 1 << lane;
+        (hits.t[lane], hits.u[lane], hits.v[lane]) = (h.t, h.u, h.v);
+    }
+}
+
+/// The watertight test's arithmetic on eight lanes, each a ray (`origin`, `shear` in the
+/// frame `axes` all lanes share, `t_min` to `t_max`) and a triangle (`corners`), with the
+/// four-lane test's operations in its order: the lanes hit, and the lanes whose edge
+/// function is exactly zero, which the caller decides again with the scalar test.
+#[target_feature(enable = "avx")]
+#[inline]
+fn watertight8(
+    origin: &[__m256; 3],
+    axes: [usize; 3],
+    shear: &[__m256; 3],
+    t_min: __m256,
+    corners: &[[__m256; 3]; 3],
+    t_max: __m256,
+) -> (PairHits, u32) {
     let (add, sub, mul) = (_mm256_add_ps, _mm256_sub_ps, _mm256_mul_ps);
-    let [kx, ky, kz] = r.axes.map(|k| k % 3);
-    let rel =
-        |pa: &[glam::Vec4; 3], pb: &[glam::Vec4; 3]| [0, 1, 2].map(|k| sub(join(pa[k], pb[k]), r.origin[k]));
-    let (va, vb, vc) = (rel(&a.v0, &b.v0), rel(&a.v1, &b.v1), rel(&a.v2, &b.v2));
-    let [sx, sy, sz] = r.shear;
+    let [kx, ky, kz] = axes.map(|k| k % 3);
+    let rel = |p: &[__m256; 3]| [0, 1, 2].map(|k| sub(p[k], origin[k]));
+    let (va, vb, vc) = (rel(&corners[0]), rel(&corners[1]), rel(&corners[2]));
+    let [sx, sy, sz] = *shear;
     let ax = sub(va[kx], mul(sx, va[kz]));
     let ay = sub(va[ky], mul(sy, va[kz]));
     let bx = sub(vb[kx], mul(sx, vb[kz]));
@@ -249,30 +304,110 @@ fn test_pair_watertight(
     let inv_det = _mm256_div_ps(_mm256_set1_ps(1.0), det);
     let t =
         mul(add(add(mul(eu, mul(sz, va[kz])), mul(ev, mul(sz, vb[kz]))), mul(ew, mul(sz, vc[kz]))), inv_det);
-    let in_range =
-        and(_mm256_cmp_ps::<_CMP_GE_OQ>(t, r.t_min), _mm256_cmp_ps::<_CMP_LT_OQ>(t, _mm256_set1_ps(t_max)));
+    let in_range = and(_mm256_cmp_ps::<_CMP_GE_OQ>(t, t_min), _mm256_cmp_ps::<_CMP_LT_OQ>(t, t_max));
     let mask = _mm256_movemask_ps(_mm256_andnot_ps(and(negative, positive), and(usable, in_range))) as u32;
-    let mut hits = PairHits {
+    let hits = PairHits {
         mask,
         t: bytemuck::cast(t),
         u: bytemuck::cast(mul(ev, inv_det)),
         v: bytemuck::cast(mul(ew, inv_det)),
     };
-    // Rare: an edge through the ray, or a rounding artefact.
-    let mut redo = exact_zero;
-    while redo != 0 {
-        let lane = redo.trailing_zeros() as usize % 8;
-        redo &= redo - 1;
-        let (p, k) = if lane < 4 { (a, lane) } else { (b, lane - 4) };
-        let corner = |v: &[glam::Vec4; 3]| glam::Vec3::new(v[0][k], v[1][k], v[2][k]);
-        let tri = Triangle::new(corner(&p.v0), corner(&p.v1), corner(&p.v2));
-        hits.mask &= !(1 << lane);
-        if let Some(h) = tri.intersect_watertight(&r.four.prepared, t_max) {
-            hits.mask |= 1 << lane;
-            (hits.t[lane], hits.u[lane], hits.v[lane]) = (h.t, h.u, h.v);
+    (hits, exact_zero)
+}
+
+/// [`LeafTest::leaf_of_rays`] for the watertight test, as [`leaf_of_rays`] does for
+/// Möller–Trumbore, where the rays share the axis of their largest direction component
+/// (coherent rays mostly do); `false` where they do not. A lane whose edge function is exactly zero is
+/// decided by the scalar test with that ray's own frame, as its own test decides it.
+#[target_feature(enable = "avx")]
+#[inline]
+fn watertight_leaf_of_rays<const ANY: bool>(
+    packet: &mut RaysOfPacket<'_, WatertightPacketRay8>,
+    rays: u32,
+    leaf: Leaf<'_>,
+    reach: &mut [glam::Vec4; MAX_PACKET / 4],
+    found: &mut [Option<(TriangleHit, usize, usize)>; MAX_PACKET],
+) -> bool {
+    let join = |lo: glam::Vec4, hi: glam::Vec4| {
+        _mm256_set_m128(bytemuck::cast::<_, __m128>(hi), bytemuck::cast::<_, __m128>(lo))
+    };
+    let octet_of =
+        |axis: &[glam::Vec4; MAX_PACKET / 4], octet: usize| join(axis[2 * octet], axis[2 * octet + 1]);
+    let first_ray = rays.trailing_zeros() as usize % MAX_PACKET;
+    let frame = WatertightRay::new(&packet.rays[first_ray.min(packet.rays.len() - 1)]);
+    let axes = frame.axes;
+    let [kx, ky, kz] = axes.map(|k| k % 3);
+    // Every ray of the test in the first ray's frame: `kz` its largest |direction|
+    // component, by `WatertightRay::new`'s own rule in lanes (ties to the lower axis).
+    // The sign of `d[kz]`, which swaps `kx` and `ky`, need not agree: the swap negates
+    // every edge function and the determinant exactly, which leaves `t`, `u`, `v` and
+    // the inside test's bits as they are.
+    let zero = _mm256_set1_ps(0.0);
+    let in_frame = |octet: usize| {
+        let d = packet.lanes.directions().map(|axis| octet_of(&axis, octet));
+        let abs = d.map(|x| _mm256_andnot_ps(_mm256_set1_ps(-0.0), x));
+        let ge = |a: usize, b: usize| _mm256_cmp_ps::<_CMP_GE_OQ>(abs[a], abs[b]);
+        let x_largest = _mm256_and_ps(ge(0, 1), ge(0, 2));
+        let y_largest = _mm256_andnot_ps(x_largest, ge(1, 2));
+        let every = _mm256_cmp_ps::<_CMP_EQ_OQ>(zero, zero);
+        let z_largest = _mm256_andnot_ps(_mm256_or_ps(x_largest, y_largest), every);
+        let largest = [x_largest, y_largest, z_largest][kz];
+        let active = (rays >> (8 * octet)) & 0xff;
+        (_mm256_movemask_ps(largest) as u32 & active) == active
+    };
+    if !(0..MAX_PACKET / 8).all(|octet| (rays >> (8 * octet)) & 0xff == 0 || in_frame(octet)) {
+        return false;
+    }
+    let Leaf { packets, first, count } = leaf;
+    let count = count.min(packets.len() * 4);
+    for octet in 0..MAX_PACKET / 8 {
+        let active = (rays >> (8 * octet)) & 0xff;
+        if active == 0 {
+            continue;
+        }
+        let lo = 2 * octet;
+        let origin = packet.lanes.origins().map(|axis| octet_of(&axis, octet));
+        let t_min = octet_of(packet.lanes.t_mins(), octet);
+        // The shear `(d[kx] / d[kz], d[ky] / d[kz], 1 / d[kz])`, as `WatertightRay::new`
+        // divides (a correctly rounded division gives the scalar bits).
+        let d = packet.lanes.directions().map(|axis| octet_of(&axis, octet));
+        let shear = [
+            _mm256_div_ps(d[kx], d[kz]),
+            _mm256_div_ps(d[ky], d[kz]),
+            _mm256_div_ps(_mm256_set1_ps(1.0), d[kz]),
+        ];
+        let mut t_max = [f32::NEG_INFINITY; 8];
+        for i in (0..8).filter(|i| active >> i & 1 == 1) {
+            t_max[i] = reach[(lo + i / 4) % (MAX_PACKET / 4)][i % 4];
+        }
+        for slot in 0..count {
+            let (p, lane) = (&packets[slot / 4], slot % 4);
+            let splat = |corner: &[glam::Vec4; 3]| corner.map(|axis| _mm256_set1_ps(axis[lane]));
+            let corners = [splat(&p.v0), splat(&p.v1), splat(&p.v2)];
+            let (mut hits, exact_zero) =
+                watertight8(&origin, axes, &shear, t_min, &corners, bytemuck::cast(t_max));
+            let mut redo = exact_zero & active;
+            while redo != 0 {
+                let i = redo.trailing_zeros() as usize % 8;
+                redo &= redo - 1;
+                let ray = &packet.rays[(8 * octet + i).min(packet.rays.len() - 1)];
+                redo_lane(&mut hits, i, &p.get(lane), &WatertightRay::new(ray), t_max[i]);
+            }
+            let mut bits = hits.mask & active;
+            while bits != 0 {
+                let i = bits.trailing_zeros() as usize % 8;
+                bits &= bits - 1;
+                found[(8 * octet + i) % MAX_PACKET] = Some((hits.lane(i), first + slot / 4, lane));
+                t_max[i] = if ANY { f32::NEG_INFINITY } else { hits.t[i] };
+            }
+        }
+        for (i, t) in t_max.iter().enumerate() {
+            if active >> i & 1 == 1 {
+                reach[(lo + i / 4) % (MAX_PACKET / 4)][i % 4] = *t;
+            }
         }
     }
-    hits
+    true
 }
 
 #[target_feature(enable = "avx")]
@@ -475,22 +610,84 @@ mod tests {
     /// ray is left as it was, for closest and any hits.
     #[test]
     fn rays_in_lanes_answer_like_each_ray_alone() {
+        fn lanes_form(
+            packet: &mut RaysOfPacket<'_, PacketRay8>,
+            chosen: u32,
+            leaf: Leaf<'_>,
+            reach: &mut [glam::Vec4; MAX_PACKET / 4],
+            found: &mut [Option<(TriangleHit, usize, usize)>; MAX_PACKET],
+            any: bool,
+        ) -> bool {
+            // SAFETY: the packet's proof says that this CPU runs AVX.
+            unsafe {
+                if any {
+                    leaf_of_rays::<true>(packet.lanes, chosen, leaf, reach, found)
+                } else {
+                    leaf_of_rays::<false>(packet.lanes, chosen, leaf, reach, found)
+                }
+            };
+            true
+        }
+        check_rays_in_lanes(29, false, lanes_form);
+    }
+
+    /// The watertight test in lanes, as above, with corners and origins on a coarse grid
+    /// half the time (edge functions of exactly zero, decided by each ray's scalar test),
+    /// and packets whose rays do not share their frame's axes left to each ray.
+    #[test]
+    fn watertight_rays_in_lanes_answer_like_each_ray_alone() {
+        fn lanes_form(
+            packet: &mut RaysOfPacket<'_, WatertightPacketRay8>,
+            chosen: u32,
+            leaf: Leaf<'_>,
+            reach: &mut [glam::Vec4; MAX_PACKET / 4],
+            found: &mut [Option<(TriangleHit, usize, usize)>; MAX_PACKET],
+            any: bool,
+        ) -> bool {
+            // SAFETY: the packet's proof says that this CPU runs AVX.
+            unsafe {
+                if any {
+                    watertight_leaf_of_rays::<true>(packet, chosen, leaf, reach, found)
+                } else {
+                    watertight_leaf_of_rays::<false>(packet, chosen, leaf, reach, found)
+                }
+            }
+        }
+        check_rays_in_lanes(31, true, lanes_form);
+    }
+
+    /// A rays-in-lanes leaf test as the tests call it: `true` where it tested in lanes.
+    type LanesForm<P> = for<'a, 'b> fn(
+        &mut RaysOfPacket<'a, P>,
+        u32,
+        Leaf<'b>,
+        &mut [glam::Vec4; MAX_PACKET / 4],
+        &mut [Option<(TriangleHit, usize, usize)>; MAX_PACKET],
+        bool,
+    ) -> bool;
+
+    /// Leaves and packets of rays for the rays-in-lanes tests (see them), `lanes_form`
+    /// testing the chosen rays in lanes (or saying it did not); `grid` puts corners and
+    /// origins on a grid for every other case.
+    fn check_rays_in_lanes<P: LeafTest<Proof = Avx>>(seed: u64, grid: bool, lanes_form: LanesForm<P>) {
         let Some(avx) = Avx::detect() else {
             eprintln!("skipped: this CPU has no AVX");
             return;
         };
-        let mut rng = crate::generate::SplitMix64::new(29);
-        let v = |rng: &mut crate::generate::SplitMix64| {
-            Vec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0))
-        };
+        let mut rng = crate::generate::SplitMix64::new(seed);
         let bits = |h: Option<(TriangleHit, usize, usize)>| {
             h.map(|(h, at, lane)| (h.t.to_bits(), h.u.to_bits(), h.v.to_bits(), at, lane))
         };
-        let mut hits = 0;
+        let (mut hits, mut in_lanes) = (0, 0);
         for case in 0..5_000 {
+            let snap = grid && case % 2 == 0;
+            let mut v = || {
+                let p = Vec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0));
+                if snap { (p * 4.0).round() * 0.25 } else { p }
+            };
             let packet_count = 1 + case % 2;
-            let tris: Vec<Triangle> =
-                (0..4 * packet_count).map(|_| Triangle::new(v(&mut rng), v(&mut rng), v(&mut rng))).collect();
+            let tris: Vec<Triangle> = (0..4 * packet_count).map(|_| Triangle::new(v(), v(), v())).collect();
+            let origin = v() * 3.0;
             let count = 4 * packet_count - (case / 2 % 3);
             let slot = |i: usize| (i % 7 != 6).then(|| if i % 3 == 2 { &tris[0] } else { &tris[i] });
             let packets_of = |upto: usize| -> Vec<TrianglePacket> {
@@ -505,11 +702,25 @@ mod tests {
             // The leaf as stored, and as each ray's own test sees it: the slots past
             // `count` hold nothing.
             let (packets, own) = (packets_of(4 * packet_count), packets_of(count));
-            let origin = v(&mut rng) * 3.0;
+            // One case in four: rays from the middle along +z and -z alike (one frame
+            // axis, both of its signs), which the watertight form must not share.
+            let mixed = case % 4 == 1;
+            let origin = if mixed { origin * 0.02 } else { origin };
             let rays: Vec<Ray> = (0..MAX_PACKET)
-                .map(|_| {
+                .map(|k| {
+                    if mixed {
+                        let side = if k % 2 == 0 { 1.0 } else { -1.0 };
+                        let d = Vec3::new(rng.range(-0.3, 0.3), rng.range(-0.3, 0.3), side);
+                        return Ray::with_range(origin, d, 0.0, 4.0);
+                    }
                     let target = &tris[(rng.next_u64() % tris.len() as u64) as usize];
-                    let aim = (target.v0 + target.v1 + target.v2) / 3.0 + v(&mut rng) * 0.2;
+                    // On the grid, half the rays aim at an edge's midpoint.
+                    let aim = if snap && k % 2 == 0 {
+                        target.v0.lerp(target.v1, 0.5)
+                    } else {
+                        (target.v0 + target.v1 + target.v2) / 3.0
+                            + Vec3::new(rng.range(-0.2, 0.2), rng.range(-0.2, 0.2), rng.range(-0.2, 0.2))
+                    };
                     Ray::with_range(origin, aim - origin, rng.range(0.0, 0.1), 1.0 + rng.range(0.0, 2.0))
                 })
                 .collect();
@@ -522,18 +733,13 @@ mod tests {
                     reach[i / 4][i % 4] = *t;
                 }
                 let mut found = [None; MAX_PACKET];
-                // SAFETY: `avx` proves that this CPU runs AVX.
-                unsafe {
-                    let leaf = Leaf { packets: &packets, first: 7, count };
-                    if any {
-                        leaf_of_rays::<true>(&lanes, chosen, leaf, &mut reach, &mut found)
-                    } else {
-                        leaf_of_rays::<false>(&lanes, chosen, leaf, &mut reach, &mut found)
-                    }
-                };
+                let mut packet = RaysOfPacket::<P>::new(&rays, &lanes, avx);
+                let leaf = Leaf { packets: &packets, first: 7, count };
+                let tested = lanes_form(&mut packet, chosen, leaf, &mut reach, &mut found, any);
+                in_lanes += tested as usize;
                 for (r, ray) in rays.iter().enumerate() {
                     let got_t = reach[r / 4][r % 4];
-                    if chosen >> r & 1 == 0 {
+                    if !tested || chosen >> r & 1 == 0 {
                         assert_eq!(
                             (found[r], got_t.to_bits()),
                             (None, start[r].to_bits()),
@@ -542,11 +748,11 @@ mod tests {
                         continue;
                     }
                     let mut want_t = start[r];
-                    let eight = PacketRay8::new(ray, avx);
+                    let alone = P::new(ray, avx);
                     let want = if any {
-                        eight.leaf::<true, _>(&own, &mut want_t, &mut NoStats)
+                        alone.leaf::<true, _>(&own, &mut want_t, &mut NoStats)
                     } else {
-                        eight.leaf::<false, _>(&own, &mut want_t, &mut NoStats)
+                        alone.leaf::<false, _>(&own, &mut want_t, &mut NoStats)
                     };
                     let want = want.map(|(h, at, lane)| (h, 7 + at, lane));
                     assert_eq!(bits(found[r]), bits(want), "ray {r} (any {any}): {ray:?}");
@@ -556,7 +762,8 @@ mod tests {
                 }
             }
         }
-        assert!(hits > 20_000, "{hits} hits: too few to mean anything");
+        assert!(in_lanes > 2_000, "{in_lanes} packets tested in lanes: too few");
+        assert!(hits > 10_000, "{hits} hits: too few to mean anything");
     }
 
     /// The watertight pairs against the four-lane watertight test, as above, with corners
