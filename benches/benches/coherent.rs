@@ -1,6 +1,7 @@
 //! Camera rays through a `Scene` as a user's renderer casts them, on the packet kernel and
 //! ray by ray: the default view's primary rays (960 × 540) of the shared multi-object
-//! kitchen and of the bunny (one mesh), loaded from their files, one thread.
+//! kitchen and of three single meshes (the bunny and the horse, scans; BrainStem, a glTF
+//! assembly), loaded from their files, one thread.
 //! `closest_hit_batch` takes the rays in 4 × 4 tiles and walks coherent tiles as packets;
 //! the single rows time `closest_hit` over the same rays. Skipped (with a line saying so)
 //! without the shared scenes (`ACCEL_SCENES`).
@@ -22,7 +23,12 @@ fn load(file: &str) -> Option<Scene> {
 fn camera_rays(c: &mut Criterion) {
     let mut group = c.benchmark_group("coherent");
     group.sample_size(10).measurement_time(Duration::from_secs(3)).warm_up_time(Duration::from_millis(500));
-    for (name, file) in [("kitchen", "obj/kitchen/kitchen.obj.gz"), ("bunny", "obj/stanford-bunny.obj")] {
+    for (name, file) in [
+        ("kitchen", "obj/kitchen/kitchen.obj.gz"),
+        ("bunny", "obj/stanford-bunny.obj"),
+        ("horse", "obj/horse.obj"),
+        ("brainstem", "gltf/BrainStem/BrainStem.gltf"),
+    ] {
         let Some(scene) = load(file) else { return };
         let rays = PinholeCamera::framing(&scene.bounds()).rays_in_tiles(960, 540);
         let mut hits = vec![None; rays.len()];
