@@ -88,6 +88,10 @@ pub struct TriangleBlas {
     /// indices by the first call that needs it, not by the build or the load: rays and
     /// shape queries never read it, so a BLAS that is only traced does not hold it.
     slot_of: OnceLock<Box<[u32]>>,
+    /// The input ids the build left out (unusable triangles), in order: with the slots'
+    /// ids they name every input id once, so a saved BLAS's input count is bounded by
+    /// what its file holds (and with it the id map and every pass over the ids).
+    excluded: Slab<u32>,
     intersector: Intersector,
 }
 
@@ -98,6 +102,7 @@ impl PartialEq for TriangleBlas {
         self.bvh == other.bvh
             && self.wide == other.wide
             && self.packets == other.packets
+            && self.excluded[..] == other.excluded[..]
             && self.intersector == other.intersector
     }
 }
@@ -138,11 +143,14 @@ impl TriangleBlas {
                 })
             },
         );
+        let excluded: Vec<u32> =
+            (0..bounds.len() as u32).filter(|&i| !bounds[i as usize].is_valid()).collect();
         Ok(Self {
             bvh,
             wide,
             packets: packets.into(),
             slot_of: OnceLock::new(),
+            excluded: excluded.into(),
             intersector: Intersector::default(),
         })
     }
@@ -247,12 +255,14 @@ impl TriangleBlas {
     }
 
     /// Bytes held: binary and wide nodes, indices (the slots' ids), the triangle packets,
-    /// and the map from ids to slots once [`Self::triangle`] has made it.
+    /// the ids the build left out, and the map from ids to slots once [`Self::triangle`]
+    /// has made it.
     #[inline]
     pub fn bytes(&self) -> usize {
         self.bvh.bytes()
             + self.wide.bytes()
             + self.slot_of.get().map_or(0, |map| map.len() * std::mem::size_of::<u32>())
+            + self.excluded.len() * std::mem::size_of::<u32>()
             + self.packets.len() * std::mem::size_of::<TrianglePacket>()
     }
 

@@ -180,7 +180,8 @@ fn each_kind_of_foreign_or_damaged_file_is_refused_as_such() {
     reseal(&mut unknown);
     assert!(matches!(refuse(&unknown), FileError::Kind { found: None, .. }));
     let mut flipped = good.clone();
-    let last = sections(&good).last().unwrap().clone();
+    // The last section with bytes (a BLAS with no excluded triangle lists none).
+    let last = sections(&good).into_iter().rev().find(|s| !s.is_empty()).unwrap();
     flipped[last.start] ^= 0x10;
     assert!(matches!(refuse(&flipped), FileError::Checksum { .. }));
     // Every message names what is wrong in words.
@@ -432,5 +433,40 @@ fn padding_slots_hold_no_triangle_and_leaf_slots_hold_one() {
     put(&mut twice, ids_at + 4 * other, indices[held]);
     let err = TriangleBlas::from_bytes(&twice).unwrap_err();
     assert!(matches!(err, FileError::Malformed(_)), "{err}");
-    assert!(err.to_string().contains("in two slots"), "{err}");
+    assert!(err.to_string().contains("named twice"), "{err}");
+}
+
+/// A BLAS lists the ids its build left out, so that with its slots' ids they name every
+/// input id once (and its input count is bounded by its file): it round-trips, and a
+/// list that names a held id, or that is shorter than the tree's count (a file claiming
+/// far more inputs than it holds), is refused (every checksum right in each case).
+#[test]
+fn excluded_ids_and_slots_name_every_input_once() {
+    let (mut tris, _) = terrain_blas(5, &BuildParams::sah());
+    for i in [3, 17, 40] {
+        tris[i] = Triangle::new(tris[i].v0, tris[i].v0, tris[i].v1);
+    }
+    let blas = TriangleBlas::from_triangles(&tris, &BuildParams::sah()).unwrap();
+    assert_eq!(blas.bvh().primitive_count() + 3, tris.len());
+    let bytes = blas.to_bytes();
+    let loaded = TriangleBlas::from_bytes(&bytes).unwrap();
+    assert_eq!(loaded, blas);
+    assert_eq!(loaded.triangle(17), None);
+    assert_eq!(loaded.triangle(18), blas.triangle(18));
+    let excluded = sections(&bytes).last().unwrap().clone();
+    assert_eq!(excluded.len(), 12, "three excluded ids");
+    let put = |b: &mut Vec<u8>, at: usize, word: u32| {
+        b[at..at + 4].copy_from_slice(&word.to_le_bytes());
+        reseal(b);
+    };
+    let mut named_twice = bytes.clone();
+    put(&mut named_twice, excluded.start + 4, 18);
+    let err = TriangleBlas::from_bytes(&named_twice).unwrap_err();
+    assert!(matches!(err, FileError::Malformed(_)), "{err}");
+    assert!(err.to_string().contains("named twice"), "{err}");
+    let mut reordered = bytes.clone();
+    put(&mut reordered, excluded.start, 40);
+    put(&mut reordered, excluded.start + 8, 3);
+    let err = TriangleBlas::from_bytes(&reordered).unwrap_err();
+    assert!(err.to_string().contains("out of order"), "{err}");
 }

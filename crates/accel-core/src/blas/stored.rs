@@ -21,6 +21,7 @@ impl Stored for TriangleBlas {
         self.bvh.write(w);
         self.wide.write(w);
         w.array(Tag::BlasPackets, &self.packets);
+        w.array(Tag::BlasExcluded, &self.excluded);
     }
 
     fn read_from(r: &mut Reader) -> Result<Self, FileError> {
@@ -34,7 +35,8 @@ impl TriangleBlas {
     /// triangles, slot `s` in lane `s % 4` of packet `s / 4`). Every packet lane of a leaf
     /// must hold a usable triangle (or the empty lane a refit leaves) inside its leaf lane,
     /// whose binary leaf must be the leaf of those slots; every padding lane must be the
-    /// empty lane no ray hits; every leaf slot must name its own input id.
+    /// empty lane no ray hits; every leaf slot must name its own input id, and the slots'
+    /// ids and the excluded ids together every input id once.
     pub(crate) fn read_named(r: &mut Reader, what: &str) -> Result<Self, FileError> {
         let bad = |m: String| FileError::malformed(format!("{what}: {m}"));
         let [code, ..] = r.record::<[u32; 4]>(Tag::BlasHeader)?;
@@ -46,6 +48,7 @@ impl TriangleBlas {
         let bvh = Bvh::take(r, what)?;
         let wide = WideBvh::take(r, true)?;
         let packets: Slab<TrianglePacket> = r.array(Tag::BlasPackets)?;
+        let excluded: Slab<u32> = r.array(Tag::BlasExcluded)?;
         let indices = bvh.indices();
         if packets.len() * PACKET_LANES != indices.len() {
             return Err(bad(format!("{} packets for {} slots", packets.len(), indices.len())));
@@ -63,7 +66,7 @@ impl TriangleBlas {
                     PACKET_LANES,
                     |_, _| None,
                 )?;
-                bvh.check_indices(what)
+                bvh.check_indices(what, Some(&excluded))
             },
             || {
                 wide.check_stored(&bvh, what, |leaf| {
@@ -90,7 +93,7 @@ impl TriangleBlas {
         );
         tree?;
         rays?;
-        Ok(Self { bvh, wide, packets, slot_of: OnceLock::new(), intersector })
+        Ok(Self { bvh, wide, packets, slot_of: OnceLock::new(), excluded, intersector })
     }
 
     /// Saves the BLAS to `path` in accel's BVH file format (the repository's

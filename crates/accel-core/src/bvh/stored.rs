@@ -246,12 +246,24 @@ impl Bvh {
     /// Checks that the slots name primitives in range, none twice, and that the leaves'
     /// slots all name one: padding slots hold [`NO_SOURCE`] (where padding may stand is
     /// [`Self::check_stored`]'s), and the others are exactly as many as the tree holds.
-    /// Marks ids in a bitset when that is no larger than the indices, else sorts a copy
-    /// of them: either way the memory is bounded by the file's own index section.
-    pub(crate) fn check_indices(&self, what: &str) -> Result<(), FileError> {
-        let named = self.indices.iter().copied().filter(|&id| id != NO_SOURCE);
+    /// Where the owner keeps the ids its build left out (`excluded`), they must be as
+    /// many as the tree says, in order, and none of them in a slot: then every input id is
+    /// named once, and the input count is bounded by what the file holds. Marks ids in a
+    /// bitset when that is no larger than the ids named, else sorts a copy of them:
+    /// either way the memory is bounded by the file's own arrays.
+    pub(crate) fn check_indices(&self, what: &str, excluded: Option<&[u32]>) -> Result<(), FileError> {
+        let bad = |m: String| Err(FileError::malformed(format!("{what}: {m}")));
+        let listed = excluded.unwrap_or_default();
+        if excluded.is_some() && (listed.len() != self.excluded as usize || !listed.is_sorted()) {
+            return bad(format!(
+                "{} excluded ids listed, or out of order, for {} excluded",
+                listed.len(),
+                self.excluded
+            ));
+        }
+        let named = self.indices.iter().copied().filter(|&id| id != NO_SOURCE).chain(listed.iter().copied());
         let input = self.input_count as usize;
-        let repeated = if input.div_ceil(64) <= self.indices.len() {
+        let repeated = if input.div_ceil(64) <= self.indices.len() + listed.len() {
             let mut ids = SeenOnce::new(input);
             named.clone().find(|&id| id >= self.input_count || !ids.mark(id as usize))
         } else {
@@ -263,16 +275,14 @@ impl Bvh {
                 .or_else(|| ids.windows(2).find(|pair| pair[0] == pair[1]).map(|pair| pair[0]))
         };
         if let Some(id) = repeated {
-            return Err(FileError::malformed(format!(
-                "{what}: primitive {id} is out of range or in two slots"
-            )));
+            return bad(format!("primitive {id} is out of range or named twice"));
         }
-        let count = named.count();
-        if count != self.primitive_count() {
-            return Err(FileError::malformed(format!(
-                "{what}: {count} slots name a primitive of the {} the leaves hold",
+        let held = self.indices.iter().filter(|&&id| id != NO_SOURCE).count();
+        if held != self.primitive_count() {
+            return bad(format!(
+                "{held} slots name a primitive of the {} the leaves hold",
                 self.primitive_count()
-            )));
+            ));
         }
         Ok(())
     }

@@ -118,10 +118,11 @@ pub(crate) enum Tag {
     SceneInstances = 15,
     MergedInstances = 16,
     UserData = 17,
+    BlasExcluded = 18,
 }
 
 impl Tag {
-    const ALL: [Self; 14] = [
+    const ALL: [Self; 15] = [
         Self::BvhHeader,
         Self::BvhNodes,
         Self::BvhIndices,
@@ -136,6 +137,7 @@ impl Tag {
         Self::SceneInstances,
         Self::MergedInstances,
         Self::UserData,
+        Self::BlasExcluded,
     ];
 
     /// The tag a table entry names, if it is one.
@@ -160,6 +162,7 @@ impl Tag {
             Self::SceneInstances => "scene instances",
             Self::MergedInstances => "merged instances",
             Self::UserData => "user data",
+            Self::BlasExcluded => "blas excluded",
         }
     }
 }

@@ -35,7 +35,7 @@ impl EntityTlas {
         let boxes = &slot_bounds[..];
         let largest_leaf = bvh.params().max_leaf_size;
         bvh.check_stored(what, largest_leaf, 1, |leaf, mut slots| slots.find(|&s| !holds(leaf, &boxes[s])))?;
-        bvh.check_indices(what)?;
+        bvh.check_indices(what, None)?;
         Ok(Self { bvh, slot_bounds })
     }
 
