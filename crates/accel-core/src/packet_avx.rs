@@ -10,7 +10,7 @@
 #![allow(unsafe_code)]
 
 use crate::Ray;
-use crate::bvh::{Avx, MAX_PACKET, PacketRays, TraversalStats};
+use crate::bvh::{Avx, MAX_PACKET, TraversalStats};
 use crate::packet::{Leaf, LeafTest, PacketRay, RaysOfPacket, TrianglePacket, WatertightPacketRay};
 use crate::triangle::{Intersector, Triangle, TriangleHit, WatertightRay};
 use std::arch::x86_64::{
@@ -93,9 +93,8 @@ impl LeafTest for PacketRay8 {
         if !worth_lanes(rays, leaf.count) {
             return false;
         }
-        // SAFETY: an `Avx` exists only where `is_x86_feature_detected!("avx")` said yes.
-        unsafe { leaf_of_rays::<ANY>(packet.lanes, rays, leaf, reach, found) };
-        true
+        // SAFETY: `packet.proof` is an `Avx`, which exists only where AVX was detected.
+        unsafe { leaf_of_rays::<ANY>(packet, rays, leaf, reach, found) }
     }
 }
 
@@ -317,8 +316,9 @@ fn watertight8(
 
 /// [`LeafTest::leaf_of_rays`] for the watertight test, as [`leaf_of_rays`] does for
 /// Möller–Trumbore, where the rays share the axis of their largest direction component
-/// (coherent rays mostly do); `false` where they do not. A lane whose edge function is exactly zero is
-/// decided by the scalar test with that ray's own frame, as its own test decides it.
+/// (coherent rays mostly do); `false` where they do not. A lane whose edge function is
+/// exactly zero is decided by the scalar test with that ray's own frame, as its own test
+/// decides it.
 #[target_feature(enable = "avx")]
 #[inline]
 fn watertight_leaf_of_rays<const ANY: bool>(
@@ -328,13 +328,9 @@ fn watertight_leaf_of_rays<const ANY: bool>(
     reach: &mut [glam::Vec4; MAX_PACKET / 4],
     found: &mut [Option<(TriangleHit, usize, usize)>; MAX_PACKET],
 ) -> bool {
-    let join = |lo: glam::Vec4, hi: glam::Vec4| {
-        _mm256_set_m128(bytemuck::cast::<_, __m128>(hi), bytemuck::cast::<_, __m128>(lo))
-    };
-    let octet_of =
-        |axis: &[glam::Vec4; MAX_PACKET / 4], octet: usize| join(axis[2 * octet], axis[2 * octet + 1]);
+    let (lanes, all) = (packet.lanes, packet.rays);
     let first_ray = rays.trailing_zeros() as usize % MAX_PACKET;
-    let frame = WatertightRay::new(&packet.rays[first_ray.min(packet.rays.len() - 1)]);
+    let frame = WatertightRay::new(&all[first_ray.min(all.len() - 1)]);
     let axes = frame.axes;
     let [kx, ky, kz] = axes.map(|k| k % 3);
     // Every ray of the test in the first ray's frame: `kz` its largest |direction|
@@ -344,7 +340,7 @@ fn watertight_leaf_of_rays<const ANY: bool>(
     // the inside test's bits as they are.
     let zero = _mm256_set1_ps(0.0);
     let in_frame = |octet: usize| {
-        let d = packet.lanes.directions().map(|axis| octet_of(&axis, octet));
+        let d = lanes.directions().map(|axis| octet_of(&axis, octet));
         let abs = d.map(|x| _mm256_andnot_ps(_mm256_set1_ps(-0.0), x));
         let ge = |a: usize, b: usize| _mm256_cmp_ps::<_CMP_GE_OQ>(abs[a], abs[b]);
         let x_largest = _mm256_and_ps(ge(0, 1), ge(0, 2));
@@ -358,6 +354,64 @@ fn watertight_leaf_of_rays<const ANY: bool>(
     if !(0..MAX_PACKET / 8).all(|octet| (rays >> (8 * octet)) & 0xff == 0 || in_frame(octet)) {
         return false;
     }
+    // Per group: origins, `t_min`, and the shear `(d[kx] / d[kz], d[ky] / d[kz], 1 / d[kz])`
+    // as `WatertightRay::new` divides (a correctly rounded division gives the scalar bits).
+    let group = |octet: usize| {
+        let d = lanes.directions().map(|axis| octet_of(&axis, octet));
+        let shear = [
+            _mm256_div_ps(d[kx], d[kz]),
+            _mm256_div_ps(d[ky], d[kz]),
+            _mm256_div_ps(_mm256_set1_ps(1.0), d[kz]),
+        ];
+        (lanes.origins().map(|axis| octet_of(&axis, octet)), shear, octet_of(lanes.t_mins(), octet))
+    };
+    let test = |octet: usize,
+                g: &([__m256; 3], [__m256; 3], __m256),
+                corners: &[[__m256; 3]; 3],
+                t_max: &[f32; 8],
+                triangle: &dyn Fn() -> Triangle| {
+        let (origin, shear, t_min) = g;
+        let (mut hits, exact_zero) =
+            watertight8(origin, axes, shear, *t_min, corners, bytemuck::cast(*t_max));
+        let mut redo = exact_zero & (rays >> (8 * octet)) & 0xff;
+        while redo != 0 {
+            let i = redo.trailing_zeros() as usize % 8;
+            redo &= redo - 1;
+            let ray = &all[(8 * octet + i).min(all.len() - 1)];
+            redo_lane(&mut hits, i, &triangle(), &WatertightRay::new(ray), t_max[i]);
+        }
+        hits
+    };
+    leaf_in_lanes::<ANY, _>(rays, leaf, reach, found, group, test);
+    true
+}
+
+/// A group of eight of a packet's rays (lanes `2 · octet` and `2 · octet + 1`, four each)
+/// as one AVX register.
+#[target_feature(enable = "avx")]
+#[inline]
+fn octet_of(axis: &[glam::Vec4; MAX_PACKET / 4], octet: usize) -> __m256 {
+    let (lo, hi) = (axis[(2 * octet) % (MAX_PACKET / 4)], axis[(2 * octet + 1) % (MAX_PACKET / 4)]);
+    _mm256_set_m128(bytemuck::cast::<_, __m128>(hi), bytemuck::cast::<_, __m128>(lo))
+}
+
+/// The one loop of both rays-in-lanes forms: for each group of eight rays with some of
+/// `rays`, `group(octet)` prepares its lanes and `test` tests them against each of the
+/// leaf's triangles in turn (its corners splatted, the rays' reaches so far; `triangle`
+/// gives the triangle itself, for a scalar redo). A ray takes a hit only strictly below
+/// what it has (with `ANY`, then reaches nothing more), so of equal distances it keeps
+/// the first in leaf order; rays outside `rays` reach nothing, their lane test having
+/// missed the leaf, and are left as they were.
+#[target_feature(enable = "avx")]
+#[inline]
+fn leaf_in_lanes<const ANY: bool, G>(
+    rays: u32,
+    leaf: Leaf<'_>,
+    reach: &mut [glam::Vec4; MAX_PACKET / 4],
+    found: &mut [Option<(TriangleHit, usize, usize)>; MAX_PACKET],
+    group: impl Fn(usize) -> G,
+    test: impl Fn(usize, &G, &[[__m256; 3]; 3], &[f32; 8], &dyn Fn() -> Triangle) -> PairHits,
+) {
     let Leaf { packets, first, count } = leaf;
     let count = count.min(packets.len() * 4);
     for octet in 0..MAX_PACKET / 8 {
@@ -365,34 +419,18 @@ fn watertight_leaf_of_rays<const ANY: bool>(
         if active == 0 {
             continue;
         }
-        let lo = 2 * octet;
-        let origin = packet.lanes.origins().map(|axis| octet_of(&axis, octet));
-        let t_min = octet_of(packet.lanes.t_mins(), octet);
-        // The shear `(d[kx] / d[kz], d[ky] / d[kz], 1 / d[kz])`, as `WatertightRay::new`
-        // divides (a correctly rounded division gives the scalar bits).
-        let d = packet.lanes.directions().map(|axis| octet_of(&axis, octet));
-        let shear = [
-            _mm256_div_ps(d[kx], d[kz]),
-            _mm256_div_ps(d[ky], d[kz]),
-            _mm256_div_ps(_mm256_set1_ps(1.0), d[kz]),
-        ];
+        let lanes = group(octet);
+        let lane_of = |i: usize| ((2 * octet + i / 4) % (MAX_PACKET / 4), i % 4);
         let mut t_max = [f32::NEG_INFINITY; 8];
-        for i in (0..8).filter(|i| active >> i & 1 == 1) {
-            t_max[i] = reach[(lo + i / 4) % (MAX_PACKET / 4)][i % 4];
+        for (i, t) in t_max.iter_mut().enumerate().filter(|(i, _)| active >> i & 1 == 1) {
+            let (g, k) = lane_of(i);
+            *t = reach[g][k];
         }
         for slot in 0..count {
             let (p, lane) = (&packets[slot / 4], slot % 4);
             let splat = |corner: &[glam::Vec4; 3]| corner.map(|axis| _mm256_set1_ps(axis[lane]));
             let corners = [splat(&p.v0), splat(&p.v1), splat(&p.v2)];
-            let (mut hits, exact_zero) =
-                watertight8(&origin, axes, &shear, t_min, &corners, bytemuck::cast(t_max));
-            let mut redo = exact_zero & active;
-            while redo != 0 {
-                let i = redo.trailing_zeros() as usize % 8;
-                redo &= redo - 1;
-                let ray = &packet.rays[(8 * octet + i).min(packet.rays.len() - 1)];
-                redo_lane(&mut hits, i, &p.get(lane), &WatertightRay::new(ray), t_max[i]);
-            }
+            let hits = test(octet, &lanes, &corners, &t_max, &|| p.get(lane));
             let mut bits = hits.mask & active;
             while bits != 0 {
                 let i = bits.trailing_zeros() as usize % 8;
@@ -401,13 +439,11 @@ fn watertight_leaf_of_rays<const ANY: bool>(
                 t_max[i] = if ANY { f32::NEG_INFINITY } else { hits.t[i] };
             }
         }
-        for (i, t) in t_max.iter().enumerate() {
-            if active >> i & 1 == 1 {
-                reach[(lo + i / 4) % (MAX_PACKET / 4)][i % 4] = *t;
-            }
+        for (i, t) in t_max.iter().enumerate().filter(|(i, _)| active >> i & 1 == 1) {
+            let (g, k) = lane_of(i);
+            reach[g][k] = *t;
         }
     }
-    true
 }
 
 #[target_feature(enable = "avx")]
@@ -487,64 +523,40 @@ fn moller_trumbore8(
 }
 
 /// [`LeafTest::leaf_of_rays`] for Möller–Trumbore: the packet's rays eight to a test
-/// (two groups of four joined), each triangle splatted across the lanes. A ray takes a
-/// triangle's hit only below what it has (strictly), so of equal distances it keeps the
-/// first in leaf order — what its own leaf test keeps.
+/// (two groups of four joined), each triangle splatted across the lanes (see
+/// [`leaf_in_lanes`]). Always `true`.
 #[target_feature(enable = "avx")]
 #[inline]
 fn leaf_of_rays<const ANY: bool>(
-    lanes: &PacketRays<{ MAX_PACKET / 4 }>,
+    packet: &mut RaysOfPacket<'_, PacketRay8>,
     rays: u32,
     leaf: Leaf<'_>,
     reach: &mut [glam::Vec4; MAX_PACKET / 4],
     found: &mut [Option<(TriangleHit, usize, usize)>; MAX_PACKET],
-) {
-    let join = |lo: glam::Vec4, hi: glam::Vec4| {
-        _mm256_set_m128(bytemuck::cast::<_, __m128>(hi), bytemuck::cast::<_, __m128>(lo))
+) -> bool {
+    let lanes = packet.lanes;
+    let group = |octet: usize| {
+        let origin = lanes.origins().map(|axis| octet_of(&axis, octet));
+        let direction = lanes.directions().map(|axis| octet_of(&axis, octet));
+        (origin, direction, octet_of(lanes.t_mins(), octet))
     };
-    let Leaf { packets, first, count } = leaf;
-    let count = count.min(packets.len() * 4);
-    for octet in 0..MAX_PACKET / 8 {
-        let active = (rays >> (8 * octet)) & 0xff;
-        if active == 0 {
-            continue;
-        }
-        let (lo, hi) = (2 * octet, 2 * octet + 1);
-        let origin = lanes.origins().map(|axis| join(axis[lo], axis[hi]));
-        let direction = lanes.directions().map(|axis| join(axis[lo], axis[hi]));
-        let t_min = join(lanes.t_mins()[lo], lanes.t_mins()[hi]);
-        // Rays outside `rays` reach nothing here: their lane test missed the leaf.
-        let mut t_max = [f32::NEG_INFINITY; 8];
-        for (i, t) in t_max.iter_mut().enumerate() {
-            if active >> i & 1 == 1 {
-                *t = reach[(lo + i / 4) % (MAX_PACKET / 4)][i % 4];
-            }
-        }
-        for slot in 0..count {
-            let (packet, lane) = (&packets[slot / 4], slot % 4);
-            let splat = |corner: &[glam::Vec4; 3]| corner.map(|axis| _mm256_set1_ps(axis[lane]));
-            let corners = [splat(&packet.v0), splat(&packet.v1), splat(&packet.v2)];
-            let hits = moller_trumbore8(&origin, &direction, t_min, &corners, bytemuck::cast(t_max));
-            let mut bits = hits.mask;
-            while bits != 0 {
-                let i = bits.trailing_zeros() as usize % 8;
-                bits &= bits - 1;
-                found[(8 * octet + i) % MAX_PACKET] = Some((hits.lane(i), first + slot / 4, lane));
-                t_max[i] = if ANY { f32::NEG_INFINITY } else { hits.t[i] };
-            }
-        }
-        for (i, t) in t_max.iter().enumerate() {
-            if active >> i & 1 == 1 {
-                reach[(lo + i / 4) % (MAX_PACKET / 4)][i % 4] = *t;
-            }
-        }
-    }
+    let test = |_: usize,
+                g: &([__m256; 3], [__m256; 3], __m256),
+                corners: &[[__m256; 3]; 3],
+                t_max: &[f32; 8],
+                _: &dyn Fn() -> Triangle| {
+        let (origin, direction, t_min) = g;
+        moller_trumbore8(origin, direction, *t_min, corners, bytemuck::cast(*t_max))
+    };
+    leaf_in_lanes::<ANY, _>(rays, leaf, reach, found, group, test);
+    true
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::bvh::NoStats;
+    use crate::bvh::PacketRays;
     use crate::bvh::QueryStats;
     use crate::triangle::Triangle;
     use glam::Vec3;
@@ -610,25 +622,7 @@ mod tests {
     /// ray is left as it was, for closest and any hits.
     #[test]
     fn rays_in_lanes_answer_like_each_ray_alone() {
-        fn lanes_form(
-            packet: &mut RaysOfPacket<'_, PacketRay8>,
-            chosen: u32,
-            leaf: Leaf<'_>,
-            reach: &mut [glam::Vec4; MAX_PACKET / 4],
-            found: &mut [Option<(TriangleHit, usize, usize)>; MAX_PACKET],
-            any: bool,
-        ) -> bool {
-            // SAFETY: the packet's proof says that this CPU runs AVX.
-            unsafe {
-                if any {
-                    leaf_of_rays::<true>(packet.lanes, chosen, leaf, reach, found)
-                } else {
-                    leaf_of_rays::<false>(packet.lanes, chosen, leaf, reach, found)
-                }
-            };
-            true
-        }
-        check_rays_in_lanes(29, false, lanes_form);
+        check_rays_in_lanes(29, false, [leaf_of_rays::<false>, leaf_of_rays::<true>]);
     }
 
     /// The watertight test in lanes, as above, with corners and origins on a coarse grid
@@ -636,35 +630,18 @@ mod tests {
     /// and packets whose rays do not share their frame's axes left to each ray.
     #[test]
     fn watertight_rays_in_lanes_answer_like_each_ray_alone() {
-        fn lanes_form(
-            packet: &mut RaysOfPacket<'_, WatertightPacketRay8>,
-            chosen: u32,
-            leaf: Leaf<'_>,
-            reach: &mut [glam::Vec4; MAX_PACKET / 4],
-            found: &mut [Option<(TriangleHit, usize, usize)>; MAX_PACKET],
-            any: bool,
-        ) -> bool {
-            // SAFETY: the packet's proof says that this CPU runs AVX.
-            unsafe {
-                if any {
-                    watertight_leaf_of_rays::<true>(packet, chosen, leaf, reach, found)
-                } else {
-                    watertight_leaf_of_rays::<false>(packet, chosen, leaf, reach, found)
-                }
-            }
-        }
-        check_rays_in_lanes(31, true, lanes_form);
+        check_rays_in_lanes(31, true, [watertight_leaf_of_rays::<false>, watertight_leaf_of_rays::<true>]);
     }
 
-    /// A rays-in-lanes leaf test as the tests call it: `true` where it tested in lanes.
-    type LanesForm<P> = for<'a, 'b> fn(
+    /// A rays-in-lanes leaf test, for closest hits and for any hits: `true` where it
+    /// tested in lanes.
+    type LanesForm<P> = [for<'a, 'b> unsafe fn(
         &mut RaysOfPacket<'a, P>,
         u32,
         Leaf<'b>,
         &mut [glam::Vec4; MAX_PACKET / 4],
         &mut [Option<(TriangleHit, usize, usize)>; MAX_PACKET],
-        bool,
-    ) -> bool;
+    ) -> bool; 2];
 
     /// Leaves and packets of rays for the rays-in-lanes tests (see them), `lanes_form`
     /// testing the chosen rays in lanes (or saying it did not); `grid` puts corners and
@@ -735,7 +712,9 @@ mod tests {
                 let mut found = [None; MAX_PACKET];
                 let mut packet = RaysOfPacket::<P>::new(&rays, &lanes, avx);
                 let leaf = Leaf { packets: &packets, first: 7, count };
-                let tested = lanes_form(&mut packet, chosen, leaf, &mut reach, &mut found, any);
+                // SAFETY: `avx` proves that this CPU runs AVX.
+                let tested =
+                    unsafe { lanes_form[any as usize](&mut packet, chosen, leaf, &mut reach, &mut found) };
                 in_lanes += tested as usize;
                 for (r, ray) in rays.iter().enumerate() {
                     let got_t = reach[r / 4][r % 4];
