@@ -4,7 +4,9 @@
 //! A batch is taken [`PACKET_RAYS`] rays at a time, in order. A group that is
 //! [`coherent`] — the rays leave from about one place in about one direction, as a
 //! camera's tile of pixels does — is walked as one packet: the inner nodes are tested once
-//! for the group, only the nodes with leaves ray by ray (see the wide tree's packet walk).
+//! for the group, each leaf lane ray by ray (all the rays in SIMD lanes against its box),
+//! and a leaf that many of the rays reach with the rays in lanes against each triangle
+//! (see the wide tree's packet walk and `LeafTest::leaf_of_rays`).
 //! Other groups are walked ray by ray. Callers that want the packet speed pass camera rays
 //! tile by tile (4 × 4 pixels), not row by row.
 
@@ -46,8 +48,8 @@ impl TriangleBlas {
     /// `parallel` feature; returns how many rays were answered: `min(rays.len(),
     /// hits.len())` (give equal lengths). Groups of 16 coherent rays — a camera's 4 × 4
     /// tile of pixels, so hand camera rays over tile by tile — are walked as one packet:
-    /// the tree's inner nodes are tested once for the group, the nodes with leaves ray by
-    /// ray. Every answer is its single query's hit, bit for bit
+    /// the tree's inner nodes are tested once for the group, its leaves with the rays in
+    /// SIMD lanes. Every answer is its single query's hit, bit for bit
     /// (where two triangles are hit at exactly the same `t`, either may be the one, as
     /// for the single query), and the same at any thread count. Allocates nothing
     /// (rayon's pool aside).
