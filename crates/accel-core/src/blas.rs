@@ -235,7 +235,9 @@ impl TriangleBlas {
     /// Triangle `id` (the input order, as hits and queries name it) as the BLAS holds
     /// it, or `None` for an id past the mesh or a triangle left out of the build. After a
     /// refit that made it unusable, its corners are NaN (it is never hit). With it a hit's
-    /// geometric normal is `blas.triangle(hit.triangle)?.normal()`.
+    /// geometric normal is `blas.triangle(hit.triangle)?.normal()`. The first call makes
+    /// the map from ids to slots (4 bytes a triangle, one allocation, thread-safe); every
+    /// call after it is a lookup that allocates nothing.
     #[inline]
     pub fn triangle(&self, id: u32) -> Option<Triangle> {
         let slot = *self.slot_of().get(id as usize)?;
