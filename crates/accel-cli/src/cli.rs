@@ -82,6 +82,11 @@ pub enum Builder {
     Median,
     /// High quality: binned SAH, then reinsertion rounds (cheaper trees, slower builds).
     Quality,
+    /// Spatial splits (SBVH) for the BLASes: binned SAH that may also cut space, a
+    /// triangle that straddles a cut going to both sides. Cheaper trees where large and
+    /// small triangles overlap, for a slower build and more memory; the TLAS gets binned
+    /// SAH.
+    Spatial,
 }
 
 #[derive(Args, Debug)]
@@ -422,6 +427,7 @@ impl BuildOptions {
             Builder::Sah => accel_core::BuildParams::sah().with_bins(self.bins),
             Builder::Median => accel_core::BuildParams::median(),
             Builder::Quality => accel_core::BuildParams::high_quality().with_bins(self.bins),
+            Builder::Spatial => accel_core::BuildParams::spatial().with_bins(self.bins),
         };
         match self.leaf_size {
             Some(n) => base.with_max_leaf_size(n),

@@ -361,7 +361,7 @@ fn query_result_files_equal_brute_force() {
     let (qf, pf, out) = (dir.join("q.txt"), dir.join("p.txt"), dir.join("out.txt"));
     std::fs::write(&qf, qtext).unwrap();
     std::fs::write(&pf, ptext).unwrap();
-    for builder in ["sah", "median"] {
+    for builder in ["sah", "median", "spatial"] {
         for (flag, file) in [("--aabbs", &qf), ("--points", &pf)] {
             let run = accel(&[
                 "query",
@@ -419,6 +419,21 @@ fn validate_agrees_on_the_demo_scene() {
     let table = accel(&["validate", "--rays", "500"]);
     assert_eq!(table.code, 0);
     assert!(table.stdout.contains("closest hit vs obvhs BVH2"));
+}
+
+/// Built with spatial splits (triangles in several leaves), every query still agrees
+/// with brute force and obvhs.
+#[test]
+fn validate_agrees_with_spatial_splits() {
+    let run = accel(&["validate", "--builder", "spatial", "--rays", "500", "--json"]);
+    assert_eq!(run.code, 0, "{}\n{}", run.stdout, run.stderr);
+    let j = run.json();
+    assert_eq!(j["pass"], true);
+    for c in j["checks"].as_array().unwrap() {
+        assert_eq!(c["disagree"], 0, "{c}");
+    }
+    let stats = accel(&["stats", "--builder", "spatial", "--json"]).json();
+    assert_eq!(stats["builder"], "Spatial { bins: 16 }");
 }
 
 #[test]
@@ -692,7 +707,7 @@ fn bench_reports_both_sides_and_their_ratios() {
         let (agree, of) = (a["agree"].as_u64().unwrap(), a["of"].as_u64().unwrap());
         assert!(agree as f64 >= 0.999 * of as f64, "{a}");
     }
-    // The preset sweep: all six obvhs presets and both accel SAH builders, each matched
+    // The preset sweep: all six obvhs presets and accel's three SAH builders, each matched
     // with the fastest preset that reaches its cost (or none) and the lowest-cost one.
     let sweep = &j["build_presets"];
     let presets = sweep["obvhs_bvh2"].as_array().unwrap();
@@ -706,7 +721,8 @@ fn bench_reports_both_sides_and_their_ratios() {
         .min_by(|a, b| a["sah_cost"].as_f64().unwrap().total_cmp(&b["sah_cost"].as_f64().unwrap()))
         .unwrap();
     let accel_builds = sweep["accel"].as_array().unwrap();
-    assert_eq!(accel_builds.len(), 2);
+    let builders: Vec<&str> = accel_builds.iter().map(|a| a["builder"].as_str().unwrap()).collect();
+    assert_eq!(builders, ["sah", "quality", "spatial"]);
     for a in accel_builds {
         let (cost, seconds) = (a["sah_cost"].as_f64().unwrap(), a["seconds"].as_f64().unwrap());
         assert!(cost > 0.0 && seconds > 0.0, "{a}");

@@ -432,6 +432,7 @@ fn fuzzed_command_lines_end_cleanly() {
         "sah",
         "median",
         "quality",
+        "spatial",
         "auto",
         "refit",
         "rebuild",

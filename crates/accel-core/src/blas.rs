@@ -11,6 +11,7 @@ use crate::packet::{Leaf, LeafTest, PacketRay, RaysOfPacket, TrianglePacket, Wat
 #[cfg(target_arch = "x86_64")]
 use crate::packet_avx::{PacketRay8, WatertightPacketRay8};
 
+mod copies;
 mod stored;
 use crate::parallel;
 use crate::query::{MIN_PACKET_RAYS, PACKET_RAYS, coherent};
@@ -21,6 +22,7 @@ use crate::query::{
 use crate::triangle::{Intersector, Triangle, TriangleHit};
 use crate::update::UpdateError;
 use crate::{Aabb3, Affine3A, Ray, Shape};
+pub(crate) use copies::Copies;
 use glam::Vec3;
 use std::sync::OnceLock;
 
@@ -92,6 +94,10 @@ pub struct TriangleBlas {
     /// ids they name every input id once, so a saved BLAS's input count is bounded by
     /// what its file holds (and with it the id map and every pass over the ids).
     excluded: Slab<u32>,
+    /// The slots of triangles that [spatial splits](crate::BuildStrategy::Spatial) put in
+    /// more than one leaf (derived from the tree, never saved; empty without them): how
+    /// shape and pair queries name each triangle once.
+    copies: Copies,
     intersector: Intersector,
 }
 
@@ -99,6 +105,7 @@ pub struct TriangleBlas {
 /// whether either has made its id map yet does not count (it is the tree's inverse).
 impl PartialEq for TriangleBlas {
     fn eq(&self, other: &Self) -> bool {
+        // `copies` is derived from the tree.
         self.bvh == other.bvh
             && self.wide == other.wide
             && self.packets == other.packets
@@ -116,7 +123,7 @@ impl Slots for TriangleBlas {
     }
     #[inline]
     fn slot_touches<Q: Shape>(&self, slot: usize, shape: &Q) -> bool {
-        shape.touches_triangle(&self.slot_triangle(slot))
+        shape.touches_triangle(&self.slot_triangle(slot)) && self.reports_copy(slot, |b| shape.may_touch(b))
     }
 }
 
@@ -125,10 +132,11 @@ impl TriangleBlas {
     /// leaves in these blocks ([`Bvh::build_in_blocks`]), so that few lanes are padding.
     pub const PACKET_TRIANGLES: u32 = PACKET_LANES as u32;
 
-    /// Builds over a triangle soup (triangle `i` is `triangles[i]`).
+    /// Builds over a triangle soup (triangle `i` is `triangles[i]`). With
+    /// [spatial splits](crate::BuildStrategy::Spatial) a triangle may sit in several
+    /// leaves; every query still answers for it once.
     pub fn from_triangles(triangles: &[Triangle], params: &BuildParams) -> Result<Self, BuildError> {
-        let bounds = usable_bounds(triangles);
-        let mut bvh = Bvh::build_in_blocks(&bounds, params, Self::PACKET_TRIANGLES)?;
+        let mut bvh = Bvh::build_triangles(triangles, params, Self::PACKET_TRIANGLES)?;
         // The binary tree ends where the rays' leaves end: no walk reads further. Its slots
         // become the packets' lanes: each leaf starts a packet, padding between.
         bvh.gather_leaves(RAY_LEAF_GATHER);
@@ -143,9 +151,11 @@ impl TriangleBlas {
                 })
             },
         );
+        // What `usable_bounds` leaves empty, and so every build leaves out.
         let excluded: Vec<u32> =
-            (0..bounds.len() as u32).filter(|&i| !bounds[i as usize].is_valid()).collect();
+            (0..triangles.len() as u32).filter(|&i| !triangles[i as usize].is_usable()).collect();
         Ok(Self {
+            copies: Copies::of(&bvh),
             bvh,
             wide,
             packets: packets.into(),
@@ -257,7 +267,7 @@ impl TriangleBlas {
     }
 
     /// Bytes held: binary and wide nodes, indices (the slots' ids), the triangle packets,
-    /// the ids the build left out, and the map from ids to slots once [`Self::triangle`]
+    /// the ids the build left out, the table of copies spatial splits made, and the map from ids to slots once [`Self::triangle`]
     /// has made it.
     #[inline]
     pub fn bytes(&self) -> usize {
@@ -266,6 +276,7 @@ impl TriangleBlas {
             + self.slot_of.get().map_or(0, |map| map.len() * std::mem::size_of::<u32>())
             + self.excluded.len() * std::mem::size_of::<u32>()
             + self.packets.len() * std::mem::size_of::<TrianglePacket>()
+            + self.copies.bytes()
     }
 
     /// Every input id's triangle, as [`Self::triangle`] answers, in one pass over the
@@ -279,7 +290,15 @@ impl TriangleBlas {
         by_id
     }
 
-    /// Per input id, its slot: made once, on first use, from the tree's indices.
+    /// Whether the triangle in `slot` is reported there by a walk through `node_test`,
+    /// rather than by a copy of it in an earlier slot that the walk reaches (see
+    /// [`Copies`]): true for every slot of a tree without spatial splits.
+    #[inline]
+    pub(crate) fn reports_copy(&self, slot: usize, node_test: impl FnMut(&Aabb3) -> bool) -> bool {
+        self.copies.reports(&self.bvh, self.bvh.indices()[slot], slot, node_test)
+    }
+
+    /// Per input id, its slot (any one of a triangle's copies): made once, on first use, from the tree's indices.
     fn slot_of(&self) -> &[u32] {
         self.slot_of.get_or_init(|| {
             let mut slot_of = vec![NO_SOURCE; self.bvh.input_count()];
@@ -505,7 +524,7 @@ impl TriangleBlas {
     ) {
         let placement = Placement::of(self_from_other);
         let (ids_a, ids_b) = (self.bvh.indices(), other.bvh.indices());
-        cross_leaf_pairs(&self.bvh, &other.bvh, placement, stats, |a, b, stats| {
+        cross_leaf_pairs(&self.bvh, &other.bvh, placement, stats, |[leaf_a, leaf_b], a, b, stats| {
             // The second leaf's triangles carried into this mesh's space once, not once per
             // pair. Both meshes hold only triangles usable in their own space (or, after a
             // refit, NaN ones), so the test needs no usability check of its own.
@@ -536,7 +555,19 @@ impl TriangleBlas {
                     let (i, j) = (i - first_a, j - first_b);
                     own_box[i].overlaps(&placed_box[j]) && own[i].meets(&placed[j])
                 },
-                |i, j| found(ids_a[i], ids_b[j]),
+                |i, j| {
+                    // Copies made by spatial splits: the pair is reported by its first
+                    // pair of copies the walk reaches.
+                    let (id_a, id_b) = (ids_a[i], ids_b[j]);
+                    self.copies.reports_pair(
+                        &self.bvh,
+                        (id_a, i, leaf_a),
+                        &other.copies,
+                        &other.bvh,
+                        (id_b, j, leaf_b),
+                        placement,
+                    ) && found(id_a, id_b)
+                },
             )
         });
     }

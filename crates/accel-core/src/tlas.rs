@@ -327,7 +327,7 @@ impl EntityTlas {
     ) {
         let placement = Placement::of(self_from_other);
         let (ids_a, ids_b) = (self.bvh.indices(), other.bvh.indices());
-        cross_leaf_pairs(&self.bvh, &other.bvh, placement, stats, |a, b, stats| {
+        cross_leaf_pairs(&self.bvh, &other.bvh, placement, stats, |_, a, b, stats| {
             slot_pairs(
                 a,
                 b,

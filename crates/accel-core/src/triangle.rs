@@ -94,6 +94,38 @@ impl Triangle {
         Aabb3::new(self.v0.min(self.v1).min(self.v2), self.v0.max(self.v1).max(self.v2))
     }
 
+    /// The boxes of the triangle's parts inside `within` below and above the plane
+    /// `axis = at` (boundaries on both sides): what a spatial split keeps of it on each
+    /// side. An empty box where no part lies. Conservative: every point of the triangle in
+    /// `within` lies in the box of each side it is on, though an edge's crossing of the
+    /// plane is computed in f32 (each crossing is widened by its rounding bound).
+    pub(crate) fn split_bounds(&self, within: &Aabb3, axis: usize, at: f32) -> (Aabb3, Aabb3) {
+        let corners = [self.v0, self.v1, self.v2];
+        let (mut below, mut above) = (Aabb3::EMPTY, Aabb3::EMPTY);
+        for (i, &a) in corners.iter().enumerate() {
+            let b = corners[(i + 1) % 3];
+            if a[axis] <= at {
+                below = below.grow(a);
+            }
+            if a[axis] >= at {
+                above = above.grow(a);
+            }
+            if (a[axis] < at && b[axis] > at) || (a[axis] > at && b[axis] < at) {
+                let t = (at - a[axis]) / (b[axis] - a[axis]);
+                let mut p = a + (b - a) * t;
+                p[axis] = at;
+                // A few ulps of the coordinates bound the error of `t` and of the lerp.
+                let mut slack = a.abs().max(b.abs()) * (8.0 * f32::EPSILON);
+                slack[axis] = 0.0;
+                for q in [p - slack, p + slack] {
+                    below = below.grow(q);
+                    above = above.grow(q);
+                }
+            }
+        }
+        (below.intersection(*within), above.intersection(*within))
+    }
+
     /// Mean of the three corners.
     #[inline]
     pub fn centroid(&self) -> Vec3 {
@@ -527,5 +559,54 @@ mod tests {
         assert!((t.distance_squared_to_point(Vec3::new(1.0, 1.0, 0.0)) - 0.5).abs() < 1e-12);
         let needle = Triangle::new(Vec3::ZERO, Vec3::X, Vec3::X * 2.0);
         assert_eq!(needle.distance_squared_to_point(Vec3::new(1.5, 2.0, 0.0)), 4.0);
+    }
+
+    proptest::proptest! {
+        /// Every point of the triangle inside `within` lies in the part's box of each side
+        /// of the plane it is on, and neither box leaves `within` or crosses the plane:
+        /// what makes a spatial split lose no part of a triangle.
+        #[test]
+        fn split_bounds_hold_every_point_of_each_side(
+            corners in proptest::array::uniform9(-100.0f32..100.0),
+            cut in proptest::array::uniform6(-120.0f32..120.0),
+            axis in 0usize..3,
+            at in -100.0f32..100.0,
+            weights in proptest::collection::vec((0.0f32..1.0, 0.0f32..1.0), 64),
+        ) {
+            let c = corners;
+            let t = Triangle::new(Vec3::new(c[0], c[1], c[2]), Vec3::new(c[3], c[4], c[5]), Vec3::new(c[6], c[7], c[8]));
+            let within = Aabb3::new(
+                Vec3::new(cut[0].min(cut[3]), cut[1].min(cut[4]), cut[2].min(cut[5])),
+                Vec3::new(cut[0].max(cut[3]), cut[1].max(cut[4]), cut[2].max(cut[5])),
+            )
+            .union(Aabb3::new(t.v0, t.v0));
+            let (below, above) = t.split_bounds(&within, axis, at);
+            for side in [&below, &above] {
+                proptest::prop_assert!(side.is_empty() || within.contains_aabb(side));
+            }
+            proptest::prop_assert!(below.is_empty() || below.max[axis] <= at);
+            proptest::prop_assert!(above.is_empty() || above.min[axis] >= at);
+            // The corners, the edges' crossings of the plane and points spread over the face.
+            let mut points = vec![t.v0, t.v1, t.v2];
+            for (a, b) in [(t.v0, t.v1), (t.v1, t.v2), (t.v2, t.v0)] {
+                if (a[axis] - at) * (b[axis] - at) < 0.0 {
+                    let f = f64::from(at - a[axis]) / f64::from(b[axis] - a[axis]);
+                    let p = a.as_dvec3() + (b.as_dvec3() - a.as_dvec3()) * f;
+                    points.push(p.as_vec3());
+                }
+            }
+            for &(u, v) in &weights {
+                let (u, v) = if u + v > 1.0 { (1.0 - u, 1.0 - v) } else { (u, v) };
+                points.push(t.v0 + (t.v1 - t.v0) * u + (t.v2 - t.v0) * v);
+            }
+            for p in points.into_iter().filter(|&p| within.contains_point(p)) {
+                if p[axis] <= at {
+                    proptest::prop_assert!(below.contains_point(p), "{p} below {at} on {axis}, outside {below:?}");
+                }
+                if p[axis] >= at {
+                    proptest::prop_assert!(above.contains_point(p), "{p} above {at} on {axis}, outside {above:?}");
+                }
+            }
+        }
     }
 }

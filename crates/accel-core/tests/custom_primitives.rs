@@ -80,7 +80,7 @@ proptest! {
         let bounds: Vec<Aabb3> = spheres.iter().map(Sphere::bounds).collect();
         let twin = reference::Bvh::new(&bounds);
         for params in all_params() {
-            let bvh = Bvh::build(&bounds, &params).unwrap();
+            let bvh = Bvh::build(&bounds, &params.for_boxes()).unwrap();
             for r in &rays {
                 let r = Ray::with_range(r.origin * s, r.direction(), r.t_min * s, r.t_max * s);
                 let test = |id: u32, ray: &Ray| spheres[id as usize].intersect(ray);

@@ -33,7 +33,7 @@ proptest! {
     fn tlas_capsule_is_exact_and_inside_the_envelope(bounds in boxes(), segs in proptest::collection::vec((segment(), radius()), 1..16)) {
         let s = bounds.first().map_or(1.0, |b| b.max.abs().max_element().max(b.min.abs().max_element()).max(1e-6));
         for params in all_params() {
-            let tlas = EntityTlas::build(&bounds, &params).unwrap();
+            let tlas = EntityTlas::build(&bounds, &params.for_boxes()).unwrap();
             let mut out = vec![0u32; bounds.len()];
             for &((a, b), r) in &segs {
                 let capsule = Capsule::new(a * s, b * s, r * s);

@@ -39,7 +39,7 @@ proptest! {
         probes in proptest::collection::vec((point(), point()), 1..16),
     ) {
         for params in all_params() {
-            let mut tlas = EntityTlas::build(&bounds, &params).unwrap();
+            let mut tlas = EntityTlas::build(&bounds, &params.for_boxes()).unwrap();
             prop_assert_eq!(tlas.bvh().sah_growth(), 1.0);
             let moved = moved_boxes(&bounds, &offsets, poison);
             let before = tlas.bvh().nodes().len();

@@ -72,7 +72,7 @@ proptest! {
         let s = bounds.first().map_or(1.0, |b| b.max.abs().max_element().max(b.min.abs().max_element()).max(1e-30));
         let twin = reference::EntityTlas::new(&bounds);
         for params in all_params() {
-            let tlas = EntityTlas::build(&bounds, &params).unwrap();
+            let tlas = EntityTlas::build(&bounds, &params.for_boxes()).unwrap();
             for &(p, max, k) in &probes {
                 let (p, max) = (p * s, max * s);
                 let mut out = vec![Nearest::default(); k];

@@ -70,7 +70,7 @@ proptest! {
     fn self_pairs_equal_the_brute_force_twin(boxes in boxes()) {
         let want = reference::EntityTlas::new(&boxes).pairs();
         for params in all_params() {
-            let tlas = EntityTlas::build(&boxes, &params).unwrap();
+            let tlas = EntityTlas::build(&boxes, &params.for_boxes()).unwrap();
             let mut got = Vec::new();
             tlas.for_each_pair(|a, b| got.push((a, b)));
             prop_assert!(got.iter().all(|&(a, b)| a < b), "{:?}", got);
@@ -91,7 +91,7 @@ proptest! {
     #[test]
     fn pairs_between_equal_the_brute_force_twin(a in boxes(), b in boxes(), m in placement(), median in any::<bool>()) {
         let params = if median { BuildParams::median() } else { BuildParams::sah() };
-        let (ta, tb) = (EntityTlas::build(&a, &params).unwrap(), EntityTlas::build(&b, &params).unwrap());
+        let (ta, tb) = (EntityTlas::build(&a, &params.for_boxes()).unwrap(), EntityTlas::build(&b, &params.for_boxes()).unwrap());
         let mut got = Vec::new();
         ta.for_each_pair_between(&tb, &m, |i, j| got.push((i, j)));
         let want = reference::EntityTlas::new(&a).pairs_between(&reference::EntityTlas::new(&b), &m);

@@ -19,7 +19,7 @@ proptest! {
     ) {
         let s = bounds.first().map_or(1.0, |b| b.max.abs().max_element().max(b.min.abs().max_element()).max(1e-6));
         for params in all_params() {
-            let tlas = EntityTlas::build(&bounds, &params).unwrap();
+            let tlas = EntityTlas::build(&bounds, &params.for_boxes()).unwrap();
             tlas.bvh().validate(&bounds).unwrap();
             let mut out = vec![0u32; bounds.len()];
             for &(a, b) in &probes {
@@ -93,7 +93,7 @@ proptest! {
         let q = Aabb3::from_segment(q.0 * s * 4.0, q.1 * s * 4.0);
         let want = reference::EntityTlas::new(&bounds).query(q);
         for params in all_params() {
-            let tlas = EntityTlas::build(&bounds, &params).unwrap();
+            let tlas = EntityTlas::build(&bounds, &params.for_boxes()).unwrap();
             // A sentinel-filled array; the query sees only its first `cap` entries.
             let mut backing = vec![u32::MAX; cap + 4];
             let r = tlas.query(q, &mut backing[..cap]);
@@ -111,8 +111,8 @@ proptest! {
     #[test]
     fn builds_are_deterministic(bounds in boxes(), tris in triangles()) {
         for params in all_params() {
-            let a = EntityTlas::build(&bounds, &params).unwrap();
-            let b = EntityTlas::build(&bounds.clone(), &params).unwrap();
+            let a = EntityTlas::build(&bounds, &params.for_boxes()).unwrap();
+            let b = EntityTlas::build(&bounds.clone(), &params.for_boxes()).unwrap();
             prop_assert_eq!(a.bvh().nodes(), b.bvh().nodes());
             prop_assert_eq!(a.bvh().indices(), b.bvh().indices());
             let c = TriangleBlas::from_triangles(&tris, &params).unwrap();

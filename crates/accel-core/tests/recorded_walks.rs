@@ -59,10 +59,16 @@ fn subtree(bvh: &Bvh, i: u32) -> Vec<u32> {
     out
 }
 
-/// The leaf holding `id`.
-fn leaf_of(bvh: &Bvh, id: u32) -> Option<u32> {
-    let slot = bvh.indices().iter().position(|&x| x == id)?;
-    bvh.nodes().iter().position(|n| n.is_leaf() && n.leaf_range().contains(&slot)).map(|i| i as u32)
+/// The leaves holding `id`: one, or several where spatial splits put copies of it in more.
+fn leaves_of(bvh: &Bvh, id: u32) -> Vec<u32> {
+    let slots: Vec<usize> =
+        bvh.indices().iter().enumerate().filter(|&(_, &x)| x == id).map(|(s, _)| s).collect();
+    (0..bvh.nodes().len() as u32)
+        .filter(|&i| {
+            let n = &bvh.nodes()[i as usize];
+            n.is_leaf() && slots.iter().any(|s| n.leaf_range().contains(s))
+        })
+        .collect()
 }
 
 /// Nodes whose box, and every ancestor's box, passes `test`: what a full overlap walk enters.
@@ -129,8 +135,13 @@ fn check_ray_walk(
         }
     }
     if let Some(id) = hit {
-        let leaf = leaf_of(bvh, id).unwrap();
-        prop_assert!(unique.contains(&leaf), "the hit's leaf {} was not entered", leaf);
+        let leaves = leaves_of(bvh, id);
+        prop_assert!(!leaves.is_empty() && (bvh.has_spatial_splits() || leaves.len() == 1));
+        prop_assert!(
+            leaves.iter().any(|l| unique.contains(l)),
+            "none of the hit's leaves {:?} was entered",
+            leaves
+        );
     }
     Ok(())
 }
@@ -177,7 +188,7 @@ proptest! {
     ) {
         let s = bounds.first().map_or(1.0, |b| b.max.abs().max_element().max(b.min.abs().max_element()).max(1e-6));
         for params in all_params() {
-            let tlas = EntityTlas::build(&bounds, &params).unwrap();
+            let tlas = EntityTlas::build(&bounds, &params.for_boxes()).unwrap();
             let mut out = vec![0u32; bounds.len()];
             for &(a, b) in &probes {
                 let q = Aabb3::from_segment(a * s, b * s);
@@ -220,8 +231,8 @@ proptest! {
             prop_assert!(blas.visits.iter().all(|v| v.instance.is_some_and(|i| i.index() < offsets.len())));
             if let Some(h) = got {
                 let bvh = scene.meshes()[0].bvh();
-                let leaf = leaf_of(bvh, h.hit.triangle).unwrap();
-                prop_assert!(blas.visits.iter().any(|v| v.instance == Some(h.instance) && v.node == leaf));
+                let leaves = leaves_of(bvh, h.hit.triangle);
+                prop_assert!(blas.visits.iter().any(|v| v.instance == Some(h.instance) && leaves.contains(&v.node)));
             }
         }
     }

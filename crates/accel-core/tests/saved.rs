@@ -227,7 +227,7 @@ proptest! {
     #[test]
     fn a_loaded_blas_is_the_saved_one(
         tris in triangles(),
-        p in 0usize..6,
+        p in 0usize..8,
         watertight in any::<bool>(),
         rays in proptest::collection::vec(ray(50.0), 1..20),
     ) {
@@ -242,8 +242,8 @@ proptest! {
     }
 
     #[test]
-    fn a_loaded_tlas_is_the_saved_one(b in boxes(), p in 0usize..6, probe in boxes()) {
-        let tlas = EntityTlas::build(&b, &all_params()[p]).unwrap();
+    fn a_loaded_tlas_is_the_saved_one(b in boxes(), p in 0usize..8, probe in boxes()) {
+        let tlas = EntityTlas::build(&b, &all_params()[p].for_boxes()).unwrap();
         let loaded = EntityTlas::from_bytes(&tlas.to_bytes()).unwrap();
         prop_assert_eq!(&loaded, &tlas);
         for q in &probe {
@@ -425,7 +425,7 @@ fn padding_slots_hold_no_triangle_and_leaf_slots_hold_one() {
     put(&mut emptied, ids_at + 4 * held, accel_core::Bvh::PADDING);
     let err = TriangleBlas::from_bytes(&emptied).unwrap_err();
     assert!(matches!(err, FileError::Malformed(_)), "{err}");
-    assert!(err.to_string().contains("slots name a primitive"), "{err}");
+    assert!(err.to_string().contains("primitives named in slots"), "{err}");
 
     let other = indices.iter().rposition(|&id| id != accel_core::Bvh::PADDING).unwrap();
     assert_ne!(other, held);

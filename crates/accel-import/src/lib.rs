@@ -100,9 +100,10 @@ impl SceneData {
         self.instances.iter().filter_map(|i| self.meshes.get(i.mesh.index())).map(|m| m.indices.len()).sum()
     }
 
-    /// Builds the scene: one BLAS per mesh (built once), the TLAS over the instances.
+    /// Builds the scene: one BLAS per mesh (built once), the TLAS over the instances (with
+    /// [`BuildParams::for_boxes`] of `params`: spatial splits are for triangles).
     pub fn build_scene(&self, params: &BuildParams) -> Result<Scene, BuildError> {
-        self.build_scene_with(params, params, Intersector::default())
+        self.build_scene_with(params, &params.for_boxes(), Intersector::default())
     }
 
     /// [`Self::build_scene`] with separate TLAS parameters and a chosen triangle test.

@@ -168,7 +168,7 @@ mod tests {
         assert_eq!(doc.tlas.primitives, doc.data.instances.len());
         assert_eq!(doc.blas.trees, doc.data.meshes.len());
         assert!(doc.blas.nodes > doc.blas.leaves && doc.blas.sah_cost > 1.0);
-        let median = BuilderChoice { sah: false, ..BuilderChoice::default() };
+        let median = BuilderChoice { split: crate::options::SplitChoice::Median, ..BuilderChoice::default() };
         let again = doc.rebuild(median).unwrap();
         assert_eq!(again.blas.primitives, doc.blas.primitives);
         assert_ne!(again.blas.sah_cost, doc.blas.sah_cost);

@@ -40,4 +40,6 @@ pub mod selection;
 
 pub use app::{Startup, ViewerApp};
 pub use camera::OrbitCamera;
-pub use options::{BoxLayer, BuilderChoice, ColourBy, DepthRange, GpuLook, HeatScale, ViewMode, ViewOptions};
+pub use options::{
+    BoxLayer, BuilderChoice, ColourBy, DepthRange, GpuLook, HeatScale, SplitChoice, ViewMode, ViewOptions,
+};

@@ -3,7 +3,8 @@
 
 use accel_viewer::headless::{self, HeadlessFrame};
 use accel_viewer::{
-    BoxLayer, BuilderChoice, ColourBy, DepthRange, GpuLook, Startup, ViewMode, ViewOptions, ViewerApp,
+    BoxLayer, BuilderChoice, ColourBy, DepthRange, GpuLook, SplitChoice, Startup, ViewMode, ViewOptions,
+    ViewerApp,
 };
 use clap::{Parser, ValueEnum};
 use std::path::PathBuf;
@@ -42,6 +43,9 @@ enum Builder {
     Median,
     /// Binned SAH, then reinsertion (cheaper trees, slower builds).
     Quality,
+    /// Spatial splits for the BLASes (cheaper trees where large and small triangles
+    /// overlap, slower builds).
+    Spatial,
 }
 
 /// View a scene with its BVH bounds (OBJ, .obj.gz, glTF, GLB; the bundled demo scene when
@@ -154,11 +158,18 @@ fn startup(args: &Args) -> Startup {
         },
         ..ViewOptions::default()
     };
-    let sah = !matches!(args.builder, Builder::Median);
-    let default_leaf =
-        if sah { accel_core::BuildParams::sah() } else { accel_core::BuildParams::median() }.max_leaf_size;
+    let split = match args.builder {
+        Builder::Median => SplitChoice::Median,
+        Builder::Sah | Builder::Quality => SplitChoice::Sah,
+        Builder::Spatial => SplitChoice::Spatial,
+    };
+    let default_leaf = match split {
+        SplitChoice::Median => accel_core::BuildParams::median(),
+        _ => accel_core::BuildParams::sah(),
+    }
+    .max_leaf_size;
     let builder = BuilderChoice {
-        sah,
+        split,
         bins: args.bins,
         max_leaf_size: args.max_leaf_size.unwrap_or(default_leaf),
         reinsertion: matches!(args.builder, Builder::Quality),

@@ -237,11 +237,22 @@ impl fmt::Display for DepthRange {
     }
 }
 
+/// How the panel's builder splits nodes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum SplitChoice {
+    /// The object-median split.
+    Median,
+    /// Binned SAH.
+    Sah,
+    /// Binned SAH with spatial splits for the BLASes (the TLAS gets binned SAH).
+    Spatial,
+}
+
 /// The builder chosen in the panel.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct BuilderChoice {
-    /// Binned SAH (true) or the object-median split.
-    pub sah: bool,
+    /// How nodes are split.
+    pub split: SplitChoice,
     /// SAH bins, `BuildParams::MIN_BINS..=MAX_BINS`.
     pub bins: u32,
     /// Largest leaf, `1..=BuildParams::MAX_LEAF_SIZE`.
@@ -262,16 +273,28 @@ impl BuilderChoice {
         let reinsertion = params.reinsertion_passes > 0;
         let max_leaf_size = params.max_leaf_size;
         match params.strategy {
-            BuildStrategy::BinnedSah { bins } => Self { sah: true, bins, max_leaf_size, reinsertion },
-            BuildStrategy::Median => {
-                Self { sah: false, bins: BuildParams::DEFAULT_BINS, max_leaf_size, reinsertion }
+            BuildStrategy::BinnedSah { bins } => {
+                Self { split: SplitChoice::Sah, bins, max_leaf_size, reinsertion }
             }
+            BuildStrategy::Spatial { bins } => {
+                Self { split: SplitChoice::Spatial, bins, max_leaf_size, reinsertion }
+            }
+            BuildStrategy::Median => Self {
+                split: SplitChoice::Median,
+                bins: BuildParams::DEFAULT_BINS,
+                max_leaf_size,
+                reinsertion,
+            },
         }
     }
 
     /// The BLAS build parameters (checked when built).
     pub fn params(&self) -> BuildParams {
-        let base = if self.sah { BuildParams::sah().with_bins(self.bins) } else { BuildParams::median() };
+        let base = match self.split {
+            SplitChoice::Median => BuildParams::median(),
+            SplitChoice::Sah => BuildParams::sah().with_bins(self.bins),
+            SplitChoice::Spatial => BuildParams::spatial().with_bins(self.bins),
+        };
         let passes = if self.reinsertion { BuildParams::high_quality().reinsertion_passes } else { 0 };
         base.with_max_leaf_size(self.max_leaf_size).with_reinsertion(passes)
     }
@@ -279,10 +302,14 @@ impl BuilderChoice {
     /// One line for the panel and reports.
     pub fn describe(&self) -> String {
         let refined = if self.reinsertion { ", reinsertion" } else { "" };
-        if self.sah {
-            format!("binned SAH, {} bins, leaves ≤ {}{refined}", self.bins, self.max_leaf_size)
-        } else {
-            format!("median split, leaves ≤ {}{refined}", self.max_leaf_size)
+        match self.split {
+            SplitChoice::Sah => {
+                format!("binned SAH, {} bins, leaves ≤ {}{refined}", self.bins, self.max_leaf_size)
+            }
+            SplitChoice::Spatial => {
+                format!("spatial splits, {} bins, leaves ≤ {}{refined}", self.bins, self.max_leaf_size)
+            }
+            SplitChoice::Median => format!("median split, leaves ≤ {}{refined}", self.max_leaf_size),
         }
     }
 }
@@ -344,10 +371,11 @@ mod tests {
             BuildParams::median(),
             BuildParams::sah().with_bins(32).with_max_leaf_size(2),
             BuildParams::high_quality(),
+            BuildParams::spatial().with_bins(24),
         ] {
             assert_eq!(BuilderChoice::from_params(&params).params(), params);
         }
-        let bad = BuilderChoice { sah: true, bins: 3, max_leaf_size: 4, reinsertion: false };
+        let bad = BuilderChoice { split: SplitChoice::Sah, bins: 3, max_leaf_size: 4, reinsertion: false };
         assert!(bad.params().check().is_err());
     }
 }

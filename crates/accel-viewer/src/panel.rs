@@ -12,7 +12,7 @@ use crate::document::{Document, TreeFigures};
 use crate::gpu::GpuView;
 use crate::heatmap::Heatmap;
 use crate::options::{
-    BoxLayer, BuilderChoice, ColourBy, DepthRange, GpuLook, HeatScale, ViewMode, ViewOptions,
+    BoxLayer, BuilderChoice, ColourBy, DepthRange, GpuLook, HeatScale, SplitChoice, ViewMode, ViewOptions,
 };
 use crate::picking::{self, Pick};
 use crate::recent::{self, RecentFiles};
@@ -218,15 +218,19 @@ fn builder_section(p: &mut Panel<'_>, ui: &mut Ui) {
     ui.label(RichText::new("Builder (TLAS and BLAS)").strong())
         .on_hover_text("how the trees are built; a change rebuilds the scene");
     ui.horizontal_wrapped(|ui| {
-        ui.radio_value(&mut builder.sah, false, "median").on_hover_text(
+        ui.radio_value(&mut builder.split, SplitChoice::Median, "median").on_hover_text(
             "split each node at the median of its primitives along its longest axis: a fast build",
         );
-        ui.radio_value(&mut builder.sah, true, "binned SAH").on_hover_text(
+        ui.radio_value(&mut builder.split, SplitChoice::Sah, "binned SAH").on_hover_text(
             "split each node where the surface area heuristic, over binned centres, is lowest: cheaper trees",
+        );
+        ui.radio_value(&mut builder.split, SplitChoice::Spatial, "spatial").on_hover_text(
+            "binned SAH that may also cut space, putting a triangle that straddles the cut in both halves: \
+             cheaper trees where large and small triangles overlap, for a slower build",
         );
     });
     ui.add_enabled(
-        builder.sah,
+        builder.split != SplitChoice::Median,
         egui::Slider::new(&mut builder.bins, BuildParams::MIN_BINS..=BuildParams::MAX_BINS).text("bins"),
     )
     .on_hover_text("SAH candidate splits per axis: more bins, better splits, a slower build");

@@ -6,7 +6,7 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on failure
 
-use accel_viewer::{BoxLayer, GpuLook, Startup, ViewMode, ViewerApp};
+use accel_viewer::{BoxLayer, GpuLook, SplitChoice, Startup, ViewMode, ViewerApp};
 use egui::accesskit::Role;
 use egui_kittest::kittest::{NodeT, Queryable};
 use egui_kittest::{Harness, SnapshotOptions};
@@ -157,7 +157,7 @@ fn changing_the_builder_rebuilds_and_updates_the_figures() {
     h.get_by_role_and_label(Role::RadioButton, "median").click();
     h.run();
     let doc = h.state().document().expect("still open");
-    assert!(!doc.builder.sah);
+    assert!(doc.builder.split == SplitChoice::Median);
     assert_ne!(doc.blas.sah_cost, before.sah_cost);
     assert_eq!(doc.blas.primitives, before.primitives);
     h.get_by_label_contains("median split");
@@ -168,13 +168,13 @@ fn changing_the_builder_rebuilds_and_updates_the_figures() {
     h.get_by_role_and_label(Role::Slider, "max leaf size").set_value_accesskit(32.0);
     h.run();
     let doc = h.state().document().expect("still open");
-    assert!(!doc.builder.sah && doc.builder.max_leaf_size == 32);
+    assert!(doc.builder.split == SplitChoice::Median && doc.builder.max_leaf_size == 32);
     assert!(doc.blas.leaves < median, "larger leaves make fewer of them: {} vs {median}", doc.blas.leaves);
 
     h.get_by_role_and_label(Role::RadioButton, "binned SAH").click();
     h.run();
     let doc = h.state().document().expect("still open");
-    assert!(doc.builder.sah);
+    assert!(doc.builder.split == SplitChoice::Sah);
     let plain = doc.blas.sah_cost;
     h.get_by_label_contains("reinsertion").click_accesskit();
     h.run();
@@ -182,6 +182,14 @@ fn changing_the_builder_rebuilds_and_updates_the_figures() {
     assert!(doc.builder.reinsertion);
     assert!(doc.blas.sah_cost < plain, "reinsertion lowers the SAH cost: {plain} -> {}", doc.blas.sah_cost);
     h.get_by_label_contains("leaves ≤ 32, reinsertion");
+
+    // Spatial splits: the same triangles, each still counted once.
+    h.get_by_role_and_label(Role::RadioButton, "spatial").click();
+    h.run();
+    let doc = h.state().document().expect("still open");
+    assert!(doc.builder.split == SplitChoice::Spatial);
+    assert_eq!(doc.blas.primitives, before.primitives);
+    h.get_by_label_contains("spatial splits, 16 bins");
 }
 
 #[test]
@@ -440,7 +448,10 @@ fn the_picked_ray_survives_a_rebuild_and_is_traced_through_the_new_tree() {
     let before = h.state().pick().expect("a click casts a ray").clone();
     h.get_by_role_and_label(Role::RadioButton, "median").click();
     h.run();
-    assert!(!h.state().document().expect("open").builder.sah, "rebuilt with the median builder");
+    assert!(
+        h.state().document().expect("open").builder.split == SplitChoice::Median,
+        "rebuilt with the median builder"
+    );
     let after = h.state().pick().expect("the ray stays").clone();
     assert_eq!(after.ray, before.ray, "the same ray");
     let fresh = accel_viewer::picking::pick(h.state().document().expect("open"), before.ray);
@@ -687,7 +698,7 @@ fn a_fixed_heatmap_scale_stays_across_rebuilds() {
 
     h.get_by_role_and_label(Role::RadioButton, "median").click();
     settle(&mut h);
-    assert!(!h.state().document().expect("open").builder.sah, "rebuilt");
+    assert!(h.state().document().expect("open").builder.split == SplitChoice::Median, "rebuilt");
     let median = h.state().heatmap().expect("traced for the new tree").scale_top;
     assert_eq!(h.state().heatmap_scale(), Some(40), "the fixed scale stays across the rebuild");
     h.get_by_label_contains("40+ (fixed scale");

@@ -20,7 +20,7 @@ use crate::cli::{BenchArgs, BuildOptions, Builder};
 use crate::failure::{Failure, Result};
 use crate::output::{Report, emit, say};
 use crate::scene_input;
-use accel_core::{Aabb3, BuildParams, Bvh, Ray, Scene, Triangle, TriangleBlas};
+use accel_core::{BuildParams, Bvh, Ray, Scene, Triangle, TriangleBlas};
 use accel_picture::PinholeCamera;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -177,7 +177,7 @@ struct SweepBuild {
     sah_cost: f64,
 }
 
-/// The preset sweep: every obvhs preset and accel's SAH and quality builders.
+/// The preset sweep: every obvhs preset and accel's SAH, quality and spatial builders.
 struct Sweep {
     obvhs: Vec<SweepBuild>,
     accel: Vec<SweepBuild>,
@@ -305,8 +305,10 @@ fn preset_sweep(
         })
         .collect();
     let mut accel = Vec::new();
-    for (name, builder) in [("sah", Builder::Sah), ("quality", Builder::Quality)] {
-        // The command's --bins and --leaf-size apply to both.
+    for (name, builder) in
+        [("sah", Builder::Sah), ("quality", Builder::Quality), ("spatial", Builder::Spatial)]
+    {
+        // The command's --bins and --leaf-size apply to each.
         let params = BuildOptions { builder, ..options.clone() }.params();
         let (seconds, blas) =
             single.install(|| timed(repeats, || TriangleBlas::from_triangles(world, &params)));
@@ -322,9 +324,7 @@ fn preset_sweep(
 /// tests those triangles together either way). That tree is what compares with obvhs's
 /// BVH2, whose leaves its builder chooses too.
 fn builder_sah(world: &[Triangle], params: &BuildParams) -> Result<f64> {
-    let bounds: Vec<Aabb3> =
-        world.iter().map(|t| if t.is_usable() { t.bounds() } else { Aabb3::EMPTY }).collect();
-    Ok(Bvh::build_in_blocks(&bounds, params, TriangleBlas::PACKET_TRIANGLES)
+    Ok(Bvh::build_triangles(world, params, TriangleBlas::PACKET_TRIANGLES)
         .map_err(Failure::input)?
         .stats()
         .sah_cost)

@@ -28,7 +28,10 @@ pub fn run(args: &PairsArgs, budget: &mut Budget) -> Result<ExitCode> {
         Some(path) => {
             let boxes = text_files::read_boxes(path, budget)?;
             budget.spend("the entities", boxes.len(), BYTES_PER_ENTITY)?;
-            (path.display().to_string(), Entities::Boxes(EntityTlas::build(&boxes, &args.build.params())?))
+            (
+                path.display().to_string(),
+                Entities::Boxes(EntityTlas::build(&boxes, &args.build.params().for_boxes())?),
+            )
         }
         None => {
             let loaded = scene_input::load(args.scene.as_deref(), &args.build, budget)?;

@@ -44,7 +44,7 @@ pub fn run(args: &QueryArgs, budget: &mut Budget) -> Result<ExitCode> {
             (loaded.path.display().to_string(), boxes)
         }
     };
-    let params = args.build.params();
+    let params = args.build.params().for_boxes();
     budget.spend("the entities", entities.len(), BYTES_PER_ENTITY)?;
     let start = Instant::now();
     let tlas = EntityTlas::build(&entities, &params)?;

@@ -54,6 +54,7 @@ impl TriangleBlas {
             return Err(bad(format!("{} packets for {} slots", packets.len(), indices.len())));
         }
         let (packs, binary) = (&packets[..], bvh.nodes());
+        let spatial = bvh.has_spatial_splits();
         // The binary tree and its ids on one thread, the wide view and its packets on
         // another (with the `parallel` feature): two passes over different arrays.
         let (tree, rays) = parallel::join(
@@ -84,7 +85,7 @@ impl TriangleBlas {
                     for p in leaf.packets.clone() {
                         let first = p * PACKET_LANES;
                         let slots = first..leaf.slots.end.min(first + PACKET_LANES);
-                        check_packet(&packs[p], slots, &leaf.bounds)
+                        check_packet(&packs[p], slots, &leaf.bounds, spatial)
                             .map_err(|m| format!("packet {p}: {m}"))?;
                     }
                     Ok(())
@@ -93,7 +94,8 @@ impl TriangleBlas {
         );
         tree?;
         rays?;
-        Ok(Self { bvh, wide, packets, slot_of: OnceLock::new(), excluded, intersector })
+        let copies = super::Copies::of(&bvh);
+        Ok(Self { bvh, wide, packets, slot_of: OnceLock::new(), excluded, copies, intersector })
     }
 
     /// Saves the BLAS to `path` in accel's BVH file format (the repository's
@@ -137,13 +139,21 @@ impl TriangleBlas {
 }
 
 /// Checks a packet of a leaf lane: its first lanes hold `slots` (padding after them),
-/// each a triangle a build keeps, inside the leaf's box.
+/// each a triangle a build keeps, inside the leaf's box (with `spatial` splits, meeting
+/// it: the leaf holds a part of the triangle).
 fn check_packet(
     packet: &TrianglePacket,
     slots: std::ops::Range<usize>,
     bounds: &crate::Aabb3,
+    spatial: bool,
 ) -> Result<(), String> {
-    let (usable, inside) = (packet.usable_lanes(), packet.lanes_held_by(bounds));
+    let usable = packet.usable_lanes();
+    let inside = if spatial {
+        (0..PACKET_LANES)
+            .fold(0u32, |m, lane| m | (u32::from(packet.get(lane).bounds().overlaps(bounds)) << lane))
+    } else {
+        packet.lanes_held_by(bounds)
+    };
     for (lane, &usable) in usable.iter().enumerate() {
         let slot = slots.start + lane;
         if slot >= slots.end {

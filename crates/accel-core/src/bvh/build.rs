@@ -35,6 +35,17 @@ pub enum BuildStrategy {
         /// Bins per axis, `MIN_BINS..=MAX_BINS`.
         bins: u32,
     },
+    /// Binned SAH that may also cut space (SBVH): a triangle that straddles a cut goes
+    /// to both sides, each holding the part on its side, so a triangle may sit in several
+    /// leaves. Cheaper trees where large and small triangles overlap (rooms, buildings),
+    /// for a slower build and more memory. Only a [`TriangleBlas`](crate::TriangleBlas)
+    /// (and a [`Scene`](crate::Scene)'s meshes) can be built this way, since it clips
+    /// triangles; [`Bvh::build`] refuses it. `bins` serve both the object and the
+    /// spatial search, `MIN_BINS..=MAX_BINS`.
+    Spatial {
+        /// Bins per axis, `MIN_BINS..=MAX_BINS`.
+        bins: u32,
+    },
 }
 
 /// Parameters of a build.
@@ -110,6 +121,34 @@ impl BuildParams {
         Self::sah().with_reinsertion(4)
     }
 
+    /// The spatial-split build ([`BuildStrategy::Spatial`]) with [`Self::DEFAULT_BINS`]
+    /// bins, leaves of at most 8 and the probing reinsertion round: the quality builder
+    /// for triangle meshes traced many times.
+    ///
+    /// ```
+    /// use accel_core::{BuildParams, TriangleBlas};
+    /// use accel_core::generate::icosphere;
+    /// let sphere = icosphere(3);
+    /// let blas = TriangleBlas::from_indexed(&sphere.vertices, &sphere.indices, &BuildParams::spatial())?;
+    /// // Every triangle is in the tree, some of them in more than one leaf.
+    /// assert_eq!(blas.triangle_count(), sphere.indices.len());
+    /// assert!(blas.bvh().references() >= sphere.indices.len());
+    /// # Ok::<(), accel_core::BuildError>(())
+    /// ```
+    pub const fn spatial() -> Self {
+        Self { strategy: BuildStrategy::Spatial { bins: Self::DEFAULT_BINS }, ..Self::sah() }
+    }
+
+    /// The same parameters for a tree over boxes: a [spatial-split](BuildStrategy::Spatial)
+    /// build, which needs triangles, becomes binned SAH with the same bins; others stay.
+    /// What a scene's TLAS gets when its meshes are built with spatial splits.
+    pub const fn for_boxes(self) -> Self {
+        match self.strategy {
+            BuildStrategy::Spatial { bins } => Self { strategy: BuildStrategy::BinnedSah { bins }, ..self },
+            _ => self,
+        }
+    }
+
     /// The same parameters with `passes` rounds of reinsertion after the build.
     pub const fn with_reinsertion(self, passes: u32) -> Self {
         Self { reinsertion_passes: passes, ..self }
@@ -121,9 +160,14 @@ impl BuildParams {
     pub const fn with_reinsertion_probe(self, probe: bool) -> Self {
         Self { reinsertion_probe: probe, ..self }
     }
-    /// The same parameters with another bin count (turns a median build into SAH).
+    /// The same parameters with another bin count (turns a median build into SAH; a
+    /// spatial-split build stays one).
     pub const fn with_bins(self, bins: u32) -> Self {
-        Self { strategy: BuildStrategy::BinnedSah { bins }, ..self }
+        let strategy = match self.strategy {
+            BuildStrategy::Spatial { .. } => BuildStrategy::Spatial { bins },
+            _ => BuildStrategy::BinnedSah { bins },
+        };
+        Self { strategy, ..self }
     }
 
     /// The same parameters with another largest leaf size.
@@ -139,7 +183,7 @@ impl BuildParams {
         if self.reinsertion_passes > Self::MAX_REINSERTION_PASSES {
             return Err(BuildError::InvalidReinsertionPasses(self.reinsertion_passes));
         }
-        if let BuildStrategy::BinnedSah { bins } = self.strategy
+        if let BuildStrategy::BinnedSah { bins } | BuildStrategy::Spatial { bins } = self.strategy
             && !(Self::MIN_BINS..=Self::MAX_BINS).contains(&bins)
         {
             return Err(BuildError::InvalidBinCount(bins));
@@ -183,6 +227,10 @@ pub enum BuildError {
         /// How many vertices there are.
         vertex_count: usize,
     },
+    /// A spatial-split build ([`BuildStrategy::Spatial`]) asked of a tree over boxes
+    /// only: cutting space needs the primitives' geometry.
+    #[error("spatial splits need triangles; this tree is built over boxes")]
+    SpatialNeedsTriangles,
     /// An instance names a mesh that was never added.
     #[error("instance uses mesh {0}, which does not exist")]
     UnknownMesh(crate::MeshId),
@@ -364,6 +412,9 @@ impl BinMap {
 
 pub(super) fn build(bounds: &[Aabb3], params: &BuildParams, block: u32) -> Result<Bvh, BuildError> {
     params.check()?;
+    if let BuildStrategy::Spatial { .. } = params.strategy {
+        return Err(BuildError::SpatialNeedsTriangles);
+    }
     if !(1..=BuildParams::MAX_LEAF_SIZE).contains(&block) {
         return Err(BuildError::InvalidLeafBlock(block));
     }
@@ -374,8 +425,21 @@ pub(super) fn build(bounds: &[Aabb3], params: &BuildParams, block: u32) -> Resul
     let excluded = (bounds.len() - indices.len()) as u32;
     let shared = Shared::new(bounds, params, block);
     let len = indices.len();
-    let (mut nodes, mut max_depth) =
+    let (nodes, max_depth) =
         build_subtree(&shared, &mut indices, Span { offset: 0, start: 0, end: len, depth: 0, known: None });
+    Ok(finish(nodes, indices, bounds.len(), excluded, max_depth, params))
+}
+
+/// The tree a top-down build made, after the reinsertion rounds `params` ask for, with
+/// its build-time SAH cost: the last step of every builder.
+pub(super) fn finish(
+    mut nodes: Vec<BvhNode>,
+    mut indices: Vec<u32>,
+    input_count: usize,
+    excluded: u32,
+    mut max_depth: u32,
+    params: &BuildParams,
+) -> Bvh {
     if let Some(depth) = super::reinsert::optimize(
         &mut nodes,
         &mut indices,
@@ -390,14 +454,31 @@ pub(super) fn build(bounds: &[Aabb3], params: &BuildParams, block: u32) -> Resul
     let mut bvh = Bvh {
         nodes: nodes.into(),
         indices: indices.into(),
-        input_count: bounds.len() as u32,
+        input_count: input_count as u32,
         excluded,
         max_depth,
         params: *params,
         build_sah_cost: 0.0,
     };
     bvh.build_sah_cost = bvh.sah_cost_on_threads();
-    Ok(bvh)
+    bvh
+}
+
+/// The binned build's tree over `bounds` (every box valid) before any reinsertion: its
+/// nodes, the primitives of its slots, and its depth. What the spatial builder hands a
+/// subtree where no spatial split can pay any more.
+pub(super) fn build_nodes(
+    bounds: &[Aabb3],
+    params: &BuildParams,
+    block: u32,
+) -> (Vec<BvhNode>, Vec<u32>, u32) {
+    debug_assert!(bounds.iter().all(Aabb3::is_valid));
+    let mut indices: Vec<u32> = (0..bounds.len() as u32).collect();
+    let shared = Shared::new(bounds, params, block);
+    let len = indices.len();
+    let (nodes, max_depth) =
+        build_subtree(&shared, &mut indices, Span { offset: 0, start: 0, end: len, depth: 0, known: None });
+    (nodes, indices, max_depth)
 }
 
 /// Where a subtree's build stands: its slots `start..end` (the index array it is handed
@@ -511,7 +592,7 @@ impl Part {
 
 /// `⌈log2 n⌉`: the depth a median split needs below a node of `n` primitives.
 #[inline]
-fn ceil_log2(n: usize) -> u32 {
+pub(super) fn ceil_log2(n: usize) -> u32 {
     if n <= 1 { 0 } else { usize::BITS - (n - 1).leading_zeros() }
 }
 

@@ -13,6 +13,7 @@ mod node;
 mod ray_walk;
 mod refit;
 mod reinsert;
+mod spatial;
 mod stack;
 mod stored;
 pub(crate) use stored::{holds, params_from_words, params_words};
@@ -26,6 +27,7 @@ mod wide_nearest;
 pub use build::{BuildError, BuildParams, BuildStrategy, MAX_PRIMITIVES};
 pub use node::{BvhNode, NodeKind};
 pub use ray_walk::PrimitiveHit;
+pub use spatial::{SPATIAL_EXTRA_REFERENCES, SPATIAL_MIN_OVERLAP};
 pub use stats::{BvhStats, NoStats, NodeRecorder, NodeVisit, QueryStats, TraversalStats};
 
 pub use validate::ValidationError;
@@ -104,6 +106,49 @@ impl Bvh {
     /// ```
     pub fn build_in_blocks(bounds: &[Aabb3], params: &BuildParams, block: u32) -> Result<Self, BuildError> {
         build::build(bounds, params, block)
+    }
+
+    /// Builds over triangles for leaves tested `block` at a time, as a
+    /// [`TriangleBlas`](crate::TriangleBlas) builds its tree before it gathers its small
+    /// subtrees into leaves: every [strategy](BuildStrategy) works, the
+    /// [spatial-split](BuildStrategy::Spatial) one included, which cuts the triangles. Slot
+    /// ids are the triangles' indices; unusable triangles (NaN, infinite, degenerate) are
+    /// left out and counted by [`Bvh::excluded`].
+    ///
+    /// ```
+    /// use accel_core::{BuildParams, Bvh, Triangle, Vec3};
+    /// // A floor and a post standing on it.
+    /// let floor = Triangle::new(Vec3::new(-9.0, 0.0, -9.0), Vec3::new(9.0, 0.0, -9.0), Vec3::new(0.0, 0.0, 9.0));
+    /// let post = Triangle::new(Vec3::ZERO, Vec3::new(0.1, 0.0, 0.0), Vec3::new(0.0, 3.0, 0.0));
+    /// let bvh = Bvh::build_triangles(&[floor, post], &BuildParams::spatial(), 4)?;
+    /// assert_eq!(bvh.primitive_count(), 2);
+    /// assert!(bvh.has_spatial_splits() && bvh.references() >= 2);
+    /// # Ok::<(), accel_core::BuildError>(())
+    /// ```
+    pub fn build_triangles(
+        triangles: &[crate::Triangle],
+        params: &BuildParams,
+        block: u32,
+    ) -> Result<Self, BuildError> {
+        let bounds = crate::blas::usable_bounds(triangles);
+        let clip = |id: u32, within: &Aabb3, axis: usize, at: f32| {
+            triangles[id as usize].split_bounds(within, axis, at)
+        };
+        spatial::build(&bounds, &clip, params, block)
+    }
+
+    /// Whether the tree was built with [spatial splits](BuildStrategy::Spatial): then a
+    /// primitive may sit in more than one leaf, and a leaf's box holds the part of each
+    /// primitive it stands for rather than the primitive's whole box.
+    #[inline]
+    pub fn has_spatial_splits(&self) -> bool {
+        matches!(self.params.strategy, BuildStrategy::Spatial { .. })
+    }
+
+    /// Slots that name a primitive ([`Bvh::PADDING`] not counted): the primitive count,
+    /// plus the copies a [spatial-split](BuildStrategy::Spatial) build made. Counts them.
+    pub fn references(&self) -> usize {
+        self.indices.iter().filter(|&&id| id != Self::PADDING).count()
     }
 
     /// The nodes; index 0 is the root, children follow their parents.

@@ -21,12 +21,13 @@ struct BvhRecord {
     build_sah_cost: f64,
 }
 
-/// Build parameters as stored: the strategy (0: median, 1: binned SAH), its bins, the
+/// Build parameters as stored: the strategy (0: median, 1: binned SAH, 2: spatial splits), its bins, the
 /// largest leaf, the reinsertion passes and the probe flag.
 pub(crate) fn params_words(params: &BuildParams) -> [u32; 5] {
     let (strategy, bins) = match params.strategy {
         BuildStrategy::Median => (0, 0),
         BuildStrategy::BinnedSah { bins } => (1, bins),
+        BuildStrategy::Spatial { bins } => (2, bins),
     };
     [strategy, bins, params.max_leaf_size, params.reinsertion_passes, u32::from(params.reinsertion_probe)]
 }
@@ -37,6 +38,7 @@ pub(crate) fn params_from_words(words: [u32; 5]) -> Result<BuildParams, String> 
     let strategy = match strategy {
         0 => BuildStrategy::Median,
         1 => BuildStrategy::BinnedSah { bins },
+        2 => BuildStrategy::Spatial { bins },
         s => return Err(format!("unknown build strategy {s}")),
     };
     let reinsertion_probe = match probe {
@@ -231,7 +233,10 @@ impl Bvh {
         if padding(covered)? != indices.len() {
             return Err(format!("leaves cover {covered} of {} slots", indices.len()));
         }
-        if held as u64 + u64::from(self.excluded) != u64::from(self.input_count) {
+        // Spatial splits may name a primitive in several slots: then at least as many.
+        let named = held as u64 + u64::from(self.excluded);
+        let input = u64::from(self.input_count);
+        if if self.has_spatial_splits() { named < input } else { named != input } {
             return Err(format!(
                 "{held} primitives in leaves and {} excluded, of {}",
                 self.excluded, self.input_count
@@ -243,12 +248,13 @@ impl Bvh {
         Ok(())
     }
 
-    /// Checks that the slots name primitives in range, none twice, and that the leaves'
-    /// slots all name one: padding slots hold [`NO_SOURCE`] (where padding may stand is
-    /// [`Self::check_stored`]'s), and the others are exactly as many as the tree holds.
+    /// Checks that the slots name primitives in range, none twice (a tree with
+    /// [spatial splits](Self::has_spatial_splits) may name one in several slots), and
+    /// that the leaves' slots name as many distinct primitives as the tree holds: padding
+    /// slots hold [`NO_SOURCE`] (where padding may stand is [`Self::check_stored`]'s).
     /// Where the owner keeps the ids its build left out (`excluded`), they must be as
     /// many as the tree says, in order, and none of them in a slot: then every input id is
-    /// named once, and the input count is bounded by what the file holds. Marks ids in a
+    /// named, and the input count is bounded by what the file holds. Marks ids in a
     /// bitset when that is no larger than the ids named, else sorts a copy of them:
     /// either way the memory is bounded by the file's own arrays.
     pub(crate) fn check_indices(&self, what: &str, excluded: Option<&[u32]>) -> Result<(), FileError> {
@@ -261,30 +267,49 @@ impl Bvh {
                 self.excluded
             ));
         }
-        let named = self.indices.iter().copied().filter(|&id| id != NO_SOURCE).chain(listed.iter().copied());
-        let input = self.input_count as usize;
-        let repeated = if input.div_ceil(64) <= self.indices.len() + listed.len() {
-            let mut ids = SeenOnce::new(input);
-            named.clone().find(|&id| id >= self.input_count || !ids.mark(id as usize))
+        let repeats = self.has_spatial_splits();
+        let slots = self.indices.iter().copied().filter(|&id| id != NO_SOURCE);
+        let (input, count) = (self.input_count, self.input_count as usize);
+        // The distinct ids in slots, or the first id out of range or named once too often.
+        let found: Result<usize, u32> = if count.div_ceil(64) <= self.indices.len() + listed.len() {
+            let mut ids = SeenOnce::new(count);
+            let mut distinct = 0;
+            let mut first_bad = None;
+            for id in slots {
+                match id < input && ids.mark(id as usize) {
+                    true => distinct += 1,
+                    false if id < input && repeats => {}
+                    false => {
+                        first_bad = Some(id);
+                        break;
+                    }
+                }
+            }
+            let first_bad = first_bad
+                .or_else(|| listed.iter().copied().find(|&id| id >= input || !ids.mark(id as usize)));
+            first_bad.map_or(Ok(distinct), Err)
         } else {
-            let mut ids: Vec<u32> = named.clone().collect();
+            let mut ids: Vec<u32> = slots.collect();
             ids.sort_unstable();
-            ids.iter()
-                .position(|&id| id >= self.input_count)
-                .map(|at| ids[at])
-                .or_else(|| ids.windows(2).find(|pair| pair[0] == pair[1]).map(|pair| pair[0]))
+            let repeated = ids.windows(2).find(|pair| pair[0] == pair[1]).map(|pair| pair[0]);
+            ids.dedup();
+            let out_of_range = ids.last().copied().filter(|&id| id >= input);
+            let listed_bad = listed.iter().enumerate().find(|&(i, &id)| {
+                id >= input || ids.binary_search(&id).is_ok() || (i > 0 && listed[i - 1] == id)
+            });
+            match (out_of_range, listed_bad.map(|(_, &id)| id), repeated.filter(|_| !repeats)) {
+                (Some(id), _, _) | (None, Some(id), _) | (None, None, Some(id)) => Err(id),
+                (None, None, None) => Ok(ids.len()),
+            }
         };
-        if let Some(id) = repeated {
-            return bad(format!("primitive {id} is out of range or named twice"));
-        }
-        let held = self.indices.iter().filter(|&&id| id != NO_SOURCE).count();
-        if held != self.primitive_count() {
-            return bad(format!(
-                "{held} slots name a primitive of the {} the leaves hold",
+        match found {
+            Err(id) => bad(format!("primitive {id} is out of range or named twice")),
+            Ok(distinct) if distinct != self.primitive_count() => bad(format!(
+                "{distinct} primitives named in slots of the {} the leaves hold",
                 self.primitive_count()
-            ));
+            )),
+            Ok(_) => Ok(()),
         }
-        Ok(())
     }
 }
 

@@ -88,6 +88,26 @@ impl OverlapWalker {
 }
 
 impl Bvh {
+    /// Whether an overlap walk through `node_test` reaches node `target`: every node on
+    /// the path from the root to it passes. The layout is depth first (a right child
+    /// follows its sibling's whole subtree), so the path is found by comparing indices.
+    pub(crate) fn reaches(&self, target: u32, mut node_test: impl FnMut(&Aabb3) -> bool) -> bool {
+        let mut at = 0u32;
+        loop {
+            let node = &self.nodes[at as usize];
+            if !node_test(&node.bounds()) {
+                return false;
+            }
+            if at == target {
+                return true;
+            }
+            if node.is_leaf() {
+                return false;
+            }
+            at = if target >= node.right as u32 { node.right as u32 } else { node.left as u32 };
+        }
+    }
+
     /// The overlap walk behind every box, point and capsule query: `f` gets the id of each
     /// primitive in a leaf reached through `node_test` that passes `prim_test` (by slot),
     /// and returns whether to go on.

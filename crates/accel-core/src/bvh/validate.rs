@@ -80,7 +80,8 @@ impl std::error::Error for ValidationError {}
 
 impl Bvh {
     /// Checks every invariant against the primitives' boxes (as built, or as last refitted):
-    /// every valid primitive in exactly one leaf, none twice; children after parents and
+    /// every valid primitive in exactly one leaf, none twice (in at least one, for a tree
+    /// with [spatial splits](Self::has_spatial_splits)); children after parents and
     /// each node reached once; every node's bounds containing its children's (and a leaf's,
     /// its primitives'); every leaf within [`MAX_DEPTH`].
     pub fn validate(&self, bounds: &[Aabb3]) -> Result<(), ValidationError> {
@@ -93,6 +94,7 @@ impl Bvh {
         let mut depth = vec![u32::MAX; self.nodes.len()];
         depth[0] = 0;
         let mut seen = vec![0u32; bounds.len()];
+        let spatial = self.has_spatial_splits();
         for (i, node) in self.nodes.iter().enumerate() {
             if depth[i] == u32::MAX {
                 return Err(ValidationError::Reachability { node: i });
@@ -126,8 +128,10 @@ impl Bvh {
                             return Err(ValidationError::PrimitiveCount { primitive: p, times: 1 });
                         };
                         seen[p as usize] += 1;
-                        // An invalid box (one that became NaN in a refit) adds nothing.
-                        if b.is_valid() && !outer.contains_aabb(b) {
+                        // An invalid box (one that became NaN in a refit) adds nothing. A
+                        // spatial split's leaf holds a part of the box, so meets it.
+                        let held = if spatial { outer.overlaps(b) } else { outer.contains_aabb(b) };
+                        if b.is_valid() && !held {
                             return Err(ValidationError::NotContained { node: i });
                         }
                     }
@@ -137,7 +141,13 @@ impl Bvh {
         for (p, (&times, b)) in seen.iter().zip(bounds).enumerate() {
             // Valid boxes exactly once. An invalid one may sit in a leaf at most once: a
             // refit keeps primitives whose new box is invalid, and queries reject them.
-            let bad = if b.is_valid() { times != 1 } else { times > 1 };
+            // With spatial splits, a primitive may be in several leaves.
+            let bad = match (b.is_valid(), spatial) {
+                (true, false) => times != 1,
+                (true, true) => times == 0,
+                (false, false) => times > 1,
+                (false, true) => false,
+            };
             if bad {
                 return Err(ValidationError::PrimitiveCount { primitive: p as u32, times });
             }

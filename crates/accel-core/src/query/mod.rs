@@ -13,7 +13,7 @@ pub use iter::QueryIter;
 pub(crate) use iter::{Slots, sealed as iter_sealed, visit_slots};
 pub use nearest::{ClosestPoint, Nearest};
 pub(crate) use nearest::{box_distance_squared, nearest_walk, search_radius_squared};
-pub(crate) use pairs::{Placement, cross_leaf_pairs, self_leaf_pairs, slot_pairs};
+pub(crate) use pairs::{Placement, cross_leaf_pairs, cross_pair_reached, self_leaf_pairs, slot_pairs};
 pub use shape::Shape;
 
 /// Outcome of a query that writes ids into a caller-provided slice.

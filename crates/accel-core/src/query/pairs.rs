@@ -117,13 +117,14 @@ pub(crate) fn self_leaf_pairs<S: TraversalStats>(
 }
 
 /// Every pair of leaves, one of `first` and one of `second` placed by `placement`, whose
-/// boxes overlap: `leaves(a, b, stats)` returns `true` to stop.
+/// boxes overlap: `leaves([node a, node b], slots a, slots b, stats)` returns `true` to
+/// stop.
 pub(crate) fn cross_leaf_pairs<S: TraversalStats>(
     first: &Bvh,
     second: &Bvh,
     placement: Placement,
     stats: &mut S,
-    mut leaves: impl FnMut(Range<usize>, Range<usize>, &mut S) -> bool,
+    mut leaves: impl FnMut([u32; 2], Range<usize>, Range<usize>, &mut S) -> bool,
 ) {
     let (na_all, nb_all) = (first.nodes(), second.nodes());
     let mut stack = [(0u32, 0u32); CROSS_STACK];
@@ -139,7 +140,7 @@ pub(crate) fn cross_leaf_pairs<S: TraversalStats>(
         }
         if na.is_leaf() && nb.is_leaf() {
             stats.leaf();
-            if leaves(na.leaf_range(), nb.leaf_range(), stats) {
+            if leaves([a, b], na.leaf_range(), nb.leaf_range(), stats) {
                 return;
             }
         } else {
@@ -147,6 +148,40 @@ pub(crate) fn cross_leaf_pairs<S: TraversalStats>(
             stack[len] = second;
             stack[len + 1] = first;
             len += 2;
+        }
+    }
+}
+
+/// Whether [`cross_leaf_pairs`] reaches the pair of leaves `leaf_a` of `first` and
+/// `leaf_b` of `second`: the walk's own steps, followed down the one path that leads to
+/// that pair (the layouts are depth first, so each step's child is found by index).
+pub(crate) fn cross_pair_reached(
+    first: &Bvh,
+    second: &Bvh,
+    placement: Placement,
+    leaf_a: u32,
+    leaf_b: u32,
+) -> bool {
+    let (na_all, nb_all) = (first.nodes(), second.nodes());
+    let toward = |node: &BvhNode, target: u32| {
+        if target >= node.right as u32 { node.right as u32 } else { node.left as u32 }
+    };
+    let (mut a, mut b) = (0u32, 0u32);
+    loop {
+        let (na, nb) = (&na_all[a as usize], &nb_all[b as usize]);
+        let placed = placement.node_bounds(&nb.bounds());
+        if !na.bounds().overlaps(&placed) {
+            return false;
+        }
+        if na.is_leaf() && nb.is_leaf() {
+            return (a, b) == (leaf_a, leaf_b);
+        }
+        // `open` never opens a leaf: it opens `a` exactly when its first pair moves `a`.
+        let ((next_a, _), _) = open((a, na), (b, nb), placed.half_area());
+        if next_a != a {
+            a = toward(na, leaf_a);
+        } else {
+            b = toward(nb, leaf_b);
         }
     }
 }

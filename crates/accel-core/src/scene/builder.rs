@@ -40,11 +40,13 @@ pub struct SceneBuilder {
 }
 
 impl SceneBuilder {
-    /// A builder whose BLASes and TLAS use `params`.
+    /// A builder whose BLASes and TLAS use `params` (a TLAS asked for
+    /// [spatial splits](crate::BuildStrategy::Spatial), which need triangles, gets binned
+    /// SAH with the same bins).
     pub fn new(params: BuildParams) -> Self {
         Self {
             params,
-            tlas_params: params,
+            tlas_params: params.for_boxes(),
             intersector: Intersector::default(),
             bake: true,
             meshes: Vec::new(),

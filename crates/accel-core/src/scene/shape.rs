@@ -48,7 +48,10 @@ impl<Q: Shape, S: SceneTraversalStats> Iterator for SceneQueryIter<'_, Q, S> {
                 if let Some(slot) = walker.next_slot(
                     mesh.bvh(),
                     &mut |b| shape.may_touch(&b.transformed(m)),
-                    &mut |slot| shape.touches_triangle(&mesh.slot_triangle(slot).transformed(m)),
+                    &mut |slot| {
+                        shape.touches_triangle(&mesh.slot_triangle(slot).transformed(m))
+                            && mesh.reports_copy(slot, |b| shape.may_touch(&b.transformed(m)))
+                    },
                     blas_stats,
                 ) {
                     return Some(SceneTriangle { instance: *id, triangle: mesh.bvh().indices()[slot] });

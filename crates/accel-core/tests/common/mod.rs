@@ -98,9 +98,10 @@ pub fn assert_same_closest(tris: &[Triangle], blas: &TriangleBlas, ray: &Ray) ->
     Ok(())
 }
 
-/// Both builders and the high-quality mode (SAH + reinsertion), with small leaves and
-/// bins too so that deep trees appear in small inputs.
-pub fn all_params() -> [BuildParams; 6] {
+/// Every builder and the high-quality mode (SAH + reinsertion), with small leaves and
+/// bins too so that deep trees appear in small inputs. The spatial-split builds need
+/// triangles: a test over boxes takes [`BuildParams::for_boxes`] of each.
+pub fn all_params() -> [BuildParams; 8] {
     [
         BuildParams::median(),
         BuildParams::sah(),
@@ -108,6 +109,8 @@ pub fn all_params() -> [BuildParams; 6] {
         BuildParams::median().with_max_leaf_size(2),
         BuildParams::high_quality(),
         BuildParams::high_quality().with_max_leaf_size(1),
+        BuildParams::spatial(),
+        BuildParams::spatial().with_bins(8).with_max_leaf_size(1).with_reinsertion(2),
     ]
 }
 
