@@ -140,15 +140,32 @@ fn rays(rng: &mut SplitMix64, n: usize, extent: f32) -> Vec<Ray> {
 
 #[test]
 fn fuzzed_blas_files_load_exactly_or_are_refused() {
-    let tris = accel_core::generate::terrain(5, 4.0, 2).triangles();
+    // A terrain under two long slanted planks, which spatial splits cut into copies.
+    let mut tris = accel_core::generate::terrain(5, 4.0, 2).triangles();
+    let b = tris.iter().fold(accel_core::Aabb3::EMPTY, |b, t| b.union(t.bounds()));
+    for k in 0..6 {
+        let z = b.min.z + (b.max.z - b.min.z) * k as f32 / 6.0;
+        let (from, to) = if k % 2 == 0 {
+            (b.min, b.max)
+        } else {
+            (Vec3::new(b.max.x, b.min.y, 0.0), Vec3::new(b.min.x, b.max.y, 0.0))
+        };
+        let (a, c) = (Vec3::new(from.x, from.y, z), Vec3::new(to.x, to.y, z + 0.2));
+        tris.push(Triangle::new(a, c, c + Vec3::new(0.0, 0.05, 0.0)));
+    }
     let mut seeds = Vec::new();
     for (params, intersector) in [
         (BuildParams::sah(), Intersector::MollerTrumbore),
         (BuildParams::median().with_max_leaf_size(3), Intersector::Watertight),
+        // Spatial splits: copies of triangles, leaves that hold parts of them.
+        (BuildParams::spatial().with_bins(8), Intersector::MollerTrumbore),
     ] {
-        seeds.push(
-            TriangleBlas::from_triangles(&tris, &params).unwrap().with_intersector(intersector).to_bytes(),
+        let blas = TriangleBlas::from_triangles(&tris, &params).unwrap().with_intersector(intersector);
+        assert!(
+            !blas.bvh().has_spatial_splits() || blas.bvh().references() > tris.len(),
+            "no copies to fuzz"
         );
+        seeds.push(blas.to_bytes());
     }
     fuzz("blas", &seeds, 1, TriangleBlas::from_bytes, |blas, rng| {
         let held: Vec<Triangle> = (0..blas.bvh().input_count() as u32)
@@ -190,7 +207,8 @@ fn fuzzed_tlas_files_load_or_are_refused() {
 fn fuzzed_scene_files_load_or_are_refused() {
     let mut seeds = Vec::new();
     for bake in [true, false] {
-        let mut builder = SceneBuilder::new(BuildParams::sah()).with_baking(bake);
+        let params = if bake { BuildParams::spatial() } else { BuildParams::sah() };
+        let mut builder = SceneBuilder::new(params).with_baking(bake);
         let mut ids = Vec::new();
         for k in 0..3 {
             let m = accel_core::generate::terrain(3 + k, 3.0, u64::from(k));

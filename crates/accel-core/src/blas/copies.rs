@@ -56,6 +56,16 @@ impl Copies {
         std::mem::size_of_val(&*self.0)
     }
 
+    /// The slots of each triangle held more than once, a group per triangle.
+    pub(crate) fn groups(&self) -> impl Iterator<Item = Vec<u32>> + '_ {
+        self.0.chunk_by(|a, b| a.id == b.id).map(|g| g.iter().map(|c| c.slot).collect())
+    }
+
+    /// How many slots hold triangle `id` (1 for one that has no copies).
+    pub(crate) fn count_of(&self, id: u32) -> usize {
+        self.of_id(id).len().max(1)
+    }
+
     /// The copies of triangle `id` in slot order; empty when it has one slot.
     #[inline]
     fn of_id(&self, id: u32) -> &[CopySlot] {

@@ -5,7 +5,7 @@ use crate::bvh::{Bvh, PACKET_LANES, WideBvh, gathered_leaf_size, holds};
 use crate::file::{self, FileError, FileKind, Reader, Slab, Stored, Tag, Writer};
 use crate::packet::TrianglePacket;
 use crate::parallel;
-use crate::triangle::Intersector;
+use crate::triangle::{Intersector, Triangle};
 use std::path::Path;
 use std::sync::OnceLock;
 
@@ -55,6 +55,9 @@ impl TriangleBlas {
         }
         let (packs, binary) = (&packets[..], bvh.nodes());
         let spatial = bvh.has_spatial_splits();
+        // With spatial splits: the slots whose leaf lane meets its triangle without holding
+        // it, with that lane's box (what the rays test), for the coverage check below.
+        let mut parts: Vec<(u32, crate::Aabb3)> = Vec::new();
         // The binary tree and its ids on one thread, the wide view and its packets on
         // another (with the `parallel` feature): two passes over different arrays.
         let (tree, rays) = parallel::join(
@@ -85,8 +88,12 @@ impl TriangleBlas {
                     for p in leaf.packets.clone() {
                         let first = p * PACKET_LANES;
                         let slots = first..leaf.slots.end.min(first + PACKET_LANES);
-                        check_packet(&packs[p], slots, &leaf.bounds, spatial)
+                        let first_slot = slots.start;
+                        let meeting = check_packet(&packs[p], slots, &leaf.bounds, spatial)
                             .map_err(|m| format!("packet {p}: {m}"))?;
+                        for lane in (0..PACKET_LANES).filter(|&l| meeting & (1 << l) != 0) {
+                            parts.push(((first_slot + lane) as u32, leaf.bounds));
+                        }
                     }
                     Ok(())
                 })
@@ -95,6 +102,7 @@ impl TriangleBlas {
         tree?;
         rays?;
         let copies = super::Copies::of(&bvh);
+        check_copies(&bvh, &packets, &copies, parts).map_err(bad)?;
         Ok(Self { bvh, wide, packets, slot_of: OnceLock::new(), excluded, copies, intersector })
     }
 
@@ -139,21 +147,26 @@ impl TriangleBlas {
 }
 
 /// Checks a packet of a leaf lane: its first lanes hold `slots` (padding after them),
-/// each a triangle a build keeps, inside the leaf's box (with `spatial` splits, meeting
-/// it: the leaf holds a part of the triangle).
+/// each a triangle a build keeps, inside the leaf's box. With `spatial` splits a lane's
+/// triangle may only meet the box (the leaf holds a part of it): the lanes where it does
+/// come back as a mask, for [`check_copies`].
 fn check_packet(
     packet: &TrianglePacket,
     slots: std::ops::Range<usize>,
     bounds: &crate::Aabb3,
     spatial: bool,
-) -> Result<(), String> {
+) -> Result<u32, String> {
     let usable = packet.usable_lanes();
-    let inside = if spatial {
+    let held = packet.lanes_held_by(bounds);
+    let meeting = if spatial {
+        let meets = |lane: usize| packet.get(lane).bounds().overlaps(bounds) && held & (1 << lane) == 0;
         (0..PACKET_LANES)
-            .fold(0u32, |m, lane| m | (u32::from(packet.get(lane).bounds().overlaps(bounds)) << lane))
+            .filter(|&lane| slots.start + lane < slots.end && meets(lane))
+            .fold(0, |m, l| m | 1 << l)
     } else {
-        packet.lanes_held_by(bounds)
+        0
     };
+    let inside = held | meeting;
     for (lane, &usable) in usable.iter().enumerate() {
         let slot = slots.start + lane;
         if slot >= slots.end {
@@ -171,6 +184,53 @@ fn check_packet(
         }
         if inside & (1 << lane) == 0 {
             return Err(format!("slot {slot} lies outside its leaf"));
+        }
+    }
+    Ok(meeting)
+}
+
+/// Most uncovered parts the coverage check keeps at once: a build's copies leave a few;
+/// a file that needs more is refused rather than checked at length.
+const MAX_UNCOVERED_PARTS: usize = 256;
+
+/// The copies of a triangle that spatial splits made hold the same triangle, bit for bit,
+/// and together they cover it: where no copy's leaf lane holds it whole (the `parts`,
+/// slots whose lane box only meets their triangle), the lane boxes of all its copies
+/// must cover every point of it ([`Triangle::is_covered_by`]), or a ray could pass
+/// through a part of it that no leaf holds.
+fn check_copies(
+    bvh: &Bvh,
+    packets: &[TrianglePacket],
+    copies: &super::Copies,
+    mut parts: Vec<(u32, crate::Aabb3)>,
+) -> Result<(), String> {
+    let ids = bvh.indices();
+    let triangle = |slot: usize| packets[slot / PACKET_LANES].get(slot % PACKET_LANES);
+    let same = |a: &Triangle, b: &Triangle| {
+        let bits = |t: &Triangle| [t.v0, t.v1, t.v2].map(|v| v.to_array().map(f32::to_bits));
+        bits(a) == bits(b)
+    };
+    for group in copies.groups() {
+        let first = triangle(group[0] as usize);
+        if let Some(&slot) = group.iter().find(|&&s| !same(&triangle(s as usize), &first)) {
+            return Err(format!(
+                "slot {slot} holds another triangle than the other copies of {}",
+                ids[slot as usize]
+            ));
+        }
+    }
+    parts.sort_unstable_by_key(|&(slot, _)| (ids[slot as usize], slot));
+    for group in parts.chunk_by(|a, b| ids[a.0 as usize] == ids[b.0 as usize]) {
+        let id = ids[group[0].0 as usize];
+        // A copy that some lane holds whole covers the triangle by itself.
+        if group.len() < copies.count_of(id) {
+            continue;
+        }
+        let boxes: Vec<crate::Aabb3> = group.iter().map(|&(_, b)| b).collect();
+        match triangle(group[0].0 as usize).is_covered_by(&boxes, MAX_UNCOVERED_PARTS) {
+            Some(true) => {}
+            Some(false) => return Err(format!("the leaves of triangle {id}'s copies leave part of it out")),
+            None => return Err(format!("triangle {id}'s copies are cut too finely to check")),
         }
     }
     Ok(())
