@@ -6,7 +6,8 @@
 //!
 //! - [`Bvh`]: one generic BVH over boxes — 32-byte nodes in one flat array, leaf
 //!   primitive references in a second, built by an object-[median
-//!   split](BuildStrategy::Median) or by [binned SAH](BuildStrategy::BinnedSah).
+//!   split](BuildStrategy::Median), by [binned SAH](BuildStrategy::BinnedSah) or, over
+//!   triangles, with [spatial splits](BuildStrategy::Spatial).
 //! - [`EntityTlas`]: entity boxes; [`DynamicTlas`]: entity boxes that come, go and move
 //!   one at a time, with stable [`EntityHandle`]s and no rebuild; [`TriangleBlas`]: one mesh's triangles, with
 //!   Möller–Trumbore or a [watertight](Intersector::Watertight) ray test; [`Scene`]:

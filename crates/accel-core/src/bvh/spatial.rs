@@ -25,9 +25,10 @@ use super::{BuildError, BuildParams, BuildStrategy, Bvh, BvhNode, MAX_DEPTH, MAX
 use crate::Aabb3;
 
 /// How much of the root's half area the object split's two sides must share before a
-/// node also searches for a spatial split: Stich et al.'s α. A node no larger than this
-/// cannot get one, and its subtree is left to the binned builder. Stich et al. use 1e-5;
-/// on the shared scenes 1e-3 gave the same ray cost (within 1%) for half the build time.
+/// node also searches for a spatial split: Stich et al.'s α (they use 1e-5). A node no
+/// larger than this cannot get one, and its subtree is left to the binned builder, so
+/// the larger value keeps the searches, most of the build's time, to the top of the tree,
+/// where the cuts that pay are.
 pub const SPATIAL_MIN_OVERLAP: f32 = 1e-3;
 
 /// The most references a build may add, as a share of its primitives: memory grows with
@@ -305,8 +306,8 @@ where
     fn best_spatial_split(&mut self, refs: &[Reference], bounds: &Aabb3, budget: usize) -> Option<Candidate> {
         let bins = self.bins;
         let mut best: Option<Candidate> = None;
-        // The node's longest axis only: on the shared scenes, searching all three took
-        // 2–3× the build time for 1–2% lower ray cost.
+        // The node's longest axis only: each other axis would cost as much again, and its
+        // cuts are rarely the cheapest.
         let axis = bounds.largest_axis();
         let (lo, hi) = (bounds.min[axis], bounds.max[axis]);
         let width = (hi - lo) / bins as f32;
