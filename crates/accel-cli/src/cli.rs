@@ -65,6 +65,10 @@ pub struct BuildOptions {
     /// SAH bins per axis (8..=64).
     #[arg(long, value_name = "N", default_value_t = accel_core::BuildParams::DEFAULT_BINS)]
     pub bins: u32,
+    /// Skip the reinsertion probe that follows the `sah` and `spatial` builds: plain
+    /// binned SAH (or spatial splits), the cheapest build.
+    #[arg(long)]
+    pub no_probe: bool,
     /// Use the watertight ray–triangle test instead of Möller–Trumbore.
     #[arg(long)]
     pub watertight: bool,
@@ -417,6 +421,7 @@ impl BuildOptions {
         self.builder == Builder::Sah
             && self.leaf_size.is_none()
             && self.bins == accel_core::BuildParams::DEFAULT_BINS
+            && !self.no_probe
             && !self.watertight
             && !self.instanced
     }
@@ -429,6 +434,7 @@ impl BuildOptions {
             Builder::Quality => accel_core::BuildParams::high_quality().with_bins(self.bins),
             Builder::Spatial => accel_core::BuildParams::spatial().with_bins(self.bins),
         };
+        let base = if self.no_probe { base.with_reinsertion_probe(false) } else { base };
         match self.leaf_size {
             Some(n) => base.with_max_leaf_size(n),
             None => base,

@@ -61,6 +61,17 @@ fn stats_json_on_the_demo_scene() {
     let median = accel(&["stats", "--json", "--builder", "median", "--leaf-size", "4"]).json();
     assert_eq!(median["triangles"], j["triangles"]);
     assert!(median["blas"][0]["sah_cost"].as_f64().unwrap() > blas[0]["sah_cost"].as_f64().unwrap());
+    // Without the reinsertion probe: plain binned SAH, whose trees the probe can only
+    // keep or make cheaper.
+    let plain = accel(&["stats", "--json", "--no-probe"]).json();
+    let plain_blas = plain["blas"].as_array().unwrap();
+    assert_eq!(plain_blas.len(), blas.len());
+    for (p, d) in plain_blas.iter().zip(blas) {
+        assert!(
+            p["sah_cost"].as_f64().unwrap() >= d["sah_cost"].as_f64().unwrap() * (1.0 - 1e-12),
+            "{p} vs {d}"
+        );
+    }
     // Without --json: a table, not JSON.
     let text = accel(&["stats"]);
     assert!(text.stdout.contains("SAH cost") && text.stdout.contains("terrain"));

@@ -399,6 +399,7 @@ fn fuzzed_command_lines_end_cleanly() {
         "--builder",
         "--leaf-size",
         "--bins",
+        "--no-probe",
         "--watertight",
         "--frames",
         "--policy",
