@@ -1,6 +1,6 @@
 //! Criterion benchmarks of accel-core at three sizes (see `accel_benches::SIZES`): every
-//! builder — median, SAH and the high-quality mode (SAH + reinsertion) — for BLASes and
-//! TLASes, and every query kind — TLAS point, box and capsule; BLAS closest hit, any hit,
+//! builder — median, SAH, the high-quality mode (SAH + reinsertion) and, for BLASes only,
+//! spatial splits — for BLASes and TLASes, and every query kind — TLAS point, box and capsule; BLAS closest hit, any hit,
 //! segment, box and capsule — plus the cost of statistics on vs off. `cargo xtask bench`
 //! runs them and writes `docs/BENCHMARKS.md`.
 
@@ -13,8 +13,13 @@ use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_m
 use std::hint::black_box;
 use std::time::Duration;
 
-fn builders() -> [(&'static str, BuildParams); 3] {
-    [("median", BuildParams::median()), ("sah", BuildParams::sah()), ("quality", BuildParams::high_quality())]
+fn builders() -> [(&'static str, BuildParams); 4] {
+    [
+        ("median", BuildParams::median()),
+        ("sah", BuildParams::sah()),
+        ("quality", BuildParams::high_quality()),
+        ("spatial", BuildParams::spatial()),
+    ]
 }
 
 fn build(c: &mut Criterion) {
@@ -28,6 +33,10 @@ fn build(c: &mut Criterion) {
             group.bench_with_input(BenchmarkId::new(format!("blas_{name}"), size), &params, |b, p| {
                 b.iter(|| TriangleBlas::from_triangles(black_box(&tris), p))
             });
+            // Spatial splits cut triangles; a tree over boxes refuses them.
+            if params.for_boxes() != params {
+                continue;
+            }
             group.throughput(Throughput::Elements(boxes.len() as u64));
             group.bench_with_input(BenchmarkId::new(format!("tlas_{name}"), size), &params, |b, p| {
                 b.iter(|| EntityTlas::build(black_box(&boxes), p))
