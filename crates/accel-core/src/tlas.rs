@@ -46,6 +46,10 @@ pub struct EntityTlas {
     bvh: Bvh,
     /// Entity boxes in slot order, so leaves read them contiguously.
     slot_bounds: Slab<Aabb3>,
+    /// The entities the build left out (invalid boxes), in order: with the slots' ids
+    /// they name every entity once, so a saved TLAS's entity count ([`Self::len`]) is
+    /// bounded by what its file holds. Usually empty.
+    excluded: Slab<u32>,
 }
 
 impl crate::query::iter_sealed::Sealed for EntityTlas {}
@@ -66,7 +70,10 @@ impl EntityTlas {
     pub fn build(bounds: &[Aabb3], params: &BuildParams) -> Result<Self, BuildError> {
         let bvh = Bvh::build(bounds, params)?;
         let slot_bounds = bvh.indices().iter().map(|&i| bounds[i as usize]).collect();
-        Ok(Self { bvh, slot_bounds })
+        // What `Bvh::build` leaves out.
+        let excluded: Vec<u32> =
+            (0..bounds.len() as u32).filter(|&i| !bounds[i as usize].is_valid()).collect();
+        Ok(Self { bvh, slot_bounds, excluded: excluded.into() })
     }
 
     /// Follows moved entities (entity `i` now has box `bounds[i]`) as `policy` says; the

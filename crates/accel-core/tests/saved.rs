@@ -470,3 +470,43 @@ fn excluded_ids_and_slots_name_every_input_once() {
     let err = TriangleBlas::from_bytes(&reordered).unwrap_err();
     assert!(err.to_string().contains("out of order"), "{err}");
 }
+
+/// A TLAS lists the entities its build left out, as a BLAS does, so that a file cannot
+/// claim more entities than it holds: it round-trips, and a list that names a held
+/// entity, or that is out of order, or a header claiming more entities than the list and
+/// the slots name, is refused (every checksum right in each case).
+#[test]
+fn a_tlas_names_every_entity_once() {
+    let mut boxes = accel_core::generate::random_boxes(40, 10.0, 1.0, 9);
+    for i in [5, 11, 30] {
+        boxes[i] = Aabb3::new(Vec3::ONE, Vec3::ZERO);
+    }
+    let tlas = EntityTlas::build(&boxes, &BuildParams::sah()).unwrap();
+    assert_eq!((tlas.len(), tlas.bvh().primitive_count()), (40, 37));
+    let bytes = tlas.to_bytes();
+    let loaded = EntityTlas::from_bytes(&bytes).unwrap();
+    assert_eq!(loaded, tlas);
+    let excluded = sections(&bytes).last().unwrap().clone();
+    assert_eq!(excluded.len(), 12, "three excluded ids");
+    let put = |b: &mut Vec<u8>, at: usize, word: u32| {
+        b[at..at + 4].copy_from_slice(&word.to_le_bytes());
+        reseal(b);
+    };
+    let mut named_twice = bytes.clone();
+    put(&mut named_twice, excluded.start + 4, 12);
+    let err = EntityTlas::from_bytes(&named_twice).unwrap_err();
+    assert!(matches!(err, FileError::Malformed(_)), "{err}");
+    assert!(err.to_string().contains("named twice"), "{err}");
+    let mut reordered = bytes.clone();
+    put(&mut reordered, excluded.start, 30);
+    put(&mut reordered, excluded.start + 8, 5);
+    assert!(EntityTlas::from_bytes(&reordered).unwrap_err().to_string().contains("out of order"));
+    // The header's entity and excluded counts raised together by a billion: the file
+    // would claim entities it holds nothing for.
+    let header = sections(&bytes)[0].clone();
+    let mut claims = bytes.clone();
+    put(&mut claims, header.start, 40 + 1_000_000_000);
+    put(&mut claims, header.start + 4, 3 + 1_000_000_000);
+    let err = EntityTlas::from_bytes(&claims).unwrap_err();
+    assert!(matches!(err, FileError::Malformed(_)), "{err}");
+}

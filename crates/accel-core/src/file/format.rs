@@ -8,7 +8,7 @@ pub(crate) const MAGIC: [u8; 8] = *b"ACCELBVH";
 
 /// The version this build writes and reads. Any change to a section's contents or to a
 /// stored type's layout raises it; a file of another version is refused, not misread.
-pub const FORMAT_VERSION: u32 = 5;
+pub const FORMAT_VERSION: u32 = 6;
 
 /// Written in the writer's byte order, like every number in the file: it reads as
 /// itself only on a machine of the same order, and as `0x0403_0201` on the other, which
@@ -119,10 +119,11 @@ pub(crate) enum Tag {
     MergedInstances = 16,
     UserData = 17,
     BlasExcluded = 18,
+    TlasExcluded = 19,
 }
 
 impl Tag {
-    const ALL: [Self; 15] = [
+    const ALL: [Self; 16] = [
         Self::BvhHeader,
         Self::BvhNodes,
         Self::BvhIndices,
@@ -138,6 +139,7 @@ impl Tag {
         Self::MergedInstances,
         Self::UserData,
         Self::BlasExcluded,
+        Self::TlasExcluded,
     ];
 
     /// The tag a table entry names, if it is one.
@@ -163,6 +165,7 @@ impl Tag {
             Self::MergedInstances => "merged instances",
             Self::UserData => "user data",
             Self::BlasExcluded => "blas excluded",
+            Self::TlasExcluded => "tlas excluded",
         }
     }
 }

@@ -12,6 +12,7 @@ impl Stored for EntityTlas {
     fn write_into<'a>(&'a self, w: &mut Writer<'a>) {
         self.bvh.write(w);
         w.array(Tag::TlasSlotBounds, &self.slot_bounds);
+        w.array(Tag::TlasExcluded, &self.excluded);
     }
 
     fn read_from(r: &mut Reader) -> Result<Self, FileError> {
@@ -21,10 +22,12 @@ impl Stored for EntityTlas {
 
 impl EntityTlas {
     /// Reads a TLAS, naming it `what` in errors: the tree, then one box per slot, each
-    /// inside its leaf.
+    /// inside its leaf, then the ids the build left out, which with the slots' ids name
+    /// every entity once.
     fn read_checked(r: &mut Reader, what: &str) -> Result<Self, FileError> {
         let bvh = Bvh::take(r, what)?;
         let slot_bounds: Slab<Aabb3> = r.array(Tag::TlasSlotBounds)?;
+        let excluded: Slab<u32> = r.array(Tag::TlasExcluded)?;
         if slot_bounds.len() != bvh.indices().len() {
             return Err(FileError::malformed(format!(
                 "{what}: {} boxes for {} slots",
@@ -35,8 +38,8 @@ impl EntityTlas {
         let boxes = &slot_bounds[..];
         let largest_leaf = bvh.params().max_leaf_size;
         bvh.check_stored(what, largest_leaf, 1, |leaf, mut slots| slots.find(|&s| !holds(leaf, &boxes[s])))?;
-        bvh.check_indices(what, None)?;
-        Ok(Self { bvh, slot_bounds })
+        bvh.check_indices(what, Some(&excluded))?;
+        Ok(Self { bvh, slot_bounds, excluded })
     }
 
     /// Reads a TLAS that must be the one over `bounds` (entity `i` has box `bounds[i]`,
