@@ -41,6 +41,29 @@ fn trees_are_identical_at_any_thread_count() {
     }
 }
 
+/// The spatial-split build too, on a terrain under long planks that it cuts into copies
+/// (its large subtrees are built side by side, then laid out in the sequential order).
+#[test]
+fn spatial_trees_are_identical_at_any_thread_count() {
+    let mut tris = terrain(160, 100.0, 2).triangles();
+    for k in 0..40 {
+        let (y, z) = (5.0 + 0.2 * k as f32, 2.5 * k as f32);
+        tris.push(accel_core::Triangle::new(
+            Vec3::new(0.0, y, z),
+            Vec3::new(100.0, y + 3.0, z),
+            Vec3::new(100.0, y + 3.0, z + 0.5),
+        ));
+    }
+    let params = BuildParams::spatial();
+    let one = in_pool(1, || TriangleBlas::from_triangles(&tris, &params).unwrap());
+    one.validate(&tris).unwrap();
+    assert!(one.bvh().references() > tris.len(), "no copies made");
+    for threads in [2, 8] {
+        let many = in_pool(threads, || TriangleBlas::from_triangles(&tris, &params).unwrap());
+        assert!(many == one, "the spatial BLAS differs on {threads} threads");
+    }
+}
+
 /// Ray batches on 1, 2 and 8 threads give every ray its single query's answer.
 #[test]
 fn ray_batches_equal_single_queries_at_any_thread_count() {

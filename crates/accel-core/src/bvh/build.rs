@@ -267,7 +267,7 @@ impl Shared {
 
 /// Subtrees at least this large are built on two threads (with the `parallel` feature).
 #[cfg(feature = "parallel")]
-const PARALLEL_THRESHOLD: usize = 4096;
+pub(super) const PARALLEL_THRESHOLD: usize = 4096;
 
 /// Working state of one build, or of one subtree of it built on another thread.
 struct Builder<'s, 'i> {

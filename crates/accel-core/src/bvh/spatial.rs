@@ -20,6 +20,8 @@
 //! gives the boxes of the parts of the primitive inside `within` on either side of the
 //! plane `axis = at` (an empty box where no part lies), conservatively.
 
+#[cfg(feature = "parallel")]
+use super::build::PARALLEL_THRESHOLD;
 use super::build::ceil_log2;
 use super::{BuildError, BuildParams, BuildStrategy, Bvh, BvhNode, MAX_DEPTH, MAX_PRIMITIVES};
 use crate::Aabb3;
@@ -181,10 +183,62 @@ where
         drop(refs);
         self.nodes.push(BvhNode::leaf(bounds, 0, 0));
         let share = (budget as u128 * left.len() as u128 / (left.len() + right.len()) as u128) as usize;
+        // Large nodes' sides are built on rayon's threads, each into a tree of its own,
+        // then appended in the order the sequential build lays them out: the same tree at
+        // every thread count. A small side is still worth a thread: a room's walls split
+        // from its furniture leave one side small and the other most of the work below.
+        #[cfg(feature = "parallel")]
+        if left.len() + right.len() >= PARALLEL_THRESHOLD
+            && left.len().min(right.len()) >= PARALLEL_THRESHOLD / 16
+        {
+            let (mut lower, mut upper) = (self.fork(), self.fork());
+            rayon::join(
+                || lower.build_node(left, depth + 1, share),
+                || upper.build_node(right, depth + 1, budget - share),
+            );
+            let l = self.append(lower.nodes, lower.indices, lower.max_depth);
+            let r = self.append(upper.nodes, upper.indices, upper.max_depth);
+            self.nodes[index as usize] = BvhNode::inner(bounds, l, r);
+            return index;
+        }
         let l = self.build_node(left, depth + 1, share);
         let r = self.build_node(right, depth + 1, budget - share);
         self.nodes[index as usize] = BvhNode::inner(bounds, l, r);
         index
+    }
+
+    /// An empty builder with the same settings, for a subtree built on another thread.
+    #[cfg(feature = "parallel")]
+    fn fork(&self) -> Self {
+        SpatialBuilder {
+            clip: self.clip,
+            params: self.params,
+            bins: self.bins,
+            block: self.block,
+            min_overlap: self.min_overlap,
+            nodes: Vec::new(),
+            indices: Vec::new(),
+            max_depth: 0,
+            scratch: vec![Bin::EMPTY; 2 * BuildParams::MAX_BINS as usize],
+        }
+    }
+
+    /// Appends a subtree built on its own (its root is its node 0 and its leaves count
+    /// slots from 0), renumbered into this tree, whose deepest leaf is now at least
+    /// `max_depth` deep; returns where its root went.
+    fn append(&mut self, nodes: Vec<BvhNode>, slots: Vec<u32>, max_depth: u32) -> u32 {
+        let (node_base, slot_base) = (self.nodes.len() as u32, self.indices.len() as u32);
+        self.max_depth = self.max_depth.max(max_depth);
+        self.indices.extend(slots);
+        self.nodes.extend(nodes.into_iter().map(|n| match n.kind() {
+            super::NodeKind::Inner { left, right } => {
+                BvhNode::inner(n.bounds(), left + node_base, right + node_base)
+            }
+            super::NodeKind::Leaf(range) => {
+                BvhNode::leaf(n.bounds(), range.start as u32 + slot_base, range.len() as u32)
+            }
+        }));
+        node_base
     }
 
     /// The node's two sides, or `None` when it stays a leaf.
@@ -250,17 +304,8 @@ where
         let binned =
             BuildParams { strategy: BuildStrategy::BinnedSah { bins: self.bins as u32 }, ..self.params };
         let (nodes, slots, sub_depth) = super::build::build_nodes(&boxes, &binned, self.block);
-        let (node_base, slot_base) = (self.nodes.len() as u32, self.indices.len() as u32);
-        self.max_depth = self.max_depth.max(depth + sub_depth);
-        self.indices.extend(slots.iter().map(|&k| refs[k as usize].primitive));
-        self.nodes.extend(nodes.into_iter().map(|n| match n.kind() {
-            super::NodeKind::Inner { left, right } => {
-                BvhNode::inner(n.bounds(), left + node_base, right + node_base)
-            }
-            super::NodeKind::Leaf(range) => {
-                BvhNode::leaf(n.bounds(), range.start as u32 + slot_base, range.len() as u32)
-            }
-        }));
+        let slots = slots.iter().map(|&k| refs[k as usize].primitive).collect();
+        self.append(nodes, slots, depth + sub_depth);
     }
 
     /// The cheapest split of the references by centroid bins.
