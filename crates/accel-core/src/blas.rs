@@ -573,8 +573,9 @@ impl TriangleBlas {
     }
 
     /// Checks the BVH's invariants (see [`Bvh::validate`]) against `triangles`, the mesh as
-    /// built or last refitted: every usable triangle in exactly one leaf, every box holding
-    /// what is below it.
+    /// built or last refitted: every usable triangle in exactly one leaf (in one or more,
+    /// each meeting it, with [spatial splits](crate::BuildStrategy::Spatial)), every box
+    /// holding what is below it.
     pub fn validate(&self, triangles: &[Triangle]) -> Result<(), crate::ValidationError> {
         self.bvh.validate(&usable_bounds(triangles))
     }

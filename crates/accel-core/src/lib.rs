@@ -117,7 +117,7 @@ pub use blas::{Hit, TriangleBlas};
 pub use bvh::{
     BuildError, BuildParams, BuildStrategy, Bvh, BvhNode, BvhStats, MAX_DEPTH, MAX_PRIMITIVES, NoStats,
     NodeKind, NodeRecorder, NodeVisit, PrimitiveHit, QueryStats, SPATIAL_EXTRA_REFERENCES,
-    SPATIAL_MIN_OVERLAP, TraversalStats, ValidationError,
+    SPATIAL_MAX_COPIES, SPATIAL_MIN_OVERLAP, TraversalStats, ValidationError,
 };
 pub use dynamic::{DynamicError, DynamicQueryIter, DynamicTlas, EntityHandle, Rotations};
 pub use envelope::{Capsule, segment_box_distance_squared, segment_triangle_distance_squared};

@@ -127,20 +127,28 @@ impl Triangle {
     }
 
     /// Whether every point of the triangle lies in one of `boxes` (boundaries count), up to
-    /// slivers thinner than 2⁻²¹ of its largest coordinate along a box's face: how a load
-    /// checks that a triangle cut by spatial splits is whole in its leaves. Subtracts the
-    /// boxes one by one from the parts still uncovered (convex polygons, clipped in f64);
-    /// `None` when that takes more than `max_parts` parts at once (a file cut too finely
-    /// to check).
-    pub(crate) fn is_covered_by(&self, boxes: &[Aabb3], max_parts: usize) -> Option<bool> {
+    /// slivers thinner than 2⁻⁴⁰ of its largest coordinate along a box's face (the f64
+    /// clipping's rounding, far below any f32 step): how a load checks that a triangle cut
+    /// by spatial splits is whole in its leaves. Subtracts the boxes one by one from the
+    /// parts still uncovered (convex polygons, clipped in f64); `None` when that takes more
+    /// than `max_parts` parts at once or more polygon clips than `clips_left` allows (which
+    /// it lowers): a file cut too finely to check.
+    pub(crate) fn is_covered_by(
+        &self,
+        boxes: &[Aabb3],
+        max_parts: usize,
+        clips_left: &mut usize,
+    ) -> Option<bool> {
         let corners = [self.v0, self.v1, self.v2].map(|v| v.as_dvec3());
         let scale = corners.iter().fold(0.0f64, |m, c| m.max(c.abs().max_element()));
-        let sliver = scale * (1.0 / 2_097_152.0);
+        let sliver = scale * (1.0 / 1_099_511_627_776.0);
         let mut uncovered: Vec<Vec<DVec3>> = vec![corners.to_vec()];
         for b in boxes {
             let (lo, hi) = (b.min.as_dvec3(), b.max.as_dvec3());
             let mut outside = Vec::new();
             for part in uncovered {
+                // Twelve clips a part: both faces of three axes, each side of each.
+                *clips_left = clips_left.checked_sub(12)?;
                 let mut rest = part;
                 for axis in 0..3 {
                     // The parts beyond each face, kept when thicker than a sliver.
@@ -335,8 +343,6 @@ pub struct TrianglePoint {
     pub distance_squared: f64,
 }
 
-/// Closest point of triangle `abc` to `p` with its barycentric weights of `b` and `c`
-/// (Ericson, Real-Time Collision Detection, 5.1.5).
 /// The part of a convex polygon with `p[axis] <= at` (`below`) or `>= at`
 /// (Sutherland–Hodgman): a convex polygon again, or fewer than three points when nothing
 /// of it lies there.
@@ -358,6 +364,8 @@ fn clip_polygon(polygon: &[DVec3], axis: usize, at: f64, below: bool) -> Vec<DVe
     out
 }
 
+/// Closest point of triangle `abc` to `p` with its barycentric weights of `b` and `c`
+/// (Ericson, Real-Time Collision Detection, 5.1.5).
 fn closest_point_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> (DVec3, f64, f64) {
     let ab = b - a;
     let ac = c - a;
@@ -673,21 +681,26 @@ mod tests {
     #[test]
     fn a_triangle_is_covered_by_its_parts_and_not_by_fewer() {
         let t = Triangle::new(Vec3::new(-3.0, 0.0, 0.0), Vec3::new(5.0, 1.0, 0.5), Vec3::new(0.0, 4.0, -1.0));
-        assert_eq!(t.is_covered_by(&[t.bounds()], 64), Some(true));
-        assert_eq!(t.is_covered_by(&[], 64), Some(false));
+        let covered = |boxes: &[Aabb3], parts: usize| t.is_covered_by(boxes, parts, &mut 1_000_000);
+        assert_eq!(covered(&[t.bounds()], 64), Some(true));
+        assert_eq!(covered(&[], 64), Some(false));
         // Cut at x = 0 and, on the right, at y = 2.
         let (left, right) = t.split_bounds(&t.bounds(), 0, 0.0);
         let (low, high) = t.split_bounds(&right, 1, 2.0);
-        assert_eq!(t.is_covered_by(&[left, low, high], 64), Some(true));
-        assert_eq!(t.is_covered_by(&[high, left, low], 64), Some(true));
-        assert_eq!(t.is_covered_by(&[left, low], 64), Some(false));
+        assert_eq!(covered(&[left, low, high], 64), Some(true));
+        assert_eq!(covered(&[high, left, low], 64), Some(true));
+        assert_eq!(covered(&[left, low], 64), Some(false));
         let mut shrunk = low;
         shrunk.max.y -= 1e-3;
-        assert_eq!(t.is_covered_by(&[left, shrunk, high], 64), Some(false));
+        assert_eq!(covered(&[left, shrunk, high], 64), Some(false));
+        // Shrunk by a hundred-thousandth of the triangle's size, still refused.
+        let mut barely = low;
+        barely.min.y += 4e-5;
+        assert_eq!(covered(&[left, barely, high], 64), Some(false));
         // Boxes that overlap one another cover as well as boxes that meet.
         let mut grown = left;
         grown.max.x += 1.0;
-        assert_eq!(t.is_covered_by(&[grown, low, high], 64), Some(true));
+        assert_eq!(covered(&[grown, low, high], 64), Some(true));
         // Too many parts at once to check.
         let slices: Vec<Aabb3> = (0..40)
             .map(|i| {
@@ -695,6 +708,8 @@ mod tests {
                 Aabb3::new(Vec3::new(x, -10.0, -10.0), Vec3::new(x + 0.1, 10.0, 10.0))
             })
             .collect();
-        assert_eq!(t.is_covered_by(&slices, 4), None);
+        assert_eq!(covered(&slices, 4), None);
+        // Or too many clips.
+        assert_eq!(t.is_covered_by(&[left, low, high], 64, &mut 30), None);
     }
 }

@@ -510,3 +510,19 @@ fn a_tlas_names_every_entity_once() {
     let err = EntityTlas::from_bytes(&claims).unwrap_err();
     assert!(matches!(err, FileError::Malformed(_)), "{err}");
 }
+
+/// Spatial splits cut triangles: a TLAS file that claims them (its entities could then sit
+/// in several slots) is refused, checksums right.
+#[test]
+fn a_tlas_with_spatial_splits_is_refused() {
+    let boxes = accel_core::generate::random_boxes(40, 10.0, 1.0, 9);
+    let bytes = EntityTlas::build(&boxes, &BuildParams::sah()).unwrap().to_bytes();
+    let header = sections(&bytes)[0].clone();
+    let mut spatial = bytes.clone();
+    // The strategy word follows the entity count, the excluded count and the depth.
+    assert_eq!(u32::from_le_bytes(spatial[header.start + 12..header.start + 16].try_into().unwrap()), 1);
+    spatial[header.start + 12..header.start + 16].copy_from_slice(&2u32.to_le_bytes());
+    reseal(&mut spatial);
+    let err = EntityTlas::from_bytes(&spatial).unwrap_err();
+    assert!(err.to_string().contains("spatial splits in a tree over boxes"), "{err}");
+}

@@ -243,3 +243,44 @@ fn boxes_refuse_spatial_splits() {
     assert_eq!(p, BuildParams::sah().with_bins(24));
     assert!(Bvh::build(&boxes, &p).is_ok());
 }
+
+/// No leaf past `MAX_DEPTH`, on the inputs that drive SAH deepest (spacing that makes
+/// every split peel one triangle off) under long triangles that make the top of the tree
+/// spatial: the binned subtrees the spatial build hands off count their depth from the
+/// tree's root.
+#[test]
+fn spatial_depth_stays_bounded_on_adversarial_inputs() {
+    let n = 20_000;
+    // Within `Triangle::MAX_COORDINATE`, so that every triangle is built over.
+    let chain = |i: usize| 2f32.powi((i % 33) as i32) + i as f32;
+    let exponential =
+        |i: usize| 1.0009f32.powi(i as i32 * 10 % 25_000) * if i.is_multiple_of(2) { 1.0 } else { -1.0 };
+    for place in [&chain as &dyn Fn(usize) -> f32, &exponential] {
+        let mut tris: Vec<Triangle> = (0..n)
+            .map(|i| {
+                let x = place(i);
+                let s = x.abs() * 1e-3 + 1e-3;
+                Triangle::new(Vec3::new(x, 0.0, 0.0), Vec3::new(x + s, s, 0.0), Vec3::new(x, 0.5 * s, s))
+            })
+            .collect();
+        assert!(tris.iter().all(Triangle::is_usable));
+        let span = tris.iter().fold(Aabb3::EMPTY, |b, t| b.union(t.bounds()));
+        // Planks across the whole span, thick enough to be usable at its magnitude.
+        let w = span.extent().x * 0.01;
+        for k in 0..64 {
+            let z = span.min.z + k as f32 * w;
+            tris.push(Triangle::new(
+                Vec3::new(span.min.x, 0.0, z),
+                Vec3::new(span.max.x, w, z),
+                Vec3::new(span.max.x, w, z + w),
+            ));
+        }
+        assert!(tris.iter().all(Triangle::is_usable));
+        for params in [BuildParams::spatial(), BuildParams::spatial().with_max_leaf_size(1).with_bins(64)] {
+            let bvh = Bvh::build_triangles(&tris, &params, 1).unwrap();
+            assert!(bvh.depth() <= accel_core::MAX_DEPTH, "{params:?}: depth {}", bvh.depth());
+            let blas = TriangleBlas::from_triangles(&tris, &params).unwrap();
+            blas.validate(&tris).unwrap();
+        }
+    }
+}

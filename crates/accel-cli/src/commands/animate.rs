@@ -187,6 +187,8 @@ pub fn run(args: &AnimateArgs, budget: &mut Budget) -> Result<ExitCode> {
     };
     let params = args.build.params();
     params.check().map_err(Failure::input)?;
+    // The entity TLAS: spatial splits, which need triangles, become binned SAH.
+    let box_params = params.for_boxes();
     let mut rng = SplitMix64::new(args.seed);
     let (mut workload, source) = match args.entities {
         Some(n) => {
@@ -217,7 +219,7 @@ pub fn run(args: &AnimateArgs, budget: &mut Budget) -> Result<ExitCode> {
                     .sah_cost();
                 Workload::Dynamic { tlas, handles, entities, fresh_sah }
             } else {
-                let tlas = EntityTlas::build(&entities.boxes, &params).map_err(Failure::input)?;
+                let tlas = EntityTlas::build(&entities.boxes, &box_params).map_err(Failure::input)?;
                 Workload::Entities { tlas, entities }
             };
             (workload, name)
@@ -263,7 +265,7 @@ pub fn run(args: &AnimateArgs, budget: &mut Budget) -> Result<ExitCode> {
         frames.push((frame, report, seconds, cost));
     }
     // The yardstick: a fresh build over the final positions.
-    let fresh = EntityTlas::build(&workload.boxes(), &params).map_err(Failure::input)?;
+    let fresh = EntityTlas::build(&workload.boxes(), &box_params).map_err(Failure::input)?;
     let fresh_cost = query_cost(&fresh, &queries, &mut out);
     let dynamic = args.policy == Policy::Dynamic;
     let rows: Vec<FrameRow> = frames

@@ -87,10 +87,11 @@ impl Copies {
         if self.0.is_empty() {
             return true;
         }
-        self.of_id(id)
-            .iter()
-            .take_while(|c| (c.slot as usize) < slot)
-            .all(|c| !bvh.reaches(c.leaf, &mut node_test))
+        // The leaf's own box first: the walk reaches no leaf whose box fails its test, and
+        // most earlier copies lie elsewhere.
+        self.of_id(id).iter().take_while(|c| (c.slot as usize) < slot).all(|c| {
+            !node_test(&bvh.nodes()[c.leaf as usize].bounds()) || !bvh.reaches(c.leaf, &mut node_test)
+        })
     }
 
     /// Whether the pair of the copy of `a` in `slot_a` (leaf `leaf_a` of `first`) and the
@@ -123,10 +124,17 @@ impl Copies {
             copies => copies,
         };
         let earlier = |ca: &CopySlot, cb: &CopySlot| (ca.slot as usize, cb.slot as usize) < (slot_a, slot_b);
+        // The leaves' own boxes first: the walk reaches no pair of leaves apart.
+        let apart = |ca: &CopySlot, cb: &CopySlot| {
+            let b = placement.node_bounds(&second.nodes()[cb.leaf as usize].bounds());
+            !first.nodes()[ca.leaf as usize].bounds().overlaps(&b)
+        };
         !copies_a.iter().any(|ca| {
-            copies_b
-                .iter()
-                .any(|cb| earlier(ca, cb) && cross_pair_reached(first, second, placement, ca.leaf, cb.leaf))
+            copies_b.iter().any(|cb| {
+                earlier(ca, cb)
+                    && !apart(ca, cb)
+                    && cross_pair_reached(first, second, placement, ca.leaf, cb.leaf)
+            })
         })
     }
 }

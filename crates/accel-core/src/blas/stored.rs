@@ -33,10 +33,12 @@ impl TriangleBlas {
     /// Reads a BLAS, naming it `what` in errors: the tree (aligned to packets, see
     /// [`Bvh::align_leaves`]), the wide view and the packets (the one copy of the
     /// triangles, slot `s` in lane `s % 4` of packet `s / 4`). Every packet lane of a leaf
-    /// must hold a usable triangle (or the empty lane a refit leaves) inside its leaf lane,
-    /// whose binary leaf must be the leaf of those slots; every padding lane must be the
-    /// empty lane no ray hits; every leaf slot must name its own input id, and the slots'
-    /// ids and the excluded ids together every input id once.
+    /// must hold a usable triangle (or the empty lane a refit leaves) inside its leaf lane
+    /// (with spatial splits, meeting it, its copies covering it: [`check_copies`]), whose
+    /// binary leaf must be the leaf of those slots; every padding lane must be the empty
+    /// lane no ray hits; every leaf slot must name an input id in range, and the slots' ids
+    /// and the excluded ids together every input id once (a slot each, or with spatial
+    /// splits one or more).
     pub(crate) fn read_named(r: &mut Reader, what: &str) -> Result<Self, FileError> {
         let bad = |m: String| FileError::malformed(format!("{what}: {m}"));
         let [code, ..] = r.record::<[u32; 4]>(Tag::BlasHeader)?;
@@ -191,10 +193,15 @@ fn check_packet(
 
 /// Most uncovered parts the coverage check keeps at once: a build's copies leave a few;
 /// a file that needs more is refused rather than checked at length.
-const MAX_UNCOVERED_PARTS: usize = 256;
+const MAX_UNCOVERED_PARTS: usize = 1024;
 
-/// The copies of a triangle that spatial splits made hold the same triangle, bit for bit,
-/// and together they cover it: where no copy's leaf lane holds it whole (the `parts`,
+/// Polygon clips the coverage check may spend per slot it checks: a build's copies need
+/// a few dozen, so a file's check costs time in proportion to its size.
+const CLIPS_PER_SLOT: usize = 256;
+
+/// The copies of a triangle that spatial splits made are at most
+/// [`SPATIAL_MAX_COPIES`](crate::SPATIAL_MAX_COPIES), hold the same triangle, bit for
+/// bit, and together cover it: where no copy's leaf lane holds it whole (the `parts`,
 /// slots whose lane box only meets their triangle), the lane boxes of all its copies
 /// must cover every point of it ([`Triangle::is_covered_by`]), or a ray could pass
 /// through a part of it that no leaf holds.
@@ -211,6 +218,13 @@ fn check_copies(
         bits(a) == bits(b)
     };
     for group in copies.groups() {
+        if group.len() > crate::SPATIAL_MAX_COPIES as usize {
+            return Err(format!(
+                "triangle {} has {} copies, more than a build makes",
+                ids[group[0] as usize],
+                group.len()
+            ));
+        }
         let first = triangle(group[0] as usize);
         if let Some(&slot) = group.iter().find(|&&s| !same(&triangle(s as usize), &first)) {
             return Err(format!(
@@ -220,14 +234,17 @@ fn check_copies(
         }
     }
     parts.sort_unstable_by_key(|&(slot, _)| (ids[slot as usize], slot));
+    let mut clips_left = parts.len().saturating_mul(CLIPS_PER_SLOT);
     for group in parts.chunk_by(|a, b| ids[a.0 as usize] == ids[b.0 as usize]) {
         let id = ids[group[0].0 as usize];
         // A copy that some lane holds whole covers the triangle by itself.
         if group.len() < copies.count_of(id) {
             continue;
         }
-        let boxes: Vec<crate::Aabb3> = group.iter().map(|&(_, b)| b).collect();
-        match triangle(group[0].0 as usize).is_covered_by(&boxes, MAX_UNCOVERED_PARTS) {
+        // Copies in one leaf lane bring its box once.
+        let mut boxes: Vec<crate::Aabb3> = group.iter().map(|&(_, b)| b).collect();
+        boxes.dedup_by(|a, b| bytemuck::bytes_of(a) == bytemuck::bytes_of(b));
+        match triangle(group[0].0 as usize).is_covered_by(&boxes, MAX_UNCOVERED_PARTS, &mut clips_left) {
             Some(true) => {}
             Some(false) => return Err(format!("the leaves of triangle {id}'s copies leave part of it out")),
             None => return Err(format!("triangle {id}'s copies are cut too finely to check")),

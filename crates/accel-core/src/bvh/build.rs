@@ -464,20 +464,23 @@ pub(super) fn finish(
     bvh
 }
 
-/// The binned build's tree over `bounds` (every box valid) before any reinsertion: its
-/// nodes, the primitives of its slots, and its depth. What the spatial builder hands a
-/// subtree where no spatial split can pay any more.
+/// The binned build's tree over `bounds` (every box valid) before any reinsertion, its
+/// root at `depth` of a larger tree (so that the depth guard counts from that tree's
+/// root): its nodes, the primitives of its slots, and its deepest leaf's depth in the
+/// larger tree. What the spatial builder hands a subtree where no spatial split can pay
+/// any more.
 pub(super) fn build_nodes(
     bounds: &[Aabb3],
     params: &BuildParams,
     block: u32,
+    depth: u32,
 ) -> (Vec<BvhNode>, Vec<u32>, u32) {
     debug_assert!(bounds.iter().all(Aabb3::is_valid));
     let mut indices: Vec<u32> = (0..bounds.len() as u32).collect();
     let shared = Shared::new(bounds, params, block);
     let len = indices.len();
     let (nodes, max_depth) =
-        build_subtree(&shared, &mut indices, Span { offset: 0, start: 0, end: len, depth: 0, known: None });
+        build_subtree(&shared, &mut indices, Span { offset: 0, start: 0, end: len, depth, known: None });
     (nodes, indices, max_depth)
 }
 
@@ -848,6 +851,25 @@ impl<'s, 'i> Builder<'s, 'i> {
 mod tests {
     use super::*;
     use glam::Vec3;
+
+    /// A binned subtree handed off deep in a larger tree counts its depth from that
+    /// tree's root: on spacing that makes every SAH split peel one box off, it runs into
+    /// the depth guard sooner, and no leaf passes `MAX_DEPTH`.
+    #[test]
+    fn binned_subtrees_count_depth_from_the_larger_tree() {
+        let boxes: Vec<Aabb3> = (0..3000)
+            .map(|i| {
+                let x = 2f32.powi(i % 60) + i as f32;
+                Aabb3::new(Vec3::new(x, 0.0, 0.0), Vec3::new(x * 1.0001 + 1.0, 1.0, 1.0))
+            })
+            .collect();
+        let params = BuildParams::sah().with_max_leaf_size(1).with_bins(64);
+        let (_, _, alone) = build_nodes(&boxes, &params, 1, 0);
+        assert!(alone > 16, "the input must drive SAH past the balanced depth (12): {alone}");
+        let (nodes, slots, deep) = build_nodes(&boxes, &params, 1, 50);
+        assert!((50..=MAX_DEPTH).contains(&deep), "depth {deep}");
+        assert_eq!((slots.len(), nodes.len()), (3000, 5999));
+    }
 
     /// Building in parts on rayon's threads gives the sequential builder's nodes, slot
     /// order and depth, bit for bit.

@@ -27,7 +27,7 @@ mod wide_nearest;
 pub use build::{BuildError, BuildParams, BuildStrategy, MAX_PRIMITIVES};
 pub use node::{BvhNode, NodeKind};
 pub use ray_walk::PrimitiveHit;
-pub use spatial::{SPATIAL_EXTRA_REFERENCES, SPATIAL_MIN_OVERLAP};
+pub use spatial::{SPATIAL_EXTRA_REFERENCES, SPATIAL_MAX_COPIES, SPATIAL_MIN_OVERLAP};
 pub use stats::{BvhStats, NoStats, NodeRecorder, NodeVisit, QueryStats, TraversalStats};
 
 pub use validate::ValidationError;
@@ -112,8 +112,10 @@ impl Bvh {
     /// [`TriangleBlas`](crate::TriangleBlas) builds its tree before it gathers its small
     /// subtrees into leaves: every [strategy](BuildStrategy) works, the
     /// [spatial-split](BuildStrategy::Spatial) one included, which cuts the triangles. Slot
-    /// ids are the triangles' indices; unusable triangles (NaN, infinite, degenerate) are
-    /// left out and counted by [`Bvh::excluded`].
+    /// ids are the triangles' indices; unusable triangles (not
+    /// [usable](crate::Triangle::is_usable): NaN, infinite or past
+    /// [`MAX_COORDINATE`](crate::Triangle::MAX_COORDINATE) corners, degenerate) are left out
+    /// and counted by [`Bvh::excluded`].
     ///
     /// ```
     /// use accel_core::{BuildParams, Bvh, Triangle, Vec3};

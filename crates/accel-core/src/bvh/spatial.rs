@@ -33,6 +33,11 @@ use crate::Aabb3;
 /// where the cuts that pay are.
 pub const SPATIAL_MIN_OVERLAP: f32 = 1e-3;
 
+/// The most references one primitive may have (a part cut at most 6 times over): what
+/// bounds the work of naming a triangle once in shape and pair queries, and what a load
+/// accepts.
+pub const SPATIAL_MAX_COPIES: u32 = 64;
+
 /// The most references a build may add, as a share of its primitives: memory grows with
 /// every copy. A node may spend what its parent left it, shared by size, and searches
 /// only cuts whose straddlers fit in that share.
@@ -43,7 +48,15 @@ pub const SPATIAL_EXTRA_REFERENCES: f32 = 0.5;
 struct Reference {
     bounds: Aabb3,
     primitive: u32,
+    /// How many times the part it stands for was cut in two on the way here: a
+    /// primitive has at most `2^splits` references, and a reference at
+    /// [`SPLIT_DEPTH`] is never cut again.
+    splits: u32,
 }
+
+/// The most times one part of a primitive is cut in two, so that no primitive has more
+/// than [`SPATIAL_MAX_COPIES`] references.
+const SPLIT_DEPTH: u32 = SPATIAL_MAX_COPIES.ilog2();
 
 /// How a node is cut.
 #[derive(Clone, Copy)]
@@ -125,7 +138,7 @@ where
     }
     let refs: Vec<Reference> = (0..bounds.len() as u32)
         .filter(|&i| bounds[i as usize].is_valid())
-        .map(|i| Reference { bounds: bounds[i as usize], primitive: i })
+        .map(|i| Reference { bounds: bounds[i as usize], primitive: i, splits: 0 })
         .collect();
     let excluded = (bounds.len() - refs.len()) as u32;
     let root_bounds = refs.iter().fold(Aabb3::EMPTY, |b, r| b.union(r.bounds));
@@ -303,9 +316,9 @@ where
         let boxes: Vec<Aabb3> = refs.iter().map(|r| r.bounds).collect();
         let binned =
             BuildParams { strategy: BuildStrategy::BinnedSah { bins: self.bins as u32 }, ..self.params };
-        let (nodes, slots, sub_depth) = super::build::build_nodes(&boxes, &binned, self.block);
+        let (nodes, slots, max_depth) = super::build::build_nodes(&boxes, &binned, self.block, depth);
         let slots = slots.iter().map(|&k| refs[k as usize].primitive).collect();
-        self.append(nodes, slots, depth + sub_depth);
+        self.append(nodes, slots, max_depth);
     }
 
     /// The cheapest split of the references by centroid bins.
@@ -445,10 +458,11 @@ where
                     let both = al * nl + ar * nr;
                     let whole_left = lbox.union(r.bounds).half_area() * nl + ar * self.tested(rcount - 1);
                     let whole_right = al * self.tested(lcount - 1) + rbox.union(r.bounds).half_area() * nr;
-                    if *budget > 0 && both <= whole_left && both <= whole_right {
+                    if *budget > 0 && r.splits < SPLIT_DEPTH && both <= whole_left && both <= whole_right {
                         *budget -= 1;
-                        left.push(Reference { bounds: l, ..*r });
-                        right.push(Reference { bounds: rt, ..*r });
+                        let splits = r.splits + 1;
+                        left.push(Reference { bounds: l, splits, ..*r });
+                        right.push(Reference { bounds: rt, splits, ..*r });
                     } else if whole_left <= whole_right {
                         left.push(*r);
                     } else {

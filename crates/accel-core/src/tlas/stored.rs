@@ -26,6 +26,11 @@ impl EntityTlas {
     /// every entity once.
     fn read_checked(r: &mut Reader, what: &str) -> Result<Self, FileError> {
         let bvh = Bvh::take(r, what)?;
+        // Spatial splits cut triangles; no build makes them over boxes, and an entity in
+        // two slots would be reported twice.
+        if bvh.has_spatial_splits() {
+            return Err(FileError::malformed(format!("{what}: spatial splits in a tree over boxes")));
+        }
         let slot_bounds: Slab<Aabb3> = r.array(Tag::TlasSlotBounds)?;
         let excluded: Slab<u32> = r.array(Tag::TlasExcluded)?;
         if slot_bounds.len() != bvh.indices().len() {
