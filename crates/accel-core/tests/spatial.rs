@@ -160,13 +160,20 @@ proptest! {
             })
             .collect();
         blas.refit(&moved).unwrap();
-        blas.validate(&moved).unwrap();
+        // What the BLAS holds: a triangle left out of the build stays out, even when the
+        // move made it usable.
+        let held: Vec<Triangle> = moved
+            .iter()
+            .zip(&tris)
+            .map(|(m, t)| if t.is_usable() { *m } else { Triangle::new(Vec3::NAN, Vec3::NAN, Vec3::NAN) })
+            .collect();
+        blas.validate(&held).unwrap();
         for r in &rays {
-            assert_same_closest(&moved, &blas, r)?;
+            assert_same_closest(&held, &blas, r)?;
         }
         let (got, twice) = sorted_once(blas.iter(q).collect::<Vec<u32>>());
         prop_assert!(!twice);
-        prop_assert_eq!(got, reference::TriangleBlas::new(&moved, Intersector::default()).query(q));
+        prop_assert_eq!(got, reference::TriangleBlas::new(&held, Intersector::default()).query(q));
     }
 
     /// A scene of spatial meshes, baked and instanced: shape queries name each (instance,
