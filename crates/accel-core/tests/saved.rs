@@ -453,21 +453,35 @@ fn excluded_ids_and_slots_name_every_input_once() {
     assert_eq!(loaded, blas);
     assert_eq!(loaded.triangle(17), None);
     assert_eq!(loaded.triangle(18), blas.triangle(18));
-    let excluded = sections(&bytes).last().unwrap().clone();
+    refuses_bad_excluded_lists(&bytes, [3, 17, 40], 18, |b| TriangleBlas::from_bytes(b).map(|_| ()));
+}
+
+/// Writes `word` at byte `at` of a file and makes its checksums right again.
+fn put_word(file: &mut [u8], at: usize, word: u32) {
+    file[at..at + 4].copy_from_slice(&word.to_le_bytes());
+    reseal(file);
+}
+
+/// A file whose last section lists the excluded ids `listed` (three, in order) is
+/// refused, checksums right, when the list names `held` (an id in a slot) or comes out of
+/// order.
+fn refuses_bad_excluded_lists(
+    bytes: &[u8],
+    listed: [u32; 3],
+    held: u32,
+    load: impl Fn(&[u8]) -> Result<(), FileError>,
+) {
+    let excluded = sections(bytes).last().unwrap().clone();
     assert_eq!(excluded.len(), 12, "three excluded ids");
-    let put = |b: &mut Vec<u8>, at: usize, word: u32| {
-        b[at..at + 4].copy_from_slice(&word.to_le_bytes());
-        reseal(b);
-    };
-    let mut named_twice = bytes.clone();
-    put(&mut named_twice, excluded.start + 4, 18);
-    let err = TriangleBlas::from_bytes(&named_twice).unwrap_err();
+    let mut named_twice = bytes.to_vec();
+    put_word(&mut named_twice, excluded.start + 4, held);
+    let err = load(&named_twice).unwrap_err();
     assert!(matches!(err, FileError::Malformed(_)), "{err}");
     assert!(err.to_string().contains("named twice"), "{err}");
-    let mut reordered = bytes.clone();
-    put(&mut reordered, excluded.start, 40);
-    put(&mut reordered, excluded.start + 8, 3);
-    let err = TriangleBlas::from_bytes(&reordered).unwrap_err();
+    let mut reordered = bytes.to_vec();
+    put_word(&mut reordered, excluded.start, listed[2]);
+    put_word(&mut reordered, excluded.start + 8, listed[0]);
+    let err = load(&reordered).unwrap_err();
     assert!(err.to_string().contains("out of order"), "{err}");
 }
 
@@ -486,27 +500,13 @@ fn a_tlas_names_every_entity_once() {
     let bytes = tlas.to_bytes();
     let loaded = EntityTlas::from_bytes(&bytes).unwrap();
     assert_eq!(loaded, tlas);
-    let excluded = sections(&bytes).last().unwrap().clone();
-    assert_eq!(excluded.len(), 12, "three excluded ids");
-    let put = |b: &mut Vec<u8>, at: usize, word: u32| {
-        b[at..at + 4].copy_from_slice(&word.to_le_bytes());
-        reseal(b);
-    };
-    let mut named_twice = bytes.clone();
-    put(&mut named_twice, excluded.start + 4, 12);
-    let err = EntityTlas::from_bytes(&named_twice).unwrap_err();
-    assert!(matches!(err, FileError::Malformed(_)), "{err}");
-    assert!(err.to_string().contains("named twice"), "{err}");
-    let mut reordered = bytes.clone();
-    put(&mut reordered, excluded.start, 30);
-    put(&mut reordered, excluded.start + 8, 5);
-    assert!(EntityTlas::from_bytes(&reordered).unwrap_err().to_string().contains("out of order"));
+    refuses_bad_excluded_lists(&bytes, [5, 11, 30], 12, |b| EntityTlas::from_bytes(b).map(|_| ()));
     // The header's entity and excluded counts raised together by a billion: the file
     // would claim entities it holds nothing for.
     let header = sections(&bytes)[0].clone();
     let mut claims = bytes.clone();
-    put(&mut claims, header.start, 40 + 1_000_000_000);
-    put(&mut claims, header.start + 4, 3 + 1_000_000_000);
+    put_word(&mut claims, header.start, 40 + 1_000_000_000);
+    put_word(&mut claims, header.start + 4, 3 + 1_000_000_000);
     let err = EntityTlas::from_bytes(&claims).unwrap_err();
     assert!(matches!(err, FileError::Malformed(_)), "{err}");
 }
