@@ -99,6 +99,8 @@ impl Bin {
     }
 }
 
+/// A spatial build under way: its settings, the tree so far (nodes in depth-first order,
+/// the slots' primitives) and the bins every node's sweeps reuse.
 struct SpatialBuilder<'c, C> {
     clip: &'c C,
     params: BuildParams,
