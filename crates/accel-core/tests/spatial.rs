@@ -291,3 +291,30 @@ fn spatial_depth_stays_bounded_on_adversarial_inputs() {
         }
     }
 }
+
+/// A floor under a grid of small objects would be cut into hundreds of parts: no triangle
+/// gets more than `SPATIAL_MAX_COPIES` references, and the floor gets many.
+#[test]
+fn no_triangle_has_more_copies_than_the_cap() {
+    let mut tris = vec![
+        Triangle::new(Vec3::new(-50.0, 0.0, -50.0), Vec3::new(50.0, 0.0, -50.0), Vec3::new(50.0, 0.0, 50.0)),
+        Triangle::new(Vec3::new(-50.0, 0.0, -50.0), Vec3::new(50.0, 0.0, 50.0), Vec3::new(-50.0, 0.0, 50.0)),
+    ];
+    for i in 0..100 {
+        for j in 0..100 {
+            let at = Vec3::new(-49.5 + i as f32, 0.2, -49.5 + j as f32);
+            tris.push(Triangle::new(at, at + Vec3::new(0.3, 0.5, 0.0), at + Vec3::new(0.0, 0.5, 0.3)));
+        }
+    }
+    let bvh = Bvh::build_triangles(&tris, &BuildParams::spatial(), 4).unwrap();
+    let mut per_id = vec![0u32; tris.len()];
+    for &id in bvh.indices() {
+        per_id[id as usize] += 1;
+    }
+    let most = per_id.iter().copied().max().unwrap();
+    assert!(most <= accel_core::SPATIAL_MAX_COPIES, "{most} copies of one triangle");
+    assert!(per_id[0] > accel_core::SPATIAL_MAX_COPIES / 2, "the floor has only {} copies", per_id[0]);
+    let blas = TriangleBlas::from_triangles(&tris, &BuildParams::spatial()).unwrap();
+    blas.validate(&tris).unwrap();
+    assert!(TriangleBlas::from_bytes(&blas.to_bytes()).unwrap() == blas);
+}
