@@ -153,6 +153,7 @@ fn leaf_by_packets<const ANY: bool, S: TraversalStats>(
 /// triangles at once: its shear frame splatted across lanes. `P` is the proof type of the
 /// walk it serves (the test itself is portable).
 pub(crate) struct WatertightPacketRay<P = ()> {
+    /// The origin's coordinates in the frame's order (`kx`, `ky`, `kz`).
     origin: [Vec4; 3],
     axes: [usize; 3],
     shear: [Vec4; 3],
@@ -189,7 +190,7 @@ impl<P> WatertightPacketRay<P> {
         let o = prepared.origin;
         let s = prepared.shear;
         Self {
-            origin: [Vec4::splat(o.x), Vec4::splat(o.y), Vec4::splat(o.z)],
+            origin: prepared.axes.map(|k| Vec4::splat(o.to_array()[k % 3])),
             axes: prepared.axes,
             shear: [Vec4::splat(s.x), Vec4::splat(s.y), Vec4::splat(s.z)],
             t_min: Vec4::splat(prepared.t_min),
@@ -203,9 +204,12 @@ impl<P> WatertightPacketRay<P> {
     /// is decided again by the scalar test (in double precision, as it does).
     #[inline(always)]
     pub(crate) fn test(&self, p: &TrianglePacket, t_max: f32) -> PacketHits {
-        let [kx, ky, kz] = self.axes.map(|k| k % 3);
-        let rel = |v: &[Vec4; 3]| [v[0] - self.origin[0], v[1] - self.origin[1], v[2] - self.origin[2]];
+        // Each axis read where the frame puts it (an index into memory, not into
+        // registers); the origin is stored in that order.
+        let frame = self.axes.map(|k| k % 3);
+        let rel = |v: &[Vec4; 3]| [0, 1, 2].map(|i| v[frame[i]] - self.origin[i]);
         let (a, b, c) = (rel(&p.v0), rel(&p.v1), rel(&p.v2));
+        let [kx, ky, kz] = [0, 1, 2];
         let [sx, sy, sz] = self.shear;
         let ax = a[kx] - sx * a[kz];
         let ay = a[ky] - sy * a[kz];
@@ -233,7 +237,17 @@ impl<P> WatertightPacketRay<P> {
         };
         // Rare: an edge through the ray, or a rounding artefact; the scalar test's own
         // double-precision decision, lane by lane.
-        let mut redo = exact_zero;
+        if exact_zero != 0 {
+            self.redo(&mut hits, exact_zero, p, t_max);
+        }
+        hits
+    }
+
+    /// Decides the lanes `redo` of `hits` again with the scalar test. Out of line: it is
+    /// rare, and inlined it would keep the test from being inlined into the walk.
+    #[cold]
+    #[inline(never)]
+    fn redo(&self, hits: &mut PacketHits, mut redo: u32, p: &TrianglePacket, t_max: f32) {
         while redo != 0 {
             let lane = redo.trailing_zeros() as usize % 4;
             redo &= redo - 1;
@@ -250,7 +264,6 @@ impl<P> WatertightPacketRay<P> {
                 hits.v[lane] = h.v;
             }
         }
-        hits
     }
 }
 

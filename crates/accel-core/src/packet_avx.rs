@@ -11,7 +11,7 @@
 
 use crate::Ray;
 use crate::bvh::{Avx, MAX_PACKET, TraversalStats};
-use crate::packet::{Leaf, LeafTest, PacketRay, RaysOfPacket, TrianglePacket, WatertightPacketRay};
+use crate::packet::{Leaf, LeafTest, PacketRay, RaysOfPacket, TrianglePacket};
 use crate::triangle::{Intersector, Triangle, TriangleHit, WatertightRay};
 use std::arch::x86_64::{
     __m128, __m256, _CMP_EQ_OQ, _CMP_GE_OQ, _CMP_GT_OQ, _CMP_LE_OQ, _CMP_LT_OQ, _CMP_NEQ_UQ, _mm256_add_ps,
@@ -19,7 +19,7 @@ use std::arch::x86_64::{
     _mm256_or_ps, _mm256_set_m128, _mm256_set1_ps, _mm256_sub_ps,
 };
 
-/// A ray splatted across eight lanes, and across four for a leaf's last odd packet.
+/// A ray splatted across eight lanes.
 pub(crate) struct PacketRay8 {
     origin: [__m256; 3],
     direction: [__m256; 3],
@@ -79,7 +79,7 @@ impl LeafTest for PacketRay8 {
         // SAFETY: a `PacketRay8` is made only by `new`, from an `Avx` proof.
         let pair =
             |a: &TrianglePacket, b: &TrianglePacket, t_max: f32| unsafe { test_pair(self, a, b, t_max) };
-        leaf_by_pairs::<ANY, S, _>(packets, t_max, stats, pair, &self.four)
+        leaf_by_pairs::<ANY, S, _>(packets, t_max, stats, pair, Some(&self.four))
     }
 
     #[inline(always)]
@@ -110,13 +110,17 @@ fn worth_lanes(rays: u32, count: usize) -> bool {
 }
 
 /// A ray prepared for the watertight test of two packets at once (eight triangles): its
-/// shear frame across eight lanes, and across four for a leaf's last odd packet.
+/// shear frame across eight lanes, and as the scalar test takes it (for the rare lane that
+/// test decides again).
 pub(crate) struct WatertightPacketRay8 {
+    /// The origin's coordinates in the frame's order (`kx`, `ky`, `kz`), as the kernel
+    /// reads the corners: the permutation is paid once a ray, not once a test.
     origin: [__m256; 3],
     axes: [usize; 3],
     shear: [__m256; 3],
     t_min: __m256,
-    four: WatertightPacketRay<Avx>,
+    /// The ray itself, for the rare lane the scalar test decides again.
+    ray: Ray,
 }
 
 impl LeafTest for WatertightPacketRay8 {
@@ -140,7 +144,9 @@ impl LeafTest for WatertightPacketRay8 {
         let pair = |a: &TrianglePacket, b: &TrianglePacket, t_max: f32| unsafe {
             test_pair_watertight(self, a, b, t_max)
         };
-        leaf_by_pairs::<ANY, S, _>(packets, t_max, stats, pair, &self.four)
+        // A leaf's last odd packet is tested paired with itself: the ray needs no
+        // four-lane form, whose making cost more than that test.
+        leaf_by_pairs::<ANY, S, PacketRay>(packets, t_max, stats, pair, None)
     }
 
     #[inline(always)]
@@ -157,63 +163,87 @@ impl LeafTest for WatertightPacketRay8 {
     }
 }
 
-/// A leaf's packets two at a time by `pair`, the last odd one by `four`, read as testing
-/// them one after the other reads them (the second packet's lanes count only below the
-/// first packet's nearest hit), so the walk finds the same hit and counts the same
-/// candidates.
+/// A leaf's packets two at a time by `pair`, the last odd one by `four` (or, without it,
+/// by `pair` with itself, its second half unread), read as testing them one after the
+/// other reads them (the second packet's lanes count only below the first packet's
+/// nearest hit), so the walk finds the same hit and counts the same candidates.
 #[inline(always)]
 fn leaf_by_pairs<const ANY: bool, S: TraversalStats, F: LeafTest>(
     packets: &[TrianglePacket],
     t_max: &mut f32,
     stats: &mut S,
     pair: impl Fn(&TrianglePacket, &TrianglePacket, f32) -> PairHits,
-    four: &F,
+    four: Option<&F>,
 ) -> Option<(TriangleHit, usize, usize)> {
     let mut found = None;
     let mut pairs = packets.chunks_exact(2);
     for (at_pair, two) in pairs.by_ref().enumerate() {
         let hits = pair(&two[0], &two[1], *t_max);
-        // The first packet, as if alone; then the second below what the first found
-        // (every lane hit is below the `t_max` the pair was tested with).
-        for half in 0..2 {
-            let mask = hits.mask & (0xf << (4 * half));
-            let lane = if ANY {
-                (mask != 0).then(|| mask.trailing_zeros() as usize)
-            } else {
-                hits.nearest_below(mask, *t_max)
-            };
-            if let Some(lane) = lane {
-                stats.candidate();
-                let hit = hits.lane(lane);
-                let at = 2 * at_pair + half;
-                if ANY {
-                    return Some((hit, at, lane % 4));
-                }
-                *t_max = hit.t;
-                found = Some((hit, at, lane % 4));
-            }
+        if read_pair::<ANY, S>(&hits, 2 * at_pair, 2, t_max, stats, &mut found) {
+            return found;
         }
     }
     if let [last] = pairs.remainder() {
         let at = packets.len() - 1;
-        if let Some((hit, _, lane)) = four.leaf::<ANY, S>(std::slice::from_ref(last), t_max, stats) {
-            return Some((hit, at, lane));
+        match four {
+            Some(four) => {
+                if let Some((hit, _, lane)) = four.leaf::<ANY, S>(std::slice::from_ref(last), t_max, stats) {
+                    return Some((hit, at, lane));
+                }
+            }
+            None => {
+                let hits = pair(last, last, *t_max);
+                read_pair::<ANY, S>(&hits, at, 1, t_max, stats, &mut found);
+            }
         }
     }
     found
+}
+
+/// Reads the first `halves` packets of a pair's `hits` (packets `at` and `at + 1`) in
+/// order: the first as if alone, then the second below what the first found (every lane
+/// hit is below the `t_max` the pair was tested with). Each packet's hit counts a
+/// candidate and becomes `found`; `true` where `ANY` has its hit.
+#[inline(always)]
+fn read_pair<const ANY: bool, S: TraversalStats>(
+    hits: &PairHits,
+    at: usize,
+    halves: usize,
+    t_max: &mut f32,
+    stats: &mut S,
+    found: &mut Option<(TriangleHit, usize, usize)>,
+) -> bool {
+    for half in 0..halves {
+        let mask = hits.mask & (0xf << (4 * half));
+        let lane = if ANY {
+            (mask != 0).then(|| mask.trailing_zeros() as usize)
+        } else {
+            hits.nearest_below(mask, *t_max)
+        };
+        if let Some(lane) = lane {
+            stats.candidate();
+            let hit = hits.lane(lane);
+            *found = Some((hit, at + half, lane % 4));
+            if ANY {
+                return true;
+            }
+            *t_max = hit.t;
+        }
+    }
+    false
 }
 
 #[target_feature(enable = "avx")]
 #[inline]
 fn prepare_watertight(ray: &Ray, _: Avx) -> WatertightPacketRay8 {
     let w = WatertightRay::new(ray);
-    let (o, s) = (w.origin, w.shear);
+    let (o, s) = (w.origin.to_array(), w.shear);
     WatertightPacketRay8 {
-        origin: [o.x, o.y, o.z].map(|v| _mm256_set1_ps(v)),
+        origin: w.axes.map(|k| _mm256_set1_ps(o[k % 3])),
         axes: w.axes,
         shear: [s.x, s.y, s.z].map(|v| _mm256_set1_ps(v)),
         t_min: _mm256_set1_ps(w.t_min),
-        four: WatertightPacketRay::from_prepared(w),
+        ray: *ray,
     }
 }
 
@@ -231,24 +261,37 @@ fn test_pair_watertight(
     let join = |lo: glam::Vec4, hi: glam::Vec4| {
         _mm256_set_m128(bytemuck::cast::<_, __m128>(hi), bytemuck::cast::<_, __m128>(lo))
     };
-    let corners = |pa: &[glam::Vec4; 3], pb: &[glam::Vec4; 3]| [0, 1, 2].map(|k| join(pa[k], pb[k]));
+    // Each axis loaded where the frame puts it: an index into memory, where permuting
+    // registers would spill them.
+    let corners = |pa: &[glam::Vec4; 3], pb: &[glam::Vec4; 3]| r.axes.map(|k| join(pa[k % 3], pb[k % 3]));
     let triangles = [corners(&a.v0, &b.v0), corners(&a.v1, &b.v1), corners(&a.v2, &b.v2)];
-    let (mut hits, exact_zero) =
-        watertight8(&r.origin, r.axes, &r.shear, r.t_min, &triangles, _mm256_set1_ps(t_max));
+    let (mut hits, exact_zero) = watertight8(&r.origin, &r.shear, r.t_min, &triangles, _mm256_set1_ps(t_max));
     // Rare: an edge through the ray, or a rounding artefact.
-    let mut redo = exact_zero;
-    while redo != 0 {
-        let lane = redo.trailing_zeros() as usize % 8;
-        redo &= redo - 1;
-        let (p, k) = if lane < 4 { (a, lane) } else { (b, lane - 4) };
-        redo_lane(&mut hits, lane, &p.get(k), &r.four.prepared, t_max);
+    if exact_zero != 0 {
+        redo_pair(&mut hits, exact_zero, [a, b], &r.ray, t_max);
     }
     hits
 }
 
+/// Decides the lanes `redo` of a pair's `hits` again with the scalar watertight test.
+/// Kept out of line, so that the common path stays small enough for the walk to inline
+/// it.
+#[cold]
+#[inline(never)]
+fn redo_pair(hits: &mut PairHits, mut redo: u32, pair: [&TrianglePacket; 2], ray: &Ray, t_max: f32) {
+    let ray = &WatertightRay::new(ray);
+    while redo != 0 {
+        let lane = redo.trailing_zeros() as usize % 8;
+        redo &= redo - 1;
+        redo_lane(hits, lane, &pair[lane / 4].get(lane % 4), ray, t_max);
+    }
+}
+
 /// Decides lane `lane` of `hits` again with the scalar watertight test of `triangle` and
-/// `ray` below `t_max` (its double-precision path where an edge function is zero).
-#[inline(always)]
+/// `ray` below `t_max` (its double-precision path where an edge function is zero). Out of
+/// line: it is rare, and inlined it would keep the tests that call it from being inlined.
+#[cold]
+#[inline(never)]
 fn redo_lane(hits: &mut PairHits, lane: usize, triangle: &Triangle, ray: &WatertightRay, t_max: f32) {
     let lane = lane % 8;
     hits.mask &= !(1 << lane);
@@ -258,22 +301,22 @@ fn redo_lane(hits: &mut PairHits, lane: usize, triangle: &Triangle, ray: &Watert
     }
 }
 
-/// The watertight test's arithmetic on eight lanes, each a ray (`origin`, `shear` in the
-/// frame `axes` all lanes share, `t_min` to `t_max`) and a triangle (`corners`), with the
-/// four-lane test's operations in its order: the lanes hit, and the lanes whose edge
-/// function is exactly zero, which the caller decides again with the scalar test.
+/// The watertight test's arithmetic on eight lanes, each a ray (`origin`, `shear`, `t_min`
+/// to `t_max`) and a triangle (`corners`), with the four-lane test's operations in its
+/// order: the lanes hit, and the lanes whose edge function is exactly zero, which the
+/// caller decides again with the scalar test. Origins and corners come with their axes in
+/// the shear frame's order (`kx`, `ky`, `kz`), which all lanes share.
 #[target_feature(enable = "avx")]
 #[inline]
 fn watertight8(
     origin: &[__m256; 3],
-    axes: [usize; 3],
     shear: &[__m256; 3],
     t_min: __m256,
     corners: &[[__m256; 3]; 3],
     t_max: __m256,
 ) -> (PairHits, u32) {
     let (add, sub, mul) = (_mm256_add_ps, _mm256_sub_ps, _mm256_mul_ps);
-    let [kx, ky, kz] = axes.map(|k| k % 3);
+    let [kx, ky, kz] = [0, 1, 2];
     let rel = |p: &[__m256; 3]| [0, 1, 2].map(|k| sub(p[k], origin[k]));
     let (va, vb, vc) = (rel(&corners[0]), rel(&corners[1]), rel(&corners[2]));
     let [sx, sy, sz] = *shear;
@@ -363,7 +406,8 @@ fn watertight_leaf_of_rays<const ANY: bool>(
             _mm256_div_ps(d[ky], d[kz]),
             _mm256_div_ps(_mm256_set1_ps(1.0), d[kz]),
         ];
-        (lanes.origins().map(|axis| octet_of(&axis, octet)), shear, octet_of(lanes.t_mins(), octet))
+        let origins = lanes.origins();
+        (axes.map(|k| octet_of(&origins[k % 3], octet)), shear, octet_of(lanes.t_mins(), octet))
     };
     let test = |octet: usize,
                 g: &([__m256; 3], [__m256; 3], __m256),
@@ -371,8 +415,7 @@ fn watertight_leaf_of_rays<const ANY: bool>(
                 t_max: &[f32; 8],
                 triangle: &dyn Fn() -> Triangle| {
         let (origin, shear, t_min) = g;
-        let (mut hits, exact_zero) =
-            watertight8(origin, axes, shear, *t_min, corners, bytemuck::cast(*t_max));
+        let (mut hits, exact_zero) = watertight8(origin, shear, *t_min, corners, bytemuck::cast(*t_max));
         let mut redo = exact_zero & (rays >> (8 * octet)) & 0xff;
         while redo != 0 {
             let i = redo.trailing_zeros() as usize % 8;
@@ -382,7 +425,7 @@ fn watertight_leaf_of_rays<const ANY: bool>(
         }
         hits
     };
-    leaf_in_lanes::<ANY, _>(rays, leaf, reach, found, group, test);
+    leaf_in_lanes::<ANY, _>(rays, leaf, axes, reach, found, group, test);
     true
 }
 
@@ -397,8 +440,8 @@ fn octet_of(axis: &[glam::Vec4; MAX_PACKET / 4], octet: usize) -> __m256 {
 
 /// The one loop of both rays-in-lanes forms: for each group of eight rays with some of
 /// `rays`, `group(octet)` prepares its lanes and `test` tests them against each of the
-/// leaf's triangles in turn (its corners splatted, the rays' reaches so far; `triangle`
-/// gives the triangle itself, for a scalar redo). A ray takes a hit only strictly below
+/// leaf's triangles in turn (its corners splatted, axis `axes[i]` as the `i`th; the
+/// rays' reaches so far; `triangle` gives the triangle itself, for a scalar redo). A ray takes a hit only strictly below
 /// what it has (with `ANY`, then reaches nothing more), so of equal distances it keeps
 /// the first in leaf order; rays outside `rays` reach nothing, their lane test having
 /// missed the leaf, and are left as they were.
@@ -407,6 +450,7 @@ fn octet_of(axis: &[glam::Vec4; MAX_PACKET / 4], octet: usize) -> __m256 {
 fn leaf_in_lanes<const ANY: bool, G>(
     rays: u32,
     leaf: Leaf<'_>,
+    axes: [usize; 3],
     reach: &mut [glam::Vec4; MAX_PACKET / 4],
     found: &mut [Option<(TriangleHit, usize, usize)>; MAX_PACKET],
     group: impl Fn(usize) -> G,
@@ -428,7 +472,7 @@ fn leaf_in_lanes<const ANY: bool, G>(
         }
         for slot in 0..count {
             let (p, lane) = (&packets[slot / 4], slot % 4);
-            let splat = |corner: &[glam::Vec4; 3]| corner.map(|axis| _mm256_set1_ps(axis[lane]));
+            let splat = |corner: &[glam::Vec4; 3]| axes.map(|k| _mm256_set1_ps(corner[k % 3][lane]));
             let corners = [splat(&p.v0), splat(&p.v1), splat(&p.v2)];
             let hits = test(octet, &lanes, &corners, &t_max, &|| p.get(lane));
             let mut bits = hits.mask & active;
@@ -548,7 +592,7 @@ fn leaf_of_rays<const ANY: bool>(
         let (origin, direction, t_min) = g;
         moller_trumbore8(origin, direction, *t_min, corners, bytemuck::cast(*t_max))
     };
-    leaf_in_lanes::<ANY, _>(rays, leaf, reach, found, group, test);
+    leaf_in_lanes::<ANY, _>(rays, leaf, [0, 1, 2], reach, found, group, test);
     true
 }
 
@@ -558,6 +602,7 @@ mod tests {
     use crate::bvh::NoStats;
     use crate::bvh::PacketRays;
     use crate::bvh::QueryStats;
+    use crate::packet::WatertightPacketRay;
     use crate::triangle::Triangle;
     use glam::Vec3;
 

@@ -452,23 +452,23 @@ impl WatertightRay {
     pub fn new(ray: &Ray) -> Self {
         let d = ray.direction();
         let abs = d.abs();
-        let kz = if abs.x >= abs.y && abs.x >= abs.z {
-            0
-        } else if abs.y >= abs.z {
-            1
-        } else {
-            2
-        };
-        let mut kx = (kz + 1) % 3;
-        let mut ky = (kx + 1) % 3;
-        if d[kz] < 0.0 {
-            // Keep the winding of the edge functions when looking down -z.
-            std::mem::swap(&mut kx, &mut ky);
-        }
+        // The frames by `kz`, and by the sign of `d[kz]`: looking down -z, `kx` and `ky`
+        // swap, which keeps the winding of the edge functions. Read from tables rather
+        // than computed, since this runs once a ray.
+        const FRAMES: [[[usize; 3]; 2]; 3] =
+            [[[1, 2, 0], [2, 1, 0]], [[2, 0, 1], [0, 2, 1]], [[0, 1, 2], [1, 0, 2]]];
+        // `kz`: x where it is the largest (ties to the lower axis), else y where it beats
+        // z, else z; computed without branches, which random rays would mispredict.
+        let x_largest = usize::from((abs.x >= abs.y) & (abs.x >= abs.z));
+        let y_over_z = usize::from(abs.y >= abs.z);
+        let kz = (1 - x_largest) * (2 - y_over_z);
+        let d = d.to_array();
         let dz = d[kz];
+        let axes = FRAMES[kz][usize::from(dz < 0.0)];
+        let [kx, ky, _] = axes;
         Self {
             origin: ray.origin,
-            axes: [kx, ky, kz],
+            axes,
             shear: Vec3::new(d[kx] / dz, d[ky] / dz, 1.0 / dz),
             t_min: ray.t_min,
         }
