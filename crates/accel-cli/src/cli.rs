@@ -69,9 +69,14 @@ pub struct BuildOptions {
     /// binned SAH (or spatial splits), the cheapest build.
     #[arg(long)]
     pub no_probe: bool,
-    /// Use the watertight ray–triangle test instead of Möller–Trumbore.
-    #[arg(long)]
+    /// The watertight ray–triangle test (the default; the flag is kept for scripts that
+    /// name it).
+    #[arg(long, conflicts_with = "moller_trumbore")]
     pub watertight: bool,
+    /// Use the Möller–Trumbore ray–triangle test instead of the watertight one: a ray
+    /// through a shared edge or vertex can then slip between two triangles.
+    #[arg(long)]
+    pub moller_trumbore: bool,
     /// Keep every instance as placed: rays walk the TLAS and each instance's BLAS, instead
     /// of one BLAS merged from the meshes placed once (in world space).
     #[arg(long)]
@@ -423,6 +428,7 @@ impl BuildOptions {
             && self.bins == accel_core::BuildParams::DEFAULT_BINS
             && !self.no_probe
             && !self.watertight
+            && !self.moller_trumbore
             && !self.instanced
     }
 
@@ -443,10 +449,10 @@ impl BuildOptions {
 
     /// The ray–triangle test chosen.
     pub fn intersector(&self) -> accel_core::Intersector {
-        if self.watertight {
-            accel_core::Intersector::Watertight
-        } else {
+        if self.moller_trumbore {
             accel_core::Intersector::MollerTrumbore
+        } else {
+            accel_core::Intersector::Watertight
         }
     }
 }

@@ -67,7 +67,7 @@ pub fn load(path: &Path, options: &BuildOptions, budget: &mut Budget) -> Result<
         return Err(Failure::in_file(
             path,
             "is a saved BVH file, loaded as it was built: build flags (--builder, --leaf-size, --bins, \
-             --watertight, --instanced) do not apply to it",
+             --watertight, --moller-trumbore, --instanced) do not apply to it",
         ));
     }
     let meta = std::fs::metadata(path).map_err(|e| Failure::in_file(path, e))?;

@@ -401,6 +401,7 @@ fn fuzzed_command_lines_end_cleanly() {
         "--bins",
         "--no-probe",
         "--watertight",
+        "--moller-trumbore",
         "--frames",
         "--policy",
         "--max-sah-growth",

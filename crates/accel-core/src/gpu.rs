@@ -2,6 +2,8 @@
 //! little-endian records that a shader walks as a two-level BVH, with the hits reported
 //! in the scene's own ids. The layout is documented field by field in the repository's
 //! `docs/FORMAT.md` ("GPU layout"); `accel-viewer` holds a WGSL traversal that reads it.
+//! That traversal tests triangles with Möller–Trumbore: against a scene built with the
+//! default watertight test, it may decide a ray through a shared edge apart from the CPU.
 //!
 //! **Node format: two children per node, each child's box in the parent** (the layout of
 //! Aila and Laine's GPU traversal, 2009), 64 bytes: one load brings both boxes a step

@@ -27,16 +27,17 @@ pub struct TriangleHit {
     pub v: f32,
 }
 
-/// Which ray–triangle test a BLAS uses.
+/// Which ray–triangle test a BLAS uses. The default is [`Intersector::Watertight`]: no ray
+/// slips between the triangles of a closed mesh, at a few percent of the walk's time.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Hash)]
 pub enum Intersector {
-    /// Möller–Trumbore 1997: fast, no precomputation; a ray through a shared edge or vertex
-    /// can, in rare cases, miss both triangles because of rounding.
-    #[default]
+    /// Möller–Trumbore 1997: no precomputation per ray; a ray through a shared edge or
+    /// vertex can miss both triangles because of rounding.
     MollerTrumbore,
     /// Woop, Benthin, Wald 2013: edge functions evaluated in a ray-aligned shear frame, with
     /// a double-precision retry on exact zeros, so a ray through a shared edge or vertex of a
-    /// closed mesh always hits at least one of the triangles.
+    /// closed mesh always hits at least one of the triangles. The default.
+    #[default]
     Watertight,
 }
 

@@ -8,8 +8,8 @@
 mod common;
 
 use accel_core::{
-    Aabb3, Affine3A, BuildParams, GpuNode, GpuScene, GpuTriangle, Quat, Ray, Scene, SceneBuilder, Triangle,
-    Vec3, reference,
+    Aabb3, Affine3A, BuildParams, GpuNode, GpuScene, GpuTriangle, Intersector, Quat, Ray, Scene,
+    SceneBuilder, Triangle, Vec3, reference,
 };
 use common::{cases, ray};
 use proptest::prelude::*;
@@ -101,7 +101,9 @@ fn walk(gpu: &GpuScene, ray: &Ray, prune: bool) -> Option<(u32, u32, f32)> {
 /// times (instanced), under turns, scales and moves.
 fn scene(seed: u64, meshes: usize, copies: usize, bake: bool) -> Scene {
     let mut rng = accel_core::generate::SplitMix64::new(seed);
-    let mut builder = SceneBuilder::new(BuildParams::sah()).with_baking(bake);
+    // Möller–Trumbore: the test the GPU walk (and this file's `walk`) runs.
+    let mut builder =
+        SceneBuilder::new(BuildParams::sah()).with_baking(bake).with_intersector(Intersector::MollerTrumbore);
     let mut ids = Vec::new();
     for k in 0..meshes {
         let m =

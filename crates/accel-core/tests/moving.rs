@@ -119,7 +119,7 @@ proptest! {
         for _ in 0..64 {
             let ray = Ray::new(Vec3::new(rng.range(-15.0, 15.0), rng.range(-15.0, 15.0), rng.range(-15.0, 15.0)), rng.unit_vector());
             let got = scene.closest_hit(&ray);
-            let want = reference::Scene::new(&library, scene.instances(), Intersector::MollerTrumbore).closest_hit(&ray);
+            let want = reference::Scene::new(&library, scene.instances(), scene.meshes()[0].intersector()).closest_hit(&ray);
             // Random rays on a closed mesh almost never graze. Two instances placed
             // identically (equal seeds) tie exactly: the same t and triangle, either instance.
             prop_assert_eq!(got.map(|h| (h.hit.t, h.hit.triangle)), want.map(|h| (h.hit.t, h.hit.triangle)));
@@ -192,7 +192,7 @@ fn refit_mesh_moves_instances_with_their_mesh() {
     scene.refit_mesh(mesh, &grown, UpdatePolicy::Refit).unwrap();
     let hit = scene.closest_hit(&ray).unwrap();
     assert_eq!(hit.instance, InstanceId(0));
-    let want = reference::Scene::new(&[grown], scene.instances(), Intersector::MollerTrumbore)
+    let want = reference::Scene::new(&[grown], scene.instances(), scene.meshes()[0].intersector())
         .closest_hit(&ray)
         .unwrap();
     assert_eq!(hit.hit, want.hit);

@@ -3,12 +3,15 @@
 //! a GPU): on primary and random rays of scenes with shared meshes, merged meshes and
 //! turned instances, at least 99.9% of the rays get the CPU's hit (same instance and
 //! triangle, `t` within float tolerance, or both miss), and every other ray grazes an edge
-//! or ties (two triangles at the same distance), where rounding decides.
+//! or ties (two triangles at the same distance), where rounding decides. The CPU scenes
+//! are built with Möller–Trumbore, the test the shader runs.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on failure
 
 use accel_core::generate::SplitMix64;
-use accel_core::{Affine3A, BuildParams, GpuScene, Quat, Ray, Scene, SceneBuilder, SceneHit, Vec3};
+use accel_core::{
+    Affine3A, BuildParams, GpuScene, Intersector, Quat, Ray, Scene, SceneBuilder, SceneHit, Vec3,
+};
 use accel_picture::PinholeCamera;
 use accel_viewer::gpu::{GpuHit, GpuPicture, GpuTracer};
 
@@ -96,7 +99,7 @@ fn device() -> (wgpu::Device, wgpu::Queue) {
 /// Meshes placed once under turns and moves (merged for rays), one mesh placed three
 /// times (instanced), and a lone triangle.
 fn mixed_scene() -> Scene {
-    let mut builder = SceneBuilder::new(BuildParams::sah());
+    let mut builder = SceneBuilder::new(BuildParams::sah()).with_intersector(Intersector::MollerTrumbore);
     let mut ids = Vec::new();
     for k in 0..4u32 {
         let m = accel_core::generate::terrain(10 + 3 * k, 6.0, u64::from(k));
@@ -129,11 +132,17 @@ fn mixed_scene() -> Scene {
 #[test]
 fn gpu_hits_are_the_cpus_on_every_kind_of_scene() {
     let (device, queue) = device();
-    let demo = accel_import::load_demo().unwrap().build_scene(&BuildParams::sah()).unwrap();
+    let built = |data: &accel_import::SceneData| {
+        let p = BuildParams::sah();
+        data.build_scene_with(&p, &p.for_boxes(), Intersector::MollerTrumbore).unwrap()
+    };
+    let demo = built(&accel_import::load_demo().unwrap());
     let mixed = mixed_scene();
     let instanced = {
         let data = accel_import::load_demo().unwrap();
-        let mut b = SceneBuilder::new(BuildParams::sah()).with_baking(false);
+        let mut b = SceneBuilder::new(BuildParams::sah())
+            .with_baking(false)
+            .with_intersector(Intersector::MollerTrumbore);
         for m in &data.meshes {
             b.add_mesh(&m.vertices, &m.indices).unwrap();
         }
@@ -151,7 +160,7 @@ fn gpu_hits_are_the_cpus_on_every_kind_of_scene() {
         for file in ["obj/kitchen/kitchen.obj.gz", "gltf/BrainStem/BrainStem.gltf"] {
             let path = dir.join(file);
             let Ok(data) = accel_import::load(&path) else { continue };
-            let scene = data.build_scene(&BuildParams::sah()).unwrap();
+            let scene = built(&data);
             let tracer = GpuTracer::new(&device, &queue, &GpuScene::new(&scene)).unwrap();
             check(file, &scene, &tracer, &rays_for(&scene, 10_000, 5));
         }

@@ -835,10 +835,12 @@ fn custom_primitive_checks(loaded: &LoadedScene, meshes: &[Vec<Triangle>], seed:
     let bounds: Vec<Aabb3> =
         part.iter().map(|t| if t.is_usable() { t.bounds() } else { Aabb3::EMPTY }).collect();
     let Ok(bvh) = Bvh::build(&bounds, loaded.scene.tlas().bvh().params()) else { return c };
-    let twin = reference::TriangleBlas::new(part, Intersector::default());
+    // The callback runs the test the scene was built with, as its twin does.
+    let intersector = loaded.scene.meshes().first().map_or(Intersector::default(), |m| m.intersector());
+    let twin = reference::TriangleBlas::new(part, intersector);
     let test = |id: u32, ray: &Ray| {
         let t = &part[id as usize];
-        t.intersect(ray, ray.t_max).filter(|_| t.is_usable()).map(|h| (h.t, (h.u, h.v)))
+        t.intersect_with(intersector, ray, ray.t_max).filter(|_| t.is_usable()).map(|h| (h.t, (h.u, h.v)))
     };
     let b = Aabb3::from_points(&part.iter().flat_map(|t| [t.v0, t.v1, t.v2]).collect::<Vec<_>>());
     let b = if b.is_valid() { b } else { Aabb3::new(Vec3::ZERO, Vec3::ONE) };
