@@ -10,7 +10,7 @@
 //!   triangles, with [spatial splits](BuildStrategy::Spatial).
 //! - [`EntityTlas`]: entity boxes; [`DynamicTlas`]: entity boxes that come, go and move
 //!   one at a time, with stable [`EntityHandle`]s and no rebuild; [`TriangleBlas`]: one mesh's triangles, with
-//!   Möller–Trumbore or a [watertight](Intersector::Watertight) ray test; [`Scene`]:
+//!   a [watertight](Intersector::Watertight) ray test (the default) or Möller–Trumbore; [`Scene`]:
 //!   meshes (one BLAS each, built once) placed by instances under a TLAS.
 //! - [`reference`](mod@reference): a brute-force twin of each structure, with the same
 //!   names, and [`Bvh::validate`] for the structural invariants.
