@@ -14,7 +14,7 @@ use crate::bvh::{Avx, MAX_PACKET, TraversalStats};
 use crate::packet::{Leaf, LeafTest, PacketRay, RaysOfPacket, TrianglePacket};
 use crate::triangle::{Intersector, Triangle, TriangleHit, WatertightRay};
 use std::arch::x86_64::{
-    __m128, __m256, _CMP_EQ_OQ, _CMP_GE_OQ, _CMP_GT_OQ, _CMP_LE_OQ, _CMP_LT_OQ, _CMP_NEQ_UQ, _mm256_add_ps,
+    __m128, __m256, _CMP_EQ_OQ, _CMP_GE_OQ, _CMP_LE_OQ, _CMP_LT_OQ, _CMP_NEQ_UQ, _mm256_add_ps,
     _mm256_and_ps, _mm256_andnot_ps, _mm256_cmp_ps, _mm256_div_ps, _mm256_movemask_ps, _mm256_mul_ps,
     _mm256_or_ps, _mm256_set_m128, _mm256_set1_ps, _mm256_sub_ps,
 };
@@ -332,11 +332,11 @@ fn watertight8(
     let zero = _mm256_set1_ps(0.0);
     let (or, and) = (_mm256_or_ps, _mm256_and_ps);
     let eq = |x: __m256| _mm256_cmp_ps::<_CMP_EQ_OQ>(x, zero);
-    let lt = |x: __m256| _mm256_cmp_ps::<_CMP_LT_OQ>(x, zero);
-    let gt = |x: __m256| _mm256_cmp_ps::<_CMP_GT_OQ>(x, zero);
     let exact_zero = _mm256_movemask_ps(or(or(eq(eu), eq(ev)), eq(ew))) as u32;
-    let negative = or(or(lt(eu), lt(ev)), lt(ew));
-    let positive = or(or(gt(eu), gt(ev)), gt(ew));
+    // Some edge function negative and some positive, read from the sign bits: in a lane
+    // with no edge function zero (the others are decided again by the caller) a sign bit
+    // says negative exactly, and a NaN's arbitrary sign is masked by `usable`.
+    let mixed = _mm256_andnot_ps(and(and(eu, ev), ew), or(or(eu, ev), ew));
     let det = add(add(eu, ev), ew);
     let abs_det = _mm256_andnot_ps(_mm256_set1_ps(-0.0), det);
     let usable = and(
@@ -347,7 +347,7 @@ fn watertight8(
     let t =
         mul(add(add(mul(eu, mul(sz, va[kz])), mul(ev, mul(sz, vb[kz]))), mul(ew, mul(sz, vc[kz]))), inv_det);
     let in_range = and(_mm256_cmp_ps::<_CMP_GE_OQ>(t, t_min), _mm256_cmp_ps::<_CMP_LT_OQ>(t, t_max));
-    let mask = _mm256_movemask_ps(_mm256_andnot_ps(and(negative, positive), and(usable, in_range))) as u32;
+    let mask = _mm256_movemask_ps(_mm256_andnot_ps(mixed, and(usable, in_range))) as u32;
     let hits = PairHits {
         mask,
         t: bytemuck::cast(t),
