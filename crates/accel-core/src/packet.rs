@@ -158,7 +158,7 @@ pub(crate) struct WatertightPacketRay<P = ()> {
     axes: [usize; 3],
     shear: [Vec4; 3],
     t_min: Vec4,
-    pub(crate) prepared: WatertightRay,
+    prepared: WatertightRay,
     proof: std::marker::PhantomData<P>,
 }
 
@@ -168,7 +168,16 @@ impl<P: Copy> LeafTest for WatertightPacketRay<P> {
 
     #[inline(always)]
     fn new(ray: &Ray, _: P) -> Self {
-        Self::from_prepared(WatertightRay::new(ray))
+        let prepared = WatertightRay::new(ray);
+        let (o, s) = (prepared.origin.to_array(), prepared.shear);
+        Self {
+            origin: prepared.axes.map(|k| Vec4::splat(o[k % 3])),
+            axes: prepared.axes,
+            shear: [Vec4::splat(s.x), Vec4::splat(s.y), Vec4::splat(s.z)],
+            t_min: Vec4::splat(prepared.t_min),
+            prepared,
+            proof: std::marker::PhantomData,
+        }
     }
 
     #[inline(always)]
@@ -183,22 +192,6 @@ impl<P: Copy> LeafTest for WatertightPacketRay<P> {
 }
 
 impl<P> WatertightPacketRay<P> {
-    /// The four-lane form of a ray whose shear frame is computed already (the eight-lane
-    /// test keeps one for a leaf's odd packet, from the same frame).
-    #[inline(always)]
-    pub(crate) fn from_prepared(prepared: WatertightRay) -> Self {
-        let o = prepared.origin;
-        let s = prepared.shear;
-        Self {
-            origin: prepared.axes.map(|k| Vec4::splat(o.to_array()[k % 3])),
-            axes: prepared.axes,
-            shear: [Vec4::splat(s.x), Vec4::splat(s.y), Vec4::splat(s.z)],
-            t_min: Vec4::splat(prepared.t_min),
-            prepared,
-            proof: std::marker::PhantomData,
-        }
-    }
-
     /// The watertight test on the four lanes for `t_min <= t < t_max`, each lane the
     /// scalar test's operations in its order; a lane whose edge function is exactly zero
     /// is decided again by the scalar test (in double precision, as it does).

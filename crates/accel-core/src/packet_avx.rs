@@ -1,6 +1,7 @@
 //! A leaf's triangle packets tested two at a time with AVX (x86-64 only, chosen at run
-//! time with the AVX ray walk): eight triangles in one Möller–Trumbore test, where the
-//! portable test ([`PacketRay`]) runs one test per packet of four. Each lane computes what
+//! time with the AVX ray walk): eight triangles in one Möller–Trumbore or watertight
+//! test, where the portable tests ([`PacketRay`], `WatertightPacketRay`) run one test
+//! per packet of four. Each lane computes what
 //! the portable lane computes, operation for operation, so hits, distances and
 //! barycentrics are the same bits; the pair's answer is then read as testing the two
 //! packets one after the other reads it (the second packet's lanes count only below the
@@ -791,7 +792,10 @@ mod tests {
     }
 
     /// The watertight pairs against the four-lane watertight test, as above, with corners
-    /// on a coarse grid half the time (edge functions of exactly zero).
+    /// on a coarse grid half the time (edge functions of exactly zero), and one case in
+    /// six scaled down to 1e-20 (edge functions subnormal) or up to 1e19 (edge functions
+    /// that overflow to infinity or NaN): the sign-bit test of mixed signs must answer as
+    /// the comparisons do.
     #[test]
     fn watertight_pairs_answer_like_packets_one_by_one() {
         let Some(avx) = Avx::detect() else {
@@ -802,9 +806,14 @@ mod tests {
         let mut hits = 0;
         for i in 0..20_000 {
             let grid = i % 2 == 0;
+            let scale = match i % 12 {
+                1 => 1e-20,
+                7 => 1e19,
+                _ => 1.0,
+            };
             let mut v = || {
                 let p = Vec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0));
-                if grid { (p * 4.0).round() * 0.25 } else { p }
+                scale * if grid { (p * 4.0).round() * 0.25 } else { p }
             };
             let count = 1 + i % 5;
             let tris: Vec<Triangle> = (0..4 * count).map(|_| Triangle::new(v(), v(), v())).collect();
