@@ -641,7 +641,8 @@ impl TriangleBlas {
         ray: &Ray,
         stats: &mut S,
     ) -> Option<(TriangleHit, FoundAt)> {
-        let prepared = P::new(ray, proof);
+        // Made at the first leaf the walk reaches: a ray that reaches none pays nothing.
+        let mut prepared: Option<P> = None;
         let mut found = None;
         self.wide.traverse_ray::<ANY, S, L>(
             &self.bvh,
@@ -654,6 +655,7 @@ impl TriangleBlas {
                 }
                 let first = packets.start;
                 let Some(leaf) = self.packets.get(packets) else { return false };
+                let prepared = prepared.get_or_insert_with(|| P::new(ray, proof));
                 match prepared.leaf::<ANY, S>(leaf, t_max, stats) {
                     Some((hit, at, lane)) => {
                         found = Some((hit, FoundAt { packet: first + at, lane }));
