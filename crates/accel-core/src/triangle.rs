@@ -28,7 +28,7 @@ pub struct TriangleHit {
 }
 
 /// Which ray–triangle test a BLAS uses. The default is [`Intersector::Watertight`]: no ray
-/// slips between the triangles of a closed mesh, at a few percent of the walk's time.
+/// slips between the triangles of a closed mesh, for at most about a tenth of a ray walk.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Hash)]
 pub enum Intersector {
     /// Möller–Trumbore 1997: no precomputation per ray; a ray through a shared edge or
