@@ -111,7 +111,9 @@ impl Aabb3 {
     /// True for a non-empty box whose coordinates are all finite: the boxes a BVH accepts.
     #[inline]
     pub fn is_valid(&self) -> bool {
-        !self.is_empty() && self.min.is_finite() && self.max.is_finite()
+        // Masks, not `&&`: no branch per coordinate (a scene's one-instance ray shortcut
+        // asks this of every ray).
+        (self.min.cmple(self.max) & self.min.is_finite_mask() & self.max.is_finite_mask()).all()
     }
 
     /// `max - min`, or zero for an empty box.

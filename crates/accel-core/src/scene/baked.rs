@@ -71,12 +71,18 @@ impl Merged {
         // The last start at or below `merged`, among the instances of its bucket and the
         // next (the instance a bucket begins in, through the one the next begins in).
         let b = (merged / BUCKET) as usize;
-        let low = self.buckets.get(b).map_or(0, |&k| k as usize);
-        let high = self.buckets.get(b + 1).map_or(self.instances.len(), |&k| k as usize + 1);
-        let among = self.starts.get(low..high.min(self.instances.len())).unwrap_or_default();
-        let k = (low + among.partition_point(|&s| s <= merged)).saturating_sub(1);
-        let k = k.min(self.instances.len().saturating_sub(1));
-        (k, merged.saturating_sub(self.starts[k]))
+        let last = self.instances.len().saturating_sub(1);
+        let low = self.buckets.get(b).map_or(0, |&k| (k as usize).min(last));
+        let high = self.buckets.get(b + 1).map_or(last, |&k| (k as usize).min(last));
+        // Most buckets lie in one instance (meshes have more triangles than a bucket
+        // spans): one comparison settles those, a search the buckets of small meshes.
+        let k = match self.starts.get(low + 1..=high) {
+            Some(later) if later.first().is_some_and(|&s| s <= merged) => {
+                low + later.partition_point(|&s| s <= merged)
+            }
+            _ => low,
+        };
+        (k, merged.saturating_sub(self.starts.get(k).copied().unwrap_or(0)))
     }
 
     /// Whether this is the merge of `baked` as `instances` place them now: the same
@@ -469,5 +475,33 @@ impl RayView {
         let tlas = EntityTlas::read_named(r, "ray tlas", &entity_bounds(&entities, &merged, instances))?;
         let tlas_wide = tlas.read_wide(r, "ray tlas")?;
         Ok(Self { merged, entities, tlas, tlas_wide })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `locate` against a scan of the starts, for instances of every size around a
+    /// bucket's span, empty ones included.
+    #[test]
+    fn locate_finds_each_id_like_a_scan() {
+        let sizes = [0u32, 1, 3, 0, 0, 63, 64, 65, 1, 1, 1, 200, 0, 128, 2, 7, 0, 129];
+        let mut starts = vec![0u32];
+        for s in sizes {
+            starts.push(starts.last().unwrap() + s);
+        }
+        let tri = Triangle::new(Vec3::ZERO, Vec3::X, Vec3::Y);
+        let blas = TriangleBlas::from_triangles(&[tri], &BuildParams::sah()).unwrap();
+        let instances: Vec<Instance> = (0..sizes.len())
+            .map(|k| Instance::new(MeshId(k as u32), Affine3A::IDENTITY, blas.bounds()))
+            .collect();
+        let baked = (0..sizes.len() as u32).map(InstanceId).collect();
+        let merged = Merged::assemble(blas, baked, starts.clone(), &instances);
+        for id in 0..*starts.last().unwrap() {
+            // The last instance whose start is at or below the id: the one holding it.
+            let k = (0..sizes.len()).rev().find(|&k| starts[k] <= id && sizes[k] > 0).unwrap();
+            assert_eq!(merged.locate_index(id), (k, id - starts[k]), "id {id}");
+        }
     }
 }
