@@ -136,7 +136,8 @@ impl TriangleBlas {
     /// [spatial splits](crate::BuildStrategy::Spatial) a triangle may sit in several
     /// leaves; every query still answers for it once.
     pub fn from_triangles(triangles: &[Triangle], params: &BuildParams) -> Result<Self, BuildError> {
-        let mut bvh = Bvh::build_triangles(triangles, params, Self::PACKET_TRIANGLES)?;
+        let bounds = usable_bounds(triangles);
+        let mut bvh = Bvh::build_triangles_over(triangles, &bounds, params, Self::PACKET_TRIANGLES)?;
         // The binary tree ends where the rays' leaves end: no walk reads further. Its slots
         // become the packets' lanes: each leaf starts a packet, padding between.
         bvh.gather_leaves(RAY_LEAF_GATHER);
@@ -153,7 +154,7 @@ impl TriangleBlas {
         );
         // What `usable_bounds` leaves empty, and so every build leaves out.
         let excluded: Vec<u32> =
-            (0..triangles.len() as u32).filter(|&i| !triangles[i as usize].is_usable()).collect();
+            (0..bounds.len() as u32).filter(|&i| !bounds[i as usize].is_valid()).collect();
         Ok(Self {
             copies: Copies::of(&bvh),
             bvh,
@@ -863,8 +864,18 @@ pub(crate) fn packet_ids(bvh: &Bvh) -> &[[u32; PACKET_LANES]] {
 
 /// Each triangle's bounds, or the empty box for one that is not
 /// [usable](Triangle::is_usable): the boxes a BLAS is built over (and validated against).
+/// Tested four at a time ([`TrianglePacket::usable_lanes`]): most triangles are shown
+/// usable in `f32` there, where one at a time each took the exact `f64` test.
 pub(crate) fn usable_bounds(triangles: &[Triangle]) -> Vec<Aabb3> {
-    parallel::map(triangles, |t| if t.is_usable() { t.bounds() } else { Aabb3::EMPTY })
+    let fours: Vec<&[Triangle]> = triangles.chunks(PACKET_LANES).collect();
+    let bounds = parallel::map(&fours, |four| {
+        let usable = TrianglePacket::new(std::array::from_fn(|lane| four.get(lane))).usable_lanes();
+        std::array::from_fn::<Aabb3, PACKET_LANES, _>(|lane| match four.get(lane) {
+            Some(t) if usable[lane] => t.bounds(),
+            _ => Aabb3::EMPTY,
+        })
+    });
+    bounds.into_iter().flatten().take(triangles.len()).collect()
 }
 
 #[cfg(test)]
@@ -872,6 +883,30 @@ mod tests {
     use super::*;
     use crate::bvh::QueryStats;
     use crate::generate::{SplitMix64, terrain};
+
+    /// The bounds a BLAS builds over, four triangles tested at a time, are the scalar
+    /// test's one by one: every count left over by the fours, usable triangles beside
+    /// repeated corners, slivers, NaN and out-of-range corners.
+    #[test]
+    fn usable_bounds_agree_with_the_scalar_test() {
+        let v = Vec3::new;
+        let kinds = [
+            Triangle::new(Vec3::ZERO, Vec3::X, Vec3::Y),
+            Triangle::new(Vec3::ZERO, Vec3::ZERO, Vec3::Y),
+            Triangle::new(Vec3::ZERO, v(1.0, 1e-9, 0.0), v(2.0, 0.0, 0.0)),
+            Triangle::new(v(f32::NAN, 0.0, 0.0), Vec3::X, Vec3::Y),
+            Triangle::new(v(1e30, 0.0, 0.0), Vec3::X, Vec3::Y),
+            Triangle::new(v(0.5, 0.5, 3.0), v(-1.0, 2.0, 0.0), v(4.0, 0.0, 1.0)),
+        ];
+        let mut rng = SplitMix64::new(7);
+        for n in 0..23 {
+            let soup: Vec<Triangle> =
+                (0..n).map(|_| kinds[(rng.next_u64() % kinds.len() as u64) as usize]).collect();
+            let want: Vec<Aabb3> =
+                soup.iter().map(|t| if t.is_usable() { t.bounds() } else { Aabb3::EMPTY }).collect();
+            assert_eq!(usable_bounds(&soup), want, "{n} triangles");
+        }
+    }
 
     /// Where the CPU has AVX, the AVX walk and the portable walk find the same hits
     /// (distance, barycentrics, triangle) and visit the same nodes, with both triangle

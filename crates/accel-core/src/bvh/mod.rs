@@ -132,11 +132,21 @@ impl Bvh {
         params: &BuildParams,
         block: u32,
     ) -> Result<Self, BuildError> {
-        let bounds = crate::blas::usable_bounds(triangles);
+        Self::build_triangles_over(triangles, &crate::blas::usable_bounds(triangles), params, block)
+    }
+
+    /// [`Self::build_triangles`] over the triangles' usable bounds, made by the caller
+    /// (which reads them again).
+    pub(crate) fn build_triangles_over(
+        triangles: &[crate::Triangle],
+        bounds: &[Aabb3],
+        params: &BuildParams,
+        block: u32,
+    ) -> Result<Self, BuildError> {
         let clip = |id: u32, within: &Aabb3, axis: usize, at: f32| {
             triangles[id as usize].split_bounds(within, axis, at)
         };
-        spatial::build(&bounds, &clip, params, block)
+        spatial::build(bounds, &clip, params, block)
     }
 
     /// Whether the tree was built with [spatial splits](BuildStrategy::Spatial): then a
