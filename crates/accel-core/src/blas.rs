@@ -137,7 +137,10 @@ impl TriangleBlas {
     /// leaves; every query still answers for it once.
     pub fn from_triangles(triangles: &[Triangle], params: &BuildParams) -> Result<Self, BuildError> {
         let bounds = usable_bounds(triangles);
-        let mut bvh = Bvh::build_triangles_over(triangles, &bounds, params, Self::PACKET_TRIANGLES)?;
+        // Nodes of one packet or fewer stay leaves: the gather below would undo any split
+        // (it gathers larger subtrees than that, as the assertion below the impl checks).
+        let (block, whole) = (Self::PACKET_TRIANGLES, Self::PACKET_TRIANGLES);
+        let mut bvh = Bvh::build_triangles_over(triangles, &bounds, params, block, whole)?;
         // The binary tree ends where the rays' leaves end: no walk reads further. Its slots
         // become the packets' lanes: each leaf starts a packet, padding between.
         bvh.gather_leaves(RAY_LEAF_GATHER);
@@ -861,6 +864,9 @@ fn put_triangle(packets: &mut [TrianglePacket], slot: usize, t: &Triangle) {
 pub(crate) fn packet_ids(bvh: &Bvh) -> &[[u32; PACKET_LANES]] {
     bytemuck::cast_slice(bvh.indices())
 }
+
+// `from_triangles` keeps nodes of one packet whole because its gather would.
+const _: () = assert!(RAY_LEAF_GATHER >= PACKET_LANES);
 
 /// Each triangle's bounds, or the empty box for one that is not
 /// [usable](Triangle::is_usable): the boxes a BLAS is built over (and validated against).

@@ -248,14 +248,16 @@ struct Shared {
     params: BuildParams,
     /// The leaf tests' block: the SAH counts primitives in multiples of it.
     block: u32,
+    /// Nodes of at most this many primitives are leaves, unsplit (see [`build`]).
+    whole: u32,
 }
 
 impl Shared {
-    fn new(bounds: &[Aabb3], params: &BuildParams, block: u32) -> Self {
+    fn new(bounds: &[Aabb3], params: &BuildParams, block: u32, whole: u32) -> Self {
         let (bounds, centroids) = crate::parallel::map_unzip(bounds, |b| {
             (Box4 { min: b.min.into(), max: b.max.into() }, Vec3A::from(b.centroid()))
         });
-        Self { bounds, centroids, params: *params, block }
+        Self { bounds, centroids, params: *params, block, whole }
     }
 
     /// What `count` primitives cost a leaf test: the count rounded up to whole blocks.
@@ -410,7 +412,18 @@ impl BinMap {
     }
 }
 
-pub(super) fn build(bounds: &[Aabb3], params: &BuildParams, block: u32) -> Result<Bvh, BuildError> {
+///
+/// Nodes of at most `whole` primitives (and at most the leaf size) stay leaves without an
+/// SAH sweep: a BLAS passes its packet width, because it gathers every subtree that small
+/// into one leaf after the build anyway ([`Bvh::gather_leaves`]), so splitting them is work
+/// the gather undoes (on the shared scenes a tenth of the build's instructions, the SAH
+/// cost the same). `1` splits as the SAH says.
+pub(super) fn build(
+    bounds: &[Aabb3],
+    params: &BuildParams,
+    block: u32,
+    whole: u32,
+) -> Result<Bvh, BuildError> {
     params.check()?;
     if let BuildStrategy::Spatial { .. } = params.strategy {
         return Err(BuildError::SpatialNeedsTriangles);
@@ -423,7 +436,7 @@ pub(super) fn build(bounds: &[Aabb3], params: &BuildParams, block: u32) -> Resul
     }
     let mut indices: Vec<u32> = (0..bounds.len() as u32).filter(|&i| bounds[i as usize].is_valid()).collect();
     let excluded = (bounds.len() - indices.len()) as u32;
-    let shared = Shared::new(bounds, params, block);
+    let shared = Shared::new(bounds, params, block, whole);
     let len = indices.len();
     let (nodes, max_depth) =
         build_subtree(&shared, &mut indices, Span { offset: 0, start: 0, end: len, depth: 0, known: None });
@@ -473,11 +486,12 @@ pub(super) fn build_nodes(
     bounds: &[Aabb3],
     params: &BuildParams,
     block: u32,
+    whole: u32,
     depth: u32,
 ) -> (Vec<BvhNode>, Vec<u32>, u32) {
     debug_assert!(bounds.iter().all(Aabb3::is_valid));
     let mut indices: Vec<u32> = (0..bounds.len() as u32).collect();
-    let shared = Shared::new(bounds, params, block);
+    let shared = Shared::new(bounds, params, block, whole);
     let len = indices.len();
     let (nodes, max_depth) =
         build_subtree(&shared, &mut indices, Span { offset: 0, start: 0, end: len, depth, known: None });
@@ -646,7 +660,7 @@ impl<'s, 'i> Builder<'s, 'i> {
         let (bounds, centroid_bounds) = (bounds4.to_aabb(), centroid_bounds4.to_aabb());
         let count = end - start;
         let max_leaf = self.shared.params.max_leaf_size as usize;
-        if count <= 1 {
+        if count <= 1 || (count <= self.shared.whole as usize && count <= max_leaf) {
             return (bounds, None);
         }
         // The depth guard: once SAH splits have used up the slack, median splits (which
@@ -864,9 +878,9 @@ mod tests {
             })
             .collect();
         let params = BuildParams::sah().with_max_leaf_size(1).with_bins(64);
-        let (_, _, alone) = build_nodes(&boxes, &params, 1, 0);
+        let (_, _, alone) = build_nodes(&boxes, &params, 1, 1, 0);
         assert!(alone > 16, "the input must drive SAH past the balanced depth (12): {alone}");
-        let (nodes, slots, deep) = build_nodes(&boxes, &params, 1, 50);
+        let (nodes, slots, deep) = build_nodes(&boxes, &params, 1, 1, 50);
         assert!((50..=MAX_DEPTH).contains(&deep), "depth {deep}");
         assert_eq!((slots.len(), nodes.len()), (3000, 5999));
     }

@@ -85,7 +85,7 @@ impl Bvh {
     /// Boxes that are not [valid](Aabb3::is_valid) (NaN, infinite, empty) are left out and
     /// counted by [`Bvh::excluded`]; queries never return them.
     pub fn build(bounds: &[Aabb3], params: &BuildParams) -> Result<Self, BuildError> {
-        build::build(bounds, params, 1)
+        build::build(bounds, params, 1, 1)
     }
 
     /// Builds as [`Bvh::build`] does, for leaves tested `block` primitives at a time: the
@@ -105,12 +105,13 @@ impl Bvh {
     /// # Ok::<(), BuildError>(())
     /// ```
     pub fn build_in_blocks(bounds: &[Aabb3], params: &BuildParams, block: u32) -> Result<Self, BuildError> {
-        build::build(bounds, params, block)
+        build::build(bounds, params, block, 1)
     }
 
     /// Builds over triangles for leaves tested `block` at a time, as a
     /// [`TriangleBlas`](crate::TriangleBlas) builds its tree before it gathers its small
-    /// subtrees into leaves: every [strategy](BuildStrategy) works, the
+    /// subtrees into leaves (it also keeps nodes of one block or fewer as leaves, which its
+    /// gather would make of them anyway): every [strategy](BuildStrategy) works, the
     /// [spatial-split](BuildStrategy::Spatial) one included, which cuts the triangles. Slot
     /// ids are the triangles' indices; unusable triangles (not
     /// [usable](crate::Triangle::is_usable): NaN, infinite or past
@@ -132,21 +133,23 @@ impl Bvh {
         params: &BuildParams,
         block: u32,
     ) -> Result<Self, BuildError> {
-        Self::build_triangles_over(triangles, &crate::blas::usable_bounds(triangles), params, block)
+        Self::build_triangles_over(triangles, &crate::blas::usable_bounds(triangles), params, block, 1)
     }
 
     /// [`Self::build_triangles`] over the triangles' usable bounds, made by the caller
-    /// (which reads them again).
+    /// (which reads them again), keeping nodes of at most `whole` triangles as leaves (see
+    /// [`build::build`]).
     pub(crate) fn build_triangles_over(
         triangles: &[crate::Triangle],
         bounds: &[Aabb3],
         params: &BuildParams,
         block: u32,
+        whole: u32,
     ) -> Result<Self, BuildError> {
         let clip = |id: u32, within: &Aabb3, axis: usize, at: f32| {
             triangles[id as usize].split_bounds(within, axis, at)
         };
-        spatial::build(bounds, &clip, params, block)
+        spatial::build(bounds, &clip, params, block, whole)
     }
 
     /// Whether the tree was built with [spatial splits](BuildStrategy::Spatial): then a

@@ -106,6 +106,8 @@ struct SpatialBuilder<'c, C> {
     params: BuildParams,
     bins: usize,
     block: u32,
+    /// What the binned subtrees keep whole (see [`super::build::build`]).
+    whole: u32,
     /// [`SPATIAL_MIN_OVERLAP`] of the root's half area: the overlap a node's object split
     /// must exceed for the node to search for a spatial split.
     min_overlap: f32,
@@ -124,13 +126,14 @@ pub(super) fn build<C>(
     clip: &C,
     params: &BuildParams,
     block: u32,
+    whole: u32,
 ) -> Result<Bvh, BuildError>
 where
     C: Fn(u32, &Aabb3, usize, f32) -> (Aabb3, Aabb3) + Sync,
 {
     params.check()?;
     let BuildStrategy::Spatial { bins } = params.strategy else {
-        return super::build::build(bounds, params, block);
+        return super::build::build(bounds, params, block, whole);
     };
     if !(1..=BuildParams::MAX_LEAF_SIZE).contains(&block) {
         return Err(BuildError::InvalidLeafBlock(block));
@@ -152,6 +155,7 @@ where
         params: *params,
         bins: bins as usize,
         block,
+        whole,
         min_overlap: root_bounds.half_area() * SPATIAL_MIN_OVERLAP,
         nodes: Vec::with_capacity(2 * refs.len().max(1)),
         indices: Vec::with_capacity(refs.len() + refs.len() / 4),
@@ -318,7 +322,8 @@ where
         let boxes: Vec<Aabb3> = refs.iter().map(|r| r.bounds).collect();
         let binned =
             BuildParams { strategy: BuildStrategy::BinnedSah { bins: self.bins as u32 }, ..self.params };
-        let (nodes, slots, max_depth) = super::build::build_nodes(&boxes, &binned, self.block, depth);
+        let (nodes, slots, max_depth) =
+            super::build::build_nodes(&boxes, &binned, self.block, self.whole, depth);
         let slots = slots.iter().map(|&k| refs[k as usize].primitive).collect();
         self.append(nodes, slots, max_depth);
     }
