@@ -263,8 +263,15 @@ impl Shared {
     /// What `count` primitives cost a leaf test: the count rounded up to whole blocks.
     #[inline]
     fn tested(&self, count: u32) -> f32 {
-        count.div_ceil(self.block) as f32 * self.block as f32
+        in_blocks(count, self.block)
     }
+}
+
+/// What `count` primitives (or references) cost a leaf test that takes `block` at a time:
+/// the count rounded up to whole blocks.
+#[inline(always)]
+pub(super) fn in_blocks(count: u32, block: u32) -> f32 {
+    count.div_ceil(block) as f32 * block as f32
 }
 
 /// Subtrees at least this large are built on two threads (with the `parallel` feature).
@@ -282,7 +289,7 @@ struct Builder<'s, 'i> {
     max_depth: u32,
     /// SAH scratch reused by every node: the bins of the three axes (`MAX_BINS` apart), and
     /// the right-to-left accumulation of one axis.
-    bins: Vec<Bin>,
+    bins: Box<AxisBins>,
     right: Vec<Bin>,
     /// Per slot of the node being split (from its start), its bin on each axis, written
     /// while binning so that the partition reads one byte instead of the centroid again.
@@ -346,6 +353,12 @@ impl Bin {
     }
 }
 
+/// Most bins a sweep uses, as an array length.
+const MAX_BINS: usize = BuildParams::MAX_BINS as usize;
+
+/// The bins of the three axes, `MAX_BINS` each (a node uses the first few).
+type AxisBins = [[Bin; MAX_BINS]; 3];
+
 /// A side's bounds and centroid bounds, as an SAH sweep finds them.
 type SideBounds = (Box4, Box4);
 
@@ -398,6 +411,16 @@ impl BinMaps {
     fn bins(&self, c: Vec3A) -> [usize; 3] {
         // SSE max returns its second operand for NaN, as the saturating cast maps NaN to 0.
         let f = ((c - self.origin) * self.scale).max(Vec3A::ZERO).min(self.last);
+        // SAFETY: SSE2 is part of every x86-64 CPU and enabled for this build (the cfg), so
+        // the instruction exists. In `0..=last` it truncates as the saturating casts do,
+        // one instruction for the three lanes where the casts took about six a lane.
+        #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+        #[allow(unsafe_code)]
+        {
+            let lanes: [i32; 4] = bytemuck::cast(unsafe { std::arch::x86_64::_mm_cvttps_epi32(f.into()) });
+            [lanes[0] as usize, lanes[1] as usize, lanes[2] as usize]
+        }
+        #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
         f.as_uvec3().to_array().map(|b| b as usize)
     }
 }
@@ -621,7 +644,7 @@ impl<'s, 'i> Builder<'s, 'i> {
             offset,
             nodes: Vec::with_capacity(capacity),
             max_depth: 0,
-            bins: vec![Bin::EMPTY; 3 * BuildParams::MAX_BINS as usize],
+            bins: Box::new([[Bin::EMPTY; MAX_BINS]; 3]),
             right: vec![Bin::EMPTY; BuildParams::MAX_BINS as usize],
             slot_bins: Vec::new(),
         }
@@ -752,20 +775,21 @@ impl<'s, 'i> Builder<'s, 'i> {
         if maps.iter().all(Option::is_none) {
             return None;
         }
-        let stride = BuildParams::MAX_BINS as usize;
         let slots = &self.indices[start - self.offset..end - self.offset];
         let shared = self.shared;
         let lanes = BinMaps::new(&maps);
         // One pass over the primitives bins all three axes (axis k uses entries
         // `k * stride ..`): each box and centroid is loaded once, not three times. Each
         // slot's bins are kept for the partition.
-        let fill = |binned: &mut [Bin], slots: &[u32], slot_bins: &mut [[u8; 3]]| {
+        let fill = |binned: &mut AxisBins, slots: &[u32], slot_bins: &mut [[u8; 3]]| {
             for (&i, kept) in slots.iter().zip(slot_bins) {
                 let c = shared.centroids[i as usize];
                 let b = shared.bounds[i as usize];
                 let k = lanes.bins(c);
                 for (axis, &bin) in k.iter().enumerate() {
-                    let bin = &mut binned[axis * stride + bin];
+                    // A bin is at most `last < MAX_BINS`: the mask changes nothing, and
+                    // lets the index go unchecked.
+                    let bin = &mut binned[axis][bin & (MAX_BINS - 1)];
                     bin.bounds = bin.bounds.union(b);
                     bin.centroids = bin.centroids.grow(c);
                     bin.count += 1;
@@ -775,7 +799,7 @@ impl<'s, 'i> Builder<'s, 'i> {
         };
         // Reused scratch: clearing only `bins` entries per axis keeps small nodes cheap.
         for axis in 0..3 {
-            self.bins[axis * stride..axis * stride + bins].fill(Bin::EMPTY);
+            self.bins[axis][..bins].fill(Bin::EMPTY);
         }
         if self.slot_bins.len() < slots.len() {
             self.slot_bins.resize(slots.len(), [0; 3]);
@@ -789,18 +813,18 @@ impl<'s, 'i> Builder<'s, 'i> {
                 .par_chunks(PARALLEL_THRESHOLD)
                 .zip(slot_bins.par_chunks_mut(PARALLEL_THRESHOLD))
                 .map(|(chunk, kept)| {
-                    let mut local = vec![Bin::EMPTY; 3 * stride];
+                    let mut local = Box::new([[Bin::EMPTY; MAX_BINS]; 3]);
                     fill(&mut local, chunk, kept);
                     local
                 })
                 .reduce(
-                    || vec![Bin::EMPTY; 3 * stride],
+                    || Box::new([[Bin::EMPTY; MAX_BINS]; 3]),
                     |mut a, b| {
-                        a.iter_mut().zip(&b).for_each(|(x, y)| x.merge(y));
+                        a.iter_mut().flatten().zip(b.iter().flatten()).for_each(|(x, y)| x.merge(y));
                         a
                     },
                 );
-            self.bins.copy_from_slice(&merged);
+            self.bins = merged;
         } else {
             fill(&mut self.bins, slots, slot_bins);
         }
@@ -811,7 +835,7 @@ impl<'s, 'i> Builder<'s, 'i> {
             if map.is_none() {
                 continue;
             }
-            let binned = &self.bins[axis * stride..axis * stride + bins];
+            let binned = &self.bins[axis][..bins];
             // Right-to-left sweep: everything right of each split plane.
             let right = &mut self.right[..bins];
             let mut acc = Bin::EMPTY;

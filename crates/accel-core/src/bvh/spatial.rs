@@ -22,7 +22,7 @@
 
 #[cfg(feature = "parallel")]
 use super::build::PARALLEL_THRESHOLD;
-use super::build::ceil_log2;
+use super::build::{ceil_log2, in_blocks};
 use super::{BuildError, BuildParams, BuildStrategy, Bvh, BvhNode, MAX_DEPTH, MAX_PRIMITIVES};
 use crate::Aabb3;
 
@@ -500,13 +500,6 @@ fn sweep(scratch: &mut [Bin], bins: usize, mut candidate: impl FnMut(usize, &Bin
         left.merge(&binned[b]);
         candidate(b, &left, &suffix[b + 1]);
     }
-}
-
-/// What `count` references cost a leaf test that takes `block` at a time: the count
-/// rounded up to whole blocks.
-#[inline]
-fn in_blocks(count: u32, block: u32) -> f32 {
-    count.div_ceil(block) as f32 * block as f32
 }
 
 /// The bin of a coordinate among `bins` from `origin`, `scale` bins a unit; NaN and
