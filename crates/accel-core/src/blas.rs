@@ -139,8 +139,7 @@ impl TriangleBlas {
         let bounds = usable_bounds(triangles);
         // Nodes of one packet or fewer stay leaves: the gather below would undo any split
         // (it gathers larger subtrees than that, as the assertion below the impl checks).
-        let (block, whole) = (Self::PACKET_TRIANGLES, Self::PACKET_TRIANGLES);
-        let mut bvh = Bvh::build_triangles_over(triangles, &bounds, params, block, whole)?;
+        let mut bvh = Bvh::build_triangles_over(triangles, &bounds, params, Self::PACKET_TRIANGLES)?;
         // The binary tree ends where the rays' leaves end: no walk reads further. Its slots
         // become the packets' lanes: each leaf starts a packet, padding between.
         bvh.gather_leaves(RAY_LEAF_GATHER);

@@ -437,10 +437,10 @@ impl BinMap {
 
 ///
 /// Nodes of at most `whole` primitives (and at most the leaf size) stay leaves without an
-/// SAH sweep: a BLAS passes its packet width, because it gathers every subtree that small
-/// into one leaf after the build anyway ([`Bvh::gather_leaves`]), so splitting them is work
-/// the gather undoes (on the shared scenes a tenth of the build's instructions, the SAH
-/// cost the same). `1` splits as the SAH says.
+/// SAH sweep: triangle builds pass their block, the packet width of a BLAS, because a
+/// BLAS gathers every subtree that small into one leaf after the build anyway
+/// ([`Bvh::gather_leaves`]), so splitting them is work the gather undoes (on the shared
+/// scenes a tenth of the build's instructions). `1` splits as the SAH says.
 pub(super) fn build(
     bounds: &[Aabb3],
     params: &BuildParams,

@@ -110,8 +110,9 @@ impl Bvh {
 
     /// Builds over triangles for leaves tested `block` at a time, as a
     /// [`TriangleBlas`](crate::TriangleBlas) builds its tree before it gathers its small
-    /// subtrees into leaves (it also keeps nodes of one block or fewer as leaves, which its
-    /// gather would make of them anyway): every [strategy](BuildStrategy) works, the
+    /// subtrees into leaves. A node of at most `block` triangles (and at most the leaf
+    /// size) is a leaf, unsplit: one leaf test takes them all, and a BLAS's gather would
+    /// join any split of it again. Every [strategy](BuildStrategy) works, the
     /// [spatial-split](BuildStrategy::Spatial) one included, which cuts the triangles. Slot
     /// ids are the triangles' indices; unusable triangles (not
     /// [usable](crate::Triangle::is_usable): NaN, infinite or past
@@ -133,23 +134,22 @@ impl Bvh {
         params: &BuildParams,
         block: u32,
     ) -> Result<Self, BuildError> {
-        Self::build_triangles_over(triangles, &crate::blas::usable_bounds(triangles), params, block, 1)
+        Self::build_triangles_over(triangles, &crate::blas::usable_bounds(triangles), params, block)
     }
 
     /// [`Self::build_triangles`] over the triangles' usable bounds, made by the caller
-    /// (which reads them again), keeping nodes of at most `whole` triangles as leaves (see
-    /// [`build::build`]).
+    /// (which reads them again).
     pub(crate) fn build_triangles_over(
         triangles: &[crate::Triangle],
         bounds: &[Aabb3],
         params: &BuildParams,
         block: u32,
-        whole: u32,
     ) -> Result<Self, BuildError> {
         let clip = |id: u32, within: &Aabb3, axis: usize, at: f32| {
             triangles[id as usize].split_bounds(within, axis, at)
         };
-        spatial::build(bounds, &clip, params, block, whole)
+        // Nodes of one block or fewer stay leaves (see `build::build`).
+        spatial::build(bounds, &clip, params, block, block)
     }
 
     /// Whether the tree was built with [spatial splits](BuildStrategy::Spatial): then a
