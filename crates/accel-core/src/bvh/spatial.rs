@@ -234,6 +234,7 @@ where
             params: self.params,
             bins: self.bins,
             block: self.block,
+            whole: self.whole,
             min_overlap: self.min_overlap,
             nodes: Vec::new(),
             indices: Vec::new(),
