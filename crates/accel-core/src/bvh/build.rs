@@ -916,7 +916,7 @@ mod tests {
     fn building_in_parts_equals_the_sequential_build() {
         let boxes = crate::generate::random_boxes(40_000, 100.0, 1.5, 11);
         for params in [BuildParams::sah(), BuildParams::median(), BuildParams::sah().with_max_leaf_size(2)] {
-            let shared = Shared::new(&boxes, &params, 1);
+            let shared = Shared::new(&boxes, &params, 1, 1);
             let mut in_parts: Vec<u32> = (0..boxes.len() as u32).collect();
             let mut in_order = in_parts.clone();
             let len = in_parts.len();
