@@ -333,22 +333,23 @@ impl Box4 {
     }
 }
 
-/// One SAH bin: the bounds, centroid bounds and count of the primitives whose centroid
-/// falls in it (so a split's children inherit exact bounds without another pass).
+/// One SAH bin: the bounds and count of the primitives whose centroid falls in it (so a
+/// split's children inherit exact bounds without another pass). Their centroid bounds
+/// come from the partition, which reads each centroid once, where bins kept them by
+/// growing one bin on each of the three axes (a few percent of the build's time, paired
+/// runs on the shared scenes).
 #[derive(Clone, Copy)]
 struct Bin {
     bounds: Box4,
-    centroids: Box4,
     count: u32,
 }
 
 impl Bin {
-    const EMPTY: Self = Self { bounds: Box4::EMPTY, centroids: Box4::EMPTY, count: 0 };
+    const EMPTY: Self = Self { bounds: Box4::EMPTY, count: 0 };
 
     #[inline(always)]
     fn merge(&mut self, o: &Bin) {
         self.bounds = self.bounds.union(o.bounds);
-        self.centroids = self.centroids.union(o.centroids);
         self.count += o.count;
     }
 }
@@ -376,9 +377,9 @@ struct SahSplit {
     last_left_bin: usize,
     /// `A(L)·n_L + A(R)·n_R` in half-area units.
     cost: f32,
-    /// Bounds and centroid bounds of the two sides.
-    left: SideBounds,
-    right: SideBounds,
+    /// Bounds of the two sides.
+    left: Box4,
+    right: Box4,
 }
 
 /// Maps a centroid coordinate to its bin; shared by binning and partitioning so that
@@ -702,8 +703,8 @@ impl<'s, 'i> Builder<'s, 'i> {
                         if count <= max_leaf && leaf_cost <= split_cost {
                             return (bounds, None);
                         }
-                        let mid = self.partition(start, end, &split);
-                        Cut { mid, sides: Some((split.left, split.right)) }
+                        let (mid, [left, right]) = self.partition(start, end, &split);
+                        Cut { mid, sides: Some(((split.left, left), (split.right, right))) }
                     }
                     // All centroids coincide: nothing to tell them apart, so halve by index.
                     None if count <= max_leaf => return (bounds, None),
@@ -791,7 +792,6 @@ impl<'s, 'i> Builder<'s, 'i> {
                     // lets the index go unchecked.
                     let bin = &mut binned[axis][bin & (MAX_BINS - 1)];
                     bin.bounds = bin.bounds.union(b);
-                    bin.centroids = bin.centroids.grow(c);
                     bin.count += 1;
                 }
                 *kept = k.map(|b| b as u8);
@@ -853,13 +853,8 @@ impl<'s, 'i> Builder<'s, 'i> {
                 let cost = left.bounds.half_area() * shared.tested(left.count)
                     + r.bounds.half_area() * shared.tested(r.count);
                 if best.as_ref().is_none_or(|s| cost < s.cost) {
-                    best = Some(SahSplit {
-                        axis,
-                        last_left_bin: b,
-                        cost,
-                        left: (left.bounds, left.centroids),
-                        right: (r.bounds, r.centroids),
-                    });
+                    best =
+                        Some(SahSplit { axis, last_left_bin: b, cost, left: left.bounds, right: r.bounds });
                 }
             }
         }
@@ -867,21 +862,28 @@ impl<'s, 'i> Builder<'s, 'i> {
     }
 
     /// Moves the slots whose bin on the split axis is at most `last_left_bin` to the
-    /// front, reading the bins the SAH pass kept; returns where the right side starts.
-    fn partition(&mut self, start: usize, end: usize, split: &SahSplit) -> usize {
+    /// front, reading the bins the SAH pass kept; returns where the right side starts,
+    /// and the two sides' centroid bounds.
+    fn partition(&mut self, start: usize, end: usize, split: &SahSplit) -> (usize, [Box4; 2]) {
         let slice = &mut self.indices[start - self.offset..end - self.offset];
         let kept = &self.slot_bins[..slice.len()];
+        let centroids = &self.shared.centroids;
         let axis = split.axis;
         let mut left = 0;
+        let mut sides = [Box4::EMPTY; 2];
         // Slot `i` is still the one binned at `i` when the scan reaches it: swaps only
         // touch positions already scanned.
         for (i, bins) in kept.iter().enumerate() {
+            let c = centroids[slice[i] as usize];
             if bins[axis] as usize <= split.last_left_bin {
+                sides[0] = sides[0].grow(c);
                 slice.swap(left, i);
                 left += 1;
+            } else {
+                sides[1] = sides[1].grow(c);
             }
         }
-        start + left
+        (start + left, sides)
     }
 }
 
