@@ -117,6 +117,29 @@ fn timed<T>(repeats: usize, mut f: impl FnMut() -> T) -> (f64, T) {
     (median(times), last.unwrap_or_else(f))
 }
 
+/// [`timed`] for several builds at once: untimed runs of each in turn for at least
+/// [`WARM_UP`] (each once at the least), then `repeats` rounds of each in turn. Each
+/// build times itself (so that dropping its last result is not counted) and keeps its
+/// result; returns each one's median seconds.
+fn timed_in_turn(repeats: usize, builds: &mut [Box<dyn FnMut() -> f64 + '_>]) -> Vec<f64> {
+    let warm_up = Instant::now();
+    builds.iter_mut().for_each(|b| {
+        b();
+    });
+    while warm_up.elapsed() < WARM_UP {
+        builds.iter_mut().for_each(|b| {
+            b();
+        });
+    }
+    let mut times = vec![Vec::with_capacity(repeats); builds.len()];
+    for _ in 0..repeats.max(1) {
+        for (b, t) in builds.iter_mut().zip(&mut times) {
+            t.push(b());
+        }
+    }
+    times.into_iter().map(median).collect()
+}
+
 fn obvhs_ray(r: &Ray) -> obvhs::ray::Ray {
     obvhs::ray::Ray::new(r.origin.into(), r.direction().into(), r.t_min, r.t_max)
 }
@@ -427,38 +450,70 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
     let bar = crate::progress::spinner("building");
     let pool = thread_pool(threads)?;
     let single = thread_pool(1)?;
-    // One series per pool, not alternating builds: a pool whose threads have just slept
-    // through another pool's build starts them on one core (SciFiHelmet's 2-thread builds:
-    // 7.3-9.6 ms alternating, 6.0-6.5 ms in a series).
-    let (accel_build, accel) = single.install(|| timed(r, || TriangleBlas::from_triangles(&world, &params)));
+    // The one-thread builds run in turn, each repetition every engine once, so that the
+    // machine's drift in speed falls on all of them alike (their ratios are what the table
+    // compares). The threaded build is a series of its own: a pool whose threads have just
+    // slept through another pool's build starts them on one core (SciFiHelmet's 2-thread
+    // builds: 7.3-9.6 ms alternating, 6.0-6.5 ms in a series).
+    let (mut accel, mut bvh2, mut cwbvh) = (None, None, None);
+    #[cfg(feature = "embree")]
+    let mut embree: Vec<Option<Option<accel_embree::EmbreeScene>>> =
+        EMBREE_QUALITIES.iter().map(|_| None).collect();
+    let one_thread = {
+        let mut builds: Vec<Box<dyn FnMut() -> f64 + '_>> = vec![
+            Box::new(|| {
+                accel = None;
+                let start = Instant::now();
+                accel = Some(single.install(|| TriangleBlas::from_triangles(&world, &params)));
+                start.elapsed().as_secs_f64()
+            }),
+            Box::new(|| {
+                bvh2 = None;
+                let start = Instant::now();
+                bvh2 = Some(obvhs::bvh2::builder::build_bvh2_from_tris(
+                    &o_tris,
+                    obvhs::BvhBuildParams::medium_build(),
+                    &mut Default::default(),
+                ));
+                start.elapsed().as_secs_f64()
+            }),
+            Box::new(|| {
+                cwbvh = None;
+                let start = Instant::now();
+                cwbvh = Some(obvhs::cwbvh::builder::build_cwbvh_from_tris(
+                    &o_tris,
+                    obvhs::BvhBuildParams::medium_build(),
+                    &mut Default::default(),
+                ));
+                start.elapsed().as_secs_f64()
+            }),
+        ];
+        // Embree's device runs one thread (see accel-embree), so its builds are one thread's.
+        #[cfg(feature = "embree")]
+        for (slot, (quality, _)) in embree.iter_mut().zip(EMBREE_QUALITIES) {
+            let world = &world;
+            builds.push(Box::new(move || {
+                *slot = None;
+                let start = Instant::now();
+                *slot = Some(accel_embree::EmbreeScene::new(world, quality));
+                start.elapsed().as_secs_f64()
+            }));
+        }
+        timed_in_turn(r, &mut builds)
+    };
+    let (accel_build, bvh2_build, cwbvh_build) = (one_thread[0], one_thread[1], one_thread[2]);
     let (accel_build_threaded, _) =
         pool.install(|| timed(r, || TriangleBlas::from_triangles(&world, &params)));
-    let accel = accel.map_err(Failure::input)?.with_intersector(loaded_intersector);
-    let (bvh2_build, bvh2) = timed(r, || {
-        obvhs::bvh2::builder::build_bvh2_from_tris(
-            &o_tris,
-            obvhs::BvhBuildParams::medium_build(),
-            &mut Default::default(),
-        )
-    });
-    let (cwbvh_build, cwbvh) = timed(r, || {
-        obvhs::cwbvh::builder::build_cwbvh_from_tris(
-            &o_tris,
-            obvhs::BvhBuildParams::medium_build(),
-            &mut Default::default(),
-        )
-    });
-    // Embree's device runs one thread (see accel-embree), so its builds are one thread's.
+    let missing = || Failure::input("a build did not run");
+    let accel = accel.ok_or_else(missing)?.map_err(Failure::input)?.with_intersector(loaded_intersector);
+    let (bvh2, cwbvh) = (bvh2.ok_or_else(missing)?, cwbvh.ok_or_else(missing)?);
     #[cfg(feature = "embree")]
     let (embree_builds, embree) = {
-        let mut builds = Vec::new();
         let mut scenes = Vec::new();
-        for (quality, name) in EMBREE_QUALITIES {
-            let (seconds, scene) = timed(r, || accel_embree::EmbreeScene::new(&world, quality));
-            builds.push(seconds);
-            scenes.push(scene.ok_or_else(|| Failure::input(format!("{name} refused the scene")))?);
+        for (scene, (_, name)) in embree.into_iter().zip(EMBREE_QUALITIES) {
+            scenes.push(scene.flatten().ok_or_else(|| Failure::input(format!("{name} refused the scene")))?);
         }
-        (builds, scenes)
+        (one_thread[3..].to_vec(), scenes)
     };
     bar.finish_and_clear();
     let s = Structures {
