@@ -872,15 +872,16 @@ const _: () = assert!(RAY_LEAF_GATHER >= PACKET_LANES);
 /// Tested four at a time ([`TrianglePacket::usable_lanes`]): most triangles are shown
 /// usable in `f32` there, where one at a time each took the exact `f64` test.
 pub(crate) fn usable_bounds(triangles: &[Triangle]) -> Vec<Aabb3> {
-    let fours: Vec<&[Triangle]> = triangles.chunks(PACKET_LANES).collect();
-    let bounds = parallel::map(&fours, |four| {
+    let mut bounds = vec![Aabb3::EMPTY; triangles.len()];
+    parallel::fill_chunks(triangles, &mut bounds, PACKET_LANES, |four, out| {
         let usable = TrianglePacket::new(std::array::from_fn(|lane| four.get(lane))).usable_lanes();
-        std::array::from_fn::<Aabb3, PACKET_LANES, _>(|lane| match four.get(lane) {
-            Some(t) if usable[lane] => t.bounds(),
-            _ => Aabb3::EMPTY,
-        })
+        for ((t, b), usable) in four.iter().zip(out).zip(usable) {
+            if usable {
+                *b = t.bounds();
+            }
+        }
     });
-    bounds.into_iter().flatten().take(triangles.len()).collect()
+    bounds
 }
 
 #[cfg(test)]

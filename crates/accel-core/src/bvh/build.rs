@@ -271,7 +271,15 @@ impl Shared {
 /// the count rounded up to whole blocks.
 #[inline(always)]
 pub(super) fn in_blocks(count: u32, block: u32) -> f32 {
-    count.div_ceil(block) as f32 * block as f32
+    if block.is_power_of_two() {
+        // A packet's four, or one: a mask, not the division the sweeps would wait on at
+        // every candidate plane (paired runs: the division's build took 1.03x the time).
+        // The same value: scaling by a power of two is exact in `f32`.
+        let mask = u64::from(block - 1);
+        ((u64::from(count) + mask) & !mask) as f32
+    } else {
+        count.div_ceil(block) as f32 * block as f32
+    }
 }
 
 /// Subtrees at least this large are built on two threads (with the `parallel` feature).
@@ -890,6 +898,19 @@ impl<'s, 'i> Builder<'s, 'i> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The mask that rounds to whole power-of-two blocks gives the division's value, bit
+    /// for bit, small counts and counts past `f32`'s exact integers alike.
+    #[test]
+    fn in_blocks_rounds_as_the_division_does() {
+        let counts = (0u32..300).chain([(1 << 24) - 1, 1 << 24, (1 << 24) + 1, (1 << 30) - 3, 1 << 30]);
+        for count in counts {
+            for block in 1..=BuildParams::MAX_LEAF_SIZE {
+                let want = count.div_ceil(block) as f32 * block as f32;
+                assert_eq!(in_blocks(count, block).to_bits(), want.to_bits(), "{count} in blocks of {block}");
+            }
+        }
+    }
     use glam::Vec3;
 
     /// A binned subtree handed off deep in a larger tree counts its depth from that

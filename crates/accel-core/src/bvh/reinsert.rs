@@ -137,14 +137,15 @@ impl Tree {
 
     /// How badly node `i` seems placed (Bittner et al. 2013's combined measure): its area,
     /// times how much larger it is than its children together and than its smaller child.
-    /// A leaf counts by its area alone.
-    fn inefficiency(&self, i: u32) -> f64 {
-        let a = area(&self.boxes[i as usize]);
+    /// A leaf counts by its area alone. `areas`: every node's area, made once per round
+    /// (each node's is read three times: its own, and as its parent's child).
+    fn inefficiency(&self, i: u32, areas: &[f64]) -> f64 {
+        let a = areas[i as usize];
         if self.is_leaf(i) {
             return a;
         }
         let [l, r] = self.kids[i as usize];
-        let (al, ar) = (area(&self.boxes[l as usize]), area(&self.boxes[r as usize]));
+        let (al, ar) = (areas[l as usize], areas[r as usize]);
         let sum = if al + ar > 0.0 { a / (al + ar) } else { 1.0 };
         let min = if al.min(ar) > 0.0 { a / al.min(ar) } else { 1.0 };
         a * sum * min
@@ -435,9 +436,10 @@ impl Rounds {
     /// One round over the worst-placed `1 / share` of the nodes: how many moved, and the
     /// SAH sum they saved together (in the units of [`Tree::sah_sum`]).
     fn run(&mut self, tree: &mut Tree, share: usize) -> (usize, f64) {
+        let areas = parallel::map(&tree.boxes, area);
         let candidate = |i: u32| {
             let p = tree.parent[i as usize];
-            (p != NONE && tree.parent[p as usize] != NONE).then(|| (tree.inefficiency(i), i))
+            (p != NONE && tree.parent[p as usize] != NONE).then(|| (tree.inefficiency(i, &areas), i))
         };
         // Highest score first, ties by index: a total order, so the worst `share` is one
         // set, which each chunk's own worst `keep` (at least that many) must contain.
