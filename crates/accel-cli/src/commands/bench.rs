@@ -489,8 +489,11 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
             }),
         ];
         // Embree's device runs one thread (see accel-embree), so its builds are one thread's.
+        // Its high-quality build, five times the others' time, runs in a series after them:
+        // in turn, the build after it ran on memory handed back to the system (accel's
+        // kitchen build: 42-44 ms there against 29-34 ms after Embree medium).
         #[cfg(feature = "embree")]
-        for (slot, (quality, _)) in embree.iter_mut().zip(EMBREE_QUALITIES) {
+        for (slot, (quality, _)) in embree.iter_mut().zip(EMBREE_QUALITIES).take(1) {
             let world = &world;
             builds.push(Box::new(move || {
                 *slot = None;
@@ -509,11 +512,17 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
     let (bvh2, cwbvh) = (bvh2.ok_or_else(missing)?, cwbvh.ok_or_else(missing)?);
     #[cfg(feature = "embree")]
     let (embree_builds, embree) = {
+        let mut builds = one_thread[3..].to_vec();
+        for (slot, (quality, _)) in embree.iter_mut().zip(EMBREE_QUALITIES).skip(builds.len()) {
+            let (seconds, scene) = timed(r, || accel_embree::EmbreeScene::new(&world, quality));
+            builds.push(seconds);
+            *slot = Some(scene);
+        }
         let mut scenes = Vec::new();
         for (scene, (_, name)) in embree.into_iter().zip(EMBREE_QUALITIES) {
             scenes.push(scene.flatten().ok_or_else(|| Failure::input(format!("{name} refused the scene")))?);
         }
-        (one_thread[3..].to_vec(), scenes)
+        (builds, scenes)
     };
     bar.finish_and_clear();
     let s = Structures {
