@@ -295,8 +295,8 @@ struct Builder<'s, 'i> {
     /// This builder's nodes; child indices are local to it until merged into the parent's.
     nodes: Vec<BvhNode>,
     max_depth: u32,
-    /// SAH scratch reused by every node: the bins of the three axes (`MAX_BINS` apart), and
-    /// the right-to-left accumulation of one axis.
+    /// SAH scratch reused by every node: the bins of the three axes, and the right-to-left
+    /// accumulation of one axis.
     bins: Box<AxisBins>,
     right: Vec<Bin>,
     /// Per slot of the node being split (from its start), its bin on each axis, written
@@ -343,9 +343,8 @@ impl Box4 {
 
 /// One SAH bin: the bounds and count of the primitives whose centroid falls in it (so a
 /// split's children inherit exact bounds without another pass). Their centroid bounds
-/// come from the partition, which reads each centroid once, where bins kept them by
-/// growing one bin on each of the three axes (a few percent of the build's time, paired
-/// runs on the shared scenes).
+/// come from the partition, which grows one box per primitive where bins would grow one
+/// on each of the three axes.
 #[derive(Clone, Copy)]
 struct Bin {
     bounds: Box4,
@@ -444,6 +443,8 @@ impl BinMap {
     }
 }
 
+/// The tree over `bounds` that `params` ask for (median or binned SAH, then reinsertion),
+/// its leaves costed in blocks of `block`.
 ///
 /// Nodes of at most `whole` primitives (and at most the leaf size) stay leaves without an
 /// SAH sweep: triangle builds pass their block, the packet width of a BLAS, because a
