@@ -489,9 +489,9 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
             }),
         ];
         // Embree's device runs one thread (see accel-embree), so its builds are one thread's.
-        // Its high-quality build, five times the others' time, runs in a series after them:
-        // in turn, the build after it ran on memory handed back to the system (accel's
-        // kitchen build: 42-44 ms there against 29-34 ms after Embree medium).
+        // Its high-quality build, five times the others' time and not the one the default
+        // build is held against, runs in a series after them, so that it does not stand
+        // between every two rounds of theirs.
         #[cfg(feature = "embree")]
         for (slot, (quality, _)) in embree.iter_mut().zip(EMBREE_QUALITIES).take(1) {
             let world = &world;
