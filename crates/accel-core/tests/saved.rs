@@ -305,7 +305,7 @@ fn resealed_files_reach_the_content_checks() {
 fn a_triangle_no_build_keeps_is_refused() {
     let (_, blas) = terrain_blas(6, &BuildParams::sah());
     let mut bytes = blas.to_bytes();
-    let packets = sections(&bytes)[8].clone();
+    let packets = sections(&bytes)[6].clone();
     // Packet 0, lane 0: corner v2 (bytes 96.. of the packet) made equal to v0, per axis.
     for axis in 0..3 {
         let (v0, v2) = (packets.start + axis * 16, packets.start + 96 + axis * 16);
@@ -356,17 +356,15 @@ fn a_binary_leaf_that_misses_its_triangles_is_refused() {
     assert!(matches!(err, FileError::Malformed(_)), "{err}");
     assert!(err.to_string().contains("is not the leaf of its slots"), "{err}");
 
-    let mut renamed = bytes.clone();
-    let sources = sections(&bytes)[5].clone();
-    let (first, second) = (((leaves[0] - nodes.start) / 32) as u32, ((leaves[1] - nodes.start) / 32) as u32);
-    let at = (sources.start..sources.end)
-        .step_by(4)
-        .find(|&s| u32::from_le_bytes(renamed[s..s + 4].try_into().unwrap()) == first)
-        .expect("a lane mirrors the first leaf");
-    renamed[at..at + 4].copy_from_slice(&second.to_le_bytes());
-    reseal(&mut renamed);
-    let err = TriangleBlas::from_bytes(&renamed).unwrap_err();
-    assert!(err.to_string().contains("is not the leaf of its slots"), "{err}");
+    // A binary leaf holding one slot fewer than the leaf lane of the same rank: the two
+    // trees no longer describe the same leaves.
+    let mut fewer = bytes.clone();
+    let leaf = leaves.iter().copied().find(|&n| word(&bytes, n + 28) > 1).expect("a leaf of two or more");
+    let count = word(&bytes, leaf + 28);
+    fewer[leaf + 28..leaf + 32].copy_from_slice(&(count - 1).to_le_bytes());
+    reseal(&mut fewer);
+    let err = TriangleBlas::from_bytes(&fewer).unwrap_err();
+    assert!(matches!(err, FileError::Malformed(_)), "{err}");
 }
 
 /// A BLAS refitted to moved triangles (some of them collapsed to a point, some pushed far

@@ -75,17 +75,20 @@ impl TriangleBlas {
                 bvh.check_indices(what, Some(&excluded))
             },
             || {
+                // Both trees list their leaves in depth-first order, so the k-th leaf lane
+                // mirrors the k-th binary leaf: it must hold the same slots, in a box that
+                // holds the lane's (every triangle the lane's box holds, that leaf's does
+                // too). Read as stored: the binary pass may not have checked the node yet.
+                let mut binary_leaves = binary.iter().enumerate().filter(|(_, n)| n.is_leaf());
                 wide.check_stored(&bvh, what, |leaf| {
-                    // The lane mirrors the binary leaf of its slots, whose box holds the
-                    // lane's: every triangle the lane's box holds, that leaf's does too.
-                    // Read as stored: the binary pass may not have checked the node yet.
-                    let mirrored = binary[leaf.source as usize];
+                    let Some((at, mirrored)) = binary_leaves.next() else {
+                        return Err("more leaf lanes than binary leaves".to_owned());
+                    };
                     let (start, count) = (-i64::from(mirrored.left) - 1, i64::from(mirrored.right));
-                    if !mirrored.is_leaf()
-                        || (start, count) != (leaf.slots.start as i64, leaf.slots.len() as i64)
+                    if (start, count) != (leaf.slots.start as i64, leaf.slots.len() as i64)
                         || !holds(&mirrored.bounds(), &leaf.bounds)
                     {
-                        return Err(format!("binary node {} is not the leaf of its slots", leaf.source));
+                        return Err(format!("binary node {at} is not the leaf of its slots"));
                     }
                     for p in leaf.packets.clone() {
                         let first = p * PACKET_LANES;
@@ -98,7 +101,12 @@ impl TriangleBlas {
                         }
                     }
                     Ok(())
-                })
+                })?;
+                // An empty tree's root is a leaf of no slots, which no lane stands for.
+                match binary_leaves.find(|(_, n)| n.right != 0) {
+                    Some((at, _)) => Err(bad(format!("wide view: binary leaf {at} is in no leaf lane"))),
+                    None => Ok(()),
+                }
             },
         );
         tree?;

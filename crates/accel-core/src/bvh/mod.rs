@@ -22,6 +22,7 @@ mod traverse;
 mod validate;
 mod wide;
 mod wide_cut;
+mod wide_mirror;
 mod wide_nearest;
 
 pub use build::{BuildError, BuildParams, BuildStrategy, MAX_PRIMITIVES};

@@ -314,12 +314,9 @@ impl Bvh {
 }
 
 impl WideBvh {
-    /// Writes the wide view: nodes, sources, origins and packet slots (none for a view of
-    /// an aligned tree).
+    /// Writes the wide view: nodes and packet slots (none for a view of an aligned tree).
     pub(crate) fn write<'a>(&'a self, w: &mut Writer<'a>) {
         w.array(Tag::WideNodes, &self.nodes);
-        w.array(Tag::WideSources, &self.sources);
-        w.array(Tag::WideOrigins, &self.origins);
         w.array(Tag::WidePacketSlots, &self.packet_slots);
     }
 
@@ -327,26 +324,20 @@ impl WideBvh {
     /// [aligned](Bvh::align_leaves) to packets or not (as its owner makes it);
     /// [`Self::check_stored`] checks it.
     pub(crate) fn take(r: &mut Reader, aligned: bool) -> Result<Self, FileError> {
-        Ok(Self {
-            nodes: r.array(Tag::WideNodes)?,
-            sources: r.array(Tag::WideSources)?,
-            origins: r.array(Tag::WideOrigins)?,
-            packet_slots: r.array(Tag::WidePacketSlots)?,
-            aligned,
-        })
+        Ok(Self::from_parts(r.array(Tag::WideNodes)?, r.array(Tag::WidePacketSlots)?, aligned))
     }
 
-    /// Checks a wide view of `bvh` taken from a file: every lane in use names a node of
-    /// `bvh`, every lane out of use is empty; the nodes in depth-first preorder with the
+    /// Checks a wide view of `bvh` taken from a file: every lane out of use is empty; the
+    /// nodes in depth-first preorder with the
     /// lanes' children in lane order, as the collapse writes them, none deeper than
     /// [`MAX_DEPTH`], every child's lanes inside its parent lane's box; the leaf lanes'
     /// packets in the same order, one after another, holding the lane's count of slots
     /// and padding after them, the slots in their own order (every slot in one packet
     /// lane): listed in the packet table, or, for a view of an aligned tree (no table),
     /// the packets' own lanes, every packet of the tree's slots in one leaf lane. Each
-    /// leaf lane is then handed to `leaf`, for the owner to check what it holds there (its
-    /// primitives inside the box, its own per-packet arrays; for an aligned tree, that the
-    /// lane's binary leaf holds those slots).
+    /// leaf lane is then handed to `leaf`, in that order, for the owner to check what it
+    /// holds there (its primitives inside the box, its own per-packet arrays; for an
+    /// aligned tree, that the binary leaf of the same rank holds those slots).
     pub(crate) fn check_stored(
         &self,
         bvh: &Bvh,
@@ -365,21 +356,15 @@ impl WideBvh {
             Node { at: usize, parent: Aabb3, depth: u32 },
             Leaf { node: usize, lane: usize },
         }
-        let (nodes, slots, sources, origins) =
-            (&self.nodes[..], &self.packet_slots[..], &self.sources[..], &self.origins[..]);
-        let (binary, indices) = (&bvh.nodes[..], &bvh.indices[..]);
+        let (nodes, slots) = (&self.nodes[..], &self.packet_slots[..]);
+        let indices = &bvh.indices[..];
         // The packets the leaves share out: the table's, or the aligned tree's slots.
         let packet_count = if self.aligned { indices.len() / PACKET_LANES } else { slots.len() };
         if self.aligned && !slots.is_empty() {
             return Err(format!("{} packet slot rows for a tree aligned to packets", slots.len()));
         }
-        if nodes.is_empty() || sources.len() != nodes.len() || origins.len() != nodes.len() {
-            return Err(format!(
-                "{} nodes, {} source rows, {} origins",
-                nodes.len(),
-                sources.len(),
-                origins.len()
-            ));
+        if nodes.is_empty() {
+            return Err("no nodes".to_owned());
         }
         // Each node pushes at most `WIDTH` entries and depths stay within `MAX_DEPTH`,
         // which bounds the stack.
@@ -407,7 +392,6 @@ impl WideBvh {
                     // An aligned tree's slots are the lanes; a table's come one after another.
                     let start = if self.aligned { packets_used * PACKET_LANES } else { covered };
                     let here = WideLeaf {
-                        source: sources[i][lane],
                         packets: packets_used..packets_used + packets,
                         slots: start..start + count,
                         bounds: lane_box,
@@ -442,34 +426,21 @@ impl WideBvh {
                     outside.trailing_zeros()
                 ));
             }
-            let origin = origins[i];
-            if origin != NO_SOURCE && origin as usize >= binary.len() {
-                return Err(format!("node {i} has origin {origin}, of {} binary nodes", binary.len()));
-            }
             if node.padding != [0; 3] || node.leaf_lanes >> WIDTH != 0 {
                 return Err(format!("node {i} has stray bits"));
             }
-            for (lane, &source) in sources[i].iter().enumerate().rev() {
+            for lane in (0..WIDTH).rev() {
                 let lane_box = node.lane_box(lane);
                 let is_leaf = node.leaf_lanes & (1 << lane) != 0;
                 let child = node.child[lane];
-                if source == NO_SOURCE {
-                    let unused = !is_leaf
-                        && child == empty.child[lane]
+                if !is_leaf && child < 0 {
+                    let unused = child == empty.child[lane]
                         && node.count[lane] == 0
                         && same_bits(&lane_box, &Aabb3::EMPTY);
                     if !unused {
                         return Err(format!("node {i} lane {lane} is out of use but not empty"));
                     }
                     continue;
-                }
-                // Only the walks that record the nodes they enter read `source` (the wide
-                // view refits without it): in range is all they need.
-                if source as usize >= binary.len() {
-                    return Err(format!(
-                        "node {i} lane {lane} mirrors binary node {source}, of {}",
-                        binary.len()
-                    ));
                 }
                 if is_leaf {
                     pending.push(Next::Leaf { node: i, lane });
@@ -502,8 +473,6 @@ impl WideBvh {
 /// A leaf lane of a wide view being checked, as [`WideBvh::check_stored`] hands it to
 /// the owner: its slots in order, in its packets (the last padded).
 pub(crate) struct WideLeaf {
-    /// The binary node the lane mirrors (in range).
-    pub(crate) source: u32,
     /// Its packets (in range).
     pub(crate) packets: Range<usize>,
     /// Its slots (in range), the packets' lanes in order.

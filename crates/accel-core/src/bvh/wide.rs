@@ -19,12 +19,14 @@
 use super::gather::primitives_below;
 use super::stack::FixedStack;
 use super::wide_cut::WideCut;
+use super::wide_mirror::Mirror;
 use super::{Bvh, MAX_DEPTH, NodeKind, TraversalStats};
 use crate::file::Slab;
 use crate::ray::EXIT_SCALE;
 use crate::{Aabb3, Ray};
 use glam::Vec4;
 use std::ops::Range;
+use std::sync::OnceLock;
 
 /// Children per wide node: `GROUPS` groups of four SIMD lanes.
 pub(crate) const WIDTH: usize = 8;
@@ -121,21 +123,26 @@ impl WideNode {
 }
 
 /// The wide nodes; node 0 is the root.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug)]
 pub(crate) struct WideBvh {
     pub(super) nodes: Slab<WideNode>,
-    /// Per node and lane, the binary node it mirrors (for refits), or `NO_SOURCE`; kept
-    /// apart so traversal loads only what it tests.
-    pub(super) sources: Slab<[u32; WIDTH]>,
-    /// Per node, the binary inner node it was collapsed from (`NO_SOURCE` for a root that
-    /// is a leaf), for walks that record the nodes they enter.
-    pub(super) origins: Slab<u32>,
     /// Per leaf packet, the binary slots in its lanes (`NO_SOURCE` pads a leaf's last
     /// one); empty for a view of a tree aligned to packets, whose slots are the lanes.
     pub(super) packet_slots: Slab<[u32; PACKET_LANES]>,
     /// Made from a tree [aligned](Bvh::align_leaves) to packets: a leaf lane's packets are
     /// its binary leaf's slots over four.
     pub(super) aligned: bool,
+    /// Which binary node each node and lane stands for: made by the first walk that
+    /// records the nodes it enters (see [`Mirror`]), never by a build or a load.
+    mirror: OnceLock<Mirror>,
+}
+
+/// Two views are equal when their lanes and packets are; whether either has made its
+/// mirror yet does not count (it follows from the two trees).
+impl PartialEq for WideBvh {
+    fn eq(&self, other: &Self) -> bool {
+        self.nodes == other.nodes && self.packet_slots == other.packet_slots && self.aligned == other.aligned
+    }
 }
 
 /// What a collapse reads of the binary tree besides its nodes: the primitives below each
@@ -149,8 +156,6 @@ struct Shape<'a> {
 /// A wide tree being collapsed from a binary one, in arrays that grow.
 struct Collapse {
     nodes: Vec<WideNode>,
-    sources: Vec<[u32; WIDTH]>,
-    origins: Vec<u32>,
     packet_slots: Vec<[u32; PACKET_LANES]>,
     aligned: bool,
 }
@@ -170,35 +175,23 @@ impl Collapse {
         };
         if lane_only(0) {
             let mut n = WideNode::EMPTY;
-            let mut source = [NO_SOURCE; WIDTH];
             if below[0] > 0 {
                 n.set_bounds(0, bvh, 0);
                 n.set_leaf(0, wide.packet_leaf(bvh, 0));
-                source[0] = 0;
             }
             wide.nodes.push(n);
-            wide.sources.push(source);
-            wide.origins.push(NO_SOURCE);
         } else {
             let cut = WideCut::of(bvh, lane_only);
             wide.collapse(bvh, &Shape { below: &below, cut: &cut, lane_only: &lane_only }, 0, parts_from);
         }
         wide.nodes.shrink_to_fit();
-        wide.sources.shrink_to_fit();
-        wide.origins.shrink_to_fit();
         wide.packet_slots.shrink_to_fit();
         wide
     }
 
     /// No nodes yet, room for `nodes` and `packets`.
     fn empty(nodes: usize, packets: usize, aligned: bool) -> Self {
-        Self {
-            nodes: Vec::with_capacity(nodes),
-            sources: Vec::with_capacity(nodes),
-            origins: Vec::with_capacity(nodes),
-            packet_slots: Vec::with_capacity(packets),
-            aligned,
-        }
+        Self { nodes: Vec::with_capacity(nodes), packet_slots: Vec::with_capacity(packets), aligned }
     }
 
     /// Appends the wide node of binary node `binary` (an inner node the cut keeps) and
@@ -206,8 +199,6 @@ impl Collapse {
     fn collapse(&mut self, bvh: &Bvh, shape: &Shape<'_>, binary: u32, parts_from: u32) -> i32 {
         let index = self.nodes.len();
         self.nodes.push(WideNode::EMPTY);
-        self.sources.push([NO_SOURCE; WIDTH]);
-        self.origins.push(binary);
         let (below, aligned) = (shape.below, self.aligned);
         let opens = |node: u32| !(shape.lane_only)(node);
         let mut kids = [0u32; WIDTH];
@@ -233,7 +224,6 @@ impl Collapse {
         let mut node = WideNode::EMPTY;
         for (lane, &kid) in kids[..n].iter().enumerate() {
             node.set_bounds(lane, bvh, kid);
-            self.sources[index][lane] = kid;
             if let Some(part) = parts.get_mut(lane).and_then(Option::take) {
                 node.child[lane] = self.append(part);
                 continue;
@@ -264,8 +254,6 @@ impl Collapse {
             }
             node
         }));
-        self.sources.extend(part.sources);
-        self.origins.extend(part.origins);
         self.packet_slots.extend(part.packet_slots);
         node_base
     }
@@ -331,13 +319,7 @@ impl WideBvh {
     /// `parallel` feature).
     fn from_bvh_in_parts(bvh: &Bvh, parts_from: u32, aligned: bool) -> Self {
         let c = Collapse::of(bvh, parts_from, aligned);
-        Self {
-            nodes: c.nodes.into(),
-            sources: c.sources.into(),
-            origins: c.origins.into(),
-            packet_slots: c.packet_slots.into(),
-            aligned,
-        }
+        Self { nodes: c.nodes.into(), packet_slots: c.packet_slots.into(), aligned, mirror: OnceLock::new() }
     }
 
     /// The same lanes, boxes, children and packets, bit for bit, whatever binary nodes
@@ -355,6 +337,34 @@ impl WideBvh {
     #[inline(always)]
     pub(crate) fn slot_at(&self, packet: usize, lane: usize) -> u32 {
         if self.aligned { (packet * PACKET_LANES + lane) as u32 } else { self.packet_slots[packet][lane] }
+    }
+
+    /// A view of these nodes and packet table (a loaded one; [`Self::check_stored`]
+    /// checks it).
+    pub(super) fn from_parts(
+        nodes: Slab<WideNode>,
+        packet_slots: Slab<[u32; PACKET_LANES]>,
+        aligned: bool,
+    ) -> Self {
+        Self { nodes, packet_slots, aligned, mirror: OnceLock::new() }
+    }
+
+    /// [`Self::slot_at`] for an index that may lie past the table (read off a hostile
+    /// file): `None` there.
+    #[inline]
+    pub(super) fn checked_slot_at(&self, packet: usize, lane: usize) -> Option<u32> {
+        if self.aligned {
+            u32::try_from(packet * PACKET_LANES + lane).ok()
+        } else {
+            self.packet_slots.get(packet).map(|p| p[lane])
+        }
+    }
+
+    /// Which binary node each node and lane stands for, made on first use (one pass over
+    /// both trees, an allocation of 36 bytes a node): only the walks that record the
+    /// nodes they enter ask.
+    pub(super) fn mirror(&self, bvh: &Bvh) -> &Mirror {
+        self.mirror.get_or_init(|| Mirror::of(self, bvh))
     }
 
     /// The binary slots of the leaf of `count` primitives whose packets start at `first`
@@ -399,10 +409,12 @@ impl WideBvh {
         }
     }
 
-    /// Bytes held by the wide nodes.
+    /// Bytes held: the wide nodes, the packet table, and the mirror once a recording walk
+    /// has made it.
     pub(crate) fn bytes(&self) -> usize {
-        self.nodes.len() * (std::mem::size_of::<WideNode>() + std::mem::size_of::<[u32; WIDTH]>() + 4)
+        self.nodes.len() * std::mem::size_of::<WideNode>()
             + self.packet_slots.len() * std::mem::size_of::<[u32; PACKET_LANES]>()
+            + self.mirror.get().map_or(0, Mirror::bytes)
     }
 
     /// The front-to-back ray walk over the wide nodes: each lane's box is tested with the
@@ -430,8 +442,8 @@ impl WideBvh {
         let mut stack: WalkStack = FixedStack::new();
         let mut current = 0usize;
         loop {
-            if S::RECORDS_NODES && self.origins[current] != NO_SOURCE {
-                stats.entered(self.origins[current]);
+            if S::RECORDS_NODES && self.mirror(bvh).origin(current) != NO_SOURCE {
+                stats.entered(self.mirror(bvh).origin(current));
             }
             let node = &self.nodes[current];
             for _ in 0..node.lanes() {
@@ -450,7 +462,7 @@ impl WideBvh {
                         break;
                     }
                     if S::RECORDS_NODES {
-                        record_packet_leaf(bvh, self.sources[current][lane], stats);
+                        record_packet_leaf(bvh, self.mirror(bvh).source(current, lane), stats);
                     }
                     stats.leaf();
                     let first = (-(node.child[lane] as i64) - 1) as usize;
@@ -575,8 +587,10 @@ pub(super) fn record_packet_leaf<S: TraversalStats>(bvh: &Bvh, source: u32, stat
     let mut pending: FixedStack<u32, { MAX_DEPTH as usize + 2 }> = FixedStack::new();
     pending.push(source);
     while let Some(node) = pending.pop() {
+        // A mirror read off a hostile file may name no node: nothing is recorded then.
+        let Some(n) = bvh.nodes.get(node as usize) else { continue };
         stats.entered(node);
-        if let NodeKind::Inner { left, right } = bvh.nodes[node as usize].kind() {
+        if let NodeKind::Inner { left, right } = n.kind() {
             pending.push(right);
             pending.push(left);
         }
@@ -725,8 +739,10 @@ pub(super) mod tests {
             let by_slot: Vec<Aabb3> = (0..bvh.indices().len()).map(slot_box).collect();
             bvh.refit_slots(|slot| by_slot[slot]);
             wide.refit(|slot| by_slot[slot]);
-            for (node, sources) in wide.nodes.iter().zip(wide.sources.iter()) {
-                for (lane, &source) in sources.iter().enumerate() {
+            let mirror = wide.mirror(&bvh);
+            for (i, node) in wide.nodes.iter().enumerate() {
+                for lane in 0..WIDTH {
+                    let source = mirror.source(i, lane);
                     if source != NO_SOURCE {
                         let want = bvh.nodes[source as usize].bounds();
                         let got = node.lane_box(lane);

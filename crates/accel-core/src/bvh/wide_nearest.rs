@@ -44,7 +44,7 @@ impl WideBvh {
             if lane != NODE {
                 let lane = usize::from(lane);
                 if S::RECORDS_NODES {
-                    record_packet_leaf(bvh, self.sources[index as usize][lane], stats);
+                    record_packet_leaf(bvh, self.mirror(bvh).source(index as usize, lane), stats);
                 }
                 stats.leaf();
                 let first = (-(i64::from(node.child[lane])) - 1) as usize;
@@ -56,8 +56,8 @@ impl WideBvh {
                 }
                 continue;
             }
-            if S::RECORDS_NODES && self.origins[index as usize] != NO_SOURCE {
-                stats.entered(self.origins[index as usize]);
+            if S::RECORDS_NODES && self.mirror(bvh).origin(index as usize) != NO_SOURCE {
+                stats.entered(self.mirror(bvh).origin(index as usize));
             }
             // The lanes in use within reach, sorted farthest first onto the stack so that
             // the nearest comes off it next (ties: the lower lane first).

@@ -8,7 +8,7 @@ pub(crate) const MAGIC: [u8; 8] = *b"ACCELBVH";
 
 /// The version this build writes and reads. Any change to a section's contents or to a
 /// stored type's layout raises it; a file of another version is refused, not misread.
-pub const FORMAT_VERSION: u32 = 6;
+pub const FORMAT_VERSION: u32 = 7;
 
 /// Written in the writer's byte order, like every number in the file: it reads as
 /// itself only on a machine of the same order, and as `0x0403_0201` on the other, which
@@ -108,8 +108,6 @@ pub(crate) enum Tag {
     BvhNodes = 2,
     BvhIndices = 3,
     WideNodes = 4,
-    WideSources = 5,
-    WideOrigins = 6,
     WidePacketSlots = 7,
     BlasHeader = 8,
     BlasPackets = 9,
@@ -123,13 +121,11 @@ pub(crate) enum Tag {
 }
 
 impl Tag {
-    const ALL: [Self; 16] = [
+    const ALL: [Self; 14] = [
         Self::BvhHeader,
         Self::BvhNodes,
         Self::BvhIndices,
         Self::WideNodes,
-        Self::WideSources,
-        Self::WideOrigins,
         Self::WidePacketSlots,
         Self::BlasHeader,
         Self::BlasPackets,
@@ -154,8 +150,6 @@ impl Tag {
             Self::BvhNodes => "bvh nodes",
             Self::BvhIndices => "bvh indices",
             Self::WideNodes => "wide nodes",
-            Self::WideSources => "wide sources",
-            Self::WideOrigins => "wide origins",
             Self::WidePacketSlots => "wide packet slots",
             Self::BlasHeader => "blas header",
             Self::BlasPackets => "blas packets",
