@@ -962,9 +962,19 @@ fn objects_placed_once_are_merged_for_rays_with_the_same_hits() {
     let baked = accel(&["stats", path, "--json"]).json();
     assert_eq!(baked["baked"]["instances"], 4);
     assert!(baked["baked"]["bytes"].as_u64().unwrap() > 0);
+    // Bytes a triangle: the merged BLAS's over the eight triangles it holds, and each
+    // mesh's over its own two.
+    assert_eq!(baked["baked"]["triangles"], 8);
+    let per = baked["baked"]["bytes"].as_f64().unwrap() / 8.0;
+    assert_eq!(baked["baked"]["bytes_per_triangle"].as_f64().unwrap(), per);
+    for b in baked["blas"].as_array().unwrap() {
+        let per = b["bytes"].as_f64().unwrap() / b["primitives"].as_f64().unwrap();
+        assert_eq!(b["bytes_per_triangle"].as_f64().unwrap(), per);
+    }
     let instanced = accel(&["stats", path, "--instanced", "--json"]).json();
     assert_eq!(instanced["baked"]["instances"], 0);
     assert_eq!(instanced["baked"]["bytes"], 0);
+    assert_eq!(instanced["baked"]["bytes_per_triangle"], 0.0);
     assert_eq!(
         baked["totals"]["bytes"].as_u64().unwrap(),
         instanced["totals"]["bytes"].as_u64().unwrap() + baked["baked"]["bytes"].as_u64().unwrap()

@@ -6,6 +6,7 @@ use crate::cli::StatsArgs;
 use crate::failure::Result;
 use crate::output::{Report, emit, say};
 use crate::scene_input::{self, LoadedScene};
+use accel_core::InstanceId;
 use serde::Serialize;
 use std::process::ExitCode;
 
@@ -55,6 +56,8 @@ struct BlasReport {
     triangles: usize,
     /// Instances that place this mesh.
     instances: usize,
+    /// `bytes` over the triangles the BLAS holds (its primitives: excluded ones left out).
+    bytes_per_triangle: f64,
 }
 
 #[derive(Serialize)]
@@ -71,6 +74,10 @@ struct BakedReport {
     instances: usize,
     /// The merged BLAS's bytes (on top of the meshes' BLASes).
     bytes: usize,
+    /// The triangles it holds: its instances' meshes' usable ones.
+    triangles: usize,
+    /// `bytes` over `triangles` (0 without a merged BLAS).
+    bytes_per_triangle: f64,
 }
 
 #[derive(Serialize)]
@@ -94,18 +101,26 @@ impl StatsReport {
             .meshes()
             .iter()
             .enumerate()
-            .map(|(id, b)| BlasReport {
-                tree: TreeReport::new(
+            .map(|(id, b)| {
+                let tree = TreeReport::new(
                     &b.bvh().stats(),
                     b.bytes(),
                     loaded.blas_seconds.get(id).copied().unwrap_or(0.0),
-                ),
-                mesh: id,
-                name: loaded.data.meshes.get(id).map_or("", |m| m.name.as_str()).to_owned(),
-                triangles: b.triangle_count(),
-                instances: users[id],
+                );
+                BlasReport {
+                    bytes_per_triangle: per_triangle(tree.bytes, tree.primitives),
+                    tree,
+                    mesh: id,
+                    name: loaded.data.meshes.get(id).map_or("", |m| m.name.as_str()).to_owned(),
+                    triangles: b.triangle_count(),
+                    instances: users[id],
+                }
             })
             .collect();
+        let baked_triangles: usize = (0..scene.instances().len())
+            .filter(|&i| scene.is_baked(InstanceId(i as u32)))
+            .map(|i| blas[scene.instances()[i].mesh.index()].tree.primitives)
+            .sum();
         let refinement = match (params.reinsertion_passes, params.reinsertion_probe) {
             (0, false) => String::new(),
             (0, true) => ", reinsertion probe".to_owned(),
@@ -124,7 +139,12 @@ impl StatsReport {
             instances: scene.instances().len(),
             bounds: bounds_array(&scene.bounds()),
             load_seconds: loaded.load_seconds,
-            baked: BakedReport { instances: scene.baked_instances(), bytes: scene.merged_bytes() },
+            baked: BakedReport {
+                instances: scene.baked_instances(),
+                bytes: scene.merged_bytes(),
+                triangles: baked_triangles,
+                bytes_per_triangle: per_triangle(scene.merged_bytes(), baked_triangles),
+            },
             totals: Totals {
                 nodes: tlas.nodes + blas.iter().map(|b| b.tree.nodes).sum::<usize>(),
                 bytes: tlas.bytes + blas.iter().map(|b| b.tree.bytes).sum::<usize>() + scene.merged_bytes(),
@@ -183,7 +203,7 @@ impl Report for StatsReport {
         );
         say!(
             out,
-            "{:<6} {:<14} {:>9} {:>7} {:>8} {:>8} {:>6} {:>6} {:>9} {:>11} {:>9}  leaf sizes",
+            "{:<6} {:<14} {:>9} {:>7} {:>8} {:>8} {:>6} {:>6} {:>9} {:>11} {:>6} {:>9}  leaf sizes",
             "level",
             "name",
             "triangles",
@@ -194,9 +214,10 @@ impl Report for StatsReport {
             "mean",
             "SAH cost",
             "bytes",
+            "B/tri",
             "build ms"
         );
-        let mut row = |level: &str, name: &str, tris: usize, users: &str, t: &TreeReport| {
+        let mut row = |level: &str, name: &str, tris: usize, users: &str, t: &TreeReport, per: &str| {
             let hist: Vec<String> = t
                 .leaf_size_histogram
                 .iter()
@@ -206,7 +227,7 @@ impl Report for StatsReport {
                 .collect();
             say!(
                 out,
-                "{level:<6} {:<14} {tris:>9} {users:>7} {:>8} {:>8} {:>6} {:>6.1} {:>9.2} {:>11} {:>9.2}  {}",
+                "{level:<6} {:<14} {tris:>9} {users:>7} {:>8} {:>8} {:>6} {:>6.1} {:>9.2} {:>11} {per:>6} {:>9.2}  {}",
                 truncate(name, 14),
                 t.nodes,
                 t.leaves,
@@ -218,16 +239,22 @@ impl Report for StatsReport {
                 hist.join(" ")
             );
         };
-        row("TLAS", "instances", self.instances, "-", &self.tlas);
+        row("TLAS", "instances", self.instances, "-", &self.tlas, "-");
         for b in &self.blas {
-            row("BLAS", &format!("{} {}", b.mesh, b.name), b.triangles, &b.instances.to_string(), &b.tree);
+            let (name, users, per) = (
+                format!("{} {}", b.mesh, b.name),
+                b.instances.to_string(),
+                format!("{:.1}", b.bytes_per_triangle),
+            );
+            row("BLAS", &name, b.triangles, &users, &b.tree, &per);
         }
         if self.baked.instances > 0 {
             say!(
                 out,
-                "\nrays       walk one BLAS merged from the {} instances of meshes placed once ({} bytes)",
+                "\nrays       walk one BLAS merged from the {} instances of meshes placed once ({} bytes, {:.1} a triangle)",
                 self.baked.instances,
-                self.baked.bytes
+                self.baked.bytes,
+                self.baked.bytes_per_triangle
             );
         }
         say!(
@@ -241,6 +268,11 @@ impl Report for StatsReport {
         );
         out
     }
+}
+
+/// `bytes` over `triangles`; 0 for none.
+fn per_triangle(bytes: usize, triangles: usize) -> f64 {
+    if triangles == 0 { 0.0 } else { bytes as f64 / triangles as f64 }
 }
 
 fn truncate(s: &str, n: usize) -> String {
