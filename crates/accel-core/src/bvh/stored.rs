@@ -328,10 +328,10 @@ impl WideBvh {
     }
 
     /// Checks a wide view of `bvh` taken from a file: every lane out of use is empty; the
-    /// nodes in depth-first preorder with the
-    /// lanes' children in lane order, as the collapse writes them, none deeper than
-    /// [`MAX_DEPTH`], every child's lanes inside its parent lane's box; the leaf lanes'
-    /// packets in the same order, one after another, holding the lane's count of slots
+    /// nodes in depth-first preorder with the lanes' children in lane order, as the
+    /// collapse writes them, none deeper than [`MAX_DEPTH`], every child's lanes inside
+    /// its parent lane's box; the leaf lanes' packets in the same order, one after
+    /// another, holding the lane's count of slots
     /// and padding after them, the slots in their own order (every slot in one packet
     /// lane): listed in the packet table, or, for a view of an aligned tree (no table),
     /// the packets' own lanes, every packet of the tree's slots in one leaf lane. Each

@@ -322,8 +322,8 @@ impl WideBvh {
         Self { nodes: c.nodes.into(), packet_slots: c.packet_slots.into(), aligned, mirror: OnceLock::new() }
     }
 
-    /// The same lanes, boxes, children and packets, bit for bit, whatever binary nodes
-    /// they name.
+    /// The same lanes, boxes, children and packets, bit for bit (`==` compares the boxes
+    /// as floats).
     #[cfg(test)]
     pub(crate) fn same_lanes(&self, other: &Self) -> bool {
         let nodes = |w: &Self| bytemuck::cast_slice::<WideNode, u8>(&w.nodes).to_vec();
@@ -380,8 +380,7 @@ impl WideBvh {
     /// lane takes the union of its slots' boxes, an inner lane the union of its child's
     /// lanes. Min and max are exact whatever the order of the unions, so each lane gets,
     /// bit for bit, the box its binary node gets from the same refit, without reading the
-    /// binary tree: a wide view loaded from a file refits right whatever its `sources`
-    /// say. No allocation.
+    /// binary tree. No allocation.
     pub(crate) fn refit(&mut self, slot_box: impl Fn(usize) -> Aabb3) {
         let (slots, aligned) = (&self.packet_slots[..], self.aligned);
         let slot_at = |packet: usize, lane: usize| {
