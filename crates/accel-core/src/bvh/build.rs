@@ -1065,8 +1065,6 @@ mod tests {
         }
     }
 
-    /// The three-lane binning gives each axis the bin of the scalar map, at the edges,
-    /// outside the range and for NaN too.
     /// The brute-force twin of [`Builder::exact_split`]: per axis, the primitives sorted
     /// by centroid (ties by id), every cut's cost from unions made afresh; the first
     /// cheapest on the lowest axis wins, as in the sweep.
@@ -1131,6 +1129,8 @@ mod tests {
         }
     }
 
+    /// The three-lane binning gives each axis the bin of the scalar map, at the edges,
+    /// outside the range and for NaN too.
     #[test]
     fn lane_bins_equal_the_scalar_map() {
         let bounds = Aabb3::new(Vec3::new(-1.0, 0.0, 3.0), Vec3::new(1.0, 0.0, 1e7));
