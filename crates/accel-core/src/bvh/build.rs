@@ -17,7 +17,7 @@
 //! four (of packets: 9 to 16 triangles) is cut at the best of every position in centroid
 //! order on each axis rather than at bin planes ([`Builder::exact_split`]): its sides are
 //! most often the rays' leaves, and only a free cut can make them whole packets. On a
-//! scene of many small objects that leaves a sixth fewer padding lanes.
+//! scene of many small objects that leaves about 15% fewer padding lanes.
 
 #[cfg(feature = "parallel")]
 use super::NodeKind;
