@@ -6,7 +6,6 @@ use crate::cli::StatsArgs;
 use crate::failure::Result;
 use crate::output::{Report, emit, say};
 use crate::scene_input::{self, LoadedScene};
-use accel_core::InstanceId;
 use serde::Serialize;
 use std::process::ExitCode;
 
@@ -74,7 +73,7 @@ struct BakedReport {
     instances: usize,
     /// The merged BLAS's bytes (on top of the meshes' BLASes).
     bytes: usize,
-    /// The triangles it holds: its instances' meshes' usable ones.
+    /// The triangles it holds (`Scene::merged_triangles`).
     triangles: usize,
     /// `bytes` over `triangles` (0 without a merged BLAS).
     bytes_per_triangle: f64,
@@ -117,10 +116,6 @@ impl StatsReport {
                 }
             })
             .collect();
-        let baked_triangles: usize = (0..scene.instances().len())
-            .filter(|&i| scene.is_baked(InstanceId(i as u32)))
-            .map(|i| blas[scene.instances()[i].mesh.index()].tree.primitives)
-            .sum();
         let refinement = match (params.reinsertion_passes, params.reinsertion_probe) {
             (0, false) => String::new(),
             (0, true) => ", reinsertion probe".to_owned(),
@@ -142,8 +137,8 @@ impl StatsReport {
             baked: BakedReport {
                 instances: scene.baked_instances(),
                 bytes: scene.merged_bytes(),
-                triangles: baked_triangles,
-                bytes_per_triangle: per_triangle(scene.merged_bytes(), baked_triangles),
+                triangles: scene.merged_triangles(),
+                bytes_per_triangle: per_triangle(scene.merged_bytes(), scene.merged_triangles()),
             },
             totals: Totals {
                 nodes: tlas.nodes + blas.iter().map(|b| b.tree.nodes).sum::<usize>(),

@@ -327,6 +327,25 @@ impl Scene {
         self.rays.as_ref().map_or(0, |r| r.merged.blas.bytes())
     }
 
+    /// Triangles the merged BLAS of [`Self::baked_instances`] holds (0 without one): its
+    /// instances' triangles that are usable in world space, each once.
+    ///
+    /// ```
+    /// use accel_core::{Affine3A, BuildParams, SceneBuilder, Vec3};
+    /// let mut builder = SceneBuilder::new(BuildParams::sah());
+    /// for x in 0..3 {
+    ///     let corner = Vec3::new(x as f32, 0.0, 0.0);
+    ///     let mesh = builder.add_mesh(&[corner, corner + Vec3::X, corner + Vec3::Y], &[[0, 1, 2]])?;
+    ///     builder.add_instance(mesh, Affine3A::IDENTITY)?;
+    /// }
+    /// let scene = builder.build()?;
+    /// assert_eq!(scene.merged_triangles(), 3);
+    /// # Ok::<(), accel_core::BuildError>(())
+    /// ```
+    pub fn merged_triangles(&self) -> usize {
+        self.rays.as_ref().map_or(0, |r| r.merged.blas.bvh().primitive_count())
+    }
+
     /// World bounds of all instances.
     pub fn bounds(&self) -> Aabb3 {
         self.tlas.bvh().bounds()
