@@ -47,7 +47,7 @@ fn build(world: &[(Vec<Triangle>, Vec<Affine3A>)], bake: bool, intersector: Inte
 }
 
 /// Instances the baking rule takes: placements of meshes placed once, not `moved` since
-/// placed, with a box, when two or more are.
+/// placed, with a box — unless that is one instance placed with the identity.
 fn expected_baked(
     world: &[(Vec<Triangle>, Vec<Affine3A>)],
     placements: &[(MeshId, Affine3A)],
@@ -57,7 +57,7 @@ fn expected_baked(
     for (mesh, _) in placements {
         uses[mesh.index()] += 1;
     }
-    let n = placements
+    let baked: Vec<&Affine3A> = placements
         .iter()
         .zip(moved)
         .filter(|((mesh, m), moved)| {
@@ -67,8 +67,13 @@ fn expected_baked(
                     .iter()
                     .any(|b| b.is_valid() && b.transformed(m).is_valid())
         })
-        .count();
-    if n >= 2 { n } else { 0 }
+        .map(|((_, m), _)| m)
+        .collect();
+    // A lone instance is baked only where it moves rays (placed with another transform).
+    match baked.as_slice() {
+        [only] if **only == Affine3A::IDENTITY => 0,
+        _ => baked.len(),
+    }
 }
 
 fn placements_of(world: &[(Vec<Triangle>, Vec<Affine3A>)]) -> Vec<(MeshId, Affine3A)> {

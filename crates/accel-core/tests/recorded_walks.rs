@@ -211,7 +211,9 @@ proptest! {
         offsets in proptest::collection::vec(point(), 1..6),
         rays in proptest::collection::vec(ray(1.0), 1..16),
     ) {
-        let mut builder = SceneBuilder::new(accel_core::BuildParams::sah());
+        // Unbaked, so that the plain walk meets the instances the recorded one tags (a
+        // lone translated instance would be baked; tests/baked.rs checks baked answers).
+        let mut builder = SceneBuilder::new(accel_core::BuildParams::sah()).with_baking(false);
         let vertices: Vec<Vec3> = tris.iter().flat_map(|t| [t.v0, t.v1, t.v2]).collect();
         let indices: Vec<[u32; 3]> = (0..tris.len() as u32).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
         let mesh = builder.add_mesh(&vertices, &indices).unwrap();

@@ -25,10 +25,6 @@ use std::sync::Arc;
 /// What a ray TLAS entity stands for: this value for the merged BLAS, else an instance id.
 const MERGED: u32 = u32::MAX;
 
-/// Fewer baked instances than this are left as they are: one instance merged with
-/// nothing gains nothing, and would cost a second build of its mesh.
-const MIN_BAKED: usize = 2;
-
 /// The triangle that stands in for one the mesh's build left out: NaN corners, so the
 /// merged build leaves it out too and the input ids after it stay in step.
 const LEFT_OUT: Triangle = Triangle::new(Vec3::NAN, Vec3::NAN, Vec3::NAN);
@@ -47,14 +43,16 @@ pub(crate) struct Merged {
     /// `starts[k]`: the merged id of instance `instances[k]`'s first triangle; one more
     /// entry at the end, the total.
     starts: Vec<u32>,
-    /// `buckets[b]`: the `k` of the instance that merged id `b * BUCKET` belongs to, so
-    /// that a hit's instance is searched for among a few, not all (see [`Self::locate`]).
-    buckets: Vec<u32>,
+    /// `holders[j]`: the `k` of the `j`-th instance that holds triangles (empty instances
+    /// hold no merged id).
+    holders: Vec<u32>,
+    /// `firsts[b]`: the `j` (into `holders`) of the instance holding merged id `64 * b`.
+    firsts: Vec<u32>,
+    /// `later[m]`: how many instances begin after the first id of merged id `m`'s group
+    /// of 64, up to `m`: a hit's instance is `holders[firsts[m / 64] + later[m]]`, without
+    /// a search or a branch on where the ray hit (one byte per triangle).
+    later: Vec<u8>,
 }
-
-/// Merged ids per entry of [`Merged::buckets`]: 64 ids cost 4 bytes, and most meshes of a
-/// file have more triangles than that, so a bucket spans one or two instances.
-const BUCKET: u32 = 64;
 
 impl Merged {
     /// The instance a merged triangle id belongs to, and the triangle's id in its mesh.
@@ -68,20 +66,12 @@ impl Merged {
     /// `meshes` and `transforms`) and the triangle's id in its mesh.
     #[inline]
     fn locate_index(&self, merged: u32) -> (usize, u32) {
-        // The last start at or below `merged`, among the instances of its bucket and the
-        // next (the instance a bucket begins in, through the one the next begins in).
-        let b = (merged / BUCKET) as usize;
-        let last = self.instances.len().saturating_sub(1);
-        let low = self.buckets.get(b).map_or(0, |&k| (k as usize).min(last));
-        let high = self.buckets.get(b + 1).map_or(last, |&k| (k as usize).min(last));
-        // Most buckets lie in one instance (meshes have more triangles than a bucket
-        // spans): one comparison settles those, a search the buckets of small meshes.
-        let k = match self.starts.get(low + 1..=high) {
-            Some(later) if later.first().is_some_and(|&s| s <= merged) => {
-                low + later.partition_point(|&s| s <= merged)
-            }
-            _ => low,
+        let m = merged as usize;
+        let j = match (self.firsts.get(m / 64), self.later.get(m)) {
+            (Some(&first), Some(&later)) => first as usize + later as usize,
+            _ => 0,
         };
+        let k = self.holders.get(j).map_or(0, |&k| k as usize);
         (k, merged.saturating_sub(self.starts.get(k).copied().unwrap_or(0)))
     }
 
@@ -230,8 +220,8 @@ impl Scene {
 }
 
 /// The structures the ray walks read: a TLAS over the merged BLAS and the kept
-/// instances. Present only when at least [`MIN_BAKED`] instances are baked; otherwise
-/// rays walk the scene's own TLAS.
+/// instances. Present only when instances are baked (see [`Placements::bakeable`]);
+/// otherwise rays walk the scene's own TLAS.
 #[derive(Clone, Debug)]
 pub(crate) struct RayView {
     pub(crate) merged: Merged,
@@ -253,7 +243,10 @@ pub(crate) struct Placements<'a> {
 impl Placements<'_> {
     /// The instances that are baked: each of a mesh no other instance places, not moved
     /// since placed, with a usable transform and the scene's triangle test — or none,
-    /// when fewer than [`MIN_BAKED`] are.
+    /// when that is a lone instance placed with the identity: merged with nothing, it
+    /// would cost a second build of its mesh for no gain. (A lone instance placed
+    /// elsewhere is baked: its rays then skip the carry into its space, and its tree is
+    /// built around its triangles as the world sees them.)
     fn bakeable(&self) -> Vec<InstanceId> {
         let Some(intersector) = self.meshes.first().map(|m| m.intersector()) else { return Vec::new() };
         let mut uses = vec![0u32; self.meshes.len()];
@@ -272,7 +265,10 @@ impl Placements<'_> {
             })
             .map(|(k, _)| InstanceId(k as u32))
             .collect();
-        if baked.len() < MIN_BAKED { Vec::new() } else { baked }
+        match baked.as_slice() {
+            [only] if self.instances[only.index()].world_from_object == Affine3A::IDENTITY => Vec::new(),
+            _ => baked,
+        }
     }
 }
 
@@ -372,17 +368,36 @@ impl Merged {
         instances: &[Instance],
     ) -> Self {
         let total = starts.last().copied().unwrap_or(0);
-        let mut buckets = Vec::with_capacity(total.div_ceil(BUCKET) as usize);
-        let mut k = 0u32;
-        for first in (0..total).step_by(BUCKET as usize) {
-            while starts[k as usize + 1] <= first {
-                k += 1;
+        // The instances with triangles, and each merged id's count of them begun since
+        // its group's first id.
+        let holders: Vec<u32> =
+            (0..baked.len()).filter(|&k| starts[k] < starts[k + 1]).map(|k| k as u32).collect();
+        let mut firsts = Vec::with_capacity(total.div_ceil(64) as usize);
+        let mut later = Vec::with_capacity(total as usize);
+        let mut j = 0usize;
+        for m in 0..total {
+            while holders.get(j + 1).is_some_and(|&k| starts[k as usize] <= m) {
+                j += 1;
             }
-            buckets.push(k);
+            if m % 64 == 0 {
+                firsts.push(j as u32);
+            }
+            // At most 63 instances begin after a group's first id.
+            later.push((j - firsts.last().map_or(0, |&f| f as usize)) as u8);
         }
         let meshes = baked.iter().map(|id| instances[id.index()].mesh).collect();
         let transforms = baked.iter().map(|id| instances[id.index()].world_from_object).collect();
-        Merged { bounds: blas.bounds(), blas, instances: baked, meshes, transforms, starts, buckets }
+        Merged {
+            bounds: blas.bounds(),
+            blas,
+            instances: baked,
+            meshes,
+            transforms,
+            starts,
+            holders,
+            firsts,
+            later,
+        }
     }
 }
 
@@ -483,10 +498,10 @@ mod tests {
     use super::*;
 
     /// `locate` against a scan of the starts, for instances of every size around a
-    /// bucket's span, empty ones included.
+    /// group of 64 ids, empty ones included.
     #[test]
     fn locate_finds_each_id_like_a_scan() {
-        let sizes = [0u32, 1, 3, 0, 0, 63, 64, 65, 1, 1, 1, 200, 0, 128, 2, 7, 0, 129];
+        let sizes = [0u32, 1, 3, 0, 0, 63, 64, 65, 1, 1, 1, 200, 0, 128, 2, 7, 0, 129, 64, 1, 0];
         let mut starts = vec![0u32];
         for s in sizes {
             starts.push(starts.last().unwrap() + s);

@@ -46,6 +46,7 @@ impl Scene {
     /// every hit shrinks `t_max` and the closest is kept. With AVX (x86-64, detected at run
     /// time) the TLAS's nodes are tested eight lanes at a time, as the BLAS walks are.
     #[allow(unsafe_code)]
+    #[inline]
     fn walk_instances<const ANY: bool, T: TraversalStats, B: TraversalStats>(
         &self,
         ray: &Ray,
