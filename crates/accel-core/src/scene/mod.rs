@@ -287,9 +287,10 @@ impl Scene {
 
     /// Instances whose triangles the ray queries read from one merged BLAS, carried into
     /// the world: those of a mesh no other instance places (an OBJ's objects, a glTF's
-    /// nodes of meshes used once), not moved by an update since placed, when there are at
-    /// least two. A ray then walks one tree where it walked the TLAS and a BLAS per
-    /// object whose box it crossed. Hits name the instance, mesh and input triangle as
+    /// nodes of meshes used once), not moved by an update since placed — unless that is
+    /// one instance placed with the identity, whose own BLAS is already in the world. A
+    /// ray then walks one tree where it walked the TLAS and a BLAS per object whose box
+    /// it crossed, and is never carried into an object space to reach a baked mesh. Hits name the instance, mesh and input triangle as
     /// before; placed with the identity transform, a hit has the same bits, otherwise it
     /// is the hit on the world triangle [`Self::triangle`] gives (within rounding of the
     /// object-space hit). 0 when nothing is baked, or with
