@@ -4,7 +4,9 @@
 //! turned instances, at least 99.9% of the rays get the CPU's hit (same instance and
 //! triangle, `t` within float tolerance, or both miss), and every other ray grazes an edge
 //! or ties (two triangles at the same distance), where rounding decides. The CPU scenes
-//! are built with Möller–Trumbore, the test the shader runs.
+//! are built with Möller–Trumbore, the test the shader runs. On wgpu's GL fallback (no
+//! Vulkan driver), which runs no compute shaders, the tracer must refuse with
+//! `GpuError::NoStorageBuffers`, and the comparisons are skipped.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on failure
 
@@ -13,7 +15,7 @@ use accel_core::{
     Affine3A, BuildParams, GpuScene, Intersector, Quat, Ray, Scene, SceneBuilder, SceneHit, Vec3,
 };
 use accel_picture::PinholeCamera;
-use accel_viewer::gpu::{GpuHit, GpuPicture, GpuTracer};
+use accel_viewer::gpu::{GpuError, GpuHit, GpuPicture, GpuTracer};
 
 /// Barycentric distance from an edge within which the two tests may decide apart.
 const GRAZING: f32 = 1e-4;
@@ -91,9 +93,18 @@ fn check(name: &str, scene: &Scene, tracer: &GpuTracer, rays: &[Ray]) {
     assert!(hit > rays.len() / 10, "{name}: too few rays hit ({hit}) to test anything");
 }
 
-fn device() -> (wgpu::Device, wgpu::Queue) {
+/// The device to trace on, or `None` (said on stderr) where wgpu found only its GL
+/// fallback, which runs no compute shaders: there the tracer must refuse, not fail later.
+fn device() -> Option<(wgpu::Device, wgpu::Queue)> {
     let state = accel_viewer::headless::render_state().expect("a wgpu adapter (lavapipe without a GPU)");
-    (state.device.clone(), state.queue.clone())
+    let (device, queue) = (state.device.clone(), state.queue.clone());
+    if device.limits().max_storage_buffers_per_shader_stage == 0 {
+        let refused = GpuTracer::new(&device, &queue, &GpuScene::new(&mixed_scene()));
+        assert!(matches!(refused, Err(GpuError::NoStorageBuffers)), "a GL adapter refuses to trace");
+        eprintln!("gpu_trace: skipped, the adapter has no compute storage buffers (install Mesa's lavapipe)");
+        return None;
+    }
+    Some((device, queue))
 }
 
 /// Meshes placed once under turns and moves (merged for rays), one mesh placed three
@@ -131,7 +142,7 @@ fn mixed_scene() -> Scene {
 
 #[test]
 fn gpu_hits_are_the_cpus_on_every_kind_of_scene() {
-    let (device, queue) = device();
+    let Some((device, queue)) = device() else { return };
     let built = |data: &accel_import::SceneData| {
         let p = BuildParams::sah();
         data.build_scene_with(&p, &p.for_boxes(), Intersector::MollerTrumbore).unwrap()
@@ -169,7 +180,7 @@ fn gpu_hits_are_the_cpus_on_every_kind_of_scene() {
 
 #[test]
 fn the_pictures_colour_what_the_rays_hit() {
-    let (device, queue) = device();
+    let Some((device, queue)) = device() else { return };
     let scene = mixed_scene();
     let tracer = GpuTracer::new(&device, &queue, &GpuScene::new(&scene)).unwrap();
     let camera = PinholeCamera::framing(&scene.bounds());

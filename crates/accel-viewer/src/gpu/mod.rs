@@ -91,6 +91,12 @@ pub enum GpuError {
     /// Reading the results back failed.
     #[error("reading the GPU's results back failed: {0}")]
     ReadBack(String),
+    /// The device has no storage buffers for compute shaders (wgpu's GL backend, the
+    /// fallback where no Vulkan, Metal or DirectX 12 driver is found): it cannot trace.
+    #[error(
+        "this GPU adapter runs no compute shaders with storage buffers (a GL fallback); GPU tracing needs Vulkan, Metal or DirectX 12"
+    )]
+    NoStorageBuffers,
     /// The scene's arrays do not fit the device's storage buffers.
     #[error("the scene's {what} take {bytes} bytes; the GPU's storage buffers hold {limit}")]
     TooLarge {
@@ -119,6 +125,9 @@ impl GpuTracer {
     /// Uploads `scene` and builds the pipeline.
     pub fn new(device: &wgpu::Device, queue: &wgpu::Queue, scene: &GpuScene) -> Result<Self, GpuError> {
         let limit = device.limits().max_storage_buffer_binding_size;
+        if limit == 0 || device.limits().max_storage_buffers_per_shader_stage == 0 {
+            return Err(GpuError::NoStorageBuffers);
+        }
         let upload = |what: &'static str, bytes: &[u8]| -> Result<wgpu::Buffer, GpuError> {
             if bytes.len() as u64 > limit {
                 return Err(GpuError::TooLarge { what, bytes: bytes.len() as u64, limit });
