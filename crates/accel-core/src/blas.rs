@@ -14,7 +14,7 @@ use crate::packet_avx::{PacketRay8, WatertightPacketRay8};
 mod copies;
 mod stored;
 use crate::parallel;
-use crate::query::{MIN_PACKET_RAYS, PACKET_RAYS, coherent};
+use crate::query::{MIN_PACKET_RAYS, PACKET_RAYS, coherent, may_be_coherent};
 use crate::query::{
     Placement, QueryIter, QueryResult, SliceSink, Slots, cross_leaf_pairs, shape_queries, slot_pairs,
     visit_slots,
@@ -682,10 +682,13 @@ impl TriangleBlas {
         let n = rays.len().min(hits.len()).min(PACKET_RAYS);
         let (rays, hits) = (&rays[..n], &mut hits[..n]);
         hits.fill(None);
-        let lanes = PacketRays::new(rays);
         let mut t_max = [f32::INFINITY; PACKET_RAYS];
         let t_max = &mut t_max[..n];
-        if n < MIN_PACKET_RAYS || !coherent(&lanes, &self.bounds()) {
+        if n < MIN_PACKET_RAYS || !may_be_coherent(rays) {
+            return self.one_by_one::<ANY>(rays, t_max, hits);
+        }
+        let lanes = PacketRays::new(rays);
+        if !coherent(&lanes, &self.bounds()) {
             return self.one_by_one::<ANY>(rays, t_max, hits);
         }
         #[cfg(target_arch = "x86_64")]

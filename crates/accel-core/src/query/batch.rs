@@ -43,6 +43,20 @@ pub(crate) fn coherent<const G: usize>(rays: &PacketRays<G>, bounds: &Aabb3) -> 
     rays.coherent(MAX_SPREAD_SINE, MAX_ORIGIN_SPREAD * diagonal)
 }
 
+/// A necessary condition of [`coherent`], on a group's first and last rays only: their
+/// directions within [`MAX_SPREAD_SINE`] of each other and on one side. Checked before a
+/// packet's lanes are filled, so that a group of random rays goes ray by ray for a few
+/// instructions; filling the lanes and testing every ray cost about 90 instructions a ray
+/// (BrainStem's random rays, Valgrind), 15% of their walk. The answers are the same
+/// whichever way a group goes.
+#[inline(always)]
+pub(crate) fn may_be_coherent(rays: &[Ray]) -> bool {
+    let (Some(first), Some(last)) = (rays.first(), rays.last()) else { return false };
+    let (d0, d) = (first.direction(), last.direction());
+    let spread = MAX_SPREAD_SINE * MAX_SPREAD_SINE * d.length_squared() * d0.length_squared();
+    d.dot(d0) > 0.0 && d.cross(d0).length_squared() <= spread
+}
+
 impl TriangleBlas {
     /// `hits[i] = self.closest_hit(&rays[i])` for every ray, in parallel with the
     /// `parallel` feature; returns how many rays were answered: `min(rays.len(),
@@ -126,7 +140,12 @@ mod tests {
     /// scattered origins, or invalid are not.
     #[test]
     fn camera_tiles_are_coherent_and_scattered_rays_are_not() {
-        let coherent = |rays: &[Ray], bounds: &Aabb3| super::coherent(&PacketRays::<4>::new(rays), bounds);
+        // Each verdict, with the first-and-last check that must pass wherever it holds.
+        let coherent = |rays: &[Ray], bounds: &Aabb3| {
+            let whole = super::coherent(&PacketRays::<4>::new(rays), bounds);
+            assert!(!whole || may_be_coherent(rays), "{rays:?}");
+            whole
+        };
         let bounds = Aabb3::new(Vec3::splat(-10.0), Vec3::splat(10.0));
         let forward = Vec3::new(0.3, -0.2, -1.0).normalize();
         assert!(coherent(&tile(Vec3::new(0.0, 5.0, 30.0), forward, 0.001), &bounds));
@@ -152,5 +171,11 @@ mod tests {
         let mut nan = part.clone();
         nan[9] = Ray::new(Vec3::new(0.0, 5.0, 30.0), Vec3::new(f32::NAN, 0.0, -1.0));
         assert!(!coherent(&nan, &bounds));
+        // Random directions: the first and last rays already differ.
+        let mut rng = crate::generate::SplitMix64::new(7);
+        let random: Vec<Ray> = (0..16).map(|_| Ray::new(Vec3::ZERO, rng.unit_vector())).collect();
+        assert!(!may_be_coherent(&random));
+        assert!(!coherent(&random, &bounds));
+        assert!(!may_be_coherent(&[]));
     }
 }

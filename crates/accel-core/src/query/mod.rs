@@ -8,7 +8,7 @@ mod nearest;
 mod pairs;
 mod shape;
 
-pub(crate) use batch::{MIN_PACKET_RAYS, PACKET_RAYS, coherent};
+pub(crate) use batch::{MIN_PACKET_RAYS, PACKET_RAYS, coherent, may_be_coherent};
 pub use iter::QueryIter;
 pub(crate) use iter::{Slots, sealed as iter_sealed, visit_slots};
 pub use nearest::{ClosestPoint, Nearest};

@@ -12,7 +12,7 @@ use crate::bvh::{Frustum, PacketRays, leaf_packets};
 use crate::packet::{LeafTest, PacketRay, WatertightPacketRay};
 #[cfg(target_arch = "x86_64")]
 use crate::packet_avx::{PacketRay8, WatertightPacketRay8};
-use crate::query::{PACKET_RAYS, coherent};
+use crate::query::{PACKET_RAYS, coherent, may_be_coherent};
 use crate::triangle::Intersector;
 
 impl Scene {
@@ -23,6 +23,12 @@ impl Scene {
     pub(crate) fn packet<const ANY: bool>(&self, rays: &[Ray], hits: &mut [Option<SceneHit>]) {
         let n = rays.len().min(hits.len()).min(PACKET_RAYS);
         let (rays, hits) = (&rays[..n], &mut hits[..n]);
+        if !may_be_coherent(rays) {
+            for (r, h) in rays.iter().zip(hits) {
+                *h = if ANY { self.any_hit(r) } else { self.closest_hit(r) };
+            }
+            return;
+        }
         hits.fill(None);
         if let Some(target) = self.lone_target(self.ray_view(false)) {
             let mut found = [None; PACKET_RAYS];
