@@ -441,8 +441,11 @@ impl WideBvh {
         let mut stack: WalkStack = FixedStack::new();
         let mut current = 0usize;
         loop {
-            if S::RECORDS_NODES && self.mirror(bvh).origin(current) != NO_SOURCE {
-                stats.entered(self.mirror(bvh).origin(current));
+            if S::RECORDS_NODES {
+                let origin = self.mirror(bvh).origin(current);
+                if origin != NO_SOURCE {
+                    stats.entered(origin);
+                }
             }
             let node = &self.nodes[current];
             for _ in 0..node.lanes() {

@@ -56,8 +56,11 @@ impl WideBvh {
                 }
                 continue;
             }
-            if S::RECORDS_NODES && self.mirror(bvh).origin(index as usize) != NO_SOURCE {
-                stats.entered(self.mirror(bvh).origin(index as usize));
+            if S::RECORDS_NODES {
+                let origin = self.mirror(bvh).origin(index as usize);
+                if origin != NO_SOURCE {
+                    stats.entered(origin);
+                }
             }
             // The lanes in use within reach, sorted farthest first onto the stack so that
             // the nearest comes off it next (ties: the lower lane first).
