@@ -46,9 +46,9 @@ pub(crate) fn coherent<const G: usize>(rays: &PacketRays<G>, bounds: &Aabb3) -> 
 /// A necessary condition of [`coherent`], on a group's first and last rays only: their
 /// directions within [`MAX_SPREAD_SINE`] of each other and on one side. Checked before a
 /// packet's lanes are filled, so that a group of random rays goes ray by ray for a few
-/// instructions; filling the lanes and testing every ray cost about 90 instructions a ray
-/// (BrainStem's random rays, Valgrind), 15% of their walk. The answers are the same
-/// whichever way a group goes.
+/// instructions, where filling the lanes and testing every ray costs a sizeable part of
+/// a short random walk (docs/PERFORMANCE.md, "Batches of random rays"). The answers are
+/// the same whichever way a group goes.
 #[inline(always)]
 pub(crate) fn may_be_coherent(rays: &[Ray]) -> bool {
     let (Some(first), Some(last)) = (rays.first(), rays.last()) else { return false };

@@ -290,11 +290,11 @@ impl Scene {
     /// nodes of meshes used once), not moved by an update since placed — unless that is
     /// one instance placed with the identity, whose own BLAS is already in the world. A
     /// ray then walks one tree where it walked the TLAS and a BLAS per object whose box
-    /// it crossed, and is never carried into an object space to reach a baked mesh. Hits name the instance, mesh and input triangle as
-    /// before; placed with the identity transform, a hit has the same bits, otherwise it
-    /// is the hit on the world triangle [`Self::triangle`] gives (within rounding of the
-    /// object-space hit). 0 when nothing is baked, or with
-    /// [`SceneBuilder::with_baking`]`(false)`.
+    /// it crossed, and is never carried into an object space to reach a baked mesh. Hits
+    /// name the instance, mesh and input triangle as before; placed with the identity
+    /// transform, a hit has the same bits, otherwise it is the hit on the world triangle
+    /// [`Self::triangle`] gives (within rounding of the object-space hit). 0 when nothing
+    /// is baked, or with [`SceneBuilder::with_baking`]`(false)`.
     ///
     /// ```
     /// use accel_core::{Affine3A, BuildParams, Ray, SceneBuilder, Vec3};

@@ -23,13 +23,8 @@ impl Scene {
     pub(crate) fn packet<const ANY: bool>(&self, rays: &[Ray], hits: &mut [Option<SceneHit>]) {
         let n = rays.len().min(hits.len()).min(PACKET_RAYS);
         let (rays, hits) = (&rays[..n], &mut hits[..n]);
-        if !may_be_coherent(rays) {
-            for (r, h) in rays.iter().zip(hits) {
-                *h = if ANY { self.any_hit(r) } else { self.closest_hit(r) };
-            }
-            return;
-        }
         hits.fill(None);
+        // One BLAS to walk: its packet query looks at the rays' coherence itself.
         if let Some(target) = self.lone_target(self.ray_view(false)) {
             let mut found = [None; PACKET_RAYS];
             if target.moves_rays() {
@@ -47,9 +42,9 @@ impl Scene {
             }
             return;
         }
-        let lanes = PacketRays::new(rays);
-        let frustum = if coherent(&lanes, &self.bounds()) { Frustum::of(&lanes) } else { None };
-        let Some(frustum) = frustum else {
+        let lanes = may_be_coherent(rays).then(|| PacketRays::new(rays));
+        let frustum = lanes.as_ref().filter(|l| coherent(l, &self.bounds())).and_then(Frustum::of);
+        let (Some(frustum), Some(lanes)) = (frustum, lanes) else {
             for (r, h) in rays.iter().zip(hits) {
                 *h = if ANY { self.any_hit(r) } else { self.closest_hit(r) };
             }
