@@ -74,6 +74,9 @@ const PROBE_GAIN: f64 = 0.01;
 /// The tree with parent links, edited in place; laid out again at the end.
 struct Tree {
     boxes: Vec<Box3A>,
+    /// Each node's [`area`], kept with its box: a search reads a node's area where it
+    /// would otherwise compute it from the box.
+    areas: Vec<f64>,
     parent: Vec<u32>,
     /// Children of inner nodes; `[NONE, NONE]` for leaves.
     kids: Vec<[u32; 2]>,
@@ -194,14 +197,16 @@ impl Tree {
                 height[i] = 1 + height[l as usize].max(height[r as usize]);
             }
         }
-        Tree { boxes: parallel::map(nodes, |n| Box3A::of(&n.bounds())), parent, kids, leaf, height, root: 0 }
+        let boxes = parallel::map(nodes, |n| Box3A::of(&n.bounds()));
+        let areas = parallel::map(&boxes, area);
+        Tree { boxes, areas, parent, kids, leaf, height, root: 0 }
     }
 
     /// How badly node `i` seems placed (Bittner et al. 2013's combined measure): its area,
     /// times how much larger it is than its children together and than its smaller child.
-    /// A leaf counts by its area alone. `areas`: every node's area, made once per round
-    /// (each node's is read three times: its own, and as its parent's child).
-    fn inefficiency(&self, i: u32, areas: &[f64]) -> f64 {
+    /// A leaf counts by its area alone.
+    fn inefficiency(&self, i: u32) -> f64 {
+        let areas = &self.areas;
         let a = areas[i as usize];
         if self.is_leaf(i) {
             return a;
@@ -211,6 +216,12 @@ impl Tree {
         let sum = if al + ar > 0.0 { a / (al + ar) } else { 1.0 };
         let min = if al.min(ar) > 0.0 { a / al.min(ar) } else { 1.0 };
         a * sum * min
+    }
+
+    /// Writes node `i`'s box, and its area with it.
+    fn set_box(&mut self, i: u32, b: Box3A) {
+        self.boxes[i as usize] = b;
+        self.areas[i as usize] = area(&b);
     }
 
     fn is_leaf(&self, i: u32) -> bool {
@@ -229,7 +240,7 @@ impl Tree {
             if self.boxes[i as usize] == b && self.height[i as usize] == h {
                 return;
             }
-            self.boxes[i as usize] = b;
+            self.set_box(i, b);
             self.height[i as usize] = h;
             i = self.parent[i as usize];
         }
@@ -239,7 +250,7 @@ impl Tree {
     /// primitive counts (`C_t = C_i = 1`, as the builder counts).
     fn sah_sum(&self) -> f64 {
         parallel::sum_by_chunks(self.boxes.len(), |i| {
-            let a = area(&self.boxes[i]);
+            let a = self.areas[i];
             if self.is_leaf(i as u32) { a * self.leaf[i].1 as f64 } else { a }
         })
     }
@@ -248,7 +259,7 @@ impl Tree {
     fn path_area(&self, mut i: u32) -> f64 {
         let mut sum = 0.0;
         while i != NONE {
-            sum += area(&self.boxes[i as usize]);
+            sum += self.areas[i as usize];
             i = self.parent[i as usize];
         }
         sum
@@ -288,7 +299,7 @@ impl Tree {
         self.parent[x as usize] = p;
         self.parent[n as usize] = p;
         // `p` comes from elsewhere, so its stored box says nothing here: written first.
-        self.boxes[p as usize] = self.boxes[x as usize].union(self.boxes[n as usize]);
+        self.set_box(p, self.boxes[x as usize].union(self.boxes[n as usize]));
         self.height[p as usize] = 1 + self.height[x as usize].max(self.height[n as usize]);
         self.refit_up(self.parent[p as usize]);
     }
@@ -306,8 +317,8 @@ impl Tree {
         }
         let [l, r] = self.kids[p as usize];
         let sibling = if l == n { r } else { l };
-        // The ancestors above `p`, root first, each with its box without `n`.
-        let mut chain = [(NONE, Box3A::EMPTY); MAX_DEPTH as usize + 2];
+        // The ancestors above `p`, root first, each with its box and area without `n`.
+        let mut chain = [(NONE, Box3A::EMPTY, 0.0); MAX_DEPTH as usize + 2];
         let mut len = 0;
         let (mut below, mut without) = (p, self.boxes[sibling as usize]);
         let mut a = self.parent[p as usize];
@@ -315,7 +326,7 @@ impl Tree {
             let [l, r] = self.kids[a as usize];
             let other = if l == below { r } else { l };
             without = without.union(self.boxes[other as usize]);
-            chain[len] = (a, without);
+            chain[len] = (a, without, area(&without));
             len += 1;
             below = a;
             a = self.parent[a as usize];
@@ -323,11 +334,8 @@ impl Tree {
         chain[..len].reverse();
         // What taking `n` out saves (its parent, and what the ancestors shrink by): no place
         // costing more is worth finding, so it bounds the search from the start.
-        let saved = area(&self.boxes[p as usize])
-            + chain[..len]
-                .iter()
-                .map(|(a, without)| area(&self.boxes[*a as usize]) - area(without))
-                .sum::<f64>();
+        let saved = self.areas[p as usize]
+            + chain[..len].iter().map(|&(a, _, without)| self.areas[a as usize] - without).sum::<f64>();
         let nb = self.boxes[n as usize];
         let n_area = area(&nb);
         let n_height = self.height[n as usize];
@@ -341,14 +349,19 @@ impl Tree {
                 break;
             }
             let on_chain = (depth as usize) < len && chain[depth as usize].0 == node;
-            let b = if on_chain { chain[depth as usize].1 } else { self.boxes[node as usize] };
+            let (b, b_area) = if on_chain {
+                let (_, without, area) = chain[depth as usize];
+                (without, area)
+            } else {
+                (self.boxes[node as usize], self.areas[node as usize])
+            };
             let joined = area(&b.union(nb));
             let cost = induced + joined;
             let deepest = depth + 1 + n_height.max(self.height[node as usize]);
             if cost < bound && deepest <= MAX_DEPTH {
                 best = Some((node, cost));
             }
-            let below = induced + joined - area(&b);
+            let below = induced + joined - b_area;
             if self.is_leaf(node) || below + n_area >= limit(best) {
                 continue;
             }
@@ -375,7 +388,7 @@ impl Tree {
         }
         let grand = self.parent[p as usize];
         // What taking `n` out saves: its parent, and what the ancestors shrink by.
-        let before = area(&self.boxes[p as usize]) + self.path_area(grand);
+        let before = self.areas[p as usize] + self.path_area(grand);
         let freed = self.remove(n);
         let saved = before - self.path_area(grand);
         let nb = self.boxes[n as usize];
@@ -387,7 +400,7 @@ impl Tree {
         let mut under_n = false;
         while a != NONE {
             under_n |= a == n;
-            cost += area(&self.boxes[a as usize].union(nb)) - area(&self.boxes[a as usize]);
+            cost += area(&self.boxes[a as usize].union(nb)) - self.areas[a as usize];
             depth += 1;
             a = self.parent[a as usize];
         }
@@ -496,10 +509,9 @@ impl Rounds {
     /// One round over the worst-placed `1 / share` of the nodes: how many moved, and the
     /// SAH sum they saved together (in the units of [`Tree::sah_sum`]).
     fn run(&mut self, tree: &mut Tree, share: usize) -> (usize, f64) {
-        let areas = parallel::map(&tree.boxes, area);
         let candidate = |i: u32| {
             let p = tree.parent[i as usize];
-            (p != NONE && tree.parent[p as usize] != NONE).then(|| (tree.inefficiency(i, &areas), i))
+            (p != NONE && tree.parent[p as usize] != NONE).then(|| (tree.inefficiency(i), i))
         };
         // Highest score first, ties by index: a total order, so the worst `share` is one
         // set, which each chunk's own worst `keep` (at least that many) must contain.
