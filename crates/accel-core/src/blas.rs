@@ -398,13 +398,11 @@ impl TriangleBlas {
 
     /// [`Self::find_in_packets`] compiled with AVX: the node test on eight lanes at a time,
     /// a leaf's packets tested two at a time (`P` is [`PacketRay8`] or its watertight
-    /// twin), the rest in VEX encoding. One
-    /// thread, same triangles and rays, fastest of six alternating runs of five: the node
-    /// test alone against the portable walk, DamagedHelmet primary rays 1.11× (any hit) and
-    /// 1.09× (closest), SciFiHelmet 1.16× / 1.11×, bunny 1.10× (primary, any hit), random
-    /// rays bunny 1.11× (closest) / 1.05× (any), kitchen 1.05× / 1.10×; then the packet
-    /// pairs, DamagedHelmet primary 1.07× (any) / 1.10× (closest), SciFiHelmet 1.10× /
-    /// 1.10×, bunny random 1.06× (closest) / 1.05× (any), kitchen random any 1.00×.
+    /// twin), the rest in VEX encoding. Against the portable walk, on the same triangles
+    /// and rays, the eight-lane node test measured faster on the shared scenes' primary and
+    /// random rays, closest and any hits alike, and testing a leaf's packets in pairs
+    /// faster again on nearly all of them, level on the rest (docs/PERFORMANCE.md,
+    /// "Against obvhs").
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
     fn find_avx<const ANY: bool, S: TraversalStats, P: LeafTest<Proof = Avx>>(

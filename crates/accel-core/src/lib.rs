@@ -63,7 +63,7 @@
 //! No query allocates: results go into caller slices, callbacks or iterators, and
 //! traversal stacks are fixed arrays sized by [`MAX_DEPTH`], which no build can exceed.
 //! Build debug binaries with `[profile.dev.package.accel-core] opt-level = 3`: unoptimised,
-//! traversal runs some 50 times slower.
+//! traversal runs many times slower.
 //!
 //! ```
 //! use accel_core::{reference, BuildParams, Ray, Triangle, TriangleBlas, Vec3};

@@ -28,7 +28,8 @@ pub struct TriangleHit {
 }
 
 /// Which ray–triangle test a BLAS uses. The default is [`Intersector::Watertight`]: no ray
-/// slips between the triangles of a closed mesh, for at most about a tenth of a ray walk.
+/// slips between the triangles of a closed mesh, for a small part of a ray walk's time
+/// (docs/PERFORMANCE.md, "The watertight test").
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Hash)]
 pub enum Intersector {
     /// Möller–Trumbore 1997: no precomputation per ray; a ray through a shared edge or

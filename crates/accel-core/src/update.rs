@@ -30,27 +30,26 @@ pub enum UpdateError {
 
 /// How a structure follows its primitives from one frame to the next.
 ///
-/// Which policy fits which motion (figures from `accel animate --entities 10000
-/// --frames 60`, 10⁴ boxes in a 100³ world; see `docs/PERFORMANCE.md` for the commands
-/// and the full table):
+/// Which policy fits which motion (`accel animate` compares them; `docs/PERFORMANCE.md`,
+/// "Moving scenes and curved rays", gives the commands and the figures):
 ///
 /// - **Small jitter** (each entity moves a fraction of its size per frame):
 ///   [`Refit`](Self::Refit). A refit costs a fraction of a rebuild, but the tree
-///   decays as entities wander from where it was built: at 10⁴ entities drifting up to 0.5
-///   a frame, a refit takes ~0.4 ms against ~7 ms for a rebuild, and after 60 frames of
-///   that drift queries visit 10× the nodes (484 against 47) — so jitter, not drift.
+///   decays as entities wander from where it was built: after some frames of steady
+///   drift, queries visit many times the nodes that a fresh tree's queries visit — so
+///   jitter, not drift.
 /// - **Large motion** (entities cross the world, swap places): [`Auto`](Self::Auto) —
 ///   refits while the SAH cost stays within its bound, rebuilds when it does not —
 ///   or [`Rebuild`](Self::Rebuild) when nearly every frame would rebuild anyway;
-///   `Auto { max_sah_growth: 1.3 }` rebuilt 6 frames of 60, ~1.7 ms a frame, 54 nodes a
-///   query; with 1% of the entities teleporting every frame it rebuilds every frame.
+///   under steady motion `Auto` rebuilds now and then and keeps queries close to a fresh
+///   tree's cost; when some entities teleport every frame it rebuilds every frame.
 /// - **Entities appearing and disappearing continuously**: none of these — a
 ///   [`DynamicTlas`](crate::DynamicTlas) inserts, removes and moves (with a fat margin)
 ///   one entity at a time, with stable handles; `accel animate --policy dynamic` keeps
-///   its SAH cost within ~1.4× a fresh build (62 nodes a query against 47) with no rebuild whatever the churn, at ~3.7 µs per
-///   entity that leaves its fat box and ~0.2 µs per one that stays inside — so it pays
-///   when a few entities change per frame, not when all of them move (10⁴ moving
-///   entities: ~14 ms a frame). An
+///   its SAH cost within a small factor of a fresh build with no rebuild whatever the
+///   churn, an entity that leaves its fat box costing a reinsertion and one that stays
+///   inside far less — so it pays when a few entities change per frame, not when all of
+///   them move (then a frame costs more than a rebuild). An
 ///   [`EntityTlas::update`](crate::EntityTlas::update) given a different number of boxes
 ///   rebuilds under every policy ([`UpdateAction::Resized`]), as it does when an entity
 ///   left out for an invalid box (a NaN, a singular placement) gets a valid one.

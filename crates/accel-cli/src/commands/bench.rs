@@ -95,10 +95,10 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 /// Runs `f` untimed for at least [`WARM_UP`] (once at the least), then `repeats` times,
 /// and returns the median seconds and the last result. The untimed runs take the
-/// first-use costs: a fresh pool's threads starting and their first allocations (horse,
-/// 2 threads: 35-41 ms against 28-29 ms for the next builds), and the scheduler spreading
-/// newly woken threads over the cores (DamagedHelmet's 4 ms builds, 2 threads: 6.5-6.9 ms
-/// in the first five after one untimed build).
+/// first-use costs: a fresh pool's threads starting and their first allocations (the
+/// first threaded builds measured clearly slower than the next ones), and the scheduler
+/// spreading newly woken threads over the cores (short threaded builds stayed slow for
+/// several runs after a single untimed one).
 fn timed<T>(repeats: usize, mut f: impl FnMut() -> T) -> (f64, T) {
     let warm_up = Instant::now();
     std::hint::black_box(f());
@@ -454,8 +454,8 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
     // The one-thread builds run in turn, each repetition every engine once, so that the
     // machine's drift in speed falls on all of them alike (their ratios are what the table
     // compares). The threaded build is a series of its own: a pool whose threads have just
-    // slept through another pool's build starts them on one core (SciFiHelmet's 2-thread
-    // builds: 7.3-9.6 ms alternating, 6.0-6.5 ms in a series).
+    // slept through another pool's build starts them on one core (short 2-thread builds
+    // measured slower alternating with the others than in a series of their own).
     let (mut accel, mut bvh2, mut cwbvh) = (None, None, None);
     #[cfg(feature = "embree")]
     let mut embree: Vec<Option<Option<accel_embree::EmbreeScene>>> =
@@ -583,8 +583,8 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
                         pool.install(|| {
                             // One task per chunk: rayon's adaptive splitting stops dividing
                             // a range nobody steals, so one thread can be left with the
-                            // expensive part of an image (BrainStem's primary rays: 1.47×
-                            // on 2 threads as ranges, 2.07× as chunks).
+                            // expensive part of an image (primary rays on 2 threads
+                            // measured scaling far better as chunks than as ranges).
                             rays.par_chunks(1024)
                                 .with_max_len(1)
                                 .map(|c| c.iter().filter(|ray| closest(&s, engine, ray).is_finite()).count())

@@ -17,7 +17,7 @@
 //! four (of packets: 9 to 16 triangles) is cut at the best of every position in centroid
 //! order on each axis rather than at bin planes ([`Builder::exact_split`]): its sides are
 //! most often the rays' leaves, and only a free cut can make them whole packets. On a
-//! scene of many small objects that leaves about 15% fewer padding lanes.
+//! scene of many small objects that leaves markedly fewer padding lanes.
 
 #[cfg(feature = "parallel")]
 use super::NodeKind;
@@ -75,7 +75,7 @@ pub struct BuildParams {
     /// With no reinsertion passes: a probing round over the worst-placed hundredth of the
     /// nodes, then one full round when that lowered the SAH cost by 1% or more. Meshes that
     /// top-down SAH splits well keep their tree exactly as built and pay for the probe
-    /// alone, about a tenth of the build; scenes where it goes wrong (walls, floors and
+    /// alone, a small part of the build; scenes where it goes wrong (walls, floors and
     /// furniture in one room) get most of a reinsertion round's gain. The figures are in
     /// the repository's `docs/PERFORMANCE.md`. Per-frame rebuilds that want the cheapest
     /// SAH tree turn it off.
@@ -307,7 +307,7 @@ impl LeafBlocks {
     pub(super) fn cost(self, count: u32) -> f32 {
         match self.mask {
             // A mask, not the division the sweeps would wait on at every candidate plane
-            // (paired runs: the division's build took 1.03x the time); the same value, as
+            // (the division measured slower in paired builds); the same value, as
             // scaling by a power of two is exact in `f32`. In `u32`, whose conversion to
             // `f32` is one instruction where `u64`'s takes several; counts are far below
             // `u32::MAX` (at most `MAX_PRIMITIVES` and their spatial references), and the
@@ -513,7 +513,7 @@ impl BinMap {
 /// SAH sweep: triangle builds pass their block, the packet width of a BLAS, because a
 /// BLAS gathers every subtree that small into one leaf after the build anyway
 /// ([`Bvh::gather_leaves`]), so splitting them is work the gather undoes (on the shared
-/// scenes a tenth of the build's instructions). `1` splits as the SAH says.
+/// scenes a noticeable share of the build's instructions). `1` splits as the SAH says.
 pub(super) fn build(
     bounds: &[Aabb3],
     params: &BuildParams,

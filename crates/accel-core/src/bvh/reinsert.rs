@@ -60,8 +60,8 @@ fn area(b: &Box3A) -> f64 {
     e.x * e.y + e.y * e.z + e.z * e.x
 }
 /// Each round tries the largest `1 / CANDIDATE_SHARE` of the nodes by area: on the
-/// kitchen scene (57k triangles in one tree) a tenth keeps most of the gain of trying
-/// them all (SAH cost 54.4 → 43.1, against 42.5 with every node) at a fifth of the time.
+/// kitchen scene (many objects in one tree) a tenth keeps most of the SAH gain of trying
+/// them all, in a fraction of the time.
 const CANDIDATE_SHARE: usize = 10;
 
 /// A probing round (the default SAH build's) tries the worst-placed hundredth of the

@@ -1,9 +1,8 @@
 //! A fixed-capacity stack that is not initialised up front.
 //!
 //! Traversal stacks are sized for the worst case (hundreds of entries) but a ray uses a
-//! few: zero-filling the whole array for every ray cost about 10% of closest-hit
-//! throughput on the bunny (`accel bench`, primary rays 5.99 → 6.65 Mrays/s). Entries are
-//! written only when pushed.
+//! few: zero-filling the whole array for every ray cost a measurable share of closest-hit
+//! throughput (`accel bench`, primary rays). Entries are written only when pushed.
 
 #![allow(unsafe_code)]
 

@@ -46,8 +46,8 @@ pub(crate) const NO_SOURCE: u32 = Bvh::PADDING;
 pub(crate) const PACKET_LANES: usize = 4;
 
 /// BLAS ray walks test a binary subtree of at most this many triangles as one leaf, its
-/// triangles four at a time in SIMD lanes (measured against four: bunny random closest
-/// hit 3.3 → 3.6–3.8 Mrays/s). Node-recording walks enter all of such a subtree at once
+/// triangles four at a time in SIMD lanes (measured faster than four on random rays).
+/// Node-recording walks enter all of such a subtree at once
 /// (see [`TraversalStats::entered`]).
 pub(crate) const RAY_LEAF_GATHER: usize = 8;
 
@@ -456,8 +456,8 @@ impl WideBvh {
             }
             let (t_near, hits) = test.entries(node, t_max);
             // Leaves first, nearest first, so that a hit shrinks `t_max` before any inner
-            // child is entered or pushed (and an any-hit walk meets near occluders first:
-            // on the kitchen's primary rays that is 1.27× faster than lane order).
+            // child is entered or pushed (and an any-hit walk meets near occluders first,
+            // which measured faster than lane order on primary rays).
             let leaves = hits & node.leaf_lanes;
             if leaves != 0 {
                 let mut order = [0usize; WIDTH];

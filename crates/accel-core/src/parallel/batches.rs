@@ -4,19 +4,18 @@
 //! made one by one.
 //!
 //! A rayon map per batch wakes the pool's sleeping threads every time, which can cost as
-//! much as the searching of a batch in a reinsertion round (tens of microseconds each on
-//! small virtual machines). Here the helpers are woken once per series and stay awake
-//! between batches, spinning while the calling thread applies, and leave after [`IDLE`] without a new batch. Whoever searches
-//! an item, its answer is the same (searches only read the state), so the results never
-//! depend on the thread count.
+//! much as the searching of a batch in a reinsertion round on small virtual machines.
+//! Here the helpers are woken once per series and stay awake between batches, spinning
+//! while the calling thread applies, and leave after [`IDLE`] without a new batch. Whoever
+//! searches an item, its answer is the same (searches only read the state), so the results
+//! never depend on the thread count.
 
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{OnceLock, PoisonError, RwLock, RwLockReadGuard, RwLockWriteGuard};
 use std::time::{Duration, Instant};
 
 /// How long a helper waits for the next batch before it leaves the rest to the calling
-/// thread: well above the time an apply takes between two batches (7 µs in BrainStem's
-/// rounds), well below a build's.
+/// thread: well above the time an apply takes between two batches, well below a build's.
 const IDLE: Duration = Duration::from_millis(1);
 
 /// The claim word once the last batch is done.

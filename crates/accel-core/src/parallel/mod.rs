@@ -11,9 +11,9 @@ pub(crate) use batches::search_then_apply;
 /// Elements per chunk of [`sum_by_chunks`]: large enough that a chunk outweighs a task.
 const SUM_CHUNK: usize = 4096;
 
-/// Fewest elements a map hands to one task. Waking a sleeping thread can cost tens of
-/// microseconds (on small virtual machines, more than a map over a few thousand elements
-/// takes on one thread): smaller maps stay on the calling thread.
+/// Fewest elements a map hands to one task. Waking a sleeping thread can cost more (on
+/// small virtual machines) than a map over a few thousand elements takes on one thread:
+/// smaller maps stay on the calling thread.
 #[cfg(feature = "parallel")]
 pub(crate) const MIN_TASK: usize = 4096;
 
@@ -51,8 +51,8 @@ pub(crate) fn map_tasks<T: Sync, U: Send>(items: &[T], f: impl Fn(&T) -> U + Syn
     items.iter().map(f).collect()
 }
 
-/// Elements a task of [`fill_chunks`] takes: a ray costs about a microsecond, so a task of
-/// this many outweighs waking a thread.
+/// Elements a task of [`fill_chunks`] takes: a ray walk costs far more than a map's
+/// element, so a task of this many rays outweighs waking a thread.
 const FILL_TASK: usize = 256;
 
 /// `f(items_chunk, out_chunk)` over the first `min(items.len(), out.len())` elements in

@@ -23,9 +23,9 @@ pub(crate) const PACKET_RAYS: usize = crate::bvh::MAX_PACKET;
 pub(crate) const MIN_PACKET_RAYS: usize = 4;
 
 /// How far apart (the sine of the angle) the directions of a coherent packet may be from
-/// its first ray's: 1/48, about 1.2°. 4 × 4 tiles of a 320 × 180 picture with a 50° field
-/// of view (1.17° corner to corner) walked as packets measured 1.17–1.22× the single walk;
-/// of a 188 × 106 one (2.0°), 0.75–0.9×.
+/// its first ray's: 1/48, about 1.2°. Walked as packets, camera tiles whose rays spread
+/// about that far measured faster than ray by ray, and tiles spread much wider slower
+/// (docs/PERFORMANCE.md, "Coherent rays: packets").
 const MAX_SPREAD_SINE: f32 = 1.0 / 48.0;
 
 /// How far apart the origins of a coherent packet may be, as a fraction of the diagonal of
