@@ -3,8 +3,8 @@
 #[cfg(target_arch = "x86_64")]
 use crate::bvh::{Avx, AvxRayTest};
 use crate::bvh::{
-    BuildError, BuildParams, Bvh, Frustum, LaneTest, NO_SOURCE, NoStats, PACKET_LANES, PacketRays,
-    RAY_LEAF_GATHER, TraversalStats, WideBvh, WideRayTest, leaf_packets,
+    BuildError, BuildParams, BuildStrategy, Bvh, Frustum, LaneTest, NO_SOURCE, NoStats, PACKET_LANES,
+    PacketRays, RAY_LEAF_GATHER, TraversalStats, WideBvh, WideRayTest, leaf_packets,
 };
 use crate::file::Slab;
 use crate::packet::{Leaf, LeafTest, PacketRay, RaysOfPacket, TrianglePacket, WatertightPacketRay};
@@ -137,9 +137,15 @@ impl TriangleBlas {
     /// leaves; every query still answers for it once.
     pub fn from_triangles(triangles: &[Triangle], params: &BuildParams) -> Result<Self, BuildError> {
         let bounds = usable_bounds(triangles);
-        // Nodes of one packet or fewer stay leaves: the gather below would undo any split
-        // (it gathers larger subtrees than that, as the assertion below the impl checks).
-        let mut bvh = Bvh::build_triangles_over(triangles, &bounds, params, Self::PACKET_TRIANGLES)?;
+        // Nodes the gather below makes one leaf stay leaves: it would undo any split of
+        // them. The binned build splits them afterwards where reinsertion rounds run,
+        // which move small leaves best; the spatial build keeps only nodes of one packet
+        // whole, as its rounds get no such split.
+        let whole = match params.strategy {
+            BuildStrategy::Spatial { .. } => Self::PACKET_TRIANGLES,
+            _ => RAY_LEAF_GATHER as u32,
+        };
+        let mut bvh = Bvh::build_triangles_over(triangles, &bounds, params, Self::PACKET_TRIANGLES, whole)?;
         // The binary tree ends where the rays' leaves end: no walk reads further. Its slots
         // become the packets' lanes: each leaf starts a packet, padding between.
         bvh.gather_leaves(RAY_LEAF_GATHER);
@@ -868,7 +874,8 @@ pub(crate) fn packet_ids(bvh: &Bvh) -> &[[u32; PACKET_LANES]] {
     bytemuck::cast_slice(bvh.indices())
 }
 
-// `from_triangles` keeps nodes of one packet whole because its gather would.
+// `from_triangles` keeps nodes of up to `RAY_LEAF_GATHER` primitives whole, and always
+// those of one packet, because its gather makes them one leaf.
 const _: () = assert!(RAY_LEAF_GATHER >= PACKET_LANES);
 
 /// Each triangle's bounds, or the empty box for one that is not

@@ -21,6 +21,7 @@
 
 #[cfg(feature = "parallel")]
 use super::NodeKind;
+use super::reinsert::{LeafSplit, SplitLeaf};
 use super::{Bvh, BvhNode, MAX_DEPTH};
 use crate::Aabb3;
 use glam::Vec3A;
@@ -331,6 +332,9 @@ struct Builder<'s, 'i> {
     /// This builder's nodes; child indices are local to it until merged into the parent's.
     nodes: Vec<BvhNode>,
     max_depth: u32,
+    /// Nodes of at most this many primitives stay leaves (see [`build`]): the build's,
+    /// or one block where leaves kept whole are split afterwards.
+    whole: u32,
     /// SAH scratch reused by every node: the bins of the three axes, and the right-to-left
     /// accumulation of one axis.
     bins: Box<AxisBins>,
@@ -338,6 +342,30 @@ struct Builder<'s, 'i> {
     /// Per slot of the node being split (from its start), its bin on each axis, written
     /// while binning so that the partition reads one byte instead of the centroid again.
     slot_bins: Vec<[u8; 4]>,
+}
+
+/// A [`Builder`]'s SAH scratch, handed from one builder to the next where many small
+/// builds run in turn (its bins are most of what making a builder costs).
+struct Scratch {
+    bins: Box<AxisBins>,
+    right: Vec<Bin>,
+    slot_bins: Vec<[u8; 4]>,
+}
+
+impl Scratch {
+    fn new() -> Self {
+        Self {
+            bins: Box::new([[Bin::EMPTY; MAX_BINS]; 3]),
+            right: vec![Bin::EMPTY; BuildParams::MAX_BINS as usize],
+            slot_bins: Vec::new(),
+        }
+    }
+}
+
+impl Default for Scratch {
+    fn default() -> Self {
+        Self::new()
+    }
 }
 
 /// A box in SIMD lanes, for the builder's inner loops. Only valid (finite) boxes and the
@@ -510,10 +538,13 @@ impl BinMap {
 /// its leaves costed in blocks of `block`.
 ///
 /// Nodes of at most `whole` primitives (and at most the leaf size) stay leaves without an
-/// SAH sweep: triangle builds pass their block, the packet width of a BLAS, because a
-/// BLAS gathers every subtree that small into one leaf after the build anyway
-/// ([`Bvh::gather_leaves`]), so splitting them is work the gather undoes (on the shared
-/// scenes a noticeable share of the build's instructions). `1` splits as the SAH says.
+/// SAH sweep: a BLAS's binned build passes the size of subtree that it gathers into one
+/// leaf after the build anyway ([`Bvh::gather_leaves`]), so splitting them is work the
+/// gather undoes (much of a mesh's build, as most nodes are near the leaves); `1`
+/// splits as the SAH says. When reinsertion rounds run, the leaves of more than one
+/// `block` are split first, as a build with `whole == block` splits them: the rounds
+/// move small leaves best, and the tree they start from is then that build's, node for
+/// node.
 pub(super) fn build(
     bounds: &[Aabb3],
     params: &BuildParams,
@@ -536,11 +567,44 @@ pub(super) fn build(
     let len = indices.len();
     let (nodes, max_depth) =
         build_subtree(&shared, &mut indices, Span { offset: 0, start: 0, end: len, depth: 0, known: None });
-    Ok(finish(nodes, indices, bounds.len(), excluded, max_depth, params))
+    // The leaves kept whole above one block are split as the build splits, once the
+    // reinsertion rounds will run.
+    let mut splitter = WholeLeafSplitter::new(&shared);
+    let leaves = (whole > block).then_some(LeafSplit { above: block, split: &mut splitter });
+    Ok(finish(nodes, indices, bounds.len(), excluded, max_depth, params, leaves))
 }
 
-/// The tree a top-down build made, after the reinsertion rounds `params` ask for, with
-/// its build-time SAH cost: the last step of every builder.
+/// Splits leaves that a build kept whole (of more than one block and at most `whole`
+/// primitives) as the build splits nodes of one block or more, so that the tree becomes
+/// the one built with only nodes of one block kept whole. One builder's scratch serves
+/// every leaf.
+struct WholeLeafSplitter<'s> {
+    shared: &'s Shared,
+    scratch: Option<Scratch>,
+}
+
+impl<'s> WholeLeafSplitter<'s> {
+    fn new(shared: &'s Shared) -> Self {
+        Self { shared, scratch: None }
+    }
+}
+
+impl SplitLeaf for WholeLeafSplitter<'_> {
+    fn split(&mut self, slots: &mut [u32], start: usize, depth: u32, out: &mut Vec<BvhNode>) {
+        let end = start + slots.len();
+        let mut builder =
+            Builder::with_scratch(self.shared, slots, start, self.scratch.take().unwrap_or_default());
+        builder.whole = self.shared.blocks.block();
+        builder.nodes = std::mem::take(out);
+        builder.build_node(start, end, depth, None);
+        *out = std::mem::take(&mut builder.nodes);
+        self.scratch = Some(builder.into_scratch());
+    }
+}
+
+/// The tree a top-down build made, after the reinsertion rounds `params` ask for (which
+/// split its large leaves first, when `leaves` says how), with its build-time SAH cost:
+/// the last step of every builder.
 pub(super) fn finish(
     mut nodes: Vec<BvhNode>,
     mut indices: Vec<u32>,
@@ -548,12 +612,14 @@ pub(super) fn finish(
     excluded: u32,
     mut max_depth: u32,
     params: &BuildParams,
+    leaves: Option<LeafSplit<'_>>,
 ) -> Bvh {
     if let Some(depth) = super::reinsert::optimize(
         &mut nodes,
         &mut indices,
         params.reinsertion_passes,
         params.reinsertion_probe,
+        leaves,
     ) {
         max_depth = depth;
     }
@@ -711,16 +777,30 @@ pub(super) fn ceil_log2(n: usize) -> u32 {
 
 impl<'s, 'i> Builder<'s, 'i> {
     fn new(shared: &'s Shared, indices: &'i mut [u32], offset: usize, capacity: usize) -> Self {
+        let mut builder = Self::with_scratch(shared, indices, offset, Scratch::new());
+        builder.nodes.reserve(capacity);
+        builder
+    }
+
+    /// A builder with no nodes yet, on `scratch`.
+    fn with_scratch(shared: &'s Shared, indices: &'i mut [u32], offset: usize, scratch: Scratch) -> Self {
+        let Scratch { bins, right, slot_bins } = scratch;
         Self {
             shared,
             indices,
             offset,
-            nodes: Vec::with_capacity(capacity),
+            nodes: Vec::new(),
             max_depth: 0,
-            bins: Box::new([[Bin::EMPTY; MAX_BINS]; 3]),
-            right: vec![Bin::EMPTY; BuildParams::MAX_BINS as usize],
-            slot_bins: Vec::new(),
+            whole: shared.whole,
+            bins,
+            right,
+            slot_bins,
         }
+    }
+
+    /// The scratch, for the next builder.
+    fn into_scratch(self) -> Scratch {
+        Scratch { bins: self.bins, right: self.right, slot_bins: self.slot_bins }
     }
 
     /// The index-array slots `start..end` (global slot numbers).
@@ -756,7 +836,7 @@ impl<'s, 'i> Builder<'s, 'i> {
         let (bounds, centroid_bounds) = (bounds4.to_aabb(), centroid_bounds4.to_aabb());
         let count = end - start;
         let max_leaf = self.shared.params.max_leaf_size as usize;
-        if count <= 1 || (count <= self.shared.whole as usize && count <= max_leaf) {
+        if count <= 1 || (count <= self.whole as usize && count <= max_leaf) {
             return (bounds, None);
         }
         // The depth guard: once SAH splits have used up the slack, median splits (which
@@ -1098,6 +1178,47 @@ mod tests {
             assert!(nodes == sequential.nodes, "{params:?}: the nodes differ");
             assert_eq!(depth, sequential.max_depth, "{params:?}");
             assert_eq!(in_parts, in_order, "{params:?}: the slot order differs");
+        }
+    }
+
+    proptest::proptest! {
+        /// A tree built with the nodes of up to eight primitives kept whole, its leaves of
+        /// more than one block then split (what a BLAS's build does before reinsertion
+        /// rounds), is the tree built with only nodes of one block kept whole, node for
+        /// node and slot for slot: random boxes, and boxes from a coarse grid (shared
+        /// centroids, coinciding boxes), in blocks of four and of one.
+        #[test]
+        fn splitting_the_whole_leaves_gives_the_finer_build(
+            count in 1usize..600,
+            seed in 0u64..1000,
+            grid in proptest::bool::ANY,
+            block in proptest::sample::select(vec![1u32, 4]),
+            leaf in proptest::sample::select(vec![4u32, 8]),
+        ) {
+            let mut boxes = crate::generate::random_boxes(count, 20.0, 3.0, seed);
+            if grid {
+                for b in &mut boxes {
+                    *b = Aabb3::new(b.min.round(), b.min.round() + crate::Vec3::ONE);
+                }
+            }
+            let params = BuildParams::sah().with_max_leaf_size(leaf);
+            let whole = |keep: u32| {
+                let shared = Shared::new(&boxes, &params, block, keep);
+                let mut indices: Vec<u32> = (0..boxes.len() as u32).collect();
+                let span = Span { offset: 0, start: 0, end: boxes.len(), depth: 0, known: None };
+                let (nodes, _) = build_subtree(&shared, &mut indices, span);
+                (shared, nodes, indices)
+            };
+            let (_, fine, fine_indices) = whole(block);
+            let (shared, mut coarse, mut coarse_indices) = whole(8);
+            let mut splitter = WholeLeafSplitter::new(&shared);
+            super::super::reinsert::split_whole_leaves(
+                &mut coarse,
+                &mut coarse_indices,
+                LeafSplit { above: block, split: &mut splitter },
+            );
+            proptest::prop_assert!(coarse == fine, "the nodes differ");
+            proptest::prop_assert_eq!(coarse_indices, fine_indices);
         }
     }
 

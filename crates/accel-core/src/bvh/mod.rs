@@ -109,11 +109,11 @@ impl Bvh {
         build::build(bounds, params, block, 1)
     }
 
-    /// Builds over triangles for leaves tested `block` at a time, as a
-    /// [`TriangleBlas`](crate::TriangleBlas) builds its tree before it gathers its small
-    /// subtrees into leaves. A node of at most `block` triangles (and at most the leaf
-    /// size) is a leaf, unsplit: one leaf test takes them all, and a BLAS's gather would
-    /// join any split of it again. Every [strategy](BuildStrategy) works, the
+    /// Builds over triangles for leaves tested `block` at a time: the tree whose small
+    /// subtrees a [`TriangleBlas`](crate::TriangleBlas) gathers into its leaves (a BLAS
+    /// keeps larger nodes whole while it builds, and splits them as this build does where
+    /// its reinsertion rounds run). A node of at most `block` triangles (and at most the
+    /// leaf size) is a leaf, unsplit: one leaf test takes them all. Every [strategy](BuildStrategy) works, the
     /// [spatial-split](BuildStrategy::Spatial) one included, which cuts the triangles. Slot
     /// ids are the triangles' indices; unusable triangles (not
     /// [usable](crate::Triangle::is_usable): NaN, infinite or past
@@ -135,7 +135,7 @@ impl Bvh {
         params: &BuildParams,
         block: u32,
     ) -> Result<Self, BuildError> {
-        Self::build_triangles_over(triangles, &crate::blas::usable_bounds(triangles), params, block)
+        Self::build_triangles_over(triangles, &crate::blas::usable_bounds(triangles), params, block, block)
     }
 
     /// [`Self::build_triangles`] over the triangles' usable bounds, made by the caller
@@ -145,12 +145,12 @@ impl Bvh {
         bounds: &[Aabb3],
         params: &BuildParams,
         block: u32,
+        whole: u32,
     ) -> Result<Self, BuildError> {
         let clip = |id: u32, within: &Aabb3, axis: usize, at: f32| {
             triangles[id as usize].split_bounds(within, axis, at)
         };
-        // Nodes of one block or fewer stay leaves (see `build::build`).
-        spatial::build(bounds, &clip, params, block, block)
+        spatial::build(bounds, &clip, params, block, whole)
     }
 
     /// Whether the tree was built with [spatial splits](BuildStrategy::Spatial): then a

@@ -59,6 +59,15 @@ fn area(b: &Box3A) -> f64 {
     let e = (b.max - b.min).as_dvec3();
     e.x * e.y + e.y * e.z + e.z * e.x
 }
+/// The tree of `nodes` with its large leaves split by `leaves` and laid out again, no
+/// round run: what the rounds start from.
+#[cfg(test)]
+pub(super) fn split_whole_leaves(nodes: &mut Vec<BvhNode>, indices: &mut Vec<u32>, leaves: LeafSplit<'_>) {
+    let mut tree = Tree::from_nodes(nodes);
+    tree.split_leaves(indices, leaves);
+    tree.write(nodes, indices);
+}
+
 /// Each round tries the largest `1 / CANDIDATE_SHARE` of the nodes by area: on the
 /// kitchen scene (many objects in one tree) a tenth keeps most of the SAH gain of trying
 /// them all, in a fraction of the time.
@@ -70,6 +79,12 @@ const PROBE_SHARE: usize = 100;
 
 /// ... and calls for a full round when it saved at least this share of the SAH cost.
 const PROBE_GAIN: f64 = 0.01;
+
+/// A probe over a tree whose large leaves are still whole ([`LeafSplit`]) finds less to
+/// move than one over the same tree with them split (on the shared scenes a half to nine
+/// tenths of the gain): at this share it calls for the probe over the split tree, which
+/// decides.
+const COARSE_PROBE_GAIN: f64 = PROBE_GAIN / 2.0;
 
 /// The tree with parent links, edited in place; laid out again at the end.
 struct Tree {
@@ -415,6 +430,79 @@ impl Tree {
         }
     }
 
+    /// Splits every leaf of more than `leaves.above` primitives into the subtree
+    /// `leaves.split` makes of it: its root takes the leaf's place (and index), its other
+    /// nodes are appended. Boxes and slots stay; heights above grow where they must. Runs
+    /// on a tree just made by [`Self::from_nodes`], its nodes in the build's order.
+    fn split_leaves(&mut self, indices: &mut [u32], leaves: LeafSplit<'_>) {
+        let LeafSplit { above, split } = leaves;
+        // Depths in one pass: the nodes are still in the build's order, parents first.
+        let mut depth = vec![0u32; self.boxes.len()];
+        for node in 0..self.boxes.len() {
+            let up = self.parent[node];
+            debug_assert!(up == NONE || (up as usize) < node, "node {node} comes before its parent");
+            if up != NONE {
+                depth[node] = depth[up as usize] + 1;
+            }
+        }
+        let mut sub: Vec<BvhNode> = Vec::new();
+        for node in 0..self.boxes.len() as u32 {
+            let (start, count) = self.leaf[node as usize];
+            if !self.is_leaf(node) || count <= above {
+                continue;
+            }
+            let slots = &mut indices[start as usize..(start + count) as usize];
+            sub.clear();
+            split.split(slots, start as usize, depth[node as usize], &mut sub);
+            if sub.len() > 1 {
+                self.graft(node, &sub);
+            }
+        }
+    }
+
+    /// Puts the subtree `sub` (root first, child indices local to it) in leaf `at`'s place:
+    /// its root becomes node `at`, the others new nodes.
+    fn graft(&mut self, at: u32, sub: &[BvhNode]) {
+        let first = self.boxes.len() as u32;
+        let index = |local: u32| if local == 0 { at } else { first + local - 1 };
+        for (local, node) in sub.iter().enumerate().skip(1) {
+            debug_assert_eq!(index(local as u32), self.boxes.len() as u32);
+            let b = Box3A::of(&node.bounds());
+            self.boxes.push(b);
+            self.areas.push(area(&b));
+            self.parent.push(NONE);
+            self.kids.push([NONE, NONE]);
+            self.leaf.push((0, 0));
+            self.height.push(0);
+        }
+        for (local, node) in sub.iter().enumerate() {
+            let i = index(local as u32) as usize;
+            match node.kind() {
+                NodeKind::Inner { left, right } => {
+                    let (l, r) = (index(left), index(right));
+                    self.kids[i] = [l, r];
+                    self.parent[l as usize] = i as u32;
+                    self.parent[r as usize] = i as u32;
+                    self.leaf[i] = (0, 0);
+                }
+                NodeKind::Leaf(range) => {
+                    self.kids[i] = [NONE, NONE];
+                    self.leaf[i] = (range.start as u32, range.len() as u32);
+                }
+            }
+        }
+        // Children follow their parents in `sub`: heights bottom up, then above `at`.
+        for local in (0..sub.len() as u32).rev() {
+            let i = index(local) as usize;
+            if let [l, r] = self.kids[i]
+                && l != NONE
+            {
+                self.height[i] = 1 + self.height[l as usize].max(self.height[r as usize]);
+            }
+        }
+        self.refit_up(self.parent[at as usize]);
+    }
+
     /// Writes the tree back in depth-first order (children after parents), the leaves'
     /// slots in the same order. Returns the depth of the deepest leaf.
     fn write(&self, nodes: &mut Vec<BvhNode>, indices: &mut Vec<u32>) -> u32 {
@@ -452,17 +540,41 @@ impl Tree {
     }
 }
 
+/// How a build splits a leaf it kept whole, before its reinsertion rounds run (see
+/// [`LeafSplit`]).
+pub(super) trait SplitLeaf {
+    /// Orders the slots `start..start + slots.len()` (`slots` is their part of the index
+    /// array) and writes the subtree made of them at `depth` into `out`: root first, child
+    /// indices local to `out`, leaf starts global slots. One node in `out` leaves the leaf
+    /// as it is.
+    fn split(&mut self, slots: &mut [u32], start: usize, depth: u32, out: &mut Vec<BvhNode>);
+}
+
+/// The large leaves a build kept whole, and how to split them: the builder leaves nodes
+/// of a few primitives unsplit where a BLAS gathers them into one leaf anyway
+/// ([`super::build::build`]), but the rounds move leaves, and small leaves are what they
+/// move best (a wall's triangle taken out of a group of small ones). So once rounds will
+/// run, every leaf of more than `above` primitives is split as the builder would have
+/// split it.
+pub(super) struct LeafSplit<'a> {
+    pub(super) above: u32,
+    pub(super) split: &'a mut dyn SplitLeaf,
+}
+
 /// Runs reinsertion over the tree in `nodes` / `indices` and lays it out again: with
 /// `passes > 0`, up to that many rounds (fewer when a round moves nothing); with no passes
 /// and `probe`, one probing round over the worst-placed `1 / PROBE_SHARE` of the nodes,
 /// followed by one full round when the probe lowered the SAH cost by at least
-/// `PROBE_GAIN` (below that, the tree is left exactly as it was). Each round tries nodes below the root's children, worst first. Returns
-/// the new depth of the deepest leaf, or `None` when the tree was left as it was.
+/// `PROBE_GAIN` (below that, the tree is left exactly as it was). Before the first round
+/// that is not a probe, `leaves` (when given) splits the large leaves. Each round tries
+/// nodes below the root's children, worst first. Returns the new depth of the deepest
+/// leaf, or `None` when the tree was left as it was.
 pub(super) fn optimize(
     nodes: &mut Vec<BvhNode>,
     indices: &mut Vec<u32>,
     passes: u32,
     probe: bool,
+    leaves: Option<LeafSplit<'_>>,
 ) -> Option<u32> {
     if (passes == 0 && !probe) || nodes.len() < 5 {
         return None;
@@ -473,10 +585,27 @@ pub(super) fn optimize(
         let before = tree.sah_sum();
         let (moved, gain) = rounds.run(&mut tree, PROBE_SHARE);
         // Too little to gain: the tree stays exactly as built, and is not laid out again.
-        if moved == 0 || gain < PROBE_GAIN * before {
+        let threshold = if leaves.is_some() { COARSE_PROBE_GAIN } else { PROBE_GAIN };
+        if moved == 0 || gain < threshold * before {
             return None;
         }
+        if let Some(leaves) = leaves {
+            // The probe on the leaves as built only said that a probe on the tree with its
+            // large leaves split may call for a round: that probe decides, on that tree,
+            // as on a tree built with them split (the first probe's moves are dropped).
+            tree = Tree::from_nodes(nodes);
+            tree.split_leaves(indices, leaves);
+            let before = tree.sah_sum();
+            let (moved, gain) = rounds.run(&mut tree, PROBE_SHARE);
+            // The split leaves' slots may have a new order; the leaves as built hold the
+            // same slots each, so they stay as they are.
+            if moved == 0 || gain < PROBE_GAIN * before {
+                return None;
+            }
+        }
         rounds.run(&mut tree, CANDIDATE_SHARE);
+    } else if let Some(leaves) = leaves {
+        tree.split_leaves(indices, leaves);
     }
     for _ in 0..passes {
         if rounds.run(&mut tree, CANDIDATE_SHARE).0 == 0 {
@@ -677,7 +806,7 @@ mod tests {
         let before = Tree::from_nodes(&nodes).sah_sum();
         let probed = probe_only(&nodes);
         assert!(probed < before * (1.0 - PROBE_GAIN), "the probe gains {before} -> {probed}");
-        optimize(&mut nodes, &mut ids, 0, true).unwrap();
+        optimize(&mut nodes, &mut ids, 0, true, None).unwrap();
         let after = Tree::from_nodes(&nodes).sah_sum();
         assert!(after < probed * 0.99, "a full round follows: {probed} -> {after}");
         let mut sorted = ids.clone();
@@ -694,7 +823,7 @@ mod tests {
         let before = Tree::from_nodes(&nodes).sah_sum();
         let probed = probe_only(&nodes);
         assert!(probed > before * (1.0 - PROBE_GAIN), "SAH splits well: {before} -> {probed}");
-        assert_eq!(optimize(&mut nodes, &mut ids, 0, true), None);
+        assert_eq!(optimize(&mut nodes, &mut ids, 0, true, None), None);
         assert_eq!((&nodes[..], &ids[..]), (bvh.nodes(), bvh.indices()), "the tree stays as built");
     }
 }

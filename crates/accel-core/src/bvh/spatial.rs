@@ -166,7 +166,7 @@ where
     builder.build_node(refs, 0, extra);
     let SpatialBuilder { nodes, mut indices, max_depth, .. } = builder;
     indices.shrink_to_fit();
-    Ok(super::build::finish(nodes, indices, bounds.len(), excluded, max_depth, params))
+    Ok(super::build::finish(nodes, indices, bounds.len(), excluded, max_depth, params, None))
 }
 
 impl<C> SpatialBuilder<'_, C>
