@@ -245,11 +245,10 @@ pub enum BuildError {
 /// tree of `n` primitives has fewer than `2n` nodes.
 pub const MAX_PRIMITIVES: usize = (i32::MAX as usize) / 2;
 
-/// What every part of a build reads: the primitives' boxes and centroids in SIMD form
-/// (unions are two instructions), and the parameters.
+/// What every part of a build reads: the primitives' boxes in SIMD form (unions are two
+/// instructions; their centroids come from them), and the parameters.
 struct Shared {
     bounds: Vec<Box4>,
-    centroids: Vec<Vec3A>,
     params: BuildParams,
     /// The leaf tests' block: the SAH counts primitives in multiples of it.
     blocks: LeafBlocks,
@@ -259,10 +258,8 @@ struct Shared {
 
 impl Shared {
     fn new(bounds: &[Aabb3], params: &BuildParams, block: u32, whole: u32) -> Self {
-        let (bounds, centroids) = crate::parallel::map_unzip(bounds, |b| {
-            (Box4 { min: b.min.into(), max: b.max.into() }, Vec3A::from(b.centroid()))
-        });
-        Self { bounds, centroids, params: *params, blocks: LeafBlocks::new(block), whole }
+        let bounds = crate::parallel::map(bounds, |b| Box4 { min: b.min.into(), max: b.max.into() });
+        Self { bounds, params: *params, blocks: LeafBlocks::new(block), whole }
     }
 
     /// Whether a node of `count` primitives is split by [`Builder::exact_split`]: one of
@@ -387,6 +384,15 @@ impl Box4 {
     #[inline(always)]
     fn grow(self, p: Vec3A) -> Self {
         Self { min: self.min.min(p), max: self.max.max(p) }
+    }
+
+    /// Twice the centroid, `min + max`: what the build bins and sorts by in place of the
+    /// centroid, so that a primitive's box is all it reads. The bins and the order are the
+    /// centroid's wherever halving is exact (all but subnormal coordinates): doubling
+    /// scales every difference and bin boundary alike.
+    #[inline(always)]
+    fn doubled_centroid(&self) -> Vec3A {
+        self.min + self.max
     }
 
     /// `xy + yz + zx` of the extent; 0 for the empty box.
@@ -905,7 +911,8 @@ impl<'s, 'i> Builder<'s, 'i> {
         let blocks = shared.blocks;
         for axis in 0..3 {
             for (k, &i) in keyed.iter_mut().zip(slots) {
-                *k = (u64::from(ordered_bits(shared.centroids[i as usize][axis])) << 32) | u64::from(i);
+                let c = shared.bounds[i as usize].doubled_centroid();
+                *k = (u64::from(ordered_bits(c[axis])) << 32) | u64::from(i);
             }
             // One integer per primitive, its centroid above its id: an order with no
             // ties, so the split is the same whatever order the slots came in.
@@ -942,7 +949,8 @@ impl<'s, 'i> Builder<'s, 'i> {
     fn side_bounds(&self, ids: &[u32]) -> SideBounds {
         let shared = self.shared;
         ids.iter().fold((Box4::EMPTY, Box4::EMPTY), |(b, c), &i| {
-            (b.union(shared.bounds[i as usize]), c.grow(shared.centroids[i as usize]))
+            let own = shared.bounds[i as usize];
+            (b.union(own), c.grow(own.doubled_centroid()))
         })
     }
 
@@ -955,7 +963,7 @@ impl<'s, 'i> Builder<'s, 'i> {
         let mut centroids = Box4::EMPTY;
         for &i in self.slots(start, end) {
             bounds = bounds.union(self.shared.bounds[i as usize]);
-            centroids = centroids.grow(self.shared.centroids[i as usize]);
+            centroids = centroids.grow(self.shared.bounds[i as usize].doubled_centroid());
         }
         (bounds, centroids)
     }
@@ -966,10 +974,9 @@ impl<'s, 'i> Builder<'s, 'i> {
     /// order is exactly that of the full sort too.
     fn median_split(&mut self, start: usize, end: usize, centroid_bounds: &Aabb3) -> usize {
         let axis = centroid_bounds.largest_axis();
-        let centroids = &self.shared.centroids;
-        let order = |a: &u32, b: &u32| -> Ordering {
-            centroids[*a as usize][axis].total_cmp(&centroids[*b as usize][axis]).then(a.cmp(b))
-        };
+        let boxes = &self.shared.bounds;
+        let key = |i: u32| boxes[i as usize].doubled_centroid()[axis];
+        let order = |a: &u32, b: &u32| -> Ordering { key(*a).total_cmp(&key(*b)).then(a.cmp(b)) };
         let max_leaf = self.shared.params.max_leaf_size as usize;
         let slice = &mut self.indices[start - self.offset..end - self.offset];
         let half = slice.len() / 2;
@@ -1013,10 +1020,10 @@ impl<'s, 'i> Builder<'s, 'i> {
         let fill = |binned: &mut AxisBins, slots: &[u32], slot_bins: &mut [[u8; 4]]| {
             // The tables as local slices: their addresses and lengths stay in registers,
             // where reading them through `shared` reloaded them for every primitive.
-            let (centroids, boxes) = (shared.centroids.as_slice(), shared.bounds.as_slice());
+            let boxes = shared.bounds.as_slice();
             for (&i, kept) in slots.iter().zip(slot_bins) {
-                let c = centroids[i as usize];
                 let b = boxes[i as usize];
+                let c = b.doubled_centroid();
                 let k = lanes.bins(c);
                 for (axis, &bin) in k[..3].iter().enumerate() {
                     // A bin is at most `last < MAX_BINS`: the mask changes nothing, and
@@ -1099,14 +1106,14 @@ impl<'s, 'i> Builder<'s, 'i> {
     fn partition(&mut self, start: usize, end: usize, split: &SahSplit) -> (usize, [Box4; 2]) {
         let slice = &mut self.indices[start - self.offset..end - self.offset];
         let kept = &self.slot_bins[..slice.len()];
-        let centroids = &self.shared.centroids;
+        let boxes = &self.shared.bounds;
         let axis = split.axis;
         let mut left = 0;
         let mut sides = [Box4::EMPTY; 2];
         // Slot `i` is still the one binned at `i` when the scan reaches it: swaps only
         // touch positions already scanned.
         for (i, bins) in kept.iter().enumerate() {
-            let c = centroids[slice[i] as usize];
+            let c = boxes[slice[i] as usize].doubled_centroid();
             if bins[axis] as usize <= split.last_left_bin {
                 sides[0] = sides[0].grow(c);
                 slice.swap(left, i);
@@ -1229,7 +1236,7 @@ mod tests {
         let mut best: Option<(f32, usize, Vec<u32>)> = None;
         for axis in 0..3 {
             let mut order = ids.to_vec();
-            let key = |i: u32| shared.centroids[i as usize][axis];
+            let key = |i: u32| shared.bounds[i as usize].doubled_centroid()[axis];
             order.sort_by(|&a, &b| key(a).total_cmp(&key(b)).then(a.cmp(&b)));
             if key(order[0]).to_bits() == key(order[order.len() - 1]).to_bits() {
                 continue;
