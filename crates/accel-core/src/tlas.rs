@@ -17,7 +17,7 @@ use crate::{Aabb3, Affine3A, NoStats, Shape};
 /// It answers every [`Shape`] — a point (boxes that contain it), an [`Aabb3`] (boxes
 /// that overlap it), a [`Capsule`](crate::Capsule) (boxes within its radius of its
 /// segment), or one of yours — in three forms that allocate nothing: into a slice
-/// ([`Self::query`], with a [`QueryResult`](crate::QueryResult)), through a callback
+/// ([`Self::query`], with a [`QueryResult`]), through a callback
 /// ([`Self::for_each`]) and as an iterator ([`Self::iter`]), each with a `_with_stats`
 /// twin. Ids come in traversal order; sort them if you need them ordered. Entities with
 /// invalid boxes (NaN, infinite, empty) are never returned, and an invalid shape (a NaN

@@ -680,7 +680,7 @@ struct Span {
 
 /// Builds the subtree over `span`: its nodes, child indices local to them, and its
 /// deepest leaf's depth. With the `parallel` feature a large subtree is built as a
-/// [`Part`] tree on rayon's threads and laid out once at the end, each node copied once.
+/// `Part` tree on rayon's threads and laid out once at the end, each node copied once.
 fn build_subtree(shared: &Shared, indices: &mut [u32], span: Span) -> (Vec<BvhNode>, u32) {
     #[cfg(feature = "parallel")]
     if span.end - span.start >= PARALLEL_THRESHOLD {

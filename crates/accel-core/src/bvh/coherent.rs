@@ -41,7 +41,7 @@ impl Frustum {
         Self::of(&PacketRays::<{ MAX_PACKET / 4 }>::new(rays))
     }
 
-    /// The frustum of a packet's rays ([`Frustum::new`] for rays already in lanes): the
+    /// The frustum of a packet's rays, already in lanes (`None` as for `new`): the
     /// bounds are reductions over the lanes (those past the last ray repeat it).
     #[inline(always)]
     pub(crate) fn of<const G: usize>(rays: &PacketRays<G>) -> Option<Self> {
