@@ -21,7 +21,7 @@
 
 #[cfg(feature = "parallel")]
 use super::NodeKind;
-use super::reinsert::{LeafSplit, SplitLeaf};
+use super::reinsert::{LeafSplitter, WholeLeaves};
 use super::{Bvh, BvhNode, MAX_DEPTH};
 use crate::Aabb3;
 use glam::Vec3A;
@@ -77,9 +77,13 @@ pub struct BuildParams {
     /// nodes, then one full round when that lowered the SAH cost by 1% or more. Meshes that
     /// top-down SAH splits well keep their tree exactly as built and pay for the probe
     /// alone, a small part of the build; scenes where it goes wrong (walls, floors and
-    /// furniture in one room) get most of a reinsertion round's gain. The figures are in
-    /// the repository's `docs/PERFORMANCE.md`. Per-frame rebuilds that want the cheapest
-    /// SAH tree turn it off.
+    /// furniture in one room) get most of a reinsertion round's gain. A triangle BLAS,
+    /// whose binned build keeps nodes of up to eight triangles whole, probes that tree
+    /// first: only where it finds at least half of the 1% are the leaves split and the
+    /// probe run again, and that probe decides (a tree whose whole leaves hide a gain
+    /// from the first probe keeps its tree as built). The figures are in the repository's
+    /// `docs/PERFORMANCE.md`. Per-frame rebuilds that want the cheapest SAH tree turn it
+    /// off.
     pub reinsertion_probe: bool,
 }
 
@@ -350,6 +354,7 @@ struct Scratch {
 }
 
 impl Scratch {
+    /// Empty bins for the largest bin count, and no per-slot bins yet.
     fn new() -> Self {
         Self {
             bins: Box::new([[Bin::EMPTY; MAX_BINS]; 3]),
@@ -387,9 +392,10 @@ impl Box4 {
     }
 
     /// Twice the centroid, `min + max`: what the build bins and sorts by in place of the
-    /// centroid, so that a primitive's box is all it reads. The bins and the order are the
-    /// centroid's wherever halving is exact (all but subnormal coordinates): doubling
-    /// scales every difference and bin boundary alike.
+    /// centroid, so that a primitive's box is all it reads. The order is the centroid's,
+    /// and so are the bins wherever halving is exact and no difference of doubled
+    /// centroids overflows (away from subnormal coordinates and from spreads past half
+    /// the `f32` range): doubling scales every difference and bin boundary alike.
     #[inline(always)]
     fn doubled_centroid(&self) -> Vec3A {
         self.min + self.max
@@ -574,37 +580,58 @@ pub(super) fn build(
     let (nodes, max_depth) =
         build_subtree(&shared, &mut indices, Span { offset: 0, start: 0, end: len, depth: 0, known: None });
     // The leaves kept whole above one block are split as the build splits, once the
-    // reinsertion rounds will run.
-    let mut splitter = WholeLeafSplitter::new(&shared);
-    let leaves = (whole > block).then_some(LeafSplit { above: block, split: &mut splitter });
+    // reinsertion rounds will run (only SAH leaves can be larger than one block).
+    let splitter = WholeLeafSplitter { shared: &shared };
+    let keeps_whole =
+        whole.min(params.max_leaf_size) > block && matches!(params.strategy, BuildStrategy::BinnedSah { .. });
+    let leaves = keeps_whole.then_some(WholeLeaves { larger_than: block, splitter: &splitter });
     Ok(finish(nodes, indices, bounds.len(), excluded, max_depth, params, leaves))
 }
 
-/// Splits leaves that a build kept whole (of more than one block and at most `whole`
-/// primitives) as the build splits nodes of one block or more, so that the tree becomes
-/// the one built with only nodes of one block kept whole. One builder's scratch serves
-/// every leaf.
+/// Splits leaves that a build over `shared` kept whole (of more than one block and at
+/// most its `whole` primitives) as the build splits nodes of one block or more, so that
+/// the tree becomes the one built with only nodes of one block kept whole. The leaves are
+/// split on rayon's threads (with the `parallel` feature), a builder's scratch serving
+/// each task's leaves in turn; each leaf's subtree is the same on any thread.
 struct WholeLeafSplitter<'s> {
     shared: &'s Shared,
-    scratch: Option<Scratch>,
 }
 
-impl<'s> WholeLeafSplitter<'s> {
-    fn new(shared: &'s Shared) -> Self {
-        Self { shared, scratch: None }
-    }
-}
+/// Leaves split per task: a leaf's split is a few thousand instructions.
+#[cfg(feature = "parallel")]
+const SPLIT_TASK: usize = 64;
 
-impl SplitLeaf for WholeLeafSplitter<'_> {
-    fn split(&mut self, slots: &mut [u32], start: usize, depth: u32, out: &mut Vec<BvhNode>) {
-        let end = start + slots.len();
-        let mut builder =
-            Builder::with_scratch(self.shared, slots, start, self.scratch.take().unwrap_or_default());
-        builder.whole = self.shared.blocks.block();
-        builder.nodes = std::mem::take(out);
-        builder.build_node(start, end, depth, None);
-        *out = std::mem::take(&mut builder.nodes);
-        self.scratch = Some(builder.into_scratch());
+impl LeafSplitter for WholeLeafSplitter<'_> {
+    fn split_all(&self, indices: &mut [u32], leaves: &[(usize, usize, u32)]) -> Vec<Vec<BvhNode>> {
+        // Each leaf's slots as a part of `indices` of its own.
+        let mut parts: Vec<(&mut [u32], usize, u32)> = Vec::with_capacity(leaves.len());
+        let (mut rest, mut offset) = (indices, 0);
+        for &(start, len, depth) in leaves {
+            let (_, tail) = std::mem::take(&mut rest).split_at_mut(start - offset);
+            let (slots, tail) = tail.split_at_mut(len);
+            parts.push((slots, start, depth));
+            (rest, offset) = (tail, start + len);
+        }
+        let shared = self.shared;
+        let split = |scratch: &mut Option<Scratch>, (slots, start, depth): (&mut [u32], usize, u32)| {
+            let end = start + slots.len();
+            let mut builder = Builder::with_scratch(shared, slots, start, scratch.take().unwrap_or_default());
+            builder.whole = shared.blocks.block();
+            builder.build_node(start, end, depth, None);
+            let nodes = std::mem::take(&mut builder.nodes);
+            *scratch = Some(builder.into_scratch());
+            nodes
+        };
+        #[cfg(feature = "parallel")]
+        {
+            use rayon::prelude::*;
+            parts.into_par_iter().with_min_len(SPLIT_TASK).map_init(|| None, split).collect()
+        }
+        #[cfg(not(feature = "parallel"))]
+        {
+            let mut scratch = None;
+            parts.into_iter().map(|part| split(&mut scratch, part)).collect()
+        }
     }
 }
 
@@ -618,7 +645,7 @@ pub(super) fn finish(
     excluded: u32,
     mut max_depth: u32,
     params: &BuildParams,
-    leaves: Option<LeafSplit<'_>>,
+    leaves: Option<WholeLeaves<'_>>,
 ) -> Bvh {
     if let Some(depth) = super::reinsert::optimize(
         &mut nodes,
@@ -990,9 +1017,12 @@ impl<'s, 'i> Builder<'s, 'i> {
         start + half
     }
 
+    /// The map of `bins` bins over `centroid_bounds` (of doubled centroids) on `axis`:
+    /// the extent is taken of the halves, which cannot overflow where the doubled one
+    /// would, and the scale halved to match.
     fn bin_map(centroid_bounds: &Aabb3, axis: usize, bins: usize) -> Option<BinMap> {
-        let extent = centroid_bounds.max[axis] - centroid_bounds.min[axis];
-        let scale = bins as f32 / extent;
+        let extent = centroid_bounds.max[axis] * 0.5 - centroid_bounds.min[axis] * 0.5;
+        let scale = bins as f32 * 0.5 / extent;
         (extent > 0.0 && scale.is_finite()).then_some(BinMap {
             origin: centroid_bounds.min[axis],
             scale,
@@ -1217,15 +1247,88 @@ mod tests {
                 (shared, nodes, indices)
             };
             let (_, fine, fine_indices) = whole(block);
-            let (shared, mut coarse, mut coarse_indices) = whole(8);
-            let mut splitter = WholeLeafSplitter::new(&shared);
-            super::super::reinsert::split_whole_leaves(
-                &mut coarse,
-                &mut coarse_indices,
-                LeafSplit { above: block, split: &mut splitter },
-            );
-            proptest::prop_assert!(coarse == fine, "the nodes differ");
-            proptest::prop_assert_eq!(coarse_indices, fine_indices);
+            let (shared, coarse, coarse_indices) = whole(8);
+            let splitter = WholeLeafSplitter { shared: &shared };
+            let leaves = WholeLeaves { larger_than: block, splitter: &splitter };
+            let (split, split_indices, _) = super::super::reinsert::split_layout(&coarse, &coarse_indices, leaves);
+            proptest::prop_assert!(split == fine, "the nodes differ");
+            proptest::prop_assert_eq!(split_indices, fine_indices);
+        }
+    }
+
+    /// A balanced tree over `boxes` in a shuffled order, leaves of up to eight, laid out
+    /// as a build lays its tree out: one that any reinsertion round improves by far.
+    fn shuffled_whole_tree(boxes: &[Aabb3], seed: u64) -> (Vec<BvhNode>, Vec<u32>) {
+        fn node(boxes: &[Aabb3], ids: &[u32], lo: usize, hi: usize, out: &mut Vec<BvhNode>) -> u32 {
+            let at = out.len();
+            let b = ids[lo..hi].iter().fold(Aabb3::EMPTY, |b, &i| b.union(boxes[i as usize]));
+            out.push(BvhNode::leaf(b, lo as u32, (hi - lo) as u32));
+            if hi - lo > 8 {
+                let mid = lo + (hi - lo) / 2;
+                let l = node(boxes, ids, lo, mid, out);
+                let r = node(boxes, ids, mid, hi, out);
+                out[at] = BvhNode::inner(b, l, r);
+            }
+            at as u32
+        }
+        let mut rng = crate::generate::SplitMix64::new(seed);
+        let mut ids: Vec<u32> = (0..boxes.len() as u32).collect();
+        for i in (1..ids.len()).rev() {
+            ids.swap(i, (rng.next_u64() % (i as u64 + 1)) as usize);
+        }
+        let mut nodes = Vec::new();
+        node(boxes, &ids, 0, ids.len(), &mut nodes);
+        (nodes, ids)
+    }
+
+    proptest::proptest! {
+        /// Reinsertion over a tree with leaves of up to eight primitives, told to split
+        /// them, ends where it ends over the same tree split first, node for node and slot
+        /// for slot, wherever it changes the tree (always with rounds asked for); with the
+        /// probe alone it may instead leave the tree as it was, untouched, when the probe
+        /// over the whole leaves finds too little. Trees as the build makes them with such
+        /// leaves kept whole, and shuffled ones, over boxes among which a few floors lie
+        /// across the world (where the probes call for rounds in most cases).
+        #[test]
+        fn rounds_over_whole_leaves_end_as_over_the_tree_split_first(
+            count in 1usize..1500,
+            seed in 0u64..1000,
+            passes in 0u32..3,
+            shuffled in proptest::bool::ANY,
+        ) {
+            let mut boxes = crate::generate::random_boxes(count, 20.0, 2.0, seed);
+            // A few floors across the world among small boxes, as a room's floor and walls
+            // among its furniture: what top-down splits place worst, and rounds fix.
+            let wide = crate::Vec3::new(20.0, 0.0, 20.0);
+            for b in boxes.iter_mut().step_by(50) {
+                *b = Aabb3::new(b.min - wide, b.max + wide);
+            }
+            let params = BuildParams::sah().with_reinsertion(passes);
+            let shared = Shared::new(&boxes, &params, 4, 8);
+            let (mut whole, mut whole_indices) = if shuffled {
+                shuffled_whole_tree(&boxes, seed)
+            } else {
+                let mut indices: Vec<u32> = (0..boxes.len() as u32).collect();
+                let span = Span { offset: 0, start: 0, end: boxes.len(), depth: 0, known: None };
+                (build_subtree(&shared, &mut indices, span).0, indices)
+            };
+            let (as_built, as_built_indices) = (whole.clone(), whole_indices.clone());
+            let splitter = WholeLeafSplitter { shared: &shared };
+            let leaves = WholeLeaves { larger_than: 4, splitter: &splitter };
+            let (mut split, mut split_indices, _) =
+                super::super::reinsert::split_layout(&whole, &whole_indices, leaves);
+            super::super::reinsert::optimize(&mut split, &mut split_indices, passes, true, None);
+            let splitter = WholeLeafSplitter { shared: &shared };
+            let leaves = WholeLeaves { larger_than: 4, splitter: &splitter };
+            let changed =
+                super::super::reinsert::optimize(&mut whole, &mut whole_indices, passes, true, Some(leaves));
+            if changed.is_some() || passes > 0 {
+                proptest::prop_assert!(whole == split, "the nodes differ from the split tree's");
+                proptest::prop_assert_eq!(whole_indices, split_indices);
+            } else {
+                proptest::prop_assert!(whole == as_built, "the tree as built was changed");
+                proptest::prop_assert_eq!(whole_indices, as_built_indices);
+            }
         }
     }
 

@@ -59,13 +59,21 @@ fn area(b: &Box3A) -> f64 {
     let e = (b.max - b.min).as_dvec3();
     e.x * e.y + e.y * e.z + e.z * e.x
 }
-/// The tree of `nodes` with its large leaves split by `leaves` and laid out again, no
-/// round run: what the rounds start from.
-#[cfg(test)]
-pub(super) fn split_whole_leaves(nodes: &mut Vec<BvhNode>, indices: &mut Vec<u32>, leaves: LeafSplit<'_>) {
+
+/// The tree of `nodes` / `indices` with its whole leaves split and laid out again, as a
+/// build that split them lays its tree out (depth first, left first): its nodes, its
+/// slots, and the depth of its deepest leaf.
+pub(super) fn split_layout(
+    nodes: &[BvhNode],
+    indices: &[u32],
+    leaves: WholeLeaves<'_>,
+) -> (Vec<BvhNode>, Vec<u32>, u32) {
     let mut tree = Tree::from_nodes(nodes);
-    tree.split_leaves(indices, leaves);
-    tree.write(nodes, indices);
+    let mut indices = indices.to_vec();
+    tree.split_leaves(&mut indices, leaves);
+    let mut laid_out = Vec::new();
+    let depth = tree.write(&mut laid_out, &mut indices);
+    (laid_out, indices, depth)
 }
 
 /// Each round tries the largest `1 / CANDIDATE_SHARE` of the nodes by area: on the
@@ -80,10 +88,10 @@ const PROBE_SHARE: usize = 100;
 /// ... and calls for a full round when it saved at least this share of the SAH cost.
 const PROBE_GAIN: f64 = 0.01;
 
-/// A probe over a tree whose large leaves are still whole ([`LeafSplit`]) finds less to
-/// move than one over the same tree with them split (on the shared scenes a half to nine
-/// tenths of the gain): at this share it calls for the probe over the split tree, which
-/// decides.
+/// A probe over a tree whose leaves are still whole ([`WholeLeaves`]) finds less to move
+/// than one over the same tree with them split: at this share it calls for the probe
+/// over the split tree, which decides. A tree whose whole-leaf probe finds less keeps
+/// them whole, and no round runs.
 const COARSE_PROBE_GAIN: f64 = PROBE_GAIN / 2.0;
 
 /// The tree with parent links, edited in place; laid out again at the end.
@@ -430,32 +438,39 @@ impl Tree {
         }
     }
 
-    /// Splits every leaf of more than `leaves.above` primitives into the subtree
-    /// `leaves.split` makes of it: its root takes the leaf's place (and index), its other
-    /// nodes are appended. Boxes and slots stay; heights above grow where they must. Runs
-    /// on a tree just made by [`Self::from_nodes`], its nodes in the build's order.
-    fn split_leaves(&mut self, indices: &mut [u32], leaves: LeafSplit<'_>) {
-        let LeafSplit { above, split } = leaves;
-        // Depths in one pass: the nodes are still in the build's order, parents first.
-        let mut depth = vec![0u32; self.boxes.len()];
-        for node in 0..self.boxes.len() {
-            let up = self.parent[node];
-            debug_assert!(up == NONE || (up as usize) < node, "node {node} comes before its parent");
-            if up != NONE {
-                depth[node] = depth[up as usize] + 1;
+    /// Splits every leaf of more than `leaves.larger_than` primitives into the subtree
+    /// `leaves.splitter` makes of it: its root takes the leaf's place (and index), its
+    /// other nodes are appended, its slots are reordered within the leaf's range. Boxes
+    /// stay; heights above grow where they must.
+    fn split_leaves(&mut self, indices: &mut [u32], leaves: WholeLeaves<'_>) {
+        let WholeLeaves { larger_than, splitter } = leaves;
+        // The leaves with their depths, root first (the builder's guard needs the depth).
+        let mut whole: Vec<(u32, u32)> = Vec::new();
+        let mut pending = vec![(self.root, 0u32)];
+        while let Some((node, depth)) = pending.pop() {
+            match self.kids[node as usize] {
+                [NONE, _] => whole.push((node, depth)),
+                [l, r] => {
+                    pending.push((r, depth + 1));
+                    pending.push((l, depth + 1));
+                }
             }
         }
-        let mut sub: Vec<BvhNode> = Vec::new();
-        for node in 0..self.boxes.len() as u32 {
-            let (start, count) = self.leaf[node as usize];
-            if !self.is_leaf(node) || count <= above {
-                continue;
-            }
-            let slots = &mut indices[start as usize..(start + count) as usize];
-            sub.clear();
-            split.split(slots, start as usize, depth[node as usize], &mut sub);
+        whole.retain(|&(node, _)| self.leaf[node as usize].1 > larger_than);
+        // In slot order, as the splitter takes them (a build hands slots out depth first,
+        // so this changes nothing there).
+        whole.sort_unstable_by_key(|&(node, _)| self.leaf[node as usize].0);
+        let ranges: Vec<(usize, usize, u32)> = whole
+            .iter()
+            .map(|&(node, depth)| {
+                let (start, count) = self.leaf[node as usize];
+                (start as usize, count as usize, depth)
+            })
+            .collect();
+        let subtrees = splitter.split_all(indices, &ranges);
+        for (&(node, _), sub) in whole.iter().zip(&subtrees) {
             if sub.len() > 1 {
-                self.graft(node, &sub);
+                self.graft(node, sub);
             }
         }
     }
@@ -541,43 +556,68 @@ impl Tree {
 }
 
 /// How a build splits a leaf it kept whole, before its reinsertion rounds run (see
-/// [`LeafSplit`]).
-pub(super) trait SplitLeaf {
-    /// Orders the slots `start..start + slots.len()` (`slots` is their part of the index
-    /// array) and writes the subtree made of them at `depth` into `out`: root first, child
-    /// indices local to `out`, leaf starts global slots. One node in `out` leaves the leaf
-    /// as it is.
-    fn split(&mut self, slots: &mut [u32], start: usize, depth: u32, out: &mut Vec<BvhNode>);
+/// [`WholeLeaves`]).
+pub(super) trait LeafSplitter {
+    /// For each leaf of `leaves` (its first slot, its slot count and its depth; in slot
+    /// order, apart), orders its slots in `indices` and makes its subtree: root first,
+    /// child indices local to it, leaf starts global slots. A subtree of one node leaves
+    /// the leaf as it is. The subtrees come in the leaves' order.
+    fn split_all(&self, indices: &mut [u32], leaves: &[(usize, usize, u32)]) -> Vec<Vec<BvhNode>>;
 }
 
-/// The large leaves a build kept whole, and how to split them: the builder leaves nodes
-/// of a few primitives unsplit where a BLAS gathers them into one leaf anyway
+/// The leaves a build kept whole, and how to split them: the builder leaves nodes of a
+/// few primitives unsplit where a BLAS gathers them into one leaf anyway
 /// ([`super::build::build`]), but the rounds move leaves, and small leaves are what they
 /// move best (a wall's triangle taken out of a group of small ones). So once rounds will
-/// run, every leaf of more than `above` primitives is split as the builder would have
-/// split it.
-pub(super) struct LeafSplit<'a> {
-    pub(super) above: u32,
-    pub(super) split: &'a mut dyn SplitLeaf,
+/// run, every leaf of more than `larger_than` primitives is split as the builder would
+/// have split it, and the tree laid out again as that build lays it out.
+pub(super) struct WholeLeaves<'a> {
+    pub(super) larger_than: u32,
+    pub(super) splitter: &'a dyn LeafSplitter,
 }
 
 /// Runs reinsertion over the tree in `nodes` / `indices` and lays it out again: with
 /// `passes > 0`, up to that many rounds (fewer when a round moves nothing); with no passes
 /// and `probe`, one probing round over the worst-placed `1 / PROBE_SHARE` of the nodes,
 /// followed by one full round when the probe lowered the SAH cost by at least
-/// `PROBE_GAIN` (below that, the tree is left exactly as it was). Before the first round
-/// that is not a probe, `leaves` (when given) splits the large leaves. Each round tries
-/// nodes below the root's children, worst first. Returns the new depth of the deepest
-/// leaf, or `None` when the tree was left as it was.
+/// `PROBE_GAIN` (below that, the tree is left exactly as it was). Each round tries nodes
+/// below the root's children, worst first.
+///
+/// With `leaves`, the tree's whole leaves are split first wherever rounds run, so that
+/// they run on the tree a build that split them makes, numbered as it numbers it: at once
+/// with `passes > 0` (or for a tree too small to probe); with the probe, only once a
+/// probe over the tree as built finds at least `COARSE_PROBE_GAIN`, and then the probe
+/// over the split tree decides as above (the first probe's moves are dropped, and the tree
+/// as built stays exactly as it was when the second finds too little).
+///
+/// Returns the new depth of the deepest leaf, or `None` when the tree was left as it was.
 pub(super) fn optimize(
     nodes: &mut Vec<BvhNode>,
     indices: &mut Vec<u32>,
     passes: u32,
     probe: bool,
-    leaves: Option<LeafSplit<'_>>,
+    leaves: Option<WholeLeaves<'_>>,
 ) -> Option<u32> {
-    if (passes == 0 && !probe) || nodes.len() < 5 {
+    if passes == 0 && !probe {
         return None;
+    }
+    // Nothing to split where no leaf is larger than a split would leave it.
+    let mut leaves = leaves.filter(|l| {
+        nodes
+            .iter()
+            .any(|n| matches!(n.kind(), NodeKind::Leaf(range) if range.len() > l.larger_than as usize))
+    });
+    let mut split_depth = None;
+    // Rounds that run for sure, or a tree too small to probe, start from the split tree.
+    if (passes > 0 || nodes.len() < 5)
+        && let Some(leaves) = leaves.take()
+    {
+        let depth;
+        (*nodes, *indices, depth) = split_layout(nodes, indices, leaves);
+        split_depth = Some(depth);
+    }
+    if nodes.len() < 5 {
+        return split_depth;
     }
     let mut tree = Tree::from_nodes(nodes);
     let mut rounds = Rounds::new(nodes.len());
@@ -587,25 +627,20 @@ pub(super) fn optimize(
         // Too little to gain: the tree stays exactly as built, and is not laid out again.
         let threshold = if leaves.is_some() { COARSE_PROBE_GAIN } else { PROBE_GAIN };
         if moved == 0 || gain < threshold * before {
-            return None;
+            return split_depth;
         }
         if let Some(leaves) = leaves {
-            // The probe on the leaves as built only said that a probe on the tree with its
-            // large leaves split may call for a round: that probe decides, on that tree,
-            // as on a tree built with them split (the first probe's moves are dropped).
-            tree = Tree::from_nodes(nodes);
-            tree.split_leaves(indices, leaves);
-            let before = tree.sah_sum();
-            let (moved, gain) = rounds.run(&mut tree, PROBE_SHARE);
-            // The split leaves' slots may have a new order; the leaves as built hold the
-            // same slots each, so they stay as they are.
+            let (split, split_indices, _) = split_layout(nodes, indices, leaves);
+            let mut split_tree = Tree::from_nodes(&split);
+            let before = split_tree.sah_sum();
+            let (moved, gain) = rounds.run(&mut split_tree, PROBE_SHARE);
             if moved == 0 || gain < PROBE_GAIN * before {
                 return None;
             }
+            // The split tree's leaves name the split slots.
+            (tree, *indices) = (split_tree, split_indices);
         }
         rounds.run(&mut tree, CANDIDATE_SHARE);
-    } else if let Some(leaves) = leaves {
-        tree.split_leaves(indices, leaves);
     }
     for _ in 0..passes {
         if rounds.run(&mut tree, CANDIDATE_SHARE).0 == 0 {
