@@ -6,10 +6,10 @@ use glam::{Affine3A, DVec3};
 
 impl Triangle {
     /// True when the two triangles share a point (touching — a shared corner, an edge
-    /// lying on the other triangle — counts), by separating axes in f64: the three world
-    /// axes (so that triangles whose boxes are apart are apart here too), the two normals,
-    /// the nine crossings of an edge of each, and the six in-plane edge normals that
-    /// settle coplanar pairs. Triangles that are not [usable](Triangle::is_usable) (NaN,
+    /// lying on the other triangle — counts), by separating axes: the three world axes on
+    /// the boxes in f32 (so that triangles whose boxes are apart are apart here too), then
+    /// in f64 the two normals, the nine crossings of an edge of each, and the six in-plane
+    /// edge normals that settle coplanar pairs. Triangles that are not [usable](Triangle::is_usable) (NaN,
     /// infinite, zero area) intersect nothing, as rays never hit them.
     ///
     /// ```
@@ -65,10 +65,18 @@ fn normal_f64(t: &Triangle) -> DVec3 {
 
 /// The separating-axis test of two finite triangles of non-zero area.
 fn meet(first: &Triangle, second: &Triangle) -> bool {
+    // The world axes on the boxes as they are, in f32: exact, and the very test a walk
+    // makes of two leaves' triangle boxes, so that a pair whose boxes are apart is apart
+    // here too. (Done after the shift below, a tiny coordinate beside a large one rounds
+    // away, and boxes 2.5e-31 apart would touch.)
+    if !first.bounds().overlaps(&second.bounds()) {
+        return false;
+    }
     let a = [first.v0, first.v1, first.v2].map(|v| v.as_dvec3());
     let b = [second.v0, second.v1, second.v2].map(|v| v.as_dvec3());
-    // Relative to one corner, so that large coordinates lose no precision in the
-    // projections (differences of f32 values are exact in f64).
+    // Relative to one corner, so that large coordinates beside small differences lose
+    // little precision in the projections (a difference of two f32 values is exact in
+    // f64 unless their exponents lie far apart).
     let origin = a[0];
     let a = a.map(|v| v - origin);
     let b = b.map(|v| v - origin);
@@ -83,7 +91,7 @@ fn meet(first: &Triangle, second: &Triangle) -> bool {
         let ((lo_a, hi_a), (lo_b, hi_b)) = (project(&a), project(&b));
         hi_a < lo_b || hi_b < lo_a
     };
-    if [DVec3::X, DVec3::Y, DVec3::Z, na, nb].into_iter().any(apart) {
+    if [na, nb].into_iter().any(apart) {
         return false;
     }
     for x in ea {

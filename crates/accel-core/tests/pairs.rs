@@ -204,6 +204,26 @@ fn coplanar_and_touching_triangles() {
     assert!(!base.intersects_triangle(&Triangle::new(Vec3::NAN, Vec3::ONE, Vec3::X)));
 }
 
+/// Triangles whose boxes are apart are apart, however far their coordinates' scales lie
+/// from each other: a tiny triangle just beyond a small one's corner (2.5e-31 against
+/// 2.5e-7, where a difference taken in f64 rounds the gap away) does not touch it.
+#[test]
+fn triangles_with_boxes_apart_do_not_meet_at_any_scale() {
+    let small = Triangle::new(Vec3::new(0.0, 0.0, -2.5e-7), Vec3::new(0.0, 2.5e-7, 0.0), Vec3::ZERO);
+    let tiny = Triangle::new(
+        Vec3::new(0.0, 0.0, 2.5e-31),
+        Vec3::new(0.0, 0.0, 5e-31),
+        Vec3::new(0.0, 2.5e-31, 2.5e-31),
+    );
+    assert!(!small.bounds().overlaps(&tiny.bounds()));
+    assert!(!small.intersects_triangle(&tiny));
+    assert!(!tiny.intersects_triangle(&small));
+    assert!(!small.intersects_placed(&tiny, &Affine3A::IDENTITY));
+    // Moved onto the small one's corner, the tiny one touches it.
+    let touching = Triangle::new(Vec3::ZERO, tiny.v1 - tiny.v0, tiny.v2 - tiny.v0);
+    assert!(small.intersects_triangle(&touching));
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: common::cases(48), ..ProptestConfig::default() })]
 
