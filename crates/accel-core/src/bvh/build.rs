@@ -21,7 +21,7 @@
 
 #[cfg(feature = "parallel")]
 use super::NodeKind;
-use super::reinsert::{LeafSplitter, WholeLeaves};
+use super::whole_leaves::{LeafSplitter, WholeLeaves};
 use super::{Bvh, BvhNode, MAX_DEPTH};
 use crate::Aabb3;
 use glam::Vec3A;
@@ -1250,7 +1250,7 @@ mod tests {
             let (shared, coarse, coarse_indices) = whole(8);
             let splitter = WholeLeafSplitter { shared: &shared };
             let leaves = WholeLeaves { larger_than: block, splitter: &splitter };
-            let (split, split_indices, _) = super::super::reinsert::split_layout(&coarse, &coarse_indices, leaves);
+            let (split, split_indices, _) = super::super::whole_leaves::split_layout(&coarse, &coarse_indices, leaves);
             proptest::prop_assert!(split == fine, "the nodes differ");
             proptest::prop_assert_eq!(split_indices, fine_indices);
         }
@@ -1316,7 +1316,7 @@ mod tests {
             let splitter = WholeLeafSplitter { shared: &shared };
             let leaves = WholeLeaves { larger_than: 4, splitter: &splitter };
             let (mut split, mut split_indices, _) =
-                super::super::reinsert::split_layout(&whole, &whole_indices, leaves);
+                super::super::whole_leaves::split_layout(&whole, &whole_indices, leaves);
             super::super::reinsert::optimize(&mut split, &mut split_indices, passes, true, None);
             let splitter = WholeLeafSplitter { shared: &shared };
             let leaves = WholeLeaves { larger_than: 4, splitter: &splitter };

@@ -20,6 +20,7 @@ pub(crate) use stored::{holds, params_from_words, params_words};
 mod stats;
 mod traverse;
 mod validate;
+mod whole_leaves;
 mod wide;
 mod wide_cut;
 mod wide_mirror;

@@ -15,6 +15,7 @@
 //! take a leaf deeper than [`MAX_DEPTH`]. Deterministic: batches are a fixed size and
 //! moves are made in order, so the same input gives the same tree at any thread count.
 
+use super::whole_leaves::{WholeLeaves, split_layout};
 use super::{BvhNode, MAX_DEPTH, NodeKind};
 use crate::Aabb3;
 use crate::parallel;
@@ -58,22 +59,6 @@ fn area(b: &Box3A) -> f64 {
     }
     let e = (b.max - b.min).as_dvec3();
     e.x * e.y + e.y * e.z + e.z * e.x
-}
-
-/// The tree of `nodes` / `indices` with its whole leaves split and laid out again, as a
-/// build that split them lays its tree out (depth first, left first): its nodes, its
-/// slots, and the depth of its deepest leaf.
-pub(super) fn split_layout(
-    nodes: &[BvhNode],
-    indices: &[u32],
-    leaves: WholeLeaves<'_>,
-) -> (Vec<BvhNode>, Vec<u32>, u32) {
-    let mut tree = Tree::from_nodes(nodes);
-    let mut indices = indices.to_vec();
-    tree.split_leaves(&mut indices, leaves);
-    let mut laid_out = Vec::new();
-    let depth = tree.write(&mut laid_out, &mut indices);
-    (laid_out, indices, depth)
 }
 
 /// Each round tries the largest `1 / CANDIDATE_SHARE` of the nodes by area: on the
@@ -438,86 +423,6 @@ impl Tree {
         }
     }
 
-    /// Splits every leaf of more than `leaves.larger_than` primitives into the subtree
-    /// `leaves.splitter` makes of it: its root takes the leaf's place (and index), its
-    /// other nodes are appended, its slots are reordered within the leaf's range. Boxes
-    /// stay; heights above grow where they must.
-    fn split_leaves(&mut self, indices: &mut [u32], leaves: WholeLeaves<'_>) {
-        let WholeLeaves { larger_than, splitter } = leaves;
-        // The leaves with their depths, root first (the builder's guard needs the depth).
-        let mut whole: Vec<(u32, u32)> = Vec::new();
-        let mut pending = vec![(self.root, 0u32)];
-        while let Some((node, depth)) = pending.pop() {
-            match self.kids[node as usize] {
-                [NONE, _] => whole.push((node, depth)),
-                [l, r] => {
-                    pending.push((r, depth + 1));
-                    pending.push((l, depth + 1));
-                }
-            }
-        }
-        whole.retain(|&(node, _)| self.leaf[node as usize].1 > larger_than);
-        // In slot order, as the splitter takes them (a build hands slots out depth first,
-        // so this changes nothing there).
-        whole.sort_unstable_by_key(|&(node, _)| self.leaf[node as usize].0);
-        let ranges: Vec<(usize, usize, u32)> = whole
-            .iter()
-            .map(|&(node, depth)| {
-                let (start, count) = self.leaf[node as usize];
-                (start as usize, count as usize, depth)
-            })
-            .collect();
-        let subtrees = splitter.split_all(indices, &ranges);
-        for (&(node, _), sub) in whole.iter().zip(&subtrees) {
-            if sub.len() > 1 {
-                self.graft(node, sub);
-            }
-        }
-    }
-
-    /// Puts the subtree `sub` (root first, child indices local to it) in leaf `at`'s place:
-    /// its root becomes node `at`, the others new nodes.
-    fn graft(&mut self, at: u32, sub: &[BvhNode]) {
-        let first = self.boxes.len() as u32;
-        let index = |local: u32| if local == 0 { at } else { first + local - 1 };
-        for (local, node) in sub.iter().enumerate().skip(1) {
-            debug_assert_eq!(index(local as u32), self.boxes.len() as u32);
-            let b = Box3A::of(&node.bounds());
-            self.boxes.push(b);
-            self.areas.push(area(&b));
-            self.parent.push(NONE);
-            self.kids.push([NONE, NONE]);
-            self.leaf.push((0, 0));
-            self.height.push(0);
-        }
-        for (local, node) in sub.iter().enumerate() {
-            let i = index(local as u32) as usize;
-            match node.kind() {
-                NodeKind::Inner { left, right } => {
-                    let (l, r) = (index(left), index(right));
-                    self.kids[i] = [l, r];
-                    self.parent[l as usize] = i as u32;
-                    self.parent[r as usize] = i as u32;
-                    self.leaf[i] = (0, 0);
-                }
-                NodeKind::Leaf(range) => {
-                    self.kids[i] = [NONE, NONE];
-                    self.leaf[i] = (range.start as u32, range.len() as u32);
-                }
-            }
-        }
-        // Children follow their parents in `sub`: heights bottom up, then above `at`.
-        for local in (0..sub.len() as u32).rev() {
-            let i = index(local) as usize;
-            if let [l, r] = self.kids[i]
-                && l != NONE
-            {
-                self.height[i] = 1 + self.height[l as usize].max(self.height[r as usize]);
-            }
-        }
-        self.refit_up(self.parent[at as usize]);
-    }
-
     /// Writes the tree back in depth-first order (children after parents), the leaves'
     /// slots in the same order. Returns the depth of the deepest leaf.
     fn write(&self, nodes: &mut Vec<BvhNode>, indices: &mut Vec<u32>) -> u32 {
@@ -553,27 +458,6 @@ impl Tree {
         *nodes = out;
         max_depth
     }
-}
-
-/// How a build splits a leaf it kept whole, before its reinsertion rounds run (see
-/// [`WholeLeaves`]).
-pub(super) trait LeafSplitter {
-    /// For each leaf of `leaves` (its first slot, its slot count and its depth; in slot
-    /// order, apart), orders its slots in `indices` and makes its subtree: root first,
-    /// child indices local to it, leaf starts global slots. A subtree of one node leaves
-    /// the leaf as it is. The subtrees come in the leaves' order.
-    fn split_all(&self, indices: &mut [u32], leaves: &[(usize, usize, u32)]) -> Vec<Vec<BvhNode>>;
-}
-
-/// The leaves a build kept whole, and how to split them: the builder leaves nodes of a
-/// few primitives unsplit where a BLAS gathers them into one leaf anyway
-/// ([`super::build::build`]), but the rounds move leaves, and small leaves are what they
-/// move best (a wall's triangle taken out of a group of small ones). So once rounds will
-/// run, every leaf of more than `larger_than` primitives is split as the builder would
-/// have split it, and the tree laid out again as that build lays it out.
-pub(super) struct WholeLeaves<'a> {
-    pub(super) larger_than: u32,
-    pub(super) splitter: &'a dyn LeafSplitter,
 }
 
 /// Runs reinsertion over the tree in `nodes` / `indices` and lays it out again: with
