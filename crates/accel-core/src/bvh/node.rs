@@ -50,6 +50,17 @@ impl BvhNode {
         Self { min: bounds.min, left: -(start as i32) - 1, max: bounds.max, right: count as i32 }
     }
 
+    /// Points this inner node's right (or left) child link at node `child`: how a layout
+    /// written parents first links each child once it knows where the child landed.
+    #[inline]
+    pub(crate) fn link_child(&mut self, is_right: bool, child: usize) {
+        if is_right {
+            self.right = child as i32;
+        } else {
+            self.left = child as i32;
+        }
+    }
+
     /// The node's bounds.
     #[inline]
     pub fn bounds(&self) -> Aabb3 {

@@ -434,11 +434,7 @@ impl Tree {
         while let Some(Pending { node: i, link, depth }) = stack.pop() {
             let at = out.len();
             if let Some((parent, is_right)) = link {
-                if is_right {
-                    out[parent].right = at as i32;
-                } else {
-                    out[parent].left = at as i32;
-                }
+                out[parent].link_child(is_right, at);
             }
             let b = self.boxes[i as usize].to_aabb();
             if self.is_leaf(i) {

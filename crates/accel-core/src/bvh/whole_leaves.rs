@@ -86,11 +86,7 @@ pub(super) fn split_layout(
     while let Some(Pending { node, sub, link, depth }) = stack.pop() {
         let at = out.len();
         if let Some((parent, is_right)) = link {
-            if is_right {
-                out[parent].right = at as i32;
-            } else {
-                out[parent].left = at as i32;
-            }
+            out[parent].link_child(is_right, at);
         }
         // A leaf kept whole gives way to the root of its subtree.
         let (sub, node) = match sub {
