@@ -24,8 +24,9 @@ pub(super) struct WholeLeaves<'a> {
     pub(super) splitter: &'a dyn LeafSplitter,
 }
 
-/// A node still to be written by [`split_layout`]: of the tree as built, or of the
-/// subtree that replaces leaf `sub`'s whole leaf; with where its parent points at it.
+/// A node still to be written by [`split_layout`]: of the tree as built, or (with `sub`) of
+/// the subtree that replaces whole leaf number `sub`; with the link of its parent that is
+/// to point at it.
 struct Pending {
     node: u32,
     sub: Option<u32>,
