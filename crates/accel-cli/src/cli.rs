@@ -78,7 +78,8 @@ pub struct BuildOptions {
     #[arg(long)]
     pub moller_trumbore: bool,
     /// Keep every instance as placed: rays walk the TLAS and each instance's BLAS, instead
-    /// of one BLAS merged from the meshes placed once (in world space).
+    /// of one BLAS merged from the meshes placed once and cheap copies of those placed
+    /// several times (in world space).
     #[arg(long)]
     pub instanced: bool,
 }

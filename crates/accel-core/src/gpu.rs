@@ -82,7 +82,7 @@ pub struct GpuInstance {
 
 /// A built [`Scene`] in the GPU layout: a TLAS whose leaves name [`GpuInstance`]s, and
 /// every BLAS's nodes and triangles in one array each (the meshes' BLASes and the merged
-/// BLAS of the instances placed once, see [`Scene::baked_instances`]). Walking it as
+/// BLAS of the baked instances, see [`Scene::baked_instances`]). Walking it as
 /// the scene's rays walk gives the scene's hits: the same instance and triangle ids.
 ///
 /// ```

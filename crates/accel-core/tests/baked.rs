@@ -1,8 +1,9 @@
-//! Baked scenes: meshes placed once are merged into one BLAS for the ray queries, and
-//! every ray query answers as the instance walk does — the same instance, mesh and input
-//! triangle, each hit a real hit of its triangle (in the world or in object space), of
-//! hits within a rounding of each other either — built, moved, replaced and refitted, one
-//! ray at a time and in batches; instances an update moved are kept instanced.
+//! Baked scenes: meshes placed once (and those placed several times whose copies are
+//! cheap) are merged into one BLAS for the ray queries, and every ray query answers as the
+//! instance walk does — the same instance, mesh and input triangle, each hit a real hit of
+//! its triangle (in the world or in object space), of hits within a rounding of each other
+//! either — built, moved, replaced and refitted, one ray at a time and in batches;
+//! instances an update moved are kept instanced.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on failure
 
@@ -26,7 +27,8 @@ fn placement() -> impl Strategy<Value = Affine3A> {
 }
 
 /// Meshes (random and degenerate triangles, some empty) and, for each, 0 to 2 placements:
-/// a mesh placed twice is kept instanced even where both placements are the identity.
+/// a mesh placed twice is copied into the merged BLAS or kept instanced, as its copies'
+/// cost decides.
 fn world() -> impl Strategy<Value = Vec<(Vec<Triangle>, Vec<Affine3A>)>> {
     let mesh = (common::triangles(), proptest::collection::vec(placement(), 0..3))
         .prop_map(|(tris, placed)| (tris.into_iter().take(40).collect(), placed));
@@ -46,33 +48,64 @@ fn build(world: &[(Vec<Triangle>, Vec<Affine3A>)], bake: bool, intersector: Inte
     builder.build().unwrap()
 }
 
-/// Instances the baking rule takes: placements of meshes placed once, not `moved` since
-/// placed, with a box — unless that is one instance placed with the identity.
+/// Instances the baking rule takes: placements of meshes placed once, and every placement
+/// of a mesh placed several times while the copies stay within budget (cheapest first,
+/// the copies beyond each mesh's first adding up to at most the scene's own triangles),
+/// each not `moved` since placed and with a box — unless the meshes placed once come to
+/// one instance placed with the identity and the copies hold fewer than a quarter of its
+/// triangles (or there are none): then nothing.
 fn expected_baked(
     world: &[(Vec<Triangle>, Vec<Affine3A>)],
     placements: &[(MeshId, Affine3A)],
     moved: &[bool],
 ) -> usize {
-    let mut uses = vec![0; world.len()];
+    let mut uses = vec![0u64; world.len()];
     for (mesh, _) in placements {
         uses[mesh.index()] += 1;
     }
-    let baked: Vec<&Affine3A> = placements
+    let eligible = |(mesh, m): &(MeshId, Affine3A), moved: bool| {
+        !moved
+            && common::usable_bounds(&world[mesh.index()].0)
+                .iter()
+                .any(|b| b.is_valid() && b.transformed(m).is_valid())
+    };
+    // A mesh placed several times is copied only if all its placements can be, and then
+    // by what its copies add, fewest first, within the scene's own triangle count.
+    let mut all_eligible = vec![true; world.len()];
+    for (p, &moved) in placements.iter().zip(moved) {
+        all_eligible[p.0.index()] &= eligible(p, moved);
+    }
+    let own: u64 = world.iter().map(|(tris, _)| tris.len() as u64).sum();
+    let mut several: Vec<(u64, usize)> = (0..world.len())
+        .filter(|&k| uses[k] > 1 && all_eligible[k])
+        .map(|k| ((uses[k] - 1) * world[k].0.len() as u64, k))
+        .collect();
+    several.sort();
+    let (mut copied, mut added) = (vec![false; world.len()], 0);
+    for (extra, k) in several {
+        if added + extra > own {
+            break;
+        }
+        added += extra;
+        copied[k] = true;
+    }
+    let taken: Vec<&(MeshId, Affine3A)> = placements
         .iter()
         .zip(moved)
-        .filter(|((mesh, m), moved)| {
-            !**moved
-                && uses[mesh.index()] == 1
-                && common::usable_bounds(&world[mesh.index()].0)
-                    .iter()
-                    .any(|b| b.is_valid() && b.transformed(m).is_valid())
-        })
-        .map(|((_, m), _)| m)
+        .filter(|(p, moved)| (uses[p.0.index()] == 1 || copied[p.0.index()]) && eligible(p, **moved))
+        .map(|(p, _)| p)
         .collect();
-    // A lone instance is baked only where it moves rays (placed with another transform).
-    match baked.as_slice() {
-        [only] if **only == Affine3A::IDENTITY => 0,
-        _ => baked.len(),
+    let once: Vec<&&(MeshId, Affine3A)> = taken.iter().filter(|p| uses[p.0.index()] == 1).collect();
+    let copies: u64 =
+        taken.iter().filter(|p| uses[p.0.index()] > 1).map(|p| world[p.0.index()].0.len() as u64).sum();
+    // A lone instance placed with the identity is baked only with copies of at least a
+    // quarter of its triangles; otherwise nothing is.
+    match once.as_slice() {
+        [only] if only.1 == Affine3A::IDENTITY => {
+            let own = world[only.0.index()].0.len() as u64;
+            if copies > 0 && 4 * copies >= own { taken.len() } else { 0 }
+        }
+        _ => taken.len(),
     }
 }
 

@@ -97,8 +97,9 @@ fn walk(gpu: &GpuScene, ray: &Ray, prune: bool) -> Option<(u32, u32, f32)> {
     best
 }
 
-/// A scene of `meshes` random meshes, some placed once (merged), one placed `copies`
-/// times (instanced), under turns, scales and moves.
+/// A scene of `meshes` random meshes, some placed once (merged), one placed `copies` more
+/// times (copied into the merged BLAS while cheap, instanced past the budget: many copies
+/// of it keep the instance records in the layout), under turns, scales and moves.
 fn scene(seed: u64, meshes: usize, copies: usize, bake: bool) -> Scene {
     let mut rng = accel_core::generate::SplitMix64::new(seed);
     // Möller–Trumbore: the test the GPU walk (and this file's `walk`) runs.
@@ -135,7 +136,7 @@ proptest! {
     fn the_gpu_layout_walks_to_the_brute_force_hits(
         seed in any::<u64>(),
         meshes in 1usize..6,
-        copies in 0usize..4,
+        copies in 0usize..12,
         bake in any::<bool>(),
         rays in proptest::collection::vec(ray(12.0), 1..40),
     ) {

@@ -107,8 +107,9 @@ fn device() -> Option<(wgpu::Device, wgpu::Queue)> {
     Some((device, queue))
 }
 
-/// Meshes placed once under turns and moves (merged for rays), one mesh placed three
-/// times (instanced), and a lone triangle.
+/// Meshes placed once under turns and moves (merged for rays), the largest placed three
+/// times more (instanced: its copies would add more triangles than the meshes hold), and
+/// a lone triangle.
 fn mixed_scene() -> Scene {
     let mut builder = SceneBuilder::new(BuildParams::sah()).with_intersector(Intersector::MollerTrumbore);
     let mut ids = Vec::new();
@@ -128,7 +129,7 @@ fn mixed_scene() -> Scene {
             Quat::from_rotation_z(0.3 * k as f32),
             Vec3::new(3.0 * k as f32, 6.0, 2.0),
         );
-        builder.add_instance(ids[0], m).unwrap();
+        builder.add_instance(ids[3], m).unwrap();
     }
     let tri = builder
         .add_mesh(
@@ -162,7 +163,11 @@ fn gpu_hits_are_the_cpus_on_every_kind_of_scene() {
         }
         b.build().unwrap()
     };
-    assert!(mixed.baked_instances() >= 4, "the mixed scene merges its meshes placed once");
+    assert_eq!(
+        mixed.baked_instances(),
+        4,
+        "the mixed scene merges the meshes placed once, the lone triangle's among them"
+    );
     for (name, scene) in [("demo", &demo), ("demo instanced", &instanced), ("mixed", &mixed)] {
         let tracer = GpuTracer::new(&device, &queue, &GpuScene::new(scene)).unwrap();
         check(name, scene, &tracer, &rays_for(scene, 20_000, 3));

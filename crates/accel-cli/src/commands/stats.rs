@@ -246,7 +246,7 @@ impl Report for StatsReport {
         if self.baked.instances > 0 {
             say!(
                 out,
-                "\nrays       walk one BLAS merged from the {} instances of meshes placed once ({} bytes, {:.1} a triangle)",
+                "\nrays       walk one BLAS merged from {} instances ({} bytes, {:.1} a triangle)",
                 self.baked.instances,
                 self.baked.bytes,
                 self.baked.bytes_per_triangle

@@ -1,11 +1,13 @@
-//! The ray view of a scene: the meshes placed once merged into one BLAS, so that a ray
-//! meets one tree where it met a TLAS of overlapping boxes and a BLAS per object.
+//! The ray view of a scene: the meshes placed once (and cheap copies of those placed
+//! several times) merged into one BLAS, so that a ray meets one tree where it met a TLAS
+//! of overlapping boxes and a BLAS per object.
 //!
 //! A file of many objects (an OBJ's groups, a glTF's nodes) places most meshes once, and
 //! the objects' boxes interleave: every ray walked the TLAS, then several BLASes whose
 //! boxes it crossed. Those instances are *baked*: their triangles, carried into the world
 //! by their transforms, are merged in instance order into one BLAS that the ray walks
-//! answer from, beside the instances kept as they are (meshes placed several times, and
+//! answer from, beside the instances kept as they are (meshes placed so many times that
+//! their copies would cost more than the budget of [`copied_meshes`] allows, and
 //! instances an update has moved: see [`Scene::update_instances`]). A triangle placed
 //! with the identity transform is the mesh's own, bit for bit; another is the world
 //! triangle [`Scene::triangle`] gives. A hit on the merged BLAS is carried back to the
@@ -241,35 +243,89 @@ pub(crate) struct Placements<'a> {
 }
 
 impl Placements<'_> {
-    /// The instances that are baked: each of a mesh no other instance places, not moved
-    /// since placed, with a usable transform and the scene's triangle test — or none,
-    /// when that is a lone instance placed with the identity: merged with nothing, it
-    /// would cost a second build of its mesh for no gain. (A lone instance placed
-    /// elsewhere is baked: its rays then skip the carry into its space, and its tree is
-    /// built around its triangles as the world sees them.)
+    /// The instances that are baked: those of a mesh no other instance places, and all
+    /// those of a mesh placed several times while the copies stay cheap (see
+    /// [`copied_meshes`]) — each not moved since placed, with a usable transform and the
+    /// scene's triangle test. Except where the meshes placed once come to one instance
+    /// placed with the identity, whose own BLAS is already in the world: merged with
+    /// nothing it would cost a second build of its mesh for no gain, so it is baked only
+    /// with copies that hold at least a quarter as many triangles as it does (an
+    /// assembly's body and its wheels, one tree instead of three; not a terrain and the
+    /// few houses on it, which would copy the terrain to absorb them), and otherwise
+    /// nothing is. (A lone instance placed elsewhere is baked: its rays then skip the
+    /// carry into its space, and its tree is built around its triangles as the world sees
+    /// them.)
     fn bakeable(&self) -> Vec<InstanceId> {
-        let Some(intersector) = self.meshes.first().map(|m| m.intersector()) else { return Vec::new() };
         let mut uses = vec![0u32; self.meshes.len()];
-        for i in self.instances {
+        // A mesh placed several times is copied only when every placement can be.
+        let mut all_eligible = vec![true; self.meshes.len()];
+        for (k, i) in self.instances.iter().enumerate() {
             uses[i.mesh.index()] = uses[i.mesh.index()].saturating_add(1);
+            all_eligible[i.mesh.index()] &= self.may_bake(k);
         }
+        let copied = copied_meshes(self.meshes, &uses, &all_eligible);
+        let (mut once, mut copies) = (Vec::new(), 0u64);
         let baked: Vec<InstanceId> = self
             .instances
             .iter()
             .enumerate()
             .filter(|&(k, i)| {
-                uses[i.mesh.index()] == 1
-                    && !self.moved.get(k).copied().unwrap_or(false)
-                    && self.meshes[i.mesh.index()].intersector() == intersector
-                    && i.world_bounds.is_valid()
+                let m = i.mesh.index();
+                let take = (uses[m] == 1 || copied[m]) && self.may_bake(k);
+                if take && uses[m] == 1 {
+                    once.push(k);
+                } else if take {
+                    copies += self.meshes[m].triangle_count() as u64;
+                }
+                take
             })
             .map(|(k, _)| InstanceId(k as u32))
             .collect();
-        match baked.as_slice() {
-            [only] if self.instances[only.index()].world_from_object == Affine3A::IDENTITY => Vec::new(),
+        match once.as_slice() {
+            [only] if self.instances[*only].world_from_object == Affine3A::IDENTITY => {
+                let own = self.meshes[self.instances[*only].mesh.index()].triangle_count() as u64;
+                if 4 * copies >= own && copies > 0 { baked } else { Vec::new() }
+            }
             _ => baked,
         }
     }
+}
+
+impl Placements<'_> {
+    /// Whether instance `k` can be baked at all: not moved since placed, with a usable
+    /// transform and the scene's triangle test (the first mesh's).
+    fn may_bake(&self, k: usize) -> bool {
+        let (Some(first), Some(i)) = (self.meshes.first(), self.instances.get(k)) else { return false };
+        !self.moved.get(k).copied().unwrap_or(false)
+            && self.meshes.get(i.mesh.index()).is_some_and(|m| m.intersector() == first.intersector())
+            && i.world_bounds.is_valid()
+    }
+}
+
+/// Which meshes placed several times are copied into the merged BLAS, one copy per
+/// placement: a ray then meets one tree where it met the TLAS and a BLAS walk per
+/// placement it reached (an assembly's wheels and bolts, each walk's set-up and the
+/// carry into its space paid again), and the copies cost memory. So the meshes whose
+/// copies add fewest triangles go first, while all the copies beyond each mesh's first
+/// add up to at most the scene's own triangles (the merged BLAS at most doubles what the
+/// meshes hold); instancing stays where it saves the most (a forest of one tree).
+fn copied_meshes(meshes: &[Arc<TriangleBlas>], uses: &[u32], all_eligible: &[bool]) -> Vec<bool> {
+    let own: u64 = meshes.iter().map(|m| m.triangle_count() as u64).sum();
+    let mut several: Vec<(u64, usize)> = (0..meshes.len())
+        .filter(|&m| uses[m] > 1 && all_eligible[m])
+        .map(|m| (u64::from(uses[m] - 1) * meshes[m].triangle_count() as u64, m))
+        .collect();
+    several.sort_unstable();
+    let mut copied = vec![false; meshes.len()];
+    let mut added = 0u64;
+    for (extra, m) in several {
+        if added + extra > own {
+            break;
+        }
+        added += extra;
+        copied[m] = true;
+    }
+    copied
 }
 
 impl RayView {
@@ -445,16 +501,19 @@ impl RayView {
     }
 
     /// Reads the view [`Self::write`] wrote for the scene `placed`, checking that it is
-    /// the one the scene would make: the instances it bakes, their triangles in the
+    /// one the scene could make: instances it can bake, in order (a file written before
+    /// meshes placed several times were copied bakes fewer than the scene would now: it is
+    /// read as it is, and made again at the scene's first update), their triangles in the
     /// merged BLAS bit for bit, and a ray TLAS over the merged BLAS and the kept
     /// instances' boxes.
     pub(crate) fn read(r: &mut Reader, placed: &Placements<'_>) -> Result<Self, FileError> {
         let bad = |m: &str| FileError::malformed(format!("ray view: {m}"));
         let ids: Vec<u32> = r.vec(Tag::MergedInstances)?;
-        let baked = placed.bakeable();
-        if baked.is_empty() || ids.len() != baked.len() || ids.iter().zip(&baked).any(|(&a, b)| a != b.0) {
-            return Err(bad("its instances are not the ones the scene bakes"));
+        let in_order = ids.windows(2).all(|w| w[0] < w[1]);
+        if ids.is_empty() || !in_order || !ids.iter().all(|&id| placed.may_bake(id as usize)) {
+            return Err(bad("its instances are not ones the scene can bake"));
         }
+        let baked: Vec<InstanceId> = ids.into_iter().map(InstanceId).collect();
         let blas = TriangleBlas::read_named(r, "merged blas")?;
         let (meshes, instances) = (placed.meshes, placed.instances);
         if placed.meshes.first().map(|m| m.intersector()) != Some(blas.intersector()) {

@@ -66,7 +66,8 @@ impl SceneBuilder {
         self
     }
 
-    /// Whether the instances each of a mesh no other instance places are merged into one
+    /// Whether the instances of meshes placed once (and cheap copies of those placed several
+    /// times, see [`Scene::baked_instances`]) are merged into one
     /// BLAS for the ray queries (yes by default; see [`Scene::baked_instances`]). An
     /// update that moves a baked instance, or refits its mesh, builds the merged BLAS once
     /// more without it (it stays instanced from then on); [`Scene::set_instances`] merges

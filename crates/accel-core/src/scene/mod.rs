@@ -35,8 +35,8 @@ use std::sync::Arc;
 /// step asks about.
 ///
 /// Rays: [`Self::closest_hit`] and [`Self::any_hit`] (world rays, carried into each
-/// instance's object space; the meshes placed once are merged into one BLAS in world
-/// space, see [`Self::baked_instances`]), their batches, and [`Self::trace_path`] for
+/// instance's object space; the meshes placed once, and cheap copies of those placed
+/// several times, are merged into one BLAS in world space, see [`Self::baked_instances`]), their batches, and [`Self::trace_path`] for
 /// curved rays. Shapes: every
 /// [`Shape`](crate::Shape) in the three forms ([`Self::query`], [`Self::for_each`],
 /// [`Self::iter`]), answered with the world's triangles as [`SceneTriangle`]s — exact
@@ -287,10 +287,15 @@ impl Scene {
 
     /// Instances whose triangles the ray queries read from one merged BLAS, carried into
     /// the world: those of a mesh no other instance places (an OBJ's objects, a glTF's
-    /// nodes of meshes used once), not moved by an update since placed — unless that is
-    /// one instance placed with the identity, whose own BLAS is already in the world. A
-    /// ray then walks one tree where it walked the TLAS and a BLAS per object whose box
-    /// it crossed, and is never carried into an object space to reach a baked mesh. Hits
+    /// nodes of meshes used once), and those of a mesh placed several times while the
+    /// copies stay cheap (an assembly's wheels: the meshes whose copies add fewest
+    /// triangles first, all the copies beyond each mesh's first adding up to at most the
+    /// meshes' own triangles), not moved by an update since placed — unless the meshes
+    /// placed once come to one instance placed with the identity, whose own BLAS is
+    /// already in the world, and the copies hold fewer than a quarter of its triangles:
+    /// then none. A ray then walks one tree where it walked the TLAS and a BLAS per
+    /// object whose box it crossed, and is never carried into an object space to reach a
+    /// baked mesh. Hits
     /// name the instance, mesh and input triangle as before; placed with the identity
     /// transform, a hit has the same bits, otherwise it is the hit on the world triangle
     /// [`Self::triangle`] gives (within rounding of the object-space hit). 0 when nothing
