@@ -87,7 +87,9 @@ pub struct GpuInstance {
 ///
 /// ```
 /// use accel_core::{Affine3A, BuildParams, GpuScene, SceneBuilder, Vec3};
-/// let mut builder = SceneBuilder::new(BuildParams::sah());
+/// // Unbaked, so that the two instances share the quad's BLAS (baked, the copies of so
+/// // small a mesh would go to the merged BLAS: one instance record, six triangles).
+/// let mut builder = SceneBuilder::new(BuildParams::sah()).with_baking(false);
 /// let quad = builder.add_mesh(&[Vec3::ZERO, Vec3::X, Vec3::new(1.0, 1.0, 0.0), Vec3::Y], &[[0, 1, 2], [0, 2, 3]])?;
 /// builder.add_instance(quad, Affine3A::IDENTITY)?;
 /// builder.add_instance(quad, Affine3A::from_translation(Vec3::X * 2.0))?;
