@@ -1256,31 +1256,6 @@ mod tests {
         }
     }
 
-    /// A balanced tree over `boxes` in a shuffled order, leaves of up to eight, laid out
-    /// as a build lays its tree out: one that any reinsertion round improves by far.
-    fn shuffled_whole_tree(boxes: &[Aabb3], seed: u64) -> (Vec<BvhNode>, Vec<u32>) {
-        fn node(boxes: &[Aabb3], ids: &[u32], lo: usize, hi: usize, out: &mut Vec<BvhNode>) -> u32 {
-            let at = out.len();
-            let b = ids[lo..hi].iter().fold(Aabb3::EMPTY, |b, &i| b.union(boxes[i as usize]));
-            out.push(BvhNode::leaf(b, lo as u32, (hi - lo) as u32));
-            if hi - lo > 8 {
-                let mid = lo + (hi - lo) / 2;
-                let l = node(boxes, ids, lo, mid, out);
-                let r = node(boxes, ids, mid, hi, out);
-                out[at] = BvhNode::inner(b, l, r);
-            }
-            at as u32
-        }
-        let mut rng = crate::generate::SplitMix64::new(seed);
-        let mut ids: Vec<u32> = (0..boxes.len() as u32).collect();
-        for i in (1..ids.len()).rev() {
-            ids.swap(i, (rng.next_u64() % (i as u64 + 1)) as usize);
-        }
-        let mut nodes = Vec::new();
-        node(boxes, &ids, 0, ids.len(), &mut nodes);
-        (nodes, ids)
-    }
-
     proptest::proptest! {
         /// Reinsertion over a tree with leaves of up to eight primitives, told to split
         /// them, ends where it ends over the same tree split first, node for node and slot
@@ -1306,7 +1281,7 @@ mod tests {
             let params = BuildParams::sah().with_reinsertion(passes);
             let shared = Shared::new(&boxes, &params, 4, 8);
             let (mut whole, mut whole_indices) = if shuffled {
-                shuffled_whole_tree(&boxes, seed)
+                super::super::reinsert::tests::shuffled_tree(&boxes, seed, 8)
             } else {
                 let mut indices: Vec<u32> = (0..boxes.len() as u32).collect();
                 let span = Span { offset: 0, start: 0, end: boxes.len(), depth: 0, known: None };

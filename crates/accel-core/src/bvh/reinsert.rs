@@ -609,7 +609,7 @@ impl Rounds {
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
     use crate::generate::{SplitMix64, random_boxes};
 
@@ -645,25 +645,30 @@ mod tests {
         }
     }
 
-    /// A balanced tree over the boxes in a shuffled order, one per leaf: the worst kind of
-    /// tree, which any reinsertion improves by far more than 1%.
-    fn shuffled_tree(boxes: &[Aabb3], seed: u64) -> (Vec<BvhNode>, Vec<u32>) {
-        fn node(boxes: &[Aabb3], ids: &[u32], start: usize, out: &mut Vec<BvhNode>) -> u32 {
-            out.push(BvhNode::leaf(boxes[ids[start] as usize], start as u32, 1));
-            (out.len() - 1) as u32
-        }
-        fn build(boxes: &[Aabb3], ids: &[u32], lo: usize, hi: usize, out: &mut Vec<BvhNode>) -> u32 {
-            if hi - lo == 1 {
-                return node(boxes, ids, lo, out);
+    /// A balanced tree over `boxes` in a shuffled order, leaves of up to `leaf_size`, laid
+    /// out as a build lays its tree out (parents first): the worst kind of tree, which any
+    /// reinsertion round improves by far more than 1%.
+    pub(in crate::bvh) fn shuffled_tree(
+        boxes: &[Aabb3],
+        seed: u64,
+        leaf_size: usize,
+    ) -> (Vec<BvhNode>, Vec<u32>) {
+        fn node(
+            boxes: &[Aabb3],
+            ids: &[u32],
+            [lo, hi, leaf_size]: [usize; 3],
+            out: &mut Vec<BvhNode>,
+        ) -> u32 {
+            let at = out.len();
+            let b = ids[lo..hi].iter().fold(Aabb3::EMPTY, |b, &i| b.union(boxes[i as usize]));
+            out.push(BvhNode::leaf(b, lo as u32, (hi - lo) as u32));
+            if hi - lo > leaf_size {
+                let mid = lo + (hi - lo) / 2;
+                let l = node(boxes, ids, [lo, mid, leaf_size], out);
+                let r = node(boxes, ids, [mid, hi, leaf_size], out);
+                out[at] = BvhNode::inner(b, l, r);
             }
-            let index = out.len();
-            out.push(BvhNode::leaf(Aabb3::EMPTY, 0, 0));
-            let mid = lo + (hi - lo) / 2;
-            let l = build(boxes, ids, lo, mid, out);
-            let r = build(boxes, ids, mid, hi, out);
-            let b = out[l as usize].bounds().union(out[r as usize].bounds());
-            out[index] = BvhNode::inner(b, l, r);
-            index as u32
+            at as u32
         }
         let mut rng = SplitMix64::new(seed);
         let mut ids: Vec<u32> = (0..boxes.len() as u32).collect();
@@ -671,7 +676,7 @@ mod tests {
             ids.swap(i, (rng.next_u64() % (i as u64 + 1)) as usize);
         }
         let mut nodes = Vec::new();
-        build(boxes, &ids, 0, ids.len(), &mut nodes);
+        node(boxes, &ids, [0, ids.len(), leaf_size.max(1)], &mut nodes);
         (nodes, ids)
     }
 
@@ -717,7 +722,7 @@ mod tests {
     #[test]
     fn a_probe_that_gains_calls_for_a_full_round() {
         let boxes = random_boxes(2000, 100.0, 2.0, 9);
-        let (mut nodes, mut ids) = shuffled_tree(&boxes, 4);
+        let (mut nodes, mut ids) = shuffled_tree(&boxes, 4, 1);
         let before = Tree::from_nodes(&nodes).sah_sum();
         let probed = probe_only(&nodes);
         assert!(probed < before * (1.0 - PROBE_GAIN), "the probe gains {before} -> {probed}");

@@ -264,23 +264,21 @@ impl Placements<'_> {
             all_eligible[i.mesh.index()] &= self.may_bake(k);
         }
         let copied = copied_meshes(self.meshes, &uses, &all_eligible);
-        let (mut once, mut copies) = (Vec::new(), 0u64);
-        let baked: Vec<InstanceId> = self
-            .instances
-            .iter()
-            .enumerate()
-            .filter(|&(k, i)| {
-                let m = i.mesh.index();
-                let take = (uses[m] == 1 || copied[m]) && self.may_bake(k);
-                if take && uses[m] == 1 {
-                    once.push(k);
-                } else if take {
-                    copies += self.meshes[m].triangle_count() as u64;
-                }
-                take
-            })
-            .map(|(k, _)| InstanceId(k as u32))
-            .collect();
+        // The baked instances, and beside them the meshes placed once and how many
+        // triangles the copies add: what the lone-identity rule below weighs.
+        let (mut baked, mut once, mut copies) = (Vec::new(), Vec::new(), 0u64);
+        for (k, i) in self.instances.iter().enumerate() {
+            let m = i.mesh.index();
+            if !((uses[m] == 1 || copied[m]) && self.may_bake(k)) {
+                continue;
+            }
+            if uses[m] == 1 {
+                once.push(k);
+            } else {
+                copies += self.meshes[m].triangle_count() as u64;
+            }
+            baked.push(InstanceId(k as u32));
+        }
         match once.as_slice() {
             [only] if self.instances[*only].world_from_object == Affine3A::IDENTITY => {
                 let own = self.meshes[self.instances[*only].mesh.index()].triangle_count() as u64;
@@ -289,9 +287,7 @@ impl Placements<'_> {
             _ => baked,
         }
     }
-}
 
-impl Placements<'_> {
     /// Whether instance `k` can be baked at all: not moved since placed, with a usable
     /// transform and the scene's triangle test (the first mesh's).
     fn may_bake(&self, k: usize) -> bool {
@@ -577,5 +573,63 @@ mod tests {
             let k = (0..sizes.len()).rev().find(|&k| starts[k] <= id && sizes[k] > 0).unwrap();
             assert_eq!(merged.locate_index(id), (k, id - starts[k]), "id {id}");
         }
+    }
+
+    /// A file whose ray view bakes fewer instances than the scene would now (as one
+    /// written before meshes placed several times were copied) loads as it was written,
+    /// answers every ray as the instances do, and is baked as the scene would be now at
+    /// its first update.
+    #[test]
+    fn a_view_baking_fewer_instances_loads_as_written() {
+        use crate::generate::icosphere;
+        use crate::{SceneBuilder, UpdatePolicy};
+        // A body of 80 triangles and a wheel of 20 placed three times: copies of at least a
+        // quarter of the body's triangles, within the budget.
+        let (sphere, small) = (icosphere(1), icosphere(0));
+        let wheel_vertices: Vec<Vec3> = small.vertices.iter().map(|&v| v * 0.4).collect();
+        let build = |bake: bool| {
+            let mut b = SceneBuilder::new(BuildParams::sah()).with_baking(bake);
+            let body = b.add_mesh(&sphere.vertices, &sphere.indices).unwrap();
+            let wheel = b.add_mesh(&wheel_vertices, &small.indices).unwrap();
+            b.add_instance(body, Affine3A::from_translation(Vec3::Z * 0.5)).unwrap();
+            for x in [-1.5f32, 1.5, 3.0] {
+                b.add_instance(wheel, Affine3A::from_translation(Vec3::new(x, -0.8, 0.2))).unwrap();
+            }
+            b.build().unwrap()
+        };
+        let (mut scene, instanced) = (build(true), build(false));
+        assert_eq!(scene.baked_instances(), 4, "the body and its three wheels");
+        // The view of the older rule: the body alone (placed away from the origin, so
+        // baked by itself), its copies held as moved, so kept.
+        let tlas_params = *scene.tlas.bvh().params();
+        let older = Placements {
+            meshes: &scene.meshes,
+            instances: &scene.instances,
+            moved: &[false, true, true, true],
+        };
+        let view = RayView::build(&older, &scene.blas_params, &tlas_params).unwrap().unwrap();
+        assert_eq!(view.merged.instances, [InstanceId(0)]);
+        scene.rays = Some(view);
+        let mut loaded = Scene::from_bytes(&scene.to_bytes()).expect("an older view loads");
+        assert_eq!(loaded.baked_instances(), 1, "read as it was written");
+        let mut rng = crate::generate::SplitMix64::new(3);
+        let mut hits = 0;
+        for _ in 0..2000 {
+            let o = Vec3::new(rng.range(-4.0, 5.0), rng.range(-3.0, 3.0), rng.range(-4.0, 4.0));
+            let d = Vec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0));
+            let ray = Ray::new(o, d);
+            let (got, want) = (loaded.closest_hit(&ray), instanced.closest_hit(&ray));
+            assert_eq!(
+                got.map(|h| (h.instance, h.mesh, h.hit.triangle)),
+                want.map(|h| (h.instance, h.mesh, h.hit.triangle))
+            );
+            assert_eq!(loaded.any_hit(&ray).is_some(), want.is_some());
+            hits += usize::from(got.is_some_and(|h| h.instance != InstanceId(0)));
+        }
+        assert!(hits > 20, "only {hits} rays reached a kept wheel");
+        // Its first update bakes as the scene would now: nothing moved, so all four.
+        let transforms: Vec<Affine3A> = loaded.instances.iter().map(|i| i.world_from_object).collect();
+        loaded.update_instances(&transforms, UpdatePolicy::Refit).unwrap();
+        assert_eq!(loaded.baked_instances(), 4);
     }
 }
