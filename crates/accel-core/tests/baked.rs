@@ -372,9 +372,10 @@ fn recorded_walks_name_the_users_instances() {
     assert_eq!(scene.closest_hit(&ray), Some(hit));
     let mut counts: SceneStats = SceneStats::default();
     assert_eq!(scene.closest_hit_with_stats(&ray, &mut counts), Some(hit));
-    // The counting walk reads the ray view: a TLAS of one entry, the merged BLAS (the
-    // instance TLAS would test all four instances' boxes in its one leaf).
+    // The counting walk reads the ray view: a TLAS of one entry (one lane), the merged
+    // BLAS; the instance TLAS's root holds a lane per instance, four.
     assert_eq!((counts.tlas.primitive_tests, counts.tlas.candidates), (1, 1), "{counts:?}");
-    assert_eq!(recorded.tlas.stats.primitive_tests, 4, "{:?}", recorded.tlas.stats);
+    assert_eq!(counts.tlas.nodes_visited, 1, "{counts:?}");
+    assert_eq!(recorded.tlas.stats.nodes_visited, 4, "{:?}", recorded.tlas.stats);
     assert!(counts.blas.primitive_tests >= 1);
 }

@@ -101,9 +101,10 @@ impl SceneData {
     }
 
     /// Builds the scene: one BLAS per mesh (built once), the TLAS over the instances (with
-    /// [`BuildParams::for_boxes`] of `params`: spatial splits are for triangles).
+    /// [`BuildParams::for_instances`] of `params`: leaves of one instance, and binned SAH
+    /// where `params` asks for spatial splits, which are for triangles).
     pub fn build_scene(&self, params: &BuildParams) -> Result<Scene, BuildError> {
-        self.build_scene_with(params, &params.for_boxes(), Intersector::default())
+        self.build_scene_with(params, &params.for_instances(), Intersector::default())
     }
 
     /// [`Self::build_scene`] with separate TLAS parameters and a chosen triangle test.

@@ -158,6 +158,22 @@ impl BuildParams {
         }
     }
 
+    /// The same parameters for a scene's TLAS ([`Self::for_boxes`]), with leaves of one
+    /// instance: an instance costs a BLAS walk, far more than the box test a leaf of one
+    /// saves, and a ray's eight-lane node test then tests each instance's box, where a
+    /// leaf of several had it test them one by one. What [`SceneBuilder::new`] gives the
+    /// TLAS.
+    ///
+    /// [`SceneBuilder::new`]: crate::SceneBuilder::new
+    ///
+    /// ```
+    /// use accel_core::BuildParams;
+    /// assert_eq!(BuildParams::sah().for_instances().max_leaf_size, 1);
+    /// ```
+    pub const fn for_instances(self) -> Self {
+        self.for_boxes().with_max_leaf_size(1)
+    }
+
     /// The same parameters with `passes` rounds of reinsertion after the build.
     pub const fn with_reinsertion(self, passes: u32) -> Self {
         Self { reinsertion_passes: passes, ..self }

@@ -161,7 +161,7 @@ mod tests {
                 }
             }
             prop_assert!(gathered.max_depth <= built.max_depth);
-            let (a, b) = (WideBvh::from_bvh(&built), WideBvh::from_bvh(&gathered));
+            let (a, b) = (WideBvh::gathered(&built), WideBvh::gathered(&gathered));
             prop_assert!(a.same_lanes(&b));
         }
 
@@ -199,7 +199,7 @@ mod tests {
             // Padding: less than a packet per leaf.
             let leaves = aligned.nodes.iter().filter(|n| n.is_leaf()).count();
             prop_assert!(aligned.indices.len() < aligned.primitive_count() + PACKET_LANES * leaves.max(1));
-            let (listed, lanes) = (WideBvh::from_bvh(&gathered), WideBvh::from_aligned_bvh(&aligned));
+            let (listed, lanes) = (WideBvh::gathered(&gathered), WideBvh::from_aligned_bvh(&aligned));
             prop_assert_eq!(listed.nodes.len(), lanes.nodes.len());
             for (n, (a, b)) in listed.nodes.iter().zip(lanes.nodes.iter()).enumerate() {
                 prop_assert_eq!(bytemuck::bytes_of(&a.planes), bytemuck::bytes_of(&b.planes), "node {}", n);

@@ -162,16 +162,18 @@ struct Collapse {
 
 impl Collapse {
     /// [`WideBvh::from_bvh`], collapsing the large children of subtrees of at least
-    /// `parts_from` primitives as parts on rayon's threads (with the `parallel` feature).
-    fn of(bvh: &Bvh, parts_from: u32, aligned: bool) -> Self {
+    /// `parts_from` primitives as parts on rayon's threads (with the `parallel` feature);
+    /// with `gather`, the subtrees of at most [`RAY_LEAF_GATHER`] primitives of a view that
+    /// is not `aligned` are single leaf lanes.
+    fn of(bvh: &Bvh, parts_from: u32, aligned: bool, gather: bool) -> Self {
         let packets = if aligned { 0 } else { bvh.indices.len() / 2 + 1 };
         let mut wide = Self::empty(bvh.nodes.len() / 2 + 1, packets, aligned);
         let below = primitives_below(bvh);
         // A leaf lane of an aligned view is one binary leaf: its inner nodes all open (a
         // gathered tree has none of `RAY_LEAF_GATHER` primitives or fewer).
+        let gather = gather && !aligned;
         let lane_only = |node: u32| {
-            bvh.nodes[node as usize].is_leaf()
-                || (!aligned && below[node as usize] as usize <= RAY_LEAF_GATHER)
+            bvh.nodes[node as usize].is_leaf() || (gather && below[node as usize] as usize <= RAY_LEAF_GATHER)
         };
         if lane_only(0) {
             let mut n = WideNode::EMPTY;
@@ -299,26 +301,39 @@ impl Collapse {
 }
 
 impl WideBvh {
-    /// Collapses `bvh`: the binary inner nodes kept as wide nodes are the cut whose
-    /// surface areas sum least ([`WideCut`]), each holding up to `WIDTH` lanes; a node
-    /// with at most [`RAY_LEAF_GATHER`] primitives below it is not opened but becomes one
-    /// packet leaf.
+    /// Collapses `bvh`, a tree over entities whose tests cost far more than a box test (a
+    /// scene's instances, each a BLAS walk): the binary inner nodes kept as wide nodes
+    /// are the cut whose surface areas sum least ([`WideCut`]), each holding up to
+    /// `WIDTH` lanes, and every leaf lane is one binary leaf, so that the eight-lane node
+    /// test is the box test of each leaf, and of its entity where it holds one (every leaf
+    /// of a scene's TLAS, see [`BuildParams::for_instances`](crate::BuildParams::for_instances)).
+    /// Gathering subtrees of up to [`RAY_LEAF_GATHER`] instances into one lane, as a BLAS
+    /// gathers triangles, made a ray test their boxes one after the other, most of them
+    /// missed.
     pub(crate) fn from_bvh(bvh: &Bvh) -> Self {
-        Self::from_bvh_in_parts(bvh, PARALLEL_COLLAPSE, false)
+        Self::from_bvh_in_parts(bvh, PARALLEL_COLLAPSE, false, false)
+    }
+
+    /// [`Self::from_bvh`] with every subtree of at most [`RAY_LEAF_GATHER`] primitives one
+    /// packet leaf, not opened: the lanes that [`Self::from_aligned_bvh`] makes of the
+    /// same tree gathered and aligned, which the tests check it against.
+    #[cfg(test)]
+    pub(crate) fn gathered(bvh: &Bvh) -> Self {
+        Self::from_bvh_in_parts(bvh, PARALLEL_COLLAPSE, false, true)
     }
 
     /// [`Self::from_bvh`] for a tree [aligned](Bvh::align_leaves) to packets: every leaf
     /// lane is one binary leaf, whose slots are its packets' lanes, so the view keeps no
     /// table of them.
     pub(crate) fn from_aligned_bvh(bvh: &Bvh) -> Self {
-        Self::from_bvh_in_parts(bvh, PARALLEL_COLLAPSE, true)
+        Self::from_bvh_in_parts(bvh, PARALLEL_COLLAPSE, true, false)
     }
 
-    /// [`Self::from_bvh`] or [`Self::from_aligned_bvh`], collapsing the large children of
-    /// subtrees of at least `parts_from` primitives as parts on rayon's threads (with the
-    /// `parallel` feature).
-    fn from_bvh_in_parts(bvh: &Bvh, parts_from: u32, aligned: bool) -> Self {
-        let c = Collapse::of(bvh, parts_from, aligned);
+    /// [`Self::from_bvh`] or [`Self::from_aligned_bvh`] (or with `gather`,
+    /// [`Self::gathered`]), collapsing the large children of subtrees of at least
+    /// `parts_from` primitives as parts on rayon's threads (with the `parallel` feature).
+    fn from_bvh_in_parts(bvh: &Bvh, parts_from: u32, aligned: bool, gather: bool) -> Self {
+        let c = Collapse::of(bvh, parts_from, aligned, gather);
         Self { nodes: c.nodes.into(), packet_slots: c.packet_slots.into(), aligned, mirror: OnceLock::new() }
     }
 
@@ -772,12 +787,14 @@ pub(super) mod tests {
             let mut aligned = bvh.clone();
             aligned.gather_leaves(RAY_LEAF_GATHER);
             aligned.align_leaves(PACKET_LANES);
-            for (bvh, is_aligned) in [(&bvh, false), (&aligned, true)] {
-                let sequential = WideBvh::from_bvh_in_parts(bvh, u32::MAX, is_aligned);
+            for (bvh, is_aligned, gather) in
+                [(&bvh, false, false), (&bvh, false, true), (&aligned, true, false)]
+            {
+                let sequential = WideBvh::from_bvh_in_parts(bvh, u32::MAX, is_aligned, gather);
                 for parts_from in [PARALLEL_COLLAPSE, 64, 8] {
                     assert!(
-                        WideBvh::from_bvh_in_parts(bvh, parts_from, is_aligned) == sequential,
-                        "{params:?}: parts from {parts_from} primitives differ (aligned: {is_aligned})"
+                        WideBvh::from_bvh_in_parts(bvh, parts_from, is_aligned, gather) == sequential,
+                        "{params:?}: parts from {parts_from} primitives differ (aligned: {is_aligned}, gathered: {gather})"
                     );
                 }
             }

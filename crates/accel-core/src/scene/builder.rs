@@ -40,13 +40,14 @@ pub struct SceneBuilder {
 }
 
 impl SceneBuilder {
-    /// A builder whose BLASes and TLAS use `params` (a TLAS asked for
+    /// A builder whose BLASes use `params`, and its TLAS the same with leaves of one
+    /// instance ([`BuildParams::for_instances`]: a TLAS asked for
     /// [spatial splits](crate::BuildStrategy::Spatial), which need triangles, gets binned
     /// SAH with the same bins).
     pub fn new(params: BuildParams) -> Self {
         Self {
             params,
-            tlas_params: params.for_boxes(),
+            tlas_params: params.for_instances(),
             intersector: Intersector::default(),
             bake: true,
             meshes: Vec::new(),

@@ -123,10 +123,14 @@ impl Scene {
             proof,
             #[inline(always)]
             |packets, count, t_max, tlas_stats| {
+                // A lane of one instance holds its box (a file's view is checked to): the
+                // lane's test was the instance's, and the BLAS walk is exact whatever a
+                // box test says. Lanes of several test each instance's box.
+                let tested = count == 1;
                 for slot in tlas_wide.leaf_slots(packets.start, count as usize) {
                     let target = self.ray_target(view, ids[slot]);
                     tlas_stats.primitive_test();
-                    if ray.intersect_aabb(target.world_bounds(), *t_max).is_none() {
+                    if !tested && ray.intersect_aabb(target.world_bounds(), *t_max).is_none() {
                         continue;
                     }
                     tlas_stats.candidate();
