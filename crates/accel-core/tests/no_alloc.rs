@@ -13,7 +13,8 @@
 use accel_core::generate::{SplitMix64, random_boxes, terrain};
 use accel_core::{
     Aabb3, Affine3A, BuildParams, Capsule, DynamicTlas, EntityHandle, EntityTlas, Intersector, Nearest,
-    QueryStats, Ray, SceneBuilder, SceneStats, SceneTriangle, TriangleBlas, Vec3,
+    PathStats, QueryStats, Ray, SceneBuilder, SceneStats, SceneTriangle, Triangle, TriangleBlas,
+    UpdatePolicy, Vec3,
 };
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -86,7 +87,39 @@ fn main() {
                 Affine3A::from_rotation_y(0.3 * k as f32) * Affine3A::from_translation(Vec3::splat(k as f32));
             builder.add_instance(placed, m).expect("the mesh exists");
         }
-        let scene = builder.build().expect("valid parameters");
+        let mut scene = builder.build().expect("valid parameters");
+        // A scene with a ray view (the terrain placed once, baked) and two instances kept
+        // as placed (a small mesh's copies, moved once so that they are not baked again).
+        let mut builder = SceneBuilder::new(params);
+        let ground = builder.add_mesh(&mesh.vertices, &mesh.indices).expect("valid mesh");
+        let rock = builder.add_triangles(&[Triangle::new(Vec3::ZERO, Vec3::X, Vec3::Y)]).expect("valid mesh");
+        builder.add_instance(ground, Affine3A::from_translation(Vec3::Y)).expect("the mesh exists");
+        for k in 0..2 {
+            builder
+                .add_instance(rock, Affine3A::from_translation(Vec3::splat(10.0 * k as f32)))
+                .expect("the mesh exists");
+        }
+        let mut viewed = builder.build().expect("valid parameters");
+        let mut moves: Vec<Affine3A> = viewed.instances().iter().map(|i| i.world_from_object).collect();
+        moves[1] = Affine3A::from_translation(Vec3::new(5.0, 20.0, 5.0));
+        viewed.update_instances(&moves, UpdatePolicy::Refit).expect("a valid update");
+        assert!(viewed.baked_instances() == 1, "the moved copies stay instanced");
+        let placements: Vec<Affine3A> = scene.instances().iter().map(|i| i.world_from_object).collect();
+        let mut refitted = blas.clone();
+        let shifted: Vec<Triangle> = mesh
+            .indices
+            .iter()
+            .map(|t| {
+                Triangle::new(
+                    mesh.vertices[t[0] as usize],
+                    mesh.vertices[t[1] as usize],
+                    mesh.vertices[t[2] as usize] + Vec3::Y,
+                )
+            })
+            .collect();
+        let mut refitted_tlas = tlas.clone();
+        let grown: Vec<Aabb3> = boxes.iter().map(|b| Aabb3::new(b.min, b.max + Vec3::ONE)).collect();
+        let mut path_stats = PathStats::default();
         let mut found = vec![SceneTriangle::default(); 64];
         let mut scene_stats: SceneStats = SceneStats::default();
         let mut sink = 0u64;
@@ -97,7 +130,7 @@ fn main() {
         let spheres = accel_core::Bvh::build(&sphere_boxes, &params).expect("valid parameters");
         let mut pairs = vec![(0u32, 0u32); 16];
         let moved = Affine3A::from_rotation_z(0.4) * Affine3A::from_translation(Vec3::splat(0.5));
-        let checks: [(&str, usize); 11] = [
+        let checks: [(&str, usize); 14] = [
             (
                 "tlas slice queries",
                 allocations_in(|| {
@@ -154,6 +187,41 @@ fn main() {
                         blas.for_each(*q, |id| sink += id as u64);
                         sink += blas.iter(*q).count() as u64;
                     }
+                }),
+            ),
+            (
+                "tlas and blas capsule queries",
+                allocations_in(|| {
+                    for q in &probes {
+                        let capsule = Capsule::new(q.min, q.max, 1.0);
+                        sink += tlas.query(capsule, &mut out).count as u64;
+                        tlas.for_each(capsule, |id| sink += id as u64);
+                        sink += tlas.iter_with_stats(capsule, &mut stats).count() as u64;
+                        sink += blas.query(capsule, &mut out).count as u64;
+                        blas.for_each_with_stats(capsule, |id| sink += id as u64, &mut stats);
+                        sink += blas.iter(capsule).count() as u64;
+                    }
+                }),
+            ),
+            (
+                "scene paths",
+                allocations_in(|| {
+                    for r in rays.iter().take(300) {
+                        let (o, d) = (r.origin, r.direction());
+                        let points = [o, o + d * 20.0, o + d * 40.0 + Vec3::Y * 5.0, o + d * 60.0];
+                        sink += scene.trace_path(&points, 0.5).is_some() as u64;
+                        sink += scene.trace_path_with_stats(&points, 0.5, &mut path_stats).is_some() as u64;
+                    }
+                }),
+            ),
+            (
+                "refits and instance updates",
+                allocations_in(|| {
+                    refitted.refit(&shifted).expect("as many triangles");
+                    refitted_tlas.refit(&grown).expect("as many boxes");
+                    scene.update_instances(&placements, UpdatePolicy::Refit).expect("a valid update");
+                    moves[2] = Affine3A::from_translation(Vec3::new(7.0, 21.0, 3.0));
+                    viewed.update_instances(&moves, UpdatePolicy::Refit).expect("a valid update");
                 }),
             ),
             (

@@ -229,8 +229,27 @@ pub(crate) struct RayView {
     pub(crate) merged: Merged,
     /// By entity: [`MERGED`], or the id of a kept instance.
     entities: Vec<u32>,
+    /// By entity: its world box, what the ray TLAS is built over and refitted to (kept
+    /// between updates, so that a refit allocates nothing).
+    bounds: Vec<Aabb3>,
     pub(crate) tlas: EntityTlas,
     pub(crate) tlas_wide: WideBvh,
+}
+
+/// The bake decision's working arrays, kept by the scene between updates: an update that
+/// keeps what is baked allocates nothing.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct BakeScratch {
+    /// By mesh: its instances.
+    uses: Vec<u32>,
+    /// By mesh: whether all its instances may be baked.
+    all_eligible: Vec<bool>,
+    /// By mesh: copied into the merged BLAS (see [`copied_meshes`]).
+    copied: Vec<bool>,
+    /// The meshes placed several times, by the triangles their copies add.
+    several: Vec<(u64, usize)>,
+    /// The decision: the baked instances, in order.
+    baked: Vec<InstanceId>,
 }
 
 /// What decides which instances are baked.
@@ -255,37 +274,48 @@ impl Placements<'_> {
     /// nothing is. (A lone instance placed elsewhere is baked: its rays then skip the
     /// carry into its space, and its tree is built around its triangles as the world sees
     /// them.)
-    fn bakeable(&self) -> Vec<InstanceId> {
-        let mut uses = vec![0u32; self.meshes.len()];
+    fn bakeable<'s>(&self, scratch: &'s mut BakeScratch) -> &'s [InstanceId] {
+        let BakeScratch { uses, all_eligible, copied, several, baked } = scratch;
+        let meshes = self.meshes.len();
+        uses.clear();
+        uses.resize(meshes, 0);
         // A mesh placed several times is copied only when every placement can be.
-        let mut all_eligible = vec![true; self.meshes.len()];
+        all_eligible.clear();
+        all_eligible.resize(meshes, true);
         for (k, i) in self.instances.iter().enumerate() {
             uses[i.mesh.index()] = uses[i.mesh.index()].saturating_add(1);
             all_eligible[i.mesh.index()] &= self.may_bake(k);
         }
-        let copied = copied_meshes(self.meshes, &uses, &all_eligible);
-        // The baked instances, and beside them the meshes placed once and how many
-        // triangles the copies add: what the lone-identity rule below weighs.
-        let (mut baked, mut once, mut copies) = (Vec::new(), Vec::new(), 0u64);
+        copied_meshes(self.meshes, uses, all_eligible, several, copied);
+        // The baked instances, and beside them how many of them place a mesh placed once
+        // (and the first such) and how many triangles the copies add: what the
+        // lone-identity rule below weighs.
+        baked.clear();
+        let (mut once, mut first_once, mut copies) = (0usize, 0usize, 0u64);
         for (k, i) in self.instances.iter().enumerate() {
             let m = i.mesh.index();
             if !((uses[m] == 1 || copied[m]) && self.may_bake(k)) {
                 continue;
             }
             if uses[m] == 1 {
-                once.push(k);
+                if once == 0 {
+                    first_once = k;
+                }
+                once += 1;
             } else {
                 copies += self.meshes[m].triangle_count() as u64;
             }
             baked.push(InstanceId(k as u32));
         }
-        match once.as_slice() {
-            [only] if self.instances[*only].world_from_object == Affine3A::IDENTITY => {
-                let own = self.meshes[self.instances[*only].mesh.index()].triangle_count() as u64;
-                if 4 * copies >= own && copies > 0 { baked } else { Vec::new() }
+        if let Some(lone) =
+            self.instances.get(first_once).filter(|i| once == 1 && i.world_from_object == Affine3A::IDENTITY)
+        {
+            let own = self.meshes[lone.mesh.index()].triangle_count() as u64;
+            if 4 * copies < own || copies == 0 {
+                baked.clear();
             }
-            _ => baked,
         }
+        baked
     }
 
     /// Whether instance `k` can be baked at all: not moved since placed, with a usable
@@ -305,23 +335,31 @@ impl Placements<'_> {
 /// copies add fewest triangles go first, while all the copies beyond each mesh's first
 /// add up to at most the scene's own triangles (the merged BLAS at most doubles what the
 /// meshes hold); instancing stays where it saves the most (a forest of one tree).
-fn copied_meshes(meshes: &[Arc<TriangleBlas>], uses: &[u32], all_eligible: &[bool]) -> Vec<bool> {
+fn copied_meshes(
+    meshes: &[Arc<TriangleBlas>],
+    uses: &[u32],
+    all_eligible: &[bool],
+    several: &mut Vec<(u64, usize)>,
+    copied: &mut Vec<bool>,
+) {
     let own: u64 = meshes.iter().map(|m| m.triangle_count() as u64).sum();
-    let mut several: Vec<(u64, usize)> = (0..meshes.len())
-        .filter(|&m| uses[m] > 1 && all_eligible[m])
-        .map(|m| (u64::from(uses[m] - 1) * meshes[m].triangle_count() as u64, m))
-        .collect();
+    several.clear();
+    several.extend(
+        (0..meshes.len())
+            .filter(|&m| uses[m] > 1 && all_eligible[m])
+            .map(|m| (u64::from(uses[m] - 1) * meshes[m].triangle_count() as u64, m)),
+    );
     several.sort_unstable();
-    let mut copied = vec![false; meshes.len()];
+    copied.clear();
+    copied.resize(meshes.len(), false);
     let mut added = 0u64;
-    for (extra, m) in several {
+    for &(extra, m) in several.iter() {
         if added + extra > own {
             break;
         }
         added += extra;
         copied[m] = true;
     }
-    copied
 }
 
 impl RayView {
@@ -329,21 +367,22 @@ impl RayView {
     /// The merged BLAS is built with `params`, the ray TLAS with `tlas_params`.
     pub(crate) fn build(
         placed: &Placements<'_>,
+        scratch: &mut BakeScratch,
         params: &BuildParams,
         tlas_params: &BuildParams,
     ) -> Result<Option<Self>, BuildError> {
-        let baked = placed.bakeable();
+        let baked = placed.bakeable(scratch);
         let Some(intersector) = placed.meshes.first().map(|m| m.intersector()) else { return Ok(None) };
         if baked.is_empty() {
             return Ok(None);
         }
         let instances = placed.instances;
-        let merged = merge(placed.meshes, instances, baked, params, intersector)?;
-        let entities = entities(&merged, instances);
-        let bounds = entity_bounds(&entities, &merged, instances);
+        let merged = merge(placed.meshes, instances, baked.to_vec(), params, intersector)?;
+        let (mut entities, mut bounds) = (Vec::new(), Vec::new());
+        fill_entities(&merged, instances, &mut entities, &mut bounds);
         let tlas = EntityTlas::build(&bounds, tlas_params)?;
         let tlas_wide = WideBvh::from_bvh(tlas.bvh());
-        Ok(Some(Self { merged, entities, tlas, tlas_wide }))
+        Ok(Some(Self { merged, entities, bounds, tlas, tlas_wide }))
     }
 
     /// Follows moved or replaced instances: when the same instances are still baked, as
@@ -353,18 +392,19 @@ impl RayView {
     pub(crate) fn follow(
         view: Option<Self>,
         placed: &Placements<'_>,
+        scratch: &mut BakeScratch,
         params: &BuildParams,
         tlas_params: &BuildParams,
         policy: crate::UpdatePolicy,
         rebaked: bool,
     ) -> Result<Option<Self>, crate::UpdateError> {
-        let baked = placed.bakeable();
+        let baked = placed.bakeable(scratch);
         let instances = placed.instances;
         match view {
-            Some(mut view) if !rebaked && view.merged.holds(&baked, instances) => {
-                let entities = entities(&view.merged, instances);
-                let bounds = entity_bounds(&entities, &view.merged, instances);
-                let report = view.tlas.update(&bounds, policy)?;
+            Some(mut view) if !rebaked && view.merged.holds(baked, instances) => {
+                // Refilled in place: an update of as many instances allocates nothing.
+                fill_entities(&view.merged, instances, &mut view.entities, &mut view.bounds);
+                let report = view.tlas.update(&view.bounds, policy)?;
                 match report.action {
                     crate::UpdateAction::Refitted => {
                         let tlas = &view.tlas;
@@ -372,10 +412,9 @@ impl RayView {
                     }
                     _ => view.tlas_wide = WideBvh::from_bvh(view.tlas.bvh()),
                 }
-                view.entities = entities;
                 Ok(Some(view))
             }
-            _ => Ok(Self::build(placed, params, tlas_params)?),
+            _ => Ok(Self::build(placed, scratch, params, tlas_params)?),
         }
     }
 
@@ -464,10 +503,12 @@ fn baked_triangle(triangle: Option<Triangle>, m: &Affine3A) -> Triangle {
     }
 }
 
-/// The ray TLAS's entities: the merged BLAS first, then the instances not baked.
-fn entities(merged: &Merged, instances: &[Instance]) -> Vec<u32> {
+/// The ray TLAS's entities, written to `entities` — the merged BLAS first, then the
+/// instances not baked — and their world boxes to `bounds`.
+fn fill_entities(merged: &Merged, instances: &[Instance], entities: &mut Vec<u32>, bounds: &mut Vec<Aabb3>) {
     let mut baked = merged.instances.iter().peekable();
-    let mut entities = vec![MERGED];
+    entities.clear();
+    entities.push(MERGED);
     for k in 0..instances.len() as u32 {
         if baked.peek().is_some_and(|id| id.0 == k) {
             baked.next();
@@ -475,15 +516,12 @@ fn entities(merged: &Merged, instances: &[Instance]) -> Vec<u32> {
             entities.push(k);
         }
     }
-    entities
-}
-
-/// Each entity's world box.
-fn entity_bounds(entities: &[u32], merged: &Merged, instances: &[Instance]) -> Vec<Aabb3> {
-    entities
-        .iter()
-        .map(|&e| if e == MERGED { merged.bounds } else { instances[e as usize].world_bounds })
-        .collect()
+    bounds.clear();
+    bounds.extend(
+        entities
+            .iter()
+            .map(|&e| if e == MERGED { merged.bounds } else { instances[e as usize].world_bounds }),
+    );
 }
 
 impl RayView {
@@ -541,10 +579,11 @@ impl RayView {
         }
         starts.push(next as u32);
         let merged = Merged::assemble(blas, baked, starts, instances);
-        let entities = entities(&merged, instances);
-        let tlas = EntityTlas::read_named(r, "ray tlas", &entity_bounds(&entities, &merged, instances))?;
+        let (mut entities, mut bounds) = (Vec::new(), Vec::new());
+        fill_entities(&merged, instances, &mut entities, &mut bounds);
+        let tlas = EntityTlas::read_named(r, "ray tlas", &bounds)?;
         let tlas_wide = tlas.read_wide(r, "ray tlas")?;
-        Ok(Self { merged, entities, tlas, tlas_wide })
+        Ok(Self { merged, entities, bounds, tlas, tlas_wide })
     }
 }
 
@@ -607,7 +646,9 @@ mod tests {
             instances: &scene.instances,
             moved: &[false, true, true, true],
         };
-        let view = RayView::build(&older, &scene.blas_params, &tlas_params).unwrap().unwrap();
+        let view = RayView::build(&older, &mut BakeScratch::default(), &scene.blas_params, &tlas_params)
+            .unwrap()
+            .unwrap();
         assert_eq!(view.merged.instances, [InstanceId(0)]);
         scene.rays = Some(view);
         let mut loaded = Scene::from_bytes(&scene.to_bytes()).expect("an older view loads");

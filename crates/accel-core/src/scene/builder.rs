@@ -1,6 +1,6 @@
 //! Collecting meshes and instances into a scene.
 
-use super::baked::{Placements, RayView};
+use super::baked::{BakeScratch, Placements, RayView};
 use super::{Instance, InstanceId, MeshId, Scene};
 use crate::bvh::{BuildError, BuildParams, WideBvh};
 use crate::triangle::{Intersector, Triangle};
@@ -118,9 +118,10 @@ impl SceneBuilder {
         let tlas = EntityTlas::build(&bounds, &self.tlas_params)?;
         let tlas_wide = WideBvh::from_bvh(tlas.bvh());
         let moved = vec![false; self.instances.len()];
+        let mut bake_scratch = BakeScratch::default();
         let rays = if self.bake {
             let placed = Placements { meshes: &self.meshes, instances: &self.instances, moved: &moved };
-            RayView::build(&placed, &self.params, &self.tlas_params)?
+            RayView::build(&placed, &mut bake_scratch, &self.params, &self.tlas_params)?
         } else {
             None
         };
@@ -135,6 +136,7 @@ impl SceneBuilder {
             bake: self.bake,
             moved,
             blas_params: self.params,
+            bake_scratch,
         })
     }
 }

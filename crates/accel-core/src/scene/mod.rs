@@ -27,7 +27,7 @@ use crate::query::shape_queries;
 use crate::triangle::Triangle;
 use crate::update::{UpdateAction, UpdateError, UpdatePolicy, UpdateReport};
 use crate::{Aabb3, EntityTlas, TriangleBlas};
-use baked::{Placements, RayView};
+use baked::{BakeScratch, Placements, RayView};
 use glam::Affine3A;
 use std::sync::Arc;
 
@@ -81,6 +81,8 @@ pub struct Scene {
     moved: Vec<bool>,
     /// What a merged BLAS is built with.
     blas_params: BuildParams,
+    /// The bake decision's working arrays, kept for the next update.
+    bake_scratch: BakeScratch,
 }
 
 impl Scene {
@@ -204,7 +206,9 @@ impl Scene {
         if self.bake {
             let tlas_params = *self.tlas.bvh().params();
             let placed = Placements { meshes: &self.meshes, instances: &self.instances, moved: &self.moved };
-            self.rays = RayView::follow(view, &placed, &self.blas_params, &tlas_params, policy, rebaked)?;
+            let scratch = &mut self.bake_scratch;
+            self.rays =
+                RayView::follow(view, &placed, scratch, &self.blas_params, &tlas_params, policy, rebaked)?;
         }
         Ok(report)
     }

@@ -1,6 +1,6 @@
 //! A scene in a saved file, and the public save and load.
 
-use super::baked::{Placements, RayView};
+use super::baked::{BakeScratch, Placements, RayView};
 use super::{Instance, MeshId, Scene};
 use crate::bvh::{params_from_words, params_words};
 use crate::file::{self, FileError, FileKind, Reader, Stored, Tag, Writer};
@@ -116,6 +116,7 @@ impl Stored for Scene {
             bake,
             moved,
             blas_params,
+            bake_scratch: BakeScratch::default(),
         })
     }
 }
