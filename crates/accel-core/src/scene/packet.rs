@@ -116,13 +116,16 @@ impl Scene {
                     let (packets, count) = leaf_packets(node, lane);
                     for slot in tlas_wide.leaf_slots(packets.start, count) {
                         let target = self.ray_target(view, ids[slot]);
+                        let mut bits = lane_rays
+                            & packet_rays.box_hits(frustum.near_side(), target.world_bounds(), reach);
+                        if bits == 0 {
+                            continue;
+                        }
                         // The rays that reach the target's world box, in the BLAS's space.
                         let mut local = [rays[0]; PACKET_RAYS];
                         let mut which = [0usize; PACKET_RAYS];
                         let mut t_max = [0f32; PACKET_RAYS];
                         let mut k = 0;
-                        let mut bits = lane_rays
-                            & packet_rays.box_hits(frustum.near_side(), target.world_bounds(), reach);
                         while bits != 0 {
                             let r = bits.trailing_zeros() as usize % PACKET_RAYS;
                             bits &= bits - 1;
@@ -130,9 +133,6 @@ impl Scene {
                             which[k] = r;
                             t_max[k] = reach[r / 4][r % 4];
                             k += 1;
-                        }
-                        if k == 0 {
-                            continue;
                         }
                         let mut found: [Option<Hit>; PACKET_RAYS] = [None; PACKET_RAYS];
                         target.blas().packet_hits::<ANY, P>(
