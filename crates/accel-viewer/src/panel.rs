@@ -238,8 +238,9 @@ fn builder_section(p: &mut Panel<'_>, ui: &mut Ui) {
         egui::Slider::new(&mut builder.max_leaf_size, 1..=BuildParams::MAX_LEAF_SIZE).text("max leaf size"),
     )
     .on_hover_text(
-        "the most primitives a leaf holds; a BLAS makes every subtree of up to 8 triangles one leaf \
-         (the leaves its rays test together), so only a larger value changes it",
+        "the most triangles a BLAS leaf holds; a BLAS makes every subtree of up to 8 triangles one \
+         leaf (the leaves its rays test together), so only a larger value changes it. The TLAS's \
+         leaves hold one instance each",
     );
     ui.checkbox(&mut builder.reinsertion, "reinsertion (cheaper tree, slower build)")
         .on_hover_text("after the build, move subtrees to where they lower the SAH cost");
