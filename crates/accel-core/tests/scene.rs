@@ -58,13 +58,19 @@ proptest! {
         rays in proptest::collection::vec(((-8.0f32..8.0, -8.0f32..8.0, -8.0f32..8.0), direction(), prop_oneof![Just(f32::INFINITY), 0.5f32..20.0]), 1..40),
         median in any::<bool>(),
         watertight in any::<bool>(),
+        tlas_leaf in prop_oneof![2 => Just(1u32), 1 => 2u32..=8],
     ) {
         let library = mesh_library();
         let params = if median { BuildParams::median() } else { BuildParams::sah() };
         let intersector = if watertight { Intersector::Watertight } else { Intersector::MollerTrumbore };
         // The instance walk against its twin, bit for bit: a merged BLAS of baked
         // instances answers in world space, and tests/baked.rs holds it to this walk.
-        let mut builder = SceneBuilder::new(params).with_intersector(intersector).with_baking(false);
+        // TLAS leaves of one instance (the default: a lane's test is its instance's) and
+        // of several (each instance's box tested in its lane).
+        let mut builder = SceneBuilder::new(params)
+            .with_tlas_params(params.with_max_leaf_size(tlas_leaf))
+            .with_intersector(intersector)
+            .with_baking(false);
         for tris in &library {
             builder.add_triangles(tris).unwrap();
         }
