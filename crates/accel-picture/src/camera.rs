@@ -169,22 +169,41 @@ impl PinholeCamera {
 /// batches.
 pub const TILE: u32 = 4;
 
-/// The pixels `(x, y)` of a `w` × `h` picture tile by tile: tiles of [`TILE`] × [`TILE`]
-/// pixels left to right, then top to bottom, and the pixels of a tile row by row (tiles
-/// at the right and bottom edges are cut short). Every pixel once.
+/// The pixels `(x, y)` of a `w` × `h` picture tile by tile: the whole tiles of [`TILE`] ×
+/// [`TILE`] pixels left to right, then top to bottom, each row by row; then the pixels the
+/// whole tiles leave at the right edge (a strip narrower than a tile, tile row by tile row)
+/// and at the bottom (left to right, a tile's width at a time). Every pixel once. The
+/// whole tiles come first so that each fills one group of `TILE * TILE` rays of a batch
+/// (`Scene::closest_hit_batch` walks groups of 16 as packets): with the cut-short edge
+/// tiles between them, as a picture whose width is not a multiple of the tile's would
+/// have, every other row of tiles fell half into one group and half into the next, too
+/// spread for a packet.
 ///
 /// ```
-/// let order: Vec<(u32, u32)> = accel_picture::tile_order(6, 2).collect();
+/// let order: Vec<(u32, u32)> = accel_picture::tile_order(6, 8).collect();
+/// assert_eq!(order.len(), 48);
+/// // The first whole tile, row by row; the second, below it.
 /// assert_eq!(&order[..5], &[(0, 0), (1, 0), (2, 0), (3, 0), (0, 1)]);
-/// assert_eq!(&order[8..], &[(4, 0), (5, 0), (4, 1), (5, 1)]);
+/// assert_eq!(order[16], (0, 4));
+/// // Then the right edge's two columns the tiles left, tile row by tile row.
+/// assert_eq!(&order[32..35], &[(4, 0), (5, 0), (4, 1)]);
 /// ```
 pub fn tile_order(w: u32, h: u32) -> impl Iterator<Item = (u32, u32)> {
-    (0..h.div_ceil(TILE)).flat_map(move |ty| {
-        (0..w.div_ceil(TILE)).flat_map(move |tx| {
-            let ys = ty * TILE..(ty * TILE + TILE).min(h);
-            ys.flat_map(move |y| (tx * TILE..(tx * TILE + TILE).min(w)).map(move |x| (x, y)))
-        })
-    })
+    let (across, down) = (w / TILE, h / TILE);
+    let (right, bottom) = (across * TILE..w, down * TILE..h);
+    let whole = (0..down).flat_map(move |ty| {
+        (0..across)
+            .flat_map(move |tx| (0..TILE * TILE).map(move |k| (tx * TILE + k % TILE, ty * TILE + k / TILE)))
+    });
+    let right_edge = (0..down).flat_map(move |ty| {
+        let xs = right.clone();
+        (ty * TILE..ty * TILE + TILE).flat_map(move |y| xs.clone().map(move |x| (x, y)))
+    });
+    let bottom_edge = (0..w.div_ceil(TILE)).flat_map(move |tx| {
+        let ys = bottom.clone();
+        ys.flat_map(move |y| (tx * TILE..(tx * TILE + TILE).min(w)).map(move |x| (x, y)))
+    });
+    whole.chain(right_edge).chain(bottom_edge)
 }
 
 #[cfg(test)]
@@ -195,12 +214,27 @@ mod tests {
     /// tile.
     #[test]
     fn the_tile_order_covers_every_pixel_once() {
-        for (w, h) in [(1, 1), (4, 4), (5, 3), (17, 9), (3, 21)] {
+        for (w, h) in [(1, 1), (4, 4), (5, 3), (17, 9), (3, 21), (422, 237), (8, 2), (2, 8)] {
             let mut seen = vec![0u32; (w * h) as usize];
             for (x, y) in tile_order(w, h) {
                 seen[(y * w + x) as usize] += 1;
             }
             assert!(seen.iter().all(|&n| n == 1), "{w}x{h}: {seen:?}");
+        }
+    }
+
+    /// Each group of 16 pixels the whole tiles fill is one whole tile, whatever the
+    /// picture's sides: what makes a batch's groups packets.
+    #[test]
+    fn whole_tiles_fill_whole_groups() {
+        for (w, h) in [(4, 4), (17, 9), (422, 237), (640, 360), (13, 30)] {
+            let order: Vec<(u32, u32)> = tile_order(w, h).collect();
+            let whole = ((w / TILE) * (h / TILE) * TILE * TILE) as usize;
+            for group in order[..whole].chunks(16) {
+                let (x0, y0) = (group[0].0 / TILE, group[0].1 / TILE);
+                assert!(group.iter().all(|&(x, y)| (x / TILE, y / TILE) == (x0, y0)), "{w}x{h}: {group:?}");
+            }
+            assert!(order[whole..].iter().all(|&(x, y)| x >= w / TILE * TILE || y >= h / TILE * TILE));
         }
     }
 
