@@ -335,6 +335,8 @@ impl Placements<'_> {
 /// copies add fewest triangles go first, while all the copies beyond each mesh's first
 /// add up to at most the scene's own triangles (the merged BLAS at most doubles what the
 /// meshes hold); instancing stays where it saves the most (a forest of one tree).
+/// Written to `copied` (by mesh), with `several` as the working list of candidates: both
+/// the scene's, refilled in place.
 fn copied_meshes(
     meshes: &[Arc<TriangleBlas>],
     uses: &[u32],
