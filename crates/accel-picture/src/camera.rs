@@ -175,9 +175,9 @@ pub const TILE: u32 = 4;
 /// and at the bottom (left to right, a tile's width at a time). Every pixel once. The
 /// whole tiles come first so that each fills one group of `TILE * TILE` rays of a batch
 /// (`Scene::closest_hit_batch` walks groups of 16 as packets): with the cut-short edge
-/// tiles between them, as a picture whose width is not a multiple of the tile's would
-/// have, every other row of tiles fell half into one group and half into the next, too
-/// spread for a packet.
+/// tiles between the rows of a picture whose width is not a multiple of the tile's, every
+/// other row of tiles would fall half into one group and half into the next, too spread
+/// for a packet.
 ///
 /// ```
 /// let order: Vec<(u32, u32)> = accel_picture::tile_order(6, 8).collect();

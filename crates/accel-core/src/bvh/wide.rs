@@ -307,9 +307,9 @@ impl WideBvh {
     /// `WIDTH` lanes, and every leaf lane is one binary leaf, so that the eight-lane node
     /// test is the box test of each leaf, and of its entity where it holds one (every leaf
     /// of a scene's TLAS, see [`BuildParams::for_instances`](crate::BuildParams::for_instances)).
-    /// Gathering subtrees of up to [`RAY_LEAF_GATHER`] instances into one lane, as a BLAS
-    /// gathers triangles, made a ray test their boxes one after the other, most of them
-    /// missed.
+    /// Gathered into one lane as a BLAS gathers triangles (subtrees of up to
+    /// [`RAY_LEAF_GATHER`]), instances would have a ray test their boxes one after the
+    /// other, where the lane test does eight at once.
     pub(crate) fn from_bvh(bvh: &Bvh) -> Self {
         Self::from_bvh_in_parts(bvh, PARALLEL_COLLAPSE, false, false)
     }
