@@ -3,9 +3,9 @@
 //! Loads OBJ and glTF files into [`SceneData`] — meshes as indexed triangles and instances
 //! as mesh + transform — ready to become an [`accel_core::Scene`].
 //!
-//! - **OBJ** (`.obj`, or gzipped `.obj.gz`) through `tobj`: polygons fan-triangulated, each
-//!   object/group one mesh with one instance at the identity, materials ignored (a
-//!   missing `.mtl` is no error), points and lines skipped.
+//! - **OBJ** (`.obj`, or gzipped `.obj.gz`) read in one pass of its own: polygons
+//!   fan-triangulated, each object/group one mesh with one instance at the identity,
+//!   materials ignored (a `.mtl` is never opened), points and lines skipped.
 //! - **glTF** (`.gltf` with external or base64-embedded buffers, `.glb`) through `gltf`:
 //!   the default scene (else the first), the node hierarchy walked depth-first with matrix
 //!   and TRS transforms accumulated, one mesh per glTF mesh (all its triangle primitives:
@@ -200,7 +200,7 @@ pub fn load_with(path: &Path, limits: &Limits) -> Result<SceneData, ImportError>
     let format = Format::of(path).ok_or_else(|| ImportError::UnknownExtension { path: path.to_owned() })?;
     let mut budget = Budget::new(path, limits);
     let bytes = input::read_charged(path, path, u64::MAX, &mut budget, "the file")?;
-    load_guarded(path, Source::Owned(bytes), format, &mut budget)
+    load_guarded(path, &bytes, format, &mut budget)
 }
 
 /// Loads from bytes already in memory within the default [`Limits`]; `path` names the
@@ -219,31 +219,19 @@ pub fn load_bytes_with(
 ) -> Result<SceneData, ImportError> {
     let mut budget = Budget::new(path, limits);
     budget.charge("the file", bytes.len() as u64, 1)?;
-    load_guarded(path, Source::Borrowed(bytes), format, &mut budget)
-}
-
-/// A file's bytes, owned when the OBJ cleaning may change them in place.
-enum Source<'a> {
-    Owned(Vec<u8>),
-    Borrowed(&'a [u8]),
+    load_guarded(path, bytes, format, &mut budget)
 }
 
 fn load_guarded(
     path: &Path,
-    bytes: Source,
+    bytes: &[u8],
     format: Format,
     budget: &mut Budget,
 ) -> Result<SceneData, ImportError> {
-    let result = guard::catch(|| match (format, bytes) {
-        (Format::Obj, Source::Owned(bytes)) => obj::load(path, bytes, budget),
-        (Format::Obj, Source::Borrowed(bytes)) => {
-            budget.charge("a copy of the text", bytes.len() as u64, 1)?;
-            obj::load(path, bytes.to_vec(), budget)
-        }
-        (Format::ObjGz, Source::Owned(bytes)) => obj::load_gz(path, &bytes, budget),
-        (Format::ObjGz, Source::Borrowed(bytes)) => obj::load_gz(path, bytes, budget),
-        (Format::Gltf, Source::Owned(bytes)) => gltf_scene::load(path, &bytes, budget),
-        (Format::Gltf, Source::Borrowed(bytes)) => gltf_scene::load(path, bytes, budget),
+    let result = guard::catch(|| match format {
+        Format::Obj => obj::load(path, bytes, budget),
+        Format::ObjGz => obj::load_gz(path, bytes, budget),
+        Format::Gltf => gltf_scene::load(path, bytes, budget),
     });
     match result {
         Ok(loaded) => loaded,

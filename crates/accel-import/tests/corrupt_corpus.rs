@@ -32,7 +32,7 @@ const EXPECTED: &[(&str, Result<usize, &str>)] = &[
     ("short_strip.gltf", Ok(0)),
     // A Latin-1 byte in a comment: read as Latin-1 (with a warning), not refused.
     ("non_utf8.obj", Ok(1)),
-    // Faces of 0, 1 and 2 vertices are dropped (tobj: no face / points / lines); the triangle stays.
+    // Faces of 0, 1 and 2 vertices make no triangle and are dropped; the triangle stays.
     ("short_faces.obj", Ok(1)),
     ("negative_indices.obj", Ok(1)),
     ("negative_out_of_range.obj", Err("malformed OBJ")),

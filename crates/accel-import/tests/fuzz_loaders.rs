@@ -174,7 +174,7 @@ fn fuzzed_obj_files_never_panic() {
     ];
     let t = fuzz("OBJ", &seeds, seconds(), 1);
     assert!(t.runs > 100 && t.loaded > 0 && t.errors > 0);
-    assert!(t.contained.is_empty(), "tobj panicked inside the guard: {:?}", t.contained);
+    assert!(t.contained.is_empty(), "the OBJ reader panicked inside the guard: {:?}", t.contained);
 }
 
 #[test]
