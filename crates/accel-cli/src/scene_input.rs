@@ -38,7 +38,7 @@ impl LoadedScene {
 
 /// Bytes a triangle of a built scene takes beyond its mesh data: its BLAS (nodes, wide
 /// nodes, packets, a copy of the triangle) with room for the build's scratch arrays.
-const BLAS_BYTES_PER_TRIANGLE: u64 = 400;
+pub const BLAS_BYTES_PER_TRIANGLE: u64 = 400;
 
 /// Bytes an instance of a built scene takes: its placement (two transforms, bounds), its
 /// TLAS share, and the per-instance lists commands make (boxes, motions, JSON rows).
@@ -69,6 +69,31 @@ fn scene_builder(options: &BuildOptions) -> Result<SceneBuilder> {
     Ok(SceneBuilder::new(params).with_intersector(options.intersector()).with_baking(!options.instanced))
 }
 
+/// Builds the scene of `data` (loaded from `path`) as the flags ask: one BLAS per mesh,
+/// each one's seconds handed to `mesh_built`, then the TLAS, whose seconds are returned
+/// with the scene.
+pub fn build_scene(
+    path: &Path,
+    data: &SceneData,
+    options: &BuildOptions,
+    mut mesh_built: impl FnMut(f64),
+) -> Result<(Scene, f64)> {
+    let mut builder = scene_builder(options)?;
+    for mesh in &data.meshes {
+        let start = Instant::now();
+        builder.add_mesh(&mesh.vertices, &mesh.indices).map_err(|e| Failure::in_file(path, e))?;
+        mesh_built(start.elapsed().as_secs_f64());
+    }
+    for instance in &data.instances {
+        builder
+            .add_instance(instance.mesh, instance.world_from_object)
+            .map_err(|e| Failure::in_file(path, e))?;
+    }
+    let start = Instant::now();
+    let scene = builder.build().map_err(|e| Failure::in_file(path, e))?;
+    Ok((scene, start.elapsed().as_secs_f64()))
+}
+
 /// Loads and builds: one BLAS per mesh (timed one by one), then the TLAS; or loads a
 /// scene saved by `accel build`, built already.
 pub fn load(path: Option<&Path>, options: &BuildOptions, budget: &mut Budget) -> Result<LoadedScene> {
@@ -79,24 +104,13 @@ pub fn load(path: Option<&Path>, options: &BuildOptions, budget: &mut Budget) ->
     }
     let (path, data, load_seconds) = load_data(path, budget)?;
     budget.spend("the scene's BVHs", data.mesh_triangle_count(), BLAS_BYTES_PER_TRIANGLE)?;
-    let mut builder = scene_builder(options)?;
     let bar = crate::progress::bar(data.meshes.len() as u64, "building");
     let mut blas_seconds = Vec::with_capacity(data.meshes.len());
-    for mesh in &data.meshes {
-        let start = Instant::now();
-        builder.add_mesh(&mesh.vertices, &mesh.indices).map_err(|e| Failure::in_file(&path, e))?;
-        blas_seconds.push(start.elapsed().as_secs_f64());
+    let (scene, tlas_seconds) = build_scene(&path, &data, options, |seconds| {
+        blas_seconds.push(seconds);
         bar.inc(1);
-    }
+    })?;
     bar.finish_and_clear();
-    for instance in &data.instances {
-        builder
-            .add_instance(instance.mesh, instance.world_from_object)
-            .map_err(|e| Failure::in_file(&path, e))?;
-    }
-    let start = Instant::now();
-    let scene = builder.build().map_err(|e| Failure::in_file(&path, e))?;
-    let tlas_seconds = start.elapsed().as_secs_f64();
     Ok(LoadedScene {
         path,
         data,

@@ -672,6 +672,32 @@ fn the_corrupt_corpus_gives_exit_2_or_a_load_never_a_panic() {
 }
 
 #[test]
+fn bench_on_one_thread_names_its_threaded_rows() {
+    // A small mesh, so that the bench is quick: a 12 × 12 grid of quads.
+    let mut obj = String::new();
+    for y in 0..13 {
+        for x in 0..13 {
+            writeln!(obj, "v {x} {y} {}", (x * y) % 3).unwrap();
+        }
+    }
+    for y in 0..12 {
+        for x in 0..12 {
+            let v = y * 13 + x + 1;
+            writeln!(obj, "f {v} {} {} {}", v + 1, v + 14, v + 13).unwrap();
+        }
+    }
+    let file = scratch("bench-one-thread").join("grid.obj");
+    std::fs::write(&file, obj).unwrap();
+    let run = accel(&["bench", file.to_str().unwrap(), "--rays", "500", "--repeats", "1", "--threads", "1"]);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    // Two ray kinds, each with its run on the (one-thread) pool named as such.
+    assert_eq!(run.stdout.matches("closest-hit, threaded run on 1 thread").count(), 2, "{}", run.stdout);
+    assert_eq!(run.stdout.matches("closest-hit, 1 thread Mrays/s").count(), 2, "{}", run.stdout);
+    assert!(run.stdout.contains("build ms (threaded run on 1 thread)"), "{}", run.stdout);
+    assert!(run.stdout.contains("build ms (Scene's first build, every core)"), "{}", run.stdout);
+}
+
+#[test]
 fn bench_reports_both_sides_and_their_ratios() {
     let run = accel(&["bench", "--rays", "4000", "--repeats", "1", "--presets", "--json"]);
     assert_eq!(run.code, 0, "{}", run.stderr);
@@ -712,6 +738,9 @@ fn bench_reports_both_sides_and_their_ratios() {
         assert!(r["best_peer"].as_str().unwrap().starts_with("obvhs"), "no Embree in this build: {r}");
     }
     assert!(j["build_seconds"]["accel_scene"].as_f64().unwrap() > 0.0);
+    assert!(j["build_seconds"]["accel_scene_threaded"].as_f64().unwrap() > 0.0);
+    let threaded: Vec<bool> = rows.iter().map(|r| r["threaded"].as_bool().unwrap()).collect();
+    assert_eq!(threaded, [false, false, true, false, false, true]);
     // Memory: every engine over the world triangles holds at least them (36 bytes each);
     // the demo's scene, whose instances share five meshes, holds far less per world
     // triangle.

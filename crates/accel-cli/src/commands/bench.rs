@@ -415,6 +415,7 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
         scene,
         params: loaded_params,
         intersector: loaded_intersector,
+        saved: loaded_saved,
         ..
     } = loaded;
     budget.spend("the world triangles' BVHs", data.instanced_triangle_count(), BYTES_PER_TRIANGLE)?;
@@ -508,6 +509,21 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
     let (accel_build, bvh2_build, cwbvh_build) = (one_thread[0], one_thread[1], one_thread[2]);
     let (accel_build_threaded, _) =
         pool.install(|| timed(r, || TriangleBlas::from_triangles(&world, &params)));
+    // The scene built again from the file's data on the same pool, timed as the threaded
+    // build is (a median after a warm-up), beside its first build as `trace` times it.
+    let scene_build_threaded = if loaded_saved {
+        None
+    } else {
+        budget.spend(
+            "the scene built again for timing",
+            data.mesh_triangle_count(),
+            scene_input::BLAS_BYTES_PER_TRIANGLE,
+        )?;
+        let (seconds, built) =
+            pool.install(|| timed(r, || scene_input::build_scene(&path, &data, &args.build, |_| {})));
+        drop(built?);
+        Some(seconds)
+    };
     let missing = || Failure::input("a build did not run");
     let accel = accel.ok_or_else(missing)?.map_err(Failure::input)?.with_intersector(loaded_intersector);
     let (bvh2, cwbvh) = (bvh2.ok_or_else(missing)?, cwbvh.ok_or_else(missing)?);
@@ -623,6 +639,7 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
                 rays: kind,
                 query,
                 threads: if threaded { threads } else { 1 },
+                threaded,
                 mrays_per_s: Rates {
                     accel: rate(Engine::Accel),
                     accel_scene: rate(Engine::Scene),
@@ -654,6 +671,7 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
             accel: accel_build,
             accel_threaded: accel_build_threaded,
             accel_scene: scene_build,
+            accel_scene_threaded: scene_build_threaded,
             obvhs_bvh2: bvh2_build,
             obvhs_cwbvh: cwbvh_build,
             #[cfg(feature = "embree")]
@@ -675,6 +693,12 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
     };
     emit(&report, args.common.json)?;
     Ok(ExitCode::SUCCESS)
+}
+
+/// The label of a run on the `--threads` pool: "N threads", or where the pool has one
+/// thread, words that tell it from the one-thread runs beside it.
+fn pool_words(threads: usize) -> String {
+    if threads == 1 { "threaded run on 1 thread".to_owned() } else { format!("{threads} threads") }
 }
 
 /// accel and obvhs side by side: builds, SAH costs, throughput, agreement.
@@ -726,6 +750,9 @@ struct Builds {
     accel_threaded: f64,
     /// The scene as `trace` builds it from the file (one run, on every core).
     accel_scene: f64,
+    /// The scene built from the file's data on `threads` threads, the median of the
+    /// repeats after a warm-up (as `accel_threaded`); `None` for a saved file.
+    accel_scene_threaded: Option<f64>,
     obvhs_bvh2: f64,
     obvhs_cwbvh: f64,
     #[serde(flatten)]
@@ -847,6 +874,9 @@ struct TraceRow {
     /// `closest` or `any`.
     query: &'static str,
     threads: usize,
+    /// Run on the `--threads` pool (the table's label says so when that pool has one
+    /// thread, as the one-thread rows have).
+    threaded: bool,
     mrays_per_s: Rates,
     /// accel (merged BLAS) over the faster obvhs engine.
     ratio_vs_best_obvhs: f64,
@@ -941,9 +971,15 @@ impl Report for BenchReport {
         );
         row(
             &mut out,
-            &format!("build ms ({} threads; Scene: all cores)", self.threads),
-            &[ms(b.accel_threaded), ms(b.accel_scene), None, None, None, None, None],
+            &format!("build ms ({})", pool_words(self.threads)),
+            &[ms(b.accel_threaded), b.accel_scene_threaded.and_then(ms), None, None, None, None, None],
             &[Some(b.accel / b.accel_threaded), None],
+        );
+        row(
+            &mut out,
+            "build ms (Scene's first build, every core)",
+            &[None, ms(b.accel_scene), None, None, None, None, None],
+            &[None, None],
         );
         let sv = &self.saved;
         say!(
@@ -984,8 +1020,7 @@ impl Report for BenchReport {
             &[Some(sah.accel_in_packets / sah.obvhs_bvh2_in_packets), None],
         );
         for t in &self.trace {
-            let threads =
-                if t.threads == 1 { "1 thread".to_owned() } else { format!("{} threads", t.threads) };
+            let threads = if t.threaded { pool_words(t.threads) } else { "1 thread".to_owned() };
             let m = &t.mrays_per_s;
             row(
                 &mut out,
