@@ -16,12 +16,19 @@ use accel_core::{
 use glam::Quat;
 use proptest::prelude::*;
 
-/// A placement: the identity (what is baked) or a turn and a shift.
+/// A placement: the identity (what is baked), a turn and a shift, or quarter turns with
+/// a uniform scale (a lone instance placed so keeps its mesh's tree, refitted).
 fn placement() -> impl Strategy<Value = Affine3A> {
     prop_oneof![
         3 => Just(Affine3A::IDENTITY),
         1 => (0.0f32..6.3, -2.0f32..2.0).prop_map(|(a, x)| {
             Affine3A::from_rotation_translation(Quat::from_rotation_y(a), Vec3::new(x, 0.5, -x))
+        }),
+        1 => (0u8..4, prop_oneof![Just(1.0f32), Just(0.5), Just(3.0)], -2.0f32..2.0).prop_map(|(k, s, x)| {
+            let turn = Quat::from_rotation_x(std::f32::consts::FRAC_PI_2 * f32::from(k));
+            // A quarter turn's matrix as exact zeros and ones, as files write them.
+            let exact = glam::Mat3::from_quat(turn).to_cols_array().map(|v| v.round());
+            Affine3A::from_mat3_translation(glam::Mat3::from_cols_array(&exact) * s, Vec3::new(x, -x, 0.25))
         }),
     ]
 }

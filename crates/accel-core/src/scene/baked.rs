@@ -439,16 +439,70 @@ fn merge(
     let total32 = u32::try_from(total).map_err(|_| BuildError::TooManyPrimitives(total))?;
     let mut triangles = Vec::with_capacity(total);
     let mut starts = Vec::with_capacity(baked.len() + 1);
+    // Whether every triangle a mesh's build took is still one a build would take once
+    // carried into the world (rounding in the transform can flatten a sliver).
+    let mut still_usable = true;
     for id in &baked {
         starts.push(triangles.len() as u32);
         let instance = &instances[id.index()];
         let mesh = &meshes[instance.mesh.index()];
         let m = instance.world_from_object;
-        triangles.extend(mesh.triangles_by_id().into_iter().map(|t| baked_triangle(t, &m)));
+        triangles.extend(mesh.triangles_by_id().into_iter().map(|t| {
+            let placed = baked_triangle(t, &m);
+            still_usable &= t.is_none() || placed.is_usable();
+            placed
+        }));
     }
     starts.push(total32);
-    let blas = TriangleBlas::from_triangles(&triangles, params)?.with_intersector(intersector);
-    Ok(Merged::assemble(blas, baked, starts, instances))
+    let kept = if still_usable { kept_tree(meshes, instances, &baked, &triangles) } else { None };
+    let blas = match kept {
+        Some(blas) => blas,
+        None => TriangleBlas::from_triangles(&triangles, params)?,
+    };
+    Ok(Merged::assemble(blas.with_intersector(intersector), baked, starts, instances))
+}
+
+/// The merged BLAS of a lone baked instance, `triangles` being its mesh's carried into
+/// the world in input order (each one the mesh's build took still usable, each it left
+/// out `LEFT_OUT`), as its mesh's own tree refitted to them (linear work, where
+/// a build is `n log n` and most of a scene's build time) — when its transform maps the
+/// axes onto the axes with one scale: quarter turns, mirrors and a uniform scale, how a
+/// glTF node stands a Z-up mesh up. Every box then maps onto the box of its mapped
+/// triangles and every area scales alike, so the tree is as good in the world as in its
+/// object space, as a build there would make it (up to its ties). `None` otherwise, and
+/// for a tree with spatial splits (whose leaves hold parts of triangles, which a refit
+/// would widen to whole ones).
+fn kept_tree(
+    meshes: &[Arc<TriangleBlas>],
+    instances: &[Instance],
+    baked: &[InstanceId],
+    triangles: &[Triangle],
+) -> Option<TriangleBlas> {
+    let [id] = baked else { return None };
+    let instance = &instances[id.index()];
+    let mesh = &meshes[instance.mesh.index()];
+    if !maps_axes_alike(&instance.world_from_object) || mesh.bvh().has_spatial_splits() {
+        return None;
+    }
+    let mut blas = TriangleBlas::clone(mesh);
+    blas.refit(triangles).ok()?;
+    Some(blas)
+}
+
+/// Whether `m` is finite and its linear part has one non-zero entry in each row and
+/// column, all of one magnitude: a signed permutation of the axes times a uniform scale.
+fn maps_axes_alike(m: &Affine3A) -> bool {
+    let columns = m.matrix3.to_cols_array_2d();
+    let scale = columns.iter().flatten().fold(0.0f32, |s, &v| s.max(v.abs()));
+    let mut rows_used = [false; 3];
+    for column in &columns {
+        let mut nonzero = column.iter().enumerate().filter(|&(_, &v)| v != 0.0);
+        let (Some((row, &v)), None) = (nonzero.next(), nonzero.next()) else { return false };
+        if v.abs() != scale || std::mem::replace(&mut rows_used[row], true) {
+            return false;
+        }
+    }
+    m.is_finite() && scale.is_normal()
 }
 
 impl Merged {
@@ -613,6 +667,70 @@ mod tests {
             // The last instance whose start is at or below the id: the one holding it.
             let k = (0..sizes.len()).rev().find(|&k| starts[k] <= id && sizes[k] > 0).unwrap();
             assert_eq!(merged.locate_index(id), (k, id - starts[k]), "id {id}");
+        }
+    }
+
+    /// A lone instance turned by quarter turns and scaled alike on every axis keeps its
+    /// mesh's tree, refitted into the world: the same nodes in the same order, every box
+    /// holding its world triangles, the world triangles' hits; any other turn, or a
+    /// scale that differs by axis, gets a build of its own.
+    #[test]
+    fn a_lone_instance_turned_by_quarter_turns_keeps_its_tree() {
+        use glam::{Mat3, Quat};
+        let sphere = crate::generate::icosphere(3);
+        let quarter = Affine3A::from_mat3_translation(
+            Mat3::from_cols(Vec3::new(0.0, 0.0, -2.0), Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.0, -2.0, 0.0)),
+            Vec3::new(5.0, -1.0, 3.0),
+        );
+        let turned = Affine3A::from_rotation_translation(Quat::from_rotation_y(0.5), Vec3::X);
+        let stretched = Affine3A::from_scale(Vec3::new(1.0, 2.0, 1.0));
+        assert!(maps_axes_alike(&quarter) && maps_axes_alike(&Affine3A::IDENTITY));
+        assert!(!maps_axes_alike(&turned) && !maps_axes_alike(&stretched));
+        assert!(!maps_axes_alike(&Affine3A::from_scale(Vec3::ZERO)));
+        // The mesh's tree from the median builder, which the scene's SAH build of the
+        // world triangles would not make: a kept tree shows.
+        let own = Arc::new(
+            TriangleBlas::from_indexed(&sphere.vertices, &sphere.indices, &BuildParams::median()).unwrap(),
+        );
+        for (m, kept) in [(quarter, true), (turned, false), (stretched, false)] {
+            let mut builder = crate::SceneBuilder::new(BuildParams::sah());
+            let mesh = builder.add_blas(own.clone());
+            builder.add_instance(mesh, m).unwrap();
+            let scene = builder.build().unwrap();
+            let view = scene.rays.as_ref().expect("a transformed lone instance is baked");
+            let own = scene.mesh(mesh).unwrap().bvh();
+            let merged = view.merged.blas.bvh();
+            let same_tree = own.nodes().len() == merged.nodes().len()
+                && own.indices() == merged.indices()
+                && own.nodes().iter().zip(merged.nodes()).all(|(a, b)| a.is_leaf() == b.is_leaf());
+            assert_eq!(same_tree, kept, "{m:?}");
+            // Every box holds its triangles in the world, whichever way it was made.
+            let world: Vec<Triangle> = (0..sphere.indices.len() as u32)
+                .map(|t| {
+                    scene.triangle(crate::SceneTriangle { instance: InstanceId(0), triangle: t }).unwrap()
+                })
+                .collect();
+            assert!(view.merged.blas.validate(&world).is_ok(), "{m:?}");
+            let mut rng = crate::generate::SplitMix64::new(7);
+            let (mut hits, mut checked) = (0, 0);
+            for _ in 0..2000 {
+                let from = m.transform_point3(Vec3::new(rng.range(-3.0, 3.0), rng.range(-3.0, 3.0), 4.0));
+                let to = m.transform_point3(Vec3::new(rng.range(-0.5, 0.5), rng.range(-0.5, 0.5), 0.0));
+                let ray = Ray::new(from, to - from);
+                let brute = (0..sphere.indices.len() as u32)
+                    .filter_map(|t| {
+                        let tri =
+                            scene.triangle(crate::SceneTriangle { instance: InstanceId(0), triangle: t })?;
+                        tri.intersect_with(scene.mesh(mesh).unwrap().intersector(), &ray, f32::INFINITY)
+                            .map(|h| (h.t, t))
+                    })
+                    .min_by(|a, b| a.0.total_cmp(&b.0));
+                let hit = scene.closest_hit(&ray);
+                assert_eq!(hit.map(|h| h.hit.t), brute.map(|b| b.0), "{m:?} {ray:?}");
+                hits += usize::from(hit.is_some());
+                checked += 1;
+            }
+            assert!(hits > checked / 2, "{hits} of {checked}: too few hits to mean anything");
         }
     }
 
