@@ -613,16 +613,29 @@ pub fn run(args: &BenchArgs, budget: &mut Budget) -> Result<ExitCode> {
                     std::hint::black_box(hits);
                 }
                 // The batch spreads over the pool it runs in: one thread, or `threads`.
-                let batch = || {
+                let mut batch = || {
                     if query == "closest" {
                         s.scene.closest_hit_batch(rays, &mut batch_hits)
                     } else {
                         s.scene.any_hit_batch(rays, &mut batch_hits)
                     }
                 };
-                let start = Instant::now();
-                std::hint::black_box(if threaded { pool.install(batch) } else { single.install(batch) });
-                times[engines.len()].push(start.elapsed().as_secs_f64());
+                let seconds = if threaded {
+                    let start = Instant::now();
+                    std::hint::black_box(pool.install(batch));
+                    start.elapsed()
+                } else {
+                    // Timed on the one-thread pool's own thread, as the ray-by-ray runs
+                    // beside it are timed on this one: waking the sleeping pool is no part
+                    // of the query, and a loaded machine stretched it to milliseconds
+                    // (2,000 primary rays of the teapot read 0.69 Mrays/s, 9.9 ray by ray).
+                    single.install(|| {
+                        let start = Instant::now();
+                        std::hint::black_box(batch());
+                        start.elapsed()
+                    })
+                };
+                times[engines.len()].push(seconds.as_secs_f64());
             }
             let rates: Vec<f64> = times.into_iter().map(|t| rays.len() as f64 / median(t) / 1e6).collect();
             let rate = |e: Engine| engines.iter().position(|&x| x == e).map_or(0.0, |k| rates[k]);
