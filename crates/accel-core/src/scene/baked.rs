@@ -469,9 +469,11 @@ fn merge(
 /// axes onto the axes with one scale: quarter turns, mirrors and a uniform scale, how a
 /// glTF node stands a Z-up mesh up. Every box then maps onto the box of its mapped
 /// triangles and every area scales alike, so the tree is as good in the world as in its
-/// object space, as a build there would make it (up to its ties). `None` otherwise, and
-/// for a tree with spatial splits (whose leaves hold parts of triangles, which a refit
-/// would widen to whole ones).
+/// object space: a world ray meets the nodes it would meet carried into the object space,
+/// and its SAH cost is the object space's. (The refit makes the boxes, so the boxes are
+/// exact whatever the transform; only the tree's quality rests on it.) `None` otherwise,
+/// and for a tree with spatial splits (whose leaves hold parts of triangles, which a
+/// refit would widen to whole ones).
 fn kept_tree(
     meshes: &[Arc<TriangleBlas>],
     instances: &[Instance],
