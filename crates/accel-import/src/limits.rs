@@ -64,6 +64,11 @@ impl<'a> Budget<'a> {
         Ok(())
     }
 
+    /// The file the budget is for, which errors name.
+    pub(crate) fn path(&self) -> &Path {
+        self.path
+    }
+
     /// Fails as [`Self::charge`] would for `bytes` more, without taking them.
     pub(crate) fn check(&self, what: &str, bytes: u64) -> Result<(), ImportError> {
         match self.used.checked_add(bytes) {

@@ -1,6 +1,7 @@
 //! OBJ text, read in one pass of our own over the bytes: lines, words and numbers parsed
-//! where they lie (no copy of the text, no string per line), every vector's growth
-//! charged to the memory limit before it is allocated.
+//! where they lie (no copy of the text; a string only for a line past ASCII, a name or an
+//! error), what the parse keeps charged to the memory limit before it is allocated, and
+//! a line's passing copy checked against it.
 //!
 //! What a file holds and how it is read:
 //! - A UTF-8 byte-order mark is dropped; LF, CRLF and a lone CR (old Macs) end lines.
@@ -11,21 +12,23 @@
 //!   whitespace, so a vertex keyword followed by an ideographic space is still a vertex.
 //! - `v x y z` is a vertex; a fourth number is a weight that divides the three (zero is
 //!   refused), three more are a colour (ignored). Other counts are refused.
-//! - `f` is a face of corners `v`, `v/vt`, `v//vn` or `v/vt/vn`: the position index
-//!   counts from 1, a negative one back from the latest vertex; the texture and normal
-//!   indices are checked to be integers and otherwise ignored. A face of three or more
-//!   corners is fanned around its first corner; fewer make no triangle. An index past the
-//!   vertices (checked when its object ends, as vertices may follow their faces) is an
-//!   error.
+//! - `f` is a face of corners `v`, `v/vt`, `v//vn` or `v/vt/vn` (an empty field after
+//!   the last slash counts as none): the position index counts from 1, a negative one
+//!   back from the latest vertex; the texture and normal indices are checked to be
+//!   integers and otherwise ignored. A face of three or more corners is fanned around its
+//!   first corner, and an index past the vertices is then an error (checked when its
+//!   object ends, as vertices may follow their faces); fewer corners make no triangle and
+//!   are not checked further.
 //! - `o` and `g` end the current object when it has faces, and name the next one (the
 //!   rest of the line; `unnamed_object` when empty).
 //! - `l` (polylines) are skipped with a warning; `vt`, `vn`, materials, smoothing groups
-//!   and every other statement are ignored, and `#` starts a comment.
+//!   and every other statement are ignored; a word that starts with `#` starts a comment
+//!   (inside a word, or in a name, it is text).
 //!
 //! Each object with triangles becomes a mesh whose vertices are those its faces use, in
 //! the order they are first used, with one instance at the identity.
 
-use crate::limits::Budget;
+use crate::limits::{Budget, format_bytes};
 use crate::{ImportError, InstanceData, MeshData, SceneData};
 use accel_core::{Affine3A, MeshId, Vec3};
 use std::io::Read;
@@ -37,8 +40,8 @@ pub(crate) fn load_gz(path: &Path, bytes: &[u8], budget: &mut Budget) -> Result<
     load(path, &text, budget)
 }
 
-/// The gzip stream's content, charged as it comes out (twice its size while the vector
-/// may double), so a decompression bomb is refused once the text passes the budget, not
+/// The gzip stream's content, charged as it comes out (three times its size: the old
+/// and the new buffer while the vector doubles), so a decompression bomb is refused once the text passes the budget, not
 /// at its end. What parsing it allocates is charged as the parse allocates it.
 fn gunzip(path: &Path, bytes: &[u8], budget: &mut Budget) -> Result<Vec<u8>, ImportError> {
     let mut decoder = flate2::read::MultiGzDecoder::new(bytes);
@@ -50,7 +53,7 @@ fn gunzip(path: &Path, bytes: &[u8], budget: &mut Budget) -> Result<Vec<u8>, Imp
         if n == 0 {
             break;
         }
-        budget.check("the decompressed text", (text.len() + n) as u64 * 2)?;
+        budget.check("the decompressed text", (text.len() + n) as u64 * 3)?;
         text.extend_from_slice(&chunk[..n]);
     }
     // The vector's spare capacity is given back; the text stays charged while it is parsed.
@@ -167,10 +170,6 @@ struct Reader<'p, 'b, 'l> {
 /// Names an object without one.
 const UNNAMED: &str = "unnamed_object";
 
-/// What a mesh costs beside its vertices and triangles: its `MeshData` and its
-/// instance's `InstanceData`, rounded up.
-const MESH_RECORD: u64 = 256;
-
 impl<'p, 'b, 'l> Reader<'p, 'b, 'l> {
     fn new(path: &'p Path, budget: &'b mut Budget<'l>) -> Self {
         Self {
@@ -201,7 +200,9 @@ impl<'p, 'b, 'l> Reader<'p, 'b, 'l> {
             };
             return self.statement(number, keyword, words, rest);
         }
-        // Past ASCII: the line as text, split as text is.
+        // Past ASCII: the line as text, split as text is. A Latin-1 line's copy takes up
+        // to twice its bytes, three times while it grows.
+        self.budget.check("a line as text", 3 * line.bytes.len() as u64)?;
         let text = match std::str::from_utf8(line.bytes) {
             Ok(text) => std::borrow::Cow::Borrowed(text),
             Err(_) => {
@@ -233,6 +234,7 @@ impl<'p, 'b, 'l> Reader<'p, 'b, 'l> {
                     self.end_object()?;
                 }
                 let name = rest(keyword);
+                self.budget.charge("the objects' names", name.len() as u64, 1)?;
                 self.object.name = if name.is_empty() { UNNAMED.into() } else { name };
                 Ok(())
             }
@@ -258,9 +260,8 @@ impl<'p, 'b, 'l> Reader<'p, 'b, 'l> {
         let mut count = 0;
         for word in words.take_while(|w| w[0] != b'#') {
             if let Some(slot) = numbers.get_mut(count) {
-                *slot = parse_float(word).ok_or_else(|| {
-                    self.error(number, format!("'{}' is not a number", String::from_utf8_lossy(word)))
-                })?;
+                *slot = parse_float(word)
+                    .ok_or_else(|| self.error(number, format!("'{}' is not a number", quoted(word))))?;
             }
             count += 1;
         }
@@ -271,6 +272,10 @@ impl<'p, 'b, 'l> Reader<'p, 'b, 'l> {
             4 => Vec3::new(x / w, y / w, z / w),
             _ => return Err(self.error(number, format!("a vertex takes 3, 4 or 6 numbers, not {count}"))),
         };
+        // Vertex indices are `u32`, and `u32::MAX` is past every vertex.
+        if self.vertices.len() >= (u32::MAX - 1) as usize {
+            return Err(self.error(number, "more vertices than 4294967294"));
+        }
         grow(self.budget, &mut self.vertices, "the vertices")?;
         self.vertices.push(position);
         Ok(())
@@ -282,7 +287,7 @@ impl<'p, 'b, 'l> Reader<'p, 'b, 'l> {
         let known = self.vertices.len() as i64;
         for word in words.take_while(|w| w[0] != b'#') {
             let corner = parse_corner(word, known).map_err(|bad| {
-                let word = String::from_utf8_lossy(word);
+                let word = quoted(word);
                 match bad {
                     BadCorner::Malformed => self.error(number, format!("'{word}' is not a face corner")),
                     BadCorner::Zero => {
@@ -292,6 +297,9 @@ impl<'p, 'b, 'l> Reader<'p, 'b, 'l> {
                         number,
                         format!("face corner '{word}' reaches back past the first vertex ({known} read)"),
                     ),
+                    BadCorner::PastAny => {
+                        self.error(number, format!("face corner '{word}': past any vertex a file can hold"))
+                    }
                 }
             })?;
             grow(self.budget, &mut self.corners, "a face's corners")?;
@@ -318,22 +326,24 @@ impl<'p, 'b, 'l> Reader<'p, 'b, 'l> {
             self.empty_objects += 1;
             return Ok(());
         }
-        // The mesh and instance records, with their names.
-        self.budget.charge("the meshes", 1, MESH_RECORD + 2 * name.len() as u64)?;
-        self.objects += 1;
-        let stamp = self.objects;
+        // Objects are counted in `u32`, as the stamps that mark their vertices are.
+        let Some(stamp) = self.objects.checked_add(1) else {
+            return Err(ImportError::obj(self.path, "more objects with triangles than 4294967295"));
+        };
+        self.objects = stamp;
+        grow(self.budget, &mut self.data.meshes, "the meshes")?;
+        grow(self.budget, &mut self.data.instances, "the instances")?;
+        // The instance's copy of the name (the mesh's was charged when it was read).
+        self.budget.charge("the instances' names", name.len() as u64, 1)?;
         let count = self.vertices.len();
         if self.used_by.len() < count {
-            self.budget.charge(
-                "the vertices' places in their meshes",
-                (count - self.used_by.len()) as u64,
-                8,
-            )?;
+            let more = count - self.used_by.len();
+            reserve(self.budget, &mut self.used_by, more, "the vertices' places in their meshes")?;
             self.used_by.resize(count, (0, 0));
         }
         let triangles = self.object.triangles.len();
-        self.budget.charge("a mesh's triangles", triangles as u64, 12)?;
-        let mut indices = Vec::with_capacity(triangles);
+        let mut indices = Vec::new();
+        reserve(self.budget, &mut indices, triangles, "a mesh's triangles")?;
         let mut vertices = Vec::new();
         for triangle in &self.object.triangles {
             let mut local = [0u32; 3];
@@ -386,14 +396,37 @@ impl<'p, 'b, 'l> Reader<'p, 'b, 'l> {
 }
 
 /// Makes room for one more element of `v`, charging a doubling of its capacity to the
-/// budget before it is allocated.
+/// budget before it is allocated. Called for every element read: the test inline, the
+/// growth out of line.
+#[inline(always)]
 fn grow<T>(budget: &mut Budget, v: &mut Vec<T>, what: &str) -> Result<(), ImportError> {
     if v.len() == v.capacity() {
-        let more = v.capacity().max(16);
-        budget.charge(what, more as u64, std::mem::size_of::<T>() as u64)?;
-        v.reserve_exact(more);
+        reserve(budget, v, v.capacity().max(16), what)?;
     }
     Ok(())
+}
+
+/// Charges room for `more` elements of `v` beyond its length, then makes it: refused,
+/// not aborted, where the system has not the memory the limit allows.
+#[inline(never)]
+fn reserve<T>(budget: &mut Budget, v: &mut Vec<T>, more: usize, what: &str) -> Result<(), ImportError> {
+    let bytes = (more as u64).saturating_mul(std::mem::size_of::<T>() as u64);
+    budget.charge(what, bytes, 1)?;
+    v.try_reserve_exact(more).map_err(|_| {
+        ImportError::obj(
+            budget.path(),
+            format!("{what}: the system did not give the {} the memory limit allows", format_bytes(bytes)),
+        )
+    })
+}
+
+/// `word` as an error message quotes it: at most 40 characters.
+fn quoted(word: &[u8]) -> String {
+    let text = String::from_utf8_lossy(word);
+    match text.char_indices().nth(40) {
+        Some((at, _)) => format!("{}…", &text[..at]),
+        None => text.into_owned(),
+    }
 }
 
 /// A number as Rust reads `f32` (`1`, `-2.5e3`, `.5`, `inf`, `nan`…), the same value to
@@ -443,17 +476,12 @@ fn plain_decimal(word: &[u8]) -> Option<f32> {
     if !any {
         return None;
     }
+    // Not zero, the quotient lies in 10^-22 ..= 2^53, where `f32` is normal and its
+    // rounding drops the low 29 bits of the `f64` fraction (a midpoint there is 1 << 28).
     let quotient = mantissa as f64 / scale;
-    if quotient != 0.0 {
-        // Normal `f32` range only, where its rounding drops the low 29 bits of the `f64`
-        // fraction: a midpoint there is 1 << 28.
-        if !(f64::from(f32::MIN_POSITIVE)..=f64::from(f32::MAX)).contains(&quotient) {
-            return None;
-        }
-        let low = quotient.to_bits() & ((1 << 29) - 1);
-        if low.abs_diff(1 << 28) <= 1 {
-            return None;
-        }
+    let low = quotient.to_bits() & ((1 << 29) - 1);
+    if quotient != 0.0 && low.abs_diff(1 << 28) <= 1 {
+        return None;
     }
     let value = quotient as f32;
     Some(if negative { -value } else { value })
@@ -487,6 +515,8 @@ enum BadCorner {
     Zero,
     /// A negative index larger than the vertices read so far.
     BeforeFirst,
+    /// An index past `u32::MAX - 1`: more vertices than a file may hold.
+    PastAny,
 }
 
 /// A face corner `v[/vt[/vn]]` (`vt` may be empty) as the index of its vertex among the
@@ -505,10 +535,9 @@ fn parse_corner(word: &[u8], known: i64) -> Result<u32, BadCorner> {
         p => p - 1,
     };
     match u32::try_from(index) {
-        Ok(index) => Ok(index),
-        Err(_) if index < 0 => Err(BadCorner::BeforeFirst),
-        // Past any vertex a file can hold: its object's check reports it.
-        Err(_) => Ok(u32::MAX),
+        Ok(index) if index < u32::MAX => Ok(index),
+        _ if index < 0 => Err(BadCorner::BeforeFirst),
+        _ => Err(BadCorner::PastAny),
     }
 }
 
@@ -559,6 +588,24 @@ mod tests {
         assert!(err.to_string().contains("an object's triangles needs"), "{err}");
         let mut roomy = Budget::new(path, &Limits::default().with_max_bytes(100_000));
         assert_eq!(load(path, text.as_bytes(), &mut roomy).unwrap().mesh_triangle_count(), 1000);
+    }
+
+    #[test]
+    fn long_words_names_and_latin1_lines_stay_within_the_budget() {
+        // An error quotes at most 40 characters of the word at fault.
+        let junk = format!("v 0 0 {}\n", "x".repeat(1 << 20));
+        let err = load_text(junk.as_bytes()).unwrap_err().to_string();
+        assert!(err.len() < 200 && err.contains("'xxxxxxxx"), "{} bytes", err.len());
+        let path = Path::new("t.obj");
+        let budget = || Budget::new(path, &Limits::default().with_max_bytes(64 << 10));
+        // A name is charged when it is read ...
+        let named = format!("o {}\n", "n".repeat(100 << 10));
+        let err = load(path, named.as_bytes(), &mut budget()).unwrap_err().to_string();
+        assert!(err.contains("the objects' names needs"), "{err}");
+        // ... and a line past ASCII is checked before it is decoded (Latin-1 doubles it).
+        let latin1 = [b"o ".as_slice(), &[0xE9; 30 << 10], b"\n"].concat();
+        let err = load(path, &latin1, &mut budget()).unwrap_err().to_string();
+        assert!(err.contains("a line as text needs"), "{err}");
     }
 
     #[test]
@@ -651,7 +698,8 @@ mod tests {
             (b"v 0 0 zero\n", "line 1: 'zero' is not a number"),
             (b"v 0 0 0\nf 0 1 1\n", "line 2: face corner '0': vertex indices count from 1"),
             (b"v 0 0 0\nf -2 1 1\n", "line 2: face corner '-2' reaches back past the first vertex (1 read)"),
-            (b"v 0 0 0\nf 1 1 99999999999\n", "object 'unnamed_object' uses vertex 4294967296 of 1"),
+            (b"v 0 0 0\nf 1 1 99999999999\n", "face corner '99999999999': past any vertex a file can hold"),
+            (b"v 0 0 0\nf 1 1 4294967296\n", "'4294967296': past any"),
             (b"v 0 0 0\nf 1/x 1 1\n", "'1/x' is not a face corner"),
             (b"v 0 0 0\nf 1/1/1/1 1 1\n", "'1/1/1/1' is not a face corner"),
         ] {
