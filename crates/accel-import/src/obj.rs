@@ -41,8 +41,9 @@ pub(crate) fn load_gz(path: &Path, bytes: &[u8], budget: &mut Budget) -> Result<
 }
 
 /// The gzip stream's content, charged as it comes out (three times its size: the old
-/// and the new buffer while the vector doubles), so a decompression bomb is refused once the text passes the budget, not
-/// at its end. What parsing it allocates is charged as the parse allocates it.
+/// and the new buffer while the vector doubles), so a decompression bomb is refused once
+/// the text passes the budget, not at its end. What the parse keeps is charged as it
+/// allocates it.
 fn gunzip(path: &Path, bytes: &[u8], budget: &mut Budget) -> Result<Vec<u8>, ImportError> {
     let mut decoder = flate2::read::MultiGzDecoder::new(bytes);
     let mut text = Vec::new();
@@ -193,10 +194,10 @@ impl<'p, 'b, 'l> Reader<'p, 'b, 'l> {
         if line.ascii {
             let mut words = ascii_words(line.bytes);
             let Some(keyword) = words.next() else { return Ok(()) };
-            // The text after the keyword, for names.
+            // The text after the keyword (the line's first word), for names.
             let rest = |keyword: &[u8]| {
-                let at = keyword.as_ptr() as usize - line.bytes.as_ptr() as usize + keyword.len();
-                String::from_utf8_lossy(line.bytes[at..].trim_ascii()).into_owned()
+                let after = &line.bytes.trim_ascii_start()[keyword.len()..];
+                String::from_utf8_lossy(after.trim_ascii()).into_owned()
             };
             return self.statement(number, keyword, words, rest);
         }
@@ -448,11 +449,7 @@ fn plain_decimal(word: &[u8]) -> Option<f32> {
         1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16, 1e17,
         1e18, 1e19, 1e20, 1e21, 1e22,
     ];
-    let (negative, digits) = match word {
-        [b'-', rest @ ..] => (true, rest),
-        [b'+', rest @ ..] => (false, rest),
-        _ => (false, word),
-    };
+    let (negative, digits) = split_sign(word);
     let mut mantissa = 0u64;
     let mut decimals: Option<usize> = None;
     let mut any = false;
@@ -487,13 +484,18 @@ fn plain_decimal(word: &[u8]) -> Option<f32> {
     Some(if negative { -value } else { value })
 }
 
-/// An integer of at most 18 digits with an optional sign.
-fn parse_integer(word: &[u8]) -> Option<i64> {
-    let (negative, digits) = match word {
+/// Whether `word` starts with `-`, and its digits after an optional sign.
+fn split_sign(word: &[u8]) -> (bool, &[u8]) {
+    match word {
         [b'-', rest @ ..] => (true, rest),
         [b'+', rest @ ..] => (false, rest),
         _ => (false, word),
-    };
+    }
+}
+
+/// An integer of at most 18 digits with an optional sign.
+fn parse_integer(word: &[u8]) -> Option<i64> {
+    let (negative, digits) = split_sign(word);
     if digits.is_empty() || digits.len() > 18 {
         return None;
     }
